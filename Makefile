@@ -1,0 +1,49 @@
+# arm5-pin: `make demo` runs the main job, `make test` runs every test.
+# Both create (or reuse) .venv and install what they need, Debian packages included.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+BENCH_STAMP := $(VENV)/.installed-bench
+PORT   ?= sim
+OUT    ?= out
+
+.PHONY: setup system demo test lint bench firmware urdf clean
+
+setup: system $(STAMP)
+
+system:
+	@bash scripts/setup-system.sh
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e ".[dev,notebooks]"
+	@touch $@
+
+$(BENCH_STAMP): $(STAMP)
+	$(BIN)/python -m pip install -q -e ".[dev,notebooks,bench]"
+	@touch $@
+
+demo: setup
+	$(BIN)/arm5 demo --out $(OUT) --port $(PORT)
+
+test: setup
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest
+
+lint: setup
+	$(BIN)/ruff check .
+
+bench: setup $(BENCH_STAMP)
+	$(BIN)/python benchmarks/bench_kinematics.py
+
+firmware: system
+	$(MAKE) -C firmware
+
+urdf: setup
+	$(BIN)/arm5 urdf -o urdf/arm5.urdf
+
+clean:
+	rm -rf $(OUT) firmware/build firmware/sim/build firmware/test/build

@@ -1,0 +1,21 @@
+"""arm5_pin: a 5-DOF hobby-servo arm from its DH table to moving hardware.
+
+The arm's description (:mod:`arm5_pin.params`) generates a URDF (:mod:`arm5_pin.urdf`) that
+feeds Pinocchio (:class:`arm5_pin.Arm`); the paper's hand-derived equations
+(:mod:`arm5_pin.dh`) cross-check it. Units are SI throughout (m, rad, s).
+"""
+
+from .exceptions import Arm5Error, ConfigurationError, FrameNotFoundError, ParamsError
+from .model import Arm, Twist
+from .params import ArmParams
+
+__all__ = [
+    "Arm",
+    "Arm5Error",
+    "ArmParams",
+    "ConfigurationError",
+    "FrameNotFoundError",
+    "ParamsError",
+    "Twist",
+]
+__version__ = "0.1.0"

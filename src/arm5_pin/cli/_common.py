@@ -1,0 +1,75 @@
+"""Helpers shared by the command modules: joint-value arguments, the arm, JSON output."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+import numpy as np
+
+from ..model import Arm
+from ..params import ArmParams
+
+
+def add_params_argument(parser: argparse.ArgumentParser) -> None:
+    """``--params FILE``: an arm description other than the packaged default."""
+    parser.add_argument("--params", metavar="FILE", help="arm description (TOML); default: the paper's arm")
+
+
+def add_joint_arguments(parser: argparse.ArgumentParser, name: str = "q", optional: bool = False) -> None:
+    """Positional joint values and ``--deg``."""
+    parser.add_argument(name, nargs="*" if optional else "+", type=float, metavar="Q",
+                        help="joint values, one per joint (rad, or degrees with --deg)")
+    if not any(a.dest == "deg" for a in parser._actions):
+        parser.add_argument("--deg", action="store_true", help="joint values are in degrees")
+
+
+def load_params(args: argparse.Namespace) -> ArmParams:
+    """The description named by ``--params``, or the default."""
+    path = getattr(args, "params", None)
+    return ArmParams.load(path) if path else ArmParams.default()
+
+
+def load_arm(args: argparse.Namespace) -> Arm:
+    """The :class:`Arm` for ``--params``."""
+    return Arm(load_params(args))
+
+
+def joint_values(values: list[float], arm: Arm, deg: bool, field: str = "q") -> np.ndarray:
+    """Joint values from the command line in rad, checked for count and finiteness."""
+    if len(values) != arm.nq:
+        raise ValueError(f"{field}: expected {arm.nq} joint values, got {len(values)}")
+    q = np.array(values, dtype=float)
+    if deg:
+        q = np.radians(q)
+    return arm.check_q(q, field=field)
+
+
+def to_jsonable(obj: Any) -> Any:
+    """numpy arrays and scalars -> lists and floats, recursively."""
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, dict):
+        return {k: to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def print_json(obj: Any) -> None:
+    """Print ``obj`` as indented JSON on stdout."""
+    json.dump(to_jsonable(obj), sys.stdout, indent=2)
+    sys.stdout.write("\n")
+
+
+def format_matrix(M: np.ndarray, precision: int = 6) -> str:
+    """A matrix as aligned rows of fixed-point numbers."""
+    rows = [" ".join(f"{x: .{precision}f}" for x in row) for row in np.atleast_2d(M)]
+    return "\n".join("  " + r for r in rows)
