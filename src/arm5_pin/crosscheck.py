@@ -217,7 +217,8 @@ def _conclusions(arm: Arm, Q: np.ndarray, J: np.ndarray, report: CheckReport) ->
     Q5[:, 4] = np.random.default_rng(report.seed + 1).uniform(-np.pi, np.pi, len(Q))
     add(Comparison("linear velocity does not depend on theta5",
                    _max(arm.jacobian(Q5)[:, :3] - J[:, :3]), "m/rad"))
-    scaled = Arm(_with_rows(arm.params, lambda i, r: dataclasses.replace(r, a=r.a * 1.7 + 0.01 * i, d=r.d * 0.6 + 0.02)))
+    scaled = Arm(_with_rows(arm.params,
+                            lambda i, r: dataclasses.replace(r, a=r.a * 1.7 + 0.01 * i, d=r.d * 0.6 + 0.02)))
     add(Comparison("angular velocity does not depend on link lengths",
                    _max(scaled.jacobian(Q)[:, 3:] - J[:, 3:]), "rad/rad"))
 

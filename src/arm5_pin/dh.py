@@ -16,7 +16,7 @@ linear rows first, lengths in metres.
 Example:
     >>> import numpy as np
     >>> T = paper_fk(np.zeros(5))
-    >>> np.round(T[:3, 3], 3)   # stretched out along x, tool pointing down from d1
+    >>> np.round(T[:3, 3], 3) + 0.0   # stretched out along x, tool pointing down
     array([ 0.205,  0.   , -0.045])
 """
 
@@ -41,7 +41,7 @@ def dh_transform(a: np.ndarray | float, alpha: np.ndarray | float, d: np.ndarray
         ``(..., 4, 4)`` homogeneous transforms.
 
     Example:
-        >>> np.round(dh_transform(0.0, np.pi / 2, 0.105, 0.0), 3)   # the paper's A_1^0 at theta1 = 0
+        >>> np.round(dh_transform(0.0, np.pi / 2, 0.105, 0.0), 3) + 0.0   # the paper's A_1^0, theta1 = 0
         array([[ 1.   ,  0.   ,  0.   ,  0.   ],
                [ 0.   ,  0.   , -1.   ,  0.   ],
                [ 0.   ,  1.   ,  0.   ,  0.105],

@@ -17,7 +17,7 @@ Example:
     >>> import numpy as np
     >>> arm = Arm.default()
     >>> q = np.radians([90.0, 90.0, 0.0, 0.0, 90.0])
-    >>> np.round(arm.fk(q)[:3, 3], 3)        # upper arm vertical, tool along +y
+    >>> np.round(arm.fk(q)[:3, 3], 3) + 0.0  # upper arm vertical, tool along +y
     array([0.  , 0.15, 0.31])
     >>> arm.jacobian(q).shape
     (6, 5)

@@ -71,5 +71,6 @@ def print_json(obj: Any) -> None:
 
 def format_matrix(M: np.ndarray, precision: int = 6) -> str:
     """A matrix as aligned rows of fixed-point numbers."""
-    rows = [" ".join(f"{x: .{precision}f}" for x in row) for row in np.atleast_2d(M)]
+    M = np.round(np.atleast_2d(M), precision) + 0.0      # + 0.0: no "-0.000000"
+    rows = [" ".join(f"{x: .{precision}f}" for x in row) for row in M]
     return "\n".join("  " + r for r in rows)

@@ -100,7 +100,7 @@ def cmd_fk(args: argparse.Namespace) -> int:
         print_json(out)
         return 0
     for name, T in poses.items():
-        x, y, z = T[:3, 3]
+        x, y, z = np.round(T[:3, 3], 6) + 0.0          # + 0.0: no "-0.000000"
         print(f"{name}: position [m] = ({x:.6f}, {y:.6f}, {z:.6f})")
         print("  rotation:")
         print(format_matrix(T[:3, :3]))
