@@ -37,7 +37,9 @@ lint: setup
 	$(BIN)/ruff check .
 
 bench: setup $(BENCH_STAMP)
-	$(BIN)/python benchmarks/bench_kinematics.py
+	@for script in benchmarks/bench_*.py; do \
+		echo "== $$script"; $(BIN)/python $$script || exit 1; \
+	done
 
 firmware: system
 	$(MAKE) -C firmware
