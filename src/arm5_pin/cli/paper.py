@@ -1,0 +1,211 @@
+"""``arm5 paper equations|table2|conclusions|workspace``: the paper, reproduced."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import paper
+from ..workspace import plot_workspace, sample_workspace
+from ._common import add_params_argument, load_arm, print_json, to_jsonable
+
+#: Largest accepted difference between Pinocchio and the paper's closed forms (m, 1).
+EQUATIONS_TOLERANCE = 1e-12
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("paper", help="the paper reproduced: equations, Table 2, conclusions, workspace")
+    psub = p.add_subparsers(dest="paper_command", metavar="WHAT")
+    psub.required = True
+
+    def common(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--out", metavar="DIR", help="also write the results (JSON, plots) into DIR")
+        q.add_argument("--json", action="store_true", help="print JSON")
+        q.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+
+    q = psub.add_parser("equations", help="Table 1's arm in Pinocchio vs the paper's m11..m34 and J11..J15")
+    q.add_argument("--samples", type=int, default=2000, help="random configurations (default 2000)")
+    common(q)
+    q.set_defaults(func=cmd_equations)
+
+    q = psub.add_parser("table2", help="recover the four cases from Table 2 and settle its units")
+    q.add_argument("--starts", type=int, default=32, help="least-squares starts per case (default 32)")
+    common(q)
+    q.set_defaults(func=cmd_table2)
+
+    q = psub.add_parser("conclusions", help="the paper's conclusions checked one by one")
+    q.add_argument("--samples", type=int, default=500, help="random configurations (default 500)")
+    common(q)
+    q.set_defaults(func=cmd_conclusions)
+
+    q = psub.add_parser("workspace", help="reachable workspace within the limits, with manipulability")
+    q.add_argument("--samples", type=int, default=200_000, help="configurations (default 200000)")
+    q.add_argument("--voxel", type=float, default=0.01, help="voxel edge of the 3-D volume estimate (m)")
+    q.add_argument("--cell", type=float, default=0.005, help="cell edge of the cross-section estimate (m)")
+    common(q)
+    add_params_argument(q)
+    q.set_defaults(func=cmd_workspace)
+
+
+def _positive(value: int, name: str) -> int:
+    if value < 1:
+        raise ValueError(f"{name}: must be at least 1, got {value}")
+    return value
+
+
+def _write_json(args: argparse.Namespace, name: str, obj: Any) -> Path | None:
+    if not args.out:
+        return None
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"paper_{name}.json"
+    path.write_text(json.dumps(to_jsonable(obj), indent=2) + "\n", encoding="utf-8")
+    print(f"wrote {path}", file=sys.stderr)
+    return path
+
+
+def _fmt(row: np.ndarray, width: int = 7, precision: int = 3) -> str:
+    return " ".join(f"{x:{width}.{precision}f}" for x in row)
+
+
+# -- equations ---------------------------------------------------------------------------------
+
+def cmd_equations(args: argparse.Namespace) -> int:
+    samples = _positive(args.samples, "--samples")
+    entries = paper.equations(samples=samples, seed=args.seed)
+    ok = all(e.error <= EQUATIONS_TOLERANCE for e in entries)
+    result = {"samples": samples, "seed": args.seed, "tolerance": EQUATIONS_TOLERANCE, "ok": ok,
+              "table1_mm_deg": [dict(zip(("link", "a_mm", "alpha_deg", "d_mm"), r, strict=True))
+                                for r in paper.TABLE1_MM_DEG],
+              "entries": [e.as_dict() for e in entries]}
+    _write_json(args, "equations", result)
+    if args.json:
+        print_json(result)
+        return 0 if ok else 1
+    print("Table 1 (as printed)            link   a_i [mm]  alpha_i [deg]  d_i [mm]")
+    for link, a, alpha, d in paper.TABLE1_MM_DEG:
+        print(f"{'':32}{link:4d} {a:10.0f} {alpha:14.0f} {d:9.0f}")
+    print(f"\nPinocchio (URDF from Table 1) vs the paper's closed forms, largest |difference| over "
+          f"{samples} random configurations:")
+    width = max(len(e.name) for e in entries)
+    for e in entries:
+        status = "ok" if e.error <= EQUATIONS_TOLERANCE else "FAIL"
+        print(f"  {e.name:<{width}}  {e.error:9.2e} {e.unit:<6} {status}")
+    print(f"all entries agree within {EQUATIONS_TOLERANCE:.0e}" if ok else "SOME ENTRIES DIFFER")
+    return 0 if ok else 1
+
+
+# -- table 2 -----------------------------------------------------------------------------------
+
+def cmd_table2(args: argparse.Namespace) -> int:
+    starts = _positive(args.starts, "--starts")
+    print(f"fitting theta1..theta4 to Table 2 ({starts} starts per case, 3 interpretations) ...",
+          file=sys.stderr)
+    report = paper.table2(starts=starts, seed=args.seed)
+    result = report.as_dict()
+    _write_json(args, "table2", result)
+    if args.json:
+        print_json(result)
+        return 0 if _fits(report) else 1
+
+    cols = "".join(f"{c:>8}" for c in paper.TABLE2_COLUMNS)
+    print("Table 2 as printed (v in 10^3 mm/s, w in 10^3 deg/s; joint rate 20 deg/s, theta5 = 90 deg)")
+    print(f"  case{cols}   | recovered theta1..theta5 [deg]")
+    for r in report.recoveries:
+        print(f"  {r.case:4d} {_fmt(r.printed)}  | {_fmt(np.degrees(r.best.q), 8, 3)}")
+    print(f"\nreproduced from the recovered angles (interpretation 'rate_number'), "
+          f"|residual| / {paper.PRINT_PRECISION} (<= 1: within the printing precision)")
+    print(f"  case{cols}   fits  in limits")
+    for r in report.recoveries:
+        b = r.best
+        print(f"  {r.case:4d} {_fmt(b.residual_ratio)}   {'yes' if b.fits else 'NO':>4}  "
+              f"{'yes' if b.within_limits else 'no'}")
+    print("\nevery local solution found (branches), best first:")
+    for r in report.recoveries:
+        for k, b in enumerate(r.branches):
+            print(f"  case {r.case} branch {k + 1}: theta [deg] = {_fmt(np.degrees(b.q[:4]), 8, 2)}   "
+                  f"max |res|/prec = {np.max(b.residual_ratio):8.2f}   "
+                  f"{'within limits' if b.within_limits else 'outside limits'}")
+    print("\nunits: which computation reproduces the printed numbers "
+          "(largest |residual| / precision per case, best branch)")
+    for i in report.interpretations:
+        mark = "FITS" if i.fits else "no"
+        key, text = i.interpretation.key, i.interpretation.description
+        print(f"  {key:<12} {_fmt(i.max_ratio, 9, 2)}  {mark:>4}  {text}")
+    print("  common joint rate fitted with the angles (per case): "
+          + ", ".join(f"{x:.3f}" for x in report.rates) + "  (the number 20)")
+    print("\nwhat the printed values are, and the physically correct velocities (Pinocchio):")
+    print("  case   v if 20 were rad/s [m/s]    | correct v at 20 deg/s [m/s] | correct w [deg/s]")
+    for v in report.velocities:
+        print(f"  {v.case:4d}  {_fmt(v.linear_if_not_converted, 7, 3)}  | {_fmt(v.linear, 8, 4)} "
+              f"| {_fmt(v.angular_deg_s, 7, 2)}")
+    print("  -> linear: printed x 10^3 mm/s equals the velocity at 20 rad/s per joint, 180/pi = 57.3 times\n"
+          "     the velocity at 20 deg/s; angular: printed x 10^3 deg/s is the correct angular velocity\n"
+          "     at 20 deg/s.")
+    return 0 if _fits(report) else 1
+
+
+def _fits(report: paper.Table2Report) -> bool:
+    return all(r.best.fits for r in report.recoveries)
+
+
+# -- conclusions -------------------------------------------------------------------------------
+
+def cmd_conclusions(args: argparse.Namespace) -> int:
+    samples = _positive(args.samples, "--samples")
+    claims = paper.conclusions(samples=samples, seed=args.seed)
+    ok = all(c.holds for c in claims)
+    result = {"samples": samples, "seed": args.seed, "all_hold": ok, "claims": [c.as_dict() for c in claims]}
+    _write_json(args, "conclusions", result)
+    if args.json:
+        print_json(result)
+        return 0 if ok else 1
+    for k, c in enumerate(claims, 1):
+        print(f"[{'holds' if c.holds else 'FAILS'}] {k}. {c.claim}")
+        print(f"         {c.detail}")
+        print(f"         checked by: {c.check}")
+    print("every claim holds" if ok else "SOME CLAIMS DO NOT HOLD")
+    return 0 if ok else 1
+
+
+# -- workspace ---------------------------------------------------------------------------------
+
+def cmd_workspace(args: argparse.Namespace) -> int:
+    samples = _positive(args.samples, "--samples")
+    arm = load_arm(args)
+    print(f"sampling {samples} configurations within the limits ...", file=sys.stderr)
+    ws = sample_workspace(arm, samples=samples, seed=args.seed, voxel=args.voxel, cell=args.cell)
+    summary = ws.summary()
+    if args.out:
+        paths = plot_workspace(ws, args.out)
+        summary["plots"] = [str(p) for p in paths]
+        for path in paths:
+            print(f"wrote {path}", file=sys.stderr)
+    _write_json(args, "workspace", summary)
+    if args.json:
+        print_json(summary)
+        return 0
+    z0, z1 = ws.z_range
+    rev = ws.revolution_volume
+    print(f"reachable workspace of {arm.params.name} ({ws.samples} configurations within the limits, "
+          f"{ws.route})")
+    print(f"  reach (largest |p|)          {ws.reach:.4f} m   "
+          f"(bound: sum of link lengths {ws.reach_bound:.4f} m)")
+    print(f"  largest horizontal radius    {ws.radius:.4f} m")
+    print(f"  z range                      {z0:.4f} .. {z1:.4f} m")
+    if rev is not None:
+        print(f"  volume (solid of revolution) {rev:.4f} m^3  "
+              f"({ws.cell * 1e3:g} mm cells in joint 1's plane)")
+    print(f"  volume (occupied voxels)     {ws.voxel_volume:.4f} m^3  "
+          f"({ws.voxels} voxels of {ws.voxel * 1e3:g} mm; needs more samples to converge)")
+    print(f"  translational manipulability max {ws.max_manipulability * 1e3:.3f} x 10^-3 m^3 at q = "
+          f"({', '.join(f'{x:.1f}' for x in np.degrees(ws.q_at_max))}) deg, median "
+          f"{summary['median_manipulability_m3'] * 1e3:.3f} x 10^-3 m^3")
+    if not args.out:
+        print("  (plots: add --out DIR)")
+    return 0
