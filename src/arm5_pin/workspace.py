@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +63,20 @@ def dh_jacobian(table: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarra
     lever = o[..., -1:, :] - o[..., :-1, :]
     J = np.concatenate([np.swapaxes(np.cross(z, lever), -1, -2), np.swapaxes(z, -1, -2)], axis=-2)
     return frames[..., -1, :, :], J
+
+
+def _cell_keys(cells: np.ndarray) -> np.ndarray:
+    """One int64 per row of an ``(n, k)`` integer array, equal iff the rows are equal."""
+    shifted = cells - cells.min(axis=0)
+    key = np.zeros(len(cells), dtype=np.int64)
+    for column, size in zip(shifted.T, shifted.max(axis=0) + 1, strict=True):
+        key = key * int(size) + column
+    return key
+
+
+def _count_distinct(cells: np.ndarray) -> int:
+    """Number of distinct rows of an ``(n, k)`` integer array."""
+    return int(np.unique(_cell_keys(cells)).shape[0])
 
 
 def translational_manipulability(J: np.ndarray) -> np.ndarray:
@@ -115,11 +130,11 @@ class Workspace:
         """Lowest and highest tool height (m)."""
         return float(self.points[:, 2].min()), float(self.points[:, 2].max())
 
-    @property
+    @cached_property
     def voxels(self) -> int:
         """Number of voxels (edge :attr:`voxel`) that hold at least one sample."""
         cells = np.floor(self.points / self.voxel).astype(np.int64)
-        return int(np.unique(cells, axis=0).shape[0])
+        return _count_distinct(cells)
 
     @property
     def voxel_volume(self) -> float:
@@ -141,12 +156,12 @@ class Workspace:
         x, y = self.points[:, 0], self.points[:, 1]
         return x * c + y * s, -x * s + y * c
 
-    @property
+    @cached_property
     def planar(self) -> bool:
         """Whether the chain after joint 1 stays in joint 1's vertical plane (offset < 1e-9 m)."""
         return bool(np.max(np.abs(self.plane_coordinates()[1])) < 1e-9)
 
-    @property
+    @cached_property
     def revolution_volume(self) -> float | None:
         """Volume (m^3) as a solid of revolution, or ``None`` if the arm is not :attr:`planar`.
 
@@ -162,10 +177,11 @@ class Workspace:
         span = min(float(self.q_span), 2 * np.pi)
         ir = np.floor(np.abs(r) / self.cell).astype(np.int64)
         iz = np.floor(self.points[:, 2] / self.cell).astype(np.int64)
-        cells = np.unique(np.stack([ir, iz, (r >= 0).astype(np.int64)], axis=1), axis=0)
-        rz, signs = np.unique(cells[:, :2], axis=0, return_counts=True)
-        angle = np.where(signs == 2, min(2 * span, 2 * np.pi), span)
-        return float(np.sum((rz[:, 0] + 0.5) * self.cell * self.cell**2 * angle))
+        key = _cell_keys(np.stack([ir, iz], axis=1))
+        both = np.intersect1d(key[r >= 0], key[r < 0])          # cells reached with both signs of r
+        cells, first = np.unique(key, return_index=True)
+        angle = np.where(np.isin(cells, both), min(2 * span, 2 * np.pi), span)
+        return float(np.sum((ir[first] + 0.5) * self.cell * self.cell**2 * angle))
 
     @property
     def volume(self) -> float:
