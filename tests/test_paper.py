@@ -70,7 +70,7 @@ def test_recovery_finds_one_fitting_branch_per_case_within_limits(recoveries, ar
 
 
 def test_only_the_unconverted_rate_fits() -> None:
-    results = {r.interpretation.key: r for r in paper.test_interpretations(starts=12, seed=1)}
+    results = {r.interpretation.key: r for r in paper.weigh_interpretations(starts=12, seed=1)}
     assert results["rate_number"].fits
     assert not results["rad_s"].fits and np.min(results["rad_s"].max_ratio) > 1e3
     # holding joint 5 makes w_z = qd1 = 20 deg/s, printed 0.020 instead of 0.016: 8 print steps off

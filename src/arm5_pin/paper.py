@@ -12,7 +12,7 @@ What is reproduced:
   largest difference over many configurations.
 * :func:`recover_cases` — the four cases' joint angles, which the paper shows only in a
   figure, recovered from Table 2 by nonlinear least squares (theta5 = 90 deg as stated), with
-  every branch found from many starts; :func:`test_interpretations` settles the units
+  every branch found from many starts; :func:`weigh_interpretations` settles the units
   question from the residuals; :func:`units_table` gives what the printed numbers are and the
   physically correct velocities at 20 deg/s per joint.
 * :func:`conclusions` — the paper's Section 6/7 claims checked one by one.
@@ -146,18 +146,18 @@ class Interpretation:
 
 _RAD_S = math.radians(JOINT_RATE_DEG_S)
 
-#: The hypotheses that :func:`test_interpretations` weighs against the printed numbers.
+#: The hypotheses that :func:`weigh_interpretations` weighs against the printed numbers.
 INTERPRETATIONS: dict[str, Interpretation] = {
     "rate_number": Interpretation(
         "rate_number",
         "every joint at the number 20 (deg/s, not converted to rad/s) times J with lengths in mm: "
         "v [mm/s] = 20 J_v[mm], w [deg/s] = 20 J_w; printed = value / 10^3",
-        (JOINT_RATE_DEG_S,) * 5, 1e3 / 1e3, 1.0 / 1e3),
+        (JOINT_RATE_DEG_S,) * 5, 1.0, 1.0 / 1e3),   # m/rad x 10^3 = mm/rad, then / 10^3 to print
     "rad_s": Interpretation(
         "rad_s",
         "every joint at 20 deg/s converted to 0.349 rad/s, lengths in mm: v [mm/s] = 0.349 J_v[mm], "
         "w converted back to deg/s; printed = value / 10^3 (the physically correct table)",
-        (_RAD_S,) * 5, 1e3 / 1e3, math.degrees(1.0) / 1e3),
+        (_RAD_S,) * 5, 1.0, math.degrees(1.0) / 1e3),
     "joint5_held": Interpretation(
         "joint5_held",
         "as rate_number, but joint 5 held still (qd5 = 0), as in the trajectories where theta5 "
@@ -347,8 +347,8 @@ class InterpretationResult:
                 "fits": self.fits}
 
 
-def test_interpretations(starts: int = 16, seed: int = 0, arm: Arm | None = None,
-                         known: dict[str, list[CaseRecovery]] | None = None) -> list[InterpretationResult]:
+def weigh_interpretations(starts: int = 16, seed: int = 0, arm: Arm | None = None,
+                          known: dict[str, list[CaseRecovery]] | None = None) -> list[InterpretationResult]:
     """Fit Table 2 under every interpretation of :data:`INTERPRETATIONS`; which ones fit.
 
     Args:
@@ -364,9 +364,6 @@ def test_interpretations(starts: int = 16, seed: int = 0, arm: Arm | None = None
         ratios = np.array([min(float(np.max(b.residual_ratio)) for b in r.branches) for r in recoveries])
         out.append(InterpretationResult(interp, ratios, bool(np.all(ratios <= 1.0 + 1e-9))))
     return out
-
-
-test_interpretations.__test__ = False  # type: ignore[attr-defined]  # not a pytest test
 
 
 def estimate_joint_rate(q: np.ndarray, printed: np.ndarray) -> tuple[float, float]:
@@ -670,7 +667,7 @@ def table2(starts: int = 32, seed: int = 0, arm: Arm | None = None) -> Table2Rep
     """Recover the cases, weigh the interpretations, estimate the rate, recompute the velocities."""
     arm = arm if arm is not None else Arm.default()
     rec = recover_cases(None, starts, seed, arm)
-    interps = test_interpretations(max(8, starts // 2), seed, arm, known={"rate_number": rec})
+    interps = weigh_interpretations(max(8, starts // 2), seed, arm, known={"rate_number": rec})
     rates = [estimate_joint_rate(r.best.q, r.printed)[0] for r in rec]
     cases = np.stack([r.best.q for r in rec])
     return Table2Report(rec, interps, rates, units_table(cases, arm))
