@@ -98,15 +98,17 @@ def test_units_table_correct_values() -> None:
 
 def test_conclusions_hold() -> None:
     claims = paper.conclusions(samples=200, seed=4)
-    assert len(claims) == 7
+    assert len(claims) == 8
+    assert [c.note for c in claims] == [False, True, False, False, True, False, False, False]
     assert all(c.holds for c in claims), [c.claim for c in claims if not c.holds]
     by = {c.claim.split(" (")[0]: c for c in claims}
     assert by["the highest linear velocity is in the z-direction"].value == 4
     angular = by["the angular velocity is highest in the y-direction, the maximum 0.063 x 10^3 deg/s"]
     assert angular.value == 0.063
-    for c in claims[4:]:
+    for c in claims[5:]:
         assert c.value <= 1e-12
     assert 0.2 < claims[1].value < 0.8      # z dominance is not a property of every configuration
+    assert 0.1 < claims[4].value < 0.5      # |v| / |w| (m) at the cases
 
 
 def test_cli_table2_json(capsys) -> None:

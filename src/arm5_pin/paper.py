@@ -511,6 +511,8 @@ class Claim:
         detail: What was measured, in words and numbers.
         check: The code that checks it.
         value: The measured quantity (a largest difference, a count, ...).
+        note: ``True`` for context the numbers add, which is not a claim of the paper (its
+            ``holds`` says only that it was measured).
     """
 
     claim: str
@@ -518,6 +520,7 @@ class Claim:
     detail: str
     check: str
     value: float = float("nan")
+    note: bool = False
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -541,7 +544,9 @@ def conclusions(samples: int = 500, seed: int = 0, arm: Arm | None = None,
 
     Case claims use the recovered cases and Pinocchio at 20 deg/s per joint; the independence
     claims are checked as properties over ``samples`` random configurations by
-    :mod:`arm5_pin.crosscheck` and, in addition, at the four cases.
+    :mod:`arm5_pin.crosscheck` and, in addition, at the four cases. Entries with
+    ``note=True`` are context the numbers add, not claims of the paper. Needs an arm with the
+    paper's structure (:meth:`dh.PaperGeometry.from_params`).
     """
     arm = arm if arm is not None else Arm.default()
     cases = recovered_cases()
@@ -562,10 +567,10 @@ def conclusions(samples: int = 500, seed: int = 0, arm: Arm | None = None,
         "paper.conclusions: argmax |v| over the recovered cases, Arm.velocity", float(n_z)))
     frac = _z_dominant_fraction(arm, samples * 20, seed)
     claims.append(Claim(
-        "(context, not the paper's) z dominance over the whole joint range", True,
+        "z dominance over the whole joint range", True,
         f"with every joint at the same rate, |v_z| is the largest component in {100 * frac:.1f}% of "
         f"{samples * 20} random configurations within the limits: a property of these cases, not of the arm",
-        "paper._z_dominant_fraction", frac))
+        "paper._z_dominant_fraction", frac, note=True))
     flat = int(np.argmax(np.abs(TABLE2_PRINTED[:, 3:])))
     ang_case, ang_axis = divmod(flat, 3)
     ang_value = float(TABLE2_PRINTED[ang_case, 3 + ang_axis])
@@ -586,6 +591,17 @@ def conclusions(samples: int = 500, seed: int = 0, arm: Arm | None = None,
         + ", ".join(f"{x:.2f}" for x in wz) + " deg/s, so theta2 + theta3 + theta4 = "
         + ", ".join(f"{x:.1f}" for x in np.degrees(cases[:, 1:4].sum(axis=1))) + " deg",
         "paper.conclusions: Arm.velocity at the recovered cases", float(np.max(np.abs(wz / 1e3 - 0.016)))))
+
+    speed = np.linalg.norm(v, axis=1)
+    spin = np.linalg.norm(w, axis=1)
+    claims.append(Claim(
+        "the linear velocity has more effect on the end-effector velocity than the angular velocity",
+        True,
+        f"a comparison of mm/s with deg/s, which the units do not allow: |v| = "
+        f"{speed.min():.3f}..{speed.max():.3f} m/s and |w| = {spin.min():.3f}..{spin.max():.3f} rad/s, so a "
+        f"point {np.mean(speed / spin):.2f} m from the tool centre moves as fast through the rotation as "
+        f"through the translation",
+        "paper.conclusions: |v| and |w| at the recovered cases", float(np.mean(speed / spin)), note=True))
 
     # -- Section 7: independence, as properties (crosscheck) and at the cases --------------
     Q = np.random.default_rng(seed).uniform(-math.pi, math.pi, size=(samples, 5))

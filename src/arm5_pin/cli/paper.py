@@ -159,14 +159,15 @@ def _fits(report: paper.Table2Report) -> bool:
 def cmd_conclusions(args: argparse.Namespace) -> int:
     samples = _positive(args.samples, "--samples")
     claims = paper.conclusions(samples=samples, seed=args.seed)
-    ok = all(c.holds for c in claims)
+    ok = all(c.holds for c in claims if not c.note)
     result = {"samples": samples, "seed": args.seed, "all_hold": ok, "claims": [c.as_dict() for c in claims]}
     _write_json(args, "conclusions", result)
     if args.json:
         print_json(result)
         return 0 if ok else 1
     for k, c in enumerate(claims, 1):
-        print(f"[{'holds' if c.holds else 'FAILS'}] {k}. {c.claim}")
+        status = "note " if c.note else ("holds" if c.holds else "FAILS")
+        print(f"[{status}] {k}. {c.claim}")
         print(f"         {c.detail}")
         print(f"         checked by: {c.check}")
     print("every claim holds" if ok else "SOME CLAIMS DO NOT HOLD")
