@@ -203,12 +203,19 @@ def cross_validate(arm: Arm | None = None, samples: int = 2000, seed: int = 0,
         world[:, :3] += np.cross(p[:, :, None], Jp[:, 3:], axis=1)
         add(Comparison("Jacobian (world): Pinocchio vs paper Eq. 14 moved to the base origin",
                        _max(arm.jacobian(Q, "world") - world), "m/rad, rad/rad"))
-        _conclusions(arm, Q, J, report)
+        check_conclusions(arm, Q, J, report)
     return report
 
 
-def _conclusions(arm: Arm, Q: np.ndarray, J: np.ndarray, report: CheckReport) -> None:
-    """The paper's Section 7 as properties of the Pinocchio model."""
+def check_conclusions(arm: Arm, Q: np.ndarray, J: np.ndarray, report: CheckReport) -> None:
+    """Append the paper's Section 7 conclusions, as properties of the model, to ``report``.
+
+    Args:
+        arm: The arm (of the paper's structure).
+        Q: ``(N, 5)`` configurations (rad).
+        J: ``arm.jacobian(Q)``, the world-aligned Jacobians at ``Q``.
+        report: Receives one :class:`Comparison` per conclusion.
+    """
     add = report.comparisons.append
     other_d1 = Arm(_with_rows(arm.params, lambda i, r: dataclasses.replace(r, d=r.d * 3.0 + 0.2) if i == 0 else r))
     add(Comparison("velocity does not depend on d1 (Jacobian change when d1 changes)",

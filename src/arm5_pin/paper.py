@@ -606,7 +606,7 @@ def conclusions(samples: int = 500, seed: int = 0, arm: Arm | None = None,
     # -- Section 7: independence, as properties (crosscheck) and at the cases --------------
     Q = np.random.default_rng(seed).uniform(-math.pi, math.pi, size=(samples, 5))
     report = crosscheck.CheckReport(samples=samples, seed=seed)
-    crosscheck._conclusions(arm, Q, arm.jacobian(Q), report)
+    crosscheck.check_conclusions(arm, Q, arm.jacobian(Q), report)
     general = {c.name: c for c in report.comparisons}
 
     def case_diff(other: Arm, rows: slice, q_other: np.ndarray | None = None) -> float:
@@ -622,7 +622,7 @@ def conclusions(samples: int = 500, seed: int = 0, arm: Arm | None = None,
         c_general.error <= tolerance and diff <= tolerance,
         f"largest Jacobian change with d1 x 2.5: {c_general.error:.1e} over {samples} random configurations, "
         f"twist change at the four cases {diff:.1e} (m/s, rad/s)",
-        "crosscheck._conclusions + paper.conclusions (Arm with d1 changed)", max(c_general.error, diff)))
+        "crosscheck.check_conclusions + paper.conclusions (Arm with d1 changed)", max(c_general.error, diff)))
 
     c_general = general["linear velocity does not depend on theta5"]
     q5 = cases.copy()
@@ -633,7 +633,7 @@ def conclusions(samples: int = 500, seed: int = 0, arm: Arm | None = None,
         c_general.error <= tolerance and diff <= tolerance,
         f"largest linear-Jacobian change with theta5 redrawn: {c_general.error:.1e} m/rad over {samples} "
         f"configurations; at the four cases with theta5 = 0, 45, 135, 180 deg: {diff:.1e} m/s",
-        "crosscheck._conclusions + paper.conclusions (theta5 changed)", max(c_general.error, diff)))
+        "crosscheck.check_conclusions + paper.conclusions (theta5 changed)", max(c_general.error, diff)))
 
     c_general = general["angular velocity does not depend on link lengths"]
     lengths_arm = Arm(_with_lengths(arm.params, a2=1.7, a3=0.6, d5=1.3))
@@ -645,7 +645,7 @@ def conclusions(samples: int = 500, seed: int = 0, arm: Arm | None = None,
         f"largest angular-Jacobian change with every length changed: {c_general.error:.1e} over {samples} "
         f"configurations; at the four cases with a2 x 1.7, a3 x 0.6, d5 x 1.3: {diff:.1e} rad/s "
         f"(the linear velocity changes by {control:.3f} m/s: the check can see a change)",
-        "crosscheck._conclusions + paper.conclusions (Arm with a2, a3, d5 changed)",
+        "crosscheck.check_conclusions + paper.conclusions (Arm with a2, a3, d5 changed)",
         max(c_general.error, diff)))
     return claims
 
