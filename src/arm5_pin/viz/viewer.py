@@ -1,0 +1,501 @@
+"""`ArmViewer`: the arm in meshcat, in the browser, on 127.0.0.1 only.
+
+The viewer draws the arm from its URDF visuals (one colour per link) with Pinocchio's
+``MeshcatVisualizer`` and adds what a motion preview needs: the DH frames as axis triads,
+a target marker (position and approach axis), the tool's path as a polyline, a translucent
+"planned" arm next to the commanded one, animations of trajectories that play in the
+browser, and a self-contained HTML export that opens from disk with no server.
+
+Scene paths (meshcat, under ``/meshcat``):
+
+==========================  ==============================================================
+``arm5/visuals/<geometry>``  the commanded arm, one mesh per URDF visual (``link1_0`` ...)
+``arm5/tool0``               a small sphere at ``tool0``
+``arm5_planned/visuals/...`` the planned arm (ghost), hidden until :meth:`show_planned`
+``arm5_frames/dh0..dh5``     the DH frames as triads (x red, y green, z blue)
+``target/point``             the target position; ``target/approach`` its approach axis
+``tool_path``                the tool's path (polyline)
+==========================  ==============================================================
+
+Units: positions in m, angles in rad, times in s, frame rates in Hz.
+
+Example (starts a server on 127.0.0.1, stops it on exit):
+    >>> import numpy as np
+    >>> from arm5_pin import Arm
+    >>> with ArmViewer(Arm.default()) as viewer:            # doctest: +SKIP
+    ...     viewer.show(np.radians([0, 60, -30, -30, 0]))
+    ...     print(viewer.url)
+    http://127.0.0.1:7000/static/
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import math
+import warnings
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+import pinocchio as pin
+import zmq
+
+from ..model import Arm
+from .errors import ExportError, ServerError, ViewerInputError
+from .process import MeshcatServer, check_loopback_url
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import meshcat
+    import meshcat.animation
+    import meshcat.geometry as mg
+    from pinocchio.visualize import MeshcatVisualizer
+
+log = logging.getLogger(__name__)
+
+ROOT = "arm5"
+PLANNED_ROOT = "arm5_planned"
+FRAMES_ROOT = "arm5_frames"
+TOOL_NODE = f"{ROOT}/tool0"
+TARGET_NODE = "target"
+PATH_NODE = "tool_path"
+
+#: RGBA of the planned (ghost) arm.
+PLANNED_COLOUR = (0.55, 0.75, 1.0, 0.35)
+#: RGB of the tool marker, the target, the tool path (0xRRGGBB).
+TOOL_COLOUR = 0x202020
+TARGET_COLOUR = 0xE0109A
+PATH_COLOUR = 0x00A0C0
+#: Camera position in base_link coordinates (m); the camera looks at the origin.
+CAMERA_POSITION = (0.42, -0.5, 0.3)
+MAX_FPS = 240.0
+ZMQ_TIMEOUT_MS = 15000
+
+
+@runtime_checkable
+class Resampleable(Protocol):
+    """What :meth:`ArmViewer.animate` needs from a trajectory: its length and samples."""
+
+    @property
+    def duration(self) -> float: ...
+
+    def resample(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+TrajectoryLike = Resampleable | tuple[Sequence[float] | np.ndarray, Sequence[Sequence[float]] | np.ndarray]
+
+
+def check_fps(fps: object, field: str = "fps") -> float:
+    """A frame rate in Hz: finite, > 0 and at most 240."""
+    try:
+        value = float(fps)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ViewerInputError(field, f"expected a number of frames per second, got {fps!r}") from None
+    if not math.isfinite(value) or value <= 0.0 or value > MAX_FPS:
+        raise ViewerInputError(field, f"expected 0 < fps <= {MAX_FPS:g} Hz, got {fps!r}")
+    return value
+
+
+def trajectory_samples(arm: Arm, trajectory: TrajectoryLike, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Times (s, from 0) and configurations (rad, ``(N, nq)``) of a trajectory at ``fps`` Hz.
+
+    ``trajectory`` is an object with ``resample(rate_hz) -> (times, q)`` (the trajectory
+    module's classes) or a pair ``(times, q)`` of arrays, which is interpolated linearly
+    onto ``0, 1/fps, 2/fps, ...`` with the last time included exactly. Times must be finite
+    and strictly increasing, configurations finite with one column per joint.
+    """
+    fps = check_fps(fps)
+    if isinstance(trajectory, Resampleable):
+        times, q = trajectory.resample(fps)
+        resample = False
+    elif isinstance(trajectory, (tuple, list)) and len(trajectory) == 2:
+        times, q = trajectory
+        resample = True
+    else:
+        raise ViewerInputError("trajectory", "expected an object with resample(rate_hz) or a pair "
+                               f"(times, q), got {type(trajectory).__name__}")
+    t = np.asarray(times, dtype=float)
+    if t.ndim != 1 or t.size == 0:
+        raise ViewerInputError("trajectory.times", f"expected a non-empty 1-D array, got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise ViewerInputError("trajectory.times", "contains NaN or infinite values")
+    if t.size > 1 and not np.all(np.diff(t) > 0.0):
+        raise ViewerInputError("trajectory.times", "must be strictly increasing")
+    Q = np.asarray(q, dtype=float)
+    if Q.ndim != 2 or Q.shape != (t.size, arm.nq):
+        raise ViewerInputError("trajectory.q", f"expected shape ({t.size}, {arm.nq}) to match the "
+                               f"{t.size} times, got {Q.shape}")
+    arm.check_q(Q, field="trajectory.q", batched=True)
+    t = t - t[0]
+    if resample and t.size > 1:
+        grid = np.arange(0.0, t[-1], 1.0 / fps)
+        if t[-1] - grid[-1] < 1e-9:
+            grid = grid[:-1]
+        grid = np.append(grid, t[-1])
+        Q = np.stack([np.interp(grid, t, Q[:, j]) for j in range(arm.nq)], axis=1)
+        t = grid
+    return t, Q
+
+
+def _visual_model(arm: Arm, colour: tuple[float, float, float, float] | None = None) -> pin.GeometryModel:
+    """The URDF's visual geometry (primitives, no mesh files); ``colour`` overrides every RGBA."""
+    geom = pin.buildGeomFromUrdfString(arm.model, arm.urdf, pin.GeometryType.VISUAL)
+    for obj in geom.geometryObjects:
+        if colour is not None:
+            obj.meshColor = np.array(colour, dtype=float)
+    return geom
+
+
+def _three_position(p: Sequence[float]) -> list[float]:
+    """base_link (x, y, z, z up) -> the camera's three.js coordinates (x, z, -y, y up)."""
+    return [float(p[0]), float(p[2]), -float(p[1])]
+
+
+class ArmViewer:
+    """A live meshcat view of the arm, bound to 127.0.0.1.
+
+    Args:
+        arm: The arm (default: the paper's arm).
+        zmq_url: Attach to a running meshcat server (``tcp://127.0.0.1:PORT``) instead of
+            starting one. Such a server is left running by :meth:`close`.
+        port: Web port of a started server; ``None`` picks a free one from 7000. A taken
+            port raises :class:`~arm5_pin.viz.PortInUseError`.
+        q: Configuration shown first (rad); default: the arm's neutral configuration.
+        frames: Draw the DH frames as triads from the start.
+        timeout: Seconds to wait for the server.
+
+    Use as a context manager (or call :meth:`close`): the server it started stops then.
+    """
+
+    def __init__(self, arm: Arm | None = None, *, zmq_url: str | None = None, port: int | None = None,
+                 q: np.ndarray | Sequence[float] | None = None, frames: bool = False,
+                 timeout: float = 20.0) -> None:
+        self.arm = arm if arm is not None else Arm.default()
+        q0 = self.arm.neutral() if q is None else self.arm.check_q(q, field="q")
+        self.server: MeshcatServer | None = None
+        if zmq_url is None:
+            self.server = MeshcatServer(port=port, timeout=timeout)
+            zmq_url = self.server.zmq_url
+        else:
+            if port is not None:
+                raise ViewerInputError("port", "give either zmq_url (attach) or port (start), not both")
+            check_loopback_url(zmq_url)
+            _probe(zmq_url, timeout)
+        self.zmq_url: str = zmq_url
+        self._closed = False
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):   # meshcat prints the URL
+                self._vis = meshcat.Visualizer(zmq_url=zmq_url)
+            sock = self._vis.window.zmq_socket
+            sock.setsockopt(zmq.RCVTIMEO, ZMQ_TIMEOUT_MS)
+            sock.setsockopt(zmq.SNDTIMEO, ZMQ_TIMEOUT_MS)
+            sock.setsockopt(zmq.LINGER, 0)
+            self.url: str = self._vis.url()
+            self._build_scene(frames)
+            self.show(q0)
+        except BaseException:
+            self.close()
+            raise
+
+    # -- scene -------------------------------------------------------------------------------
+    def _build_scene(self, frames: bool) -> None:
+        arm = self.arm
+        with self._talking():
+            self._vis[ROOT].delete()
+            for node in (PLANNED_ROOT, FRAMES_ROOT, TARGET_NODE, PATH_NODE):
+                self._vis[node].delete()
+            self._arm_viz = MeshcatVisualizer(arm.model, None, _visual_model(arm))
+            self._arm_viz.initViewer(viewer=self._vis)
+            self._arm_viz.loadViewerModel(rootNodeName=ROOT)
+            self._planned_viz = MeshcatVisualizer(arm.model, None, _visual_model(arm, PLANNED_COLOUR))
+            self._planned_viz.initViewer(viewer=self._vis)
+            self._planned_viz.loadViewerModel(rootNodeName=PLANNED_ROOT)
+            self._vis[PLANNED_ROOT].set_property("visible", False)
+            self._vis[TOOL_NODE].set_object(mg.Sphere(0.008), mg.MeshPhongMaterial(color=TOOL_COLOUR))
+            self.frame_names = [f"dh{i}" for i in range(arm.nq + 1)]
+            for name in self.frame_names:
+                self._vis[f"{FRAMES_ROOT}/{name}"].set_object(mg.triad(0.05))
+            self._vis[FRAMES_ROOT].set_property("visible", bool(frames))
+            self._vis["/Cameras/default/rotated/<object>"].set_property(
+                "position", _three_position(CAMERA_POSITION))
+            self._vis["/Axes"].set_property("visible", False)   # dh0 is the base frame
+        self._frames_visible = bool(frames)
+        self.q: np.ndarray = arm.neutral()
+        self.q_planned: np.ndarray | None = None
+
+    @contextlib.contextmanager
+    def _talking(self) -> Iterator[None]:
+        """Turn a server that stopped answering into a :class:`ServerError`."""
+        if self._closed:
+            raise ServerError("the viewer is closed")
+        try:
+            yield
+        except zmq.Again:
+            self._closed = True
+            raise ServerError(f"the meshcat server at {self.zmq_url} did not answer within "
+                              f"{ZMQ_TIMEOUT_MS / 1000:g} s") from None
+
+    def _placements(self, viz: MeshcatVisualizer, q: np.ndarray) -> dict[str, np.ndarray]:
+        """Scene path -> 4x4 pose (base_link) of every visual of ``viz`` at ``q``."""
+        pin.forwardKinematics(viz.model, viz.data, q)
+        pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
+        out = {}
+        for k, obj in enumerate(viz.visual_model.geometryObjects):
+            T = viz.visual_data.oMg[k].homogeneous @ np.diag(np.append(np.asarray(obj.meshScale), 1.0))
+            out[viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)] = T
+        return out
+
+    def _arm_poses(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        """Scene path -> pose of every moving object of the commanded arm at ``q``."""
+        poses = self._placements(self._arm_viz, q)
+        poses[TOOL_NODE] = self.arm.fk(q)
+        if self._frames_visible:
+            for name, T in self.arm.frame_poses(q, self.frame_names).items():
+                poses[f"{FRAMES_ROOT}/{name}"] = T
+        return poses
+
+    # -- poses -------------------------------------------------------------------------------
+    def show(self, q: np.ndarray | Sequence[float]) -> np.ndarray:
+        """Show the commanded arm at ``q`` (rad, one value per joint). Returns q checked.
+
+        ``q`` of the wrong length or with NaN raises
+        :class:`~arm5_pin.ConfigurationError` before anything is sent.
+        """
+        q = self.arm.check_q(q, field="q")
+        poses = self._arm_poses(q)
+        with self._talking():
+            for path, T in poses.items():
+                self._vis[path].set_transform(T)
+        self.q = q
+        return q
+
+    def show_planned(self, q: np.ndarray | Sequence[float] | None) -> None:
+        """Show the planned pose ``q`` (rad) as a translucent second arm; ``None`` hides it."""
+        if q is None:
+            with self._talking():
+                self._vis[PLANNED_ROOT].set_property("visible", False)
+            self.q_planned = None
+            return
+        q = self.arm.check_q(q, field="q_planned")
+        poses = self._placements(self._planned_viz, q)
+        with self._talking():
+            for path, T in poses.items():
+                self._vis[path].set_transform(T)
+            self._vis[PLANNED_ROOT].set_property("visible", True)
+        self.q_planned = q
+
+    def set_arm_visible(self, visible: bool) -> None:
+        """Show or hide the commanded arm (its meshes and the tool marker)."""
+        with self._talking():
+            self._vis[ROOT].set_property("visible", bool(visible))
+
+    def show_frames(self, visible: bool = True) -> None:
+        """Draw (or hide) the DH frames ``dh0``..``dh5`` as triads: x red, y green, z blue, 5 cm."""
+        self._frames_visible = bool(visible)
+        with self._talking():
+            if visible:
+                for name, T in self.arm.frame_poses(self.q, self.frame_names).items():
+                    self._vis[f"{FRAMES_ROOT}/{name}"].set_transform(T)
+            self._vis[FRAMES_ROOT].set_property("visible", bool(visible))
+
+    @property
+    def frames_visible(self) -> bool:
+        """Whether the DH frames are drawn."""
+        return self._frames_visible
+
+    def set_target(self, position: Sequence[float] | np.ndarray,
+                   approach: Sequence[float] | np.ndarray | None = None, length: float = 0.06) -> None:
+        """Mark a target: a sphere at ``position`` (m, base_link) and an arrow ``length`` m long
+        that ends at the target along the unit ``approach`` axis (the direction the tool moves
+        in; e.g. ``(0, 0, -1)`` for a top-down grasp). ``approach=None`` draws the point only.
+        """
+        p = _finite_vector(position, "position", 3)
+        with self._talking():
+            self._vis[f"{TARGET_NODE}/point"].set_object(mg.Sphere(0.012),
+                                                         mg.MeshPhongMaterial(color=TARGET_COLOUR))
+            self._vis[f"{TARGET_NODE}/point"].set_transform(_translation(p))
+            node = self._vis[f"{TARGET_NODE}/approach"]
+            if approach is None:
+                node.delete()
+            else:
+                a = _finite_vector(approach, "approach", 3)
+                norm = float(np.linalg.norm(a))
+                if norm < 1e-9:
+                    raise ViewerInputError("approach", f"must be a nonzero vector, got {a.tolist()}")
+                a = a / norm
+                node.set_object(mg.Cylinder(length, 0.003),
+                                mg.MeshPhongMaterial(color=TARGET_COLOUR, opacity=0.8, transparent=True))
+                # meshcat cylinders run along their local y axis, centred at the origin.
+                T = _frame_with_y_axis(a)
+                T[:3, 3] = p - a * (length / 2.0 + 0.012)
+                node.set_transform(T)
+
+    def clear_target(self) -> None:
+        """Remove the target marker."""
+        with self._talking():
+            self._vis[TARGET_NODE].delete()
+
+    def show_path(self, points: np.ndarray | Sequence[Sequence[float]] | None) -> None:
+        """Draw a polyline through ``points`` (m, ``(N, 3)``, base_link); ``None`` removes it."""
+        if points is None:
+            with self._talking():
+                self._vis[PATH_NODE].delete()
+            return
+        P = np.asarray(points, dtype=float)
+        if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 2:
+            raise ViewerInputError("points", f"expected an (N, 3) array with N >= 2, got shape {P.shape}")
+        if not np.all(np.isfinite(P)):
+            raise ViewerInputError("points", "contains NaN or infinite values")
+        with self._talking():
+            self._vis[PATH_NODE].set_object(mg.Line(mg.PointsGeometry(P.T.astype(np.float32)),
+                                                    mg.LineBasicMaterial(color=PATH_COLOUR, linewidth=2)))
+
+    def show_tool_path(self, q_path: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
+        """Draw the path of ``tool0`` through configurations ``(N, nq)`` (rad). Returns the points (m)."""
+        Q = self.arm.check_q(q_path, field="q_path", batched=True)
+        points = self.arm.fk(Q)[..., :3, 3].reshape(-1, 3)
+        self.show_path(points)
+        return points
+
+    # -- animation ---------------------------------------------------------------------------
+    def animate(self, trajectory: TrajectoryLike, fps: float = 30.0, *, play: bool = True,
+                repetitions: int = 1, path: bool = True) -> float:
+        """Play ``trajectory`` in the viewer (and in :meth:`save_html`'s page). Returns its duration (s).
+
+        ``trajectory`` is an object with ``resample(rate_hz)`` (the trajectory module) or a
+        pair ``(times [s] (N,), q [rad] (N, nq))``; it is sampled at ``fps`` Hz and the
+        browser interpolates between samples. The animation runs from t = 0 to the last
+        sample and stays at its last pose; ``path`` also draws the tool's path. Everything
+        is checked before anything is sent.
+        """
+        if not isinstance(repetitions, int) or repetitions < 1:
+            raise ViewerInputError("repetitions", f"expected an integer >= 1, got {repetitions!r}")
+        t, Q = trajectory_samples(self.arm, trajectory, fps)
+        fps = check_fps(fps)
+        anim = meshcat.animation.Animation(default_framerate=fps)
+        for tk, qk in zip(t, Q, strict=True):
+            with anim.at_frame(self._vis, float(tk) * fps) as frame:
+                for node, T in self._arm_poses(qk).items():
+                    frame[node].set_transform(T)
+        if path:
+            self.show_tool_path(Q)
+        self.show(Q[-1])
+        with self._talking():
+            self._vis.set_animation(anim, play=play, repetitions=repetitions)
+        log.info("animation of %d samples, %.3f s at %g Hz", len(t), t[-1], fps)
+        return float(t[-1])
+
+    # -- output ------------------------------------------------------------------------------
+    def static_html(self) -> str:
+        """A self-contained HTML page of the current scene (and its animation); no server needed."""
+        with self._talking():
+            return self._vis.static_html()
+
+    def save_html(self, path: str | Path) -> Path:
+        """Write :meth:`static_html` to ``path``; raises :class:`~arm5_pin.viz.ExportError` if it cannot."""
+        path = Path(path)
+        html = self.static_html()
+        try:
+            path.write_text(html, encoding="utf-8")
+        except OSError as exc:
+            raise ExportError(f"save_html: cannot write {str(path)!r}: {exc.strerror or exc}") from exc
+        return path
+
+    def save_png(self, path: str | Path, width: int = 800, height: int = 600) -> Path:
+        """A screenshot of the current scene (PNG, ``width`` x ``height`` px) by headless chromium."""
+        from .browser import screenshot_html
+
+        return screenshot_html(self.static_html(), path, width=width, height=height)
+
+    def jupyter_cell(self, height: int = 400) -> Any:
+        """The live viewer inline in a notebook cell (an IPython ``HTML`` iframe to :attr:`url`)."""
+        from IPython.display import HTML
+
+        return HTML(self._iframe(height))
+
+    def static_cell(self, height: int = 400) -> Any:
+        """A snapshot of the scene inline in a notebook, independent of the server."""
+        from html import escape
+
+        from IPython.display import HTML
+
+        return HTML(f'<div style="height: {int(height)}px; width: 100%; resize: both; overflow: hidden">'
+                    f'<iframe srcdoc="{escape(self.static_html(), quote=True)}" '
+                    'style="width: 100%; height: 100%; border: none"></iframe></div>')
+
+    def _iframe(self, height: int = 400) -> str:
+        return (f'<div style="height: {int(height)}px; width: 100%; resize: both; overflow: hidden">'
+                f'<iframe src="{self.url}" style="width: 100%; height: 100%; border: none"></iframe></div>')
+
+    def _repr_html_(self) -> str:
+        return self._iframe()
+
+    # -- life cycle --------------------------------------------------------------------------
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` has run."""
+        return self._closed and (self.server is None or not self.server.running)
+
+    def close(self) -> None:
+        """Disconnect, and stop the server if this viewer started it. Safe to call twice."""
+        self._closed = True
+        vis = getattr(self, "_vis", None)
+        if vis is not None:
+            with contextlib.suppress(Exception):
+                vis.window.zmq_socket.close(linger=0)
+        if self.server is not None:
+            self.server.close()
+
+    def __enter__(self) -> ArmViewer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"ArmViewer(url={getattr(self, 'url', None)!r}, closed={self._closed})"
+
+
+def _probe(zmq_url: str, timeout: float) -> None:
+    """Ask the server at ``zmq_url`` for its URL, or raise :class:`ServerError` after ``timeout`` s."""
+    ctx = zmq.Context.instance()
+    sock = ctx.socket(zmq.REQ)
+    sock.setsockopt(zmq.LINGER, 0)
+    sock.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
+    try:
+        sock.connect(zmq_url)
+        sock.send(b"url")
+        sock.recv()
+    except zmq.Again:
+        raise ServerError(f"no meshcat server answers at {zmq_url} (waited {timeout:g} s)") from None
+    finally:
+        sock.close(linger=0)
+
+
+def _finite_vector(v: Sequence[float] | np.ndarray, field: str, n: int) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (n,):
+        raise ViewerInputError(field, f"expected {n} values, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ViewerInputError(field, f"contains NaN or infinite values: {a.tolist()}")
+    return a
+
+
+def _translation(p: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = p
+    return T
+
+
+def _frame_with_y_axis(y: np.ndarray) -> np.ndarray:
+    """A 4x4 rotation whose y axis is the unit vector ``y``."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(y[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    x = np.cross(y, helper)
+    x /= np.linalg.norm(x)
+    z = np.cross(x, y)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2] = x, y, z
+    return T
