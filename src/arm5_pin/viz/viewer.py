@@ -225,6 +225,7 @@ class ArmViewer:
         self._frames_visible = bool(frames)
         self.q: np.ndarray = arm.neutral()
         self.q_planned: np.ndarray | None = None
+        self.target: tuple[np.ndarray, np.ndarray | None] | None = None
 
     @contextlib.contextmanager
     def _talking(self) -> Iterator[None]:
@@ -313,30 +314,36 @@ class ArmViewer:
         in; e.g. ``(0, 0, -1)`` for a top-down grasp). ``approach=None`` draws the point only.
         """
         p = _finite_vector(position, "position", 3)
+        a = None
+        if approach is not None:
+            a = _finite_vector(approach, "approach", 3)
+            norm = float(np.linalg.norm(a))
+            if norm < 1e-9:
+                raise ViewerInputError("approach", f"must be a nonzero vector, got {a.tolist()}")
+            a = a / norm
+        if not (math.isfinite(length) and length > 0.0):
+            raise ViewerInputError("length", f"expected a positive length in m, got {length!r}")
         with self._talking():
             self._vis[f"{TARGET_NODE}/point"].set_object(mg.Sphere(0.012),
                                                          mg.MeshPhongMaterial(color=TARGET_COLOUR))
             self._vis[f"{TARGET_NODE}/point"].set_transform(_translation(p))
             node = self._vis[f"{TARGET_NODE}/approach"]
-            if approach is None:
+            if a is None:
                 node.delete()
             else:
-                a = _finite_vector(approach, "approach", 3)
-                norm = float(np.linalg.norm(a))
-                if norm < 1e-9:
-                    raise ViewerInputError("approach", f"must be a nonzero vector, got {a.tolist()}")
-                a = a / norm
                 node.set_object(mg.Cylinder(length, 0.003),
                                 mg.MeshPhongMaterial(color=TARGET_COLOUR, opacity=0.8, transparent=True))
                 # meshcat cylinders run along their local y axis, centred at the origin.
                 T = _frame_with_y_axis(a)
                 T[:3, 3] = p - a * (length / 2.0 + 0.012)
                 node.set_transform(T)
+        self.target = (p, a)
 
     def clear_target(self) -> None:
         """Remove the target marker."""
         with self._talking():
             self._vis[TARGET_NODE].delete()
+        self.target = None
 
     def show_path(self, points: np.ndarray | Sequence[Sequence[float]] | None) -> None:
         """Draw a polyline through ``points`` (m, ``(N, 3)``, base_link); ``None`` removes it."""

@@ -1,0 +1,167 @@
+"""``arm5 view`` (the live meshcat viewer) and ``arm5 animate`` (a motion as a static HTML page)."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..model import Arm
+from ..viz import ArmViewer, ViewerInputError
+from ._common import add_joint_arguments, add_params_argument, joint_values, load_arm
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("view", help="show the arm in the browser (meshcat on 127.0.0.1) and print its URL")
+    add_joint_arguments(p, optional=True)
+    p.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
+    p.add_argument("--frames", action="store_true", help="draw the DH frames as axis triads")
+    p.add_argument("--png", metavar="FILE", help="also write a screenshot (headless chromium)")
+    p.add_argument("--exit-after", type=float, default=None, metavar="S",
+                   help="stop the viewer after S seconds (default: run until Ctrl-C)")
+    add_params_argument(p)
+    p.set_defaults(func=cmd_view)
+
+    p = sub.add_parser("animate", help="animate a motion: a static HTML page (--out) or the live viewer")
+    p.add_argument("csv", nargs="?", metavar="CSV",
+                   help="trajectory file with header t,joint1..joint5 (s, rad)")
+    p.add_argument("--from", dest="q_from", nargs="+", type=float, metavar="Q",
+                   help="start configuration (rad, or degrees with --deg)")
+    p.add_argument("--to", dest="q_to", nargs="+", type=float, metavar="Q",
+                   help="goal configuration (rad, or degrees with --deg)")
+    p.add_argument("--deg", action="store_true", help="--from/--to are in degrees")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="length of the --from/--to motion (s; default: the slowest joint at its "
+                        "velocity limit, at least 1 s)")
+    p.add_argument("--fps", type=float, default=30.0, help="animation frame rate (Hz, default 30)")
+    p.add_argument("--out", metavar="FILE.html", help="write a self-contained HTML page (no server needed)")
+    p.add_argument("--png", metavar="FILE", help="also write a screenshot of the final pose")
+    p.add_argument("--frames", action="store_true", help="draw the DH frames as axis triads")
+    p.add_argument("--port", type=int, default=None, help="web port of the live viewer")
+    p.add_argument("--exit-after", type=float, default=None, metavar="S",
+                   help="without --out: stop the live viewer after S seconds (default: Ctrl-C)")
+    add_params_argument(p)
+    p.set_defaults(func=cmd_animate)
+
+
+def _wait(seconds: float | None) -> None:
+    if seconds is not None and seconds < 0:
+        raise ValueError(f"--exit-after: must be >= 0 s, got {seconds}")
+    try:
+        if seconds is None:
+            while True:
+                time.sleep(3600)
+        time.sleep(seconds)
+    except KeyboardInterrupt:
+        pass
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    arm = load_arm(args)
+    q = joint_values(args.q, arm, args.deg) if args.q else arm.neutral()
+    if args.exit_after is not None and args.exit_after < 0:
+        raise ValueError(f"--exit-after: must be >= 0 s, got {args.exit_after}")
+    with ArmViewer(arm, q=q, port=args.port, frames=args.frames) as viewer:
+        if args.png:
+            print(f"wrote {viewer.save_png(args.png)}", file=sys.stderr)
+        print(viewer.url, flush=True)
+        print("meshcat viewer running on 127.0.0.1; Ctrl-C stops it", file=sys.stderr, flush=True)
+        _wait(args.exit_after)
+    return 0
+
+
+def read_trajectory_csv(path: str | Path, arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+    """``(times [s] (N,), q [rad] (N, nq))`` from a CSV with header ``t,<joint1>..<jointn>``.
+
+    Extra columns (e.g. velocities) are ignored; joint columns are found by name.
+    """
+    path = Path(path)
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except OSError as exc:
+        raise ViewerInputError("csv", f"cannot read {str(path)!r}: {exc.strerror or exc}") from exc
+    if len(rows) < 2:
+        raise ViewerInputError("csv", f"{path}: expected a header and at least one row")
+    header = [h.strip() for h in rows[0]]
+    wanted = ["t", *arm.joint_names]
+    missing = [w for w in wanted if w not in header]
+    if missing:
+        raise ViewerInputError("csv", f"{path}: missing columns {', '.join(missing)} "
+                               f"(header: {','.join(header)})")
+    cols = [header.index(w) for w in wanted]
+    data = []
+    for lineno, row in enumerate(rows[1:], start=2):
+        if not row:
+            continue
+        try:
+            data.append([float(row[c]) for c in cols])
+        except (ValueError, IndexError):
+            raise ViewerInputError("csv", f"{path}:{lineno}: expected numbers in columns "
+                                   f"{','.join(wanted)}") from None
+    arr = np.array(data, dtype=float)
+    return arr[:, 0], arr[:, 1:]
+
+
+def smooth_step(arm: Arm, q_from: np.ndarray, q_to: np.ndarray, duration: float | None,
+                rate_hz: float = 100.0) -> tuple[np.ndarray, np.ndarray]:
+    """A rest-to-rest motion q(t) = q0 + (q1 - q0) s(t/T), s(u) = 10u^3 - 15u^4 + 6u^5.
+
+    Its peak joint rate is 1.875 |q1 - q0| / T, so the default T keeps every joint within its
+    velocity limit (and is at least 1 s). Returns ``(times [s], q [rad])`` at ``rate_hz``.
+    """
+    dq = q_to - q_from
+    if duration is None:
+        duration = max(1.0, float(np.max(1.875 * np.abs(dq) / arm.velocity_limit)))
+    if not np.isfinite(duration) or duration <= 0.0:
+        raise ViewerInputError("duration", f"expected a positive number of seconds, got {duration}")
+    n = max(2, int(np.ceil(duration * rate_hz)) + 1)
+    t = np.linspace(0.0, duration, n)
+    u = t / duration
+    s = u**3 * (10.0 - 15.0 * u + 6.0 * u**2)
+    return t, q_from + s[:, None] * dq
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    arm = load_arm(args)
+    if args.csv and (args.q_from or args.q_to):
+        raise ValueError("give either a CSV file or --from/--to, not both")
+    if args.csv:
+        if args.duration is not None:
+            raise ValueError("--duration: only for --from/--to (the CSV has its own times)")
+        trajectory = read_trajectory_csv(args.csv, arm)
+        source = args.csv
+    elif args.q_from is not None and args.q_to is not None:
+        q_from = joint_values(args.q_from, arm, args.deg, field="--from")
+        q_to = joint_values(args.q_to, arm, args.deg, field="--to")
+        for name, q in (("--from", q_from), ("--to", q_to)):
+            if not arm.within_limits(q):
+                deg = np.round(np.degrees(q), 3).tolist()
+                raise ValueError(f"{name}: {deg} deg is outside the joint limits")
+        trajectory = smooth_step(arm, q_from, q_to, args.duration)
+        source = "--from/--to"
+    else:
+        raise ValueError("give a CSV file (t,joint1..joint5) or both --from and --to")
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ValueError(f"--out: cannot create the folder {str(out.parent)!r}: "
+                             f"{exc.strerror or exc}") from exc
+    with ArmViewer(arm, port=args.port, frames=args.frames) as viewer:
+        duration = viewer.animate(trajectory, fps=args.fps)
+        print(f"animation of {source}: {duration:.3f} s at {args.fps:g} Hz", file=sys.stderr)
+        if args.png:
+            print(f"wrote {viewer.save_png(args.png)}", file=sys.stderr)
+        if out is not None:
+            print(f"wrote {viewer.save_html(out)}", flush=True)
+            return 0
+        print(viewer.url, flush=True)
+        print("meshcat viewer running on 127.0.0.1; Ctrl-C stops it", file=sys.stderr, flush=True)
+        _wait(args.exit_after)
+    return 0
