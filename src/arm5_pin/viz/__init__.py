@@ -1,6 +1,6 @@
 """meshcat previews of the arm: a live viewer on 127.0.0.1, animations, static HTML, PNGs."""
 
-from .browser import find_chromium, render_png, screenshot_html
+from .browser import browser_args, find_chromium, render_png, screenshot_html
 from .errors import BrowserError, ExportError, PortInUseError, ServerError, ViewerInputError, VizError
 from .process import MeshcatServer
 from .viewer import ArmViewer, trajectory_samples
@@ -14,6 +14,7 @@ __all__ = [
     "ServerError",
     "ViewerInputError",
     "VizError",
+    "browser_args",
     "find_chromium",
     "render_png",
     "screenshot_html",

@@ -79,6 +79,8 @@ def screenshot_html(html: str, path: str | Path, width: int = 800, height: int =
     """
     width, height = _check_size(width, "width"), _check_size(height, "height")
     path = Path(path)
+    if not path.parent.is_dir():
+        raise ExportError(f"cannot write {str(path)!r}: no folder {str(path.parent)!r}")
     exe = find_chromium()
     with tempfile.TemporaryDirectory(prefix="arm5-chromium-") as tmp:
         page = Path(tmp) / "scene.html"
