@@ -172,6 +172,8 @@ def test_bad_trajectory_is_refused_before_anything_is_sent(viewer, arm):
         viewer.animate((t, good), fps=0)
     with pytest.raises(ViewerInputError, match="trajectory"):
         viewer.animate(np.zeros((5, 5)))
+    with pytest.raises(ConfigurationError, match="planned.q"):
+        viewer.animate((t, good), planned=(t, bad))
     with pytest.raises(ViewerInputError, match="approach"):
         viewer.set_target([0.1, 0.0, 0.1], [0.0, 0.0, 0.0])
     with pytest.raises(ViewerInputError, match="points"):
@@ -215,6 +217,12 @@ def test_animate_returns_the_duration_and_ends_at_the_last_pose(viewer):
     duration = viewer.animate(Trajectory(Q, q1, 0.8), fps=25)
     assert duration == pytest.approx(0.8)
     np.testing.assert_allclose(viewer.q, q1)
+    # the planned arm moves alongside; the longer of the two sets the duration
+    duration = viewer.animate(Trajectory(Q, q1, 0.8), fps=25, planned=Trajectory(Q, Q * 0.5, 1.2))
+    assert duration == pytest.approx(1.2)
+    np.testing.assert_allclose(viewer.q_planned, Q * 0.5)
+    viewer.show_planned(None)
+    assert viewer.q_planned is None
 
 
 # -- CLI -----------------------------------------------------------------------------------

@@ -99,13 +99,15 @@ def check_fps(fps: object, field: str = "fps") -> float:
     return value
 
 
-def trajectory_samples(arm: Arm, trajectory: TrajectoryLike, fps: float) -> tuple[np.ndarray, np.ndarray]:
+def trajectory_samples(arm: Arm, trajectory: TrajectoryLike, fps: float,
+                       field: str = "trajectory") -> tuple[np.ndarray, np.ndarray]:
     """Times (s, from 0) and configurations (rad, ``(N, nq)``) of a trajectory at ``fps`` Hz.
 
     ``trajectory`` is an object with ``resample(rate_hz) -> (times, q)`` (the trajectory
     module's classes) or a pair ``(times, q)`` of arrays, which is interpolated linearly
     onto ``0, 1/fps, 2/fps, ...`` with the last time included exactly. Times must be finite
-    and strictly increasing, configurations finite with one column per joint.
+    and strictly increasing, configurations finite with one column per joint; errors name
+    ``field`` (``trajectory.times``, ``trajectory.q``).
     """
     fps = check_fps(fps)
     if isinstance(trajectory, Resampleable):
@@ -115,20 +117,20 @@ def trajectory_samples(arm: Arm, trajectory: TrajectoryLike, fps: float) -> tupl
         times, q = trajectory
         resample = True
     else:
-        raise ViewerInputError("trajectory", "expected an object with resample(rate_hz) or a pair "
+        raise ViewerInputError(field, "expected an object with resample(rate_hz) or a pair "
                                f"(times, q), got {type(trajectory).__name__}")
     t = np.asarray(times, dtype=float)
     if t.ndim != 1 or t.size == 0:
-        raise ViewerInputError("trajectory.times", f"expected a non-empty 1-D array, got shape {t.shape}")
+        raise ViewerInputError(f"{field}.times", f"expected a non-empty 1-D array, got shape {t.shape}")
     if not np.all(np.isfinite(t)):
-        raise ViewerInputError("trajectory.times", "contains NaN or infinite values")
+        raise ViewerInputError(f"{field}.times", "contains NaN or infinite values")
     if t.size > 1 and not np.all(np.diff(t) > 0.0):
-        raise ViewerInputError("trajectory.times", "must be strictly increasing")
+        raise ViewerInputError(f"{field}.times", "must be strictly increasing")
     Q = np.asarray(q, dtype=float)
     if Q.ndim != 2 or Q.shape != (t.size, arm.nq):
-        raise ViewerInputError("trajectory.q", f"expected shape ({t.size}, {arm.nq}) to match the "
+        raise ViewerInputError(f"{field}.q", f"expected shape ({t.size}, {arm.nq}) to match the "
                                f"{t.size} times, got {Q.shape}")
-    arm.check_q(Q, field="trajectory.q", batched=True)
+    arm.check_q(Q, field=f"{field}.q", batched=True)
     t = t - t[0]
     if resample and t.size > 1:
         grid = np.arange(0.0, t[-1], 1.0 / fps)
@@ -368,32 +370,44 @@ class ArmViewer:
         return points
 
     # -- animation ---------------------------------------------------------------------------
-    def animate(self, trajectory: TrajectoryLike, fps: float = 30.0, *, play: bool = True,
-                repetitions: int = 1, path: bool = True) -> float:
+    def animate(self, trajectory: TrajectoryLike, fps: float = 30.0, *, planned: TrajectoryLike | None = None,
+                play: bool = True, repetitions: int = 1, path: bool = True) -> float:
         """Play ``trajectory`` in the viewer (and in :meth:`save_html`'s page). Returns its duration (s).
 
         ``trajectory`` is an object with ``resample(rate_hz)`` (the trajectory module) or a
         pair ``(times [s] (N,), q [rad] (N, nq))``; it is sampled at ``fps`` Hz and the
         browser interpolates between samples. The animation runs from t = 0 to the last
-        sample and stays at its last pose; ``path`` also draws the tool's path. Everything
-        is checked before anything is sent.
+        sample and stays at its last pose; ``path`` also draws the tool's path. ``planned``,
+        a second trajectory of the same kind, moves the translucent planned arm alongside
+        (e.g. the plan against what was commanded after limits). Everything is checked
+        before anything is sent.
         """
         if not isinstance(repetitions, int) or repetitions < 1:
             raise ViewerInputError("repetitions", f"expected an integer >= 1, got {repetitions!r}")
         t, Q = trajectory_samples(self.arm, trajectory, fps)
+        tp, Qp = (None, None)
+        if planned is not None:
+            tp, Qp = trajectory_samples(self.arm, planned, fps, field="planned")
         fps = check_fps(fps)
         anim = meshcat.animation.Animation(default_framerate=fps)
         for tk, qk in zip(t, Q, strict=True):
             with anim.at_frame(self._vis, float(tk) * fps) as frame:
                 for node, T in self._arm_poses(qk).items():
                     frame[node].set_transform(T)
+        if tp is not None and Qp is not None:
+            for tk, qk in zip(tp, Qp, strict=True):
+                with anim.at_frame(self._vis, float(tk) * fps) as frame:
+                    for node, T in self._placements(self._planned_viz, qk).items():
+                        frame[node].set_transform(T)
+            self.show_planned(Qp[-1])
         if path:
             self.show_tool_path(Q)
         self.show(Q[-1])
         with self._talking():
             self._vis.set_animation(anim, play=play, repetitions=repetitions)
-        log.info("animation of %d samples, %.3f s at %g Hz", len(t), t[-1], fps)
-        return float(t[-1])
+        duration = float(max(t[-1], tp[-1] if tp is not None else 0.0))
+        log.info("animation of %d samples, %.3f s at %g Hz", len(t), duration, fps)
+        return duration
 
     # -- output ------------------------------------------------------------------------------
     def static_html(self) -> str:
