@@ -69,9 +69,14 @@ def cmd_view(args: argparse.Namespace) -> int:
         if args.png:
             print(f"wrote {viewer.save_png(args.png)}", file=sys.stderr)
         print(viewer.url, flush=True)
-        print("meshcat viewer running on 127.0.0.1; Ctrl-C stops it", file=sys.stderr, flush=True)
+        _announce(args.exit_after)
         _wait(args.exit_after)
     return 0
+
+
+def _announce(exit_after: float | None) -> None:
+    until = "Ctrl-C stops it" if exit_after is None else f"stops in {exit_after:g} s (or on Ctrl-C)"
+    print(f"meshcat viewer running on 127.0.0.1; {until}", file=sys.stderr, flush=True)
 
 
 def read_trajectory_csv(path: str | Path, arm: Arm) -> tuple[np.ndarray, np.ndarray]:
@@ -162,6 +167,6 @@ def cmd_animate(args: argparse.Namespace) -> int:
             print(f"wrote {viewer.save_html(out)}", flush=True)
             return 0
         print(viewer.url, flush=True)
-        print("meshcat viewer running on 127.0.0.1; Ctrl-C stops it", file=sys.stderr, flush=True)
+        _announce(args.exit_after)
         _wait(args.exit_after)
     return 0

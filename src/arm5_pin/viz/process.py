@@ -84,8 +84,11 @@ class MeshcatServer:
 
         def reader() -> None:
             assert self._proc.stdout is not None
-            for raw in self._proc.stdout:
-                lines.put(raw.decode("utf-8", "replace").strip())
+            try:
+                for raw in self._proc.stdout:
+                    lines.put(raw.decode("utf-8", "replace").strip())
+            except (OSError, ValueError):    # the pipe was closed by close()
+                pass
             lines.put(None)
 
         threading.Thread(target=reader, daemon=True).start()
