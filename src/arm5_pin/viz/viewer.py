@@ -17,7 +17,10 @@ Scene paths (meshcat, under ``/meshcat``):
 ``tool_path``                the tool's path (polyline)
 ==========================  ==============================================================
 
-Units: positions in m, angles in rad, times in s, frame rates in Hz.
+Units: positions in m, angles in rad, times in s, frame rates in Hz. The page draws
+``/meshcat`` (and the floor grid) lowered by 0.15 m so that meshcat's camera, which orbits
+about the page's origin, turns about the middle of the workspace; poses inside ``/meshcat``
+are in base_link coordinates.
 
 Example (starts a server on 127.0.0.1, stops it on exit):
     >>> import numpy as np
@@ -69,8 +72,11 @@ PLANNED_COLOUR = (0.55, 0.75, 1.0, 0.35)
 TOOL_COLOUR = 0x202020
 TARGET_COLOUR = 0xE0109A
 PATH_COLOUR = 0x00A0C0
-#: Camera position in base_link coordinates (m); the camera looks at the origin.
-CAMERA_POSITION = (0.42, -0.5, 0.3)
+#: meshcat's camera orbits about the page's origin: the arm and the floor grid are lowered by
+#: CAMERA_TARGET_HEIGHT so that it orbits about a point of the workspace instead of the base.
+#: The camera starts at CAMERA_OFFSET from that point (m, base_link axes).
+CAMERA_TARGET_HEIGHT = 0.15
+CAMERA_OFFSET = (0.34, -0.42, 0.16)
 MAX_FPS = 240.0
 ZMQ_TIMEOUT_MS = 15000
 
@@ -221,8 +227,11 @@ class ArmViewer:
             for name in self.frame_names:
                 self._vis[f"{FRAMES_ROOT}/{name}"].set_object(mg.triad(0.05))
             self._vis[FRAMES_ROOT].set_property("visible", bool(frames))
+            lowered = _translation(np.array([0.0, 0.0, -CAMERA_TARGET_HEIGHT]))
+            self._vis.set_transform(lowered)                  # /meshcat: everything drawn here
+            self._vis["/Grid"].set_transform(lowered)
             self._vis["/Cameras/default/rotated/<object>"].set_property(
-                "position", _three_position(CAMERA_POSITION))
+                "position", _three_position(CAMERA_OFFSET))
             self._vis["/Axes"].set_property("visible", False)   # dh0 is the base frame
         self._frames_visible = bool(frames)
         self.q: np.ndarray = arm.neutral()
