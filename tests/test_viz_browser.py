@@ -171,6 +171,11 @@ def test_static_page_plays_the_animation_and_ends_at_the_final_pose(arm, page, t
     page.wait_for_function("() => viewer.animator && viewer.animator.duration > 0", timeout=30_000)
     assert page.evaluate("viewer.animator.duration") == pytest.approx(1.6, abs=1e-6)
 
+    # it plays by itself once and stays at the final pose
+    page.wait_for_function("() => viewer.animator.playing === false && viewer.animator.time > 0",
+                           timeout=30_000)
+    np.testing.assert_allclose(tool_position(page), arm.fk(Q1)[:3, 3], atol=1e-5)
+
     def seek(time_s: float) -> np.ndarray:
         page.evaluate("(t) => { viewer.animator.pause(); viewer.animator.seek(t); }", time_s)
         return tool_position(page)
