@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import psutil
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from arm5_pin import ConfigurationError
 from arm5_pin.cli import main as cli_main
@@ -320,3 +322,17 @@ def test_viewer_shows_inline_in_a_notebook(tmp_path):
     html = nb.cells[0].outputs[0]["data"]["text/html"]
     assert '<iframe src="http://127.0.0.1:' in html
     assert gone(int(nb.cells[1].outputs[0]["text"]))
+
+
+@settings(max_examples=40)
+@given(steps=st.lists(st.floats(0.01, 0.7), min_size=1, max_size=8), fps=st.floats(5.0, 120.0),
+       seed=st.integers(0, 2**16))
+def test_trajectory_samples_grid_property(arm, steps, fps, seed):
+    times = np.concatenate([[0.3], 0.3 + np.cumsum(steps)])
+    qs = np.random.default_rng(seed).uniform(arm.lower, arm.upper, (times.size, 5))
+    t, Q_ = trajectory_samples(arm, (times, qs), fps=fps)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(times[-1] - times[0], abs=1e-12)
+    assert np.all(np.diff(t) > 0) and np.all(np.diff(t) <= 1.0 / fps + 1e-12)
+    for j in range(5):
+        np.testing.assert_allclose(Q_[:, j], np.interp(t, times - times[0], qs[:, j]), atol=1e-12)
+    np.testing.assert_allclose(Q_[-1], qs[-1])
