@@ -1,0 +1,81 @@
+"""Trajectory planning in joint space: profiles, synchronised moves, splines, time scalings.
+
+Every trajectory follows one protocol (:class:`Trajectory`): ``duration`` (s), vectorised
+``sample(t)`` -> :class:`Samples` ``(t, q, qd, qdd, qddd)`` (rad, rad/s, rad/s^2, rad/s^3),
+``resample(rate_hz)`` -> ``(times, q)`` at a servo's update rate with the end point
+included, ``to_csv``, ``to_json``, ``metrics()`` and ``plot()``.
+
+Modules:
+
+* :mod:`.profiles` -- :class:`CubicProfile` (the paper's Eqs. 21-34), :class:`QuinticProfile`,
+  :class:`TrapezoidProfile` (LSPB), :class:`SCurveProfile` (seven segments, jerk-limited);
+* :mod:`.sync` -- :func:`plan_move`: synchronised moves within per-joint limits (from an
+  :class:`~arm5_pin.model.Arm` or explicit);
+* :mod:`.spline` -- :class:`CubicSpline`, :class:`QuinticSpline`, :func:`plan_via` through
+  via points; :func:`from_samples` for recorded or Cartesian motions;
+* :mod:`.timescaling` -- :class:`TimeScaling`: s(t) from 0 to 1 for moving along a path;
+* :mod:`.sampling` -- resampling, CSV/JSON export, :class:`Metrics`;
+* :mod:`.plot` -- :func:`plot_trajectory` (matplotlib, imported on first use).
+
+Example:
+    >>> import numpy as np
+    >>> from arm5_pin import Arm
+    >>> from arm5_pin.trajectory import plan_move
+    >>> arm = Arm.default()
+    >>> q0 = np.radians([10.0, 30.0, 0.0, 20.0, 90.0])
+    >>> qf = np.radians([120.0, 90.0, -45.0, 60.0, 90.0])
+    >>> traj = plan_move(q0, qf, profile="scurve", arm=arm)
+    >>> t, q = traj.resample(50.0)            # stream at the servos' 50 Hz
+    >>> bool(np.allclose(q[-1], qf)), bool(t[-1] == traj.duration)
+    (True, True)
+"""
+
+from .base import Samples, Trajectory
+from .errors import TrajectoryError
+from .piecewise import PiecewisePolynomial
+from .plot import plot_trajectory
+from .profiles import (
+    CubicProfile,
+    QuinticProfile,
+    SCurveProfile,
+    TrapezoidProfile,
+    scurve_shape,
+    trapezoid_shape,
+)
+from .sampling import AccelerationJump, Metrics, compute_metrics, resample_times, to_json, write_csv
+from .spline import CubicSpline, QuinticSpline, SampledTrajectory, from_samples, plan_via
+from .sync import JointLimits, joint_limits, minimum_duration, plan_move
+from .timescaling import JERK_PER_ACCELERATION, PROFILES, ScalarSamples, TimeScaling
+
+__all__ = [
+    "JERK_PER_ACCELERATION",
+    "PROFILES",
+    "AccelerationJump",
+    "CubicProfile",
+    "CubicSpline",
+    "JointLimits",
+    "Metrics",
+    "PiecewisePolynomial",
+    "QuinticProfile",
+    "QuinticSpline",
+    "SCurveProfile",
+    "SampledTrajectory",
+    "Samples",
+    "ScalarSamples",
+    "TimeScaling",
+    "TrajectoryError",
+    "Trajectory",
+    "TrapezoidProfile",
+    "compute_metrics",
+    "from_samples",
+    "joint_limits",
+    "minimum_duration",
+    "plan_move",
+    "plan_via",
+    "plot_trajectory",
+    "resample_times",
+    "scurve_shape",
+    "to_json",
+    "trapezoid_shape",
+    "write_csv",
+]

@@ -1,0 +1,92 @@
+"""The trajectory planner's exception and the input checks every planner shares.
+
+Every check raises :class:`TrajectoryError`, a :class:`ValueError` (and an
+:class:`~arm5_pin.exceptions.Arm5Error`) whose message starts with the name of the bad field.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..exceptions import Arm5Error
+
+
+class TrajectoryError(Arm5Error, ValueError):
+    """A trajectory cannot be planned from the given input.
+
+    Attributes:
+        field: Name of the offending argument, e.g. ``duration`` or ``velocity_limit``.
+    """
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        super().__init__(f"{field}: {message}")
+
+
+def check_duration(value: object, field: str = "duration") -> float:
+    """``value`` as a finite float > 0 (s)."""
+    try:
+        T = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise TrajectoryError(field, f"expected a number of seconds, got {value!r}") from exc
+    if not math.isfinite(T) or T <= 0.0:
+        raise TrajectoryError(field, f"must be finite and > 0 s, got {T}")
+    return T
+
+
+def check_vector(value: object, field: str, n: int | None = None) -> np.ndarray:
+    """``value`` as a finite 1-D float array (of length ``n`` when given)."""
+    try:
+        x = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TrajectoryError(field, f"expected numbers, got {value!r}") from exc
+    if x.ndim == 0:
+        x = x.reshape(1)
+    if x.ndim != 1:
+        raise TrajectoryError(field, f"expected a 1-D sequence, got shape {x.shape}")
+    if n is not None and x.shape[0] != n:
+        raise TrajectoryError(field, f"expected {n} values (one per joint), got {x.shape[0]}")
+    bad = ~np.isfinite(x)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise TrajectoryError(field, f"entry {k} is {x[k]}; values must be finite")
+    return x
+
+
+def check_optional_vector(value: object, field: str, n: int) -> np.ndarray:
+    """Like :func:`check_vector`, but ``None`` gives zeros and a scalar is broadcast to ``n``."""
+    if value is None:
+        return np.zeros(n)
+    if np.ndim(value) == 0:
+        return np.full(n, check_vector(value, field, 1)[0])
+    return check_vector(value, field, n)
+
+
+def check_positive(value: object, field: str, n: int) -> np.ndarray:
+    """A limit: a scalar (broadcast) or ``n`` values, each finite and > 0."""
+    x = np.full(n, check_vector(value, field, 1)[0]) if np.ndim(value) == 0 else check_vector(value, field, n)
+    if (x <= 0.0).any():
+        k = int(np.flatnonzero(x <= 0.0)[0])
+        raise TrajectoryError(field, f"entry {k} is {x[k]}; limits must be > 0")
+    return x
+
+
+def check_rate(rate_hz: object, field: str = "rate_hz") -> float:
+    """A sample rate: finite and > 0 (Hz)."""
+    return check_duration(rate_hz, field)
+
+
+def check_within(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, field: str, tol: float = 1e-12) -> None:
+    """Raise unless every row of ``q`` (rad) lies within ``[lower, upper]`` widened by ``tol``."""
+    q2 = np.atleast_2d(q)
+    bad = (q2 < lower - tol) | (q2 > upper + tol)
+    if bad.any():
+        row, j = (int(v) for v in np.argwhere(bad)[0])
+        where = f"row {row}, " if q.ndim == 2 else ""
+        raise TrajectoryError(
+            field,
+            f"{where}joint {j + 1} = {q2[row, j]:.6g} rad is outside the joint limits "
+            f"[{lower[j]:.6g}, {upper[j]:.6g}] rad",
+        )

@@ -1,0 +1,187 @@
+"""Piecewise polynomials in time: the representation behind every trajectory of this package.
+
+Joint ``j`` on segment ``k`` (``breaks[j, k] <= t <= breaks[j, k+1]``) follows
+
+    q_j(t) = sum_i coeffs[j, k, i] * (t - breaks[j, k])**i
+
+with ascending powers of the local time. The breaks are either shared by all joints
+(``(m+1,)``: splines, single polynomials) or given per joint (``(n, m+1)``: the trapezoid and
+S-curve, whose switching times differ from joint to joint). Segments may have zero length
+(a trapezoid is a seven-segment S-curve whose jerk segments have length zero); they are
+skipped when sampling. Evaluation is vectorised over times and joints (Horner's scheme for
+the polynomial and its first three derivatives at once).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Samples, Trajectory
+from .errors import TrajectoryError
+from .sampling import AccelerationJump
+
+
+class PiecewisePolynomial(Trajectory):
+    """A joint trajectory made of polynomial segments (see the module docstring).
+
+    Args:
+        breaks: ``(m+1,)`` shared or ``(n, m+1)`` per-joint segment boundaries (s),
+            non-decreasing, starting at 0 and ending at the same duration for every joint.
+        coeffs: ``(n, m, k+1)`` coefficients in ascending powers of the local time
+            (rad/s^i for the power i).
+    """
+
+    def __init__(self, breaks: np.ndarray, coeffs: np.ndarray) -> None:
+        breaks = np.asarray(breaks, dtype=np.float64)
+        coeffs = np.asarray(coeffs, dtype=np.float64)
+        if coeffs.ndim != 3:
+            raise TrajectoryError(
+                "coeffs", f"expected shape (n_joints, segments, degree+1), got {coeffs.shape}"
+            )
+        n, m, k1 = coeffs.shape
+        if breaks.shape not in ((m + 1,), (n, m + 1)):
+            raise TrajectoryError(
+                "breaks", f"expected shape ({m + 1},) or ({n}, {m + 1}), got {breaks.shape}"
+            )
+        if not np.isfinite(breaks).all() or not np.isfinite(coeffs).all():
+            raise TrajectoryError("coeffs", "breaks and coefficients must be finite")
+        if (np.diff(breaks, axis=-1) < 0).any():
+            raise TrajectoryError("breaks", "must be non-decreasing")
+        if k1 < 4:  # pad so that the jerk is always defined
+            coeffs = np.concatenate([coeffs, np.zeros((n, m, 4 - k1))], axis=2)
+            k1 = 4
+        self._shared = breaks.ndim == 1
+        b2 = np.broadcast_to(breaks, (n, m + 1))
+        T = float(b2[:, -1].max())
+        if T <= 0.0 or abs(b2[:, 0]).max() > 0.0 or (T - b2[:, -1]).max() > 1e-12 * max(1.0, T):
+            raise TrajectoryError(
+                "breaks", "every joint must start at t = 0 and end at the same duration > 0"
+            )
+        self._breaks = breaks
+        self._coeffs = coeffs
+        self._duration = T
+        self._n = n
+        self._m = m
+        positive = np.diff(b2, axis=1) > 0.0
+        # last and first segments of positive length, per joint (a joint at rest may have none)
+        self._last = np.where(positive.any(axis=1), m - 1 - np.argmax(positive[:, ::-1], axis=1), m - 1)
+        self._first = np.where(positive.any(axis=1), np.argmax(positive, axis=1), 0)
+        if self._shared:
+            self._last_shared = int(self._last[0])
+            self._first_shared = int(self._first[0])
+            self._c_mkn = np.ascontiguousarray(coeffs.transpose(1, 2, 0))  # (m, K, n)
+        else:
+            self._c_flat = np.ascontiguousarray(coeffs.reshape(n * m, k1))  # (n*m, K)
+
+    # -- protocol -------------------------------------------------------------------------
+    @property
+    def duration(self) -> float:
+        return self._duration
+
+    @property
+    def n_joints(self) -> int:
+        return self._n
+
+    @property
+    def breaks(self) -> np.ndarray:
+        """Segment boundaries (s): ``(m+1,)`` shared or ``(n, m+1)`` per joint (read-only view)."""
+        v = self._breaks.view()
+        v.flags.writeable = False
+        return v
+
+    @property
+    def coeffs(self) -> np.ndarray:
+        """Coefficients ``(n, m, k+1)`` in ascending powers of the local time (read-only view)."""
+        v = self._coeffs.view()
+        v.flags.writeable = False
+        return v
+
+    def breakpoints(self) -> np.ndarray:
+        return np.unique(np.concatenate([np.ravel(self._breaks), [0.0, self._duration]]))
+
+    def sample(self, t: float | np.ndarray) -> Samples:
+        t_arr = np.asarray(t, dtype=np.float64)
+        scalar = t_arr.ndim == 0
+        tt = np.clip(t_arr.reshape(-1), 0.0, self._duration)
+        q, qd, qdd, qddd = self._evaluate(tt, right=True)
+        if scalar:
+            return Samples(t_arr, q[0], qd[0], qdd[0], qddd[0])
+        shape = t_arr.shape + (self._n,)
+        return Samples(t_arr, q.reshape(shape), qd.reshape(shape), qdd.reshape(shape), qddd.reshape(shape))
+
+    def sample_one_sided(self, t: float | np.ndarray, side: str) -> Samples:
+        """Like :meth:`sample`, but the limit from the ``"left"`` or the ``"right"`` at every time."""
+        if side not in ("left", "right"):
+            raise TrajectoryError("side", f"expected 'left' or 'right', got {side!r}")
+        t_arr = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        tt = np.clip(t_arr, 0.0, self._duration)
+        q, qd, qdd, qddd = self._evaluate(tt, right=side == "right")
+        return Samples(t_arr, q, qd, qdd, qddd)
+
+    # -- evaluation -----------------------------------------------------------------------
+    def _evaluate(self, tt: np.ndarray, right: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        side = "right" if right else "left"
+        if self._shared:
+            b = self._breaks
+            idx = np.searchsorted(b, tt, side) - 1
+            if right:
+                np.minimum(idx, self._last_shared, out=idx)
+            else:
+                np.maximum(idx, self._first_shared, out=idx)
+            tau = (tt - b[idx])[:, None]
+            C = self._c_mkn[idx]  # (N, K, n)
+            K = C.shape[1]
+            p = C[:, K - 1, :]
+            d1 = np.zeros_like(p)
+            d2 = np.zeros_like(p)
+            d3 = np.zeros_like(p)
+            for i in range(K - 2, -1, -1):
+                d3 = d3 * tau + d2
+                d2 = d2 * tau + d1
+                d1 = d1 * tau + p
+                p = p * tau + C[:, i, :]
+        else:
+            n, m = self._n, self._m
+            N = tt.shape[0]
+            idx = np.empty((N, n), dtype=np.intp)
+            start = np.empty((N, n))
+            for j in range(n):
+                bj = self._breaks[j]
+                ij = np.searchsorted(bj, tt, side) - 1
+                if right:
+                    np.minimum(ij, self._last[j], out=ij)
+                else:
+                    np.maximum(ij, self._first[j], out=ij)
+                idx[:, j] = ij + j * m
+                start[:, j] = bj[ij]
+            tau = tt[:, None] - start
+            C = self._c_flat[idx]  # (N, n, K)
+            K = C.shape[2]
+            p = C[..., K - 1]
+            d1 = np.zeros_like(p)
+            d2 = np.zeros_like(p)
+            d3 = np.zeros_like(p)
+            for i in range(K - 2, -1, -1):
+                d3 = d3 * tau + d2
+                d2 = d2 * tau + d1
+                d1 = d1 * tau + p
+                p = p * tau + C[..., i]
+        return p, d1, 2.0 * d2, 6.0 * d3
+
+    # -- analysis -------------------------------------------------------------------------
+    def acceleration_jumps(self, tol: float = 1e-9) -> list[AccelerationJump]:
+        """Every step in a joint's acceleration larger than ``tol`` (rad/s^2), in time order.
+
+        Includes the start (from rest: 0 -> a(0+)) and the end (a(T-) -> 0).
+        """
+        tb = self.breakpoints()
+        left = self.sample_one_sided(tb, "left").qdd
+        right = self.sample_one_sided(tb, "right").qdd
+        left[0] = 0.0
+        right[-1] = 0.0
+        jump = right - left
+        out = [
+            AccelerationJump(float(tb[i]), int(j), float(jump[i, j]))
+            for i, j in zip(*np.nonzero(np.abs(jump) > tol), strict=True)
+        ]
+        return sorted(out)

@@ -1,0 +1,226 @@
+"""Resampling at a servo rate, export (CSV, JSON) and metrics of any trajectory.
+
+These functions take any object that follows the trajectory protocol (``duration``,
+``n_joints``, ``sample(t)``); :class:`~arm5_pin.trajectory.base.Trajectory` exposes them as
+methods.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .errors import TrajectoryError, check_positive, check_rate
+
+
+class AccelerationJump(NamedTuple):
+    """A step in one joint's acceleration at time ``t`` (s): ``size`` = a(t+) - a(t-) (rad/s^2).
+
+    ``joint`` counts from 0. At ``t = 0`` the acceleration before is taken as 0 (the arm held
+    still before the motion), at ``t = duration`` the acceleration after is 0.
+    """
+
+    t: float
+    joint: int
+    size: float
+
+
+def resample_times(duration: float, rate_hz: float) -> np.ndarray:
+    """``0, 1/rate_hz, 2/rate_hz, ...`` (s) up to ``duration``, which is always the last entry.
+
+    A grid point closer than 1e-9 periods to ``duration`` is replaced by ``duration`` itself.
+    """
+    rate = check_rate(rate_hz)
+    dt = 1.0 / rate
+    n = int(math.floor(duration * rate + 1e-9))
+    t = np.arange(n + 1) * dt
+    if duration - t[-1] > 1e-9 * dt:
+        t = np.append(t, duration)
+    else:
+        t[-1] = duration
+    return t
+
+
+def _names(traj: Any, joint_names: Sequence[str] | None) -> list[str]:
+    if joint_names is None:
+        return [f"joint{i + 1}" for i in range(traj.n_joints)]
+    names = [str(n) for n in joint_names]
+    if len(names) != traj.n_joints:
+        raise TrajectoryError("joint_names", f"expected {traj.n_joints} names, got {len(names)}")
+    return names
+
+
+def write_csv(
+    traj: Any,
+    path: str | Path,
+    rate_hz: float = 50.0,
+    joint_names: Sequence[str] | None = None,
+    derivatives: bool = False,
+) -> Path:
+    """Write ``traj`` sampled at ``rate_hz`` (Hz) to ``path``: header ``t,joint1,...`` (s, rad).
+
+    With ``derivatives``, the columns ``<name>_qd`` (rad/s) and ``<name>_qdd`` (rad/s^2) follow.
+    Numbers are written with 17 significant digits (exact round trip of a float64).
+    """
+    names = _names(traj, joint_names)
+    t = resample_times(traj.duration, rate_hz)
+    s = traj.sample(t)
+    header = ["t", *names]
+    cols = [t[:, None], s.q]
+    if derivatives:
+        header += [f"{n}_qd" for n in names] + [f"{n}_qdd" for n in names]
+        cols += [s.qd, s.qdd]
+    data = np.hstack(cols)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows([[f"{x:.17g}" for x in row] for row in data])
+    return path
+
+
+def to_json(
+    traj: Any, path: str | Path | None = None, rate_hz: float = 50.0, joint_names: Sequence[str] | None = None
+) -> dict[str, Any]:
+    """``traj`` sampled at ``rate_hz`` as a JSON-ready dict; written to ``path`` when given."""
+    names = _names(traj, joint_names)
+    t = resample_times(traj.duration, rate_hz)
+    q = traj.sample(t).q
+    out = {
+        "units": {"t": "s", "q": "rad"},
+        "rate_hz": float(rate_hz),
+        "duration_s": float(traj.duration),
+        "joint_names": names,
+        "t": t.tolist(),
+        "q": q.tolist(),
+    }
+    if path is not None:
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(out), encoding="utf-8")
+    return out
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Peaks and acceleration jumps of a trajectory, per joint.
+
+    Attributes:
+        duration: Length of the motion (s).
+        peak_velocity: max |qd| per joint (rad/s), ``(n,)``.
+        peak_acceleration: max |qdd| per joint (rad/s^2).
+        peak_jerk: max |qddd| per joint (rad/s^3) away from the acceleration jumps (where the
+            jerk is an impulse; see ``acceleration_jumps``).
+        start_acceleration_jump: a(0+) - 0 per joint (rad/s^2): the step when a motion starts
+            from rest. The paper's cubic gives 6 (qf - q0) / tf^2 here.
+        end_acceleration_jump: 0 - a(T-) per joint (rad/s^2).
+        max_acceleration_jump: largest |step| in each joint's acceleration, the start and end
+            included (rad/s^2); 0 for a C2 motion that starts and ends at rest.
+        acceleration_jumps: every step larger than 1e-9 rad/s^2, as ``(t, joint, size)``.
+    """
+
+    duration: float
+    peak_velocity: np.ndarray
+    peak_acceleration: np.ndarray
+    peak_jerk: np.ndarray
+    start_acceleration_jump: np.ndarray
+    end_acceleration_jump: np.ndarray
+    max_acceleration_jump: np.ndarray
+    acceleration_jumps: list = field(default_factory=list)
+
+    def within(
+        self,
+        velocity_limit: object = None,
+        acceleration_limit: object = None,
+        jerk_limit: object = None,
+        rtol: float = 1e-9,
+    ) -> bool:
+        """Whether every peak is within its limit (rad/s, rad/s^2, rad/s^3; ``None``: not checked)."""
+        n = self.peak_velocity.shape[0]
+        ok = True
+        for peak, lim, name in (
+            (self.peak_velocity, velocity_limit, "velocity_limit"),
+            (self.peak_acceleration, acceleration_limit, "acceleration_limit"),
+            (self.peak_jerk, jerk_limit, "jerk_limit"),
+        ):
+            if lim is not None:
+                ok &= bool((peak <= check_positive(lim, name, n) * (1.0 + rtol)).all())
+        return ok
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dict with units in the keys."""
+        return {
+            "duration_s": self.duration,
+            "peak_velocity_rad_s": self.peak_velocity.tolist(),
+            "peak_acceleration_rad_s2": self.peak_acceleration.tolist(),
+            "peak_jerk_rad_s3": self.peak_jerk.tolist(),
+            "start_acceleration_jump_rad_s2": self.start_acceleration_jump.tolist(),
+            "end_acceleration_jump_rad_s2": self.end_acceleration_jump.tolist(),
+            "max_acceleration_jump_rad_s2": self.max_acceleration_jump.tolist(),
+            "acceleration_jumps": [
+                {"t_s": j.t, "joint": j.joint + 1, "size_rad_s2": j.size} for j in self.acceleration_jumps
+            ],
+        }
+
+
+def metric_times(traj: Any, samples_per_segment: int = 256) -> np.ndarray:
+    """Dense sample times (s): ``samples_per_segment`` per interval between breakpoints."""
+    tb = np.asarray(traj.breakpoints(), dtype=np.float64)
+    tb = tb[(tb >= 0.0) & (tb <= traj.duration)]
+    tb = np.unique(np.concatenate([tb, [0.0, traj.duration]]))
+    u = np.linspace(0.0, 1.0, int(samples_per_segment) + 1)
+    t = (tb[:-1, None] + np.diff(tb)[:, None] * u[None, :]).ravel()
+    return t
+
+
+def compute_metrics(traj: Any, samples_per_segment: int = 256) -> Metrics:
+    """:class:`Metrics` of ``traj``.
+
+    Peaks come from dense samples (``samples_per_segment`` per interval between breakpoints,
+    both one-sided limits at every breakpoint when the trajectory offers them). The jumps are
+    exact for piecewise polynomials (their one-sided limits at the breakpoints); for other
+    trajectories only the start and end steps are reported.
+    """
+    t = metric_times(traj, samples_per_segment)
+    s = traj.sample(t)
+    qd, qdd, qddd = np.abs(s.qd), np.abs(s.qdd), np.abs(s.qddd)
+    n = traj.n_joints
+    if hasattr(traj, "acceleration_jumps"):
+        tb = traj.breakpoints()
+        left = traj.sample_one_sided(tb, "left")
+        right = traj.sample_one_sided(tb, "right")
+        qd = np.vstack([qd, np.abs(left.qd), np.abs(right.qd)])
+        qdd = np.vstack([qdd, np.abs(left.qdd), np.abs(right.qdd)])
+        qddd = np.vstack([qddd, np.abs(left.qddd), np.abs(right.qddd)])
+        jumps = traj.acceleration_jumps()
+        start = right.qdd[0].copy()
+        end = -left.qdd[-1]
+        biggest = np.zeros(n)
+        for j in jumps:
+            biggest[j.joint] = max(biggest[j.joint], abs(j.size))
+    else:
+        start = traj.sample(0.0).qdd
+        end = -traj.sample(traj.duration).qdd
+        jumps = [AccelerationJump(0.0, j, float(start[j])) for j in range(n) if abs(start[j]) > 1e-9]
+        jumps += [
+            AccelerationJump(float(traj.duration), j, float(end[j])) for j in range(n) if abs(end[j]) > 1e-9
+        ]
+        biggest = np.maximum(np.abs(start), np.abs(end))
+    return Metrics(
+        duration=float(traj.duration),
+        peak_velocity=qd.max(axis=0),
+        peak_acceleration=qdd.max(axis=0),
+        peak_jerk=qddd.max(axis=0),
+        start_acceleration_jump=start,
+        end_acceleration_jump=end,
+        max_acceleration_jump=biggest,
+        acceleration_jumps=list(jumps),
+    )

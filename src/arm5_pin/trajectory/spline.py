@@ -1,0 +1,328 @@
+"""Smooth motions through via points, and trajectories from given samples.
+
+* :class:`CubicSpline`: the C2 cubic spline through the waypoints at given times, clamped to
+  given start/end velocities (default rest). Continuous velocity and acceleration; the
+  acceleration jumps from/to 0 at the ends, as the paper's cubic does.
+* :class:`QuinticSpline`: quintic Hermite segments through the same knots with the cubic
+  spline's knot velocities and accelerations, except at the two ends, where the acceleration
+  is given (default 0). C2 everywhere and, rest to rest, no acceleration jump at all: the
+  interior segments coincide with the cubic spline's, the end segments blend into rest.
+* :func:`plan_via`: either spline with the knot times given, or derived from limits.
+* :class:`SampledTrajectory` / :func:`from_samples`: any sampled motion (recorded, or a
+  Cartesian path solved by IK at given times) as a trajectory: cubic Hermite interpolation
+  of the samples (C1), with the given velocities or velocities estimated by central
+  differences.
+
+Knot velocities of the cubic spline: with h_i = t_{i+1} - t_i and D_i = q_{i+1} - q_i,
+continuity of the acceleration at every interior knot gives the tridiagonal system
+
+    h_i v_{i-1} + 2 (h_{i-1} + h_i) v_i + h_{i-1} v_{i+1} = 3 (h_i D_{i-1}/h_{i-1} + h_{i-1} D_i/h_i),
+
+solved per joint (Thomas algorithm; the matrix is strictly diagonally dominant).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from .errors import TrajectoryError, check_optional_vector, check_within
+from .piecewise import PiecewisePolynomial
+from .profiles import trapezoid_shape
+from .sampling import metric_times
+from .sync import joint_limits
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..model import Arm
+
+SplineKind = Literal["cubic", "quintic"]
+
+
+def check_waypoints(
+    waypoints: object, field: str = "waypoints", n: int | None = None, min_rows: int = 2
+) -> np.ndarray:
+    """``(K, n)`` finite float array with K >= ``min_rows``."""
+    try:
+        W = np.array(waypoints, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TrajectoryError(field, f"expected a (K, n_joints) array of numbers: {exc}") from exc
+    if W.ndim != 2:
+        raise TrajectoryError(field, f"expected shape (K, n_joints), got {W.shape}")
+    if W.shape[0] < min_rows:
+        raise TrajectoryError(field, f"need at least {min_rows} rows, got {W.shape[0]}")
+    if n is not None and W.shape[1] != n:
+        raise TrajectoryError(field, f"expected {n} joints per row, got {W.shape[1]}")
+    if not np.isfinite(W).all():
+        r, c = (int(x) for x in np.argwhere(~np.isfinite(W))[0])
+        raise TrajectoryError(field, f"row {r}, joint {c + 1} is {W[r, c]}; values must be finite")
+    return W
+
+
+def check_times(times: object, k: int, field: str = "times") -> np.ndarray:
+    """``(k,)`` finite, strictly increasing times (s), shifted to start at 0."""
+    try:
+        t = np.array(times, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TrajectoryError(field, f"expected numbers: {exc}") from exc
+    if t.ndim != 1 or t.shape[0] != k:
+        raise TrajectoryError(field, f"expected {k} times (one per waypoint), got shape {t.shape}")
+    if not np.isfinite(t).all():
+        raise TrajectoryError(field, "times must be finite")
+    dt = np.diff(t)
+    if (dt <= 0.0).any():
+        i = int(np.flatnonzero(dt <= 0.0)[0])
+        raise TrajectoryError(
+            field, f"must increase strictly; times[{i}] = {t[i]} >= times[{i + 1}] = {t[i + 1]}"
+        )
+    return t - t[0]
+
+
+def _cubic_knot_velocities(t: np.ndarray, W: np.ndarray, v0: np.ndarray, vf: np.ndarray) -> np.ndarray:
+    """Knot velocities ``(K, n)`` (rad/s) of the C2 cubic spline clamped to v0, vf."""
+    K, n = W.shape
+    V = np.empty((K, n))
+    V[0], V[-1] = v0, vf
+    if K == 2:
+        return V
+    h = np.diff(t)
+    D = np.diff(W, axis=0)
+    m = K - 2  # unknowns v_1..v_{K-2}
+    lower = h[1:]  # coefficient of v_{i-1}, i = 1..K-2
+    diag = 2.0 * (h[:-1] + h[1:])
+    upper = h[:-1]  # coefficient of v_{i+1}
+    rhs = 3.0 * (h[1:, None] * D[:-1] / h[:-1, None] + h[:-1, None] * D[1:] / h[1:, None])
+    rhs[0] -= lower[0] * v0
+    rhs[-1] -= upper[-1] * vf
+    cp = np.empty(m)
+    dp = np.empty((m, n))
+    cp[0] = upper[0] / diag[0]
+    dp[0] = rhs[0] / diag[0]
+    for i in range(1, m):
+        den = diag[i] - lower[i] * cp[i - 1]
+        cp[i] = upper[i] / den
+        dp[i] = (rhs[i] - lower[i] * dp[i - 1]) / den
+    x = np.empty((m, n))
+    x[-1] = dp[-1]
+    for i in range(m - 2, -1, -1):
+        x[i] = dp[i] - cp[i] * x[i + 1]
+    V[1:-1] = x
+    return V
+
+
+def _hermite3(t: np.ndarray, W: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """Cubic Hermite coefficients ``(n, K-1, 4)`` from knot positions and velocities."""
+    h = np.diff(t)[:, None]
+    D = np.diff(W, axis=0)
+    v0, v1 = V[:-1], V[1:]
+    c = np.stack([W[:-1], v0, (3.0 * D / h - 2.0 * v0 - v1) / h, (-2.0 * D / h + v0 + v1) / h**2], axis=-1)
+    return np.ascontiguousarray(c.transpose(1, 0, 2))
+
+
+def _hermite5(t: np.ndarray, W: np.ndarray, V: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """Quintic Hermite coefficients ``(n, K-1, 6)`` from knot positions, velocities, accelerations."""
+    T = np.diff(t)[:, None]
+    D = np.diff(W, axis=0)
+    v0, vf, a0, af = V[:-1], V[1:], A[:-1], A[1:]
+    c = np.stack(
+        [
+            W[:-1],
+            v0,
+            0.5 * a0,
+            (20.0 * D - (8.0 * vf + 12.0 * v0) * T - (3.0 * a0 - af) * T**2) / (2.0 * T**3),
+            (-30.0 * D + (14.0 * vf + 16.0 * v0) * T + (3.0 * a0 - 2.0 * af) * T**2) / (2.0 * T**4),
+            (12.0 * D - 6.0 * (vf + v0) * T + (af - a0) * T**2) / (2.0 * T**5),
+        ],
+        axis=-1,
+    )
+    return np.ascontiguousarray(c.transpose(1, 0, 2))
+
+
+class CubicSpline(PiecewisePolynomial):
+    """C2 cubic spline through ``waypoints`` (rad) at ``times`` (s), clamped to v0, vf (rad/s).
+
+    Args:
+        times: ``(K,)`` strictly increasing (s); shifted so that the motion starts at 0.
+        waypoints: ``(K, n)`` configurations (rad).
+        v0, vf: Start and end velocities (rad/s): ``None`` (rest), scalar or ``(n,)``.
+    """
+
+    def __init__(self, times: object, waypoints: object, v0: object = None, vf: object = None) -> None:
+        W = check_waypoints(waypoints)
+        t = check_times(times, W.shape[0])
+        n = W.shape[1]
+        V = _cubic_knot_velocities(
+            t, W, check_optional_vector(v0, "v0", n), check_optional_vector(vf, "vf", n)
+        )
+        super().__init__(t, _hermite3(t, W, V))
+        self.times, self.waypoints, self.knot_velocities = t, W, V
+
+
+class QuinticSpline(PiecewisePolynomial):
+    """C2 quintic spline through ``waypoints`` at ``times``, at rest (or a0/af) at the ends.
+
+    Knot velocities and interior knot accelerations are the C2 cubic spline's; the end
+    accelerations are ``a0``, ``af`` (default 0), so a rest-to-rest motion has no
+    acceleration jump.
+
+    Args:
+        times: ``(K,)`` strictly increasing (s).
+        waypoints: ``(K, n)`` configurations (rad).
+        v0, vf: End velocities (rad/s); a0, af: end accelerations (rad/s^2); ``None`` is 0.
+    """
+
+    def __init__(
+        self,
+        times: object,
+        waypoints: object,
+        v0: object = None,
+        vf: object = None,
+        a0: object = None,
+        af: object = None,
+    ) -> None:
+        W = check_waypoints(waypoints)
+        t = check_times(times, W.shape[0])
+        n = W.shape[1]
+        V = _cubic_knot_velocities(
+            t, W, check_optional_vector(v0, "v0", n), check_optional_vector(vf, "vf", n)
+        )
+        c3 = _hermite3(t, W, V)  # accelerations of the cubic spline at the knots
+        A = np.empty_like(W)
+        A[:-1] = 2.0 * c3[:, :, 2].T
+        A[-1] = check_optional_vector(af, "af", n)
+        A[0] = check_optional_vector(a0, "a0", n)
+        super().__init__(t, _hermite5(t, W, V, A))
+        self.times, self.waypoints, self.knot_velocities, self.knot_accelerations = t, W, V, A
+
+
+class SampledTrajectory(PiecewisePolynomial):
+    """A trajectory through given samples: cubic Hermite interpolation (C1).
+
+    Args:
+        times: ``(N,)`` strictly increasing (s), N >= 2; shifted to start at 0 (the original
+            start is kept in ``start_time``).
+        q: ``(N, n)`` positions (rad).
+        qd: ``(N, n)`` velocities (rad/s), or ``None`` to estimate them by central differences
+            (second order inside, one-sided at the ends).
+    """
+
+    def __init__(self, times: object, q: object, qd: object = None) -> None:
+        Q = check_waypoints(q, "q")
+        t_raw = np.asarray(times, dtype=np.float64)
+        t = check_times(times, Q.shape[0])
+        if qd is None:
+            V = np.gradient(Q, t, axis=0, edge_order=2 if Q.shape[0] > 2 else 1)
+        else:
+            V = check_waypoints(qd, "qd", Q.shape[1])
+            if V.shape[0] != Q.shape[0]:
+                raise TrajectoryError("qd", f"expected {Q.shape[0]} rows (one per sample), got {V.shape[0]}")
+        super().__init__(t, _hermite3(t, Q, V))
+        self.start_time = float(t_raw[0])
+        self.times, self.samples_q, self.samples_qd = t, Q, V
+
+
+def from_samples(times: object, q: object, qd: object = None) -> SampledTrajectory:
+    """A :class:`SampledTrajectory` through ``(times (N,), q (N, n))`` (s, rad)."""
+    return SampledTrajectory(times, q, qd)
+
+
+def _spline(kind: SplineKind, t: np.ndarray, W: np.ndarray) -> PiecewisePolynomial:
+    return CubicSpline(t, W) if kind == "cubic" else QuinticSpline(t, W)
+
+
+def plan_via(
+    waypoints: object,
+    times: object = None,
+    kind: SplineKind = "cubic",
+    arm: Arm | None = None,
+    velocity_limit: object = None,
+    acceleration_limit: object = None,
+    jerk_limit: object = None,
+) -> PiecewisePolynomial:
+    """A rest-to-rest spline through ``waypoints`` (rad), at given times or as fast as the limits allow.
+
+    Args:
+        waypoints: ``(K, n)`` configurations (rad), K >= 2.
+        times: ``(K,)`` times (s) at which the waypoints are reached, or ``None`` to derive
+            them from the limits: segment durations proportional to the slowest joint's
+            time-optimal trapezoid for that segment, then all times scaled by the one factor
+            that brings the largest velocity/acceleration/jerk ratio to its limit.
+        kind: ``"cubic"`` (:class:`CubicSpline`) or ``"quintic"`` (:class:`QuinticSpline`).
+        arm: Supplies limits and joint ranges; every waypoint, and the spline between them,
+            must stay within the joint range.
+        velocity_limit, acceleration_limit, jerk_limit: Explicit limits (rad/s, rad/s^2,
+            rad/s^3), overriding the arm's; jerk default 10 x acceleration.
+
+    Raises:
+        TrajectoryError: Bad input (field named); ``times`` given with limits that the spline
+            exceeds; a spline that leaves the arm's joint range; identical consecutive
+            waypoints without times.
+    """
+    if kind not in ("cubic", "quintic"):
+        raise TrajectoryError("kind", f"expected 'cubic' or 'quintic', got {kind!r}")
+    W = check_waypoints(waypoints, n=arm.nq if arm is not None else None)
+    if arm is not None:
+        check_within(W, arm.lower, arm.upper, "waypoints")
+    n = W.shape[1]
+    lim = joint_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
+    if times is not None:
+        traj = _spline(kind, check_times(times, W.shape[0]), W)
+        if lim is not None:
+            m = traj.metrics()
+            for peak, limit, name in (
+                (m.peak_velocity, lim.velocity, "velocity"),
+                (m.peak_acceleration, lim.acceleration, "acceleration"),
+                (m.peak_jerk, lim.jerk, "jerk"),
+            ):
+                bad = peak > limit * (1.0 + 1e-9)
+                if bad.any():
+                    j = int(np.flatnonzero(bad)[0])
+                    raise TrajectoryError(
+                        "times",
+                        f"too short: joint {j + 1} reaches a {name} of {peak[j]:.6g}, "
+                        f"its limit is {limit[j]:.6g} (rad/s^k)",
+                    )
+    else:
+        if lim is None:
+            raise TrajectoryError("times", "are needed when no limits are given (pass arm or the limits)")
+        dq = np.abs(np.diff(W, axis=0))
+        h = np.array(
+            [
+                max(
+                    2.0 * s[1] + s[2]
+                    for s in (
+                        trapezoid_shape(float(d), float(v), float(a))
+                        for d, v, a in zip(row, lim.velocity, lim.acceleration, strict=True)
+                    )
+                )
+                for row in dq
+            ]
+        )
+        if (h <= 0.0).any():
+            i = int(np.flatnonzero(h <= 0.0)[0])
+            raise TrajectoryError(
+                "waypoints", f"rows {i} and {i + 1} are identical; give times to pause there"
+            )
+        t = np.concatenate([[0.0], np.cumsum(h)])
+        m = _spline(kind, t, W).metrics()
+        k = max(
+            float(np.max(m.peak_velocity / lim.velocity)),
+            float(np.max(m.peak_acceleration / lim.acceleration)) ** 0.5,
+            float(np.max(m.peak_jerk / lim.jerk)) ** (1.0 / 3.0),
+        )
+        traj = _spline(kind, t * k * (1.0 + 1e-3), W)
+    if arm is not None:
+        ts = metric_times(traj, 64)
+        q = traj.sample(ts).q
+        bad = (q < arm.lower - 1e-9) | (q > arm.upper + 1e-9)
+        if bad.any():
+            r, j = (int(x) for x in np.argwhere(bad)[0])
+            seg = int(np.searchsorted(traj.breaks, ts[r], "right")) - 1
+            raise TrajectoryError(
+                "waypoints",
+                f"the spline leaves joint {j + 1}'s range [{arm.lower[j]:.6g}, "
+                f"{arm.upper[j]:.6g}] rad at t = {ts[r]:.4g} s ({q[r, j]:.6g} rad, "
+                f"after waypoint {seg}); move that waypoint away from the limit "
+                "or add one",
+            )
+    return traj

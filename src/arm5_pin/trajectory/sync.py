@@ -1,0 +1,195 @@
+"""Synchronised multi-joint point-to-point motions within per-joint limits.
+
+:func:`plan_move` is the planner a user calls: every joint starts and ends together, the
+duration is the shortest the limits allow (set by the slowest joint) unless a longer one is
+given, and no joint exceeds its velocity, acceleration or jerk limit.
+
+Two ways to synchronise the trapezoid and the S-curve:
+
+* ``sync="time"`` (default): each joint runs its own time-optimal profile stretched to the
+  common duration; the duration is exactly the slowest joint's time-optimal duration (what
+  ruckig calls time synchronisation, for rest-to-rest moves).
+* ``sync="phase"``: every joint follows the same time scaling, q(t) = q0 + (qf - q0) s(t), a
+  straight line in joint space; the scaling is the fastest one that keeps every joint within
+  its limits (possibly slower than ``"time"``).
+
+The cubic and quintic are always phase-synchronised (one polynomial in t/T for all joints).
+
+Limits come from an :class:`~arm5_pin.model.Arm` (``arm.velocity_limit``,
+``arm.acceleration_limit``; rad/s, rad/s^2) unless given explicitly. The arm description has
+no jerk limit: the default is ``10 * acceleration_limit`` (rad/s^3), see
+:data:`~arm5_pin.trajectory.timescaling.JERK_PER_ACCELERATION`. With an arm, ``q0`` and ``qf``
+must lie within its joint limits.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Literal, NamedTuple
+
+import numpy as np
+
+from .errors import TrajectoryError, check_duration, check_positive, check_vector, check_within
+from .piecewise import PiecewisePolynomial
+from .profiles import CubicProfile, QuinticProfile, SCurveProfile, TrapezoidProfile, _limits_duration
+from .timescaling import JERK_PER_ACCELERATION, PROFILES, ProfileName, TimeScaling, polynomial_min_duration
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..model import Arm
+
+Sync = Literal["time", "phase"]
+
+
+class JointLimits(NamedTuple):
+    """Per-joint limits: velocity (rad/s), acceleration (rad/s^2), jerk (rad/s^3), each ``(n,)``."""
+
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    jerk: np.ndarray
+
+
+def joint_limits(
+    n: int,
+    arm: Arm | None = None,
+    velocity_limit: object = None,
+    acceleration_limit: object = None,
+    jerk_limit: object = None,
+) -> JointLimits | None:
+    """The limits to plan with: explicit values override the arm's; ``None`` if none are known.
+
+    Raises:
+        TrajectoryError: A limit is not positive/finite or has the wrong length, or only some of
+            velocity and acceleration are known.
+    """
+    v = velocity_limit if velocity_limit is not None else (arm.velocity_limit if arm is not None else None)
+    a = (
+        acceleration_limit
+        if acceleration_limit is not None
+        else (arm.acceleration_limit if arm is not None else None)
+    )
+    if v is None and a is None:
+        if jerk_limit is not None:
+            raise TrajectoryError("acceleration_limit", "is needed with jerk_limit (or pass arm)")
+        return None
+    if v is None:
+        raise TrajectoryError("velocity_limit", "is needed with acceleration_limit (or pass arm)")
+    if a is None:
+        raise TrajectoryError("acceleration_limit", "is needed with velocity_limit (or pass arm)")
+    vv = check_positive(v, "velocity_limit", n)
+    aa = check_positive(a, "acceleration_limit", n)
+    jj = aa * JERK_PER_ACCELERATION if jerk_limit is None else check_positive(jerk_limit, "jerk_limit", n)
+    return JointLimits(vv, aa, jj)
+
+
+def _endpoints(q0: object, qf: object, arm: Arm | None) -> tuple[np.ndarray, np.ndarray]:
+    n = arm.nq if arm is not None else None
+    a = check_vector(q0, "q0", n)
+    b = check_vector(qf, "qf", a.shape[0])
+    if arm is not None:
+        check_within(a, arm.lower, arm.upper, "q0")
+        check_within(b, arm.lower, arm.upper, "qf")
+    return a, b
+
+
+_BY_DURATION = {"cubic": CubicProfile, "quintic": QuinticProfile, "trapezoid": TrapezoidProfile,
+                "scurve": SCurveProfile}
+
+
+def _from_duration(profile: str, a: np.ndarray, b: np.ndarray, T: float) -> PiecewisePolynomial:
+    """The named profile with its default shape (see its class) lasting ``T`` (s)."""
+    return _BY_DURATION[profile](a, b, T)
+
+
+def minimum_duration(
+    q0: object,
+    qf: object,
+    profile: ProfileName = "scurve",
+    arm: Arm | None = None,
+    velocity_limit: object = None,
+    acceleration_limit: object = None,
+    jerk_limit: object = None,
+    sync: Sync = "time",
+) -> float:
+    """The shortest duration (s) of :func:`plan_move` for these limits."""
+    return plan_move(
+        q0,
+        qf,
+        profile=profile,
+        arm=arm,
+        velocity_limit=velocity_limit,
+        acceleration_limit=acceleration_limit,
+        jerk_limit=jerk_limit,
+        sync=sync,
+    ).duration
+
+
+def plan_move(
+    q0: object,
+    qf: object,
+    profile: ProfileName = "scurve",
+    duration: float | None = None,
+    arm: Arm | None = None,
+    velocity_limit: object = None,
+    acceleration_limit: object = None,
+    jerk_limit: object = None,
+    sync: Sync = "time",
+) -> PiecewisePolynomial:
+    """A synchronised rest-to-rest move of all joints from ``q0`` to ``qf`` (rad).
+
+    Args:
+        q0, qf: Start and end configurations (rad), ``(n,)``.
+        profile: ``"scurve"`` (default), ``"trapezoid"``, ``"quintic"`` or ``"cubic"``.
+        duration: Duration (s). ``None``: the shortest the limits allow. Given together with
+            limits, it must be at least that long.
+        arm: Supplies the velocity and acceleration limits and the joint range (q0 and qf are
+            checked against it).
+        velocity_limit, acceleration_limit, jerk_limit: Explicit limits (rad/s, rad/s^2,
+            rad/s^3; scalar or ``(n,)``), overriding the arm's. Jerk default: 10 x acceleration.
+        sync: ``"time"`` or ``"phase"`` (see the module docstring; trapezoid and S-curve only).
+
+    Returns:
+        The profile (a :class:`~arm5_pin.trajectory.piecewise.PiecewisePolynomial`).
+
+    Raises:
+        TrajectoryError: Bad input (field named), no limits and no duration, a duration
+            shorter than the limits allow, or ``q0 == qf`` without a duration.
+
+    Example:
+        >>> from arm5_pin import Arm
+        >>> arm = Arm.default()
+        >>> traj = plan_move(arm.neutral(), arm.neutral() + 0.5, arm=arm)
+        >>> lim = joint_limits(arm.nq, arm)
+        >>> bool(traj.metrics().within(lim.velocity, lim.acceleration, lim.jerk))
+        True
+    """
+    if profile not in PROFILES:
+        raise TrajectoryError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
+    if sync not in ("time", "phase"):
+        raise TrajectoryError("sync", f"expected 'time' or 'phase', got {sync!r}")
+    a, b = _endpoints(q0, qf, arm)
+    n = a.shape[0]
+    lim = joint_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
+    if lim is None:
+        if duration is None:
+            raise TrajectoryError("duration", "is needed when no limits are given (pass arm or the limits)")
+        return _from_duration(profile, a, b, check_duration(duration))
+    D = np.abs(b - a)
+    moving = D > 0.0
+    if not moving.any():
+        if duration is None:
+            raise TrajectoryError("qf", "equals q0: a motion of zero length has no time-optimal duration")
+        return _from_duration(profile, a, b, check_duration(duration))
+    if profile in ("cubic", "quintic"):
+        m = moving
+        T_min = polynomial_min_duration(
+            profile, lim.velocity[m] / D[m], lim.acceleration[m] / D[m], lim.jerk[m] / D[m]
+        )
+        T = _limits_duration(duration, T_min)
+        return CubicProfile(a, b, T) if profile == "cubic" else QuinticProfile(a, b, T)
+    if sync == "phase":
+        ts = TimeScaling.from_limits(
+            D, lim.velocity, lim.acceleration, lim.jerk, profile=profile, duration=duration
+        )
+        return ts.along(a, b)
+    if profile == "trapezoid":
+        return TrapezoidProfile.from_limits(a, b, lim.velocity, lim.acceleration, duration)
+    return SCurveProfile.from_limits(a, b, lim.velocity, lim.acceleration, lim.jerk, duration)
