@@ -90,3 +90,32 @@ def check_within(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, field: str
             f"{where}joint {j + 1} = {q2[row, j]:.6g} rad is outside the joint limits "
             f"[{lower[j]:.6g}, {upper[j]:.6g}] rad",
         )
+
+
+def check_floats(value: object, field: str, n: int | None = None) -> list[float]:
+    """Like :func:`check_vector` but returns a list of floats (fast for short vectors)."""
+    if type(value) is np.ndarray and value.ndim == 1 and value.dtype == np.float64:
+        xs = value.tolist()
+    elif type(value) in (list, tuple):
+        try:
+            xs = [float(v) for v in value]  # type: ignore[union-attr]
+        except (TypeError, ValueError):
+            return check_vector(value, field, n).tolist()
+    else:
+        return check_vector(value, field, n).tolist()
+    if (n is not None and len(xs) != n) or not all(map(math.isfinite, xs)) or not xs:
+        return check_vector(value, field, n).tolist()  # raises with the detailed message
+    return xs
+
+
+def check_positive_floats(value: object, field: str, n: int) -> list[float]:
+    """Like :func:`check_positive` but returns a list of floats (fast for short vectors)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        x = float(value)
+        if math.isfinite(x) and x > 0.0:
+            return [x] * n
+        return check_positive(value, field, n).tolist()
+    xs = check_floats(value, field, n) if np.ndim(value) == 1 else check_positive(value, field, n).tolist()
+    if min(xs) <= 0.0:
+        return check_positive(value, field, n).tolist()  # raises
+    return xs

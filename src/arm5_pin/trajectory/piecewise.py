@@ -31,7 +31,20 @@ class PiecewisePolynomial(Trajectory):
             (rad/s^i for the power i).
     """
 
+    _ready = False
+
     def __init__(self, breaks: np.ndarray, coeffs: np.ndarray) -> None:
+        self._set_pieces(breaks, coeffs)
+
+    def _make_pieces(self) -> tuple[np.ndarray, np.ndarray]:
+        """Breaks and coefficients of a trajectory built lazily (subclasses that defer them)."""
+        raise NotImplementedError  # pragma: no cover
+
+    def _ensure(self) -> None:
+        if not self._ready:
+            self._set_pieces(*self._make_pieces())
+
+    def _set_pieces(self, breaks: np.ndarray, coeffs: np.ndarray) -> None:
         breaks = np.asarray(breaks, dtype=np.float64)
         coeffs = np.asarray(coeffs, dtype=np.float64)
         if coeffs.ndim != 3:
@@ -72,6 +85,7 @@ class PiecewisePolynomial(Trajectory):
             self._c_mkn = np.ascontiguousarray(coeffs.transpose(1, 2, 0))  # (m, K, n)
         else:
             self._c_flat = np.ascontiguousarray(coeffs.reshape(n * m, k1))  # (n*m, K)
+        self._ready = True
 
     # -- protocol -------------------------------------------------------------------------
     @property
@@ -85,6 +99,7 @@ class PiecewisePolynomial(Trajectory):
     @property
     def breaks(self) -> np.ndarray:
         """Segment boundaries (s): ``(m+1,)`` shared or ``(n, m+1)`` per joint (read-only view)."""
+        self._ensure()
         v = self._breaks.view()
         v.flags.writeable = False
         return v
@@ -92,14 +107,17 @@ class PiecewisePolynomial(Trajectory):
     @property
     def coeffs(self) -> np.ndarray:
         """Coefficients ``(n, m, k+1)`` in ascending powers of the local time (read-only view)."""
+        self._ensure()
         v = self._coeffs.view()
         v.flags.writeable = False
         return v
 
     def breakpoints(self) -> np.ndarray:
+        self._ensure()
         return np.unique(np.concatenate([np.ravel(self._breaks), [0.0, self._duration]]))
 
     def sample(self, t: float | np.ndarray) -> Samples:
+        self._ensure()
         t_arr = np.asarray(t, dtype=np.float64)
         scalar = t_arr.ndim == 0
         tt = np.clip(t_arr.reshape(-1), 0.0, self._duration)
@@ -111,6 +129,7 @@ class PiecewisePolynomial(Trajectory):
 
     def sample_one_sided(self, t: float | np.ndarray, side: str) -> Samples:
         """Like :meth:`sample`, but the limit from the ``"left"`` or the ``"right"`` at every time."""
+        self._ensure()
         if side not in ("left", "right"):
             raise TrajectoryError("side", f"expected 'left' or 'right', got {side!r}")
         t_arr = np.atleast_1d(np.asarray(t, dtype=np.float64))

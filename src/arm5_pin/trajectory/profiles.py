@@ -27,7 +27,14 @@ import math
 
 import numpy as np
 
-from .errors import TrajectoryError, check_duration, check_optional_vector, check_positive, check_vector
+from .errors import (
+    TrajectoryError,
+    check_duration,
+    check_floats,
+    check_optional_vector,
+    check_positive_floats,
+    check_vector,
+)
 from .piecewise import PiecewisePolynomial
 
 #: Peak |velocity|, |acceleration|, |jerk| of the rest-to-rest cubic and quintic, as multiples
@@ -247,24 +254,54 @@ class _SevenSegmentProfile(PiecewisePolynomial):
     q0: np.ndarray
     qf: np.ndarray
 
-    def _build(self, q0: np.ndarray, qf: np.ndarray, shapes: list[Shape], T: float) -> None:
-        D = (qf - q0).tolist()
-        breaks, coeffs = _seven_segment_pieces(q0.tolist(), D, shapes, T)
-        super().__init__(breaks, coeffs)
-        self.q0, self.qf = q0, qf
-        arr = np.array(shapes).reshape(len(shapes), 6)
-        self.t_jerk = arr[:, 0]
+    def _build(
+        self, q0: np.ndarray | list[float], qf: np.ndarray | list[float], shapes: list[Shape], T: float
+    ) -> None:
+        # The piecewise coefficients are built on first use (sample, breaks, ...): planning
+        # itself only computes the per-joint shapes.
+        self.q0 = np.array(q0, dtype=np.float64)
+        self.qf = np.array(qf, dtype=np.float64)
+        self._shapes = shapes
+        self._duration = T
+        self._n = len(shapes)
+
+    def _make_pieces(self) -> tuple[np.ndarray, np.ndarray]:
+        return _seven_segment_pieces(
+            self.q0.tolist(), (self.qf - self.q0).tolist(), self._shapes, self._duration
+        )
+
+    def _shape_column(self, k: int) -> np.ndarray:
+        return np.array([s[k] for s in self._shapes])
+
+    @property
+    def t_jerk(self) -> np.ndarray:
         """Per joint: duration of each jerk phase (s); 0 for the trapezoid."""
-        self.t_accel = arr[:, 1]
+        return self._shape_column(0)
+
+    @property
+    def t_accel(self) -> np.ndarray:
         """Per joint: duration of the acceleration phase, jerk phases included (s)."""
-        self.t_cruise = arr[:, 2]
+        return self._shape_column(1)
+
+    @property
+    def t_cruise(self) -> np.ndarray:
         """Per joint: duration of the constant-velocity phase (s)."""
-        self.peak_velocity = arr[:, 3]
+        return self._shape_column(2)
+
+    @property
+    def peak_velocity(self) -> np.ndarray:
         """Per joint: cruise speed |qd| (rad/s)."""
-        self.peak_acceleration = arr[:, 4]
+        return self._shape_column(3)
+
+    @property
+    def peak_acceleration(self) -> np.ndarray:
         """Per joint: |qdd| on the constant-acceleration phase (rad/s^2)."""
-        self.jerk = arr[:, 5]
+        return self._shape_column(4)
+
+    @property
+    def jerk(self) -> np.ndarray:
         """Per joint: |qddd| on the jerk phases (rad/s^3); 0 for the trapezoid."""
+        return self._shape_column(5)
 
     @classmethod
     def _from_shapes(
@@ -276,7 +313,11 @@ class _SevenSegmentProfile(PiecewisePolynomial):
 
     @classmethod
     def _sync(
-        cls, a: np.ndarray, b: np.ndarray, shapes: list[Shape], duration: float | None
+        cls,
+        a: np.ndarray | list[float],
+        b: np.ndarray | list[float],
+        shapes: list[Shape],
+        duration: float | None,
     ) -> _SevenSegmentProfile:
         T_min = max(2.0 * s[1] + s[2] for s in shapes)
         if T_min <= 0.0:
@@ -348,12 +389,12 @@ class TrapezoidProfile(_SevenSegmentProfile):
         Raises:
             TrajectoryError: Bad input, or ``duration`` shorter than the limits allow.
         """
-        a, b = _endpoints(q0, qf)
-        n = a.shape[0]
-        v = check_positive(velocity_limit, "velocity_limit", n).tolist()
-        acc = check_positive(acceleration_limit, "acceleration_limit", n).tolist()
-        D = np.abs(b - a).tolist()
-        shapes = [trapezoid_shape(D[i], v[i], acc[i]) for i in range(n)]
+        a = check_floats(q0, "q0")
+        n = len(a)
+        b = check_floats(qf, "qf", n)
+        v = check_positive_floats(velocity_limit, "velocity_limit", n)
+        acc = check_positive_floats(acceleration_limit, "acceleration_limit", n)
+        shapes = [trapezoid_shape(abs(b[i] - a[i]), v[i], acc[i]) for i in range(n)]
         return cls._sync(a, b, shapes, duration)  # type: ignore[return-value]
 
 
@@ -422,11 +463,11 @@ class SCurveProfile(_SevenSegmentProfile):
         Raises:
             TrajectoryError: Bad input, or ``duration`` shorter than the limits allow.
         """
-        a, b = _endpoints(q0, qf)
-        n = a.shape[0]
-        v = check_positive(velocity_limit, "velocity_limit", n).tolist()
-        acc = check_positive(acceleration_limit, "acceleration_limit", n).tolist()
-        jj = check_positive(jerk_limit, "jerk_limit", n).tolist()
-        D = np.abs(b - a).tolist()
-        shapes = [scurve_shape(D[i], v[i], acc[i], jj[i]) for i in range(n)]
+        a = check_floats(q0, "q0")
+        n = len(a)
+        b = check_floats(qf, "qf", n)
+        v = check_positive_floats(velocity_limit, "velocity_limit", n)
+        acc = check_positive_floats(acceleration_limit, "acceleration_limit", n)
+        jj = check_positive_floats(jerk_limit, "jerk_limit", n)
+        shapes = [scurve_shape(abs(b[i] - a[i]), v[i], acc[i], jj[i]) for i in range(n)]
         return cls._sync(a, b, shapes, duration)  # type: ignore[return-value]

@@ -90,8 +90,12 @@ def _endpoints(q0: object, qf: object, arm: Arm | None) -> tuple[np.ndarray, np.
     return a, b
 
 
-_BY_DURATION = {"cubic": CubicProfile, "quintic": QuinticProfile, "trapezoid": TrapezoidProfile,
-                "scurve": SCurveProfile}
+_BY_DURATION = {
+    "cubic": CubicProfile,
+    "quintic": QuinticProfile,
+    "trapezoid": TrapezoidProfile,
+    "scurve": SCurveProfile,
+}
 
 
 def _from_duration(profile: str, a: np.ndarray, b: np.ndarray, T: float) -> PiecewisePolynomial:

@@ -1,0 +1,143 @@
+"""``arm5 plan``: a synchronised point-to-point move, written as a plot (PNG) and samples (CSV)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..trajectory import PROFILES, plan_move
+from ._common import add_params_argument, joint_values, load_arm, print_json
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "plan",
+        help="plan a joint move: plot (PNG), samples (CSV) and its metrics",
+        description="Plan a rest-to-rest move of all joints within the arm's velocity, "
+        "acceleration and jerk limits; write DIR/trajectory.png (angle, velocity, "
+        "acceleration against time) and DIR/trajectory.csv (t [s], joint angles [rad]) "
+        "at the servo rate, and print peak values and acceleration jumps.",
+    )
+    p.add_argument(
+        "--from",
+        dest="q_from",
+        nargs="+",
+        type=float,
+        required=True,
+        metavar="Q",
+        help="start configuration, one value per joint (rad, or degrees with --deg)",
+    )
+    p.add_argument(
+        "--to",
+        dest="q_to",
+        nargs="+",
+        type=float,
+        required=True,
+        metavar="Q",
+        help="end configuration (rad, or degrees with --deg)",
+    )
+    p.add_argument("--deg", action="store_true", help="joint values in degrees (the table too)")
+    p.add_argument("--profile", choices=PROFILES, default="scurve", help="time profile (default: scurve)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="duration (s); default: the shortest the limits allow; shorter is an error",
+    )
+    p.add_argument(
+        "--sync",
+        choices=("time", "phase"),
+        default="time",
+        help="trapezoid/scurve: each joint time-optimal stretched to the slowest (time, default) "
+        "or one straight line in joint space (phase)",
+    )
+    p.add_argument(
+        "--jerk",
+        type=float,
+        metavar="J",
+        help="jerk limit for every joint (rad/s^3, deg/s^3 with --deg); default 10 x acceleration limit",
+    )
+    p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="CSV sample rate (Hz, default 50)")
+    p.add_argument(
+        "--out", required=True, metavar="DIR", help="output folder for trajectory.png and trajectory.csv"
+    )
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    add_params_argument(p)
+    p.set_defaults(func=cmd_plan)
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    arm = load_arm(args)
+    q0 = joint_values(args.q_from, arm, args.deg, field="--from")
+    qf = joint_values(args.q_to, arm, args.deg, field="--to")
+    if args.rate is None or not math.isfinite(args.rate) or args.rate <= 0:
+        raise ValueError(f"--rate: must be finite and > 0 Hz, got {args.rate}")
+    jerk = None
+    if args.jerk is not None:
+        jerk = math.radians(args.jerk) if args.deg else args.jerk
+    try:
+        traj = plan_move(
+            q0, qf, profile=args.profile, duration=args.duration, arm=arm, jerk_limit=jerk, sync=args.sync
+        )
+    except ValueError as exc:
+        # the library names its arguments; the command line names its flags
+        msg = str(exc)
+        for lib, flag in (
+            ("q0:", "--from:"),
+            ("qf:", "--to:"),
+            ("duration:", "--duration:"),
+            ("jerk_limit:", "--jerk:"),
+        ):
+            if msg.startswith(lib):
+                msg = flag + msg[len(lib) :]
+        raise ValueError(msg) from None
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"[1/3] planned a {args.profile} move of {traj.duration:.4f} s", file=sys.stderr)
+    csv_path = traj.to_csv(out / "trajectory.csv", rate_hz=args.rate, joint_names=arm.joint_names)
+    print(
+        f"[2/3] wrote {csv_path} ({len(traj.times(args.rate))} samples at {args.rate:g} Hz)", file=sys.stderr
+    )
+    png_path = out / "trajectory.png"
+    traj.plot(
+        png_path,
+        deg=args.deg,
+        joint_names=arm.joint_names,
+        title=f"{args.profile} move, {traj.duration:.3f} s",
+    )
+    print(f"[3/3] wrote {png_path}", file=sys.stderr)
+    m = traj.metrics()
+    if args.json:
+        d = m.as_dict()
+        d.update({"profile": args.profile, "sync": args.sync, "csv": str(csv_path), "png": str(png_path)})
+        print_json(d)
+        return 0
+    k = 180.0 / math.pi if args.deg else 1.0
+    u = "deg" if args.deg else "rad"
+    print(f"profile {args.profile}, duration {traj.duration:.4f} s")
+    header = (
+        f"{'joint':<8} {'peak vel':>10} {'limit':>10} {'peak acc':>10} {'limit':>10} "
+        f"{'peak jerk':>10} {'max acc jump':>13}"
+    )
+    units = (
+        f"{'':<8} {u + '/s':>10} {u + '/s':>10} {u + '/s^2':>10} {u + '/s^2':>10} "
+        f"{u + '/s^3':>10} {u + '/s^2':>13}"
+    )
+    print(header)
+    print(units)
+    for j, name in enumerate(arm.joint_names):
+        print(
+            f"{name:<8} {k * m.peak_velocity[j]:10.4f} {k * arm.velocity_limit[j]:10.4f} "
+            f"{k * m.peak_acceleration[j]:10.4f} {k * arm.acceleration_limit[j]:10.4f} "
+            f"{k * m.peak_jerk[j]:10.4f} {k * m.max_acceleration_jump[j]:13.4f}"
+        )
+    if np.any(m.max_acceleration_jump > 0):
+        print(
+            f"acceleration jumps ({len(m.acceleration_jumps)}): the profile is not C2; "
+            "use quintic or scurve for continuous acceleration"
+        )
+    return 0
