@@ -155,7 +155,7 @@ class CubicSpline(PiecewisePolynomial):
             t, W, check_optional_vector(v0, "v0", n), check_optional_vector(vf, "vf", n)
         )
         super().__init__(t, _hermite3(t, W, V))
-        self.times, self.waypoints, self.knot_velocities = t, W, V
+        self.knot_times, self.waypoints, self.knot_velocities = t, W, V
 
 
 class QuinticSpline(PiecewisePolynomial):
@@ -192,7 +192,7 @@ class QuinticSpline(PiecewisePolynomial):
         A[-1] = check_optional_vector(af, "af", n)
         A[0] = check_optional_vector(a0, "a0", n)
         super().__init__(t, _hermite5(t, W, V, A))
-        self.times, self.waypoints, self.knot_velocities, self.knot_accelerations = t, W, V, A
+        self.knot_times, self.waypoints, self.knot_velocities, self.knot_accelerations = t, W, V, A
 
 
 class SampledTrajectory(PiecewisePolynomial):
@@ -218,7 +218,7 @@ class SampledTrajectory(PiecewisePolynomial):
                 raise TrajectoryError("qd", f"expected {Q.shape[0]} rows (one per sample), got {V.shape[0]}")
         super().__init__(t, _hermite3(t, Q, V))
         self.start_time = float(t_raw[0])
-        self.times, self.samples_q, self.samples_qd = t, Q, V
+        self.sample_times, self.samples_q, self.samples_qd = t, Q, V
 
 
 def from_samples(times: object, q: object, qd: object = None) -> SampledTrajectory:
