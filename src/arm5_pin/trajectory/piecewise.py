@@ -138,7 +138,19 @@ class PiecewisePolynomial(Trajectory):
         return Samples(t_arr, q, qd, qdd, qddd)
 
     # -- evaluation -----------------------------------------------------------------------
+    #: Times evaluated per block: small enough for the temporaries to stay in cache.
+    _BLOCK = 8192
+
     def _evaluate(self, tt: np.ndarray, right: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        N, n = tt.shape[0], self._n
+        out = np.empty((4, N, n))
+        B = self._BLOCK
+        for s0 in range(0, N, B):
+            self._evaluate_block(tt[s0:s0 + B], right, out[:, s0:s0 + B])
+        return out[0], out[1], out[2], out[3]
+
+    def _evaluate_block(self, tt: np.ndarray, right: bool, out: np.ndarray) -> None:
+        """q, qd, qdd, qddd at the times ``tt`` into ``out`` (4, N, n): Horner for all four."""
         side = "right" if right else "left"
         if self._shared:
             b = self._breaks
@@ -150,21 +162,15 @@ class PiecewisePolynomial(Trajectory):
             tau = (tt - b[idx])[:, None]
             C = self._c_mkn[idx]  # (N, K, n)
             K = C.shape[1]
-            p = C[:, K - 1, :]
-            d1 = np.zeros_like(p)
-            d2 = np.zeros_like(p)
-            d3 = np.zeros_like(p)
-            for i in range(K - 2, -1, -1):
-                d3 = d3 * tau + d2
-                d2 = d2 * tau + d1
-                d1 = d1 * tau + p
-                p = p * tau + C[:, i, :]
+
+            def coef(i: int) -> np.ndarray:
+                return C[:, i, :]
         else:
-            n, m = self._n, self._m
+            m = self._m
             N = tt.shape[0]
-            idx = np.empty((N, n), dtype=np.intp)
-            start = np.empty((N, n))
-            for j in range(n):
+            idx = np.empty((N, self._n), dtype=np.intp)
+            start = np.empty((N, self._n))
+            for j in range(self._n):
                 bj = self._breaks[j]
                 ij = np.searchsorted(bj, tt, side) - 1
                 if right:
@@ -176,16 +182,30 @@ class PiecewisePolynomial(Trajectory):
             tau = tt[:, None] - start
             C = self._c_flat[idx]  # (N, n, K)
             K = C.shape[2]
-            p = C[..., K - 1]
-            d1 = np.zeros_like(p)
-            d2 = np.zeros_like(p)
-            d3 = np.zeros_like(p)
-            for i in range(K - 2, -1, -1):
-                d3 = d3 * tau + d2
-                d2 = d2 * tau + d1
-                d1 = d1 * tau + p
-                p = p * tau + C[..., i]
-        return p, d1, 2.0 * d2, 6.0 * d3
+
+            def coef(i: int) -> np.ndarray:
+                return C[..., i]
+        p, d1, d2, d3 = out[0], out[1], out[2], out[3]
+        p[...] = coef(K - 1)
+        d1.fill(0.0)
+        d2.fill(0.0)
+        d3.fill(0.0)
+        for i in range(K - 2, -1, -1):
+            if i <= K - 4:  # d2 (d1) is still zero before the third (second) step
+                d3 *= tau
+                d3 += d2
+            if i <= K - 3:
+                d2 *= tau
+                d2 += d1
+            if i <= K - 3:
+                d1 *= tau
+                d1 += p
+            else:
+                d1[...] = p
+            p *= tau
+            p += coef(i)
+        d2 *= 2.0
+        d3 *= 6.0
 
     # -- analysis -------------------------------------------------------------------------
     def acceleration_jumps(self, tol: float = 1e-9) -> list[AccelerationJump]:
