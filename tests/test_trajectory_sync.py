@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from arm5_pin.trajectory import (
     PROFILES,
+    MovePlanner,
     SCurveProfile,
     TimeScaling,
     TrajectoryError,
@@ -164,3 +165,34 @@ def test_time_scaling_along_is_a_joint_trajectory():
     traj = ts.along([0.0, 1.0], [2.0, -1.0])
     s = traj.sample(0.37)
     assert np.allclose(s.q, [0, 1] + np.array([2.0, -2.0]) * ts.sample(0.37).s)
+
+
+@settings(max_examples=40)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([1e-4, 1e-2, 0.3, 1.0, 3.0]),
+       st.sampled_from(["scurve", "trapezoid"]))
+def test_reusable_planner_equals_plan_move(arm, seed, scale, profile):
+    """MovePlanner's cached constants give the same moves (all S-curve cases, joints at rest)."""
+    rng = np.random.default_rng(seed)
+    q0 = arm.neutral() + rng.uniform(-0.5, 0.5, 5)
+    qf = np.clip(q0 + scale * rng.uniform(-1, 1, 5), arm.lower, arm.upper)
+    qf[4] = q0[4]                                     # one joint does not move
+    planner = MovePlanner(arm, profile=profile)
+    a = planner.plan(q0, qf)
+    b = plan_move(q0, qf, profile=profile, arm=arm)
+    assert type(a) is type(b)
+    assert a.duration == pytest.approx(b.duration, rel=1e-14)
+    t = np.linspace(0, a.duration, 101)
+    assert np.abs(a.sample(t).q - b.sample(t).q).max() < 1e-12
+    assert np.abs(a.sample(t).qd - b.sample(t).qd).max() < 1e-9
+
+
+def test_reusable_planner_checks_its_input(arm):
+    planner = MovePlanner(arm)
+    with pytest.raises(TrajectoryError, match="^qf: joint 2"):
+        planner.plan(arm.neutral(), arm.neutral() + np.array([0.0, 2.0, 0.0, 0.0, 0.0]))
+    with pytest.raises(TrajectoryError, match="^q0: expected 5 values"):
+        planner.plan([0.0], arm.neutral())
+    with pytest.raises(TrajectoryError, match="^velocity_limit"):
+        MovePlanner(velocity_limit=[1.0, -1.0], acceleration_limit=1.0)
+    p = MovePlanner(velocity_limit=[1.0, 2.0], acceleration_limit=4.0, profile="quintic")
+    assert p.plan([0.0, 0.0], [1.0, 1.0]).duration == pytest.approx(15 / 8)   # v-limited: 15/8 D/v

@@ -44,7 +44,7 @@ from .profiles import (
 )
 from .sampling import AccelerationJump, Metrics, compute_metrics, resample_times, to_json, write_csv
 from .spline import CubicSpline, QuinticSpline, SampledTrajectory, from_samples, plan_via
-from .sync import JointLimits, joint_limits, minimum_duration, plan_move
+from .sync import JointLimits, MovePlanner, joint_limits, minimum_duration, plan_move
 from .timescaling import JERK_PER_ACCELERATION, PROFILES, ScalarSamples, TimeScaling
 
 __all__ = [
@@ -55,6 +55,7 @@ __all__ = [
     "CubicSpline",
     "JointLimits",
     "Metrics",
+    "MovePlanner",
     "PiecewisePolynomial",
     "QuinticProfile",
     "QuinticSpline",

@@ -146,7 +146,7 @@ class PiecewisePolynomial(Trajectory):
         out = np.empty((4, N, n))
         B = self._BLOCK
         for s0 in range(0, N, B):
-            self._evaluate_block(tt[s0:s0 + B], right, out[:, s0:s0 + B])
+            self._evaluate_block(tt[s0 : s0 + B], right, out[:, s0 : s0 + B])
         return out[0], out[1], out[2], out[3]
 
     def _evaluate_block(self, tt: np.ndarray, right: bool, out: np.ndarray) -> None:
@@ -185,6 +185,7 @@ class PiecewisePolynomial(Trajectory):
 
             def coef(i: int) -> np.ndarray:
                 return C[..., i]
+
         p, d1, d2, d3 = out[0], out[1], out[2], out[3]
         p[...] = coef(K - 1)
         d1.fill(0.0)

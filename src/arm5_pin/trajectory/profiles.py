@@ -249,21 +249,49 @@ def _seven_segment_pieces(
 
 
 class _SevenSegmentProfile(PiecewisePolynomial):
-    """Shared machinery of :class:`TrapezoidProfile` and :class:`SCurveProfile`."""
+    """Shared machinery of :class:`TrapezoidProfile` and :class:`SCurveProfile`.
 
-    q0: np.ndarray
-    qf: np.ndarray
+    Planning only computes each joint's shape (its phase durations, peak velocity,
+    acceleration and jerk) and the common duration; the stretch of every joint to that
+    duration and the piecewise coefficients are computed on first use.
+    """
 
     def _build(
-        self, q0: np.ndarray | list[float], qf: np.ndarray | list[float], shapes: list[Shape], T: float
+        self,
+        q0: np.ndarray | list[float],
+        qf: np.ndarray | list[float],
+        shapes: list[Shape],
+        T: float,
+        stretch: bool = False,
     ) -> None:
-        # The piecewise coefficients are built on first use (sample, breaks, ...): planning
-        # itself only computes the per-joint shapes.
-        self.q0 = np.array(q0, dtype=np.float64)
-        self.qf = np.array(qf, dtype=np.float64)
-        self._shapes = shapes
+        self._q0_raw, self._qf_raw = q0, qf
+        self._q0 = self._qf = None
+        self._raw_shapes = shapes
+        self._stretch_pending = stretch
         self._duration = T
         self._n = len(shapes)
+
+    @property
+    def q0(self) -> np.ndarray:
+        """Start configuration (rad)."""
+        if self._q0 is None:
+            self._q0 = np.array(self._q0_raw, dtype=np.float64)
+        return self._q0
+
+    @property
+    def qf(self) -> np.ndarray:
+        """End configuration (rad)."""
+        if self._qf is None:
+            self._qf = np.array(self._qf_raw, dtype=np.float64)
+        return self._qf
+
+    @property
+    def _shapes(self) -> list[Shape]:
+        if self._stretch_pending:
+            T = self._duration
+            self._raw_shapes = [_stretch(sh, T) for sh in self._raw_shapes]
+            self._stretch_pending = False
+        return self._raw_shapes
 
     def _make_pieces(self) -> tuple[np.ndarray, np.ndarray]:
         return _seven_segment_pieces(
@@ -305,10 +333,15 @@ class _SevenSegmentProfile(PiecewisePolynomial):
 
     @classmethod
     def _from_shapes(
-        cls, q0: np.ndarray, qf: np.ndarray, shapes: list[Shape], T: float
+        cls,
+        q0: np.ndarray | list[float],
+        qf: np.ndarray | list[float],
+        shapes: list[Shape],
+        T: float,
+        stretch: bool = False,
     ) -> _SevenSegmentProfile:
         obj = cls.__new__(cls)
-        obj._build(q0, qf, shapes, T)
+        obj._build(q0, qf, shapes, T, stretch)
         return obj
 
     @classmethod
@@ -319,13 +352,15 @@ class _SevenSegmentProfile(PiecewisePolynomial):
         shapes: list[Shape],
         duration: float | None,
     ) -> _SevenSegmentProfile:
-        T_min = max(2.0 * s[1] + s[2] for s in shapes)
-        if T_min <= 0.0:
-            if duration is None:
-                raise TrajectoryError("qf", "equals q0: a motion of zero length has no time-optimal duration")
-            T_min = 0.0
-        T = _limits_duration(duration, T_min)
-        return cls._from_shapes(a, b, [_stretch(s, T) for s in shapes], T)
+        T_min = 0.0
+        for sh in shapes:
+            Ti = 2.0 * sh[1] + sh[2]
+            if Ti > T_min:
+                T_min = Ti
+        if T_min <= 0.0 and duration is None:
+            raise TrajectoryError("qf", "equals q0: a motion of zero length has no time-optimal duration")
+        T = T_min if duration is None else _limits_duration(duration, T_min)
+        return cls._from_shapes(a, b, shapes, T, stretch=True)
 
 
 def _limits_duration(duration: float | None, T_min: float, field: str = "duration") -> float:

@@ -24,13 +24,22 @@ must lie within its joint limits.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Literal, NamedTuple
 
 import numpy as np
 
-from .errors import TrajectoryError, check_duration, check_positive, check_vector, check_within
+from .errors import TrajectoryError, check_duration, check_floats, check_positive, check_vector, check_within
 from .piecewise import PiecewisePolynomial
-from .profiles import CubicProfile, QuinticProfile, SCurveProfile, TrapezoidProfile, _limits_duration
+from .profiles import (
+    CubicProfile,
+    QuinticProfile,
+    SCurveProfile,
+    Shape,
+    TrapezoidProfile,
+    _limits_duration,
+    trapezoid_shape,
+)
 from .timescaling import JERK_PER_ACCELERATION, PROFILES, ProfileName, TimeScaling, polynomial_min_duration
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -197,3 +206,132 @@ def plan_move(
     if profile == "trapezoid":
         return TrapezoidProfile.from_limits(a, b, lim.velocity, lim.acceleration, duration)
     return SCurveProfile.from_limits(a, b, lim.velocity, lim.acceleration, lim.jerk, duration)
+
+
+class MovePlanner:
+    """A reusable planner of rest-to-rest moves with fixed limits.
+
+    The limits are checked once, here; :meth:`plan` then only checks ``q0`` and ``qf``. Use it
+    when many moves share the same limits (a pick-and-place loop, a planner in a control
+    loop), as ruckig's ``Ruckig`` object and its ``InputParameter`` are reused.
+
+    Args:
+        arm: Supplies the limits and the joint range (``q0``/``qf`` are checked against it).
+        velocity_limit, acceleration_limit, jerk_limit: Explicit limits (rad/s, rad/s^2,
+            rad/s^3; scalar or ``(n,)``) overriding the arm's; jerk default 10 x acceleration.
+        profile: ``"scurve"`` (default), ``"trapezoid"``, ``"quintic"`` or ``"cubic"``.
+        sync: ``"time"`` (default) or ``"phase"``, see :func:`plan_move`.
+        n_joints: Number of joints when no arm is given (default: the length of the limits,
+            or 5 for scalar limits).
+
+    Example:
+        >>> from arm5_pin import Arm
+        >>> arm = Arm.default()
+        >>> planner = MovePlanner(arm)
+        >>> traj = planner.plan(arm.neutral(), arm.neutral() + 0.3)
+        >>> round(traj.duration, 4)      # 0.3 rad at 6 rad/s, 20 rad/s^2, 200 rad/s^3
+        0.3634
+    """
+
+    def __init__(
+        self,
+        arm: Arm | None = None,
+        velocity_limit: object = None,
+        acceleration_limit: object = None,
+        jerk_limit: object = None,
+        profile: ProfileName = "scurve",
+        sync: Sync = "time",
+        n_joints: int | None = None,
+    ) -> None:
+        if profile not in PROFILES:
+            raise TrajectoryError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
+        if sync not in ("time", "phase"):
+            raise TrajectoryError("sync", f"expected 'time' or 'phase', got {sync!r}")
+        if arm is not None:
+            n = arm.nq
+        elif n_joints is not None:
+            n = int(n_joints)
+        else:
+            n = next(
+                (
+                    len(x)
+                    for x in (velocity_limit, acceleration_limit, jerk_limit)  # type: ignore[arg-type]
+                    if x is not None and np.ndim(x) == 1
+                ),
+                5,
+            )
+        lim = joint_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
+        if lim is None:
+            raise TrajectoryError("velocity_limit", "is needed (or pass arm)")
+        self.arm, self.limits, self.profile, self.sync, self.n_joints = arm, lim, profile, sync, n
+        self._v, self._a, self._j = lim.velocity.tolist(), lim.acceleration.tolist(), lim.jerk.tolist()
+        self._lower = (arm.lower - 1e-12).tolist() if arm is not None else None
+        self._upper = (arm.upper + 1e-12).tolist() if arm is not None else None
+        # per joint, what does not depend on the move: the S-curve that reaches v (its jerk
+        # time, acceleration time and peak acceleration) and the distances below which v,
+        # and then a, are no longer reached (see profiles.scurve_shape)
+        self._scurve_consts = []
+        for v, a, j in zip(self._v, self._a, self._j, strict=True):
+            if v * j >= a * a:
+                Tj, Ta = a / j, a / j + v / a
+            else:
+                Tj = math.sqrt(v / j)
+                Ta = 2.0 * Tj
+            self._scurve_consts.append((v, a, j, v * Ta, 2.0 * a**3 / (j * j), Tj, Ta, j * Tj))
+
+    def _check_range(self, q: list[float], field: str) -> None:
+        lo, hi = self._lower, self._upper
+        assert lo is not None and hi is not None
+        for x, lo_i, hi_i in zip(q, lo, hi, strict=True):
+            if not lo_i <= x <= hi_i:
+                assert self.arm is not None
+                check_within(np.array(q), self.arm.lower, self.arm.upper, field)  # raises
+
+    def _scurve_shapes(self, a: list[float], b: list[float]) -> list[Shape]:
+        """:func:`~arm5_pin.trajectory.profiles.scurve_shape` per joint, with the constants cached."""
+        shapes: list[Shape] = []
+        for x0, x1, (v, acc, j, D_v, D_a, Tj_v, Ta_v, A_v) in zip(a, b, self._scurve_consts, strict=True):
+            D = abs(x1 - x0)
+            if D >= D_v:
+                shapes.append((Tj_v, Ta_v, D / v - Ta_v, v, A_v, j))
+            elif D <= 0.0:
+                shapes.append((0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+            elif D >= D_a:
+                Tj = acc / j
+                Ta = 0.5 * (Tj + math.sqrt(Tj * Tj + 4.0 * D / acc))
+                shapes.append((Tj, Ta, 0.0, acc * (Ta - Tj), acc, j))
+            else:
+                Tj = (D / (2.0 * j)) ** (1.0 / 3.0)
+                A = j * Tj
+                shapes.append((Tj, 2.0 * Tj, 0.0, A * Tj, A, j))
+        return shapes
+
+    def plan(self, q0: object, qf: object, duration: float | None = None) -> PiecewisePolynomial:
+        """The move from ``q0`` to ``qf`` (rad), in the shortest time or in ``duration`` (s)."""
+        if self.sync == "time" and self.profile in ("scurve", "trapezoid"):
+            n = self.n_joints
+            a = check_floats(q0, "q0", n)
+            b = check_floats(qf, "qf", n)
+            if self._lower is not None:
+                self._check_range(a, "q0")
+                self._check_range(b, "qf")
+            v, acc = self._v, self._a
+            if self.profile == "scurve":
+                return SCurveProfile._sync(a, b, self._scurve_shapes(a, b), duration)
+            shapes = [trapezoid_shape(abs(b[i] - a[i]), v[i], acc[i]) for i in range(n)]
+            return TrapezoidProfile._sync(a, b, shapes, duration)
+        lim = self.limits
+        return plan_move(
+            q0,
+            qf,
+            profile=self.profile,
+            duration=duration,
+            arm=self.arm,
+            velocity_limit=lim.velocity,
+            acceleration_limit=lim.acceleration,
+            jerk_limit=lim.jerk,
+            sync=self.sync,
+        )
+
+    def __repr__(self) -> str:
+        return f"MovePlanner(profile={self.profile!r}, sync={self.sync!r}, n_joints={self.n_joints})"
