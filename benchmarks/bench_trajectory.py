@@ -22,6 +22,7 @@ import ruckig
 from arm5_pin import Arm
 from arm5_pin.trajectory import (
     CubicProfile,
+    MovePlanner,
     QuinticProfile,
     SCurveProfile,
     TrapezoidProfile,
@@ -46,7 +47,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--moves", type=int, default=200, help="number of random moves (default 200)")
     ap.add_argument("--repeats", type=int, default=5, help="repeats, best taken (default 5)")
-    ap.add_argument("--samples", type=int, default=1_000_000, help="time points per sampling run (default 1e6)")
+    ap.add_argument("--samples", type=int, default=1_000_000, help="time points per sampling run")
     args = ap.parse_args()
 
     arm = Arm.default()
@@ -106,6 +107,17 @@ def main() -> None:
     calls, reps = args.moves, args.repeats
     t_rk = best_per_call(ruckig_plan, calls, reps)
 
+    planner = MovePlanner(arm)
+    planner_tr = MovePlanner(arm, profile="trapezoid")
+
+    def sc_planner() -> object:
+        q0, qf = cycle()
+        return planner.plan(q0, qf)
+
+    def tr_planner() -> object:
+        q0, qf = cycle()
+        return planner_tr.plan(q0, qf)
+
     def sc() -> object:
         q0, qf = cycle()
         return SCurveProfile.from_limits(q0, qf, v, a, j)
@@ -142,10 +154,13 @@ def main() -> None:
 
     plans = [
         ("ruckig 0.19 (time-optimal, 5 joints)", t_rk),
-        ("S-curve `SCurveProfile.from_limits`", best_per_call(sc, calls, reps)),
+        ("S-curve `MovePlanner(arm).plan` (limits checked once, like ruckig's)",
+         best_per_call(sc_planner, calls, reps)),
+        ("S-curve `SCurveProfile.from_limits` (limits checked per call)", best_per_call(sc, calls, reps)),
         ("S-curve + coefficients built (first `sample`)", best_per_call(sc_built, calls, reps)),
         ("S-curve `plan_move(arm=...)` (checks q0, qf in range)", best_per_call(sc_arm, calls, reps)),
         ("S-curve `plan_move(sync='phase')`", best_per_call(phase, calls, reps)),
+        ("trapezoid `MovePlanner(arm, profile='trapezoid').plan`", best_per_call(tr_planner, calls, reps)),
         ("trapezoid `TrapezoidProfile.from_limits`", best_per_call(tr, calls, reps)),
         ("cubic `plan_move(profile='cubic')` (limits -> T)", best_per_call(cub, calls, reps)),
         ("quintic `plan_move(profile='quintic')` (limits -> T)", best_per_call(qui, calls, reps)),
@@ -200,10 +215,11 @@ def main() -> None:
         print(f"| {name} | {r:.3g} |")
     print()
     t_sc = plans[1][1]
+    t_built = plans[3][1]
     sc_rate = rates["S-curve"]
     print(f"Goal: synchronised 5-joint S-curve plan within 2x ruckig: {t_sc / t_rk:.2f}x "
           f"({'met' if t_sc <= 2 * t_rk else 'NOT met'}; with the coefficients built: "
-          f"{plans[2][1] / t_rk:.2f}x).")
+          f"{t_built / t_rk:.2f}x).")
     slowest = min(r for name, r in rates.items() if not name.startswith("ruckig"))
     print(f"Goal: sampling >= 1e6 points/s: slowest profile {slowest:.3g}/s "
           f"({'met' if slowest >= 1e6 else 'NOT met'}; S-curve {sc_rate:.3g}/s).")

@@ -94,7 +94,7 @@ def check_within(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, field: str
 
 def check_floats(value: object, field: str, n: int | None = None) -> list[float]:
     """Like :func:`check_vector` but returns a list of floats (fast for short vectors)."""
-    if type(value) is np.ndarray and value.ndim == 1 and value.dtype == np.float64:
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1:
         xs = value.tolist()
     elif type(value) in (list, tuple):
         try:
@@ -103,7 +103,8 @@ def check_floats(value: object, field: str, n: int | None = None) -> list[float]
             return check_vector(value, field, n).tolist()
     else:
         return check_vector(value, field, n).tolist()
-    if (n is not None and len(xs) != n) or not all(map(math.isfinite, xs)) or not xs:
+    # the sum of finite numbers times 0 is 0; NaN or inf (or an overflowing sum) make it NaN
+    if not xs or (n is not None and len(xs) != n) or sum(xs) * 0.0 != 0.0:
         return check_vector(value, field, n).tolist()  # raises with the detailed message
     return xs
 

@@ -219,33 +219,31 @@ def _seven_segment_pieces(
 
     Segments: jerk +J, constant acceleration A, jerk -J, cruise, jerk -J, constant -A, jerk +J
     (signs flipped for D < 0). A trapezoid has Tj = 0: its jerk segments have length zero.
+    The position and velocity are carried from segment to segment; the breaks are clipped
+    to ``T`` and the last one is ``T`` exactly.
     """
-    n = len(q0)
-    breaks = np.empty((n, 8))
-    coeffs = np.empty((n, 7, 4))
-    for i in range(n):
-        Tj, Ta, Tv, _vp, A, J = shapes[i]
-        s = -1.0 if D[i] < 0.0 else 1.0
+    breaks: list[list[float]] = []
+    coeffs: list[list[tuple[float, float, float, float]]] = []
+    for x0, d, (Tj, Ta, Tv, _vp, A, J) in zip(q0, D, shapes, strict=True):
+        s = -1.0 if d < 0.0 else 1.0
         Tc = max(Ta - 2.0 * Tj, 0.0)
+        sA, sJ = s * A, s * J
         hs = (Tj, Tc, Tj, Tv, Tj, Tc, Tj)
-        accs = (0.0, s * A, s * A, 0.0, 0.0, -s * A, -s * A)
-        jerks = (s * J, 0.0, -s * J, 0.0, -s * J, 0.0, s * J)
-        p, v, t = q0[i], 0.0, 0.0
-        row_b = breaks[i]
-        row_c = coeffs[i]
-        for k in range(7):
-            h, a, jj = hs[k], accs[k], jerks[k]
-            row_b[k] = t
-            row_c[k, 0] = p
-            row_c[k, 1] = v
-            row_c[k, 2] = 0.5 * a
-            row_c[k, 3] = jj / 6.0
+        accs = (0.0, sA, sA, 0.0, 0.0, -sA, -sA)
+        jerks = (sJ, 0.0, -sJ, 0.0, -sJ, 0.0, sJ)
+        p, v, t = x0, 0.0, 0.0
+        row_b = []
+        row_c = []
+        for h, a, jj in zip(hs, accs, jerks, strict=True):
+            row_b.append(t if t < T else T)
+            row_c.append((p, v, 0.5 * a, jj / 6.0))
             p += h * (v + h * (0.5 * a + h * jj / 6.0))
             v += h * (a + 0.5 * h * jj)
             t += h
-        row_b[7] = T
-        row_b[1:7] = np.minimum(row_b[1:7], T)
-    return breaks, coeffs
+        row_b.append(T)
+        breaks.append(row_b)
+        coeffs.append(row_c)
+    return np.array(breaks), np.array(coeffs)
 
 
 class _SevenSegmentProfile(PiecewisePolynomial):

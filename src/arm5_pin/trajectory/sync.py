@@ -265,6 +265,7 @@ class MovePlanner:
             raise TrajectoryError("velocity_limit", "is needed (or pass arm)")
         self.arm, self.limits, self.profile, self.sync, self.n_joints = arm, lim, profile, sync, n
         self._v, self._a, self._j = lim.velocity.tolist(), lim.acceleration.tolist(), lim.jerk.tolist()
+        self._fast = sync == "time" and profile in ("scurve", "trapezoid")
         self._lower = (arm.lower - 1e-12).tolist() if arm is not None else None
         self._upper = (arm.upper + 1e-12).tolist() if arm is not None else None
         # per joint, what does not depend on the move: the S-curve that reaches v (its jerk
@@ -279,47 +280,59 @@ class MovePlanner:
                 Ta = 2.0 * Tj
             self._scurve_consts.append((v, a, j, v * Ta, 2.0 * a**3 / (j * j), Tj, Ta, j * Tj))
 
-    def _check_range(self, q: list[float], field: str) -> None:
-        lo, hi = self._lower, self._upper
-        assert lo is not None and hi is not None
-        for x, lo_i, hi_i in zip(q, lo, hi, strict=True):
-            if not lo_i <= x <= hi_i:
-                assert self.arm is not None
-                check_within(np.array(q), self.arm.lower, self.arm.upper, field)  # raises
+    def _range_error(self, a: list[float], b: list[float]) -> None:
+        assert self.arm is not None
+        check_within(np.array(a), self.arm.lower, self.arm.upper, "q0")
+        check_within(np.array(b), self.arm.lower, self.arm.upper, "qf")
 
-    def _scurve_shapes(self, a: list[float], b: list[float]) -> list[Shape]:
-        """:func:`~arm5_pin.trajectory.profiles.scurve_shape` per joint, with the constants cached."""
+    def _scurve_shapes(self, a: list[float], b: list[float]) -> tuple[list[Shape], float]:
+        """:func:`~arm5_pin.trajectory.profiles.scurve_shape` per joint (constants cached), and
+        the longest of their durations (s)."""
         shapes: list[Shape] = []
+        T = 0.0
         for x0, x1, (v, acc, j, D_v, D_a, Tj_v, Ta_v, A_v) in zip(a, b, self._scurve_consts, strict=True):
             D = abs(x1 - x0)
             if D >= D_v:
-                shapes.append((Tj_v, Ta_v, D / v - Ta_v, v, A_v, j))
+                sh = (Tj_v, Ta_v, D / v - Ta_v, v, A_v, j)
             elif D <= 0.0:
-                shapes.append((0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+                sh = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             elif D >= D_a:
                 Tj = acc / j
                 Ta = 0.5 * (Tj + math.sqrt(Tj * Tj + 4.0 * D / acc))
-                shapes.append((Tj, Ta, 0.0, acc * (Ta - Tj), acc, j))
+                sh = (Tj, Ta, 0.0, acc * (Ta - Tj), acc, j)
             else:
                 Tj = (D / (2.0 * j)) ** (1.0 / 3.0)
                 A = j * Tj
-                shapes.append((Tj, 2.0 * Tj, 0.0, A * Tj, A, j))
-        return shapes
+                sh = (Tj, 2.0 * Tj, 0.0, A * Tj, A, j)
+            Ti = 2.0 * sh[1] + sh[2]
+            if Ti > T:
+                T = Ti
+            shapes.append(sh)
+        return shapes, T
 
     def plan(self, q0: object, qf: object, duration: float | None = None) -> PiecewisePolynomial:
         """The move from ``q0`` to ``qf`` (rad), in the shortest time or in ``duration`` (s)."""
-        if self.sync == "time" and self.profile in ("scurve", "trapezoid"):
+        if self._fast:
             n = self.n_joints
             a = check_floats(q0, "q0", n)
             b = check_floats(qf, "qf", n)
             if self._lower is not None:
-                self._check_range(a, "q0")
-                self._check_range(b, "qf")
-            v, acc = self._v, self._a
+                for x, y, lo, hi in zip(a, b, self._lower, self._upper, strict=True):  # type: ignore[arg-type]
+                    if not (lo <= x <= hi and lo <= y <= hi):
+                        self._range_error(a, b)
             if self.profile == "scurve":
-                return SCurveProfile._sync(a, b, self._scurve_shapes(a, b), duration)
-            shapes = [trapezoid_shape(abs(b[i] - a[i]), v[i], acc[i]) for i in range(n)]
-            return TrapezoidProfile._sync(a, b, shapes, duration)
+                shapes, T = self._scurve_shapes(a, b)
+                cls: type[SCurveProfile | TrapezoidProfile] = SCurveProfile
+            else:
+                v, acc = self._v, self._a
+                shapes = [trapezoid_shape(abs(b[i] - a[i]), v[i], acc[i]) for i in range(n)]
+                T = max(2.0 * sh[1] + sh[2] for sh in shapes)
+                cls = TrapezoidProfile
+            if duration is not None:
+                T = _limits_duration(duration, T)
+            elif T <= 0.0:
+                raise TrajectoryError("qf", "equals q0: a motion of zero length has no time-optimal duration")
+            return cls._from_shapes(a, b, shapes, T, True)
         lim = self.limits
         return plan_move(
             q0,
