@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..trajectory import PROFILES, plan_move
+from ..trajectory import PROFILES, joint_limits, plan_move
 from ._common import add_params_argument, joint_values, load_arm, print_json
 
 
@@ -61,6 +61,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="J",
         help="jerk limit for every joint (rad/s^3, deg/s^3 with --deg); default 10 x acceleration limit",
     )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        metavar="F",
+        help="fraction in (0, 1] of the arm's speed: limits scaled by F (velocity), F^2 "
+        "(acceleration), F^3 (jerk), so the fastest move takes 1/F as long (default 1)",
+    )
     p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="CSV sample rate (Hz, default 50)")
     p.add_argument(
         "--out", required=True, metavar="DIR", help="output folder for trajectory.png and trajectory.csv"
@@ -76,12 +84,23 @@ def cmd_plan(args: argparse.Namespace) -> int:
     qf = joint_values(args.q_to, arm, args.deg, field="--to")
     if args.rate is None or not math.isfinite(args.rate) or args.rate <= 0:
         raise ValueError(f"--rate: must be finite and > 0 Hz, got {args.rate}")
-    jerk = None
+    f = args.speed
+    if not math.isfinite(f) or not 0.0 < f <= 1.0:
+        raise ValueError(f"--speed: must be in (0, 1], got {f}")
+    jerk = joint_limits(arm.nq, arm).jerk
     if args.jerk is not None:
         jerk = math.radians(args.jerk) if args.deg else args.jerk
     try:
         traj = plan_move(
-            q0, qf, profile=args.profile, duration=args.duration, arm=arm, jerk_limit=jerk, sync=args.sync
+            q0,
+            qf,
+            profile=args.profile,
+            duration=args.duration,
+            arm=arm,
+            velocity_limit=f * arm.velocity_limit,
+            acceleration_limit=f**2 * arm.acceleration_limit,
+            jerk_limit=f**3 * np.asarray(jerk, dtype=float),
+            sync=args.sync,
         )
     except ValueError as exc:
         # the library names its arguments; the command line names its flags
@@ -131,8 +150,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     print(units)
     for j, name in enumerate(arm.joint_names):
         print(
-            f"{name:<8} {k * m.peak_velocity[j]:10.4f} {k * arm.velocity_limit[j]:10.4f} "
-            f"{k * m.peak_acceleration[j]:10.4f} {k * arm.acceleration_limit[j]:10.4f} "
+            f"{name:<8} {k * m.peak_velocity[j]:10.4f} {k * f * arm.velocity_limit[j]:10.4f} "
+            f"{k * m.peak_acceleration[j]:10.4f} {k * f**2 * arm.acceleration_limit[j]:10.4f} "
             f"{k * m.peak_jerk[j]:10.4f} {k * m.max_acceleration_jump[j]:13.4f}"
         )
     if np.any(m.max_acceleration_jump > 0):

@@ -13,6 +13,7 @@ Modules:
   :class:`~arm5_pin.model.Arm` or explicit);
 * :mod:`.spline` -- :class:`CubicSpline`, :class:`QuinticSpline`, :func:`plan_via` through
   via points; :func:`from_samples` for recorded or Cartesian motions;
+* :mod:`.sequence` -- :func:`concatenate` moves (and :func:`hold` pauses) into one trajectory;
 * :mod:`.timescaling` -- :class:`TimeScaling`: s(t) from 0 to 1 for moving along a path;
 * :mod:`.sampling` -- resampling, CSV/JSON export, :class:`Metrics`;
 * :mod:`.plot` -- :func:`plot_trajectory` (matplotlib, imported on first use).
@@ -32,7 +33,7 @@ Example:
 
 from .base import Samples, Trajectory
 from .errors import TrajectoryError
-from .piecewise import PiecewisePolynomial
+from .piecewise import PiecewisePolynomial, hold
 from .plot import plot_trajectory
 from .profiles import (
     CubicProfile,
@@ -43,6 +44,7 @@ from .profiles import (
     trapezoid_shape,
 )
 from .sampling import AccelerationJump, Metrics, compute_metrics, resample_times, to_json, write_csv
+from .sequence import TrajectorySequence, concatenate
 from .spline import CubicSpline, QuinticSpline, SampledTrajectory, from_samples, plan_via
 from .sync import JointLimits, MovePlanner, joint_limits, minimum_duration, plan_move
 from .timescaling import JERK_PER_ACCELERATION, PROFILES, ScalarSamples, TimeScaling
@@ -66,9 +68,12 @@ __all__ = [
     "TimeScaling",
     "TrajectoryError",
     "Trajectory",
+    "TrajectorySequence",
     "TrapezoidProfile",
     "compute_metrics",
+    "concatenate",
     "from_samples",
+    "hold",
     "joint_limits",
     "minimum_duration",
     "plan_move",

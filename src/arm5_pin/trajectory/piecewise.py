@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Samples, Trajectory
-from .errors import TrajectoryError
-from .sampling import AccelerationJump
+from .errors import TrajectoryError, check_duration, check_vector
+from .sampling import AccelerationJump, jumps_from_one_sided
 
 
 class PiecewisePolynomial(Trajectory):
@@ -214,14 +214,13 @@ class PiecewisePolynomial(Trajectory):
 
         Includes the start (from rest: 0 -> a(0+)) and the end (a(T-) -> 0).
         """
-        tb = self.breakpoints()
-        left = self.sample_one_sided(tb, "left").qdd
-        right = self.sample_one_sided(tb, "right").qdd
-        left[0] = 0.0
-        right[-1] = 0.0
-        jump = right - left
-        out = [
-            AccelerationJump(float(tb[i]), int(j), float(jump[i, j]))
-            for i, j in zip(*np.nonzero(np.abs(jump) > tol), strict=True)
-        ]
-        return sorted(out)
+        return jumps_from_one_sided(self, tol)
+
+
+def hold(q: object, duration: float) -> PiecewisePolynomial:
+    """Standing still at ``q`` (rad) for ``duration`` (s): a pause between moves."""
+    x = check_vector(q, "q")
+    T = check_duration(duration)
+    c = np.zeros((x.shape[0], 1, 4))
+    c[:, 0, 0] = x
+    return PiecewisePolynomial(np.array([0.0, T]), c)

@@ -171,6 +171,25 @@ class Metrics:
         }
 
 
+def jumps_from_one_sided(traj: Any, tol: float = 1e-9) -> list[AccelerationJump]:
+    """Acceleration steps of ``traj`` at its breakpoints from its one-sided limits.
+
+    ``traj`` must offer ``breakpoints()`` and ``sample_one_sided(t, side)``. The motion is
+    taken as preceded and followed by standing still (acceleration 0).
+    """
+    tb = traj.breakpoints()
+    left = traj.sample_one_sided(tb, "left").qdd
+    right = traj.sample_one_sided(tb, "right").qdd
+    left[0] = 0.0
+    right[-1] = 0.0
+    jump = right - left
+    out = [
+        AccelerationJump(float(tb[i]), int(j), float(jump[i, j]))
+        for i, j in zip(*np.nonzero(np.abs(jump) > tol), strict=True)
+    ]
+    return sorted(out)
+
+
 def metric_times(traj: Any, samples_per_segment: int = 256) -> np.ndarray:
     """Dense sample times (s): ``samples_per_segment`` per interval between breakpoints."""
     tb = np.asarray(traj.breakpoints(), dtype=np.float64)
