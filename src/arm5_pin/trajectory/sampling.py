@@ -191,11 +191,16 @@ def jumps_from_one_sided(traj: Any, tol: float = 1e-9) -> list[AccelerationJump]
 
 
 def metric_times(traj: Any, samples_per_segment: int = 256) -> np.ndarray:
-    """Dense sample times (s): ``samples_per_segment`` per interval between breakpoints."""
+    """Dense sample times (s): ``samples_per_segment`` per interval between breakpoints.
+
+    With many intervals fewer are taken (at least 8 each, about 250 000 in all).
+    """
     tb = np.asarray(traj.breakpoints(), dtype=np.float64)
     tb = tb[(tb >= 0.0) & (tb <= traj.duration)]
     tb = np.unique(np.concatenate([tb, [0.0, traj.duration]]))
-    u = np.linspace(0.0, 1.0, int(samples_per_segment) + 1)
+    # long trajectories (many segments, e.g. from recorded samples): at most ~250k points
+    per = max(8, min(int(samples_per_segment), 250_000 // max(tb.size - 1, 1)))
+    u = np.linspace(0.0, 1.0, per + 1)
     t = (tb[:-1, None] + np.diff(tb)[:, None] * u[None, :]).ravel()
     return t
 
