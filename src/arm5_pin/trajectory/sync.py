@@ -1,0 +1,350 @@
+"""Synchronised multi-joint point-to-point motions within per-joint limits.
+
+:func:`plan_move` is the planner a user calls: every joint starts and ends together, the
+duration is the shortest the limits allow (set by the slowest joint) unless a longer one is
+given, and no joint exceeds its velocity, acceleration or jerk limit.
+
+Two ways to synchronise the trapezoid and the S-curve:
+
+* ``sync="time"`` (default): each joint runs its own time-optimal profile stretched to the
+  common duration; the duration is exactly the slowest joint's time-optimal duration (what
+  ruckig calls time synchronisation, for rest-to-rest moves).
+* ``sync="phase"``: every joint follows the same time scaling, q(t) = q0 + (qf - q0) s(t), a
+  straight line in joint space; the scaling is the fastest one that keeps every joint within
+  its limits (possibly slower than ``"time"``).
+
+The cubic and quintic are always phase-synchronised (one polynomial in t/T for all joints).
+
+Limits come from an :class:`~arm5_pin.model.Arm` (``arm.velocity_limit``,
+``arm.acceleration_limit``; rad/s, rad/s^2) unless given explicitly. The arm description has
+no jerk limit: the default is ``10 * acceleration_limit`` (rad/s^3), see
+:data:`~arm5_pin.trajectory.timescaling.JERK_PER_ACCELERATION`. With an arm, ``q0`` and ``qf``
+must lie within its joint limits.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Literal, NamedTuple
+
+import numpy as np
+
+from .errors import TrajectoryError, check_duration, check_floats, check_positive, check_vector, check_within
+from .piecewise import PiecewisePolynomial
+from .profiles import (
+    CubicProfile,
+    QuinticProfile,
+    SCurveProfile,
+    Shape,
+    TrapezoidProfile,
+    _limits_duration,
+    trapezoid_shape,
+)
+from .timescaling import JERK_PER_ACCELERATION, PROFILES, ProfileName, TimeScaling, polynomial_min_duration
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..model import Arm
+
+Sync = Literal["time", "phase"]
+
+
+class JointLimits(NamedTuple):
+    """Per-joint limits: velocity (rad/s), acceleration (rad/s^2), jerk (rad/s^3), each ``(n,)``."""
+
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    jerk: np.ndarray
+
+
+def joint_limits(
+    n: int,
+    arm: Arm | None = None,
+    velocity_limit: object = None,
+    acceleration_limit: object = None,
+    jerk_limit: object = None,
+) -> JointLimits | None:
+    """The limits to plan with: explicit values override the arm's; ``None`` if none are known.
+
+    Raises:
+        TrajectoryError: A limit is not positive/finite or has the wrong length, or only some of
+            velocity and acceleration are known.
+    """
+    v = velocity_limit if velocity_limit is not None else (arm.velocity_limit if arm is not None else None)
+    a = (
+        acceleration_limit
+        if acceleration_limit is not None
+        else (arm.acceleration_limit if arm is not None else None)
+    )
+    if v is None and a is None:
+        if jerk_limit is not None:
+            raise TrajectoryError("acceleration_limit", "is needed with jerk_limit (or pass arm)")
+        return None
+    if v is None:
+        raise TrajectoryError("velocity_limit", "is needed with acceleration_limit (or pass arm)")
+    if a is None:
+        raise TrajectoryError("acceleration_limit", "is needed with velocity_limit (or pass arm)")
+    vv = check_positive(v, "velocity_limit", n)
+    aa = check_positive(a, "acceleration_limit", n)
+    jj = aa * JERK_PER_ACCELERATION if jerk_limit is None else check_positive(jerk_limit, "jerk_limit", n)
+    return JointLimits(vv, aa, jj)
+
+
+def _endpoints(q0: object, qf: object, arm: Arm | None) -> tuple[np.ndarray, np.ndarray]:
+    n = arm.nq if arm is not None else None
+    a = check_vector(q0, "q0", n)
+    b = check_vector(qf, "qf", a.shape[0])
+    if arm is not None:
+        check_within(a, arm.lower, arm.upper, "q0")
+        check_within(b, arm.lower, arm.upper, "qf")
+    return a, b
+
+
+_BY_DURATION = {
+    "cubic": CubicProfile,
+    "quintic": QuinticProfile,
+    "trapezoid": TrapezoidProfile,
+    "scurve": SCurveProfile,
+}
+
+
+def _from_duration(profile: str, a: np.ndarray, b: np.ndarray, T: float) -> PiecewisePolynomial:
+    """The named profile with its default shape (see its class) lasting ``T`` (s)."""
+    return _BY_DURATION[profile](a, b, T)
+
+
+def minimum_duration(
+    q0: object,
+    qf: object,
+    profile: ProfileName = "scurve",
+    arm: Arm | None = None,
+    velocity_limit: object = None,
+    acceleration_limit: object = None,
+    jerk_limit: object = None,
+    sync: Sync = "time",
+) -> float:
+    """The shortest duration (s) of :func:`plan_move` for these limits."""
+    return plan_move(
+        q0,
+        qf,
+        profile=profile,
+        arm=arm,
+        velocity_limit=velocity_limit,
+        acceleration_limit=acceleration_limit,
+        jerk_limit=jerk_limit,
+        sync=sync,
+    ).duration
+
+
+def plan_move(
+    q0: object,
+    qf: object,
+    profile: ProfileName = "scurve",
+    duration: float | None = None,
+    arm: Arm | None = None,
+    velocity_limit: object = None,
+    acceleration_limit: object = None,
+    jerk_limit: object = None,
+    sync: Sync = "time",
+) -> PiecewisePolynomial:
+    """A synchronised rest-to-rest move of all joints from ``q0`` to ``qf`` (rad).
+
+    Args:
+        q0, qf: Start and end configurations (rad), ``(n,)``.
+        profile: ``"scurve"`` (default), ``"trapezoid"``, ``"quintic"`` or ``"cubic"``.
+        duration: Duration (s). ``None``: the shortest the limits allow. Given together with
+            limits, it must be at least that long.
+        arm: Supplies the velocity and acceleration limits and the joint range (q0 and qf are
+            checked against it).
+        velocity_limit, acceleration_limit, jerk_limit: Explicit limits (rad/s, rad/s^2,
+            rad/s^3; scalar or ``(n,)``), overriding the arm's. Jerk default: 10 x acceleration.
+        sync: ``"time"`` or ``"phase"`` (see the module docstring; trapezoid and S-curve only).
+
+    Returns:
+        The profile (a :class:`~arm5_pin.trajectory.piecewise.PiecewisePolynomial`).
+
+    Raises:
+        TrajectoryError: Bad input (field named), no limits and no duration, a duration
+            shorter than the limits allow, or ``q0 == qf`` without a duration.
+
+    Example:
+        >>> from arm5_pin import Arm
+        >>> arm = Arm.default()
+        >>> traj = plan_move(arm.neutral(), arm.neutral() + 0.5, arm=arm)
+        >>> lim = joint_limits(arm.nq, arm)
+        >>> bool(traj.metrics().within(lim.velocity, lim.acceleration, lim.jerk))
+        True
+    """
+    if profile not in PROFILES:
+        raise TrajectoryError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
+    if sync not in ("time", "phase"):
+        raise TrajectoryError("sync", f"expected 'time' or 'phase', got {sync!r}")
+    a, b = _endpoints(q0, qf, arm)
+    n = a.shape[0]
+    lim = joint_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
+    if lim is None:
+        if duration is None:
+            raise TrajectoryError("duration", "is needed when no limits are given (pass arm or the limits)")
+        return _from_duration(profile, a, b, check_duration(duration))
+    D = np.abs(b - a)
+    moving = D > 0.0
+    if not moving.any():
+        if duration is None:
+            raise TrajectoryError("qf", "equals q0: a motion of zero length has no time-optimal duration")
+        return _from_duration(profile, a, b, check_duration(duration))
+    if profile in ("cubic", "quintic"):
+        m = moving
+        T_min = polynomial_min_duration(
+            profile, lim.velocity[m] / D[m], lim.acceleration[m] / D[m], lim.jerk[m] / D[m]
+        )
+        T = _limits_duration(duration, T_min)
+        return CubicProfile(a, b, T) if profile == "cubic" else QuinticProfile(a, b, T)
+    if sync == "phase":
+        ts = TimeScaling.from_limits(
+            D, lim.velocity, lim.acceleration, lim.jerk, profile=profile, duration=duration
+        )
+        return ts.along(a, b)
+    if profile == "trapezoid":
+        return TrapezoidProfile.from_limits(a, b, lim.velocity, lim.acceleration, duration)
+    return SCurveProfile.from_limits(a, b, lim.velocity, lim.acceleration, lim.jerk, duration)
+
+
+class MovePlanner:
+    """A reusable planner of rest-to-rest moves with fixed limits.
+
+    The limits are checked once, here; :meth:`plan` then only checks ``q0`` and ``qf``. Use it
+    when many moves share the same limits (a pick-and-place loop, a planner in a control
+    loop), as ruckig's ``Ruckig`` object and its ``InputParameter`` are reused.
+
+    Args:
+        arm: Supplies the limits and the joint range (``q0``/``qf`` are checked against it).
+        velocity_limit, acceleration_limit, jerk_limit: Explicit limits (rad/s, rad/s^2,
+            rad/s^3; scalar or ``(n,)``) overriding the arm's; jerk default 10 x acceleration.
+        profile: ``"scurve"`` (default), ``"trapezoid"``, ``"quintic"`` or ``"cubic"``.
+        sync: ``"time"`` (default) or ``"phase"``, see :func:`plan_move`.
+        n_joints: Number of joints when no arm is given (default: the length of the limits,
+            or 5 for scalar limits).
+
+    Example:
+        >>> from arm5_pin import Arm
+        >>> arm = Arm.default()
+        >>> planner = MovePlanner(arm)
+        >>> traj = planner.plan(arm.neutral(), arm.neutral() + 0.3)
+        >>> round(traj.duration, 4)      # 0.3 rad at 6 rad/s, 20 rad/s^2, 200 rad/s^3
+        0.3634
+    """
+
+    def __init__(
+        self,
+        arm: Arm | None = None,
+        velocity_limit: object = None,
+        acceleration_limit: object = None,
+        jerk_limit: object = None,
+        profile: ProfileName = "scurve",
+        sync: Sync = "time",
+        n_joints: int | None = None,
+    ) -> None:
+        if profile not in PROFILES:
+            raise TrajectoryError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
+        if sync not in ("time", "phase"):
+            raise TrajectoryError("sync", f"expected 'time' or 'phase', got {sync!r}")
+        if arm is not None:
+            n = arm.nq
+        elif n_joints is not None:
+            n = int(n_joints)
+        else:
+            n = next(
+                (
+                    len(x)
+                    for x in (velocity_limit, acceleration_limit, jerk_limit)  # type: ignore[arg-type]
+                    if x is not None and np.ndim(x) == 1
+                ),
+                5,
+            )
+        lim = joint_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
+        if lim is None:
+            raise TrajectoryError("velocity_limit", "is needed (or pass arm)")
+        self.arm, self.limits, self.profile, self.sync, self.n_joints = arm, lim, profile, sync, n
+        self._v, self._a, self._j = lim.velocity.tolist(), lim.acceleration.tolist(), lim.jerk.tolist()
+        self._fast = sync == "time" and profile in ("scurve", "trapezoid")
+        self._lower = (arm.lower - 1e-12).tolist() if arm is not None else None
+        self._upper = (arm.upper + 1e-12).tolist() if arm is not None else None
+        # per joint, what does not depend on the move: the S-curve that reaches v (its jerk
+        # time, acceleration time and peak acceleration) and the distances below which v,
+        # and then a, are no longer reached (see profiles.scurve_shape)
+        self._scurve_consts = []
+        for v, a, j in zip(self._v, self._a, self._j, strict=True):
+            if v * j >= a * a:
+                Tj, Ta = a / j, a / j + v / a
+            else:
+                Tj = math.sqrt(v / j)
+                Ta = 2.0 * Tj
+            self._scurve_consts.append((v, a, j, v * Ta, 2.0 * a**3 / (j * j), Tj, Ta, j * Tj))
+
+    def _range_error(self, a: list[float], b: list[float]) -> None:
+        assert self.arm is not None
+        check_within(np.array(a), self.arm.lower, self.arm.upper, "q0")
+        check_within(np.array(b), self.arm.lower, self.arm.upper, "qf")
+
+    def _scurve_shapes(self, a: list[float], b: list[float]) -> tuple[list[Shape], float]:
+        """:func:`~arm5_pin.trajectory.profiles.scurve_shape` per joint (constants cached), and
+        the longest of their durations (s)."""
+        shapes: list[Shape] = []
+        T = 0.0
+        for x0, x1, (v, acc, j, D_v, D_a, Tj_v, Ta_v, A_v) in zip(a, b, self._scurve_consts, strict=True):
+            D = abs(x1 - x0)
+            if D >= D_v:
+                sh = (Tj_v, Ta_v, D / v - Ta_v, v, A_v, j)
+            elif D <= 0.0:
+                sh = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            elif D >= D_a:
+                Tj = acc / j
+                Ta = 0.5 * (Tj + math.sqrt(Tj * Tj + 4.0 * D / acc))
+                sh = (Tj, Ta, 0.0, acc * (Ta - Tj), acc, j)
+            else:
+                Tj = (D / (2.0 * j)) ** (1.0 / 3.0)
+                A = j * Tj
+                sh = (Tj, 2.0 * Tj, 0.0, A * Tj, A, j)
+            Ti = 2.0 * sh[1] + sh[2]
+            if Ti > T:
+                T = Ti
+            shapes.append(sh)
+        return shapes, T
+
+    def plan(self, q0: object, qf: object, duration: float | None = None) -> PiecewisePolynomial:
+        """The move from ``q0`` to ``qf`` (rad), in the shortest time or in ``duration`` (s)."""
+        if self._fast:
+            n = self.n_joints
+            a = check_floats(q0, "q0", n)
+            b = check_floats(qf, "qf", n)
+            if self._lower is not None:
+                for x, y, lo, hi in zip(a, b, self._lower, self._upper, strict=True):  # type: ignore[arg-type]
+                    if not (lo <= x <= hi and lo <= y <= hi):
+                        self._range_error(a, b)
+            if self.profile == "scurve":
+                shapes, T = self._scurve_shapes(a, b)
+                cls: type[SCurveProfile | TrapezoidProfile] = SCurveProfile
+            else:
+                v, acc = self._v, self._a
+                shapes = [trapezoid_shape(abs(b[i] - a[i]), v[i], acc[i]) for i in range(n)]
+                T = max(2.0 * sh[1] + sh[2] for sh in shapes)
+                cls = TrapezoidProfile
+            if duration is not None:
+                T = _limits_duration(duration, T)
+            elif T <= 0.0:
+                raise TrajectoryError("qf", "equals q0: a motion of zero length has no time-optimal duration")
+            return cls._from_shapes(a, b, shapes, T, True)
+        lim = self.limits
+        return plan_move(
+            q0,
+            qf,
+            profile=self.profile,
+            duration=duration,
+            arm=self.arm,
+            velocity_limit=lim.velocity,
+            acceleration_limit=lim.acceleration,
+            jerk_limit=lim.jerk,
+            sync=self.sync,
+        )
+
+    def __repr__(self) -> str:
+        return f"MovePlanner(profile={self.profile!r}, sync={self.sync!r}, n_joints={self.n_joints})"
