@@ -89,7 +89,7 @@ def test_wrong_shape_is_refused() -> None:
 
 
 @pytest.mark.parametrize("module", ["arm5_pin.params", "arm5_pin.dh", "arm5_pin.urdf", "arm5_pin.model",
-                                    "arm5_pin.crosscheck", "arm5_pin.batch"])
+                                    "arm5_pin.crosscheck", "arm5_pin.batch", "arm5_pin.figure4"])
 def test_docstring_examples(module: str) -> None:
     import importlib
 

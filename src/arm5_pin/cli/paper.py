@@ -1,4 +1,4 @@
-"""``arm5 paper equations|table2|conclusions|workspace``: the paper, reproduced."""
+"""``arm5 paper equations|table2|figure4|conclusions|workspace``: the paper, reproduced."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .. import paper
+from ..figure4 import DURATION, HOME_DEG, figure4, plot_figure4
 from ..workspace import plot_workspace, sample_workspace
 from ._common import add_params_argument, load_arm, print_json, to_jsonable
 
@@ -37,6 +38,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--starts", type=int, default=32, help="least-squares starts per case (default 32)")
     common(q)
     q.set_defaults(func=cmd_table2)
+
+    q = psub.add_parser("figure4", help="Figure 4: cubic (and quintic) trajectories of the four cases")
+    q.add_argument("--duration", type=float, default=DURATION, help=f"duration of each move (s, default {DURATION:g})")
+    common(q)
+    q.set_defaults(func=cmd_figure4)
 
     q = psub.add_parser("conclusions", help="the paper's conclusions checked one by one")
     q.add_argument("--samples", type=int, default=500, help="random configurations (default 500)")
@@ -172,6 +178,45 @@ def cmd_conclusions(args: argparse.Namespace) -> int:
         print(f"         checked by: {c.check}")
     print("every claim holds" if ok else "SOME CLAIMS DO NOT HOLD")
     return 0 if ok else 1
+
+
+# -- figure 4 ----------------------------------------------------------------------------------
+
+def cmd_figure4(args: argparse.Namespace) -> int:
+    if not args.duration > 0:
+        raise ValueError(f"--duration: must be > 0 s, got {args.duration}")
+    cases = figure4(duration=args.duration)
+    rows = []
+    for c in cases:
+        for j in range(5):
+            rows.append({
+                "case": c.case, "joint": j + 1,
+                "delta_deg": float(np.degrees(c.qf[j] - c.q0[j])) + 0.0,
+                "cubic_start_jump_deg_s2": float(np.degrees(c.cubic_metrics.start_acceleration_jump[j])),
+                "expected_6dq_over_tf2_deg_s2": float(np.degrees(c.expected_cubic_jump[j])),
+                "cubic_end_jump_deg_s2": float(np.degrees(c.cubic_metrics.end_acceleration_jump[j])) + 0.0,
+                "quintic_max_jump_deg_s2": float(np.degrees(c.quintic_metrics.max_acceleration_jump[j])),
+                "cubic_peak_velocity_deg_s": float(np.degrees(c.cubic_metrics.peak_velocity[j])),
+                "quintic_peak_velocity_deg_s": float(np.degrees(c.quintic_metrics.peak_velocity[j])),
+            })
+    result = {"duration_s": args.duration, "home_deg": list(HOME_DEG), "rows": rows}
+    if args.out:
+        result["plots"] = [str(p) for p in plot_figure4(cases, args.out)]
+    _write_json(args, "figure4", result)
+    if args.json:
+        print_json(result)
+        return 0
+    print(f"Figure 4: moves from {HOME_DEG} deg to each case in {args.duration:g} s; acceleration jumps in deg/s^2")
+    print(f"{'case':>4} {'joint':>5} {'dq (deg)':>9} {'cubic jump at 0':>16} {'6 dq/tf^2':>10} "
+          f"{'cubic jump at tf':>17} {'quintic max jump':>17} {'peak v cubic/quintic (deg/s)':>30}")
+    for r in rows:
+        print(f"{r['case']:>4} {r['joint']:>5} {r['delta_deg']:9.3f} {r['cubic_start_jump_deg_s2']:16.4f} "
+              f"{r['expected_6dq_over_tf2_deg_s2']:10.4f} {r['cubic_end_jump_deg_s2']:17.4f} "
+              f"{r['quintic_max_jump_deg_s2']:17.2e} {r['cubic_peak_velocity_deg_s']:14.3f} / "
+              f"{r['quintic_peak_velocity_deg_s']:.3f}")
+    for path in result.get("plots", []):
+        print(f"wrote {path}")
+    return 0
 
 
 # -- workspace ---------------------------------------------------------------------------------
