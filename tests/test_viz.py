@@ -18,7 +18,8 @@ from hypothesis import strategies as st
 
 from arm5_pin import ConfigurationError
 from arm5_pin.cli import main as cli_main
-from arm5_pin.cli.view import read_trajectory_csv, smooth_step
+from arm5_pin.cli.view import read_trajectory_csv
+from arm5_pin.trajectory import plan_move
 from arm5_pin.viz import (
     ArmViewer,
     ExportError,
@@ -240,7 +241,7 @@ def test_cli_animate_writes_a_page_from_from_to(tmp_path, capsys):
 
 
 def test_cli_animate_reads_a_csv(tmp_path, arm):
-    t, q = smooth_step(arm, np.zeros(5), np.radians([10.0, 20.0, 30.0, 40.0, 50.0]), 1.0, rate_hz=20)
+    t, q = plan_move(np.zeros(5), np.radians([10.0, 20.0, 30.0, 40.0, 50.0]), "quintic", 1.0).resample(20)
     csv_path = tmp_path / "traj.csv"
     lines = ["t," + ",".join(arm.joint_names)] + [",".join(f"{v!r}" for v in [ti, *qi]) for ti, qi in
                                                   zip(t.tolist(), q.tolist(), strict=True)]
@@ -251,12 +252,12 @@ def test_cli_animate_reads_a_csv(tmp_path, arm):
     assert cli_main(["animate", str(csv_path), "--out", str(tmp_path / "a.html")]) == 0
 
 
-def test_smooth_step_respects_velocity_limits(arm):
-    q1 = arm.upper * 0.9
-    t, q = smooth_step(arm, arm.lower * 0.9, q1, None, rate_hz=1000)
-    qd = np.diff(q, axis=0) / np.diff(t)[:, None]
-    assert np.all(np.abs(qd) <= arm.velocity_limit * (1 + 1e-3))
-    np.testing.assert_allclose(q[-1], q1)
+def test_cli_animate_default_duration_is_the_shortest_within_the_limits(tmp_path, capsys, arm):
+    q0, q1 = np.zeros(5), np.radians([170.0, 20.0, 30.0, 40.0, 50.0])
+    expected = plan_move(q0, q1, "quintic", arm=arm).duration
+    assert cli_main(["animate", "--from", *map(str, q0), "--to", *map(str, q1), "--profile", "quintic",
+                     "--out", str(tmp_path / "a.html")]) == 0
+    assert f"{expected:.3f} s" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("argv, message", [

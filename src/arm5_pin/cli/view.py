@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model import Arm
+from ..trajectory import PROFILES, plan_move
 from ..viz import ArmViewer, ViewerInputError
 from ._common import add_joint_arguments, add_params_argument, joint_values, load_arm
 
@@ -35,8 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="goal configuration (rad, or degrees with --deg)")
     p.add_argument("--deg", action="store_true", help="--from/--to are in degrees")
     p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="length of the --from/--to motion (s; default: the slowest joint at its "
-                        "velocity limit, at least 1 s)")
+                   help="length of the --from/--to motion (s; default: the shortest the joint limits allow)")
+    p.add_argument("--profile", choices=PROFILES, default="quintic",
+                   help="time profile of the --from/--to motion (default quintic)")
     p.add_argument("--fps", type=float, default=30.0, help="animation frame rate (Hz, default 30)")
     p.add_argument("--out", metavar="FILE.html", help="write a self-contained HTML page (no server needed)")
     p.add_argument("--png", metavar="FILE", help="also write a screenshot of the final pose")
@@ -112,25 +114,6 @@ def read_trajectory_csv(path: str | Path, arm: Arm) -> tuple[np.ndarray, np.ndar
     return arr[:, 0], arr[:, 1:]
 
 
-def smooth_step(arm: Arm, q_from: np.ndarray, q_to: np.ndarray, duration: float | None,
-                rate_hz: float = 100.0) -> tuple[np.ndarray, np.ndarray]:
-    """A rest-to-rest motion q(t) = q0 + (q1 - q0) s(t/T), s(u) = 10u^3 - 15u^4 + 6u^5.
-
-    Its peak joint rate is 1.875 |q1 - q0| / T, so the default T keeps every joint within its
-    velocity limit (and is at least 1 s). Returns ``(times [s], q [rad])`` at ``rate_hz``.
-    """
-    dq = q_to - q_from
-    if duration is None:
-        duration = max(1.0, float(np.max(1.875 * np.abs(dq) / arm.velocity_limit)))
-    if not np.isfinite(duration) or duration <= 0.0:
-        raise ViewerInputError("duration", f"expected a positive number of seconds, got {duration}")
-    n = max(2, int(np.ceil(duration * rate_hz)) + 1)
-    t = np.linspace(0.0, duration, n)
-    u = t / duration
-    s = u**3 * (10.0 - 15.0 * u + 6.0 * u**2)
-    return t, q_from + s[:, None] * dq
-
-
 def cmd_animate(args: argparse.Namespace) -> int:
     arm = load_arm(args)
     if args.csv and (args.q_from or args.q_to):
@@ -147,7 +130,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
             if not arm.within_limits(q):
                 deg = np.round(np.degrees(q), 3).tolist()
                 raise ValueError(f"{name}: {deg} deg is outside the joint limits")
-        trajectory = smooth_step(arm, q_from, q_to, args.duration)
+        trajectory = plan_move(q_from, q_to, profile=args.profile, duration=args.duration, arm=arm)
         source = "--from/--to"
     else:
         raise ValueError("give a CSV file (t,joint1..joint5) or both --from and --to")
