@@ -1,0 +1,99 @@
+// State machine of the arm5 servo controller: frame parser, command handling, ramps,
+// streaming, watchdog and emergency stop. Hardware is reached only through the callbacks
+// in Arm5Hal, so the same code runs on the Mega2560 and in the host-compiled tests.
+//
+// Pulse widths are in timer ticks of 0.5 us. Positions inside are Q8 ticks (ticks * 256).
+#ifndef ARM5_CONTROLLER_H
+#define ARM5_CONTROLLER_H
+
+#include <stdint.h>
+#include <stddef.h>
+#include "arm5_protocol.h"
+
+typedef struct {
+  uint8_t pin;             // Arduino pin number
+  uint8_t timer;           // 16-bit timer (3 or 4)
+  char channel;            // output-compare channel 'A', 'B' or 'C'
+  uint16_t min_ticks;      // shortest pulse allowed (0.5 us ticks)
+  uint16_t max_ticks;      // longest pulse allowed (0.5 us ticks)
+  uint32_t max_step_q8;    // largest change per 20 ms period (Q8 ticks)
+  uint16_t max_speed;      // the same speed in ticks per second (reported to the host)
+} Arm5JointConfig;
+
+#include "arm5_config.h"
+
+enum { ARM5_STATE_DISABLED = 0, ARM5_STATE_ARMED = 1, ARM5_STATE_ACTIVE = 2, ARM5_STATE_ESTOP = 3 };
+
+enum {
+  ARM5_FLAG_STREAMING = 1 << 0,
+  ARM5_FLAG_POSE_KNOWN = 1 << 1,
+  ARM5_FLAG_OUTPUTS_ON = 1 << 2,
+  ARM5_FLAG_MOVING = 1 << 3,
+  ARM5_FLAG_WATCHDOG = 1 << 4
+};
+
+typedef struct {
+  void (*outputs)(uint8_t on);                     // connect/disconnect every servo output
+  void (*pulse)(uint8_t joint, uint16_t ticks);    // set the pulse of one joint
+  uint32_t (*millis)(void);
+  uint32_t (*micros)(void);
+  void (*send)(const uint8_t *bytes, size_t len);  // write bytes to the serial port
+} Arm5Hal;
+
+typedef struct {
+  uint32_t rx_frames;      // frames with a good CRC
+  uint16_t crc_errors;
+  uint16_t length_errors;  // too short, wrong length for the command, or oversize
+  uint16_t framing_errors; // malformed COBS
+  uint16_t unknown_commands;
+  uint16_t range_errors;
+  uint16_t state_errors;   // refused because not enabled or emergency-stopped
+  uint16_t duplicates;     // retried frames answered from the cache, not applied again
+  uint32_t stream_setpoints;
+  uint16_t stream_gaps;    // stream index jumps (a setpoint missing between two)
+  uint16_t watchdog_trips;
+} Arm5Counters;
+
+typedef struct {
+  Arm5Hal hal;
+  uint8_t state;
+  uint8_t flags;
+  uint8_t last_error;
+  int32_t pos[ARM5_N_JOINTS];      // commanded position (Q8 ticks)
+  int32_t target[ARM5_N_JOINTS];   // where the ramp goes (Q8 ticks)
+  int32_t step[ARM5_N_JOINTS];     // ramp step per period (Q8 ticks)
+  uint16_t stream_index;
+  uint32_t last_stream_ms;
+  Arm5Counters count;
+  // frame reception
+  uint8_t rx[ARM5_MAX_ENCODED];
+  uint8_t rx_len;
+  uint8_t rx_overflow;
+  // the last reply, resent when the same frame (seq and CRC) arrives again
+  uint8_t have_last;
+  uint8_t last_seq;
+  uint16_t last_crc;
+  uint8_t last_reply[ARM5_MAX_ENCODED + 1];
+  uint8_t last_reply_len;
+} Arm5Controller;
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+extern const Arm5JointConfig arm5_joints[ARM5_N_JOINTS];
+
+// Resets to the power-on state: outputs off, disabled, pose unknown, counters zero.
+void arm5_init(Arm5Controller *c, const Arm5Hal *hal);
+// Feeds one received byte; replies go out through hal.send.
+void arm5_feed(Arm5Controller *c, uint8_t byte);
+// Advances ramps and the watchdog by one PWM period (call once per 20 ms period).
+void arm5_tick(Arm5Controller *c);
+// Pulse of a joint as sent to the hardware now (ticks; 0 when outputs are off).
+uint16_t arm5_pulse_ticks(const Arm5Controller *c, uint8_t joint);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif

@@ -1,0 +1,71 @@
+// Wire format of the arm5 servo controller (see docs/protocol.md).
+//
+// A frame on the wire is COBS(seq, cmd, data..., crc_lo, crc_hi) followed by one 0x00
+// delimiter. The CRC is CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over seq, cmd and
+// data. Multi-byte values are little-endian. Plain C++ without Arduino headers, so the same
+// code runs on the Mega2560 and in the host-compiled unit tests.
+#ifndef ARM5_PROTOCOL_H
+#define ARM5_PROTOCOL_H
+
+#include <stdint.h>
+#include <stddef.h>
+
+#define ARM5_PROTOCOL_VERSION 1
+#define ARM5_FW_MAJOR 1
+#define ARM5_FW_MINOR 0
+
+// Largest decoded frame (seq + cmd + data + crc) and its largest COBS encoding.
+#define ARM5_MAX_FRAME 64
+#define ARM5_MAX_ENCODED (ARM5_MAX_FRAME + ARM5_MAX_FRAME / 254 + 1)
+
+// Commands (host -> board). A reply carries cmd | 0x80; a refusal is ARM5_NAK.
+enum {
+  ARM5_CMD_HELLO = 0x01,
+  ARM5_CMD_ENABLE = 0x02,
+  ARM5_CMD_DISABLE = 0x03,
+  ARM5_CMD_MOVE = 0x04,
+  ARM5_CMD_STREAM = 0x05,
+  ARM5_CMD_STOP = 0x06,
+  ARM5_CMD_ESTOP = 0x07,
+  ARM5_CMD_STATUS = 0x08,
+  ARM5_REPLY = 0x80,
+  ARM5_NAK = 0xFF
+};
+
+// NAK error codes.
+enum {
+  ARM5_ERR_NONE = 0,
+  ARM5_ERR_BAD_CRC = 1,
+  ARM5_ERR_BAD_LENGTH = 2,
+  ARM5_ERR_BAD_FRAME = 3,
+  ARM5_ERR_UNKNOWN_COMMAND = 4,
+  ARM5_ERR_OUT_OF_RANGE = 5,
+  ARM5_ERR_NOT_ENABLED = 6,
+  ARM5_ERR_ESTOPPED = 7,
+  ARM5_ERR_OVERSIZE = 8
+};
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+// CRC-16/CCITT-FALSE of len bytes, continuing from crc (start with 0xFFFF).
+uint16_t arm5_crc16(const uint8_t *data, size_t len, uint16_t crc);
+
+// COBS-encodes len bytes of src into dst (room for len + len/254 + 1 bytes, no delimiter).
+// Returns the encoded length.
+size_t arm5_cobs_encode(const uint8_t *src, size_t len, uint8_t *dst);
+
+// Decodes one COBS block (without its delimiter) into dst (room for len bytes). Returns the
+// decoded length, or -1 when the block is malformed (a zero byte or a code past the end).
+int arm5_cobs_decode(const uint8_t *src, size_t len, uint8_t *dst);
+
+// Builds a whole wire frame (COBS + delimiter) for seq, cmd and data into out, which needs
+// ARM5_MAX_ENCODED + 1 bytes. Returns the number of bytes, or 0 if data is too long.
+size_t arm5_frame_build(uint8_t seq, uint8_t cmd, const uint8_t *data, size_t len, uint8_t *out);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif

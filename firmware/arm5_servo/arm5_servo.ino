@@ -1,0 +1,97 @@
+// arm5 servo controller for the Arduino Mega2560.
+//
+// Five hobby servos on the 16-bit timers' hardware PWM: Timer3 and Timer4 in fast PWM mode
+// 14 (TOP = ICRn = 39999) at prescaler 8 give a 20 ms period with 0.5 us resolution and no
+// interrupt jitter. Which pin drives which joint, the pulse limits, speeds, baud rate and
+// watchdog come from arm5_config.h, generated from the arm's description file.
+//
+// Safe by default: after reset the outputs are disconnected (pins driven low) until the host
+// sends ENABLE and then a pose. The host protocol (COBS frames with CRC-16 on USART0) is
+// described in docs/protocol.md; all logic lives in arm5_controller.cpp.
+#include <Arduino.h>
+#include <avr/io.h>
+#include "arm5_controller.h"
+
+static Arm5Controller controller;
+
+// Output-compare register and COM bit of a joint's timer channel.
+static volatile uint16_t *ocr_of(uint8_t timer, char ch) {
+  if (timer == 3) return ch == 'A' ? &OCR3A : ch == 'B' ? &OCR3B : &OCR3C;
+  return ch == 'A' ? &OCR4A : ch == 'B' ? &OCR4B : &OCR4C;
+}
+
+static uint8_t com_bit_of(char ch) {
+  // COMnx1 (non-inverting PWM): A = bit 7, B = bit 5, C = bit 3 of TCCRnA
+  return ch == 'A' ? _BV(COM3A1) : ch == 'B' ? _BV(COM3B1) : _BV(COM3C1);
+}
+
+static void hw_outputs(uint8_t on) {
+  uint8_t com3 = 0, com4 = 0;
+  if (on) {
+    for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) {
+      if (arm5_joints[j].timer == 3) com3 |= com_bit_of(arm5_joints[j].channel);
+      else com4 |= com_bit_of(arm5_joints[j].channel);
+    }
+  }
+  uint8_t sreg = SREG;
+  cli();
+  TCCR3A = (uint8_t)(_BV(WGM31) | com3);
+  TCCR4A = (uint8_t)(_BV(WGM41) | com4);
+  SREG = sreg;
+  if (!on) {
+    // with the compare outputs disconnected the pins follow PORT: hold them low
+    for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) digitalWrite(arm5_joints[j].pin, LOW);
+  }
+}
+
+static void hw_pulse(uint8_t joint, uint16_t ticks) {
+  // fast PWM keeps the pin high for OCR + 1 timer clocks
+  volatile uint16_t *ocr = ocr_of(arm5_joints[joint].timer, arm5_joints[joint].channel);
+  uint8_t sreg = SREG;
+  cli();
+  *ocr = ticks > 0 ? (uint16_t)(ticks - 1) : 0;
+  SREG = sreg;
+}
+
+static uint32_t hw_millis(void) { return millis(); }
+static uint32_t hw_micros(void) { return micros(); }
+static void hw_send(const uint8_t *bytes, size_t len) { Serial.write(bytes, len); }
+
+static void setup_timers(void) {
+  for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) {
+    digitalWrite(arm5_joints[j].pin, LOW);
+    pinMode(arm5_joints[j].pin, OUTPUT);
+  }
+  uint8_t sreg = SREG;
+  cli();
+  // mode 14: fast PWM, TOP = ICRn; prescaler 8 -> 2 MHz, 40000 counts = 20 ms
+  TCCR3B = 0;
+  TCCR4B = 0;
+  TCCR3A = _BV(WGM31);
+  TCCR4A = _BV(WGM41);
+  ICR3 = 39999;
+  ICR4 = 39999;
+  OCR3A = OCR3B = OCR3C = 0;
+  OCR4A = OCR4B = OCR4C = 0;
+  TCNT3 = 0;
+  TCNT4 = 0;
+  TIFR3 = _BV(TOV3);
+  TCCR3B = _BV(WGM33) | _BV(WGM32) | _BV(CS31);
+  TCCR4B = _BV(WGM43) | _BV(WGM42) | _BV(CS41);
+  SREG = sreg;
+}
+
+void setup() {
+  setup_timers();
+  Arm5Hal hal = {hw_outputs, hw_pulse, hw_millis, hw_micros, hw_send};
+  arm5_init(&controller, &hal);
+  Serial.begin(ARM5_BAUD);
+}
+
+void loop() {
+  while (Serial.available() > 0) arm5_feed(&controller, (uint8_t)Serial.read());
+  if (TIFR3 & _BV(TOV3)) {  // one PWM period has passed
+    TIFR3 = _BV(TOV3);
+    arm5_tick(&controller);
+  }
+}
