@@ -46,6 +46,8 @@ void arm5_init(Arm5Controller *c, const Arm5Hal *hal) {
   for (size_t i = 0; i < sizeof(*c); ++i) p[i] = 0;
   c->hal = *hal;
   c->state = ARM5_STATE_DISABLED;
+  c->watchdog_release = ARM5_WATCHDOG_RELEASE;
+  c->watchdog_ms = ARM5_WATCHDOG_MS;
   outputs_off(c);
 }
 
@@ -186,8 +188,11 @@ static void handle(Arm5Controller *c, uint8_t seq, uint8_t cmd, const uint8_t *d
       reply(c, seq, cmd | ARM5_REPLY, ack, 1, 1);
       return;
     case ARM5_CMD_STOP:
-      if (len != 0) break;
-      hold(c);
+      // data[0] = 1: halt where the ramp is now; 0: finish the ramp to the last target.
+      // Either way the stream ends (and with it the watchdog).
+      if (len != 1) break;
+      if (data[0]) hold(c);
+      else c->flags &= (uint8_t)~ARM5_FLAG_STREAMING;
       ack[0] = c->state;
       reply(c, seq, cmd | ARM5_REPLY, ack, 1, 1);
       return;
@@ -290,11 +295,11 @@ void arm5_feed(Arm5Controller *c, uint8_t byte) {
 
 void arm5_tick(Arm5Controller *c) {
   if ((c->flags & ARM5_FLAG_STREAMING) &&
-      (uint32_t)(c->hal.millis() - c->last_stream_ms) > ARM5_WATCHDOG_MS) {
+      (uint32_t)(c->hal.millis() - c->last_stream_ms) > c->watchdog_ms) {
     c->count.watchdog_trips++;
     hold(c);
     c->flags |= ARM5_FLAG_WATCHDOG;
-    if (ARM5_WATCHDOG_RELEASE) {
+    if (c->watchdog_release) {
       outputs_off(c);
       c->state = ARM5_STATE_ARMED;
     }

@@ -59,6 +59,8 @@ typedef struct {
   uint8_t state;
   uint8_t flags;
   uint8_t last_error;
+  uint8_t watchdog_release;        // 1: the watchdog stops the pulses; 0: it holds the pose
+  uint16_t watchdog_ms;            // stream pause that trips the watchdog (ms)
   int32_t pos[ARM5_N_JOINTS];      // commanded position (Q8 ticks)
   int32_t target[ARM5_N_JOINTS];   // where the ramp goes (Q8 ticks)
   int32_t step[ARM5_N_JOINTS];     // ramp step per period (Q8 ticks)

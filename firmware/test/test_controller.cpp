@@ -1,0 +1,319 @@
+// Host-compiled tests of the arm5 firmware's protocol code and state machine.
+//
+//   test_controller VECTORS_FILE
+//
+// Runs the shared test vectors (firmware/protocol/vectors.txt) through the same C++ sources
+// the Mega2560 runs, with a fake clock and fake servo outputs, then checks ramps, the speed
+// limit, streaming counters, the watchdog and the emergency stop.
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "arm5_controller.h"
+#include "arm5_protocol.h"
+
+typedef std::vector<uint8_t> Bytes;
+
+static int failures = 0, checks = 0;
+#define CHECK(cond, ...)                                             \
+  do {                                                               \
+    ++checks;                                                        \
+    if (!(cond)) {                                                   \
+      ++failures;                                                    \
+      std::fprintf(stderr, "FAIL %s:%d: %s: ", __FILE__, __LINE__, #cond); \
+      std::fprintf(stderr, __VA_ARGS__);                             \
+      std::fprintf(stderr, "\n");                                    \
+    }                                                                \
+  } while (0)
+
+// ---- fake hardware ----------------------------------------------------------------------
+static uint32_t now_ms = 0;
+static uint8_t hw_on = 0;
+static uint16_t hw_ticks[ARM5_N_JOINTS];
+static Bytes sent;
+static void f_outputs(uint8_t on) { hw_on = on; }
+static void f_pulse(uint8_t j, uint16_t t) { hw_ticks[j] = t; }
+static uint32_t f_millis(void) { return now_ms; }
+static uint32_t f_micros(void) { return now_ms * 1000u; }
+static void f_send(const uint8_t *b, size_t n) { sent.insert(sent.end(), b, b + n); }
+static const Arm5Hal HAL = {f_outputs, f_pulse, f_millis, f_micros, f_send};
+
+static void reset(Arm5Controller *c) {
+  now_ms = 0;
+  hw_on = 0;
+  std::memset(hw_ticks, 0, sizeof(hw_ticks));
+  sent.clear();
+  arm5_init(c, &HAL);
+}
+
+static Bytes feed(Arm5Controller *c, const Bytes &in) {
+  sent.clear();
+  for (uint8_t b : in) arm5_feed(c, b);
+  return sent;
+}
+
+static void run_ms(Arm5Controller *c, uint32_t ms) {
+  for (uint32_t t = 0; t < ms; t += ARM5_PERIOD_MS) {
+    now_ms += ARM5_PERIOD_MS;
+    arm5_tick(c);
+  }
+}
+
+static Bytes unhex(const std::string &s) {
+  Bytes out;
+  if (s == "-") return out;
+  for (size_t i = 0; i + 1 < s.size(); i += 2) out.push_back((uint8_t)std::strtoul(s.substr(i, 2).c_str(), 0, 16));
+  return out;
+}
+
+static std::string hex(const Bytes &b) {
+  std::string s;
+  char buf[3];
+  for (uint8_t x : b) { std::snprintf(buf, sizeof buf, "%02x", x); s += buf; }
+  return s.empty() ? "-" : s;
+}
+
+static Bytes frame(uint8_t seq, uint8_t cmd, const Bytes &data) {
+  uint8_t out[ARM5_MAX_ENCODED + 1];
+  size_t n = arm5_frame_build(seq, cmd, data.data(), data.size(), out);
+  return Bytes(out, out + n);
+}
+
+static Bytes move_data(uint16_t ms, const uint16_t *ticks) {
+  Bytes d = {(uint8_t)ms, (uint8_t)(ms >> 8)};
+  for (int j = 0; j < ARM5_N_JOINTS; ++j) { d.push_back((uint8_t)ticks[j]); d.push_back((uint8_t)(ticks[j] >> 8)); }
+  return d;
+}
+
+static Bytes stream_data(uint16_t index, uint16_t ms, const uint16_t *ticks) {
+  Bytes d = {(uint8_t)index, (uint8_t)(index >> 8)};
+  Bytes m = move_data(ms, ticks);
+  d.insert(d.end(), m.begin(), m.end());
+  return d;
+}
+
+// ---- the shared vectors -----------------------------------------------------------------
+static void run_vectors(const char *path) {
+  std::ifstream in(path);
+  CHECK(in.good(), "cannot open %s", path);
+  std::string line, session;
+  Arm5Controller c;
+  int n_crc = 0, n_cobs = 0, n_frame = 0, n_bad = 0, n_session = 0;
+  Bytes pending_reply;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream ls(line);
+    std::string kind;
+    ls >> kind;
+    if (kind == "crc") {
+      std::string data, crc;
+      ls >> data >> crc;
+      Bytes d = unhex(data);
+      uint16_t got = arm5_crc16(d.data(), d.size(), 0xFFFF);
+      CHECK(got == std::strtoul(crc.c_str(), 0, 16), "crc of %s = %04x, expected %s", data.c_str(), got, crc.c_str());
+      ++n_crc;
+    } else if (kind == "cobs") {
+      std::string raw, enc;
+      ls >> raw >> enc;
+      Bytes r = unhex(raw), e = unhex(enc);
+      std::vector<uint8_t> out(r.size() + r.size() / 254 + 2);
+      size_t n = arm5_cobs_encode(r.data(), r.size(), out.data());
+      CHECK(hex(Bytes(out.begin(), out.begin() + n)) == enc, "cobs encode of %s", raw.c_str());
+      std::vector<uint8_t> dec(e.size() + 1);
+      int m = arm5_cobs_decode(e.data(), e.size(), dec.data());
+      CHECK(m == (int)r.size() && hex(Bytes(dec.begin(), dec.begin() + m)) == hex(r), "cobs decode of %s", enc.c_str());
+      ++n_cobs;
+    } else if (kind == "frame") {
+      int seq;
+      std::string cmd, data, wire;
+      ls >> seq >> cmd >> data >> wire;
+      Bytes f = frame((uint8_t)seq, (uint8_t)std::strtoul(cmd.c_str(), 0, 16), unhex(data));
+      CHECK(hex(f) == wire, "frame %d %s: %s != %s", seq, cmd.c_str(), hex(f).c_str(), wire.c_str());
+      ++n_frame;
+    } else if (kind == "bad") {
+      std::string block;
+      ls >> block;
+      reset(&c);
+      Bytes in = unhex(block);
+      in.push_back(0);
+      Bytes out = feed(&c, in);
+      // a NAK that names no command (the frame itself was unreadable)
+      uint8_t dec[ARM5_MAX_ENCODED];
+      int n = out.size() > 1 ? arm5_cobs_decode(out.data(), out.size() - 1, dec) : -1;
+      CHECK(n == 7 && dec[1] == ARM5_NAK && dec[2] == 0 && dec[3] != 0, "bad block %s gave %s", block.c_str(), hex(out).c_str());
+      CHECK(c.count.rx_frames == 0 && !hw_on, "bad block %s was applied", block.c_str());
+      ++n_bad;
+    } else if (kind == "session") {
+      ls >> session;
+      reset(&c);
+      ++n_session;
+    } else if (kind == ">") {
+      std::string data;
+      ls >> data;
+      pending_reply = feed(&c, unhex(data));
+      run_ms(&c, 20);
+    } else if (kind == "<") {
+      std::string data;
+      ls >> data;
+      CHECK(hex(pending_reply) == data, "session %s: reply %s, expected %s", session.c_str(), hex(pending_reply).c_str(), data.c_str());
+    } else if (kind == "end") {
+      session.clear();
+    } else {
+      CHECK(false, "unknown vector line: %s", line.c_str());
+    }
+  }
+  CHECK(n_crc > 0 && n_cobs > 0 && n_frame > 0 && n_bad > 0 && n_session > 0,
+        "vectors: %d crc, %d cobs, %d frame, %d bad, %d sessions", n_crc, n_cobs, n_frame, n_bad, n_session);
+  std::printf("vectors: %d crc, %d cobs, %d frame, %d bad, %d sessions\n", n_crc, n_cobs, n_frame, n_bad, n_session);
+}
+
+// ---- state machine ----------------------------------------------------------------------
+static const uint16_t MID[ARM5_N_JOINTS] = {3000, 3000, 3000, 3000, 3000};
+
+static void enable_at(Arm5Controller *c, const uint16_t *ticks) {
+  reset(c);
+  feed(c, frame(1, ARM5_CMD_ENABLE, Bytes()));
+  feed(c, frame(2, ARM5_CMD_MOVE, move_data(0, ticks)));
+}
+
+static void test_safe_at_reset() {
+  Arm5Controller c;
+  reset(&c);
+  CHECK(!hw_on && c.state == ARM5_STATE_DISABLED, "outputs on after reset");
+  feed(&c, frame(1, ARM5_CMD_ENABLE, Bytes()));
+  run_ms(&c, 200);
+  CHECK(!hw_on && c.state == ARM5_STATE_ARMED, "ENABLE alone must not start pulses");
+  feed(&c, frame(2, ARM5_CMD_MOVE, move_data(0, MID)));
+  CHECK(hw_on && hw_ticks[0] == 3000, "the first pose starts the pulses at once (%u)", hw_ticks[0]);
+}
+
+static void test_ramp_and_speed_limit() {
+  Arm5Controller c;
+  enable_at(&c, MID);
+  uint16_t target[ARM5_N_JOINTS] = {4000, 3000, 2000, 3100, 3000};
+  feed(&c, frame(3, ARM5_CMD_MOVE, move_data(1000, target)));
+  run_ms(&c, 500);
+  CHECK(std::abs((int)hw_ticks[0] - 3500) <= 1, "half-way after 500 ms: %u", hw_ticks[0]);
+  CHECK(std::abs((int)hw_ticks[2] - 2500) <= 1, "half-way after 500 ms: %u", hw_ticks[2]);
+  run_ms(&c, 520);
+  CHECK(hw_ticks[0] == 4000 && hw_ticks[2] == 2000 && hw_ticks[3] == 3100, "target reached");
+  CHECK(!(c.flags & ARM5_FLAG_MOVING), "still moving");
+  // a zero-time move is limited by the joint speed
+  uint16_t far[ARM5_N_JOINTS] = {1000, 3000, 2000, 3100, 3000};
+  feed(&c, frame(4, ARM5_CMD_MOVE, move_data(0, far)));
+  run_ms(&c, 20);
+  uint32_t per_period = arm5_joints[0].max_step_q8 >> 8;
+  CHECK(std::abs((int)(4000 - hw_ticks[0]) - (int)per_period) <= 1, "one period moves %u ticks, limit %u",
+        4000 - hw_ticks[0], per_period);
+  uint32_t ms = 20;
+  while (hw_ticks[0] != 1000 && ms < 5000) { run_ms(&c, 20); ms += 20; }
+  double expected = 3000.0 / arm5_joints[0].max_speed * 1000.0;
+  CHECK(ms >= expected - 20 && ms <= expected + 40, "3000 ticks took %u ms at the speed limit (%.0f ms)", ms, expected);
+}
+
+static void test_limits_rechecked() {
+  Arm5Controller c;
+  enable_at(&c, MID);
+  uint16_t bad[ARM5_N_JOINTS] = {3000, 3000, 3000, 3000, (uint16_t)(arm5_joints[4].max_ticks + 1)};
+  Bytes r = feed(&c, frame(3, ARM5_CMD_MOVE, move_data(0, bad)));
+  run_ms(&c, 100);
+  CHECK(hw_ticks[4] == 3000 && c.count.range_errors == 1, "out-of-range pose applied");
+  bad[4] = (uint16_t)(arm5_joints[4].min_ticks - 1);
+  feed(&c, frame(4, ARM5_CMD_STREAM, stream_data(1, 20, bad)));
+  CHECK(c.count.range_errors == 2 && c.count.stream_setpoints == 0, "out-of-range setpoint applied");
+}
+
+static void test_stream_counters_and_watchdog_hold() {
+  Arm5Controller c;
+  enable_at(&c, MID);
+  uint16_t t[ARM5_N_JOINTS];
+  std::memcpy(t, MID, sizeof t);
+  for (int k = 1; k <= 100; ++k) {
+    t[0] = (uint16_t)(3000 + 5 * k);
+    Bytes f = frame((uint8_t)(k + 2), ARM5_CMD_STREAM, stream_data((uint16_t)k, 20, t));
+    feed(&c, f);
+    if (k % 10 == 0) feed(&c, f);  // a retry: answered, not applied
+    run_ms(&c, 20);
+  }
+  CHECK(c.count.stream_setpoints == 100 && c.count.stream_gaps == 0 && c.count.duplicates == 10,
+        "setpoints %u gaps %u dups %u", c.count.stream_setpoints, c.count.stream_gaps, c.count.duplicates);
+  CHECK(hw_ticks[0] == 3500, "stream end pulse %u", hw_ticks[0]);
+  // a skipped index is counted
+  t[0] = 3510;
+  feed(&c, frame(200, ARM5_CMD_STREAM, stream_data(102, 20, t)));
+  CHECK(c.count.stream_gaps == 1, "gap not counted");
+  // stall: the watchdog holds the pose and keeps the pulses
+  run_ms(&c, ARM5_WATCHDOG_MS + 40);
+  CHECK(c.count.watchdog_trips == 1 && (c.flags & ARM5_FLAG_WATCHDOG) && hw_on, "watchdog hold");
+  CHECK(!(c.flags & ARM5_FLAG_STREAMING), "still streaming after the watchdog");
+  // a STOP ends a stream without tripping the watchdog
+  feed(&c, frame(201, ARM5_CMD_STREAM, stream_data(103, 20, t)));
+  Bytes stop = {0};
+  feed(&c, frame(202, ARM5_CMD_STOP, stop));
+  run_ms(&c, 1000);
+  CHECK(c.count.watchdog_trips == 1, "watchdog after STOP");
+}
+
+static void test_watchdog_release() {
+  Arm5Controller c;
+  enable_at(&c, MID);
+  c.watchdog_release = 1;
+  feed(&c, frame(3, ARM5_CMD_STREAM, stream_data(1, 20, MID)));
+  run_ms(&c, ARM5_WATCHDOG_MS - 20);
+  CHECK(hw_on, "released too early");
+  run_ms(&c, 60);
+  CHECK(!hw_on && c.state == ARM5_STATE_ARMED && c.count.watchdog_trips == 1, "watchdog release");
+  uint16_t t[ARM5_N_JOINTS] = {3100, 3000, 3000, 3000, 3000};
+  Bytes r = feed(&c, frame(4, ARM5_CMD_MOVE, move_data(0, t)));
+  CHECK(hw_on && hw_ticks[0] == 3000, "after release a move ramps from the last pose (%u)", hw_ticks[0]);
+}
+
+static void test_estop() {
+  Arm5Controller c;
+  enable_at(&c, MID);
+  feed(&c, frame(3, ARM5_CMD_ESTOP, Bytes()));
+  CHECK(!hw_on && c.state == ARM5_STATE_ESTOP, "estop must cut the outputs at once");
+  feed(&c, frame(4, ARM5_CMD_STREAM, stream_data(1, 20, MID)));
+  feed(&c, frame(5, ARM5_CMD_MOVE, move_data(0, MID)));
+  run_ms(&c, 100);
+  CHECK(!hw_on && c.count.state_errors == 2, "moved after estop");
+  feed(&c, frame(6, ARM5_CMD_ENABLE, Bytes()));
+  CHECK(!hw_on && c.state == ARM5_STATE_ARMED, "re-enable arms without pulses");
+}
+
+static void test_random_bytes_never_break() {
+  Arm5Controller c;
+  reset(&c);
+  uint32_t x = 12345;
+  for (int k = 0; k < 200000; ++k) {
+    x = x * 1103515245u + 12345u;
+    arm5_feed(&c, (uint8_t)(x >> 16));
+  }
+  CHECK(!hw_on, "random bytes started the outputs");
+  Bytes r = feed(&c, Bytes{0});
+  r = feed(&c, frame(9, ARM5_CMD_ENABLE, Bytes()));
+  uint8_t dec[16];
+  int n = r.size() > 1 ? arm5_cobs_decode(r.data(), r.size() - 1, dec) : -1;
+  CHECK(n == 5 && dec[0] == 9 && dec[1] == (ARM5_CMD_ENABLE | ARM5_REPLY), "no answer after random bytes: %s", hex(r).c_str());
+}
+
+int main(int argc, char **argv) {
+  if (argc != 2) {
+    std::fprintf(stderr, "usage: %s VECTORS_FILE\n", argv[0]);
+    return 2;
+  }
+  run_vectors(argv[1]);
+  test_safe_at_reset();
+  test_ramp_and_speed_limit();
+  test_limits_rechecked();
+  test_stream_counters_and_watchdog_hold();
+  test_watchdog_release();
+  test_estop();
+  test_random_bytes_never_break();
+  std::printf("%d checks, %d failures\n", checks, failures);
+  return failures ? 1 : 0;
+}

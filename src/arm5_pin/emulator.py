@@ -1,0 +1,193 @@
+"""The emulated board: the servo firmware running as an ATmega2560 on libsimavr.
+
+:class:`EmulatedBoard` builds the firmware and the harness (``make -C firmware``) if needed,
+starts ``firmware/sim/build/arm5_sim`` on the built ELF, and gives the pseudo-terminal that
+stands for the board's USB serial port. The harness records every complete pulse on the
+servo pins, timed by the simulated 16 MHz clock; :meth:`EmulatedBoard.pulses` reads them.
+
+Example (needs the Debian packages gcc-avr, avr-libc, arduino-core-avr, libsimavr-dev)::
+
+    with EmulatedBoard() as board:
+        print(board.port)          # e.g. /dev/pts/3
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import select
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .exceptions import Arm5Error
+
+log = logging.getLogger(__name__)
+
+#: Clock of the emulated ATmega2560 (Hz).
+F_CPU = 16_000_000
+
+
+class EmulatorError(Arm5Error):
+    """The firmware or the harness cannot be built, or the emulated board does not start."""
+
+
+def firmware_dir() -> Path:
+    """The ``firmware/`` folder of the source tree (``$ARM5_FIRMWARE_DIR`` overrides it)."""
+    env = os.environ.get("ARM5_FIRMWARE_DIR")
+    path = Path(env) if env else Path(__file__).resolve().parents[2] / "firmware"
+    if not (path / "Makefile").is_file():
+        raise EmulatorError(f"firmware folder not found at {path} (set ARM5_FIRMWARE_DIR)")
+    return path
+
+
+def build(target: str = "all") -> Path:
+    """Run ``make -C firmware TARGET`` (incremental) and return the firmware folder.
+
+    Raises:
+        EmulatorError: make failed; the message carries the end of its output.
+    """
+    fw = firmware_dir()
+    proc = subprocess.run(["make", "-C", str(fw), "-s", target], capture_output=True, text=True)
+    if proc.returncode != 0:
+        tail = "\n".join((proc.stdout + proc.stderr).strip().splitlines()[-15:])
+        raise EmulatorError(f"make -C {fw} {target} failed:\n{tail}")
+    return fw
+
+
+@dataclass(frozen=True)
+class PulseTrace:
+    """Pulses recorded on the servo pins.
+
+    Attributes:
+        pin: Arduino pin of each pulse, ``(N,)`` int.
+        t_rise: Time of each rising edge by the simulated clock (s), ``(N,)``.
+        width_us: Pulse width (us), ``(N,)``.
+        delimiters: Times at which a frame delimiter reached USART0 (s), ``(M,)``.
+    """
+
+    pin: np.ndarray
+    t_rise: np.ndarray
+    width_us: np.ndarray
+    delimiters: np.ndarray
+
+    def on(self, pin: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(t_rise [s], width [us])`` of the pulses on one pin."""
+        sel = self.pin == pin
+        return self.t_rise[sel], self.width_us[sel]
+
+
+class EmulatedBoard:
+    """The firmware on an emulated ATmega2560 with USART0 on a pseudo-terminal.
+
+    Args:
+        vcd: Also write a VCD trace of the servo pins to this file.
+        max_seconds: Stop the emulator after this much wall-clock time (default: 1 hour).
+
+    The emulator stops when :meth:`stop` is called, when this process exits (it watches its
+    stdin), or after ``max_seconds``.
+    """
+
+    def __init__(self, vcd: str | Path | None = None, max_seconds: float = 3600.0) -> None:
+        self.vcd = Path(vcd) if vcd else None
+        self.max_seconds = max_seconds
+        self.port: str | None = None
+        self._proc: subprocess.Popen[bytes] | None = None
+        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+        self.pulse_file: Path | None = None
+
+    def start(self, timeout: float = 20.0) -> str:
+        """Build if needed, start the emulator and return its port.
+
+        Raises:
+            EmulatorError: Build failure, or the harness did not report its port in time.
+        """
+        fw = build("all")
+        self._tmp = tempfile.TemporaryDirectory(prefix="arm5-sim-")
+        self.pulse_file = Path(self._tmp.name) / "pulses.txt"
+        cmd = [str(fw / "sim/build/arm5_sim"), str(fw / "build/arm5_servo.elf"),
+               "--pulses", str(self.pulse_file), "--watch-stdin",
+               "--max-seconds", f"{self.max_seconds:g}"]
+        if self.vcd:
+            cmd += ["--vcd", str(self.vcd)]
+        log.info("starting the emulated board: %s", " ".join(cmd))
+        self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE)
+        deadline = time.monotonic() + timeout
+        assert self._proc.stdout is not None
+        buf = b""
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([self._proc.stdout], [], [], 0.1)
+            if ready:
+                chunk = os.read(self._proc.stdout.fileno(), 4096)
+                if not chunk:
+                    break
+                buf += chunk
+                for line in buf.decode(errors="replace").splitlines():
+                    if line.startswith("PORT "):
+                        self.port = line.split(maxsplit=1)[1].strip()
+                        log.info("emulated board on %s", self.port)
+                        return self.port
+            if self._proc.poll() is not None:
+                break
+        err = self._proc.stderr.read().decode(errors="replace") if self._proc.poll() is not None else ""
+        self.stop()
+        raise EmulatorError(f"the emulated board did not start: {err.strip() or 'no port reported'}")
+
+    @property
+    def running(self) -> bool:
+        """Whether the emulator process is alive."""
+        return self._proc is not None and self._proc.poll() is None
+
+    def stop(self) -> None:
+        """Stop the emulator (idempotent)."""
+        proc, self._proc = self._proc, None
+        if proc is None:
+            return
+        try:
+            if proc.stdin:
+                proc.stdin.close()
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.terminate()
+            proc.wait(timeout=5)
+        finally:
+            for f in (proc.stdout, proc.stderr):
+                if f:
+                    f.close()
+
+    def close(self) -> None:
+        """Stop the emulator and delete its recordings."""
+        self.stop()
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+    def pulses(self) -> PulseTrace:
+        """Every pulse recorded so far (the harness flushes its log every 100 us of sim time)."""
+        if self.pulse_file is None:
+            raise EmulatorError("the emulated board has not been started")
+        pins, rises, widths, delims = [], [], [], []
+        text = self.pulse_file.read_text() if self.pulse_file.exists() else ""
+        for line in text.splitlines():
+            parts = line.split()
+            if len(parts) == 4 and parts[0] == "P":
+                pins.append(int(parts[1]))
+                rises.append(int(parts[2]))
+                widths.append(int(parts[3]))
+            elif len(parts) == 2 and parts[0] == "R":
+                delims.append(int(parts[1]))
+        return PulseTrace(np.array(pins, dtype=np.int64), np.array(rises, dtype=float) / F_CPU,
+                          np.array(widths, dtype=float) / (F_CPU / 1e6),
+                          np.array(delims, dtype=float) / F_CPU)
+
+    def __enter__(self) -> EmulatedBoard:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
