@@ -14,7 +14,17 @@ from pathlib import Path
 
 from arm5_pin.firmware_config import joint_configs
 from arm5_pin.params import ArmParams
-from arm5_pin.protocol import NAK, REPLY, Command, ErrorCode, ProtocolError, cobs_decode, cobs_encode, crc16, encode_frame
+from arm5_pin.protocol import (
+    NAK,
+    REPLY,
+    Command,
+    ErrorCode,
+    ProtocolError,
+    cobs_decode,
+    cobs_encode,
+    crc16,
+    encode_frame,
+)
 
 OUT = Path(__file__).with_name("vectors.txt")
 
@@ -121,9 +131,12 @@ def main() -> None:
                                 (en, ack(1, Command.ENABLE, b"\x01"))])
     session("oversize", [(b"\x11" * 80 + b"\x00", nak(0, 0, ErrorCode.OVERSIZE)),
                          (en, ack(1, Command.ENABLE, b"\x01"))])
-    session("unknown_command", [(encode_frame(4, 0x42, b"\x01\x02"), nak(4, 0x42, ErrorCode.UNKNOWN_COMMAND))])
-    session("bad_length", [(encode_frame(4, Command.ENABLE, b"\x01"), nak(4, Command.ENABLE, ErrorCode.BAD_LENGTH, 1)),
-                           (encode_frame(5, Command.MOVE, b"\x01\x02\x03"), nak(5, Command.MOVE, ErrorCode.BAD_LENGTH, 3))])
+    session("unknown_command", [(encode_frame(4, 0x42, b"\x01\x02"),
+                                 nak(4, 0x42, ErrorCode.UNKNOWN_COMMAND))])
+    session("bad_length", [(encode_frame(4, Command.ENABLE, b"\x01"),
+                            nak(4, Command.ENABLE, ErrorCode.BAD_LENGTH, 1)),
+                           (encode_frame(5, Command.MOVE, b"\x01\x02\x03"),
+                            nak(5, Command.MOVE, ErrorCode.BAD_LENGTH, 3))])
     session("retry_is_not_applied_twice", [(en, ack(1, Command.ENABLE, b"\x01")),
                                            (move(2, mid), ack(2, Command.MOVE, b"\x02")),
                                            (move(2, mid), ack(2, Command.MOVE, b"\x02")),

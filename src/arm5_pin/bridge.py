@@ -63,6 +63,13 @@ log = logging.getLogger(__name__)
 MAX_DURATION = 65.535
 
 
+def _name(cmd: int) -> str:
+    try:
+        return Command(cmd).name
+    except ValueError:
+        return f"command 0x{cmd:02X}"
+
+
 class BridgeError(Arm5Error):
     """Base class of the serial bridge's errors."""
 
@@ -97,10 +104,7 @@ class NakError(BridgeError):
         self.command = command
         self.code = code
         self.detail = detail
-        try:
-            name = Command(command).name
-        except ValueError:
-            name = f"0x{command:02X}"
+        name = _name(command)
         extra = f" (joint {detail + 1})" if code == ErrorCode.OUT_OF_RANGE else ""
         super().__init__(f"the board refused {name}: {code.name}{extra}")
 
@@ -363,7 +367,8 @@ class ServoBridge:
         for attempt in range(self.retries + 1):
             if attempt:
                 self.retry_count += 1
-                log.log(logging.INFO if cmd == Command.HELLO else logging.WARNING,"no valid answer to %s (seq %d), retry %d", Command(cmd).name, seq, attempt)
+                level = logging.INFO if cmd == Command.HELLO else logging.WARNING
+                log.log(level, "no valid answer to %s (seq %d), retry %d", _name(cmd), seq, attempt)
             try:
                 s.write(wire)
                 reply = self._wait_reply(s, seq)
@@ -380,7 +385,7 @@ class ServoBridge:
             if reply.cmd != (int(cmd) | REPLY):
                 raise ProtocolError("cmd", f"reply 0x{reply.cmd:02X} to command 0x{int(cmd):02X}")
             return reply
-        raise NoAnswerError(f"no answer from {self.port_name!r} to {Command(cmd).name} after "
+        raise NoAnswerError(f"no answer from {self.port_name!r} to {_name(cmd)} after "
                             f"{self.retries + 1} attempts of {self.timeout:g} s")
 
     def _wait_reply(self, s: serial.Serial, seq: int) -> Frame | None:

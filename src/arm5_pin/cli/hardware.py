@@ -1,0 +1,181 @@
+"""``arm5 sim``, ``arm5 send``, ``arm5 stream``, ``arm5 status``, ``arm5 firmware-config``."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..bridge import ServoBridge
+from ..emulator import EmulatedBoard
+from ..firmware_config import firmware_config_header
+from ..protocol import Flag
+from ..servo import ServoMap
+from ._common import add_joint_arguments, add_params_argument, load_params, print_json, to_jsonable
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sim", help="start the emulated board and print its serial port")
+    p.add_argument("--vcd", metavar="FILE", help="also write a VCD trace of the servo pins")
+    p.add_argument("--seconds", type=float, default=0.0,
+                   help="stop after this many seconds (default: run until Ctrl-C)")
+    p.set_defaults(func=cmd_sim)
+
+    p = sub.add_parser("send", help="move the arm to one pose (enables the outputs)")
+    _port(p)
+    add_joint_arguments(p)
+    p.add_argument("--duration", type=float, default=1.0, metavar="S", help="ramp time (s, default 1)")
+    add_params_argument(p)
+    p.set_defaults(func=cmd_send)
+
+    p = sub.add_parser("stream", help="stream a joint trajectory from a CSV file (t,joint1..joint5)")
+    _port(p)
+    p.add_argument("file", metavar="FILE.csv", help="CSV with header t,joint1,...; s and rad")
+    p.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help="setpoint rate (Hz; default: from the file's time step)")
+    add_params_argument(p)
+    p.set_defaults(func=cmd_stream)
+
+    p = sub.add_parser("status", help="print the board's state, pulse widths and counters")
+    _port(p)
+    p.add_argument("--json", action="store_true", help="print JSON")
+    add_params_argument(p)
+    p.set_defaults(func=cmd_status)
+
+    p = sub.add_parser("firmware-config", help="write the firmware's configuration header")
+    p.add_argument("-o", "--output", metavar="PATH", help="output file (default: stdout)")
+    add_params_argument(p)
+    p.set_defaults(func=cmd_firmware_config)
+
+
+def _port(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--port", required=True, help="serial port (e.g. /dev/ttyACM0), or 'sim'")
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    print("building the firmware and the emulator (make -C firmware) ...", file=sys.stderr)
+    board = EmulatedBoard(vcd=args.vcd, max_seconds=args.seconds or 3600.0)
+    port = board.start()
+    print(port, flush=True)
+    print(f"emulated Mega2560 running; connect with: arm5 status --port {port}   (Ctrl-C stops)",
+          file=sys.stderr, flush=True)
+    try:
+        end = time.monotonic() + args.seconds if args.seconds else math.inf
+        while board.running and time.monotonic() < end:
+            time.sleep(0.2)
+    finally:
+        board.close()
+    return 0
+
+
+def cmd_send(args: argparse.Namespace) -> int:
+    params = load_params(args)
+    servo = ServoMap(params)
+    q = np.array(args.q, dtype=float)
+    if q.shape != (servo.n_joints,):
+        raise ValueError(f"q: expected {servo.n_joints} joint values, got {len(args.q)}")
+    if args.deg:
+        q = np.radians(q)
+    pulses = servo.pulse_us(q)  # checks the limits before the port is opened
+    with ServoBridge(args.port, params) as arm:
+        arm.enable()
+        arm.move_to(q, args.duration)
+        if args.port == "sim":  # the emulator stops with this command: let the ramp run
+            time.sleep(args.duration)
+        print("sent " + " ".join(f"{p:.1f}" for p in pulses) + " us")
+    return 0
+
+
+def read_trajectory_csv(path: str | Path, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    """Times (s) and joint angles (rad) from a CSV with header ``t,joint1,...,jointN``."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read: {exc.strerror}") from exc
+    header = [h.strip() for h in lines[0].split(",")] if lines else []
+    want = ["t"] + [f"joint{i + 1}" for i in range(n_joints)]
+    if header != want:
+        raise ValueError(f"{path}: header must be {','.join(want)}, got {','.join(header) or 'nothing'}")
+    rows = []
+    for k, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        try:
+            rows.append([float(x) for x in line.split(",")])
+        except ValueError as exc:
+            raise ValueError(f"{path}:{k}: not a number: {exc}") from exc
+        if len(rows[-1]) != n_joints + 1:
+            raise ValueError(f"{path}:{k}: expected {n_joints + 1} values, got {len(rows[-1])}")
+    if len(rows) < 2:
+        raise ValueError(f"{path}: needs at least two samples")
+    data = np.array(rows)
+    t = data[:, 0]
+    if not np.all(np.diff(t) > 0):
+        raise ValueError(f"{path}: column t must increase")
+    return t, data[:, 1:]
+
+
+def cmd_stream(args: argparse.Namespace) -> int:
+    params = load_params(args)
+    servo = ServoMap(params)
+    t, q = read_trajectory_csv(args.file, servo.n_joints)
+    servo.check_angles(q)  # every sample checked before anything is sent
+    rate = args.rate or 1.0 / float(np.median(np.diff(t)))
+    n = len(t)
+
+    def progress(k: int, total: int) -> None:
+        if k == total or k % max(1, int(rate)) == 0:
+            print(f"\r  {k}/{total} setpoints", end="", file=sys.stderr, flush=True)
+
+    with ServoBridge(args.port, params) as arm:
+        arm.enable()
+        arm.move_to(q[0], 2.0)
+        time.sleep(2.0)
+        report = arm.stream((t, q), rate, progress=progress)
+        print(file=sys.stderr)
+        st = arm.status()
+    print(f"streamed {report.setpoints} of {n} setpoints at {report.rate_hz:.1f} Hz "
+          f"(requested {rate:.1f} Hz), {report.retries} retries, longest round trip "
+          f"{report.max_rtt * 1e3:.1f} ms; board: {st.stream_setpoints} setpoints, "
+          f"{st.stream_gaps} gaps, {st.watchdog_trips} watchdog trips")
+    return 0
+
+
+def cmd_status(args: argparse.Namespace) -> int:
+    params = load_params(args)
+    with ServoBridge(args.port, params) as arm:
+        st = arm.status()
+        info = arm.info
+    if args.json:
+        d = {k: getattr(st, k) for k in st.__dataclass_fields__}
+        d["state"], d["flags"], d["last_error"] = st.state.name, int(st.flags), st.last_error.name
+        print_json(to_jsonable(d))
+        return 0
+    assert info is not None
+    major, minor = info.firmware_version
+    print(f"protocol {info.protocol_version}, firmware {major}.{minor}, {info.n_joints} joints, "
+          f"{info.baud} baud, watchdog {info.watchdog * 1e3:.0f} ms ({info.watchdog_action})")
+    flags = "|".join(f.name for f in Flag if f in st.flags) or "-"
+    print(f"state {st.state.name}, flags {flags}, uptime {st.uptime:.3f} s, last error {st.last_error.name}")
+    print("pulse (us): " + " ".join(f"{p:.1f}" for p in st.pulse_us))
+    print(f"frames {st.rx_frames}, crc errors {st.crc_errors}, length errors {st.length_errors}, "
+          f"framing errors {st.framing_errors}, unknown commands {st.unknown_commands}, "
+          f"range errors {st.range_errors}, state errors {st.state_errors}, duplicates {st.duplicates}")
+    print(f"stream: {st.stream_setpoints} setpoints, {st.stream_gaps} gaps, "
+          f"{st.watchdog_trips} watchdog trips")
+    return 0
+
+
+def cmd_firmware_config(args: argparse.Namespace) -> int:
+    text = firmware_config_header(load_params(args))
+    if args.output:
+        Path(args.output).write_text(text, encoding="utf-8")
+        print(f"wrote {args.output}", file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return 0
