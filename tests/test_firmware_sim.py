@@ -295,7 +295,7 @@ def test_closed_missing_and_silent_ports_give_clear_errors(board) -> None:
     try:
         t = time.monotonic()
         with pytest.raises(NoAnswerError, match="HELLO"):
-            ServoBridge(os.ttyname(slave), timeout=0.2, retries=1)
+            ServoBridge(os.ttyname(slave), timeout=0.2, retries=1, connect_timeout=0.4)
         assert time.monotonic() - t < 2.0
     finally:
         os.close(master)

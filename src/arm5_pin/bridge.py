@@ -144,13 +144,16 @@ class ServoBridge:
         retries: How often a frame is sent again after no (or a damaged) answer.
         baud: Baud rate (default: the description's ``controller.baud``).
         connect: Open the port and handshake now (otherwise call :meth:`connect`).
+        connect_timeout: How long the handshake keeps trying (s). Opening the port of a real
+            Mega2560 resets it, and its bootloader runs for about a second first.
 
     Raises:
         PortNotFoundError, NoAnswerError, VersionMismatchError: From :meth:`connect`.
     """
 
     def __init__(self, port: str, params: ArmParams | None = None, *, timeout: float = 0.5,
-                 retries: int = 3, baud: int | None = None, connect: bool = True) -> None:
+                 retries: int = 3, baud: int | None = None, connect: bool = True,
+                 connect_timeout: float = 3.0) -> None:
         self.params = params or ArmParams.default()
         self.servo = ServoMap(self.params)
         self.port_name = port
@@ -160,6 +163,7 @@ class ServoBridge:
         self.board: EmulatedBoard | None = None
         self.info: HelloInfo | None = None
         self.retry_count = 0
+        self.connect_timeout = float(connect_timeout)
         self._serial: serial.Serial | None = None
         self._reader = FrameReader()
         self._seq = 0
@@ -189,6 +193,8 @@ class ServoBridge:
             raise PortNotFoundError(f"port {port!r} {what}: {exc}") from exc
         self._serial.reset_input_buffer()
         self._serial.write(b"\x00")  # end whatever partial frame the board holds
+        retries = self.retries
+        self.retries = max(retries, math.ceil(self.connect_timeout / self.timeout) - 1)
         try:
             frame = self._transact(Command.HELLO, hello_data())
             info = parse_hello(frame.data)
@@ -196,6 +202,8 @@ class ServoBridge:
         except BridgeError:
             self.close()
             raise
+        finally:
+            self.retries = retries
         self.info = info
         log.info("connected to %s: protocol %d, firmware %d.%d, %d joints", port,
                  info.protocol_version, *info.firmware_version, info.n_joints)
