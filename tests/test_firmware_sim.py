@@ -300,3 +300,77 @@ def test_closed_missing_and_silent_ports_give_clear_errors(board) -> None:
     finally:
         os.close(master)
         os.close(slave)
+
+
+class _Resampled:
+    """The trajectory interface ServoBridge.stream accepts: resample(rate_hz) -> (t, q)."""
+
+    def __init__(self, q0: np.ndarray, q1: np.ndarray, duration: float) -> None:
+        self.q0, self.q1, self.duration = q0, q1, duration
+
+    def resample(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+        t = np.arange(0.0, self.duration + 1e-9, 1.0 / rate_hz)
+        return t, self.q0 + (t / self.duration)[:, None] * (self.q1 - self.q0)
+
+
+def test_stream_accepts_a_resamplable_trajectory(bridge) -> None:
+    q0, q1 = np.radians([90, 90, 0, 0, 90]), np.radians([100, 80, 10, -10, 90])
+    bridge.enable()
+    bridge.move_to(q0, 0.0)
+    before = bridge.status()
+    report = bridge.stream(_Resampled(q0, q1, 0.5), rate_hz=100.0)
+    time.sleep(0.2)
+    st = bridge.status()
+    assert report.setpoints == 51 == st.stream_setpoints - before.stream_setpoints
+    assert st.pulse_us == pytest.approx(tuple(ServoMap.default().pulse_us(q1)), abs=0.5)
+
+
+def test_cli_send_stream_status(board, tmp_path, capsys) -> None:
+    from arm5_pin.cli import main
+
+    assert main(["send", "--port", board.port, "45", "90", "0", "0", "90", "--deg", "--duration", "0"]) == 0
+    assert "sent 1000.0 1500.0 1500.0 1500.0 1500.0 us" in capsys.readouterr().out
+    t = np.arange(0, 0.4, 0.02)
+    q = np.tile(np.radians([45, 90, 0, 0, 90]), (len(t), 1))
+    q[:, 2] += 0.2 * t
+    csv = tmp_path / "traj.csv"
+    np.savetxt(csv, np.column_stack([t, q]), delimiter=",",
+               header="t,joint1,joint2,joint3,joint4,joint5", comments="")
+    assert main(["stream", "--port", board.port, str(csv)]) == 0
+    assert "streamed 20 of 20 setpoints" in capsys.readouterr().out
+    assert main(["status", "--port", board.port, "--json"]) == 0
+    import json
+    st = json.loads(capsys.readouterr().out)
+    assert st["state"] == "ACTIVE" and st["stream_gaps"] == 0
+    # out-of-range input is refused before the port is touched
+    assert main(["send", "--port", board.port, "190", "90", "0", "0", "90", "--deg"]) == 2
+    assert "joint1" in capsys.readouterr().err
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,a,b\n0,1,2\n")
+    assert main(["stream", "--port", board.port, str(bad)]) == 2
+    assert "header" in capsys.readouterr().err
+
+
+def test_cli_firmware_config_matches_committed_header(tmp_path, capsys) -> None:
+    from arm5_pin.cli import main
+
+    out = tmp_path / "arm5_config.h"
+    assert main(["firmware-config", "-o", str(out)]) == 0
+    assert out.read_text() == (ROOT / "firmware/arm5_servo/arm5_config.h").read_text()
+
+
+def test_vcd_trace_records_the_pins(tmp_path) -> None:
+    vcd = tmp_path / "pins.vcd"
+    board = EmulatedBoard(vcd=vcd)
+    board.start()
+    try:
+        with ServoBridge(board.port) as br:
+            br.enable()
+            br.move_to(np.radians([90, 90, 0, 0, 90]), 0.0)
+            t = br.status().uptime
+            _wait_pulses(board, t, count=3)
+    finally:
+        board.close()
+    text = vcd.read_text()
+    assert "D2_OC3B" in text and "D7_OC4B" in text
+    assert text.count("\n#") > 10  # time stamps of pin changes
