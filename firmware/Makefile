@@ -4,13 +4,17 @@
 #   make            build/arm5_servo.elf and build/arm5_servo.hex, and the emulator harness
 #   make test       host unit tests of the parser and state machine (g++)
 #   make upload PORT=/dev/ttyACM0   flash a real board with avrdude
+#   make firmware CONFIG=path/arm5_config.h BUILD=build/variants/NAME
+#                   the same firmware for another generated configuration header
 
 ARDUINO_DIR ?= /usr/share/arduino/hardware/arduino/avr
 CORE    := $(ARDUINO_DIR)/cores/arduino
 VARIANT := $(ARDUINO_DIR)/variants/mega
 MCU     := atmega2560
 F_CPU   := 16000000L
-BUILD   := build
+BUILD   ?= build
+CONFIG  ?=
+CORE_BUILD := build/core
 SKETCH  := arm5_servo
 PORT    ?= /dev/ttyACM0
 
@@ -31,9 +35,12 @@ LDFLAGS := -mmcu=$(MCU) -Os -flto -fuse-linker-plugin -Wl,--gc-sections
 CORE_C   := $(wildcard $(CORE)/*.c)
 CORE_CPP := $(wildcard $(CORE)/*.cpp)
 CORE_S   := $(wildcard $(CORE)/*.S)
-CORE_OBJ := $(patsubst $(CORE)/%,$(BUILD)/core/%.o,$(CORE_C) $(CORE_CPP) $(CORE_S))
+CORE_OBJ := $(patsubst $(CORE)/%,$(CORE_BUILD)/%.o,$(CORE_C) $(CORE_CPP) $(CORE_S))
 SK_SRC   := $(wildcard $(SKETCH)/*.cpp)
-SK_HDR   := $(wildcard $(SKETCH)/*.h)
+SK_HDR   := $(wildcard $(SKETCH)/*.h) $(CONFIG)
+ifneq ($(CONFIG),)
+SKFLAGS_CFG := -DARM5_CONFIG_FILE='"$(abspath $(CONFIG))"'
+endif
 SK_OBJ   := $(patsubst $(SKETCH)/%.cpp,$(BUILD)/sketch/%.o,$(SK_SRC)) $(BUILD)/sketch/$(SKETCH).ino.o
 
 SIM_BIN  := sim/build/arm5_sim
@@ -47,29 +54,28 @@ firmware: $(BUILD)/$(SKETCH).hex
 
 sim: $(SIM_BIN)
 
-$(BUILD)/core/%.c.o: $(CORE)/%.c
+$(CORE_BUILD)/%.c.o: $(CORE)/%.c
 	@mkdir -p $(@D)
 	$(CC) -c $(CFLAGS) $< -o $@
-$(BUILD)/core/%.cpp.o: $(CORE)/%.cpp
+$(CORE_BUILD)/%.cpp.o: $(CORE)/%.cpp
 	@mkdir -p $(@D)
 	$(CXX) -c $(CXXFLAGS) $< -o $@
-$(BUILD)/core/%.S.o: $(CORE)/%.S
+$(CORE_BUILD)/%.S.o: $(CORE)/%.S
 	@mkdir -p $(@D)
 	$(CC) -c $(DEFS) $(INC) -x assembler-with-cpp $< -o $@
-$(BUILD)/core.a: $(CORE_OBJ)
+$(CORE_BUILD)/core.a: $(CORE_OBJ)
 	avr-gcc-ar rcs $@ $^
 
 # the sketch: the .ino is C++ with Arduino.h (included explicitly, so no preprocessing)
 $(BUILD)/sketch/$(SKETCH).ino.o: $(SKETCH)/$(SKETCH).ino $(SK_HDR)
 	@mkdir -p $(@D)
-	$(CXX) -c $(SKFLAGS) -x c++ $< -o $@
+	$(CXX) -c $(SKFLAGS) $(SKFLAGS_CFG) -x c++ $< -o $@
 $(BUILD)/sketch/%.o: $(SKETCH)/%.cpp $(SK_HDR)
 	@mkdir -p $(@D)
-	$(CXX) -c $(SKFLAGS) $< -o $@
+	$(CXX) -c $(SKFLAGS) $(SKFLAGS_CFG) $< -o $@
 
-$(BUILD)/$(SKETCH).elf: $(SK_OBJ) $(BUILD)/core.a
-	$(CC) $(LDFLAGS) $(SK_OBJ) $(BUILD)/core.a -lm -o $@
-	$(SIZE) $@
+$(BUILD)/$(SKETCH).elf: $(SK_OBJ) $(CORE_BUILD)/core.a
+	$(CC) $(LDFLAGS) $(SK_OBJ) $(CORE_BUILD)/core.a -lm -o $@
 $(BUILD)/$(SKETCH).hex: $(BUILD)/$(SKETCH).elf
 	$(OBJCOPY) -O ihex -R .eeprom $< $@
 

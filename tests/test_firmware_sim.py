@@ -374,3 +374,33 @@ def test_vcd_trace_records_the_pins(tmp_path) -> None:
     text = vcd.read_text()
     assert "D2_OC3B" in text and "D7_OC4B" in text
     assert text.count("\n#") > 10  # time stamps of pin changes
+
+
+def test_watchdog_release_stops_the_pulses_on_a_board_built_for_it() -> None:
+    """watchdog_action = "release" in the description: a firmware built for it stops the pulses."""
+    from arm5_pin.protocol import stream_data
+
+    text = (ROOT / "src/arm5_pin/data/arm5.toml").read_text()
+    text = text.replace('watchdog_action = "hold"', 'watchdog_action = "release"')
+    text = text.replace("watchdog_ms = 250", "watchdog_ms = 120")
+    params = ArmParams.from_toml(text, source="release.toml")
+    with ServoBridge("sim", params, timeout=1.0) as br:
+        assert br.info.watchdog_action == "release" and br.info.watchdog == pytest.approx(0.12)
+        q = np.radians([90, 90, 0, 0, 90])
+        br.enable()
+        br.move_to(q, 0.0)
+        for k in range(10):
+            br.request(Command.STREAM, stream_data(k + 1, 20, [int(x) for x in br.servo.ticks(q)]))
+            time.sleep(0.02)
+        end = time.monotonic() + 10
+        while time.monotonic() < end:
+            st = br.status()
+            if st.watchdog_trips:
+                break
+            time.sleep(0.05)
+        assert st.watchdog_trips == 1 and not st.outputs_on and st.state == State.ARMED
+        time.sleep(0.3)
+        tr = br.board.pulses()
+        assert all(not (tr.on(p)[0] > st.uptime).any() for p in PINS), "pulses after the release"
+        br.move_to(np.radians([95, 90, 0, 0, 90]), 0.2)  # restarts from the last pose
+        assert br.status().outputs_on

@@ -20,7 +20,13 @@ typedef struct {
   uint16_t max_speed;      // the same speed in ticks per second (reported to the host)
 } Arm5JointConfig;
 
+// The generated configuration; a build for another arm description passes its own header
+// with -DARM5_CONFIG_FILE='"path/arm5_config.h"' (see firmware/Makefile, CONFIG=...).
+#ifdef ARM5_CONFIG_FILE
+#include ARM5_CONFIG_FILE
+#else
 #include "arm5_config.h"
+#endif
 
 enum { ARM5_STATE_DISABLED = 0, ARM5_STATE_ARMED = 1, ARM5_STATE_ACTIVE = 2, ARM5_STATE_ESTOP = 3 };
 

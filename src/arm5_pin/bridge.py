@@ -9,7 +9,8 @@ outside the joint limits, NaN included), retries a frame that got no answer or a
 every refusal into a typed exception.
 
 The port is a device path (``/dev/ttyACM0``) or ``"sim"``, which starts the emulated board
-(:class:`~arm5_pin.emulator.EmulatedBoard`) and stops it on :meth:`ServoBridge.close`.
+(:class:`~arm5_pin.emulator.EmulatedBoard`), with firmware built for the bridge's arm
+description, and stops it on :meth:`ServoBridge.close`.
 
 Example::
 
@@ -182,7 +183,7 @@ class ServoBridge:
         """
         port = self.port_name
         if port == "sim":
-            self.board = EmulatedBoard()
+            self.board = EmulatedBoard(self.params)
             port = self.board.start()
         try:
             self._serial = serial.Serial(port, self.baud, timeout=self.timeout, write_timeout=2.0)

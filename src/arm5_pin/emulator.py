@@ -13,6 +13,7 @@ Example (needs the Debian packages gcc-avr, avr-libc, arduino-core-avr, libsimav
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import select
@@ -25,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import Arm5Error
+from .firmware_config import firmware_config_header
+from .params import ArmParams
 
 log = logging.getLogger(__name__)
 
@@ -45,18 +48,41 @@ def firmware_dir() -> Path:
     return path
 
 
-def build(target: str = "all") -> Path:
-    """Run ``make -C firmware TARGET`` (incremental) and return the firmware folder.
+def build(target: str = "all", *variables: str) -> Path:
+    """Run ``make -C firmware TARGET [VAR=value ...]`` (incremental); returns the firmware folder.
 
     Raises:
         EmulatorError: make failed; the message carries the end of its output.
     """
     fw = firmware_dir()
-    proc = subprocess.run(["make", "-C", str(fw), "-s", target], capture_output=True, text=True)
+    proc = subprocess.run(["make", "-C", str(fw), "-s", target, *variables], capture_output=True, text=True)
     if proc.returncode != 0:
         tail = "\n".join((proc.stdout + proc.stderr).strip().splitlines()[-15:])
         raise EmulatorError(f"make -C {fw} {target} failed:\n{tail}")
     return fw
+
+
+def build_for(params: ArmParams | None = None) -> Path:
+    """Build the firmware and the harness for an arm description; returns the ELF.
+
+    The default description uses the committed ``arm5_config.h``. Any other gets its header
+    generated into ``firmware/build/variants/<hash>/`` and a build of its own there.
+    """
+    fw = build("all")
+    if params is None:
+        return fw / "build/arm5_servo.elf"
+    header = firmware_config_header(params)
+    if header == (fw / "arm5_servo/arm5_config.h").read_text(encoding="utf-8"):
+        return fw / "build/arm5_servo.elf"
+    key = hashlib.sha256(header.encode()).hexdigest()[:12]
+    variant = fw / "build/variants" / key
+    variant.mkdir(parents=True, exist_ok=True)
+    path = variant / "arm5_config.h"
+    if not path.exists() or path.read_text(encoding="utf-8") != header:
+        path.write_text(header, encoding="utf-8")
+    log.info("building the firmware for %s in %s", params.source or params.name, variant)
+    build("firmware", f"BUILD=build/variants/{key}", f"CONFIG={path}")
+    return variant / "arm5_servo.elf"
 
 
 @dataclass(frozen=True)
@@ -85,6 +111,8 @@ class EmulatedBoard:
     """The firmware on an emulated ATmega2560 with USART0 on a pseudo-terminal.
 
     Args:
+        params: The arm description the firmware is built for (default: the committed header,
+            i.e. the packaged description).
         vcd: Also write a VCD trace of the servo pins to this file.
         max_seconds: Stop the emulator after this much wall-clock time (default: 1 hour).
 
@@ -92,7 +120,9 @@ class EmulatedBoard:
     stdin), or after ``max_seconds``.
     """
 
-    def __init__(self, vcd: str | Path | None = None, max_seconds: float = 3600.0) -> None:
+    def __init__(self, params: ArmParams | None = None, vcd: str | Path | None = None,
+                 max_seconds: float = 3600.0) -> None:
+        self.params = params
         self.vcd = Path(vcd) if vcd else None
         self.max_seconds = max_seconds
         self.port: str | None = None
@@ -106,10 +136,11 @@ class EmulatedBoard:
         Raises:
             EmulatorError: Build failure, or the harness did not report its port in time.
         """
-        fw = build("all")
+        elf = build_for(self.params)
+        fw = firmware_dir()
         self._tmp = tempfile.TemporaryDirectory(prefix="arm5-sim-")
         self.pulse_file = Path(self._tmp.name) / "pulses.txt"
-        cmd = [str(fw / "sim/build/arm5_sim"), str(fw / "build/arm5_servo.elf"),
+        cmd = [str(fw / "sim/build/arm5_sim"), str(elf),
                "--pulses", str(self.pulse_file), "--watch-stdin",
                "--max-seconds", f"{self.max_seconds:g}"]
         if self.vcd:

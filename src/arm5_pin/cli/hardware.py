@@ -23,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vcd", metavar="FILE", help="also write a VCD trace of the servo pins")
     p.add_argument("--seconds", type=float, default=0.0,
                    help="stop after this many seconds (default: run until Ctrl-C)")
+    add_params_argument(p)
     p.set_defaults(func=cmd_sim)
 
     p = sub.add_parser("send", help="move the arm to one pose (enables the outputs)")
@@ -58,7 +59,8 @@ def _port(p: argparse.ArgumentParser) -> None:
 
 def cmd_sim(args: argparse.Namespace) -> int:
     print("building the firmware and the emulator (make -C firmware) ...", file=sys.stderr)
-    board = EmulatedBoard(vcd=args.vcd, max_seconds=args.seconds or 3600.0)
+    params = load_params(args) if args.params else None
+    board = EmulatedBoard(params, vcd=args.vcd, max_seconds=args.seconds or 3600.0)
     port = board.start()
     print(port, flush=True)
     print(f"emulated Mega2560 running; connect with: arm5 status --port {port}   (Ctrl-C stops)",
