@@ -100,7 +100,10 @@ def test_commanded_angle_gives_calibrated_pulse(bridge, board) -> None:
     for p, want in zip(PINS, expected, strict=True):
         rise, width = tr.on(p)
         w = width[rise > t + PERIOD]
-        assert np.abs(w - want).max() <= 1.0, (p, w[:5], want)
+        # the pulse width within 1 us; single edges in the trace jitter by up to ~1 us
+        # (simavr runs timer events between instructions), so every pulse within 2 us
+        assert abs(np.median(w) - want) <= 1.0, (p, w[:5], want)
+        assert np.abs(w - want).max() <= 2.0, (p, w[:5], want)
         assert np.median(np.diff(rise[rise > t])) == pytest.approx(0.020, abs=2e-6)
 
 
@@ -209,7 +212,12 @@ def test_emergency_stop_cuts_pulses_within_one_period(bridge, board) -> None:
     assert info.value.code == ErrorCode.ESTOPPED
     bridge.enable()  # the explicit re-enable
     bridge.move_to(np.radians([90, 90, 0, 0, 90]), 0.0)
+    t = bridge.status().uptime
     assert bridge.status().outputs_on
+    tr = _wait_pulses(board, t - 0.005, count=3)
+    for p in PINS:  # the pulses restart whole, although the stop cut one short
+        rise, width = tr.on(p)
+        assert np.abs(width[rise > t - 0.005] - 1500.0).max() <= 2.0
 
 
 def _sessions() -> list[tuple[str, list[tuple[bytes, bytes]]]]:
@@ -404,3 +412,26 @@ def test_watchdog_release_stops_the_pulses_on_a_board_built_for_it() -> None:
         assert all(not (tr.on(p)[0] > st.uptime).any() for p in PINS), "pulses after the release"
         br.move_to(np.radians([95, 90, 0, 0, 90]), 0.2)  # restarts from the last pose
         assert br.status().outputs_on
+
+
+def test_switching_outputs_never_gives_a_short_or_long_pulse(bridge, board) -> None:
+    """ENABLE/DISABLE at every phase of the PWM period: each pulse is whole (servos read a cut
+    or late-started pulse as a position outside their range)."""
+    q = np.radians([30.0, 150.0, 45.0, -60.0, 10.0])
+    want = ServoMap.default().pulse_us(q)
+    t0 = bridge.status().uptime
+    for k in range(16):
+        bridge.enable()
+        bridge.move_to(q, 0.0)
+        time.sleep(0.004 + 0.0037 * k)
+        bridge.disable()
+        time.sleep(0.003 * (k % 4))
+    time.sleep(0.2)
+    tr = board.pulses()
+    for p, w in zip(PINS, want, strict=True):
+        rise, width = tr.on(p)
+        width = width[rise > t0]
+        assert len(width) >= 5  # short enables may end before their first whole pulse
+        # a cut or late-started pulse would be off by tens of us at least; the trace's edge
+        # jitter is about 1 us
+        assert np.abs(width - w).max() <= 2.0, f"pin {p}: {np.unique(np.round(width))} us, want {w:g}"

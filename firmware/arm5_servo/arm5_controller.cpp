@@ -27,8 +27,8 @@ static void nak(Arm5Controller *c, uint8_t seq, uint8_t cmd, uint8_t code, uint8
   reply(c, seq, ARM5_NAK, d, 3, cache);
 }
 
-static void outputs_off(Arm5Controller *c) {
-  c->hal.outputs(0);
+static void outputs_off(Arm5Controller *c, uint8_t immediate) {
+  c->hal.outputs(0, immediate);
   c->flags &= (uint8_t)~ARM5_FLAG_OUTPUTS_ON;
 }
 
@@ -48,7 +48,7 @@ void arm5_init(Arm5Controller *c, const Arm5Hal *hal) {
   c->state = ARM5_STATE_DISABLED;
   c->watchdog_release = ARM5_WATCHDOG_RELEASE;
   c->watchdog_ms = ARM5_WATCHDOG_MS;
-  outputs_off(c);
+  outputs_off(c, 1);
 }
 
 uint16_t arm5_pulse_ticks(const Arm5Controller *c, uint8_t joint) {
@@ -96,7 +96,7 @@ static void start_move(Arm5Controller *c, const uint8_t *ticks, uint16_t duratio
   }
   if (!(c->flags & ARM5_FLAG_OUTPUTS_ON)) {
     write_pulses(c);
-    c->hal.outputs(1);
+    c->hal.outputs(1, 0);
     c->flags |= ARM5_FLAG_OUTPUTS_ON;
   }
   c->state = ARM5_STATE_ACTIVE;
@@ -171,7 +171,7 @@ static void handle(Arm5Controller *c, uint8_t seq, uint8_t cmd, const uint8_t *d
       return;
     case ARM5_CMD_DISABLE:
       if (len != 0) break;
-      outputs_off(c);
+      outputs_off(c, 0);
       hold(c);
       if (c->state != ARM5_STATE_ESTOP) c->state = ARM5_STATE_DISABLED;
       c->flags &= (uint8_t)~ARM5_FLAG_POSE_KNOWN;
@@ -180,7 +180,7 @@ static void handle(Arm5Controller *c, uint8_t seq, uint8_t cmd, const uint8_t *d
       return;
     case ARM5_CMD_ESTOP:
       if (len != 0) break;
-      outputs_off(c);
+      outputs_off(c, 1);
       hold(c);
       c->state = ARM5_STATE_ESTOP;
       c->flags &= (uint8_t)~ARM5_FLAG_POSE_KNOWN;
@@ -300,7 +300,7 @@ void arm5_tick(Arm5Controller *c) {
     hold(c);
     c->flags |= ARM5_FLAG_WATCHDOG;
     if (c->watchdog_release) {
-      outputs_off(c);
+      outputs_off(c, 0);
       c->state = ARM5_STATE_ARMED;
     }
   }

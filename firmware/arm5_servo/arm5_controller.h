@@ -39,7 +39,10 @@ enum {
 };
 
 typedef struct {
-  void (*outputs)(uint8_t on);                     // connect/disconnect every servo output
+  // Connect (on = 1) or disconnect every servo output. With immediate = 0 the hardware
+  // switches between two pulses, so no pulse is cut short or started late; immediate = 1
+  // (emergency stop) cuts the outputs at once.
+  void (*outputs)(uint8_t on, uint8_t immediate);
   void (*pulse)(uint8_t joint, uint16_t ticks);    // set the pulse of one joint
   uint32_t (*millis)(void);
   uint32_t (*micros)(void);

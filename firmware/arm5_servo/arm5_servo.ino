@@ -25,23 +25,83 @@ static uint8_t com_bit_of(char ch) {
   return ch == 'A' ? _BV(COM3A1) : ch == 'B' ? _BV(COM3B1) : _BV(COM3C1);
 }
 
-static void hw_outputs(uint8_t on) {
-  uint8_t com3 = 0, com4 = 0;
-  if (on) {
-    for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) {
-      if (arm5_joints[j].timer == 3) com3 |= com_bit_of(arm5_joints[j].channel);
-      else com4 |= com_bit_of(arm5_joints[j].channel);
-    }
+// Output switching. A servo must never see a pulse that is cut short or started late (it
+// would read it as a pulse outside its range), so connecting and (orderly) disconnecting
+// the compare outputs wait for the quiet part of the period: after the longest pulse has
+// ended and before the next period starts. Only the emergency stop cuts at once.
+#define QUIET_END 39000u              // 0.5 ms before TOP
+static uint16_t quiet_start;          // longest allowed pulse + 0.1 ms (ticks)
+static volatile uint8_t pending;      // 0 nothing, 1 connect, 2 disconnect
+static uint8_t latch_dirty;           // an emergency stop may have cut a pulse
+
+static void compare_bits(uint8_t *com3, uint8_t *com4) {
+  *com3 = 0;
+  *com4 = 0;
+  for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) {
+    if (arm5_joints[j].timer == 3) *com3 |= com_bit_of(arm5_joints[j].channel);
+    else *com4 |= com_bit_of(arm5_joints[j].channel);
   }
+}
+
+static void disconnect_now(void) {
   uint8_t sreg = SREG;
   cli();
+  TCCR3A = _BV(WGM31);
+  TCCR4A = _BV(WGM41);
+  SREG = sreg;
+  // with the compare outputs disconnected the pins follow PORT: hold them low
+  for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) digitalWrite(arm5_joints[j].pin, LOW);
+}
+
+static void connect_now(void) {
+  uint8_t com3, com4;
+  compare_bits(&com3, &com4);
+  uint8_t sreg = SREG;
+  cli();
+  if (!latch_dirty) {
+    TCCR3A = (uint8_t)(_BV(WGM31) | com3);
+    TCCR4A = (uint8_t)(_BV(WGM41) | com4);
+    SREG = sreg;
+    return;
+  }
+  // An emergency stop cut a pulse, so an output-compare latch may still be high (with the
+  // outputs disconnected nothing clears it). Clear every latch first (Normal mode with
+  // clear-on-match and a forced compare, a few cycles), then back to mode 14.
+  latch_dirty = 0;
+  TCCR3B = _BV(CS31);
+  TCCR4B = _BV(CS41);
+  TCCR3A = com3;
+  TCCR4A = com4;
+  TCCR3C = _BV(FOC3A) | _BV(FOC3B) | _BV(FOC3C);
+  TCCR4C = _BV(FOC4A) | _BV(FOC4B) | _BV(FOC4C);
   TCCR3A = (uint8_t)(_BV(WGM31) | com3);
   TCCR4A = (uint8_t)(_BV(WGM41) | com4);
+  TCCR3B = _BV(WGM33) | _BV(WGM32) | _BV(CS31);
+  TCCR4B = _BV(WGM43) | _BV(WGM42) | _BV(CS41);
   SREG = sreg;
-  if (!on) {
-    // with the compare outputs disconnected the pins follow PORT: hold them low
-    for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) digitalWrite(arm5_joints[j].pin, LOW);
+}
+
+static void hw_outputs(uint8_t on, uint8_t immediate) {
+  if (!on && immediate) {
+    pending = 0;
+    disconnect_now();
+    latch_dirty = 1;
+  } else {
+    pending = on ? 1 : 2;
   }
+}
+
+// Applies a pending switch when both timers are in the quiet part of the period.
+static void apply_pending(void) {
+  if (!pending) return;
+  uint8_t sreg = SREG;
+  cli();
+  uint16_t t3 = TCNT3, t4 = TCNT4;
+  SREG = sreg;
+  if (t3 < quiet_start || t3 > QUIET_END || t4 < quiet_start || t4 > QUIET_END) return;
+  if (pending == 1) connect_now();
+  else disconnect_now();
+  pending = 0;
 }
 
 static void hw_pulse(uint8_t joint, uint16_t ticks) {
@@ -58,6 +118,11 @@ static uint32_t hw_micros(void) { return micros(); }
 static void hw_send(const uint8_t *bytes, size_t len) { Serial.write(bytes, len); }
 
 static void setup_timers(void) {
+  uint16_t longest = 0;
+  for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) {
+    if (arm5_joints[j].max_ticks > longest) longest = arm5_joints[j].max_ticks;
+  }
+  quiet_start = (uint16_t)(longest + 200);
   for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) {
     digitalWrite(arm5_joints[j].pin, LOW);
     pinMode(arm5_joints[j].pin, OUTPUT);
@@ -90,6 +155,7 @@ void setup() {
 
 void loop() {
   while (Serial.available() > 0) arm5_feed(&controller, (uint8_t)Serial.read());
+  apply_pending();
   if (TIFR3 & _BV(TOV3)) {  // one PWM period has passed
     TIFR3 = _BV(TOV3);
     arm5_tick(&controller);

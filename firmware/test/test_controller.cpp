@@ -33,9 +33,13 @@ static int failures = 0, checks = 0;
 // ---- fake hardware ----------------------------------------------------------------------
 static uint32_t now_ms = 0;
 static uint8_t hw_on = 0;
+static uint8_t hw_cut_immediately = 0;
 static uint16_t hw_ticks[ARM5_N_JOINTS];
 static Bytes sent;
-static void f_outputs(uint8_t on) { hw_on = on; }
+static void f_outputs(uint8_t on, uint8_t immediate) {
+  hw_on = on;
+  hw_cut_immediately = (uint8_t)(!on && immediate);
+}
 static void f_pulse(uint8_t j, uint16_t t) { hw_ticks[j] = t; }
 static uint32_t f_millis(void) { return now_ms; }
 static uint32_t f_micros(void) { return now_ms * 1000u; }
@@ -266,7 +270,8 @@ static void test_watchdog_release() {
   run_ms(&c, ARM5_WATCHDOG_MS - 20);
   CHECK(hw_on, "released too early");
   run_ms(&c, 60);
-  CHECK(!hw_on && c.state == ARM5_STATE_ARMED && c.count.watchdog_trips == 1, "watchdog release");
+  CHECK(!hw_on && !hw_cut_immediately && c.state == ARM5_STATE_ARMED && c.count.watchdog_trips == 1,
+        "watchdog release ends the pulses between two pulses");
   uint16_t t[ARM5_N_JOINTS] = {3100, 3000, 3000, 3000, 3000};
   Bytes r = feed(&c, frame(4, ARM5_CMD_MOVE, move_data(0, t)));
   CHECK(hw_on && hw_ticks[0] == 3000, "after release a move ramps from the last pose (%u)", hw_ticks[0]);
@@ -276,7 +281,7 @@ static void test_estop() {
   Arm5Controller c;
   enable_at(&c, MID);
   feed(&c, frame(3, ARM5_CMD_ESTOP, Bytes()));
-  CHECK(!hw_on && c.state == ARM5_STATE_ESTOP, "estop must cut the outputs at once");
+  CHECK(!hw_on && hw_cut_immediately && c.state == ARM5_STATE_ESTOP, "estop must cut the outputs at once");
   feed(&c, frame(4, ARM5_CMD_STREAM, stream_data(1, 20, MID)));
   feed(&c, frame(5, ARM5_CMD_MOVE, move_data(0, MID)));
   run_ms(&c, 100);
