@@ -265,8 +265,11 @@ def _read_exact(bridge: ServoBridge, n: int, timeout: float = 3.0) -> bytes:
 def test_random_bytes_never_break_the_link(board, data: bytes) -> None:
     with ServoBridge(board.port, timeout=1.0) as br:
         before = br.status()
-        br.send_raw(data)
-        st = br.status()  # the next valid frame is answered (after a delimiter ends the garbage)
+        br.send_raw(data + b"\x00")
+        replies = br.read_frames(0.15)
+        assert all(isinstance(f, Frame) and f.cmd == 0xFF for f in replies), replies  # NAKs or silence
+        br.send_raw(data)  # garbage without a delimiter: the next frame is damaged, then retried
+        st = br.status()
         assert st.state == before.state or before.state == State.ACTIVE
         assert st.rx_frames >= before.rx_frames + 1
         assert board.running
