@@ -110,6 +110,22 @@ class NakError(BridgeError):
         super().__init__(f"the board refused {name}: {code.name}{extra}")
 
 
+class TrajectoryError(BridgeError, ValueError):
+    """A trajectory to stream is malformed or faster than a joint's speed limit.
+
+    Attributes:
+        field: What is wrong (``trajectory``, ``times``, or a joint name).
+    """
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        super().__init__(f"{field}: {message}")
+
+
+#: Relative margin on the joint speed limit when checking a streamed trajectory.
+SPEED_MARGIN = 0.02
+
+
 class Resamplable(Protocol):
     """A trajectory that can be sampled at a fixed rate."""
 
@@ -293,17 +309,23 @@ class ServoBridge:
         return parse_status(self._transact(Command.STATUS).data)
 
     def stream(self, trajectory: Resamplable | tuple[ArrayLike, ArrayLike], rate_hz: float = 50.0,
-               *, progress: Callable[[int, int], None] | None = None) -> StreamReport:
+               *, progress: Callable[[int, int], None] | None = None,
+               check_speed: bool = True) -> StreamReport:
         """Stream a trajectory as setpoints at ``rate_hz``, paced by the wall clock.
 
         ``trajectory`` is an object with ``resample(rate_hz) -> (times [s] (N,), q [rad] (N, n))``
         or a ``(times, q)`` pair sampled at ``rate_hz``. Every setpoint is checked before the
-        first one is sent; each one is acknowledged by the board, which interpolates between
-        them and trips its watchdog if the stream stalls. The stream ends with a STOP (hold).
+        first one is sent: the joint limits, and (``check_speed``) the joint speeds
+        ``|q[k+1] - q[k]| / (t[k+1] - t[k])`` against the description's ``velocity_rad_s``
+        (2 % margin), since the firmware would otherwise slow the joint down and lag behind.
+        Each setpoint is acknowledged by the board, which interpolates between them and trips
+        its watchdog if the stream stalls. The stream ends with a STOP that lets the last
+        setpoint finish, then holds.
 
         Raises:
             ServoRangeError: A setpoint is outside the joint limits or not finite (nothing sent).
-            ValueError: Bad rate or shapes.
+            TrajectoryError: Bad shapes or times, or too fast for a joint (nothing sent).
+            ValueError: Bad rate.
             NakError: The board refused a setpoint.
         """
         if not (math.isfinite(rate_hz) and 1.0 <= rate_hz <= 1000.0):
@@ -314,12 +336,20 @@ class ServoBridge:
             times, q = trajectory  # type: ignore[misc]
         times = np.asarray(times, dtype=float)
         q = np.asarray(q, dtype=float)
-        if q.ndim != 2 or times.shape != (q.shape[0],):
-            raise ValueError(f"trajectory: expected times (N,) and q (N, {self.servo.n_joints}), "
-                             f"got {times.shape} and {q.shape}")
-        if not np.isfinite(times).all():
-            raise ValueError("trajectory: times must be finite")
+        if q.ndim != 2 or times.shape != (q.shape[0],) or q.shape[0] == 0:
+            raise TrajectoryError("trajectory", f"expected times (N,) and q (N, {self.servo.n_joints}), "
+                                  f"got {times.shape} and {q.shape}")
+        if not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
+            raise TrajectoryError("times", "must be finite and increasing")
         ticks = self.servo.ticks(q)
+        if check_speed and len(times) > 1:
+            speed = np.abs(np.diff(q, axis=0)) / np.diff(times)[:, None]
+            over = speed > self.params.velocity_limit * (1 + SPEED_MARGIN)
+            if over.any():
+                k, j = map(int, np.argwhere(over)[0])
+                raise TrajectoryError(self.servo.names[j],
+                                      f"needs {speed[k, j]:.3g} rad/s at t = {times[k]:.3f} s, the "
+                                      f"limit is {self.params.velocity_limit[j]:.3g} rad/s")
         dt_ms = max(1, round(1000.0 / rate_hz))
         period = 1.0 / rate_hz
         retries0 = self.retry_count
