@@ -124,3 +124,13 @@ def test_limits_of_the_encoder() -> None:
     with pytest.raises(ProtocolError, match="duration_ms"):
         move_data([1000] * 5, -1)
     assert parse_nak(bytes([Command.MOVE, 5, 2])).detail == 2
+
+
+def test_docstring_examples() -> None:
+    import doctest
+
+    from arm5_pin import firmware_config, protocol, servo
+
+    for mod in (protocol, servo, firmware_config):
+        result = doctest.testmod(mod)
+        assert result.attempted > 0 and result.failed == 0, mod.__name__
