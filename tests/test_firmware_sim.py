@@ -22,7 +22,7 @@ from arm5_pin.bridge import (
     PortClosedError,
     PortNotFoundError,
     ServoBridge,
-    TrajectoryError,
+    StreamError,
     VersionMismatchError,
 )
 from arm5_pin.emulator import EmulatedBoard
@@ -287,9 +287,9 @@ def test_nothing_invalid_is_sent(bridge) -> None:
     with pytest.raises(ServoRangeError):
         bridge.stream((np.arange(3) * 0.02, np.array([[1, 1, 0, 0, 1], [1, 1, 0, 0, 1], [1, 1, 9, 0, 1]])))
     fast = np.array([[1, 1, 0, 0, 1], [1, 1.2, 0, 0, 1], [1, 1.2, 0, 0, 1]])  # 0.2 rad in 20 ms
-    with pytest.raises(TrajectoryError, match="joint2.*rad/s"):
+    with pytest.raises(StreamError, match="joint2.*rad/s"):
         bridge.stream((np.arange(3) * 0.02, fast))
-    with pytest.raises(TrajectoryError, match="times"):
+    with pytest.raises(StreamError, match="times"):
         bridge.stream((np.array([0.0, 0.0]), np.array([[1, 1, 0, 0, 1], [1, 1, 0, 0, 1]])))
     assert bridge.status().rx_frames == before + 1  # only the STATUS itself
 

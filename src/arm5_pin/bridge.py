@@ -110,7 +110,7 @@ class NakError(BridgeError):
         super().__init__(f"the board refused {name}: {code.name}{extra}")
 
 
-class TrajectoryError(BridgeError, ValueError):
+class StreamError(BridgeError, ValueError):
     """A trajectory to stream is malformed or faster than a joint's speed limit.
 
     Attributes:
@@ -324,7 +324,7 @@ class ServoBridge:
 
         Raises:
             ServoRangeError: A setpoint is outside the joint limits or not finite (nothing sent).
-            TrajectoryError: Bad shapes or times, or too fast for a joint (nothing sent).
+            StreamError: Bad shapes or times, or too fast for a joint (nothing sent).
             ValueError: Bad rate.
             NakError: The board refused a setpoint.
         """
@@ -337,17 +337,17 @@ class ServoBridge:
         times = np.asarray(times, dtype=float)
         q = np.asarray(q, dtype=float)
         if q.ndim != 2 or times.shape != (q.shape[0],) or q.shape[0] == 0:
-            raise TrajectoryError("trajectory", f"expected times (N,) and q (N, {self.servo.n_joints}), "
+            raise StreamError("trajectory", f"expected times (N,) and q (N, {self.servo.n_joints}), "
                                   f"got {times.shape} and {q.shape}")
         if not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
-            raise TrajectoryError("times", "must be finite and increasing")
+            raise StreamError("times", "must be finite and increasing")
         ticks = self.servo.ticks(q)
         if check_speed and len(times) > 1:
             speed = np.abs(np.diff(q, axis=0)) / np.diff(times)[:, None]
             over = speed > self.params.velocity_limit * (1 + SPEED_MARGIN)
             if over.any():
                 k, j = map(int, np.argwhere(over)[0])
-                raise TrajectoryError(self.servo.names[j],
+                raise StreamError(self.servo.names[j],
                                       f"needs {speed[k, j]:.3g} rad/s at t = {times[k]:.3f} s, the "
                                       f"limit is {self.params.velocity_limit[j]:.3g} rad/s")
         dt_ms = max(1, round(1000.0 / rate_hz))
