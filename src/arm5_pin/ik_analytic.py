@@ -252,8 +252,8 @@ class AnalyticIK:
         (any approach is possible for a position on the base axis). 0 means the axis is reachable
         as far as its direction is concerned (the position must still be reachable).
         """
-        px, py = float(position[0]), float(position[1])
-        ax, ay, az = (float(v) for v in approach)
+        px, py = position.tolist()[:2] if hasattr(position, "tolist") else (position[0], position[1])
+        ax, ay, az = approach.tolist() if hasattr(approach, "tolist") else approach
         rh = math.hypot(px, py)
         if rh <= AXIS_EPS:
             return 0.0

@@ -1,0 +1,589 @@
+"""Inverse kinematics: damped least squares on Pinocchio, seeded by the closed form where it applies.
+
+A 5-DOF arm cannot meet an arbitrary 6-D pose, so the task is chosen explicitly:
+
+=================  ==========================================  ===================================
+mode               what is matched                              residual (rows)
+=================  ==========================================  ===================================
+``position``       tool position (m)                            p* - p (3)
+``position+axis``  position and the approach axis (z of         p* - p (3), w (z* - z) (3);
+                   ``tool0``); with ``roll`` the full pose      with ``roll``: as ``pose``
+``pose``           position and orientation (6-D)               p* - p (3), w log3(R* R^T) (3)
+=================  ==========================================  ===================================
+
+``w`` is ``orientation_weight`` (m/rad): it trades orientation against position when both
+cannot be met. The solver minimises the weighted residual by Levenberg-Marquardt steps
+(Sugihara's error-dependent damping, lambda = 0.5 |e|^2 + 1e-9)::
+
+    dq = (J^T J + lambda I)^-1 J^T e,   J = [Jv; w Jlog3(R* R^T) Jw] (pose),  [Jv; -w [z]x Jw] (axis)
+
+with Jv, Jw the rows of Pinocchio's ``LOCAL_WORLD_ALIGNED`` frame Jacobian of ``tool0``. Joints
+that sit at a limit and would be pushed past it are frozen for that step, the rest projected,
+so every iterate (and every answer) is within the limits. A run that stalls is restarted from
+other seeds: the closed-form solutions (paper geometry), the caller's ``q0``, then random
+configurations drawn from ``seed`` (deterministic).
+
+Success means position error <= ``tol_position`` (m) AND orientation error <= ``tol_orientation``
+(rad; the angle of R* R^T in pose mode, the angle between the approach axes in axis mode) AND
+within the joint limits. Otherwise the answer is the best one found and :class:`IKStatus` says
+why: ``unreachable`` (the position is out of reach), ``orientation_unreachable`` (the position
+can be met but not the orientation; the answer is the weighted least-squares compromise),
+``joint_limits`` (reachable only outside the limits), ``max_iterations``.
+
+Example:
+    >>> import numpy as np
+    >>> from arm5_pin import Arm
+    >>> arm = Arm.default()
+    >>> T = arm.fk(np.radians([30.0, 60.0, 40.0, -20.0, 90.0]))
+    >>> r = solve_ik(arm, T, mode="pose")
+    >>> r.success, r.status.value, bool(r.position_error < 1e-9)
+    (True, 'converged', True)
+    >>> solve_ik(arm, [1.0, 0.0, 0.1], mode="position").status.value
+    'unreachable'
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import weakref
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import Arm5Error, ParamsError
+from .ik_analytic import AnalyticIK, roll_of, tool_x_from_roll
+from .model import Arm
+
+log = logging.getLogger(__name__)
+
+Mode = Literal["position", "position+axis", "pose"]
+MODES: tuple[str, ...] = ("position", "position+axis", "pose")
+
+#: Fractions of each joint range that make the default seed: generic, far from q = 0 (singular).
+DEFAULT_SEED_FRACTIONS = (0.5, 0.6, 0.7, 0.35, 0.5)
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_fk = pin.forwardKinematics
+_update = pin.updateFramePlacement
+_jac = pin.computeFrameJacobian
+_log3 = pin.log3
+_jlog3 = pin.Jlog3
+_solve = np.linalg.solve
+_EYE5 = np.eye(5)
+#: Approach elevations tried (rad, relative to the reference's theta_234) to seed position mode.
+_ELEVATION_STEPS = (0.0,) + tuple(s * 0.15 * k for k in range(1, 22) for s in (1.0, -1.0))
+
+
+class IKInputError(Arm5Error, ValueError):
+    """A bad argument to the IK (non-finite target, non-unit approach, unknown mode, ...).
+
+    Attributes:
+        field: Name of the argument, e.g. ``target`` or ``approach``.
+    """
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        super().__init__(f"{field}: {message}")
+
+
+class IKStatus(str, Enum):
+    """Why an IK run ended."""
+
+    CONVERGED = "converged"
+    UNREACHABLE = "unreachable"
+    ORIENTATION_UNREACHABLE = "orientation_unreachable"
+    JOINT_LIMITS = "joint_limits"
+    MAX_ITERATIONS = "max_iterations"
+
+
+@dataclass
+class IKResult:
+    """The answer of :func:`solve_ik`.
+
+    Attributes:
+        q: Joint angles (rad), always within the joint limits.
+        success: Errors within the caller's tolerances and ``q`` within limits.
+        status: :class:`IKStatus`.
+        iterations: Damped-least-squares iterations over all runs (0: the closed form was exact).
+        restarts: Runs started after the first one.
+        position_error: |p* - p| (m).
+        orientation_error: Orientation error (rad): angle of R* R^T (pose), angle between the
+            approach axes (position+axis), 0 in position mode.
+        message: A sentence for a person.
+        mode: The task that was solved.
+        axis_error: For the paper's geometry, how far (rad) the wanted approach axis is from the
+            nearest one the arm can have at that position (0 when reachable); NaN if unknown.
+    """
+
+    q: np.ndarray
+    success: bool
+    status: IKStatus
+    iterations: int
+    restarts: int
+    position_error: float
+    orientation_error: float
+    message: str
+    mode: str
+    axis_error: float = math.nan
+    extra: dict = field(default_factory=dict, repr=False)
+
+    def as_dict(self) -> dict:
+        """Plain data for JSON."""
+        return {"q_rad": self.q.tolist(), "success": self.success, "status": self.status.value,
+                "iterations": self.iterations, "restarts": self.restarts,
+                "position_error_m": self.position_error, "orientation_error_rad": self.orientation_error,
+                "axis_error_rad": None if math.isnan(self.axis_error) else self.axis_error,
+                "mode": self.mode, "message": self.message}
+
+
+# ------------------------------------------------------------------------------------------
+# Per-arm context (cached)
+# ------------------------------------------------------------------------------------------
+
+class _Context:
+    """What the solver needs of an arm, computed once per :class:`Arm`."""
+
+    def __init__(self, arm: Arm) -> None:
+        self.arm = arm
+        self.model = arm.model
+        self.data = arm.model.createData()   # the solver's own Data: arm.data stays untouched
+        self.fid = arm.frame_id("tool0")
+        self.lower = np.asarray(arm.lower, dtype=float).copy()
+        self.upper = np.asarray(arm.upper, dtype=float).copy()
+        self.default_seed = self.lower + (self.upper - self.lower) * np.asarray(DEFAULT_SEED_FRACTIONS)
+        try:
+            self.analytic: AnalyticIK | None = AnalyticIK(arm)
+            self.why_no_closed_form = ""
+        except ParamsError as exc:
+            self.analytic = None
+            self.why_no_closed_form = str(exc)
+        if self.analytic is not None:
+            g = self.analytic.geometry
+            self.centre = np.array([0.0, 0.0, g.d1])
+            self.reach = g.a2 + g.a3 + g.d5
+        else:
+            self.centre = np.zeros(3)
+            self.reach = arm.params.reach
+
+
+_CONTEXTS: weakref.WeakKeyDictionary[Arm, _Context] = weakref.WeakKeyDictionary()
+
+
+def _context(arm: Arm) -> _Context:
+    ctx = _CONTEXTS.get(arm)
+    if ctx is None:
+        ctx = _CONTEXTS[arm] = _Context(arm)
+    return ctx
+
+
+def closed_form_solver(arm: Arm) -> AnalyticIK | None:
+    """The (cached) :class:`AnalyticIK` of ``arm``, or None if its DH table is not the paper's."""
+    return _context(arm).analytic
+
+
+# ------------------------------------------------------------------------------------------
+# Input parsing
+# ------------------------------------------------------------------------------------------
+
+def _finite(x: np.ndarray, name: str) -> None:
+    if not np.isfinite(x).all():
+        raise IKInputError(name, f"must be finite, got {np.array2string(x, precision=6)}")
+
+
+def _parse_pose(target: object, name: str = "target") -> tuple[np.ndarray, np.ndarray]:
+    """A 4x4 homogeneous matrix or pin.SE3 -> (p (3,), R (3, 3)), checked."""
+    if isinstance(target, pin.SE3):
+        T = target.homogeneous
+    else:
+        try:
+            T = np.asarray(target, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise IKInputError(name, f"expected a 4x4 matrix, a pin.SE3 or 3 numbers, got {target!r}") from exc
+        if T.shape != (4, 4):
+            raise IKInputError(name, f"expected a 4x4 homogeneous matrix or a pin.SE3, got shape {T.shape}")
+    (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), last = T.tolist()
+    if (r00 + r01 + r02 + px + r10 + r11 + r12 + py + r20 + r21 + r22 + pz + sum(last)) * 0.0 != 0.0:
+        _finite(T, name)   # NaN or inf somewhere: name it
+    if last != [0.0, 0.0, 0.0, 1.0] and abs(last[0]) + abs(last[1]) + abs(last[2]) + abs(last[3] - 1.0) > 1e-9:
+        raise IKInputError(name, f"last row must be (0, 0, 0, 1), got {last}")
+    # columns orthonormal and right-handed (x cross y = z)
+    dev = max(abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0), abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
+              abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0), abs(r00 * r01 + r10 * r11 + r20 * r21),
+              abs(r00 * r02 + r10 * r12 + r20 * r22), abs(r01 * r02 + r11 * r12 + r21 * r22),
+              abs(r10 * r21 - r20 * r11 - r02), abs(r20 * r01 - r00 * r21 - r12), abs(r00 * r11 - r10 * r01 - r22))
+    if dev > 1e-6:
+        raise IKInputError(name, f"rotation part is not a proper rotation matrix (deviation {dev:.2e})")
+    return T[:3, 3].copy(), T[:3, :3].copy()
+
+
+def _parse_position(target: object) -> np.ndarray:
+    if isinstance(target, pin.SE3) or np.shape(target) == (4, 4):
+        return _parse_pose(target)[0]
+    try:
+        p = np.asarray(target, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise IKInputError("target", f"expected 3 numbers (m), got {target!r}") from exc
+    if p.shape != (3,):
+        raise IKInputError("target", f"expected a position (3,), a 4x4 matrix or a pin.SE3, got shape {p.shape}")
+    _finite(p, "target")
+    return p
+
+
+def _parse_axis(approach: object) -> np.ndarray:
+    try:
+        a = np.asarray(approach, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise IKInputError("approach", f"expected 3 numbers, got {approach!r}") from exc
+    if a.shape != (3,):
+        raise IKInputError("approach", f"expected 3 numbers, got shape {a.shape}")
+    _finite(a, "approach")
+    n = float(np.linalg.norm(a))
+    if n == 0.0:
+        raise IKInputError("approach", "is the zero vector; give a unit direction")
+    if abs(n - 1.0) > 1e-6:
+        raise IKInputError("approach", f"must be a unit vector, its norm is {n:.9g}")
+    return a
+
+
+def _positive(value: float, name: str) -> float:
+    v = float(value)
+    if not (v > 0.0 and math.isfinite(v)):
+        raise IKInputError(name, f"must be a positive finite number, got {value!r}")
+    return v
+
+
+# ------------------------------------------------------------------------------------------
+# The damped-least-squares loop
+# ------------------------------------------------------------------------------------------
+
+@dataclass
+class _Task:
+    kind: int                   # 0 position, 1 axis, 2 pose
+    p: np.ndarray               # (3,) m
+    R: np.ndarray | None        # (3, 3) for pose
+    z: np.ndarray | None        # (3,) for axis
+    w: float                    # orientation weight (m/rad)
+    tol_p: float
+    tol_o: float
+
+
+def _errors(ctx: _Context, q: np.ndarray, task: _Task) -> tuple[float, float, float]:
+    """(position error m, orientation error rad, weighted cost 0.5 |e_w|^2) at q."""
+    _fk(ctx.model, ctx.data, q)
+    M = _update(ctx.model, ctx.data, ctx.fid)
+    ep = task.p - M.translation
+    pe = math.sqrt(ep.dot(ep))
+    if task.kind == 0:
+        return pe, 0.0, 0.5 * pe * pe
+    if task.kind == 2:
+        eo = _log3(task.R @ M.rotation.T)
+        oe = math.sqrt(eo.dot(eo))
+        return pe, oe, 0.5 * (pe * pe + (task.w * oe) ** 2)
+    c = task.z - M.rotation[:, 2]
+    chord = math.sqrt(c.dot(c))
+    oe = 2.0 * math.asin(min(1.0, 0.5 * chord))
+    return pe, oe, 0.5 * (pe * pe + (task.w * chord) ** 2)
+
+
+def _run(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
+         ) -> tuple[np.ndarray, int, bool, float, float, float]:
+    """One DLS run from ``q`` (within limits). Returns (q, iterations, converged, pe, oe, cost)."""
+    model, data, fid = ctx.model, ctx.data, ctx.fid
+    lo, hi = ctx.lower, ctx.upper
+    kind, w = task.kind, task.w
+    tol_p, tol_o = task.tol_p, task.tol_o
+    stall = 0
+    prev_cost = math.inf
+    it = 0
+    while True:
+        J6 = _jac(model, data, q, fid, _LWA)          # also runs the forward kinematics
+        M = _update(model, data, fid)
+        ep = task.p - M.translation
+        pe = math.sqrt(ep.dot(ep))
+        if kind == 0:
+            oe = 0.0
+            e = ep
+            J = J6[:3]
+            cost = 0.5 * pe * pe
+        elif kind == 2:
+            Re = task.R @ M.rotation.T
+            eo = _log3(Re)
+            oe = math.sqrt(eo.dot(eo))
+            e = np.concatenate((ep, w * eo))
+            J = np.vstack((J6[:3], (w * _jlog3(Re)) @ J6[3:]))
+            cost = 0.5 * e.dot(e)
+        else:
+            z = M.rotation[:, 2]
+            c = task.z - z
+            chord = math.sqrt(c.dot(c))
+            oe = 2.0 * math.asin(min(1.0, 0.5 * chord))
+            e = np.concatenate((ep, w * c))
+            Jw = J6[3:]
+            # dz/dq = Jw x z = -[z]x Jw
+            Jz = np.vstack((z[1] * Jw[2] - z[2] * Jw[1], z[2] * Jw[0] - z[0] * Jw[2], z[0] * Jw[1] - z[1] * Jw[0]))
+            J = np.vstack((J6[:3], (-w) * Jz))
+            cost = 0.5 * e.dot(e)
+        if pe <= tol_p and oe <= tol_o:
+            return q, it, True, pe, oe, cost
+        if it >= max_iterations:
+            return q, it, False, pe, oe, cost
+        # stall: no relative progress for several iterations -> give up this run
+        if cost > prev_cost * (1.0 - 1e-6):
+            stall += 1
+            if stall >= 4:
+                return q, it, False, pe, oe, cost
+        else:
+            stall = 0
+        prev_cost = min(prev_cost, cost)
+        it += 1
+        g = J.T @ e
+        H = J.T @ J
+        lam = cost + 1e-9
+        dq = _solve(H + lam * _EYE5, g)
+        qn = q + dq
+        if (qn < lo).any() or (qn > hi).any():
+            # freeze joints at a limit that the step pushes outwards, re-solve for the rest
+            blocked = ((q <= lo + 1e-12) & (dq < 0.0)) | ((q >= hi - 1e-12) & (dq > 0.0))
+            if blocked.any():
+                free = ~blocked
+                if not free.any():
+                    return q, it, False, pe, oe, cost
+                Hf = H[np.ix_(free, free)] + lam * np.eye(int(free.sum()))
+                dq = np.zeros(5)
+                dq[free] = _solve(Hf, g[free])
+                qn = q + dq
+            qn = np.minimum(np.maximum(qn, lo), hi)
+        q = qn
+
+
+# ------------------------------------------------------------------------------------------
+# Public API
+# ------------------------------------------------------------------------------------------
+
+def _closed_form_seeds(ctx: _Context, task: _Task, ref: np.ndarray, within: bool = True) -> np.ndarray:
+    """Closed-form solutions for the task (nearest to ``ref`` first); (0, 5) without a closed form."""
+    an = ctx.analytic
+    if an is None:
+        return np.empty((0, 5))
+    if task.kind == 2:
+        return an.solve(task.p, task.R[:, 2], task.R[:, 0], q_ref=ref, within_limits=within)
+    if task.kind == 1:
+        return an.solve(task.p, task.z, None, q_ref=ref, within_limits=within)
+    # position: choose the approach elevation theta_234, starting from the reference's
+    px, py = task.p[0], task.p[1]
+    yaw = math.atan2(py, px) if math.hypot(px, py) > 1e-12 else ref[0]
+    t0 = float(ref[1] + ref[2] + ref[3])
+    c1, s1 = math.cos(yaw), math.sin(yaw)
+    for dt in _ELEVATION_STEPS:
+        t = t0 + dt
+        a = np.array([c1 * math.sin(t), s1 * math.sin(t), -math.cos(t)])
+        sols = an.solve(task.p, a, None, q_ref=ref, within_limits=within)
+        if len(sols):
+            return sols
+    return np.empty((0, 5))
+
+
+def solve_ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] | np.ndarray | None = None, *,
+             approach: Sequence[float] | np.ndarray | None = None, roll: float | None = None,
+             tol_position: float = 1e-6, tol_orientation: float = 1e-6, orientation_weight: float = 0.1,
+             max_iterations: int = 100, max_restarts: int = 20, seed: int = 0,
+             closed_form: bool | None = None) -> IKResult:
+    """Inverse kinematics of ``tool0``.
+
+    Args:
+        arm: The arm (any DH table; the closed form is used only for the paper's structure).
+        target: ``pose``: a 4x4 homogeneous matrix or ``pin.SE3`` in ``base_link`` (m).
+            ``position+axis``: the same (its z column is the approach), or a position with
+            ``approach``. ``position``: 3 numbers (m), or a pose whose position is used.
+        mode: ``"position"``, ``"position+axis"`` or ``"pose"``.
+        q0: Starting/reference configuration (rad), 5 values. Solutions nearest to it are
+            preferred. Default: a fixed generic configuration (never q = 0, which is singular).
+        approach: Unit approach axis for ``position+axis`` (overrides the target's z column).
+        roll: Roll about the approach (rad; see :func:`arm5_pin.ik_analytic.roll_reference`), for
+            ``position+axis`` only: the task becomes the full pose it defines.
+        tol_position: Position tolerance (m). tol_orientation: orientation tolerance (rad).
+        orientation_weight: Weight w of orientation against position (m/rad) in the residual.
+        max_iterations: Iteration budget of each run. max_restarts: further runs when one stalls.
+        seed: Seed of the random restart configurations (same seed, same answer).
+        closed_form: Use the closed-form solutions as seeds (and the exact answer when they
+            are): None = when the geometry allows, False = never (pure DLS from ``q0``).
+
+    Returns:
+        :class:`IKResult`; never raises for an unreachable target.
+
+    Raises:
+        IKInputError: Unknown mode, non-finite or malformed target, zero or non-unit approach,
+            bad tolerances (the field is named).
+        ConfigurationError: ``q0`` of the wrong length or not finite.
+    """
+    if mode not in MODES:
+        raise IKInputError("mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
+    ctx = _CONTEXTS.get(arm) or _context(arm)
+    tol_p = tol_position if tol_position == 1e-6 else _positive(tol_position, "tol_position")
+    tol_o = tol_orientation if tol_orientation == 1e-6 else _positive(tol_orientation, "tol_orientation")
+    w = orientation_weight if orientation_weight == 0.1 else _positive(orientation_weight, "orientation_weight")
+    if max_iterations < 1 or max_restarts < 0:
+        raise IKInputError("max_iterations" if max_iterations < 1 else "max_restarts",
+                           f"must be >= 1 / >= 0, got {max_iterations} / {max_restarts}")
+    if roll is not None:
+        if mode != "position+axis":
+            raise IKInputError("roll", f"only for mode 'position+axis', not {mode!r}")
+        if not math.isfinite(float(roll)):
+            raise IKInputError("roll", f"must be finite, got {roll!r}")
+    if approach is not None and mode != "position+axis":
+        raise IKInputError("approach", f"only for mode 'position+axis', not {mode!r}")
+
+    # -- the task ----------------------------------------------------------------------
+    if mode == "pose":
+        p, R = _parse_pose(target)
+        task = _Task(2, p, R, None, w, tol_p, tol_o)
+    elif mode == "position":
+        task = _Task(0, _parse_position(target), None, None, w, tol_p, tol_o)
+    else:
+        if approach is not None:
+            p = _parse_position(target)
+            a = _parse_axis(approach)
+        else:
+            if not (isinstance(target, pin.SE3) or np.shape(target) == (4, 4)):
+                raise IKInputError("approach", "is required for 'position+axis' when the target is a position")
+            p, R = _parse_pose(target)
+            a = R[:, 2].copy()
+        if roll is not None:
+            x = tool_x_from_roll(a, float(roll))
+            R = np.column_stack((x, np.cross(a, x), a))
+            task = _Task(2, p, R, None, w, tol_p, tol_o)
+        else:
+            task = _Task(1, p, None, a, w, tol_p, tol_o)
+    ref = ctx.default_seed if q0 is None else arm.check_q(q0, field="q0")
+    use_cf = ctx.analytic is not None and closed_form is not False
+    if closed_form and ctx.analytic is None:
+        raise IKInputError("closed_form", f"no closed form for this arm: {ctx.why_no_closed_form}")
+
+    # -- quick exits: outside the reachable sphere -----------------------------------------
+    d = task.p - ctx.centre
+    dist = math.sqrt(d.dot(d))
+    if dist > ctx.reach + tol_p:
+        qb, _, _, pe, oe, _ = _run(ctx, np.clip(ref, ctx.lower, ctx.upper),
+                                   _Task(0, task.p, None, None, w, tol_p, tol_o), 30)
+        pe, oe, _ = _errors(ctx, qb, task)
+        return IKResult(qb, False, IKStatus.UNREACHABLE, 0, 0, pe, oe,
+                        f"target position is {dist - ctx.reach:.6g} m beyond the arm's reach "
+                        f"({ctx.reach:.6g} m from {ctx.centre.tolist()}); closest configuration returned",
+                        mode)
+
+    # -- fast path: the closed form ----------------------------------------------------
+    axis_err = math.nan
+    cf: np.ndarray = np.empty((0, 5))
+    if use_cf:
+        if task.kind == 2:
+            axis_err = ctx.analytic.axis_error(task.p, task.R[:, 2])
+        elif task.kind == 1:
+            axis_err = ctx.analytic.axis_error(task.p, task.z)
+        else:
+            axis_err = 0.0
+        cf = _closed_form_seeds(ctx, task, ref)
+        if len(cf):
+            q = cf[0]
+            pe, oe, cost = _errors(ctx, q, task)
+            if pe <= tol_p and oe <= tol_o:
+                return IKResult(q.copy(), True, IKStatus.CONVERGED, 0, 0, pe, oe,
+                                "converged (closed form)", mode, axis_err)
+
+    # -- damped least squares with restarts ---------------------------------------------
+    best: tuple[float, np.ndarray, float, float] | None = None
+    total_it = 0
+    runs = 0
+    for qs in _seeds(ctx, cf, ref, seed, max_restarts, axis_err, task):
+        q, it, ok, pe, oe, cost = _run(ctx, qs.copy(), task, max_iterations)
+        total_it += it
+        runs += 1
+        if ok:
+            return IKResult(q, True, IKStatus.CONVERGED, total_it, runs - 1, pe, oe,
+                            f"converged in {total_it} iterations" + (f" after {runs - 1} restarts" if runs > 1 else ""),
+                            mode, axis_err)
+        if best is None or cost < best[0]:
+            best = (cost, q, pe, oe)
+    assert best is not None
+    _, q, pe, oe = best
+    status, why = _diagnose(ctx, task, q, pe, oe, axis_err, use_cf, ref, max_iterations)
+    msg = (f"{why}; best answer: position error {pe:.3g} m, orientation error {oe:.3g} rad "
+           f"({math.degrees(oe):.3g} deg) after {runs} runs, {total_it} iterations")
+    log.debug("solve_ik: %s", msg)
+    return IKResult(q, False, status, total_it, runs - 1, pe, oe, msg, mode, axis_err)
+
+
+def _seeds(ctx: _Context, cf: np.ndarray, ref: np.ndarray, seed: int, max_restarts: int, axis_err: float,
+           task: _Task) -> Iterator[np.ndarray]:
+    """Seeds in order: closed-form solutions, ``ref``, then random ones (deterministic)."""
+    n = 0
+    for q in cf:
+        yield q
+        n += 1
+    if task.kind != 0 and not math.isnan(axis_err):
+        # the closed form is complete for position+axis and pose: no exact answer exists, so
+        # only the best compromise is wanted; seed from each branch (limits clipped) and q0
+        if len(cf) == 0:
+            for q in _closed_form_seeds(ctx, task, ref, within=False):
+                yield np.clip(q, ctx.lower, ctx.upper)
+        if axis_err <= task.tol_o or len(cf) == 0:
+            yield np.clip(ref, ctx.lower, ctx.upper)
+        return
+    yield np.clip(ref, ctx.lower, ctx.upper)
+    n += 1
+    rng = np.random.default_rng(seed)
+    while n <= max_restarts:
+        yield rng.uniform(ctx.lower, ctx.upper)
+        n += 1
+
+
+def _diagnose(ctx: _Context, task: _Task, q: np.ndarray, pe: float, oe: float, axis_err: float,
+              use_cf: bool, ref: np.ndarray, max_iterations: int) -> tuple[IKStatus, str]:
+    """Say why no run converged."""
+    if use_cf and task.kind != 0:
+        if axis_err > task.tol_o:
+            return (IKStatus.ORIENTATION_UNREACHABLE,
+                    f"orientation out of reach: the approach axis is {axis_err:.6g} rad "
+                    f"({math.degrees(axis_err):.4g} deg) out of the vertical plane through the base axis and "
+                    "the tool position, the only approaches this arm can have there")
+        raw = _closed_form_seeds(ctx, task, ref, within=False)
+        if len(raw):
+            over = np.maximum(ctx.lower - raw, 0.0) + np.maximum(raw - ctx.upper, 0.0)
+            k = int(np.argmin(over.sum(axis=1)))
+            parts = [f"joint{j + 1} by {math.degrees(over[k, j]):.3g} deg" for j in np.flatnonzero(over[k] > 1e-9)]
+            return (IKStatus.JOINT_LIMITS, f"reachable only outside the joint limits ({len(raw)} exact "
+                    f"solution(s); the nearest exceeds {', '.join(parts)})")
+        return IKStatus.UNREACHABLE, "the tool position is out of reach with this orientation"
+    # generic geometry, or position mode
+    pos_task = _Task(0, task.p, None, None, task.w, task.tol_p, task.tol_o)
+    pos_ok = pe <= task.tol_p
+    if not pos_ok:
+        qp, _, pos_ok, _, _, _ = _run(ctx, q.copy(), pos_task, max_iterations)
+        if not pos_ok:
+            # unconstrained check: is the position reachable if the limits were ignored?
+            wide = _Context.__new__(_Context)
+            wide.__dict__.update(ctx.__dict__)
+            wide.lower = np.full(5, -1e9)
+            wide.upper = np.full(5, 1e9)
+            for qs in (q, ctx.default_seed, ctx.lower + 0.25 * (ctx.upper - ctx.lower)):
+                _, _, ok_free, _, _, _ = _run(wide, qs.copy(), pos_task, max_iterations)
+                if ok_free:
+                    return IKStatus.JOINT_LIMITS, "the position is reachable only outside the joint limits"
+            return IKStatus.UNREACHABLE, "the tool position is out of reach"
+    if task.kind == 0:
+        return IKStatus.MAX_ITERATIONS, "no run converged within the iteration budget"
+    return (IKStatus.ORIENTATION_UNREACHABLE,
+            "the position is reachable but not with this orientation (weighted least-squares answer)")
+
+
+def ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] | np.ndarray | None = None,
+       **kwargs: object) -> IKResult:
+    """Alias of :func:`solve_ik`."""
+    return solve_ik(arm, target, mode, q0, **kwargs)  # type: ignore[arg-type]
+
+
+__all__ = ["IKInputError", "IKResult", "IKStatus", "MODES", "closed_form_solver", "ik", "roll_of", "solve_ik"]
