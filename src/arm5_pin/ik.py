@@ -506,7 +506,8 @@ def solve_ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] 
             return IKResult(q, True, IKStatus.CONVERGED, total_it, runs - 1, pe, oe,
                             f"converged in {total_it} iterations" + (f" after {runs - 1} restarts" if runs > 1 else ""),
                             mode, axis_err)
-        if best is None or cost < best[0]:
+        # a compromise only replaces an earlier one (nearer q0) if it is clearly better
+        if best is None or cost < best[0] * (1.0 - 1e-6) - 1e-15:
             best = (cost, q, pe, oe)
     assert best is not None
     _, q, pe, oe = best
