@@ -468,8 +468,13 @@ def solve_ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] 
     d = task.p - ctx.centre
     dist = math.sqrt(d.dot(d))
     if dist > ctx.reach + tol_p:
-        qb, _, _, pe, oe, _ = _run(ctx, np.clip(ref, ctx.lower, ctx.upper),
-                                   _Task(0, task.p, None, None, w, tol_p, tol_o), 30)
+        qb = None
+        if ctx.analytic is not None and dist > 0.0:   # stretched towards the target: the closest point
+            u = d / dist
+            sols = ctx.analytic.solve(ctx.centre + ctx.reach * u, u, None, q_ref=ref)
+            qb = sols[0] if len(sols) else None
+        if qb is None:
+            qb = _run(ctx, np.clip(ref, ctx.lower, ctx.upper), _Task(0, task.p, None, None, w, tol_p, tol_o), 30)[0]
         pe, oe, _ = _errors(ctx, qb, task)
         return IKResult(qb, False, IKStatus.UNREACHABLE, 0, 0, pe, oe,
                         f"target position is {dist - ctx.reach:.6g} m beyond the arm's reach "

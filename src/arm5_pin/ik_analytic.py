@@ -54,8 +54,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from .model import Arm
 
 _TWO_PI = 2.0 * math.pi
-#: Angles within this of a joint limit (rad) are clipped onto it rather than rejected.
-LIMIT_TOL = 1e-9
+#: Angles within this of a joint limit (rad) are clipped onto it rather than rejected (acos near a
+#: stretched elbow loses half the digits; 1e-7 rad moves the tool by < 4e-8 m).
+LIMIT_TOL = 1e-7
 #: Below this (m), a position is treated as lying on the base axis.
 AXIS_EPS = 1e-12
 
