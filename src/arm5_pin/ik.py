@@ -13,7 +13,7 @@ mode               what is matched                              residual (rows)
 
 ``w`` is ``orientation_weight`` (m/rad): it trades orientation against position when both
 cannot be met. The solver minimises the weighted residual by Levenberg-Marquardt steps
-(Sugihara's error-dependent damping, lambda = 0.5 |e|^2 + 1e-9)::
+(Sugihara's error-dependent damping, lambda = 0.1 * 0.5 |e|^2 + 1e-9)::
 
     dq = (J^T J + lambda I)^-1 J^T e,   J = [Jv; w Jlog3(R* R^T) Jw] (pose),  [Jv; -w [z]x Jw] (axis)
 
@@ -73,8 +73,9 @@ _update = pin.updateFramePlacement
 _jac = pin.computeFrameJacobian
 _log3 = pin.log3
 _jlog3 = pin.Jlog3
-_solve = np.linalg.solve
-_EYE5 = np.eye(5)
+#: Error-dependent damping lambda = _DAMP_GAIN * 0.5 |e|^2 + _DAMP_MIN (Sugihara's, m^2).
+_DAMP_GAIN = 0.1
+_DAMP_MIN = 1e-9
 #: Approach elevations tried (rad, relative to the reference's theta_234) to seed position mode.
 _ELEVATION_STEPS = (0.0,) + tuple(s * 0.15 * k for k in range(1, 22) for s in (1.0, -1.0))
 
@@ -300,6 +301,7 @@ def _run(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
     stall = 0
     prev_cost = math.inf
     it = 0
+    qn_buf = np.empty(q.shape[0])
     while True:
         J6 = _jac(model, data, q, fid, _LWA)          # also runs the forward kinematics
         M = _update(model, data, fid)
@@ -341,24 +343,91 @@ def _run(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
             stall = 0
         prev_cost = min(prev_cost, cost)
         it += 1
-        g = J.T @ e
-        H = J.T @ J
-        lam = cost + 1e-9
-        dq = _solve(H + lam * _EYE5, g)
-        qn = q + dq
-        if (qn < lo).any() or (qn > hi).any():
-            # freeze joints at a limit that the step pushes outwards, re-solve for the rest
-            blocked = ((q <= lo + 1e-12) & (dq < 0.0)) | ((q >= hi - 1e-12) & (dq > 0.0))
-            if blocked.any():
-                free = ~blocked
-                if not free.any():
-                    return q, it, False, pe, oe, cost
-                Hf = H[np.ix_(free, free)] + lam * np.eye(int(free.sum()))
-                dq = np.zeros(5)
-                dq[free] = _solve(Hf, g[free])
-                qn = q + dq
-            qn = np.minimum(np.maximum(qn, lo), hi)
-        q = qn
+        if _lm_step(J, e, _DAMP_GAIN * cost + _DAMP_MIN, q, lo, hi, qn_buf):
+            return q, it, False, pe, oe, cost       # every joint blocked at a limit
+        q = qn_buf.copy()
+
+
+def _lm_step_py(J: np.ndarray, e: np.ndarray, lam: float, q: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                out: np.ndarray) -> bool:
+    """One projected Levenberg-Marquardt step into ``out``: dq = (J^T J + lam I)^-1 J^T e.
+
+    Joints at a limit that the step pushes outwards are frozen and the step re-solved for the
+    others; the result is clipped into [lo, hi]. Returns True when every joint is frozen.
+    Written on scalars so that numba can compile it (see :data:`arm5_pin.ik_analytic.ACCELERATED`).
+    """
+    n = q.shape[0]
+    m = J.shape[0]
+    H = np.empty((n, n))
+    g = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for k in range(m):
+            acc += J[k, i] * e[k]
+        g[i] = acc
+        for j in range(i + 1):
+            acc = 0.0
+            for k in range(m):
+                acc += J[k, i] * J[k, j]
+            H[i, j] = acc
+            H[j, i] = acc
+    free = np.ones(n, dtype=np.bool_)
+    dq = np.zeros(n)
+    for _ in range(n + 1):
+        # Cholesky solve of the free block (H + lam I is symmetric positive definite)
+        idx = np.empty(n, dtype=np.int64)
+        nf = 0
+        for i in range(n):
+            if free[i]:
+                idx[nf] = i
+                nf += 1
+        if nf == 0:
+            return True
+        L = np.zeros((nf, nf))
+        for a in range(nf):
+            for b in range(a + 1):
+                acc = H[idx[a], idx[b]] + (lam if a == b else 0.0)
+                for c in range(b):
+                    acc -= L[a, c] * L[b, c]
+                if a == b:
+                    L[a, a] = math.sqrt(acc if acc > 1e-300 else 1e-300)
+                else:
+                    L[a, b] = acc / L[b, b]
+        y = np.empty(nf)
+        for a in range(nf):
+            acc = g[idx[a]]
+            for c in range(a):
+                acc -= L[a, c] * y[c]
+            y[a] = acc / L[a, a]
+        x = np.empty(nf)
+        for a in range(nf - 1, -1, -1):
+            acc = y[a]
+            for c in range(a + 1, nf):
+                acc -= L[c, a] * x[c]
+            x[a] = acc / L[a, a]
+        for i in range(n):
+            dq[i] = 0.0
+        for a in range(nf):
+            dq[idx[a]] = x[a]
+        changed = False
+        for i in range(n):
+            if free[i] and ((q[i] <= lo[i] + 1e-12 and dq[i] < 0.0) or (q[i] >= hi[i] - 1e-12 and dq[i] > 0.0)):
+                free[i] = False
+                changed = True
+        if not changed:
+            break
+    for i in range(n):
+        v = q[i] + dq[i]
+        out[i] = lo[i] if v < lo[i] else (hi[i] if v > hi[i] else v)
+    return False
+
+
+try:
+    import numba as _numba
+
+    _lm_step = _numba.njit(cache=True, nogil=True)(_lm_step_py)
+except ImportError:  # pragma: no cover - exercised only without numba
+    _lm_step = _lm_step_py
 
 
 # ------------------------------------------------------------------------------------------
