@@ -95,7 +95,7 @@ def test_prefers_solution_near_q0(arm: Arm) -> None:
 
 def test_outside_reach_returns_quickly(arm: Arm) -> None:
     import time
-    solve_ik(arm, [0.1, 0.1, 0.1], mode="position")   # loads the compiled kernels once
+    solve_ik(arm, [0.1, 0.1, 0.1], mode="position", closed_form=False)   # loads the compiled kernels
     for p in ([1.0, 0.0, 0.1], [0.0, -0.5, 0.3], [0.0, 0.0, 0.5]):
         t = time.perf_counter()
         r = solve_ik(arm, p, mode="position")

@@ -82,7 +82,7 @@ def _vec(x: object, n: int, name: str) -> np.ndarray:
 
 def resolved_rate(arm: Arm, q: Sequence[float] | np.ndarray, linear: Sequence[float] | np.ndarray,
                   angular: Sequence[float] | np.ndarray | None = None, mode: Mode = "pose", *,
-                  dt: float | None = None, eps: float = 0.02, lambda_max: float = 0.05,
+                  dt: float | None = None, eps: float = 0.005, lambda_max: float = 0.02,
                   orientation_weight: float = 0.1, velocity_limit: np.ndarray | None = None) -> RateResult:
     """Joint rates (rad/s) for a tool twist: linear (m/s) and angular (rad/s) velocity in ``base_link`` axes.
 

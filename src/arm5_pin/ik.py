@@ -541,9 +541,14 @@ def solve_ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] 
         if ctx.analytic is not None and dist > 0.0:   # stretched towards the target: the closest point
             u = d / dist
             sols = ctx.analytic.solve(ctx.centre + ctx.reach * u, u, None, q_ref=ref)
-            qb = sols[0] if len(sols) else None
+            if len(sols):
+                qb = sols[0]
+            else:  # the stretched pose is beyond a limit: start from it, clipped
+                raw = ctx.analytic.solve(ctx.centre + ctx.reach * u, u, None, q_ref=ref, within_limits=False)
+                if len(raw):
+                    ref = raw[0]
         if qb is None:
-            qb = _run(ctx, np.clip(ref, ctx.lower, ctx.upper), _Task(0, task.p, None, None, w, tol_p, tol_o), 30)[0]
+            qb = _run(ctx, np.clip(ref, ctx.lower, ctx.upper), _Task(0, task.p, None, None, w, tol_p, tol_o), 60)[0]
         pe, oe, _ = _errors(ctx, qb, task)
         return IKResult(qb, False, IKStatus.UNREACHABLE, 0, 0, pe, oe,
                         f"target position is {dist - ctx.reach:.6g} m beyond the arm's reach "
