@@ -223,3 +223,35 @@ def test_bad_inputs(arm: Arm) -> None:
         solve_ik(arm, np.eye(3))
     with pytest.raises(ValueError, match="roll"):
         solve_ik(arm, T, mode="pose", roll=0.3)
+
+
+def test_compiled_and_numpy_loops_agree(arm: Arm, bulk) -> None:
+    """The compiled per-iteration kernel and the numpy/Pinocchio loop take the same steps."""
+    from arm5_pin import ik as ikmod
+    assert ikmod._task_step is not None, "numba (the 'fast' extra, part of 'dev') is not installed"
+    ctx = ikmod._context(arm)
+    Q, T = bulk
+    for k in range(0, 200, 5):
+        for kind in (0, 1, 2):
+            task = ikmod._Task(kind, T[k, :3, 3].copy(), T[k, :3, :3].copy() if kind == 2 else None,
+                               T[k, :3, 2].copy() if kind == 1 else None, 0.1, 1e-9, 1e-9)
+            a = ikmod._run_compiled(ctx, ctx.default_seed.copy(), task, 60)
+            b = ikmod._run_numpy(ctx, ctx.default_seed.copy(), task, 60)
+            assert a[2] == b[2] and abs(a[1] - b[1]) <= 1
+            if a[2]:
+                assert np.allclose(a[0], b[0], atol=1e-6)
+
+
+def test_log3_kernel_matches_pinocchio() -> None:
+    from arm5_pin import ik as ikmod
+    rng = np.random.default_rng(1)
+    w, J = np.empty(3), np.empty((3, 3))
+    for k in range(600):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        th = [rng.uniform(0.0, np.pi), 1e-7, np.pi - 1e-6, np.pi - 1e-3, 1e-4, 0.0][k % 6]
+        R = pin.exp3(th * axis)
+        ikmod._log3_jlog3(R, w, J)
+        assert np.allclose(w, pin.log3(R), atol=1e-6)
+        if th < np.pi - 1e-3:
+            assert np.allclose(J, pin.Jlog3(R), atol=1e-5)

@@ -73,6 +73,8 @@ _update = pin.updateFramePlacement
 _jac = pin.computeFrameJacobian
 _log3 = pin.log3
 _jlog3 = pin.Jlog3
+_I3 = np.eye(3)
+_Z3 = np.zeros(3)
 #: Error-dependent damping lambda = _DAMP_GAIN * 0.5 |e|^2 + _DAMP_MIN (Sugihara's, m^2).
 _DAMP_GAIN = 0.1
 _DAMP_MIN = 1e-9
@@ -294,6 +296,52 @@ def _errors(ctx: _Context, q: np.ndarray, task: _Task) -> tuple[float, float, fl
 def _run(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
          ) -> tuple[np.ndarray, int, bool, float, float, float]:
     """One DLS run from ``q`` (within limits). Returns (q, iterations, converged, pe, oe, cost)."""
+    if _task_step is not None:
+        return _run_compiled(ctx, q, task, max_iterations)
+    return _run_numpy(ctx, q, task, max_iterations)
+
+
+def _run_compiled(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
+                  ) -> tuple[np.ndarray, int, bool, float, float, float]:
+    """:func:`_run_numpy` with the per-iteration arithmetic in one compiled kernel."""
+    model, data, fid = ctx.model, ctx.data, ctx.fid
+    lo, hi = ctx.lower, ctx.upper
+    kind, w = task.kind, task.w
+    pt = task.p
+    Rt = task.R if task.R is not None else _I3
+    zt = task.z if task.z is not None else _Z3
+    par = np.array([w, _DAMP_GAIN, _DAMP_MIN, task.tol_p, task.tol_o])
+    err = np.empty(3)
+    qn = np.empty(q.shape[0])
+    step = _task_step
+    stall = 0
+    prev_cost = math.inf
+    it = 0
+    while True:
+        J6 = _jac(model, data, q, fid, _LWA)          # also runs the forward kinematics
+        M = _update(model, data, fid).homogeneous
+        flag = step(kind, J6, M, pt, Rt, zt, par, it >= max_iterations, q, lo, hi, qn, err)
+        pe, oe, cost = err[0], err[1], err[2]
+        if flag == 2:
+            return q, it, True, pe, oe, cost
+        if flag == 3:                                  # iteration budget used up
+            return q, it, False, pe, oe, cost
+        if cost > prev_cost * (1.0 - 1e-6):
+            stall += 1
+            if stall >= 4:
+                return q, it, False, pe, oe, cost
+        else:
+            stall = 0
+        prev_cost = min(prev_cost, cost)
+        it += 1
+        if flag == 1:
+            return q, it, False, pe, oe, cost          # every joint blocked at a limit
+        q = qn.copy()
+
+
+def _run_numpy(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
+               ) -> tuple[np.ndarray, int, bool, float, float, float]:
+    """One DLS run in numpy and Pinocchio's log3/Jlog3 (used without numba)."""
     model, data, fid = ctx.model, ctx.data, ctx.fid
     lo, hi = ctx.lower, ctx.upper
     kind, w = task.kind, task.w
@@ -422,12 +470,129 @@ def _lm_step_py(J: np.ndarray, e: np.ndarray, lam: float, q: np.ndarray, lo: np.
     return False
 
 
+def _log3_jlog3(R: np.ndarray, w_out: np.ndarray, J_out: np.ndarray) -> float:
+    """log3 of a rotation into ``w_out`` (rad) and its Jacobian Jlog3 (Pinocchio's) into ``J_out``.
+
+    Jlog3 = I + 1/2 [w]x + (1/theta^2 - (1 + cos theta) / (2 theta sin theta)) [w]x^2. Returns theta.
+    """
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    c = 1.0 if c > 1.0 else (-1.0 if c < -1.0 else c)
+    v0 = R[2, 1] - R[1, 2]
+    v1 = R[0, 2] - R[2, 0]
+    v2 = R[1, 0] - R[0, 1]
+    s2 = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)      # 2 sin(theta)
+    theta = math.atan2(0.5 * s2, c)
+    if theta < 1e-5:
+        f = 0.5 * (1.0 + theta * theta / 6.0)
+        w_out[0], w_out[1], w_out[2] = f * v0, f * v1, f * v2
+    elif math.pi - theta < 1e-4:
+        # near pi: the axis from the diagonal, its sign from the antisymmetric part
+        k = 0
+        if R[1, 1] > R[k, k]:
+            k = 1
+        if R[2, 2] > R[k, k]:
+            k = 2
+        a = np.empty(3)
+        a[k] = math.sqrt(max((R[k, k] - c) / (1.0 - c), 0.0))
+        for j in range(3):
+            if j != k:
+                a[j] = (R[j, k] + R[k, j]) / (2.0 * (1.0 - c) * a[k])
+        if a[0] * v0 + a[1] * v1 + a[2] * v2 < 0.0:
+            a = -a
+        n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+        w_out[0], w_out[1], w_out[2] = theta * a[0] / n, theta * a[1] / n, theta * a[2] / n
+    else:
+        f = theta / s2
+        w_out[0], w_out[1], w_out[2] = f * v0, f * v1, f * v2
+    x, y, z = w_out[0], w_out[1], w_out[2]
+    if theta < 1e-5:
+        b = 1.0 / 12.0 + theta * theta / 720.0
+    else:
+        b = 1.0 / (theta * theta) - (1.0 + math.cos(theta)) / (2.0 * theta * math.sin(theta))
+    # I + 1/2 [w]x + b [w]x^2, with [w]x^2 = w w^T - |w|^2 I
+    t2 = x * x + y * y + z * z
+    J_out[0, 0] = 1.0 + b * (x * x - t2)
+    J_out[1, 1] = 1.0 + b * (y * y - t2)
+    J_out[2, 2] = 1.0 + b * (z * z - t2)
+    J_out[0, 1] = -0.5 * z + b * x * y
+    J_out[1, 0] = 0.5 * z + b * x * y
+    J_out[0, 2] = 0.5 * y + b * x * z
+    J_out[2, 0] = -0.5 * y + b * x * z
+    J_out[1, 2] = -0.5 * x + b * y * z
+    J_out[2, 1] = 0.5 * x + b * y * z
+    return theta
+
+
+def _task_step_py(kind: int, J6: np.ndarray, M: np.ndarray, pt: np.ndarray, Rt: np.ndarray, zt: np.ndarray,
+                  par: np.ndarray, last: bool, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, qn: np.ndarray,
+                  err: np.ndarray) -> int:
+    """Errors at q (into ``err``: position m, orientation rad, weighted cost) and one LM step into ``qn``.
+
+    ``M`` is the 4x4 tool pose at q, ``J6`` its ``LOCAL_WORLD_ALIGNED`` Jacobian; ``par`` holds
+    (orientation weight, damping gain, minimum damping, position and orientation tolerances).
+    Returns 2 when within tolerance (no step), 3 when ``last`` (no step), 1 when every joint is
+    blocked at a limit, 0 after a step. Same residuals and Jacobians as :func:`_run_numpy`.
+    """
+    w, gain, dmin, tol_p, tol_o = par[0], par[1], par[2], par[3], par[4]
+    p = M[:3, 3]
+    R = M[:3, :3]
+    n = q.shape[0]
+    m = 3 if kind == 0 else 6
+    e = np.empty(m)
+    J = np.empty((m, n))
+    for i in range(3):
+        e[i] = pt[i] - p[i]
+        for j in range(n):
+            J[i, j] = J6[i, j]
+    pe = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    oe = 0.0
+    if kind == 2:
+        Re = np.empty((3, 3))
+        for i in range(3):
+            for j in range(3):
+                Re[i, j] = Rt[i, 0] * R[j, 0] + Rt[i, 1] * R[j, 1] + Rt[i, 2] * R[j, 2]
+        wv = np.empty(3)
+        Jl = np.empty((3, 3))
+        oe = _log3_jlog3(Re, wv, Jl)
+        for i in range(3):
+            e[3 + i] = w * wv[i]
+            for j in range(n):
+                J[3 + i, j] = w * (Jl[i, 0] * J6[3, j] + Jl[i, 1] * J6[4, j] + Jl[i, 2] * J6[5, j])
+    elif kind == 1:
+        z0, z1, z2 = R[0, 2], R[1, 2], R[2, 2]
+        c0, c1, c2 = zt[0] - z0, zt[1] - z1, zt[2] - z2
+        chord = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        oe = 2.0 * math.asin(min(1.0, 0.5 * chord))
+        e[3], e[4], e[5] = w * c0, w * c1, w * c2
+        for j in range(n):
+            a0, a1, a2 = J6[3, j], J6[4, j], J6[5, j]
+            # dz/dq_j = Jw_j x z
+            J[3, j] = w * (a1 * z2 - a2 * z1)
+            J[4, j] = w * (a2 * z0 - a0 * z2)
+            J[5, j] = w * (a0 * z1 - a1 * z0)
+    cost = 0.0
+    for i in range(m):
+        cost += e[i] * e[i]
+    cost *= 0.5
+    err[0], err[1], err[2] = pe, oe, cost
+    if pe <= tol_p and oe <= tol_o:
+        return 2
+    if last:
+        return 3
+    if _lm_step(J, e, gain * cost + dmin, q, lo, hi, qn):
+        return 1
+    return 0
+
+
 try:
     import numba as _numba
 
     _lm_step = _numba.njit(cache=True, nogil=True)(_lm_step_py)
+    _log3_jlog3 = _numba.njit(cache=True, nogil=True)(_log3_jlog3)
+    _task_step = _numba.njit(cache=True, nogil=True)(_task_step_py)
 except ImportError:  # pragma: no cover - exercised only without numba
     _lm_step = _lm_step_py
+    _task_step = None
 
 
 # ------------------------------------------------------------------------------------------
