@@ -36,8 +36,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from arm5_pin import Arm
-from arm5_pin import ik_analytic
+from arm5_pin import Arm, ik_analytic
 from arm5_pin.ik import DEFAULT_SEED_FRACTIONS, closed_form_solver, solve_ik
 
 warnings.filterwarnings("ignore")
@@ -57,9 +56,14 @@ def judge(arm: Arm, q: np.ndarray | None, T: np.ndarray) -> tuple[bool, bool]:
     return (pe <= TOL_P and oe <= TOL_O and within), within
 
 
-def run_single(arm: Arm, name: str, solve: Callable[[np.ndarray], np.ndarray | None], targets: np.ndarray,
-               rows: list[dict]) -> None:
-    solve(targets[0])   # warm-up (imports, compiled kernels)
+def run_single(
+    arm: Arm,
+    name: str,
+    solve: Callable[[np.ndarray], np.ndarray | None],
+    targets: np.ndarray,
+    rows: list[dict],
+) -> None:
+    solve(targets[0])  # warm-up (imports, compiled kernels)
     times, ok, within = [], 0, 0
     for T in targets:
         t = time.perf_counter()
@@ -69,21 +73,38 @@ def run_single(arm: Arm, name: str, solve: Callable[[np.ndarray], np.ndarray | N
         ok += s
         within += w
     n = len(targets)
-    rows.append({"name": name, "success": ok / n, "within": within / n,
-                 "median_us": statistics.median(times) * 1e6,
-                 "p95_us": float(np.percentile(times, 95)) * 1e6, "rate": n / sum(times)})
+    rows.append(
+        {
+            "name": name,
+            "success": ok / n,
+            "within": within / n,
+            "median_us": statistics.median(times) * 1e6,
+            "p95_us": float(np.percentile(times, 95)) * 1e6,
+            "rate": n / sum(times),
+        }
+    )
     print(f"  {name}: done", file=sys.stderr)
 
 
 def rtb_ets(arm: Arm):
     import roboticstoolbox as rtb
-    links = [rtb.RevoluteDH(a=j.dh.a, alpha=j.dh.alpha, d=j.dh.d, offset=j.dh.theta_offset,
-                            qlim=[j.limits.lower, j.limits.upper]) for j in arm.params.joints]
+
+    links = [
+        rtb.RevoluteDH(
+            a=j.dh.a,
+            alpha=j.dh.alpha,
+            d=j.dh.d,
+            offset=j.dh.theta_offset,
+            qlim=[j.limits.lower, j.limits.upper],
+        )
+        for j in arm.params.joints
+    ]
     return rtb.DHRobot(links).ets()
 
 
 def ikpy_chain(arm: Arm):
     from ikpy.chain import Chain
+
     with tempfile.NamedTemporaryFile("w", suffix=".urdf", delete=False) as f:
         f.write(arm.urdf)
     mask = [False] + [True] * arm.nq + [False]
@@ -106,7 +127,7 @@ def pinocchio_clik(arm: Arm, q0: np.ndarray) -> Callable[[np.ndarray], np.ndarra
             err = pin.log(iMd).vector
             if np.linalg.norm(err) < eps:
                 return q
-            J = pin.computeFrameJacobian(model, data, q, fid)          # LOCAL
+            J = pin.computeFrameJacobian(model, data, q, fid)  # LOCAL
             J = -np.dot(pin.Jlog6(iMd.inverse()), J)
             v = -J.T.dot(np.linalg.solve(J.dot(J.T) + damp * np.eye(6), err))
             q = pin.integrate(model, q, v * dt)
@@ -132,10 +153,20 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[dict] = []
     print(f"solving {args.targets} targets ...", file=sys.stderr)
 
-    run_single(arm, "arm5_pin solve_ik, DLS from the fixed seed",
-               lambda T: solve_ik(arm, T, "pose", q_seed, closed_form=False).q, targets, rows)
-    run_single(arm, "arm5_pin solve_ik, seeded by the closed form",
-               lambda T: solve_ik(arm, T, "pose", q_seed).q, targets, rows)
+    run_single(
+        arm,
+        "arm5_pin solve_ik, DLS from the fixed seed",
+        lambda T: solve_ik(arm, T, "pose", q_seed, closed_form=False).q,
+        targets,
+        rows,
+    )
+    run_single(
+        arm,
+        "arm5_pin solve_ik, seeded by the closed form",
+        lambda T: solve_ik(arm, T, "pose", q_seed).q,
+        targets,
+        rows,
+    )
 
     def cf_single(T: np.ndarray) -> np.ndarray | None:
         s = cf.solve_pose(T, q_ref=q_seed)
@@ -153,9 +184,16 @@ def main(argv: list[str] | None = None) -> int:
     wall = statistics.median(walls)
     judged = [judge(arm, qb[k, 0] if valid[k, 0] else None, targets[k]) for k in range(len(targets))]
     n = len(targets)
-    rows.append({"name": f"arm5_pin closed form, batched ({n} per call)", "success": sum(j[0] for j in judged) / n,
-                 "within": sum(j[1] for j in judged) / n, "median_us": wall / n * 1e6, "p95_us": math.nan,
-                 "rate": n / wall})
+    rows.append(
+        {
+            "name": f"arm5_pin closed form, batched ({n} per call)",
+            "success": sum(j[0] for j in judged) / n,
+            "within": sum(j[1] for j in judged) / n,
+            "median_us": wall / n * 1e6,
+            "p95_us": math.nan,
+            "rate": n / wall,
+        }
+    )
     big = np.tile(targets, (max(1, 100_000 // n), 1, 1))
     cf.solve_pose_batch(big, q_ref=q_seed)
     walls = []
@@ -164,9 +202,16 @@ def main(argv: list[str] | None = None) -> int:
         cf.solve_pose_batch(big, q_ref=q_seed)
         walls.append(time.perf_counter() - t)
     wall_big = statistics.median(walls)
-    rows.append({"name": f"arm5_pin closed form, batched ({len(big)} per call)", "success": rows[-1]["success"],
-                 "within": rows[-1]["within"], "median_us": wall_big / len(big) * 1e6, "p95_us": math.nan,
-                 "rate": len(big) / wall_big})
+    rows.append(
+        {
+            "name": f"arm5_pin closed form, batched ({len(big)} per call)",
+            "success": rows[-1]["success"],
+            "within": rows[-1]["within"],
+            "median_us": wall_big / len(big) * 1e6,
+            "p95_us": math.nan,
+            "rate": len(big) / wall_big,
+        }
+    )
 
     run_single(arm, "Pinocchio CLIK example loop", pinocchio_clik(arm, q_seed), targets, rows)
 
@@ -176,9 +221,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  roboticstoolbox not available: {exc}", file=sys.stderr)
         ets = None
     if ets is not None:
-        run_single(arm, "roboticstoolbox ETS.ik_LM (C++)",
-                   lambda T: ets.ik_LM(T, q0=q_seed, ilimit=30, slimit=1, tol=5e-13, joint_limits=True).q,
-                   targets, rows)
+        run_single(
+            arm,
+            "roboticstoolbox ETS.ik_LM (C++)",
+            lambda T: ets.ik_LM(T, q0=q_seed, ilimit=30, slimit=1, tol=5e-13, joint_limits=True).q,
+            targets,
+            rows,
+        )
     if not args.skip_ikpy:
         try:
             chain = ikpy_chain(arm)
@@ -189,26 +238,36 @@ def main(argv: list[str] | None = None) -> int:
             init = np.concatenate(([0.0], q_seed, [0.0]))
 
             def ikpy_solve(T: np.ndarray) -> np.ndarray:
-                sol = chain.inverse_kinematics(T[:3, 3], T[:3, :3], orientation_mode="all", initial_position=init)
+                sol = chain.inverse_kinematics(
+                    T[:3, 3], T[:3, :3], orientation_mode="all", initial_position=init
+                )
                 return np.asarray(sol[1:-1], dtype=float)
 
             run_single(arm, "ikpy inverse_kinematics", ikpy_solve, targets, rows)
 
     ref = next((r for r in rows if r["name"].startswith("roboticstoolbox")), None)
-    lines = [f"IK of {n} FK-made targets within the limits (pose mode; success = position <= 1e-6 m, "
-             "orientation <= 1e-6 rad and within the limits, judged by this script)",
-             "",
-             f"Python {platform.python_version()}, Pinocchio {pin.__version__}, numpy {np.__version__}, "
-             f"closed form compiled: {ik_analytic.ACCELERATED}",
-             "",
-             "| solver | success | within limits | median per solve (us) | p95 (us) | solves/s | median vs rtb ik_LM |",
-             "|---|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        f"IK of {n} FK-made targets within the limits (pose mode; success = position <= 1e-6 m, "
+        "orientation <= 1e-6 rad and within the limits, judged by this script)",
+        "",
+        f"Python {platform.python_version()}, Pinocchio {pin.__version__}, numpy {np.__version__}, "
+        f"closed form compiled: {ik_analytic.ACCELERATED}",
+        "",
+        "| solver | success | within limits | median per solve (us) | p95 (us) | solves/s "
+        "| median vs rtb ik_LM |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
     for r in rows:
-        ratio = f"{ref['median_us'] / r['median_us']:.2f}x faster" if ref and r["median_us"] <= ref["median_us"] \
+        ratio = (
+            f"{ref['median_us'] / r['median_us']:.2f}x faster"
+            if ref and r["median_us"] <= ref["median_us"]
             else (f"{r['median_us'] / ref['median_us']:.2f}x slower" if ref else "-")
+        )
         p95 = "-" if math.isnan(r["p95_us"]) else f"{r['p95_us']:.1f}"
-        lines.append(f"| {r['name']} | {100 * r['success']:.1f}% | {100 * r['within']:.1f}% | "
-                     f"{r['median_us']:.2f} | {p95} | {r['rate']:,.0f} | {ratio} |")
+        lines.append(
+            f"| {r['name']} | {100 * r['success']:.1f}% | {100 * r['within']:.1f}% | "
+            f"{r['median_us']:.2f} | {p95} | {r['rate']:,.0f} | {ratio} |"
+        )
     text = "\n".join(lines) + "\n"
     print(text)
     out = Path(args.out)

@@ -40,19 +40,19 @@ def test_scaled_not_exceeding_speed_limits(arm: Arm) -> None:
     assert r.scale < 1.0
     assert np.all(np.abs(r.qd) <= arm.velocity_limit + 1e-12)
     assert np.isclose(np.max(np.abs(r.qd) / arm.velocity_limit), 1.0)
-    assert np.allclose(arm.velocity(q, r.qd).linear, r.scale * v, atol=1e-9)   # direction kept
+    assert np.allclose(arm.velocity(q, r.qd).linear, r.scale * v, atol=1e-9)  # direction kept
 
 
 def test_damped_near_singularity(arm: Arm) -> None:
-    q = np.radians([60.0, 90.0, 0.0, 0.0, 90.0])           # elbow stretched
+    q = np.radians([60.0, 90.0, 0.0, 0.0, 90.0])  # elbow stretched
     r = resolved_rate(arm, q, [0.0, 0.0, 0.05], [0.1, 0.0, 0.0], mode="pose")
     assert r.damped and np.all(np.isfinite(r.qd))
     assert np.all(np.abs(r.qd) <= arm.velocity_limit)
 
 
 def test_limits_block_and_jog_stays_inside(arm: Arm) -> None:
-    q = np.radians([0.0, 70.0, 40.0, -30.0, 90.0])          # joint 1 at its lower limit
-    r = resolved_rate(arm, q, [0.0, -0.05, 0.0], mode="position", dt=0.02)   # needs negative yaw
+    q = np.radians([0.0, 70.0, 40.0, -30.0, 90.0])  # joint 1 at its lower limit
+    r = resolved_rate(arm, q, [0.0, -0.05, 0.0], mode="position", dt=0.02)  # needs negative yaw
     assert 0 in r.blocked and r.qd[0] == 0.0
     qk = q.copy()
     for _ in range(200):

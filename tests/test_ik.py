@@ -31,7 +31,7 @@ def _check(arm: Arm, r, T: np.ndarray, mode: str, tol: float = 1e-6) -> None:
         assert _rot_err(Tq[:3, :3], T[:3, :3]) <= tol
     elif mode == "position+axis":
         c = float(np.clip(Tq[:3, 2] @ T[:3, 2], -1.0, 1.0))
-        assert math.acos(c) <= tol * 1.01 + 1e-8   # acos loses digits near 1
+        assert math.acos(c) <= tol * 1.01 + 1e-8  # acos loses digits near 1
 
 
 @pytest.fixture(scope="module")
@@ -58,9 +58,11 @@ def test_every_fk_target_is_solved_by_dls_alone(arm: Arm, bulk, mode: str) -> No
 
 
 @settings(max_examples=60)
-@given(st.lists(st.floats(0.0, 1.0), min_size=5, max_size=5),
-       st.sampled_from(["pose", "position+axis", "position"]),
-       st.booleans())
+@given(
+    st.lists(st.floats(0.0, 1.0), min_size=5, max_size=5),
+    st.sampled_from(["pose", "position+axis", "position"]),
+    st.booleans(),
+)
 def test_hypothesis_targets(arm: Arm, frac: list[float], mode: str, cf: bool) -> None:
     q = arm.lower + np.asarray(frac) * (arm.upper - arm.lower)
     T = arm.fk(q)
@@ -95,7 +97,8 @@ def test_prefers_solution_near_q0(arm: Arm) -> None:
 
 def test_outside_reach_returns_quickly(arm: Arm) -> None:
     import time
-    solve_ik(arm, [0.1, 0.1, 0.1], mode="position", closed_form=False)   # loads the compiled kernels
+
+    solve_ik(arm, [0.1, 0.1, 0.1], mode="position", closed_form=False)  # loads the compiled kernels
     for p in ([1.0, 0.0, 0.1], [0.0, -0.5, 0.3], [0.0, 0.0, 0.5]):
         t = time.perf_counter()
         r = solve_ik(arm, p, mode="position")
@@ -104,7 +107,9 @@ def test_outside_reach_returns_quickly(arm: Arm) -> None:
         assert "beyond the arm's reach" in r.message
         assert arm.within_limits(r.q)
         # the returned configuration reaches towards the target
-        assert r.position_error == pytest.approx(np.linalg.norm(np.subtract(p, [0, 0, 0.105])) - 0.355, abs=1e-3)
+        assert r.position_error == pytest.approx(
+            np.linalg.norm(np.subtract(p, [0, 0, 0.105])) - 0.355, abs=1e-3
+        )
 
 
 def test_just_outside_and_on_the_boundary(arm: Arm) -> None:
@@ -134,7 +139,7 @@ def test_orientation_out_of_reach_is_reported(arm: Arm) -> None:
     q = np.radians([30.0, 60.0, 40.0, -20.0, 90.0])
     T = arm.fk(q)
     T2 = T.copy()
-    T2[:3, :3] = pin.utils.rotate("z", math.radians(20.0)) @ T[:3, :3]   # approach leaves the plane
+    T2[:3, :3] = pin.utils.rotate("z", math.radians(20.0)) @ T[:3, :3]  # approach leaves the plane
     for mode in ("pose", "position+axis"):
         r = solve_ik(arm, T2, mode=mode)
         assert not r.success and r.status is IKStatus.ORIENTATION_UNREACHABLE
@@ -142,7 +147,7 @@ def test_orientation_out_of_reach_is_reported(arm: Arm) -> None:
         assert "out of the vertical plane" in r.message and "deg" in r.message
         assert arm.within_limits(r.q)
         # the weighted least-squares compromise is better than the exact-position projection
-        cost = r.position_error ** 2 + (0.1 * r.orientation_error) ** 2
+        cost = r.position_error**2 + (0.1 * r.orientation_error) ** 2
         assert cost < (0.1 * r.axis_error) ** 2
 
 
@@ -151,12 +156,23 @@ def test_orientation_unreachable_generic_geometry() -> None:
     params = ArmParams.default()
     data = {"arm": {"name": "bent"}, "joints": []}
     for j in params.joints:
-        data["joints"].append({"name": j.name, "a_m": j.dh.a, "alpha_deg": math.degrees(j.dh.alpha),
-                               "d_m": j.dh.d, "lower_deg": math.degrees(j.limits.lower),
-                               "upper_deg": math.degrees(j.limits.upper), "velocity_rad_s": 6.0,
-                               "servo": {"pin": j.servo.pin, "angle_deg": list(map(math.degrees, (j.limits.lower, j.limits.upper))),
-                                         "pulse_us": [500.0, 2500.0]}})
-    data["joints"][3]["a_m"] = 0.01          # not the paper's structure
+        data["joints"].append(
+            {
+                "name": j.name,
+                "a_m": j.dh.a,
+                "alpha_deg": math.degrees(j.dh.alpha),
+                "d_m": j.dh.d,
+                "lower_deg": math.degrees(j.limits.lower),
+                "upper_deg": math.degrees(j.limits.upper),
+                "velocity_rad_s": 6.0,
+                "servo": {
+                    "pin": j.servo.pin,
+                    "angle_deg": list(map(math.degrees, (j.limits.lower, j.limits.upper))),
+                    "pulse_us": [500.0, 2500.0],
+                },
+            }
+        )
+    data["joints"][3]["a_m"] = 0.01  # not the paper's structure
     arm = Arm(ArmParams.from_dict(data))
     assert closed_form_solver(arm) is None
     q = np.radians([30.0, 60.0, 40.0, -20.0, 90.0])
@@ -172,7 +188,7 @@ def test_orientation_unreachable_generic_geometry() -> None:
 
 
 def test_roll_outside_joint_limits(arm: Arm) -> None:
-    q = np.radians([30.0, 60.0, 40.0, -20.0, -30.0])     # q5 = -30 deg is below its limit of 0
+    q = np.radians([30.0, 60.0, 40.0, -20.0, -30.0])  # q5 = -30 deg is below its limit of 0
     T = arm.fk(q)
     r = solve_ik(arm, T)
     assert not r.success and r.status is IKStatus.JOINT_LIMITS
@@ -182,6 +198,7 @@ def test_roll_outside_joint_limits(arm: Arm) -> None:
 
 def test_position_axis_with_roll(arm: Arm) -> None:
     from arm5_pin.ik_analytic import roll_of
+
     q = np.radians([30.0, 60.0, 40.0, -20.0, 70.0])
     T = arm.fk(q)
     roll = roll_of(T[:3, :3])
@@ -228,13 +245,21 @@ def test_bad_inputs(arm: Arm) -> None:
 def test_compiled_and_numpy_loops_agree(arm: Arm, bulk) -> None:
     """The compiled per-iteration kernel and the numpy/Pinocchio loop take the same steps."""
     from arm5_pin import ik as ikmod
+
     assert ikmod._task_step is not None, "numba (the 'fast' extra, part of 'dev') is not installed"
     ctx = ikmod._context(arm)
     Q, T = bulk
     for k in range(0, 200, 5):
         for kind in (0, 1, 2):
-            task = ikmod._Task(kind, T[k, :3, 3].copy(), T[k, :3, :3].copy() if kind == 2 else None,
-                               T[k, :3, 2].copy() if kind == 1 else None, 0.1, 1e-9, 1e-9)
+            task = ikmod._Task(
+                kind,
+                T[k, :3, 3].copy(),
+                T[k, :3, :3].copy() if kind == 2 else None,
+                T[k, :3, 2].copy() if kind == 1 else None,
+                0.1,
+                1e-9,
+                1e-9,
+            )
             a = ikmod._run_compiled(ctx, ctx.default_seed.copy(), task, 60)
             b = ikmod._run_numpy(ctx, ctx.default_seed.copy(), task, 60)
             assert a[2] == b[2] and abs(a[1] - b[1]) <= 1
@@ -244,6 +269,7 @@ def test_compiled_and_numpy_loops_agree(arm: Arm, bulk) -> None:
 
 def test_log3_kernel_matches_pinocchio() -> None:
     from arm5_pin import ik as ikmod
+
     rng = np.random.default_rng(1)
     w, J = np.empty(3), np.empty((3, 3))
     for k in range(600):

@@ -33,21 +33,21 @@ def test_generating_configuration_is_among_the_solutions(arm: Arm, cf: AnalyticI
         assert 1 <= len(sols) <= 4
         assert np.min(np.abs(sols - q).max(axis=1)) < 1e-7
         assert arm.within_limits(sols, tol=0.0).all()
-        for s in sols:                                       # every solution is exact
+        for s in sols:  # every solution is exact
             assert np.abs(arm.fk(s) - Tk).max() < 1e-9
         d = np.linalg.norm(sols - 0.5 * (arm.lower + arm.upper), axis=1)
-        assert np.all(np.diff(d) >= -1e-12)                   # ordered by distance to the reference
+        assert np.all(np.diff(d) >= -1e-12)  # ordered by distance to the reference
 
 
 def test_batched_equals_single(cf: AnalyticIK, bulk) -> None:
     Q, T = bulk
     qb, valid = cf.solve_pose_batch(T, q_ref=Q)
-    assert np.allclose(qb[:, 0], Q, atol=1e-7)               # nearest to the generating one: itself
+    assert np.allclose(qb[:, 0], Q, atol=1e-7)  # nearest to the generating one: itself
     for k in range(0, len(T), 37):
         s = cf.solve_pose(T[k], q_ref=Q[k])
         assert valid[k].sum() == len(s)
         assert np.allclose(qb[k, : len(s)], s, atol=1e-12)
-        assert np.isnan(qb[k, len(s):]).all()
+        assert np.isnan(qb[k, len(s) :]).all()
 
 
 def test_numpy_batch_agrees_with_compiled(cf: AnalyticIK, bulk) -> None:
@@ -62,8 +62,9 @@ def test_plain_python_kernel_agrees(cf: AnalyticIK, bulk) -> None:
     Q, T = bulk
     for k in range(0, 300, 7):
         out = np.empty((4, 5))
-        n = ika._single_py(cf._garr, cf.lower, cf.upper, T[k, :3, 3], T[k, :3, 2], T[k, :3, 0], True,
-                           Q[k], True, out)
+        n = ika._single_py(
+            cf._garr, cf.lower, cf.upper, T[k, :3, 3], T[k, :3, 2], T[k, :3, 0], True, Q[k], True, out
+        )
         assert np.allclose(out[:n], cf.solve_pose(T[k], q_ref=Q[k]), atol=1e-12)
 
 
@@ -104,7 +105,7 @@ def test_axis_error_and_projection(arm: Arm, cf: AnalyticIK) -> None:
     err = cf.axis_error(T[:3, 3], a2)
     assert err > 0.05
     sols = cf.solve(T[:3, 3], a2)
-    for sol in sols:      # position still exact, approach the nearest reachable one
+    for sol in sols:  # position still exact, approach the nearest reachable one
         Ts = arm.fk(sol)
         assert np.allclose(Ts[:3, 3], T[:3, 3], atol=1e-9)
         assert math.acos(np.clip(Ts[:3, 2] @ a2, -1, 1)) == pytest.approx(err, abs=1e-9)
@@ -117,7 +118,7 @@ def test_out_of_reach_has_no_solution(cf: AnalyticIK) -> None:
 
 
 def test_unfiltered_returns_out_of_limit_solutions(arm: Arm, cf: AnalyticIK) -> None:
-    q = np.radians([30.0, 60.0, 40.0, -20.0, -30.0])       # q5 below its limit
+    q = np.radians([30.0, 60.0, 40.0, -20.0, -30.0])  # q5 below its limit
     T = arm.fk(q)
     assert len(cf.solve_pose(T)) == 0
     raw = cf.solve_pose(T, within_limits=False)
@@ -133,9 +134,10 @@ def test_roll_helpers_round_trip(arm: Arm) -> None:
 
 def test_other_geometry_is_refused() -> None:
     params = ArmParams.default()
-    text = (ArmParams.default().source or "")
+    text = ArmParams.default().source or ""
     assert params.n_joints == 5 and text
     from importlib import resources
+
     toml = resources.files("arm5_pin").joinpath("data/arm5.toml").read_text()
     bent = ArmParams.from_toml(toml.replace("alpha_deg = 0.0\nd_m = 0.150", "alpha_deg = 10.0\nd_m = 0.150"))
     with pytest.raises(ParamsError, match=r"joints\[4\]\.alpha_deg"):

@@ -15,15 +15,16 @@ from arm5_pin.ik_path import arc_poses, cartesian_path, line_poses, solve_path
 
 def test_joint_space_sweep_is_followed_without_jumps(arm: Arm) -> None:
     qa = np.radians([20.0, 60.0, 50.0, -40.0, 30.0])
-    qb = np.radians([150.0, 110.0, 20.0, 30.0, 160.0])      # elbow stays on one side of 0
+    qb = np.radians([150.0, 110.0, 20.0, 30.0, 160.0])  # elbow stays on one side of 0
     Q = qa + np.linspace(0.0, 1.0, 80)[:, None] * (qb - qa)
     res = solve_path(arm, arm.fk(Q), "pose", q0=qa)
     assert res.ok, res.summary()
-    assert np.abs(res.q - Q).max() < 1e-6          # stayed on the generating branch
+    assert np.abs(res.q - Q).max() < 1e-6  # stayed on the generating branch
 
 
 def test_each_branch_is_kept(arm: Arm) -> None:
     from arm5_pin.ik import closed_form_solver
+
     q = np.radians([60.0, 70.0, 40.0, -30.0, 90.0])
     T = arm.fk(q)
     dq = np.radians([0.5, 0.3, -0.2, 0.1, 0.2])
@@ -37,7 +38,7 @@ def test_each_branch_is_kept(arm: Arm) -> None:
 
 def test_jump_is_reported(arm: Arm) -> None:
     qa = np.radians([60.0, 70.0, 40.0, -30.0, 90.0])
-    qb = np.radians([150.0, 120.0, -40.0, 30.0, 10.0])   # far away
+    qb = np.radians([150.0, 120.0, -40.0, 30.0, 10.0])  # far away
     res = solve_path(arm, arm.fk(np.stack([qa, qb])), "pose", q0=qa)
     assert len(res.jumps) == 1 and res.jumps[0].index == 1
     assert res.jumps[0].delta > 0.35
@@ -47,7 +48,7 @@ def test_jump_is_reported(arm: Arm) -> None:
 def test_speed_violation_is_reported_with_time(arm: Arm) -> None:
     qa = np.radians([60.0, 70.0, 40.0, -30.0, 90.0])
     Q = qa + np.linspace(0.0, 1.0, 11)[:, None] * np.radians([60.0, 0.0, 0.0, 0.0, 0.0])
-    times = np.linspace(0.0, 0.1, 11)                     # 60 deg in 0.1 s: 10.5 rad/s > 6 rad/s
+    times = np.linspace(0.0, 0.1, 11)  # 60 deg in 0.1 s: 10.5 rad/s > 6 rad/s
     res = solve_path(arm, arm.fk(Q), "pose", q0=qa, times=times)
     assert res.speed_violations and all(v.joint == 0 for v in res.speed_violations)
     assert res.speed_violations[0].speed == pytest.approx(math.radians(60.0) / 0.1, rel=1e-6)
@@ -86,13 +87,13 @@ def test_arc_geometry_and_ik(arm: Arm) -> None:
     res = cartesian_path(arm, T0, T1, s, kind="arc", via=via, mode="position+axis")
     assert res.ok, res.summary()
     with pytest.raises(IKInputError, match="via"):
-        arc_poses(T0, T1, 0.5 * (T0[:3, 3] + T1[:3, 3]), s)        # collinear
+        arc_poses(T0, T1, 0.5 * (T0[:3, 3] + T1[:3, 3]), s)  # collinear
 
 
 def test_unreachable_part_of_a_line_is_located(arm: Arm) -> None:
     T0 = arm.fk(np.radians([60.0, 40.0, 30.0, -70.0, 90.0]))
     T1 = T0.copy()
-    T1[:3, 3] = [0.6, 0.0, 0.1]                           # far outside the reach
+    T1[:3, 3] = [0.6, 0.0, 0.1]  # far outside the reach
     s = np.linspace(0.0, 1.0, 21)
     res = cartesian_path(arm, T0, T1, s, mode="position")
     k = res.first_failure

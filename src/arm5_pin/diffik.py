@@ -80,10 +80,19 @@ def _vec(x: object, n: int, name: str) -> np.ndarray:
     return v
 
 
-def resolved_rate(arm: Arm, q: Sequence[float] | np.ndarray, linear: Sequence[float] | np.ndarray,
-                  angular: Sequence[float] | np.ndarray | None = None, mode: Mode = "pose", *,
-                  dt: float | None = None, eps: float = 0.005, lambda_max: float = 0.02,
-                  orientation_weight: float = 0.1, velocity_limit: np.ndarray | None = None) -> RateResult:
+def resolved_rate(
+    arm: Arm,
+    q: Sequence[float] | np.ndarray,
+    linear: Sequence[float] | np.ndarray,
+    angular: Sequence[float] | np.ndarray | None = None,
+    mode: Mode = "pose",
+    *,
+    dt: float | None = None,
+    eps: float = 0.005,
+    lambda_max: float = 0.02,
+    orientation_weight: float = 0.1,
+    velocity_limit: np.ndarray | None = None,
+) -> RateResult:
     """Joint rates (rad/s) for a tool twist: linear (m/s) and angular (rad/s) velocity in ``base_link`` axes.
 
     Args:
@@ -160,14 +169,20 @@ def _dls(A: np.ndarray, b: np.ndarray, eps: float, lam_max: float) -> tuple[np.n
     """Damped least-squares solution of A x = b with singular-value-dependent damping."""
     U, s, Vt = np.linalg.svd(A, full_matrices=False)
     sigma_min = float(s[-1]) if s.size else 0.0
-    lam2 = (1.0 - (sigma_min / eps) ** 2) * lam_max ** 2 if sigma_min < eps else 0.0
+    lam2 = (1.0 - (sigma_min / eps) ** 2) * lam_max**2 if sigma_min < eps else 0.0
     x = Vt.T @ ((s / (s * s + lam2)) * (U.T @ b))
     return x, sigma_min, lam2 > 0.0
 
 
-def jog_step(arm: Arm, q: Sequence[float] | np.ndarray, linear: Sequence[float] | np.ndarray,
-             angular: Sequence[float] | np.ndarray | None = None, dt: float = 0.02,
-             mode: Mode = "position", **kwargs: object) -> tuple[np.ndarray, RateResult]:
+def jog_step(
+    arm: Arm,
+    q: Sequence[float] | np.ndarray,
+    linear: Sequence[float] | np.ndarray,
+    angular: Sequence[float] | np.ndarray | None = None,
+    dt: float = 0.02,
+    mode: Mode = "position",
+    **kwargs: object,
+) -> tuple[np.ndarray, RateResult]:
     """One jogging step: ``q + qd dt`` (rad), clipped to the limits, and the rates used.
 
     ``mode`` defaults to ``position`` (the tool moves, its orientation follows). Keyword

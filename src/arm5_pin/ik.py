@@ -49,7 +49,7 @@ import math
 import weakref
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 from typing import Literal
 
 import numpy as np
@@ -94,7 +94,7 @@ class IKInputError(Arm5Error, ValueError):
         super().__init__(f"{field}: {message}")
 
 
-class IKStatus(str, Enum):
+class IKStatus(StrEnum):
     """Why an IK run ended."""
 
     CONVERGED = "converged"
@@ -137,16 +137,24 @@ class IKResult:
 
     def as_dict(self) -> dict:
         """Plain data for JSON."""
-        return {"q_rad": self.q.tolist(), "success": self.success, "status": self.status.value,
-                "iterations": self.iterations, "restarts": self.restarts,
-                "position_error_m": self.position_error, "orientation_error_rad": self.orientation_error,
-                "axis_error_rad": None if math.isnan(self.axis_error) else self.axis_error,
-                "mode": self.mode, "message": self.message}
+        return {
+            "q_rad": self.q.tolist(),
+            "success": self.success,
+            "status": self.status.value,
+            "iterations": self.iterations,
+            "restarts": self.restarts,
+            "position_error_m": self.position_error,
+            "orientation_error_rad": self.orientation_error,
+            "axis_error_rad": None if math.isnan(self.axis_error) else self.axis_error,
+            "mode": self.mode,
+            "message": self.message,
+        }
 
 
 # ------------------------------------------------------------------------------------------
 # Per-arm context (cached)
 # ------------------------------------------------------------------------------------------
+
 
 class _Context:
     """What the solver needs of an arm, computed once per :class:`Arm`."""
@@ -154,7 +162,7 @@ class _Context:
     def __init__(self, arm: Arm) -> None:
         self.arm = arm
         self.model = arm.model
-        self.data = arm.model.createData()   # the solver's own Data: arm.data stays untouched
+        self.data = arm.model.createData()  # the solver's own Data: arm.data stays untouched
         self.fid = arm.frame_id("tool0")
         self.lower = np.asarray(arm.lower, dtype=float).copy()
         self.upper = np.asarray(arm.upper, dtype=float).copy()
@@ -193,6 +201,7 @@ def closed_form_solver(arm: Arm) -> AnalyticIK | None:
 # Input parsing
 # ------------------------------------------------------------------------------------------
 
+
 def _finite(x: np.ndarray, name: str) -> None:
     if not np.isfinite(x).all():
         raise IKInputError(name, f"must be finite, got {np.array2string(x, precision=6)}")
@@ -206,19 +215,31 @@ def _parse_pose(target: object, name: str = "target") -> tuple[np.ndarray, np.nd
         try:
             T = np.asarray(target, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise IKInputError(name, f"expected a 4x4 matrix, a pin.SE3 or 3 numbers, got {target!r}") from exc
+            raise IKInputError(
+                name, f"expected a 4x4 matrix, a pin.SE3 or 3 numbers, got {target!r}"
+            ) from exc
         if T.shape != (4, 4):
             raise IKInputError(name, f"expected a 4x4 homogeneous matrix or a pin.SE3, got shape {T.shape}")
     (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), last = T.tolist()
     if (r00 + r01 + r02 + px + r10 + r11 + r12 + py + r20 + r21 + r22 + pz + sum(last)) * 0.0 != 0.0:
-        _finite(T, name)   # NaN or inf somewhere: name it
-    if last != [0.0, 0.0, 0.0, 1.0] and abs(last[0]) + abs(last[1]) + abs(last[2]) + abs(last[3] - 1.0) > 1e-9:
+        _finite(T, name)  # NaN or inf somewhere: name it
+    if (
+        last != [0.0, 0.0, 0.0, 1.0]
+        and abs(last[0]) + abs(last[1]) + abs(last[2]) + abs(last[3] - 1.0) > 1e-9
+    ):
         raise IKInputError(name, f"last row must be (0, 0, 0, 1), got {last}")
     # columns orthonormal and right-handed (x cross y = z)
-    dev = max(abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0), abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
-              abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0), abs(r00 * r01 + r10 * r11 + r20 * r21),
-              abs(r00 * r02 + r10 * r12 + r20 * r22), abs(r01 * r02 + r11 * r12 + r21 * r22),
-              abs(r10 * r21 - r20 * r11 - r02), abs(r20 * r01 - r00 * r21 - r12), abs(r00 * r11 - r10 * r01 - r22))
+    dev = max(
+        abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0),
+        abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
+        abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0),
+        abs(r00 * r01 + r10 * r11 + r20 * r21),
+        abs(r00 * r02 + r10 * r12 + r20 * r22),
+        abs(r01 * r02 + r11 * r12 + r21 * r22),
+        abs(r10 * r21 - r20 * r11 - r02),
+        abs(r20 * r01 - r00 * r21 - r12),
+        abs(r00 * r11 - r10 * r01 - r22),
+    )
     if dev > 1e-6:
         raise IKInputError(name, f"rotation part is not a proper rotation matrix (deviation {dev:.2e})")
     return T[:3, 3].copy(), T[:3, :3].copy()
@@ -232,7 +253,9 @@ def _parse_position(target: object) -> np.ndarray:
     except (TypeError, ValueError) as exc:
         raise IKInputError("target", f"expected 3 numbers (m), got {target!r}") from exc
     if p.shape != (3,):
-        raise IKInputError("target", f"expected a position (3,), a 4x4 matrix or a pin.SE3, got shape {p.shape}")
+        raise IKInputError(
+            "target", f"expected a position (3,), a 4x4 matrix or a pin.SE3, got shape {p.shape}"
+        )
     _finite(p, "target")
     return p
 
@@ -264,13 +287,14 @@ def _positive(value: float, name: str) -> float:
 # The damped-least-squares loop
 # ------------------------------------------------------------------------------------------
 
+
 @dataclass
 class _Task:
-    kind: int                   # 0 position, 1 axis, 2 pose
-    p: np.ndarray               # (3,) m
-    R: np.ndarray | None        # (3, 3) for pose
-    z: np.ndarray | None        # (3,) for axis
-    w: float                    # orientation weight (m/rad)
+    kind: int  # 0 position, 1 axis, 2 pose
+    p: np.ndarray  # (3,) m
+    R: np.ndarray | None  # (3, 3) for pose
+    z: np.ndarray | None  # (3,) for axis
+    w: float  # orientation weight (m/rad)
     tol_p: float
     tol_o: float
 
@@ -293,16 +317,18 @@ def _errors(ctx: _Context, q: np.ndarray, task: _Task) -> tuple[float, float, fl
     return pe, oe, 0.5 * (pe * pe + (task.w * chord) ** 2)
 
 
-def _run(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
-         ) -> tuple[np.ndarray, int, bool, float, float, float]:
+def _run(
+    ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
+) -> tuple[np.ndarray, int, bool, float, float, float]:
     """One DLS run from ``q`` (within limits). Returns (q, iterations, converged, pe, oe, cost)."""
     if _task_step is not None:
         return _run_compiled(ctx, q, task, max_iterations)
     return _run_numpy(ctx, q, task, max_iterations)
 
 
-def _run_compiled(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
-                  ) -> tuple[np.ndarray, int, bool, float, float, float]:
+def _run_compiled(
+    ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
+) -> tuple[np.ndarray, int, bool, float, float, float]:
     """:func:`_run_numpy` with the per-iteration arithmetic in one compiled kernel."""
     model, data, fid = ctx.model, ctx.data, ctx.fid
     lo, hi = ctx.lower, ctx.upper
@@ -318,13 +344,13 @@ def _run_compiled(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
     prev_cost = math.inf
     it = 0
     while True:
-        J6 = _jac(model, data, q, fid, _LWA)          # also runs the forward kinematics
+        J6 = _jac(model, data, q, fid, _LWA)  # also runs the forward kinematics
         M = _update(model, data, fid).homogeneous
         flag = step(kind, J6, M, pt, Rt, zt, par, it >= max_iterations, q, lo, hi, qn, err)
         pe, oe, cost = err[0], err[1], err[2]
         if flag == 2:
             return q, it, True, pe, oe, cost
-        if flag == 3:                                  # iteration budget used up
+        if flag == 3:  # iteration budget used up
             return q, it, False, pe, oe, cost
         if cost > prev_cost * (1.0 - 1e-6):
             stall += 1
@@ -335,12 +361,13 @@ def _run_compiled(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
         prev_cost = min(prev_cost, cost)
         it += 1
         if flag == 1:
-            return q, it, False, pe, oe, cost          # every joint blocked at a limit
+            return q, it, False, pe, oe, cost  # every joint blocked at a limit
         q = qn.copy()
 
 
-def _run_numpy(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
-               ) -> tuple[np.ndarray, int, bool, float, float, float]:
+def _run_numpy(
+    ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
+) -> tuple[np.ndarray, int, bool, float, float, float]:
     """One DLS run in numpy and Pinocchio's log3/Jlog3 (used without numba)."""
     model, data, fid = ctx.model, ctx.data, ctx.fid
     lo, hi = ctx.lower, ctx.upper
@@ -351,7 +378,7 @@ def _run_numpy(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
     it = 0
     qn_buf = np.empty(q.shape[0])
     while True:
-        J6 = _jac(model, data, q, fid, _LWA)          # also runs the forward kinematics
+        J6 = _jac(model, data, q, fid, _LWA)  # also runs the forward kinematics
         M = _update(model, data, fid)
         ep = task.p - M.translation
         pe = math.sqrt(ep.dot(ep))
@@ -375,7 +402,9 @@ def _run_numpy(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
             e = np.concatenate((ep, w * c))
             Jw = J6[3:]
             # dz/dq = Jw x z = -[z]x Jw
-            Jz = np.vstack((z[1] * Jw[2] - z[2] * Jw[1], z[2] * Jw[0] - z[0] * Jw[2], z[0] * Jw[1] - z[1] * Jw[0]))
+            Jz = np.vstack(
+                (z[1] * Jw[2] - z[2] * Jw[1], z[2] * Jw[0] - z[0] * Jw[2], z[0] * Jw[1] - z[1] * Jw[0])
+            )
             J = np.vstack((J6[:3], (-w) * Jz))
             cost = 0.5 * e.dot(e)
         if pe <= tol_p and oe <= tol_o:
@@ -392,12 +421,13 @@ def _run_numpy(ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
         prev_cost = min(prev_cost, cost)
         it += 1
         if _lm_step(J, e, _DAMP_GAIN * cost + _DAMP_MIN, q, lo, hi, qn_buf):
-            return q, it, False, pe, oe, cost       # every joint blocked at a limit
+            return q, it, False, pe, oe, cost  # every joint blocked at a limit
         q = qn_buf.copy()
 
 
-def _lm_step_py(J: np.ndarray, e: np.ndarray, lam: float, q: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                out: np.ndarray) -> bool:
+def _lm_step_py(
+    J: np.ndarray, e: np.ndarray, lam: float, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray
+) -> bool:
     """One projected Levenberg-Marquardt step into ``out``: dq = (J^T J + lam I)^-1 J^T e.
 
     Joints at a limit that the step pushes outwards are frozen and the step re-solved for the
@@ -459,7 +489,9 @@ def _lm_step_py(J: np.ndarray, e: np.ndarray, lam: float, q: np.ndarray, lo: np.
             dq[idx[a]] = x[a]
         changed = False
         for i in range(n):
-            if free[i] and ((q[i] <= lo[i] + 1e-12 and dq[i] < 0.0) or (q[i] >= hi[i] - 1e-12 and dq[i] > 0.0)):
+            if free[i] and (
+                (q[i] <= lo[i] + 1e-12 and dq[i] < 0.0) or (q[i] >= hi[i] - 1e-12 and dq[i] > 0.0)
+            ):
                 free[i] = False
                 changed = True
         if not changed:
@@ -480,7 +512,7 @@ def _log3_jlog3(R: np.ndarray, w_out: np.ndarray, J_out: np.ndarray) -> float:
     v0 = R[2, 1] - R[1, 2]
     v1 = R[0, 2] - R[2, 0]
     v2 = R[1, 0] - R[0, 1]
-    s2 = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)      # 2 sin(theta)
+    s2 = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)  # 2 sin(theta)
     theta = math.atan2(0.5 * s2, c)
     if theta < 1e-5:
         f = 0.5 * (1.0 + theta * theta / 6.0)
@@ -523,9 +555,21 @@ def _log3_jlog3(R: np.ndarray, w_out: np.ndarray, J_out: np.ndarray) -> float:
     return theta
 
 
-def _task_step_py(kind: int, J6: np.ndarray, M: np.ndarray, pt: np.ndarray, Rt: np.ndarray, zt: np.ndarray,
-                  par: np.ndarray, last: bool, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, qn: np.ndarray,
-                  err: np.ndarray) -> int:
+def _task_step_py(
+    kind: int,
+    J6: np.ndarray,
+    M: np.ndarray,
+    pt: np.ndarray,
+    Rt: np.ndarray,
+    zt: np.ndarray,
+    par: np.ndarray,
+    last: bool,
+    q: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    qn: np.ndarray,
+    err: np.ndarray,
+) -> int:
     """Errors at q (into ``err``: position m, orientation rad, weighted cost) and one LM step into ``qn``.
 
     ``M`` is the 4x4 tool pose at q, ``J6`` its ``LOCAL_WORLD_ALIGNED`` Jacobian; ``par`` holds
@@ -599,6 +643,7 @@ except ImportError:  # pragma: no cover - exercised only without numba
 # Public API
 # ------------------------------------------------------------------------------------------
 
+
 def _closed_form_seeds(ctx: _Context, task: _Task, ref: np.ndarray, within: bool = True) -> np.ndarray:
     """Closed-form solutions for the task (nearest to ``ref`` first); (0, 5) without a closed form."""
     an = ctx.analytic
@@ -622,11 +667,22 @@ def _closed_form_seeds(ctx: _Context, task: _Task, ref: np.ndarray, within: bool
     return np.empty((0, 5))
 
 
-def solve_ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] | np.ndarray | None = None, *,
-             approach: Sequence[float] | np.ndarray | None = None, roll: float | None = None,
-             tol_position: float = 1e-6, tol_orientation: float = 1e-6, orientation_weight: float = 0.1,
-             max_iterations: int = 100, max_restarts: int = 20, seed: int = 0,
-             closed_form: bool | None = None) -> IKResult:
+def solve_ik(
+    arm: Arm,
+    target: object,
+    mode: Mode = "pose",
+    q0: Sequence[float] | np.ndarray | None = None,
+    *,
+    approach: Sequence[float] | np.ndarray | None = None,
+    roll: float | None = None,
+    tol_position: float = 1e-6,
+    tol_orientation: float = 1e-6,
+    orientation_weight: float = 0.1,
+    max_iterations: int = 100,
+    max_restarts: int = 20,
+    seed: int = 0,
+    closed_form: bool | None = None,
+) -> IKResult:
     """Inverse kinematics of ``tool0``.
 
     Args:
@@ -660,10 +716,16 @@ def solve_ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] 
     ctx = _CONTEXTS.get(arm) or _context(arm)
     tol_p = tol_position if tol_position == 1e-6 else _positive(tol_position, "tol_position")
     tol_o = tol_orientation if tol_orientation == 1e-6 else _positive(tol_orientation, "tol_orientation")
-    w = orientation_weight if orientation_weight == 0.1 else _positive(orientation_weight, "orientation_weight")
+    w = (
+        orientation_weight
+        if orientation_weight == 0.1
+        else _positive(orientation_weight, "orientation_weight")
+    )
     if max_iterations < 1 or max_restarts < 0:
-        raise IKInputError("max_iterations" if max_iterations < 1 else "max_restarts",
-                           f"must be >= 1 / >= 0, got {max_iterations} / {max_restarts}")
+        raise IKInputError(
+            "max_iterations" if max_iterations < 1 else "max_restarts",
+            f"must be >= 1 / >= 0, got {max_iterations} / {max_restarts}",
+        )
     if roll is not None:
         if mode != "position+axis":
             raise IKInputError("roll", f"only for mode 'position+axis', not {mode!r}")
@@ -684,7 +746,9 @@ def solve_ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] 
             a = _parse_axis(approach)
         else:
             if not (isinstance(target, pin.SE3) or np.shape(target) == (4, 4)):
-                raise IKInputError("approach", "is required for 'position+axis' when the target is a position")
+                raise IKInputError(
+                    "approach", "is required for 'position+axis' when the target is a position"
+                )
             p, R = _parse_pose(target)
             a = R[:, 2].copy()
         if roll is not None:
@@ -703,7 +767,7 @@ def solve_ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] 
     dist = math.sqrt(d.dot(d))
     if dist > ctx.reach + tol_p:
         qb = None
-        if ctx.analytic is not None and dist > 0.0:   # stretched towards the target: the closest point
+        if ctx.analytic is not None and dist > 0.0:  # stretched towards the target: the closest point
             u = d / dist
             sols = ctx.analytic.solve(ctx.centre + ctx.reach * u, u, None, q_ref=ref)
             if len(sols):
@@ -713,12 +777,22 @@ def solve_ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] 
                 if len(raw):
                     ref = raw[0]
         if qb is None:
-            qb = _run(ctx, np.clip(ref, ctx.lower, ctx.upper), _Task(0, task.p, None, None, w, tol_p, tol_o), 60)[0]
+            qb = _run(
+                ctx, np.clip(ref, ctx.lower, ctx.upper), _Task(0, task.p, None, None, w, tol_p, tol_o), 60
+            )[0]
         pe, oe, _ = _errors(ctx, qb, task)
-        return IKResult(qb, False, IKStatus.UNREACHABLE, 0, 0, pe, oe,
-                        f"target position is {dist - ctx.reach:.6g} m beyond the arm's reach "
-                        f"({ctx.reach:.6g} m from {ctx.centre.tolist()}); closest configuration returned",
-                        mode)
+        return IKResult(
+            qb,
+            False,
+            IKStatus.UNREACHABLE,
+            0,
+            0,
+            pe,
+            oe,
+            f"target position is {dist - ctx.reach:.6g} m beyond the arm's reach "
+            f"({ctx.reach:.6g} m from {ctx.centre.tolist()}); closest configuration returned",
+            mode,
+        )
 
     # -- fast path: the closed form ----------------------------------------------------
     axis_err = math.nan
@@ -735,8 +809,18 @@ def solve_ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] 
             q = cf[0]
             pe, oe, cost = _errors(ctx, q, task)
             if pe <= tol_p and oe <= tol_o:
-                return IKResult(q.copy(), True, IKStatus.CONVERGED, 0, 0, pe, oe,
-                                "converged (closed form)", mode, axis_err)
+                return IKResult(
+                    q.copy(),
+                    True,
+                    IKStatus.CONVERGED,
+                    0,
+                    0,
+                    pe,
+                    oe,
+                    "converged (closed form)",
+                    mode,
+                    axis_err,
+                )
 
     # -- damped least squares with restarts ---------------------------------------------
     best: tuple[float, np.ndarray, float, float] | None = None
@@ -747,23 +831,35 @@ def solve_ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] 
         total_it += it
         runs += 1
         if ok:
-            return IKResult(q, True, IKStatus.CONVERGED, total_it, runs - 1, pe, oe,
-                            f"converged in {total_it} iterations" + (f" after {runs - 1} restarts" if runs > 1 else ""),
-                            mode, axis_err)
+            return IKResult(
+                q,
+                True,
+                IKStatus.CONVERGED,
+                total_it,
+                runs - 1,
+                pe,
+                oe,
+                f"converged in {total_it} iterations" + (f" after {runs - 1} restarts" if runs > 1 else ""),
+                mode,
+                axis_err,
+            )
         # a compromise only replaces an earlier one (nearer q0) if it is clearly better
         if best is None or cost < best[0] * (1.0 - 1e-6) - 1e-15:
             best = (cost, q, pe, oe)
     assert best is not None
     _, q, pe, oe = best
     status, why = _diagnose(ctx, task, q, pe, oe, axis_err, use_cf, ref, max_iterations)
-    msg = (f"{why}; best answer: position error {pe:.3g} m, orientation error {oe:.3g} rad "
-           f"({math.degrees(oe):.3g} deg) after {runs} runs, {total_it} iterations")
+    msg = (
+        f"{why}; best answer: position error {pe:.3g} m, orientation error {oe:.3g} rad "
+        f"({math.degrees(oe):.3g} deg) after {runs} runs, {total_it} iterations"
+    )
     log.debug("solve_ik: %s", msg)
     return IKResult(q, False, status, total_it, runs - 1, pe, oe, msg, mode, axis_err)
 
 
-def _seeds(ctx: _Context, cf: np.ndarray, ref: np.ndarray, seed: int, max_restarts: int, axis_err: float,
-           task: _Task) -> Iterator[np.ndarray]:
+def _seeds(
+    ctx: _Context, cf: np.ndarray, ref: np.ndarray, seed: int, max_restarts: int, axis_err: float, task: _Task
+) -> Iterator[np.ndarray]:
     """Seeds in order: closed-form solutions, ``ref``, then random ones (deterministic)."""
     n = 0
     for q in cf:
@@ -786,22 +882,38 @@ def _seeds(ctx: _Context, cf: np.ndarray, ref: np.ndarray, seed: int, max_restar
         n += 1
 
 
-def _diagnose(ctx: _Context, task: _Task, q: np.ndarray, pe: float, oe: float, axis_err: float,
-              use_cf: bool, ref: np.ndarray, max_iterations: int) -> tuple[IKStatus, str]:
+def _diagnose(
+    ctx: _Context,
+    task: _Task,
+    q: np.ndarray,
+    pe: float,
+    oe: float,
+    axis_err: float,
+    use_cf: bool,
+    ref: np.ndarray,
+    max_iterations: int,
+) -> tuple[IKStatus, str]:
     """Say why no run converged."""
     if use_cf and task.kind != 0:
         if axis_err > task.tol_o:
-            return (IKStatus.ORIENTATION_UNREACHABLE,
-                    f"orientation out of reach: the approach axis is {axis_err:.6g} rad "
-                    f"({math.degrees(axis_err):.4g} deg) out of the vertical plane through the base axis and "
-                    "the tool position, the only approaches this arm can have there")
+            return (
+                IKStatus.ORIENTATION_UNREACHABLE,
+                f"orientation out of reach: the approach axis is {axis_err:.6g} rad "
+                f"({math.degrees(axis_err):.4g} deg) out of the vertical plane through the base axis and "
+                "the tool position, the only approaches this arm can have there",
+            )
         raw = _closed_form_seeds(ctx, task, ref, within=False)
         if len(raw):
             over = np.maximum(ctx.lower - raw, 0.0) + np.maximum(raw - ctx.upper, 0.0)
             k = int(np.argmin(over.sum(axis=1)))
-            parts = [f"joint{j + 1} by {math.degrees(over[k, j]):.3g} deg" for j in np.flatnonzero(over[k] > 1e-9)]
-            return (IKStatus.JOINT_LIMITS, f"reachable only outside the joint limits ({len(raw)} exact "
-                    f"solution(s); the nearest exceeds {', '.join(parts)})")
+            parts = [
+                f"joint{j + 1} by {math.degrees(over[k, j]):.3g} deg" for j in np.flatnonzero(over[k] > 1e-9)
+            ]
+            return (
+                IKStatus.JOINT_LIMITS,
+                f"reachable only outside the joint limits ({len(raw)} exact "
+                f"solution(s); the nearest exceeds {', '.join(parts)})",
+            )
         return IKStatus.UNREACHABLE, "the tool position is out of reach with this orientation"
     # generic geometry, or position mode
     pos_task = _Task(0, task.p, None, None, task.w, task.tol_p, task.tol_o)
@@ -821,12 +933,19 @@ def _diagnose(ctx: _Context, task: _Task, q: np.ndarray, pe: float, oe: float, a
             return IKStatus.UNREACHABLE, "the tool position is out of reach"
     if task.kind == 0:
         return IKStatus.MAX_ITERATIONS, "no run converged within the iteration budget"
-    return (IKStatus.ORIENTATION_UNREACHABLE,
-            "the position is reachable but not with this orientation (weighted least-squares answer)")
+    return (
+        IKStatus.ORIENTATION_UNREACHABLE,
+        "the position is reachable but not with this orientation (weighted least-squares answer)",
+    )
 
 
-def ik(arm: Arm, target: object, mode: Mode = "pose", q0: Sequence[float] | np.ndarray | None = None,
-       **kwargs: object) -> IKResult:
+def ik(
+    arm: Arm,
+    target: object,
+    mode: Mode = "pose",
+    q0: Sequence[float] | np.ndarray | None = None,
+    **kwargs: object,
+) -> IKResult:
     """Alias of :func:`solve_ik`."""
     return solve_ik(arm, target, mode, q0, **kwargs)  # type: ignore[arg-type]
 

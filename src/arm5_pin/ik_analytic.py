@@ -97,8 +97,18 @@ def _wrap_k(t: float, lo: float, hi: float) -> float:
     return math.nan
 
 
-def _single_py(g: np.ndarray, lo: np.ndarray, hi: np.ndarray, p: np.ndarray, a: np.ndarray,
-               x: np.ndarray, has_x: bool, ref: np.ndarray, within: bool, out: np.ndarray) -> int:
+def _single_py(
+    g: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    p: np.ndarray,
+    a: np.ndarray,
+    x: np.ndarray,
+    has_x: bool,
+    ref: np.ndarray,
+    within: bool,
+    out: np.ndarray,
+) -> int:
     """The closed form for one target; writes up to 4 rows into ``out``, returns how many.
 
     Plain Python on scalars so that numba can compile it unchanged (see :data:`ACCELERATED`).
@@ -193,8 +203,18 @@ def _single_py(g: np.ndarray, lo: np.ndarray, hi: np.ndarray, p: np.ndarray, a: 
     return k
 
 
-def _batch_py(g: np.ndarray, lo: np.ndarray, hi: np.ndarray, P: np.ndarray, A: np.ndarray, X: np.ndarray,
-              has_x: bool, R: np.ndarray, out: np.ndarray, valid: np.ndarray) -> None:
+def _batch_py(
+    g: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    P: np.ndarray,
+    A: np.ndarray,
+    X: np.ndarray,
+    has_x: bool,
+    R: np.ndarray,
+    out: np.ndarray,
+    valid: np.ndarray,
+) -> None:
     """:func:`_single_py` over ``(N, 3)`` targets into ``out`` ``(N, 4, 5)`` and ``valid`` ``(N, 4)``."""
     for i in range(P.shape[0]):
         k = _single(g, lo, hi, P[i], A[i], X[i], has_x, R[i], True, out[i])
@@ -263,8 +283,14 @@ class AnalyticIK:
         return math.atan2(abs(a_n), math.hypot(c1 * ax + s1 * ay, az))
 
     # -- single target -------------------------------------------------------------------
-    def solve(self, position: np.ndarray, approach: np.ndarray, x_axis: np.ndarray | None = None,
-              q_ref: np.ndarray | None = None, within_limits: bool = True) -> np.ndarray:
+    def solve(
+        self,
+        position: np.ndarray,
+        approach: np.ndarray,
+        x_axis: np.ndarray | None = None,
+        q_ref: np.ndarray | None = None,
+        within_limits: bool = True,
+    ) -> np.ndarray:
         """All joint solutions for a tool position and approach axis (and optionally its x axis).
 
         Args:
@@ -294,15 +320,21 @@ class AnalyticIK:
         k = _single(self._garr, self.lower, self.upper, p, a, x, has_x, ref, within_limits, out)
         return out[:k]
 
-    def solve_pose(self, T: np.ndarray, q_ref: np.ndarray | None = None,
-                   within_limits: bool = True) -> np.ndarray:
+    def solve_pose(
+        self, T: np.ndarray, q_ref: np.ndarray | None = None, within_limits: bool = True
+    ) -> np.ndarray:
         """:meth:`solve` for a 4x4 pose: position ``T[:3, 3]``, approach ``T[:3, 2]``, x axis ``T[:3, 0]``."""
         T = np.asarray(T, dtype=float)
         return self.solve(T[:3, 3], T[:3, 2], T[:3, 0], q_ref=q_ref, within_limits=within_limits)
 
     # -- batched -------------------------------------------------------------------------
-    def solve_batch(self, positions: np.ndarray, approaches: np.ndarray, x_axes: np.ndarray | None = None,
-                    q_ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def solve_batch(
+        self,
+        positions: np.ndarray,
+        approaches: np.ndarray,
+        x_axes: np.ndarray | None = None,
+        q_ref: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`solve` over many targets at once (numpy, no Python loop over targets).
 
         Args:
@@ -325,8 +357,13 @@ class AnalyticIK:
         N = int(np.prod(shape))
         P = np.ascontiguousarray(np.broadcast_to(P, shape + (3,)).reshape(N, 3))
         A = np.ascontiguousarray(np.broadcast_to(A, shape + (3,)).reshape(N, 3))
-        X = A if x_axes is None else np.ascontiguousarray(
-            np.broadcast_to(np.asarray(x_axes, dtype=float), shape + (3,)).reshape(N, 3))
+        X = (
+            A
+            if x_axes is None
+            else np.ascontiguousarray(
+                np.broadcast_to(np.asarray(x_axes, dtype=float), shape + (3,)).reshape(N, 3)
+            )
+        )
         ref = self._mid_arr if q_ref is None else np.asarray(q_ref, dtype=float)
         R = np.ascontiguousarray(np.broadcast_to(ref, shape + (5,)).reshape(N, 5))
         out = np.empty((N, 4, 5))
@@ -334,8 +371,9 @@ class AnalyticIK:
         _batch(self._garr, self.lower, self.upper, P, A, X, x_axes is not None, R, out, valid)
         return out.reshape(shape + (4, 5)), valid.reshape(shape + (4,))
 
-    def _solve_batch_numpy(self, P: np.ndarray, A: np.ndarray, x_axes: np.ndarray | None,
-                           q_ref: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    def _solve_batch_numpy(
+        self, P: np.ndarray, A: np.ndarray, x_axes: np.ndarray | None, q_ref: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`solve_batch` in plain numpy (used without numba; the same results)."""
         d1, a2, a3, d5 = self._g
         shape = np.broadcast_shapes(P.shape[:-1], A.shape[:-1])
@@ -351,10 +389,11 @@ class AnalyticIK:
         ax, ay, az = A[:, 0], A[:, 1], A[:, 2]
         rh = np.hypot(px, py)
         on_axis = rh <= AXIS_EPS
-        phi = np.where(on_axis, np.where(np.hypot(ax, ay) > AXIS_EPS, np.arctan2(ay, ax), ref[:, 0]),
-                       np.arctan2(py, px))
+        phi = np.where(
+            on_axis, np.where(np.hypot(ax, ay) > AXIS_EPS, np.arctan2(ay, ax), ref[:, 0]), np.arctan2(py, px)
+        )
         # branches: (front, back) x (elbow +, elbow -) -> index 2 * b + e
-        t1 = np.stack([phi, phi + np.pi], axis=-1)                         # (N, 2)
+        t1 = np.stack([phi, phi + np.pi], axis=-1)  # (N, 2)
         t1 = t1 - 2 * np.pi * np.floor((t1 - lo[0] + LIMIT_TOL) / (2 * np.pi))
         ok1 = t1 <= hi[0] + LIMIT_TOL
         t1 = np.clip(t1, lo[0], hi[0])
@@ -382,7 +421,7 @@ class AnalyticIK:
         ok5 = t5 <= hi[4] + LIMIT_TOL
         t5 = np.clip(t5, lo[4], hi[4])
         base = np.arctan2(h, r)
-        t3 = np.stack([t3a, -t3a], axis=-1)                               # (N, 2, 2)
+        t3 = np.stack([t3a, -t3a], axis=-1)  # (N, 2, 2)
         t2 = base[..., None] - np.arctan2(a3 * np.sin(t3), a2 + a3 * np.cos(t3))
         t4 = t234[..., None] - t2 - t3
         q = np.empty((N, 2, 2, 5))
@@ -398,7 +437,7 @@ class AnalyticIK:
         okw = np.all(w <= hi3 + LIMIT_TOL, axis=-1)
         q[..., 1:4] = np.clip(w, lo3, hi3)
         valid = okw & (ok1 & ok5 & okD)[..., None]
-        valid[..., 1] &= t3a > 1e-12                                      # stretched elbow: one solution
+        valid[..., 1] &= t3a > 1e-12  # stretched elbow: one solution
         q = q.reshape(N, 4, 5)
         valid = valid.reshape(N, 4)
         dist = np.sum((q - ref[:, None, :]) ** 2, axis=-1)
@@ -409,7 +448,9 @@ class AnalyticIK:
         q[~valid] = np.nan
         return q.reshape(shape + (4, 5)), valid.reshape(shape + (4,))
 
-    def solve_pose_batch(self, T: np.ndarray, q_ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def solve_pose_batch(
+        self, T: np.ndarray, q_ref: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`solve_batch` for ``(..., 4, 4)`` poses (position, approach = z, x axis = x)."""
         T = np.asarray(T, dtype=float)
         return self.solve_batch(T[..., :3, 3], T[..., :3, 2], T[..., :3, 0], q_ref=q_ref)

@@ -116,26 +116,34 @@ class PathResult:
         parts = [f"{int(self.success.sum())}/{n} samples solved"]
         k = self.first_failure
         if k is not None:
-            parts.append(f"first failure at sample {k}: {self.results[k].status.value} ({self.results[k].message})")
+            parts.append(
+                f"first failure at sample {k}: {self.results[k].status.value} ({self.results[k].message})"
+            )
         for j in self.jumps[:3]:
             parts.append(f"jump at sample {j.index}: joint{j.joint + 1} by {math.degrees(j.delta):.3g} deg")
         for v in self.speed_violations[:3]:
-            parts.append(f"joint{v.joint + 1} needs {v.speed:.3g} rad/s > {v.limit:.3g} rad/s "
-                         f"at sample {v.index} (t = {v.time:.4g} s)")
+            parts.append(
+                f"joint{v.joint + 1} needs {v.speed:.3g} rad/s > {v.limit:.3g} rad/s "
+                f"at sample {v.index} (t = {v.time:.4g} s)"
+            )
         return "; ".join(parts)
 
 
 def _targets(targets: object, mode: Mode) -> list[object]:
-    arr = np.asarray(targets, dtype=float) if not isinstance(targets, list | tuple) or not targets \
-        or not isinstance(targets[0], pin.SE3) else None
+    arr = (
+        np.asarray(targets, dtype=float)
+        if not isinstance(targets, list | tuple) or not targets or not isinstance(targets[0], pin.SE3)
+        else None
+    )
     if arr is None:
         return list(targets)  # type: ignore[arg-type]
     if arr.ndim == 3 and arr.shape[1:] == (4, 4):
         return list(arr)
     if arr.ndim == 2 and arr.shape[1] == 3 and mode == "position":
         return list(arr)
-    raise IKInputError("targets", f"expected (N, 4, 4) poses (or (N, 3) positions in position mode), "
-                                  f"got shape {arr.shape}")
+    raise IKInputError(
+        "targets", f"expected (N, 4, 4) poses (or (N, 3) positions in position mode), got shape {arr.shape}"
+    )
 
 
 def _check_times(times: object, n: int) -> np.ndarray:
@@ -147,9 +155,16 @@ def _check_times(times: object, n: int) -> np.ndarray:
     return t
 
 
-def solve_path(arm: Arm, targets: object, mode: Mode = "pose", q0: Sequence[float] | np.ndarray | None = None, *,
-               jump_threshold: float = 0.35, times: Sequence[float] | np.ndarray | None = None,
-               **ik_kwargs: object) -> PathResult:
+def solve_path(
+    arm: Arm,
+    targets: object,
+    mode: Mode = "pose",
+    q0: Sequence[float] | np.ndarray | None = None,
+    *,
+    jump_threshold: float = 0.35,
+    times: Sequence[float] | np.ndarray | None = None,
+    **ik_kwargs: object,
+) -> PathResult:
     """IK of every target in order, each seeded by the previous answer.
 
     Args:
@@ -184,8 +199,7 @@ def solve_path(arm: Arm, targets: object, mode: Mode = "pose", q0: Sequence[floa
             j = int(np.argmax(d))
             if d[j] > jump_threshold:
                 # the nearest-branch seed failed to stay close: try continuing from the previous answer
-                alt = solve_ik(arm, target, mode, q_prev, closed_form=False, max_restarts=0,
-                               **ik_kwargs)  # type: ignore[arg-type]
+                alt = solve_ik(arm, target, mode, q_prev, closed_form=False, max_restarts=0, **ik_kwargs)  # type: ignore[arg-type]
                 if alt.success and np.abs(alt.q - q_prev).max() < d[j]:
                     r = alt
                     d = np.abs(r.q - q_prev)
@@ -199,14 +213,18 @@ def solve_path(arm: Arm, targets: object, mode: Mode = "pose", q0: Sequence[floa
     if t is not None and len(items) > 1:
         speed = np.abs(np.diff(qs, axis=0)) / np.diff(t)[:, None]
         for k, j in zip(*np.nonzero(speed > arm.velocity_limit), strict=True):
-            violations.append(SpeedViolation(int(k) + 1, int(j), float(speed[k, j]),
-                                             float(arm.velocity_limit[j]), float(t[k + 1])))
+            violations.append(
+                SpeedViolation(
+                    int(k) + 1, int(j), float(speed[k, j]), float(arm.velocity_limit[j]), float(t[k + 1])
+                )
+            )
     return PathResult(qs, results, jumps, violations)
 
 
 # ------------------------------------------------------------------------------------------
 # Geometry of tool paths
 # ------------------------------------------------------------------------------------------
+
 
 def _check_s(s: object) -> np.ndarray:
     arr = np.atleast_1d(np.asarray(s, dtype=float))
@@ -236,8 +254,9 @@ def line_poses(T_start: object, T_end: object, s: Sequence[float] | np.ndarray) 
     return out
 
 
-def arc_poses(T_start: object, T_end: object, via: Sequence[float] | np.ndarray,
-              s: Sequence[float] | np.ndarray) -> np.ndarray:
+def arc_poses(
+    T_start: object, T_end: object, via: Sequence[float] | np.ndarray, s: Sequence[float] | np.ndarray
+) -> np.ndarray:
     """Poses along the circular arc from the start position through ``via`` (m) to the end position.
 
     The position moves at a constant angular rate about the circle's centre (p(s) at angle
@@ -257,7 +276,9 @@ def arc_poses(T_start: object, T_end: object, via: Sequence[float] | np.ndarray,
     nn = float(n.dot(n))
     scale = max(float(u.dot(u)), float(v.dot(v)), 1e-300)
     if nn <= 1e-12 * scale * scale:
-        raise IKInputError("via", "start, via and end points are collinear: no unique circle (use line_poses)")
+        raise IKInputError(
+            "via", "start, via and end points are collinear: no unique circle (use line_poses)"
+        )
     # circumcentre of the triangle (p0, pv, p1)
     c = p0 + (np.cross(n, u) * v.dot(v) + np.cross(v, n) * u.dot(u)) / (2.0 * nn)
     radius = float(np.linalg.norm(p0 - c))
@@ -269,7 +290,7 @@ def arc_poses(T_start: object, T_end: object, via: Sequence[float] | np.ndarray,
         d = p - c
         return math.atan2(float(d.dot(e2)), float(d.dot(e1))) % (2.0 * math.pi)
 
-    total = angle(p1)        # the orientation of `axis` makes the via point lie before p1
+    total = angle(p1)  # the orientation of `axis` makes the via point lie before p1
     out = np.zeros((s.size, 4, 4))
     th = s * total
     out[:, :3, 3] = c + radius * (np.cos(th)[:, None] * e1 + np.sin(th)[:, None] * e2)
@@ -278,11 +299,20 @@ def arc_poses(T_start: object, T_end: object, via: Sequence[float] | np.ndarray,
     return out
 
 
-def cartesian_path(arm: Arm, T_start: object, T_end: object, s: Sequence[float] | np.ndarray, *,
-                   kind: Literal["line", "arc"] = "line", via: Sequence[float] | np.ndarray | None = None,
-                   mode: Mode = "pose", q0: Sequence[float] | np.ndarray | None = None,
-                   times: Sequence[float] | np.ndarray | None = None, jump_threshold: float = 0.35,
-                   **ik_kwargs: object) -> PathResult:
+def cartesian_path(
+    arm: Arm,
+    T_start: object,
+    T_end: object,
+    s: Sequence[float] | np.ndarray,
+    *,
+    kind: Literal["line", "arc"] = "line",
+    via: Sequence[float] | np.ndarray | None = None,
+    mode: Mode = "pose",
+    q0: Sequence[float] | np.ndarray | None = None,
+    times: Sequence[float] | np.ndarray | None = None,
+    jump_threshold: float = 0.35,
+    **ik_kwargs: object,
+) -> PathResult:
     """IK along a straight line or circular arc of the tool, sampled at ``s`` (and ``times``).
 
     Args:
@@ -315,5 +345,13 @@ def cartesian_path(arm: Arm, T_start: object, T_end: object, s: Sequence[float] 
     return res
 
 
-__all__ = ["Jump", "PathResult", "SpeedViolation", "arc_poses", "cartesian_path", "line_poses", "solve_path",
-           "IKStatus"]
+__all__ = [
+    "Jump",
+    "PathResult",
+    "SpeedViolation",
+    "arc_poses",
+    "cartesian_path",
+    "line_poses",
+    "solve_path",
+    "IKStatus",
+]

@@ -12,17 +12,30 @@ from ._common import add_params_argument, load_arm, print_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("ik", help="inverse kinematics: joint angles for a tool position (+ approach, roll)",
-                       description="Joint angles that put tool0 at X Y Z (m), optionally with the approach "
-                                   "axis (z of tool0) along AX AY AZ and a roll about it. Exit code 1 when "
-                                   "the target cannot be met, with the reason.")
+    p = sub.add_parser(
+        "ik",
+        help="inverse kinematics: joint angles for a tool position (+ approach, roll)",
+        description="Joint angles that put tool0 at X Y Z (m), optionally with the approach "
+        "axis (z of tool0) along AX AY AZ and a roll about it. Exit code 1 when "
+        "the target cannot be met, with the reason.",
+    )
     p.add_argument("xyz", nargs=3, type=float, metavar=("X", "Y", "Z"), help="tool position (m)")
-    p.add_argument("--approach", nargs=3, type=float, metavar=("AX", "AY", "AZ"),
-                   help="approach axis, a unit vector (within 1e-3; it is normalised); implies position+axis")
+    p.add_argument(
+        "--approach",
+        nargs=3,
+        type=float,
+        metavar=("AX", "AY", "AZ"),
+        help="approach axis, a unit vector (within 1e-3; it is normalised); implies position+axis",
+    )
     p.add_argument("--roll", type=float, help="roll about the approach axis (rad, or degrees with --deg)")
-    p.add_argument("--mode", choices=("position", "position+axis"),
-                   help="task (default: position, or position+axis with --approach)")
-    p.add_argument("--q0", nargs="+", type=float, metavar="Q", help="reference configuration (rad, or deg with --deg)")
+    p.add_argument(
+        "--mode",
+        choices=("position", "position+axis"),
+        help="task (default: position, or position+axis with --approach)",
+    )
+    p.add_argument(
+        "--q0", nargs="+", type=float, metavar="Q", help="reference configuration (rad, or deg with --deg)"
+    )
     p.add_argument("--all", action="store_true", help="every closed-form solution, not only the nearest")
     p.add_argument("--tol", type=float, default=1e-6, help="position (m) and orientation (rad) tolerance")
     p.add_argument("--deg", action="store_true", help="angles in and out in degrees")
@@ -51,10 +64,18 @@ def cmd_ik(args: argparse.Namespace) -> int:
     if args.approach is not None:
         approach = np.array(args.approach, dtype=float)
         n = float(np.linalg.norm(approach))
-        if math.isfinite(n) and abs(n - 1.0) <= 1e-3:   # typed with a few digits: normalise
+        if math.isfinite(n) and abs(n - 1.0) <= 1e-3:  # typed with a few digits: normalise
             approach = approach / n
-    r = solve_ik(arm, np.array(args.xyz), mode, q0, approach=approach, roll=roll,
-                 tol_position=args.tol, tol_orientation=args.tol)
+    r = solve_ik(
+        arm,
+        np.array(args.xyz),
+        mode,
+        q0,
+        approach=approach,
+        roll=roll,
+        tol_position=args.tol,
+        tol_orientation=args.tol,
+    )
     solutions = [r.q]
     cf = closed_form_solver(arm)
     if args.all and r.success and cf is not None and mode != "position":
@@ -75,5 +96,6 @@ def cmd_ik(args: argparse.Namespace) -> int:
         for k, s in enumerate(out_q):
             label = "q" if len(out_q) == 1 else f"q[{k}]"
             print(f"{label} [{unit}] = " + " ".join(f"{v: .6f}" for v in s))
-        print(f"position error [m] = {r.position_error:.3e}   orientation error [rad] = {r.orientation_error:.3e}")
+        pe, oe = r.position_error, r.orientation_error
+        print(f"position error [m] = {pe:.3e}   orientation error [rad] = {oe:.3e}")
     return 0 if r.success else 1

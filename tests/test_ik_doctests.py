@@ -1,0 +1,16 @@
+"""The worked examples in the IK modules' docstrings run and give what they say."""
+
+from __future__ import annotations
+
+import doctest
+
+import pytest
+
+from arm5_pin import diffik, ik, ik_analytic, ik_path
+
+
+@pytest.mark.parametrize("module", [ik, ik_analytic, ik_path, diffik], ids=lambda m: m.__name__)
+def test_docstring_examples(module) -> None:
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0
+    assert result.failed == 0
