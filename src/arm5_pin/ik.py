@@ -74,6 +74,8 @@ _jac = pin.computeFrameJacobian
 _log3 = pin.log3
 _jlog3 = pin.Jlog3
 _I3 = np.eye(3)
+#: A run ends after this many iterations without progress.
+_STALL = 6
 _Z3 = np.zeros(3)
 #: Error-dependent damping lambda = _DAMP_GAIN * 0.5 |e|^2 + _DAMP_MIN (Sugihara's, m^2).
 _DAMP_GAIN = 0.1
@@ -332,97 +334,109 @@ def _run_compiled(
     """:func:`_run_numpy` with the per-iteration arithmetic in one compiled kernel."""
     model, data, fid = ctx.model, ctx.data, ctx.fid
     lo, hi = ctx.lower, ctx.upper
-    kind, w = task.kind, task.w
     pt = task.p
     Rt = task.R if task.R is not None else _I3
     zt = task.z if task.z is not None else _Z3
-    par = np.array([w, _DAMP_GAIN, _DAMP_MIN, task.tol_p, task.tol_o])
+    par = np.array([task.w, _DAMP_GAIN, _DAMP_MIN, task.tol_p, task.tol_o])
     err = np.empty(3)
     qn = np.empty(q.shape[0])
-    step = _task_step
+    step, kind = _task_step, task.kind
+    best = (q, math.inf, math.inf, math.inf)  # q, cost, pe, oe of the best iterate
+    mu = 1.0
     stall = 0
-    prev_cost = math.inf
     it = 0
     while True:
         J6 = _jac(model, data, q, fid, _LWA)  # also runs the forward kinematics
         M = _update(model, data, fid).homogeneous
+        par[1] = _DAMP_GAIN * mu
+        par[2] = _DAMP_MIN * mu
         flag = step(kind, J6, M, pt, Rt, zt, par, it >= max_iterations, q, lo, hi, qn, err)
         pe, oe, cost = err[0], err[1], err[2]
         if flag == 2:
             return q, it, True, pe, oe, cost
-        if flag == 3:  # iteration budget used up
-            return q, it, False, pe, oe, cost
-        if cost > prev_cost * (1.0 - 1e-6):
+        if cost >= best[1]:  # the last step made things worse: back to the best, damp harder
             stall += 1
-            if stall >= 4:
-                return q, it, False, pe, oe, cost
-        else:
-            stall = 0
-        prev_cost = min(prev_cost, cost)
+            if stall >= _STALL or it >= max_iterations:
+                return best[0], it, False, best[2], best[3], best[1]
+            mu *= 10.0
+            q = best[0]
+            it += 1
+            continue
+        stall = stall + 1 if cost > best[1] * (1.0 - 1e-6) else 0
+        best = (q, cost, pe, oe)
+        mu = max(1.0, 0.1 * mu)
+        if flag == 3 or flag == 1 or stall >= _STALL:  # budget used up, all joints blocked, no progress
+            return q, it, False, pe, oe, cost
         it += 1
-        if flag == 1:
-            return q, it, False, pe, oe, cost  # every joint blocked at a limit
         q = qn.copy()
+
+
+def _residual_numpy(
+    ctx: _Context, q: np.ndarray, task: _Task
+) -> tuple[np.ndarray, np.ndarray, float, float, float]:
+    """(e, J, position error m, orientation error rad, cost) at q, in numpy and Pinocchio."""
+    J6 = _jac(ctx.model, ctx.data, q, ctx.fid, _LWA)  # also runs the forward kinematics
+    M = _update(ctx.model, ctx.data, ctx.fid)
+    w = task.w
+    ep = task.p - M.translation
+    pe = math.sqrt(ep.dot(ep))
+    if task.kind == 0:
+        return ep, J6[:3], pe, 0.0, 0.5 * pe * pe
+    if task.kind == 2:
+        Re = task.R @ M.rotation.T
+        eo = _log3(Re)
+        oe = math.sqrt(eo.dot(eo))
+        e = np.concatenate((ep, w * eo))
+        J = np.vstack((J6[:3], (w * _jlog3(Re)) @ J6[3:]))
+        return e, J, pe, oe, 0.5 * e.dot(e)
+    z = M.rotation[:, 2]
+    c = task.z - z
+    chord = math.sqrt(c.dot(c))
+    oe = 2.0 * math.asin(min(1.0, 0.5 * chord))
+    e = np.concatenate((ep, w * c))
+    Jw = J6[3:]
+    # dz/dq = Jw x z = -[z]x Jw
+    Jz = np.vstack((z[1] * Jw[2] - z[2] * Jw[1], z[2] * Jw[0] - z[0] * Jw[2], z[0] * Jw[1] - z[1] * Jw[0]))
+    J = np.vstack((J6[:3], (-w) * Jz))
+    return e, J, pe, oe, 0.5 * e.dot(e)
 
 
 def _run_numpy(
     ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
 ) -> tuple[np.ndarray, int, bool, float, float, float]:
-    """One DLS run in numpy and Pinocchio's log3/Jlog3 (used without numba)."""
-    model, data, fid = ctx.model, ctx.data, ctx.fid
+    """One DLS run in numpy and Pinocchio's log3/Jlog3 (used without numba).
+
+    Levenberg-Marquardt with a damping multiplier mu: a step that increases the cost is undone
+    and retried with ten times the damping; an accepted one lowers mu again.
+    """
     lo, hi = ctx.lower, ctx.upper
-    kind, w = task.kind, task.w
     tol_p, tol_o = task.tol_p, task.tol_o
+    qn = np.empty(q.shape[0])
+    best = (q, math.inf, math.inf, math.inf)
+    mu = 1.0
     stall = 0
-    prev_cost = math.inf
     it = 0
-    qn_buf = np.empty(q.shape[0])
     while True:
-        J6 = _jac(model, data, q, fid, _LWA)  # also runs the forward kinematics
-        M = _update(model, data, fid)
-        ep = task.p - M.translation
-        pe = math.sqrt(ep.dot(ep))
-        if kind == 0:
-            oe = 0.0
-            e = ep
-            J = J6[:3]
-            cost = 0.5 * pe * pe
-        elif kind == 2:
-            Re = task.R @ M.rotation.T
-            eo = _log3(Re)
-            oe = math.sqrt(eo.dot(eo))
-            e = np.concatenate((ep, w * eo))
-            J = np.vstack((J6[:3], (w * _jlog3(Re)) @ J6[3:]))
-            cost = 0.5 * e.dot(e)
-        else:
-            z = M.rotation[:, 2]
-            c = task.z - z
-            chord = math.sqrt(c.dot(c))
-            oe = 2.0 * math.asin(min(1.0, 0.5 * chord))
-            e = np.concatenate((ep, w * c))
-            Jw = J6[3:]
-            # dz/dq = Jw x z = -[z]x Jw
-            Jz = np.vstack(
-                (z[1] * Jw[2] - z[2] * Jw[1], z[2] * Jw[0] - z[0] * Jw[2], z[0] * Jw[1] - z[1] * Jw[0])
-            )
-            J = np.vstack((J6[:3], (-w) * Jz))
-            cost = 0.5 * e.dot(e)
+        e, J, pe, oe, cost = _residual_numpy(ctx, q, task)
         if pe <= tol_p and oe <= tol_o:
             return q, it, True, pe, oe, cost
-        if it >= max_iterations:
-            return q, it, False, pe, oe, cost
-        # stall: no relative progress for several iterations -> give up this run
-        if cost > prev_cost * (1.0 - 1e-6):
+        if cost >= best[1]:
             stall += 1
-            if stall >= 4:
-                return q, it, False, pe, oe, cost
-        else:
-            stall = 0
-        prev_cost = min(prev_cost, cost)
+            if stall >= _STALL or it >= max_iterations:
+                return best[0], it, False, best[2], best[3], best[1]
+            mu *= 10.0
+            q = best[0]
+            it += 1
+            continue
+        stall = stall + 1 if cost > best[1] * (1.0 - 1e-6) else 0
+        best = (q, cost, pe, oe)
+        mu = max(1.0, 0.1 * mu)
+        if it >= max_iterations or stall >= _STALL:
+            return q, it, False, pe, oe, cost
         it += 1
-        if _lm_step(J, e, _DAMP_GAIN * cost + _DAMP_MIN, q, lo, hi, qn_buf):
+        if _lm_step(J, e, (_DAMP_GAIN * cost + _DAMP_MIN) * mu, q, lo, hi, qn):
             return q, it, False, pe, oe, cost  # every joint blocked at a limit
-        q = qn_buf.copy()
+        q = qn.copy()
 
 
 def _lm_step_py(
@@ -776,10 +790,11 @@ def solve_ik(
                 raw = ctx.analytic.solve(ctx.centre + ctx.reach * u, u, None, q_ref=ref, within_limits=False)
                 if len(raw):
                     ref = raw[0]
-        if qb is None:
-            qb = _run(
-                ctx, np.clip(ref, ctx.lower, ctx.upper), _Task(0, task.p, None, None, w, tol_p, tol_o), 60
-            )[0]
+        if qb is None:  # nearest point within the limits: the better of two short runs
+            pos_task = _Task(0, task.p, None, None, w, tol_p, tol_o)
+            seeds = (ref, ctx.default_seed)
+            runs = [_run(ctx, np.clip(s, ctx.lower, ctx.upper), pos_task, 60) for s in seeds]
+            qb = min(runs, key=lambda r: r[5])[0]
         pe, oe, _ = _errors(ctx, qb, task)
         return IKResult(
             qb,
