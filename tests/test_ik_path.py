@@ -122,3 +122,36 @@ def test_bad_path_input(arm: Arm) -> None:
         solve_path(arm, np.zeros((3, 3)), "pose")
     with pytest.raises(IKInputError, match="via"):
         cartesian_path(arm, T0, T0, [0.0, 1.0], kind="arc")
+
+
+def test_arm_relative_orientation_stays_reachable(arm: Arm) -> None:
+    from arm5_pin.ik import closed_form_solver
+
+    cf = closed_form_solver(arm)
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        qa, qb = arm.random_configuration(2, rng=rng)
+        T0, T1 = arm.fk(qa), arm.fk(qb)
+        s = np.linspace(0.0, 1.0, 15)
+        P = line_poses(T0, T1, s, orientation="arm")
+        assert np.allclose(P[0], T0, atol=1e-9) and np.allclose(P[-1], T1, atol=1e-9)
+        for T in P:
+            R = T[:3, :3]
+            assert np.allclose(R.T @ R, np.eye(3), atol=1e-12) and np.linalg.det(R) > 0
+            assert cf.axis_error(T[:3, 3], R[:, 2]) < 1e-9
+        via = 0.5 * (T0[:3, 3] + T1[:3, 3]) + np.array([0.0, 0.0, 0.01])
+        A = arc_poses(T0, T1, via, s, orientation="arm")
+        assert np.allclose(A[-1], T1, atol=1e-9)
+    with pytest.raises(IKInputError, match="orientation"):
+        line_poses(T0, T1, s, orientation="euler")
+
+
+def test_arm_relative_line_is_solved_where_slerp_is_not(arm: Arm) -> None:
+    T0 = arm.fk(np.radians([60.0, 70.0, 40.0, -30.0, 90.0]))
+    T1 = arm.fk(np.radians([100.0, 80.0, 30.0, -20.0, 90.0]))
+    s = np.linspace(0.0, 1.0, 41)
+    assert not cartesian_path(arm, T0, T1, s, mode="pose").ok
+    res = cartesian_path(arm, T0, T1, s, mode="pose", orientation="arm", times=2.0 * s)
+    assert res.ok, res.summary()
+    for k in range(len(s)):
+        assert np.allclose(arm.fk(res.q[k]), res.poses[k], atol=1e-6)

@@ -28,7 +28,16 @@ Example:
 
     A 5-DOF arm can only keep an approach axis in the vertical plane through the tool: a line
     whose orientation is interpolated out of that plane is reported sample by sample
-    (``orientation_unreachable``) rather than solved wrongly.
+    (``orientation_unreachable``) rather than solved wrongly; ``orientation="arm"`` interpolates
+    relative to that plane instead:
+
+    >>> T0 = arm.fk(np.radians([60.0, 70.0, 40.0, -30.0, 90.0]))
+    >>> T1 = arm.fk(np.radians([100.0, 80.0, 30.0, -20.0, 90.0]))
+    >>> s = np.linspace(0.0, 1.0, 21)
+    >>> cartesian_path(arm, T0, T1, s, mode="pose").ok
+    False
+    >>> cartesian_path(arm, T0, T1, s, mode="pose", orientation="arm").ok
+    True
 """
 
 from __future__ import annotations
@@ -239,28 +248,90 @@ def _slerp(R0: np.ndarray, R1: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.array([R0 @ pin.exp3(si * w) for si in s])
 
 
-def line_poses(T_start: object, T_end: object, s: Sequence[float] | np.ndarray) -> np.ndarray:
+Orientation = Literal["slerp", "arm"]
+
+
+def _arm_angles(p: np.ndarray, R: np.ndarray, yaw_fallback: float) -> tuple[float, float, float]:
+    """(yaw, elevation, roll) of a tool pose relative to the vertical plane through the base axis and p.
+
+    yaw = atan2(py, px); the approach is a = (c s_e, s s_e, -c_e) in that plane (its elevation e is
+    theta_234 for the paper's arm) and the x axis is cos(r) u + sin(r) v with u = (c c_e, s c_e, s_e),
+    v = (s, -c, 0) (r is theta5). An approach out of the plane is projected into it.
+    """
+    yaw = math.atan2(p[1], p[0]) if math.hypot(p[0], p[1]) > 1e-9 else yaw_fallback
+    c, sn = math.cos(yaw), math.sin(yaw)
+    a, x = R[:, 2], R[:, 0]
+    e = math.atan2(c * a[0] + sn * a[1], -a[2])
+    u = np.array([c * math.cos(e), sn * math.cos(e), math.sin(e)])
+    v = np.array([sn, -c, 0.0])
+    return yaw, e, math.atan2(float(x @ v), float(x @ u))
+
+
+def _orientations(
+    R0: np.ndarray, R1: np.ndarray, p0: np.ndarray, p1: np.ndarray, s: np.ndarray, P: np.ndarray, how: str
+) -> np.ndarray:
+    """Rotations at the samples ``P`` of a path from (p0, R0) to (p1, R1).
+
+    ``"slerp"``: R0 exp(s log(R0^T R1)). ``"arm"``: the elevation and roll relative to the vertical
+    plane through the base axis and the tool (see :func:`_arm_angles`) move linearly in s while the
+    plane turns with the tool position, so the approach always stays in the plane a 5-DOF arm of
+    the paper's kind can reach.
+    """
+    if how == "slerp":
+        return _slerp(R0, R1, s)
+    if how != "arm":
+        raise IKInputError("orientation", f"expected 'slerp' or 'arm', got {how!r}")
+    yaw0, e0, r0 = _arm_angles(p0, R0, 0.0)
+    _, e1, r1 = _arm_angles(p1, R1, yaw0)
+    r1 = r0 + (r1 - r0 + math.pi) % (2.0 * math.pi) - math.pi  # the shorter way round
+    out = np.empty((s.size, 3, 3))
+    yaw = yaw0
+    for k, sk in enumerate(s):  # (a path through the base axis keeps the last yaw there)
+        yaw = math.atan2(P[k, 1], P[k, 0]) if math.hypot(P[k, 0], P[k, 1]) > 1e-9 else yaw
+        e = e0 + sk * (e1 - e0)
+        r = r0 + sk * (r1 - r0)
+        c, sn, ce, se = math.cos(yaw), math.sin(yaw), math.cos(e), math.sin(e)
+        a = np.array([c * se, sn * se, -ce])
+        u = np.array([c * ce, sn * ce, se])
+        v = np.array([sn, -c, 0.0])
+        x = math.cos(r) * u + math.sin(r) * v
+        out[k, :, 0] = x
+        out[k, :, 1] = np.cross(a, x)
+        out[k, :, 2] = a
+    return out
+
+
+def line_poses(
+    T_start: object, T_end: object, s: Sequence[float] | np.ndarray, orientation: Orientation = "slerp"
+) -> np.ndarray:
     """Poses along the straight line between two tool poses, ``(N, 4, 4)`` (m).
 
-    Position p0 + s (p1 - p0), orientation on the SO(3) geodesic from R0 to R1.
+    Position p0 + s (p1 - p0); orientation on the SO(3) geodesic from R0 to R1 (``"slerp"``) or,
+    with ``orientation="arm"``, with elevation and roll interpolated relative to the arm's
+    vertical plane (reachable by a 5-DOF arm all along, see :func:`cartesian_path`).
     """
     p0, R0 = _parse_pose(T_start, "T_start")
     p1, R1 = _parse_pose(T_end, "T_end")
     s = _check_s(s)
     out = np.zeros((s.size, 4, 4))
-    out[:, :3, :3] = _slerp(R0, R1, s)
     out[:, :3, 3] = p0 + s[:, None] * (p1 - p0)
+    out[:, :3, :3] = _orientations(R0, R1, p0, p1, s, out[:, :3, 3], orientation)
     out[:, 3, 3] = 1.0
     return out
 
 
 def arc_poses(
-    T_start: object, T_end: object, via: Sequence[float] | np.ndarray, s: Sequence[float] | np.ndarray
+    T_start: object,
+    T_end: object,
+    via: Sequence[float] | np.ndarray,
+    s: Sequence[float] | np.ndarray,
+    orientation: Orientation = "slerp",
 ) -> np.ndarray:
     """Poses along the circular arc from the start position through ``via`` (m) to the end position.
 
     The position moves at a constant angular rate about the circle's centre (p(s) at angle
-    s * total angle); the orientation follows the SO(3) geodesic from R0 to R1.
+    s * total angle); the orientation follows the SO(3) geodesic from R0 to R1, or with
+    ``orientation="arm"`` the arm-relative interpolation (see :func:`line_poses`).
 
     Raises:
         IKInputError: ``via`` is not finite, or the three points are (nearly) collinear or coincide.
@@ -294,7 +365,7 @@ def arc_poses(
     out = np.zeros((s.size, 4, 4))
     th = s * total
     out[:, :3, 3] = c + radius * (np.cos(th)[:, None] * e1 + np.sin(th)[:, None] * e2)
-    out[:, :3, :3] = _slerp(R0, R1, s)
+    out[:, :3, :3] = _orientations(R0, R1, p0, p1, s, out[:, :3, 3], orientation)
     out[:, 3, 3] = 1.0
     return out
 
@@ -306,6 +377,7 @@ def cartesian_path(
     s: Sequence[float] | np.ndarray,
     *,
     kind: Literal["line", "arc"] = "line",
+    orientation: Orientation = "slerp",
     via: Sequence[float] | np.ndarray | None = None,
     mode: Mode = "pose",
     q0: Sequence[float] | np.ndarray | None = None,
@@ -320,6 +392,10 @@ def cartesian_path(
         T_start, T_end: Tool poses (4x4 or ``pin.SE3``) at s = 0 and s = 1.
         s: Path parameters in [0, 1] (a time scaling's s(t_k)).
         kind: ``"line"`` or ``"arc"`` (then ``via`` is a point of the arc, m).
+        orientation: ``"slerp"`` (the SO(3) geodesic) or ``"arm"``: elevation and roll of the tool
+            relative to the vertical plane through the base axis and the tool are interpolated, so
+            that a 5-DOF arm of the paper's kind can keep up with the orientation (SLERP between two
+            reachable poses generally turns the approach out of that plane when the yaw changes).
         mode: IK mode; ``position+axis`` follows the interpolated approach axis.
         q0: Start configuration (rad); default: the first pose's solution nearest the default seed.
         times: Sample times (s) for the joint-speed check, same length as ``s``.
@@ -332,11 +408,11 @@ def cartesian_path(
     if kind == "line":
         if via is not None:
             raise IKInputError("via", "only for kind='arc'")
-        poses = line_poses(T_start, T_end, s)
+        poses = line_poses(T_start, T_end, s, orientation)
     elif kind == "arc":
         if via is None:
             raise IKInputError("via", "kind='arc' needs a via point (m)")
-        poses = arc_poses(T_start, T_end, via, s)
+        poses = arc_poses(T_start, T_end, via, s, orientation)
     else:
         raise IKInputError("kind", f"expected 'line' or 'arc', got {kind!r}")
     targets = poses[:, :3, 3] if mode == "position" else poses
