@@ -38,6 +38,7 @@ lint: setup
 
 bench: setup $(BENCH_STAMP)
 	$(BIN)/python benchmarks/bench_kinematics.py
+	$(BIN)/python benchmarks/bench_ik.py
 
 firmware: system
 	$(MAKE) -C firmware

@@ -281,3 +281,31 @@ def test_log3_kernel_matches_pinocchio() -> None:
         assert np.allclose(w, pin.log3(R), atol=1e-6)
         if th < np.pi - 1e-3:
             assert np.allclose(J, pin.Jlog3(R), atol=1e-5)
+
+
+def test_plain_python_step_matches_compiled_and_numpy() -> None:
+    """The projected LM step (the code numba compiles) against numpy's solve, with and without blocking."""
+    from arm5_pin import ik as ikmod
+
+    rng = np.random.default_rng(4)
+    lo, hi = np.zeros(5), np.ones(5)
+    for _ in range(200):
+        J = rng.normal(size=(6, 5))
+        e = rng.normal(size=6)
+        lam = 10.0 ** rng.uniform(-6, 0)
+        q = rng.uniform(0.2, 0.8, size=5)
+        out_py, out_c = np.empty(5), np.empty(5)
+        ikmod._lm_step_py(J, e, lam, q, lo, hi, out_py)
+        ikmod._lm_step(J, e, lam, q, lo, hi, out_c)
+        ref = np.clip(q + np.linalg.solve(J.T @ J + lam * np.eye(5), J.T @ e), lo, hi)
+        assert np.allclose(out_py, ref, atol=1e-9) and np.allclose(out_c, ref, atol=1e-9)
+        # a joint at its lower limit that the step pushes down is frozen; the others re-solved
+        q[0] = 0.0
+        ikmod._lm_step_py(J, e, lam, q, lo, hi, out_py)
+        dq = np.linalg.solve(J.T @ J + lam * np.eye(5), J.T @ e)
+        if dq[0] < 0.0:
+            assert out_py[0] == 0.0
+            sub = np.linalg.solve((J.T @ J)[1:, 1:] + lam * np.eye(4), (J.T @ e)[1:])
+            blocked_again = (q[1:] <= 1e-12) & (sub < 0)
+            if not blocked_again.any():
+                assert np.allclose(out_py[1:], np.clip(q[1:] + sub, 0.0, 1.0), atol=1e-9)

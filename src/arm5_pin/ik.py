@@ -48,7 +48,7 @@ import logging
 import math
 import weakref
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 from typing import Literal
 
@@ -135,7 +135,6 @@ class IKResult:
     message: str
     mode: str
     axis_error: float = math.nan
-    extra: dict = field(default_factory=dict, repr=False)
 
     def as_dict(self) -> dict:
         """Plain data for JSON."""
