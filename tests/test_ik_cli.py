@@ -40,3 +40,14 @@ def test_bad_input_exits_2(capsys) -> None:
     assert main(["ik", "0.1", "0.1", "0.2", "--q0", "1", "2"]) == 2
     assert "--q0" in capsys.readouterr().err
     assert main(["ik", "0.1", "0.1", "0.2", "--roll", "0.3"]) == 2
+    assert main(["ik", "0.1", "0.1", "0.2", "--mode", "pose", "--approach", "0", "0", "-1"]) == 2
+    assert "--roll" in capsys.readouterr().err
+
+
+def test_pose_mode_with_roll(arm: Arm, capsys) -> None:
+    q = np.radians([30.0, 60.0, 40.0, -20.0, 70.0])
+    T = arm.fk(q)
+    args = ["ik", *map(str, T[:3, 3]), "--approach", *map(str, T[:3, 2]), "--roll", "70", "--deg"]
+    assert main([*args, "--mode", "pose", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert np.allclose(out["solutions"][0], np.degrees(q), atol=1e-5)

@@ -30,8 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--roll", type=float, help="roll about the approach axis (rad, or degrees with --deg)")
     p.add_argument(
         "--mode",
-        choices=("position", "position+axis"),
-        help="task (default: position, or position+axis with --approach)",
+        choices=("position", "position+axis", "pose"),
+        help="task (default: position, or position+axis with --approach); pose = position+axis with --roll",
     )
     p.add_argument(
         "--q0", nargs="+", type=float, metavar="Q", help="reference configuration (rad, or deg with --deg)"
@@ -49,6 +49,10 @@ def cmd_ik(args: argparse.Namespace) -> int:
     mode = args.mode or ("position+axis" if args.approach is not None else "position")
     if mode not in MODES:  # pragma: no cover - argparse restricts it
         raise ValueError(f"--mode: unknown {mode!r}")
+    if mode == "pose":  # the full pose is the position, the approach axis and the roll about it
+        if args.approach is None or args.roll is None:
+            raise ValueError("--mode pose: needs --approach and --roll")
+        mode = "position+axis"
     if mode == "position" and (args.approach is not None or args.roll is not None):
         raise ValueError("--mode position: --approach and --roll need --mode position+axis")
     if mode == "position+axis" and args.approach is None:
