@@ -294,7 +294,7 @@ def test_plain_python_step_matches_compiled_and_numpy() -> None:
         e = rng.normal(size=6)
         lam = 10.0 ** rng.uniform(-6, 0)
         q = rng.uniform(0.2, 0.8, size=5)
-        out_py, out_c = np.empty(5), np.empty(5)
+        out_py, out_c, out_np = np.empty(5), np.empty(5), np.empty(5)
         ikmod._lm_step_py(J, e, lam, q, lo, hi, out_py)
         ikmod._lm_step(J, e, lam, q, lo, hi, out_c)
         ref = np.clip(q + np.linalg.solve(J.T @ J + lam * np.eye(5), J.T @ e), lo, hi)
@@ -302,6 +302,8 @@ def test_plain_python_step_matches_compiled_and_numpy() -> None:
         # a joint at its lower limit that the step pushes down is frozen; the others re-solved
         q[0] = 0.0
         ikmod._lm_step_py(J, e, lam, q, lo, hi, out_py)
+        ikmod._lm_step_np(J, e, lam, q, lo, hi, out_np)
+        assert np.allclose(out_py, out_np, atol=1e-9)
         dq = np.linalg.solve(J.T @ J + lam * np.eye(5), J.T @ e)
         if dq[0] < 0.0:
             assert out_py[0] == 0.0

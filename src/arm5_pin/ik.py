@@ -644,6 +644,27 @@ def _task_step_py(
     return 0
 
 
+def _lm_step_np(
+    J: np.ndarray, e: np.ndarray, lam: float, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray
+) -> bool:
+    """:func:`_lm_step_py` with numpy's solver (used without numba, where loops in Python are slow)."""
+    H = J.T @ J
+    g = J.T @ e
+    free = np.ones(q.shape[0], dtype=bool)
+    dq = np.zeros(q.shape[0])
+    for _ in range(q.shape[0] + 1):
+        if not free.any():
+            return True
+        dq[:] = 0.0
+        dq[free] = np.linalg.solve(H[np.ix_(free, free)] + lam * np.eye(int(free.sum())), g[free])
+        push = free & (((q <= lo + 1e-12) & (dq < 0.0)) | ((q >= hi - 1e-12) & (dq > 0.0)))
+        if not push.any():
+            break
+        free &= ~push
+    np.clip(q + dq, lo, hi, out=out)
+    return False
+
+
 try:
     import numba as _numba
 
@@ -651,7 +672,7 @@ try:
     _log3_jlog3 = _numba.njit(cache=True, nogil=True)(_log3_jlog3)
     _task_step = _numba.njit(cache=True, nogil=True)(_task_step_py)
 except ImportError:  # pragma: no cover - exercised only without numba
-    _lm_step = _lm_step_py
+    _lm_step = _lm_step_np
     _task_step = None
 
 
