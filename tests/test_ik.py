@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from arm5_pin import Arm, ArmParams, ConfigurationError
 from arm5_pin.ik import IKInputError, IKStatus, closed_form_solver, solve_ik
 
-N_BULK = 1500
+N_BULK = 3000
 
 
 def _rot_err(R1: np.ndarray, R2: np.ndarray) -> float:
@@ -52,7 +52,7 @@ def test_every_fk_target_is_solved_with_closed_form_seed(arm: Arm, bulk, mode: s
 def test_every_fk_target_is_solved_by_dls_alone(arm: Arm, bulk, mode: str) -> None:
     """No closed form: pure damped least squares from the generic seed, with restarts."""
     Q, T = bulk
-    for Tk in T[:1000]:
+    for Tk in T[:2000]:
         r = solve_ik(arm, Tk[:3, 3] if mode == "position" else Tk, mode=mode, closed_form=False)
         _check(arm, r, Tk, mode)
 
