@@ -343,34 +343,37 @@ def _run_compiled(
     err = np.empty(3)
     qn = np.empty(q.shape[0])
     step, kind = _task_step, task.kind
-    best = (q, math.inf, math.inf, math.inf)  # q, cost, pe, oe of the best iterate
+    best_q, best_cost, best_pe, best_oe = q, math.inf, math.inf, math.inf
     mu = 1.0
     stall = 0
     it = 0
     while True:
         J6 = _jac(model, data, q, fid, _LWA)  # also runs the forward kinematics
         M = _update(model, data, fid).homogeneous
-        par[1] = _DAMP_GAIN * mu
-        par[2] = _DAMP_MIN * mu
         flag = step(kind, J6, M, pt, Rt, zt, par, it >= max_iterations, q, lo, hi, qn, err)
-        pe, oe, cost = err[0], err[1], err[2]
+        cost = err[2]
         if flag == 2:
-            return q, it, True, pe, oe, cost
-        if cost >= best[1]:  # the last step made things worse: back to the best, damp harder
+            return q, it, True, err[0], err[1], cost
+        if cost >= best_cost:  # the last step made things worse: back to the best, damp harder
             stall += 1
             if stall >= _STALL or it >= max_iterations:
-                return best[0], it, False, best[2], best[3], best[1]
+                return best_q, it, False, best_pe, best_oe, best_cost
             mu *= 10.0
-            q = best[0]
+            par[1] = _DAMP_GAIN * mu
+            par[2] = _DAMP_MIN * mu
+            q = best_q
             it += 1
             continue
-        stall = stall + 1 if cost > best[1] * (1.0 - 1e-6) else 0
-        best = (q, cost, pe, oe)
-        mu = max(1.0, 0.1 * mu)
-        if flag == 3 or flag == 1 or stall >= _STALL:  # budget used up, all joints blocked, no progress
-            return q, it, False, pe, oe, cost
+        stall = stall + 1 if cost > best_cost * (1.0 - 1e-6) else 0
+        best_q, best_cost, best_pe, best_oe = q, cost, err[0], err[1]
+        if mu > 1.0:
+            mu = max(1.0, 0.1 * mu)
+            par[1] = _DAMP_GAIN * mu
+            par[2] = _DAMP_MIN * mu
+        if flag != 0 or stall >= _STALL:  # budget used up (3), all joints blocked (1), no progress
+            return q, it, False, best_pe, best_oe, cost
         it += 1
-        q = qn.copy()
+        q, qn = qn, np.empty_like(qn)
 
 
 def _residual_numpy(
