@@ -16,7 +16,8 @@ Peers, all from the same fixed generic seed (not q = 0, which is singular):
   and stopping at |log6| < 1e-7 (their eps = 1e-4 is far looser than this benchmark's tolerance);
   no joint limits, as in the example;
 * roboticstoolbox-python ``ETS.ik_LM`` (C++; ``robot.ets()`` cached, ``tol = 5e-13`` on
-  0.5 e^T W e, ``slimit = 1`` so that the seed is the fixed one, joint limits on);
+  0.5 e^T W e, ``slimit = 1`` so that the seed is the fixed one, joint limits on; the ratios are
+  to this row), and once more with ``slimit = 100`` (its own random restarts);
 * ikpy ``Chain.inverse_kinematics`` from the URDF (orientation mode "all").
 """
 
@@ -228,6 +229,13 @@ def main(argv: list[str] | None = None) -> int:
             targets,
             rows,
         )
+        run_single(
+            arm,
+            "roboticstoolbox ETS.ik_LM (C++), slimit=100 (random restarts)",
+            lambda T: ets.ik_LM(T, q0=q_seed, ilimit=30, slimit=100, tol=5e-13, joint_limits=True).q,
+            targets,
+            rows,
+        )
     if not args.skip_ikpy:
         try:
             chain = ikpy_chain(arm)
@@ -245,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
 
             run_single(arm, "ikpy inverse_kinematics", ikpy_solve, targets, rows)
 
-    ref = next((r for r in rows if r["name"].startswith("roboticstoolbox")), None)
+    ref = next((r for r in rows if r["name"] == "roboticstoolbox ETS.ik_LM (C++)"), None)
     lines = [
         f"IK of {n} FK-made targets within the limits (pose mode; success = position <= 1e-6 m, "
         "orientation <= 1e-6 rad and within the limits, judged by this script)",
