@@ -46,15 +46,16 @@ TOL_P = 1e-6
 TOL_O = 1e-6
 
 
-def judge(arm: Arm, q: np.ndarray | None, T: np.ndarray) -> tuple[bool, bool]:
-    """(success, within limits) of an answer, measured here."""
+def judge(arm: Arm, q: np.ndarray | None, T: np.ndarray) -> tuple[bool, bool, bool]:
+    """(success, within limits, within tolerance whatever the limits) of an answer, measured here."""
     if q is None or not np.all(np.isfinite(q)):
-        return False, False
+        return False, False, False
     within = bool(np.all((q >= arm.lower - 1e-9) & (q <= arm.upper + 1e-9)))
     Tq = arm.fk(np.asarray(q, dtype=float))
     pe = float(np.linalg.norm(Tq[:3, 3] - T[:3, 3]))
     oe = float(np.linalg.norm(pin.log3(T[:3, :3] @ Tq[:3, :3].T)))
-    return (pe <= TOL_P and oe <= TOL_O and within), within
+    reached = pe <= TOL_P and oe <= TOL_O
+    return (reached and within), within, reached
 
 
 def run_single(
@@ -65,12 +66,13 @@ def run_single(
     rows: list[dict],
 ) -> None:
     solve(targets[0])  # warm-up (imports, compiled kernels)
-    times, ok, within = [], 0, 0
+    times, ok, within, reached = [], 0, 0, 0
     for T in targets:
         t = time.perf_counter()
         q = solve(T)
         times.append(time.perf_counter() - t)
-        s, w = judge(arm, q, T)
+        s, w, r = judge(arm, q, T)
+        reached += r
         ok += s
         within += w
     n = len(targets)
@@ -79,6 +81,7 @@ def run_single(
             "name": name,
             "success": ok / n,
             "within": within / n,
+            "reached": reached / n,
             "median_us": statistics.median(times) * 1e6,
             "p95_us": float(np.percentile(times, 95)) * 1e6,
             "rate": n / sum(times),
@@ -190,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
             "name": f"arm5_pin closed form, batched ({n} per call)",
             "success": sum(j[0] for j in judged) / n,
             "within": sum(j[1] for j in judged) / n,
+            "reached": sum(j[2] for j in judged) / n,
             "median_us": wall / n * 1e6,
             "p95_us": math.nan,
             "rate": n / wall,
@@ -208,6 +212,7 @@ def main(argv: list[str] | None = None) -> int:
             "name": f"arm5_pin closed form, batched ({len(big)} per call)",
             "success": rows[-1]["success"],
             "within": rows[-1]["within"],
+            "reached": rows[-1]["reached"],
             "median_us": wall_big / len(big) * 1e6,
             "p95_us": math.nan,
             "rate": len(big) / wall_big,
@@ -261,9 +266,9 @@ def main(argv: list[str] | None = None) -> int:
         f"Python {platform.python_version()}, Pinocchio {pin.__version__}, numpy {np.__version__}, "
         f"closed form compiled: {ik_analytic.ACCELERATED}",
         "",
-        "| solver | success | within limits | median per solve (us) | p95 (us) | solves/s "
-        "| median vs rtb ik_LM |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+        "| solver | success | within limits | reached (limits ignored) | median per solve (us) | p95 (us) "
+        "| solves/s | median vs rtb ik_LM |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         ratio = (
@@ -274,6 +279,7 @@ def main(argv: list[str] | None = None) -> int:
         p95 = "-" if math.isnan(r["p95_us"]) else f"{r['p95_us']:.1f}"
         lines.append(
             f"| {r['name']} | {100 * r['success']:.1f}% | {100 * r['within']:.1f}% | "
+            f"{100 * r['reached']:.1f}% | "
             f"{r['median_us']:.2f} | {p95} | {r['rate']:,.0f} | {ratio} |"
         )
     text = "\n".join(lines) + "\n"
