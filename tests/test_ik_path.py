@@ -43,6 +43,9 @@ def test_jump_is_reported(arm: Arm) -> None:
     assert len(res.jumps) == 1 and res.jumps[0].index == 1
     assert res.jumps[0].delta > 0.35
     assert not res.ok and "jump at sample 1" in res.summary()
+    # IK options pass through, also to the retry near the previous answer
+    res2 = solve_path(arm, arm.fk(np.stack([qa, qb])), "pose", q0=qa, closed_form=False, tol_position=1e-5)
+    assert len(res2.jumps) == 1
 
 
 def test_speed_violation_is_reported_with_time(arm: Arm) -> None:

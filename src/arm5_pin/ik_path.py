@@ -208,7 +208,8 @@ def solve_path(
             j = int(np.argmax(d))
             if d[j] > jump_threshold:
                 # the nearest-branch seed failed to stay close: try continuing from the previous answer
-                alt = solve_ik(arm, target, mode, q_prev, closed_form=False, max_restarts=0, **ik_kwargs)  # type: ignore[arg-type]
+                local = {**ik_kwargs, "closed_form": False, "max_restarts": 0}
+                alt = solve_ik(arm, target, mode, q_prev, **local)  # type: ignore[arg-type]
                 if alt.success and np.abs(alt.q - q_prev).max() < d[j]:
                     r = alt
                     d = np.abs(r.q - q_prev)
