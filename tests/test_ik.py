@@ -311,3 +311,13 @@ def test_plain_python_step_matches_compiled_and_numpy() -> None:
             blocked_again = (q[1:] <= 1e-12) & (sub < 0)
             if not blocked_again.any():
                 assert np.allclose(out_py[1:], np.clip(q[1:] + sub, 0.0, 1.0), atol=1e-9)
+
+
+def test_position_mode_leaves_the_roll_alone(arm: Arm, bulk) -> None:
+    """Nothing moves that was not asked for: in position mode the roll stays at q0's."""
+    Q, T = bulk
+    q0 = np.radians([80.0, 100.0, 30.0, -20.0, 33.0])
+    for Tk in T[:300]:
+        for cf in (None, False):
+            r = solve_ik(arm, Tk[:3, 3], mode="position", q0=q0, closed_form=cf)
+            assert r.success and r.q[4] == q0[4]

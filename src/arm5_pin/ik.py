@@ -915,11 +915,17 @@ def _seeds(
         if axis_err <= task.tol_o or len(cf) == 0:
             yield np.clip(ref, ctx.lower, ctx.upper)
         return
-    yield np.clip(ref, ctx.lower, ctx.upper)
+    start = np.clip(ref, ctx.lower, ctx.upper)
+    yield start
     n += 1
     rng = np.random.default_rng(seed)
+    # joints that cannot move the task (the roll, in position mode) keep the reference's value
+    rows = slice(0, 3) if task.kind == 0 else slice(0, 6)
+    idle = np.linalg.norm(_jac(ctx.model, ctx.data, start, ctx.fid, _LWA)[rows], axis=0) < 1e-12
     while n <= max_restarts:
-        yield rng.uniform(ctx.lower, ctx.upper)
+        q = rng.uniform(ctx.lower, ctx.upper)
+        q[idle] = start[idle]
+        yield q
         n += 1
 
 
