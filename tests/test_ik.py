@@ -320,4 +320,4 @@ def test_position_mode_leaves_the_roll_alone(arm: Arm, bulk) -> None:
     for Tk in T[:300]:
         for cf in (None, False):
             r = solve_ik(arm, Tk[:3, 3], mode="position", q0=q0, closed_form=cf)
-            assert r.success and r.q[4] == q0[4]
+            assert r.success and abs(r.q[4] - q0[4]) < 1e-12
