@@ -1,31 +1,192 @@
-"""``arm5 demo``: the first thing a new user runs."""
+"""``arm5 demo``: the main job, and the first thing a new user runs.
+
+From the DH table to moving servos in one go: the URDF and its cross-validation, the paper's
+Table 2 and Figure 4 reproduced, a pick and place of the paper's four cases planned (IK,
+trajectories, limit checks), plots, a self-contained HTML animation, and the motion streamed to
+the emulated board (``--port sim``, the default) or to a real arm (``--port /dev/ttyACM0``).
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+import time
 from pathlib import Path
+
+import numpy as np
 
 from ..crosscheck import cross_validate
 from ..model import Arm
 from ..urdf import urdf_from_params
 
+STEPS = 8
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="run the demo: URDF, cross-validation, ...")
+    p = sub.add_parser("demo", help="the main job: paper reproduced, pick and place planned, previewed, streamed")
     p.add_argument("--out", default="out", help="output folder (default: out)")
-    p.add_argument("--port", default="sim", help="serial port of the arm, or 'sim' (default)")
+    p.add_argument("--port", default="sim",
+                   help="serial port of the arm, or 'sim' for the emulated board (default)")
+    p.add_argument("--no-stream", action="store_true", help="plan and preview only; send nothing")
+    p.add_argument("--cases", nargs="+", type=int, default=[1, 2, 3, 4], metavar="K",
+                   help="which of the paper's four cases to pick and place (default: all)")
+    p.add_argument("--rate", type=float, default=50.0, help="streaming rate (Hz, default 50)")
     p.set_defaults(func=cmd_demo)
 
 
+class _Steps:
+    """Numbered progress lines with the time each step took."""
+
+    def __init__(self, total: int) -> None:
+        self.total, self.k, self.t = total, 0, time.perf_counter()
+
+    def start(self, what: str) -> None:
+        self.k += 1
+        self.t = time.perf_counter()
+        print(f"[{self.k}/{self.total}] {what} ...", flush=True)
+
+    def done(self, what: str) -> None:
+        print(f"      {what} ({time.perf_counter() - self.t:.1f} s)", flush=True)
+
+
+def _progress_bar(label: str):
+    """A progress callback ``(done, total)`` that redraws one line (or prints every 10 %)."""
+    tty = sys.stdout.isatty()
+    last = [-1]
+
+    def update(done: int, total: int) -> None:
+        pct = int(100 * done / max(total, 1))
+        if tty:
+            bar = "#" * (pct // 4)
+            print(f"\r      {label} [{bar:<25}] {pct:3d}% ({done}/{total})", end="", flush=True)
+            if done >= total:
+                print()
+        elif pct // 10 != last[0]:
+            last[0] = pct // 10
+            print(f"      {label}: {pct}% ({done}/{total})", flush=True)
+
+    return update
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
+    from .. import paper
+    from ..figure4 import figure4, plot_figure4
+    from ..pick_and_place import plan_pick_and_place
+    from ..trajectory import plot_trajectory
+    from ..workspace import plot_workspace, sample_workspace
+
+    if not args.cases or any(c not in (1, 2, 3, 4) for c in args.cases):
+        raise ValueError(f"cases: expected case numbers among 1, 2, 3, 4, got {args.cases}")
+    if not 1.0 <= args.rate <= 1000.0:
+        raise ValueError(f"--rate: must be 1..1000 Hz, got {args.rate:g}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     arm = Arm.default()
+    steps = _Steps(STEPS if not args.no_stream else STEPS - 1)
+    files: list[Path] = []
+    failures: list[str] = []
+
+    # 1. the model -------------------------------------------------------------------------
+    steps.start("URDF from the DH table, cross-validated against the paper's equations")
     urdf_path = out / "arm5.urdf"
     urdf_path.write_text(urdf_from_params(arm.params), encoding="utf-8")
-    print(f"[1/2] wrote the URDF generated from the DH table: {urdf_path}")
-    report = cross_validate(arm, samples=2000)
-    print(f"[2/2] cross-validation over {report.samples} configurations:")
-    for c in report.comparisons:
-        print(f"      {'ok  ' if c.ok else 'FAIL'} {c.error:8.1e} {c.unit:<15} {c.name}")
-    return 0 if report.ok else 1
+    files.append(urdf_path)
+    report = cross_validate(arm, samples=1000)
+    worst = max(report.comparisons, key=lambda c: c.error / c.tolerance)
+    if not report.ok:
+        failures.append("cross-validation")
+    steps.done(f"{len(report.comparisons)} comparisons over {report.samples} configurations: "
+               f"{'all within 1e-9' if report.ok else 'SOME FAILED'}; largest {worst.error:.1e} {worst.unit} "
+               f"({worst.name})")
+
+    # 2. Table 2 ------------------------------------------------------------------------------
+    steps.start("Table 2: recovering the four cases' joint angles from the printed velocities")
+    t2 = paper.table2(starts=16)
+    print(f"      case | {'printed v (10^3 mm/s)':23} | {'recovered theta1..theta5 (deg)':39} "
+          f"| correct v at 20 deg/s (m/s)")
+    for rec, vel in zip(t2.recoveries, t2.velocities, strict=True):
+        print(f"      {rec.case:4d} | {_fmt(rec.printed[:3], 7, 3)} | {_fmt(np.degrees(rec.best.q), 7, 2)} "
+              f"| {_fmt(vel.linear, 7, 4)}")
+    fitting = [i.interpretation.key for i in t2.interpretations if i.fits]
+    if not all(r.best.fits for r in t2.recoveries):
+        failures.append("Table 2")
+    steps.done(f"every printed digit reproduced: {all(r.best.fits for r in t2.recoveries)}; the numbers fit "
+               f"only '{', '.join(fitting)}' (the rate 20 used as if in rad/s: linear values 57.3x too large)")
+
+    # 3. Figure 4 -----------------------------------------------------------------------------
+    steps.start("Figure 4: cubic and quintic trajectories of the four cases")
+    f4 = figure4()
+    files += plot_figure4(f4, out / "figure4")
+    jumps = np.degrees(np.max([np.abs(c.cubic_metrics.start_acceleration_jump).max() for c in f4]))
+    qjumps = np.degrees(np.max([np.abs(c.quintic_metrics.max_acceleration_jump).max() for c in f4]))
+    steps.done(f"cubic acceleration jumps up to {jumps:.2f} deg/s^2 (= 6 dq/tf^2); quintic: {qjumps:.1e}")
+
+    # 4. pick and place -----------------------------------------------------------------------
+    steps.start(f"pick and place of cases {', '.join(map(str, args.cases))}: IK along the paths, S-curves")
+    plan = plan_pick_and_place(arm, cases=args.cases, progress=lambda m: print(f"      {m}", flush=True))
+    csv_path = plan.trajectory.to_csv(out / "pick_and_place.csv", args.rate)
+    plot_path = out / "pick_and_place.png"
+    plot_trajectory(plan.trajectory, plot_path, deg=True, title="Pick and place of the paper's four cases")
+    files += [Path(csv_path), plot_path]
+    m = plan.metrics
+    print(f"      {len(plan.segments)} segments, {plan.duration:.2f} s; peak joint speed "
+          f"{m.peak_velocity.max():.2f} rad/s (limit {arm.velocity_limit.min():.1f}), peak acceleration "
+          f"{m.peak_acceleration.max():.1f} rad/s^2 (limit {arm.acceleration_limit.min():.1f})")
+    if not plan.ok:
+        failures.append("pick and place limits")
+    steps.done(f"within the joint range: {plan.within_limits}; within speed and acceleration limits: "
+               f"{plan.within_speeds}")
+
+    # 5. workspace ------------------------------------------------------------------------------
+    steps.start("workspace within the joint limits, coloured by manipulability")
+    ws = sample_workspace(arm, samples=100_000, seed=0)
+    files += plot_workspace(ws, out)
+    steps.done(f"reach {ws.reach:.3f} m, z from {ws.points[:, 2].min():.3f} to {ws.points[:, 2].max():.3f} m")
+
+    # 6. preview --------------------------------------------------------------------------------
+    steps.start("preview: self-contained HTML animation and a screenshot (meshcat, headless chromium)")
+    from ..viz import ArmViewer
+
+    with ArmViewer(arm) as viewer:
+        for T in plan.picks:
+            viewer.set_target(T[:3, 3], approach=T[:3, 2])
+        viewer.animate(plan.trajectory, fps=30)
+        html = viewer.save_html(out / "pick_and_place.html")
+        viewer.show(np.asarray(plan.trajectory.sample(np.array([plan.segments[1].start + 0.8])).q[0]))
+        png = viewer.save_png(out / "arm.png")
+    files += [html, png]
+    steps.done(f"open {html} in any browser (no server needed)")
+
+    # 7. stream ---------------------------------------------------------------------------------
+    if not args.no_stream:
+        steps.start(f"streaming the motion to {'the emulated board' if args.port == 'sim' else args.port} "
+                    f"at {args.rate:g} Hz")
+        from ..bridge import ServoBridge
+
+        with ServoBridge(args.port, arm.params) as bridge:
+            bridge.enable()
+            bridge.move_to(plan.trajectory.q_start, duration=0.0)
+            result = bridge.stream(plan.trajectory, rate_hz=args.rate, progress=_progress_bar("setpoints"))
+            status = bridge.status()
+            bridge.disable()
+        lost = status.stream_gaps
+        expected = result.setpoints
+        if status.stream_setpoints != expected or lost:
+            failures.append("stream")
+        steps.done(f"{result.setpoints} setpoints acknowledged at {result.rate_hz:.1f} Hz, board counted "
+                   f"{status.stream_setpoints} applied, {lost} missing, {status.duplicates} duplicates; "
+                   f"final pulses {', '.join(f'{p:.0f}' for p in status.pulse_us)} us")
+
+    # 8. summary --------------------------------------------------------------------------------
+    steps.start("summary")
+    for f in files:
+        print(f"      {f}")
+    if failures:
+        print(f"      FAILED: {', '.join(failures)}")
+        return 1
+    steps.done("everything checked; files above")
+    return 0
+
+
+def _fmt(v: np.ndarray, width: int, precision: int) -> str:
+    return " ".join(f"{x + 0.0:{width}.{precision}f}" for x in v)
