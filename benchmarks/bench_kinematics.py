@@ -2,7 +2,8 @@
 
 Run: ``make bench`` or ``python benchmarks/bench_kinematics.py [--batch N] [--out FILE]``.
 
-Single configurations: median time per call over repeated loops. Batches: median wall time
+Single configurations: median time per call over repeated loops (arm5_pin and raw Pinocchio
+timed in alternation). Batches: median wall time
 for N configurations (default 1,000,000), reported as configurations per second. Everything is
 measured in the same run, so the ratios are meaningful on a noisy machine; the absolute numbers
 are not. Prints a markdown table and writes it to ``--out``.
@@ -35,6 +36,18 @@ def per_call_us(fn: Callable[[], object], number: int, repeat: int = 7) -> float
     """Median over ``repeat`` loops of the time per call (us)."""
     fn()
     return statistics.median(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
+
+
+def paired_per_call_us(fns: dict[str, Callable[[], object]], number: int, repeat: int = 9) -> dict[str, float]:
+    """Like :func:`per_call_us` for several functions timed in alternation, so that a busy
+    moment of the machine affects all of them alike (their ratios are what matters)."""
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    for f in fns.values():
+        f()
+    for _ in range(repeat):
+        for k, f in fns.items():
+            times[k].append(timeit.timeit(f, number=number) / number * 1e6)
+    return {k: statistics.median(v) for k, v in times.items()}
 
 
 def wall_s(fn: Callable[[], object], repeat: int = 3) -> float:
@@ -92,16 +105,19 @@ def main(argv: list[str] | None = None) -> int:
 
     print("measuring single configurations ...", file=sys.stderr)
     single: list[tuple[str, str, float | None]] = []
-    raw_fk_us = per_call_us(raw_fk, 20000)
+    fk = paired_per_call_us({"raw": raw_fk, "arm": lambda: arm.fk(q)}, 20000)
+    raw_fk_us = fk["raw"]
     single.append(("FK", "raw Pinocchio (forwardKinematics + updateFramePlacement)", raw_fk_us))
-    single.append(("FK", "arm5_pin Arm.fk", per_call_us(lambda: arm.fk(q), 20000)))
+    single.append(("FK", "arm5_pin Arm.fk", fk["arm"]))
     single.append(("FK", "roboticstoolbox ETS.eval", per_call_us(lambda: ets.eval(q), 5000) if ets else None))
     full = np.concatenate([[0.0], q, [0.0]])
     single.append(("FK", "ikpy Chain.forward_kinematics",
                    per_call_us(lambda: chain.forward_kinematics(full), 500) if chain else None))
-    raw_j_us = per_call_us(lambda: pin.computeFrameJacobian(model, data, q, fid, LWA), 20000)
+    jac = paired_per_call_us({"raw": lambda: pin.computeFrameJacobian(model, data, q, fid, LWA),
+                              "arm": lambda: arm.jacobian(q)}, 20000)
+    raw_j_us = jac["raw"]
     single.append(("Jacobian", "raw Pinocchio computeFrameJacobian (LOCAL_WORLD_ALIGNED)", raw_j_us))
-    single.append(("Jacobian", "arm5_pin Arm.jacobian", per_call_us(lambda: arm.jacobian(q), 20000)))
+    single.append(("Jacobian", "arm5_pin Arm.jacobian", jac["arm"]))
     single.append(("Jacobian", "roboticstoolbox ETS.jacob0", per_call_us(lambda: ets.jacob0(q), 5000) if ets else None))
 
     print(f"measuring batches of {args.batch} configurations ...", file=sys.stderr)
