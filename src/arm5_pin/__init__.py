@@ -5,7 +5,7 @@ feeds Pinocchio (:class:`arm5_pin.Arm`); the paper's hand-derived equations
 (:mod:`arm5_pin.dh`) cross-check it. Units are SI throughout (m, rad, s).
 """
 
-from .exceptions import Arm5Error, ConfigurationError, FrameNotFoundError, ParamsError
+from .exceptions import Arm5Error, ConfigurationError, FrameNotFoundError, InputError, ParamsError
 from .model import Arm, Twist
 from .params import ArmParams
 
@@ -15,6 +15,7 @@ __all__ = [
     "ArmParams",
     "ConfigurationError",
     "FrameNotFoundError",
+    "InputError",
     "ParamsError",
     "Twist",
 ]

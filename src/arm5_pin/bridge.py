@@ -35,7 +35,7 @@ import serial
 from numpy.typing import ArrayLike
 
 from .emulator import EmulatedBoard
-from .exceptions import Arm5Error
+from .exceptions import Arm5Error, InputError
 from .params import ArmParams
 from .protocol import (
     NAK,
@@ -110,16 +110,12 @@ class NakError(BridgeError):
         super().__init__(f"the board refused {name}: {code.name}{extra}")
 
 
-class StreamError(BridgeError, ValueError):
+class StreamError(BridgeError, InputError):
     """A trajectory to stream is malformed or faster than a joint's speed limit.
 
     Attributes:
         field: What is wrong (``trajectory``, ``times``, or a joint name).
     """
-
-    def __init__(self, field: str, message: str) -> None:
-        self.field = field
-        super().__init__(f"{field}: {message}")
 
 
 #: Relative margin on the joint speed limit when checking a streamed trajectory.

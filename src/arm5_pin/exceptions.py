@@ -27,16 +27,23 @@ class ParamsError(Arm5Error, ValueError):
         super().__init__(f"{where}{field}: {message}")
 
 
-class ConfigurationError(Arm5Error, ValueError):
-    """A joint configuration (or joint velocity) has the wrong shape or non-finite entries.
+class InputError(Arm5Error, ValueError):
+    """A bad argument: the message starts with the argument's name.
+
+    The modules' input errors (bad joint values, trajectories, IK targets, viewer input,
+    protocol frames, ...) derive from it.
 
     Attributes:
-        field: Name of the argument, e.g. ``q`` or ``qd``.
+        field: Name of the offending argument, e.g. ``q``, ``duration`` or ``approach``.
     """
 
     def __init__(self, field: str, message: str) -> None:
         self.field = field
         super().__init__(f"{field}: {message}")
+
+
+class ConfigurationError(InputError):
+    """A joint configuration (or joint velocity) has the wrong shape or non-finite entries."""
 
 
 class FrameNotFoundError(Arm5Error, KeyError):

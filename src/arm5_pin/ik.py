@@ -58,7 +58,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import Arm5Error, ParamsError
+from .exceptions import InputError, ParamsError
 from .ik_analytic import AnalyticIK, roll_of, tool_x_from_roll
 from .model import Arm
 
@@ -87,16 +87,12 @@ _DAMP_MIN = 1e-9
 _ELEVATION_STEPS = (0.0,) + tuple(s * 0.15 * k for k in range(1, 22) for s in (1.0, -1.0))
 
 
-class IKInputError(Arm5Error, ValueError):
+class IKInputError(InputError):
     """A bad argument to the IK (non-finite target, non-unit approach, unknown mode, ...).
 
     Attributes:
         field: Name of the argument, e.g. ``target`` or ``approach``.
     """
-
-    def __init__(self, field: str, message: str) -> None:
-        self.field = field
-        super().__init__(f"{field}: {message}")
 
 
 class IKStatus(StrEnum):

@@ -25,7 +25,7 @@ import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from .exceptions import Arm5Error
+from .exceptions import InputError
 
 #: The protocol version this module speaks (HELLO reports the firmware's).
 PROTOCOL_VERSION = 1
@@ -89,16 +89,12 @@ class Flag(enum.IntFlag):
     WATCHDOG = 1 << 4
 
 
-class ProtocolError(Arm5Error, ValueError):
+class ProtocolError(InputError):
     """Bytes that are not a valid frame (bad COBS, length or CRC), or a malformed reply.
 
     Attributes:
         field: What is wrong: ``cobs``, ``length``, ``crc``, ``data``, ``seq`` ...
     """
-
-    def __init__(self, field: str, message: str) -> None:
-        self.field = field
-        super().__init__(f"{field}: {message}")
 
 
 # ------------------------------------------------------------------------------------------

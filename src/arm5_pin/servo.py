@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .exceptions import Arm5Error
+from .exceptions import InputError
 from .firmware_config import TICKS_PER_US, joint_configs
 from .params import ArmParams
 
@@ -31,7 +31,7 @@ from .params import ArmParams
 ANGLE_TOLERANCE = 1e-9
 
 
-class ServoRangeError(Arm5Error, ValueError):
+class ServoRangeError(InputError):
     """A joint angle or pulse width outside the joint's range, or not a finite number.
 
     Attributes:
@@ -41,10 +41,9 @@ class ServoRangeError(Arm5Error, ValueError):
     """
 
     def __init__(self, field: str, joint: str, value: float, message: str) -> None:
-        self.field = field
         self.joint = joint
         self.value = value
-        super().__init__(f"{field}: {joint}: {message}")
+        super().__init__(field, f"{joint}: {message}")
 
 
 class ServoMap:

@@ -10,19 +10,15 @@ import math
 
 import numpy as np
 
-from ..exceptions import Arm5Error
+from ..exceptions import InputError
 
 
-class TrajectoryError(Arm5Error, ValueError):
+class TrajectoryError(InputError):
     """A trajectory cannot be planned from the given input.
 
     Attributes:
         field: Name of the offending argument, e.g. ``duration`` or ``velocity_limit``.
     """
-
-    def __init__(self, field: str, message: str) -> None:
-        self.field = field
-        super().__init__(f"{field}: {message}")
 
 
 def check_duration(value: object, field: str = "duration") -> float:

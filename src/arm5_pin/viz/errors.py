@@ -7,19 +7,15 @@ package can still catch them.
 
 from __future__ import annotations
 
-from ..exceptions import Arm5Error
+from ..exceptions import Arm5Error, InputError
 
 
 class VizError(Arm5Error):
     """Base class of the viewer's errors."""
 
 
-class ViewerInputError(VizError, ValueError):
+class ViewerInputError(VizError, InputError):
     """A value given to the viewer is invalid (names the field and the value)."""
-
-    def __init__(self, field: str, message: str) -> None:
-        self.field = field
-        super().__init__(f"{field}: {message}")
 
 
 class ServerError(VizError, OSError):
