@@ -18,8 +18,7 @@ from hypothesis import strategies as st
 
 from arm5_pin import ConfigurationError
 from arm5_pin.cli import main as cli_main
-from arm5_pin.cli.view import read_trajectory_csv
-from arm5_pin.trajectory import plan_move
+from arm5_pin.trajectory import plan_move, read_csv
 from arm5_pin.viz import (
     ArmViewer,
     ExportError,
@@ -246,7 +245,7 @@ def test_cli_animate_reads_a_csv(tmp_path, arm):
     lines = ["t," + ",".join(arm.joint_names)] + [",".join(f"{v!r}" for v in [ti, *qi]) for ti, qi in
                                                   zip(t.tolist(), q.tolist(), strict=True)]
     csv_path.write_text("\n".join(lines) + "\n")
-    times, qs = read_trajectory_csv(csv_path, arm)
+    times, qs = read_csv(csv_path, arm.joint_names)
     np.testing.assert_allclose(times, t)
     np.testing.assert_allclose(qs, q)
     assert cli_main(["animate", str(csv_path), "--out", str(tmp_path / "a.html")]) == 0

@@ -15,6 +15,7 @@ from ..emulator import EmulatedBoard
 from ..firmware_config import firmware_config_header
 from ..protocol import Flag
 from ..servo import ServoMap
+from ..trajectory import read_csv
 from ._common import add_joint_arguments, add_params_argument, load_params, print_json, to_jsonable
 
 
@@ -92,40 +93,12 @@ def cmd_send(args: argparse.Namespace) -> int:
     return 0
 
 
-def read_trajectory_csv(path: str | Path, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
-    """Times (s) and joint angles (rad) from a CSV with header ``t,joint1,...,jointN``."""
-    path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read: {exc.strerror}") from exc
-    header = [h.strip() for h in lines[0].split(",")] if lines else []
-    want = ["t"] + [f"joint{i + 1}" for i in range(n_joints)]
-    if header != want:
-        raise ValueError(f"{path}: header must be {','.join(want)}, got {','.join(header) or 'nothing'}")
-    rows = []
-    for k, line in enumerate(lines[1:], start=2):
-        if not line.strip():
-            continue
-        try:
-            rows.append([float(x) for x in line.split(",")])
-        except ValueError as exc:
-            raise ValueError(f"{path}:{k}: not a number: {exc}") from exc
-        if len(rows[-1]) != n_joints + 1:
-            raise ValueError(f"{path}:{k}: expected {n_joints + 1} values, got {len(rows[-1])}")
-    if len(rows) < 2:
-        raise ValueError(f"{path}: needs at least two samples")
-    data = np.array(rows)
-    t = data[:, 0]
-    if not np.all(np.diff(t) > 0):
-        raise ValueError(f"{path}: column t must increase")
-    return t, data[:, 1:]
-
-
 def cmd_stream(args: argparse.Namespace) -> int:
     params = load_params(args)
     servo = ServoMap(params)
-    t, q = read_trajectory_csv(args.file, servo.n_joints)
+    t, q = read_csv(args.file, params.joint_names)
+    if len(t) < 2:
+        raise ValueError(f"{args.file}: needs at least two samples")
     servo.check_angles(q)  # every sample checked before anything is sent
     rate = args.rate or 1.0 / float(np.median(np.diff(t)))
     n = len(t)

@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from ..model import Arm
-from ..trajectory import PROFILES, plan_move
-from ..viz import ArmViewer, ViewerInputError
+from ..trajectory import PROFILES, plan_move, read_csv
 from ._common import add_joint_arguments, add_params_argument, joint_values, load_arm
 
 
@@ -67,6 +64,8 @@ def cmd_view(args: argparse.Namespace) -> int:
     q = joint_values(args.q, arm, args.deg) if args.q else arm.neutral()
     if args.exit_after is not None and args.exit_after < 0:
         raise ValueError(f"--exit-after: must be >= 0 s, got {args.exit_after}")
+    from ..viz import ArmViewer  # imported here: meshcat and its dependencies load slowly
+
     with ArmViewer(arm, q=q, port=args.port, frames=args.frames) as viewer:
         if args.png:
             print(f"wrote {viewer.save_png(args.png)}", file=sys.stderr)
@@ -81,39 +80,6 @@ def _announce(exit_after: float | None) -> None:
     print(f"meshcat viewer running on 127.0.0.1; {until}", file=sys.stderr, flush=True)
 
 
-def read_trajectory_csv(path: str | Path, arm: Arm) -> tuple[np.ndarray, np.ndarray]:
-    """``(times [s] (N,), q [rad] (N, nq))`` from a CSV with header ``t,<joint1>..<jointn>``.
-
-    Extra columns (e.g. velocities) are ignored; joint columns are found by name.
-    """
-    path = Path(path)
-    try:
-        with path.open(newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
-    except OSError as exc:
-        raise ViewerInputError("csv", f"cannot read {str(path)!r}: {exc.strerror or exc}") from exc
-    if len(rows) < 2:
-        raise ViewerInputError("csv", f"{path}: expected a header and at least one row")
-    header = [h.strip() for h in rows[0]]
-    wanted = ["t", *arm.joint_names]
-    missing = [w for w in wanted if w not in header]
-    if missing:
-        raise ViewerInputError("csv", f"{path}: missing columns {', '.join(missing)} "
-                               f"(header: {','.join(header)})")
-    cols = [header.index(w) for w in wanted]
-    data = []
-    for lineno, row in enumerate(rows[1:], start=2):
-        if not row:
-            continue
-        try:
-            data.append([float(row[c]) for c in cols])
-        except (ValueError, IndexError):
-            raise ViewerInputError("csv", f"{path}:{lineno}: expected numbers in columns "
-                                   f"{','.join(wanted)}") from None
-    arr = np.array(data, dtype=float)
-    return arr[:, 0], arr[:, 1:]
-
-
 def cmd_animate(args: argparse.Namespace) -> int:
     arm = load_arm(args)
     if args.csv and (args.q_from or args.q_to):
@@ -121,7 +87,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     if args.csv:
         if args.duration is not None:
             raise ValueError("--duration: only for --from/--to (the CSV has its own times)")
-        trajectory = read_trajectory_csv(args.csv, arm)
+        trajectory = read_csv(args.csv, arm.joint_names)
         source = args.csv
     elif args.q_from is not None and args.q_to is not None:
         q_from = joint_values(args.q_from, arm, args.deg, field="--from")
@@ -141,6 +107,8 @@ def cmd_animate(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise ValueError(f"--out: cannot create the folder {str(out.parent)!r}: "
                              f"{exc.strerror or exc}") from exc
+    from ..viz import ArmViewer
+
     with ArmViewer(arm, port=args.port, frames=args.frames) as viewer:
         duration = viewer.animate(trajectory, fps=args.fps)
         print(f"animation of {source}: {duration:.3f} s at {args.fps:g} Hz", file=sys.stderr)

@@ -43,7 +43,7 @@ from .profiles import (
     scurve_shape,
     trapezoid_shape,
 )
-from .sampling import AccelerationJump, Metrics, compute_metrics, resample_times, to_json, write_csv
+from .sampling import AccelerationJump, Metrics, compute_metrics, read_csv, resample_times, to_json, write_csv
 from .sequence import TrajectorySequence, concatenate
 from .spline import CubicSpline, QuinticSpline, SampledTrajectory, from_samples, plan_via
 from .sync import JointLimits, MovePlanner, joint_limits, minimum_duration, plan_move
@@ -79,6 +79,7 @@ __all__ = [
     "plan_move",
     "plan_via",
     "plot_trajectory",
+    "read_csv",
     "resample_times",
     "scurve_shape",
     "to_json",

@@ -87,6 +87,45 @@ def write_csv(
     return path
 
 
+def read_csv(path: str | Path, joint_names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """``(times [s] (N,), q [rad] (N, n))`` from a CSV as :func:`write_csv` writes it.
+
+    The header must hold ``t`` and every name of ``joint_names``; the columns are found by
+    name, so extra columns (``<name>_qd``, ...) are ignored. The times must increase.
+
+    Raises:
+        TrajectoryError: The file cannot be read, a column is missing, a value is not a finite
+            number (the line is named), or the times do not increase.
+    """
+    path = Path(path)
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            rows = [row for row in csv.reader(f) if row]
+    except OSError as exc:
+        raise TrajectoryError("csv", f"cannot read {str(path)!r}: {exc.strerror or exc}") from exc
+    if len(rows) < 2:
+        raise TrajectoryError("csv", f"{path}: expected a header and at least one row")
+    header = [h.strip() for h in rows[0]]
+    wanted = ["t", *joint_names]
+    missing = [w for w in wanted if w not in header]
+    if missing:
+        raise TrajectoryError("csv", f"{path}: missing columns {', '.join(missing)} (header: {','.join(header)})")
+    cols = [header.index(w) for w in wanted]
+    data = np.empty((len(rows) - 1, len(cols)))
+    for k, row in enumerate(rows[1:]):
+        try:
+            data[k] = [float(row[c]) for c in cols]
+        except (ValueError, IndexError):
+            raise TrajectoryError("csv", f"{path}:{k + 2}: expected numbers in columns {','.join(wanted)}") from None
+    if not np.isfinite(data).all():
+        k = int(np.argwhere(~np.isfinite(data))[0, 0])
+        raise TrajectoryError("csv", f"{path}:{k + 2}: values must be finite")
+    if np.any(np.diff(data[:, 0]) <= 0):
+        k = int(np.flatnonzero(np.diff(data[:, 0]) <= 0)[0])
+        raise TrajectoryError("csv", f"{path}:{k + 3}: column t must increase")
+    return data[:, 0], data[:, 1:]
+
+
 def to_json(
     traj: Any, path: str | Path | None = None, rate_hz: float = 50.0, joint_names: Sequence[str] | None = None
 ) -> dict[str, Any]:
