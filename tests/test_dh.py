@@ -89,7 +89,8 @@ def test_wrong_shape_is_refused() -> None:
 
 
 @pytest.mark.parametrize("module", ["arm5_pin.params", "arm5_pin.dh", "arm5_pin.urdf", "arm5_pin.model",
-                                    "arm5_pin.crosscheck", "arm5_pin.batch", "arm5_pin.figure4"])
+                                    "arm5_pin.crosscheck", "arm5_pin.batch", "arm5_pin.figure4", "arm5_pin.cartesian",
+                                    "arm5_pin.pick_and_place"])
 def test_docstring_examples(module: str) -> None:
     import importlib
 

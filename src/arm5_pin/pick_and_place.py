@@ -12,7 +12,7 @@ above the station -> down onto the station (straight line) -> dwell -> up; final
 
 Every joint-space move is planned by :func:`arm5_pin.trajectory.plan_move` within the arm's
 speed and acceleration limits; every straight line is solved by
-:func:`arm5_pin.ik_path.cartesian_path` (no branch jumps) under a quintic time scaling, so the
+:func:`arm5_pin.cartesian.plan_cartesian` (no branch jumps) under a quintic time scaling, so the
 motion starts and stops at rest with continuous acceleration. The plan reports whether the whole
 motion stays within the joint limits and speeds, checked on its samples.
 
@@ -31,12 +31,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .cartesian import plan_cartesian
 from .exceptions import Arm5Error
 from .ik import solve_ik
-from .ik_path import cartesian_path
 from .model import Arm
 from .paper import recovered_cases
-from .trajectory import Metrics, TimeScaling, compute_metrics, from_samples, plan_move
+from .trajectory import Metrics, compute_metrics, plan_move
 from .trajectory.piecewise import hold
 from .trajectory.sequence import concatenate
 
@@ -49,8 +49,9 @@ STATION = (-0.10, 0.08, 0.03)
 STATION_APPROACH = (0.0, 0.0, -1.0)
 #: Distance (m) the tool backs off along its axis above an object or the station.
 CLEARANCE = 0.05
-#: Straight-line moves: duration (s) and samples per second of the IK along them.
-LINE_DURATION = 0.8
+#: Straight-line moves: tool speed and acceleration limits (m/s, m/s^2) and IK samples per second.
+LINE_SPEED = 0.1
+LINE_ACCELERATION = 0.5
 LINE_RATE_HZ = 100.0
 #: Standing still at the object and at the station (s).
 DWELL = 0.3
@@ -142,16 +143,13 @@ def _solve(arm: Arm, T: np.ndarray, q_ref: np.ndarray, what: str) -> np.ndarray:
     return r.q
 
 
-def _line(arm: Arm, T0: np.ndarray, T1: np.ndarray, q0: np.ndarray, duration: float, what: str):
-    """IK along the straight line T0 -> T1 under a quintic time scaling: a C2 trajectory at rest at both ends."""
-    scaling = TimeScaling.quintic(duration)
-    t = np.linspace(0.0, duration, max(3, int(np.ceil(duration * LINE_RATE_HZ)) + 1))
-    ss = scaling.sample(t)
-    path = cartesian_path(arm, T0, T1, ss.s, kind="line", mode="pose", q0=q0, times=t)
-    if not path.ok:
-        raise PickAndPlaceError(f"{what}: {path.summary()}")
-    dq_ds = np.gradient(path.q, ss.s, axis=0, edge_order=2)
-    return from_samples(t, path.q, dq_ds * ss.sd[:, None])
+def _line(arm: Arm, T0: np.ndarray, T1: np.ndarray, q0: np.ndarray, what: str):
+    """The straight line T0 -> T1 under a quintic time scaling: a joint trajectory at rest at both ends."""
+    motion = plan_cartesian(arm, T0, T1, profile="quintic", max_speed=LINE_SPEED,
+                            max_acceleration=LINE_ACCELERATION, q0=q0, rate_hz=LINE_RATE_HZ)
+    if not motion.ok:
+        raise PickAndPlaceError(f"{what}: {motion.path.summary()}")
+    return motion.trajectory
 
 
 def plan_pick_and_place(
@@ -223,18 +221,18 @@ def plan_pick_and_place(
         T_above = _backed_off(T_pick, clearance)
         q_above = _solve(arm, T_above, q_cases[case - 1], f"case {case}: above the object")
         joint_move(q, q_above, f"case {case}: to the object")
-        line_in = _line(arm, T_above, T_pick, q_above, LINE_DURATION, f"case {case}: in to the object")
+        line_in = _line(arm, T_above, T_pick, q_above, f"case {case}: in to the object")
         add("line", f"case {case}: in to the object", line_in)
         q_pick = line_in.q_end
         add("dwell", f"case {case}: take the object", hold(q_pick, DWELL))
-        line_out = _line(arm, T_pick, T_above, q_pick, LINE_DURATION, f"case {case}: back out")
+        line_out = _line(arm, T_pick, T_above, q_pick, f"case {case}: back out")
         add("line", f"case {case}: back out", line_out)
         joint_move(line_out.q_end, q_station_above, f"case {case}: to the station")
-        line_down = _line(arm, T_station_above, T_station, q_station_above, LINE_DURATION,
+        line_down = _line(arm, T_station_above, T_station, q_station_above,
                           f"case {case}: down to the station")
         add("line", f"case {case}: down to the station", line_down)
         add("dwell", f"case {case}: release the object", hold(line_down.q_end, DWELL))
-        line_up = _line(arm, T_station, T_station_above, line_down.q_end, LINE_DURATION,
+        line_up = _line(arm, T_station, T_station_above, line_down.q_end,
                         f"case {case}: up from the station")
         add("line", f"case {case}: up from the station", line_up)
         q = line_up.q_end
