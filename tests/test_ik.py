@@ -246,7 +246,7 @@ def test_compiled_and_numpy_loops_agree(arm: Arm, bulk) -> None:
     """The compiled per-iteration kernel and the numpy/Pinocchio loop take the same steps."""
     from arm5_pin import ik as ikmod
 
-    assert ikmod._task_step is not None, "numba (the 'fast' extra, part of 'dev') is not installed"
+    assert ikmod._lm_iteration is not None, "numba (the 'fast' extra, part of 'dev') is not installed"
     ctx = ikmod._context(arm)
     Q, T = bulk
     for k in range(0, 200, 5):

@@ -276,6 +276,18 @@ def _parse_axis(approach: object) -> np.ndarray:
     return a
 
 
+def _reference(arm: Arm, q0: object) -> np.ndarray:
+    """``q0`` checked as by :meth:`Arm.check_q` (field ``q0``), with a quick pass for a finite float array."""
+    if type(q0) is np.ndarray and q0.dtype == np.float64 and q0.shape == (arm.nq,) and math.isfinite(q0.dot(q0)):
+        return q0
+    return arm.check_q(q0, field="q0")
+
+
+def _clip(ctx: _Context, q: np.ndarray) -> np.ndarray:
+    """A copy of ``q`` (rad) clipped into the joint limits."""
+    return np.minimum(np.maximum(q, ctx.lower), ctx.upper)
+
+
 def _positive(value: float, name: str) -> float:
     v = float(value)
     if not (v > 0.0 and math.isfinite(v)):
@@ -321,7 +333,7 @@ def _run(
     ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
 ) -> tuple[np.ndarray, int, bool, float, float, float]:
     """One DLS run from ``q`` (within limits). Returns (q, iterations, converged, pe, oe, cost)."""
-    if _task_step is not None:
+    if _lm_iteration is not None:
         return _run_compiled(ctx, q, task, max_iterations)
     return _run_numpy(ctx, q, task, max_iterations)
 
@@ -329,47 +341,139 @@ def _run(
 def _run_compiled(
     ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
 ) -> tuple[np.ndarray, int, bool, float, float, float]:
-    """:func:`_run_numpy` with the per-iteration arithmetic in one compiled kernel."""
+    """:func:`_run_numpy` with everything but Pinocchio's kinematics in one compiled kernel.
+
+    Each pass is one Pinocchio evaluation (Jacobian and tool pose at ``q``) and one call of
+    :func:`_lm_iteration_py`, which judges the evaluation and writes the next iterate into ``q``.
+    """
     model, data, fid = ctx.model, ctx.data, ctx.fid
-    lo, hi = ctx.lower, ctx.upper
-    pt = task.p
-    Rt = task.R if task.R is not None else _I3
-    zt = task.z if task.z is not None else _Z3
-    par = np.array([task.w, _DAMP_GAIN, _DAMP_MIN, task.tol_p, task.tol_o])
-    err = np.empty(3)
-    qn = np.empty(q.shape[0])
-    step, kind = _task_step, task.kind
-    best_q, best_cost, best_pe, best_oe = q, math.inf, math.inf, math.inf
-    mu = 1.0
-    stall = 0
-    it = 0
+    spec = _task_spec(ctx, task, max_iterations)
+    st = _run_state(q.shape[0])
+    kernel = _lm_iteration
     while True:
         J6 = _jac(model, data, q, fid, _LWA)  # also runs the forward kinematics
-        M = _update(model, data, fid).homogeneous
-        flag = step(kind, J6, M, pt, Rt, zt, par, it >= max_iterations, q, lo, hi, qn, err)
-        cost = err[2]
-        if flag == 2:
-            return q, it, True, err[0], err[1], cost
-        if cost >= best_cost:  # the last step made things worse: back to the best, damp harder
-            stall += 1
-            if stall >= _STALL or it >= max_iterations:
-                return best_q, it, False, best_pe, best_oe, best_cost
-            mu *= 10.0
-            par[1] = _DAMP_GAIN * mu
-            par[2] = _DAMP_MIN * mu
-            q = best_q
-            it += 1
-            continue
-        stall = stall + 1 if cost > best_cost * (1.0 - 1e-6) else 0
-        best_q, best_cost, best_pe, best_oe = q, cost, err[0], err[1]
-        if mu > 1.0:
-            mu = max(1.0, 0.1 * mu)
-            par[1] = _DAMP_GAIN * mu
-            par[2] = _DAMP_MIN * mu
-        if flag != 0 or stall >= _STALL:  # budget used up (3), all joints blocked (1), no progress
-            return q, it, False, best_pe, best_oe, cost
-        it += 1
-        q, qn = qn, np.empty_like(qn)
+        flag = kernel(J6, _update(model, data, fid).homogeneous, spec, q, st)
+        if flag:
+            break
+    n = q.shape[0]
+    if flag == 2:  # q itself converged
+        return q, int(st[_S_IT]), True, st[_S_PE], st[_S_OE], st[_S_COST]
+    best_q = st[_S_BEST : _S_BEST + n].copy()
+    return best_q, int(st[_S_IT]), False, st[_S_BEST_PE], st[_S_BEST_OE], st[_S_BEST_COST]
+
+
+#: Layout of the per-run task vector of :func:`_lm_iteration_py` (constants of one run).
+_T_KIND, _T_W, _T_TOLP, _T_TOLO, _T_MAXIT, _T_PT, _T_RT, _T_ZT, _T_LIM = 0, 1, 2, 3, 4, 5, 8, 17, 20
+#: Layout of its state vector: scalars, then the best iterate q (n), its residual e (6) and J (6 x n).
+_S_IT, _S_MU, _S_STALL, _S_PE, _S_OE, _S_COST = 0, 1, 2, 3, 4, 5
+_S_BEST_COST, _S_BEST_PE, _S_BEST_OE, _S_BEST = 6, 7, 8, 9
+
+
+def _task_spec(ctx: _Context, task: _Task, max_iterations: int) -> np.ndarray:
+    """The task as one float vector: kind, weight (m/rad), tolerances (m, rad), budget, p*, R*, z*, limits."""
+    head = np.array((task.kind, task.w, task.tol_p, task.tol_o, max_iterations), dtype=float)
+    R = task.R if task.R is not None else _I3
+    z = task.z if task.z is not None else _Z3
+    return np.concatenate((head, task.p, R.ravel(), z, ctx.lower, ctx.upper))
+
+
+def _run_state(n: int) -> np.ndarray:
+    """A fresh state vector for :func:`_lm_iteration_py`: no best iterate yet (cost inf), mu = 1."""
+    st = np.zeros(_S_BEST + 7 * n + 6)
+    st[_S_MU] = 1.0
+    st[_S_BEST_COST] = st[_S_BEST_PE] = st[_S_BEST_OE] = math.inf
+    return st
+
+
+def _lm_iteration_py(J6: np.ndarray, M: np.ndarray, spec: np.ndarray, q: np.ndarray, st: np.ndarray) -> int:
+    """Judge the evaluation at ``q`` and write the next Levenberg-Marquardt iterate into ``q``.
+
+    ``M`` is the 4x4 tool pose at q, ``J6`` its ``LOCAL_WORLD_ALIGNED`` Jacobian; ``spec`` is
+    :func:`_task_spec`, ``st`` :func:`_run_state` (updated: errors at q, best iterate, damping
+    multiplier mu, stall count, iterations). A cost below the best one is accepted (mu lowered,
+    the step taken from q); otherwise the step is retried from the best iterate with ten times
+    the damping, without a new evaluation there. Returns 0 to go on (evaluate the new q), 2 when
+    q is within tolerance, 3 when the run ends without convergence (the answer is the best
+    iterate). Same steps, residuals and Jacobians as :func:`_run_numpy`.
+    """
+    n = q.shape[0]
+    kind = int(spec[_T_KIND])
+    w = spec[_T_W]
+    m = 3 if kind == 0 else 6
+    e = np.empty(m)
+    J = np.empty((m, n))
+    for i in range(3):
+        e[i] = spec[_T_PT + i] - M[i, 3]
+        for j in range(n):
+            J[i, j] = J6[i, j]
+    pe = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    oe = 0.0
+    if kind == 2:
+        Re = np.empty((3, 3))
+        for i in range(3):
+            for j in range(3):
+                Re[i, j] = (
+                    spec[_T_RT + 3 * i] * M[j, 0]
+                    + spec[_T_RT + 3 * i + 1] * M[j, 1]
+                    + spec[_T_RT + 3 * i + 2] * M[j, 2]
+                )
+        wv = np.empty(3)
+        Jl = np.empty((3, 3))
+        oe = _log3_jlog3(Re, wv, Jl)
+        for i in range(3):
+            e[3 + i] = w * wv[i]
+            for j in range(n):
+                J[3 + i, j] = w * (Jl[i, 0] * J6[3, j] + Jl[i, 1] * J6[4, j] + Jl[i, 2] * J6[5, j])
+    elif kind == 1:
+        z0, z1, z2 = M[0, 2], M[1, 2], M[2, 2]
+        c0, c1, c2 = spec[_T_ZT] - z0, spec[_T_ZT + 1] - z1, spec[_T_ZT + 2] - z2
+        chord = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        oe = 2.0 * math.asin(min(1.0, 0.5 * chord))
+        e[3], e[4], e[5] = w * c0, w * c1, w * c2
+        for j in range(n):
+            a0, a1, a2 = J6[3, j], J6[4, j], J6[5, j]
+            # dz/dq_j = Jw_j x z
+            J[3, j] = w * (a1 * z2 - a2 * z1)
+            J[4, j] = w * (a2 * z0 - a0 * z2)
+            J[5, j] = w * (a0 * z1 - a1 * z0)
+    cost = 0.0
+    for i in range(m):
+        cost += e[i] * e[i]
+    cost *= 0.5
+    st[_S_PE], st[_S_OE], st[_S_COST] = pe, oe, cost
+    if pe <= spec[_T_TOLP] and oe <= spec[_T_TOLO]:
+        return 2
+    lo = spec[_T_LIM : _T_LIM + n]
+    hi = spec[_T_LIM + n : _T_LIM + 2 * n]
+    best_q = st[_S_BEST : _S_BEST + n]
+    best_e = st[_S_BEST + n : _S_BEST + n + m]
+    best_J = st[_S_BEST + n + 6 : _S_BEST + n + 6 + m * n].reshape((m, n))
+    best_cost = st[_S_BEST_COST]
+    last = st[_S_IT] >= spec[_T_MAXIT]
+    if cost >= best_cost:  # the last step made things worse: retry it from the best, damped harder
+        st[_S_STALL] += 1.0
+        if st[_S_STALL] >= _STALL or last:
+            return 3
+        st[_S_MU] *= 10.0
+        st[_S_IT] += 1.0
+        if _lm_step(best_J, best_e, (_DAMP_GAIN * best_cost + _DAMP_MIN) * st[_S_MU], best_q, lo, hi, q):
+            return 3
+        return 0
+    st[_S_STALL] = st[_S_STALL] + 1.0 if cost > best_cost * (1.0 - 1e-6) else 0.0
+    for i in range(n):
+        best_q[i] = q[i]
+    for i in range(m):
+        best_e[i] = e[i]
+        for j in range(n):
+            best_J[i, j] = J[i, j]
+    st[_S_BEST_COST], st[_S_BEST_PE], st[_S_BEST_OE] = cost, pe, oe
+    st[_S_MU] = max(1.0, 0.1 * st[_S_MU])
+    if last or st[_S_STALL] >= _STALL:
+        return 3
+    st[_S_IT] += 1.0
+    if _lm_step(J, e, (_DAMP_GAIN * cost + _DAMP_MIN) * st[_S_MU], best_q, lo, hi, q):
+        return 3  # every joint blocked at a limit
+    return 0
 
 
 def _residual_numpy(
@@ -407,13 +511,14 @@ def _run_numpy(
 ) -> tuple[np.ndarray, int, bool, float, float, float]:
     """One DLS run in numpy and Pinocchio's log3/Jlog3 (used without numba).
 
-    Levenberg-Marquardt with a damping multiplier mu: a step that increases the cost is undone
-    and retried with ten times the damping; an accepted one lowers mu again.
+    Levenberg-Marquardt with a damping multiplier mu: a step that does not lower the cost is
+    retried from the best iterate (whose residual and Jacobian are kept) with ten times the
+    damping; an accepted one lowers mu again. Returns (q, iterations, converged, pe, oe, cost).
     """
     lo, hi = ctx.lower, ctx.upper
     tol_p, tol_o = task.tol_p, task.tol_o
-    qn = np.empty(q.shape[0])
-    best = (q, math.inf, math.inf, math.inf)
+    best_q, best_e, best_J = q, None, None
+    best_cost, best_pe, best_oe = math.inf, math.inf, math.inf
     mu = 1.0
     stall = 0
     it = 0
@@ -421,23 +526,26 @@ def _run_numpy(
         e, J, pe, oe, cost = _residual_numpy(ctx, q, task)
         if pe <= tol_p and oe <= tol_o:
             return q, it, True, pe, oe, cost
-        if cost >= best[1]:
+        last = it >= max_iterations
+        if cost >= best_cost:  # the last step made things worse: retry it from the best, damped harder
             stall += 1
-            if stall >= _STALL or it >= max_iterations:
-                return best[0], it, False, best[2], best[3], best[1]
+            if stall >= _STALL or last:
+                return best_q, it, False, best_pe, best_oe, best_cost
             mu *= 10.0
-            q = best[0]
             it += 1
+            q = np.empty(q.shape[0])
+            if _lm_step(best_J, best_e, (_DAMP_GAIN * best_cost + _DAMP_MIN) * mu, best_q, lo, hi, q):
+                return best_q, it, False, best_pe, best_oe, best_cost
             continue
-        stall = stall + 1 if cost > best[1] * (1.0 - 1e-6) else 0
-        best = (q, cost, pe, oe)
+        stall = stall + 1 if cost > best_cost * (1.0 - 1e-6) else 0
+        best_q, best_e, best_J, best_cost, best_pe, best_oe = q, e, J, cost, pe, oe
         mu = max(1.0, 0.1 * mu)
-        if it >= max_iterations or stall >= _STALL:
+        if last or stall >= _STALL:
             return q, it, False, pe, oe, cost
         it += 1
-        if _lm_step(J, e, (_DAMP_GAIN * cost + _DAMP_MIN) * mu, q, lo, hi, qn):
-            return q, it, False, pe, oe, cost  # every joint blocked at a limit
-        q = qn.copy()
+        q = np.empty(q.shape[0])
+        if _lm_step(J, e, (_DAMP_GAIN * cost + _DAMP_MIN) * mu, best_q, lo, hi, q):
+            return best_q, it, False, pe, oe, cost  # every joint blocked at a limit
 
 
 def _lm_step_py(
@@ -570,79 +678,6 @@ def _log3_jlog3(R: np.ndarray, w_out: np.ndarray, J_out: np.ndarray) -> float:
     return theta
 
 
-def _task_step_py(
-    kind: int,
-    J6: np.ndarray,
-    M: np.ndarray,
-    pt: np.ndarray,
-    Rt: np.ndarray,
-    zt: np.ndarray,
-    par: np.ndarray,
-    last: bool,
-    q: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    qn: np.ndarray,
-    err: np.ndarray,
-) -> int:
-    """Errors at q (into ``err``: position m, orientation rad, weighted cost) and one LM step into ``qn``.
-
-    ``M`` is the 4x4 tool pose at q, ``J6`` its ``LOCAL_WORLD_ALIGNED`` Jacobian; ``par`` holds
-    (orientation weight, damping gain, minimum damping, position and orientation tolerances).
-    Returns 2 when within tolerance (no step), 3 when ``last`` (no step), 1 when every joint is
-    blocked at a limit, 0 after a step. Same residuals and Jacobians as :func:`_run_numpy`.
-    """
-    w, gain, dmin, tol_p, tol_o = par[0], par[1], par[2], par[3], par[4]
-    p = M[:3, 3]
-    R = M[:3, :3]
-    n = q.shape[0]
-    m = 3 if kind == 0 else 6
-    e = np.empty(m)
-    J = np.empty((m, n))
-    for i in range(3):
-        e[i] = pt[i] - p[i]
-        for j in range(n):
-            J[i, j] = J6[i, j]
-    pe = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-    oe = 0.0
-    if kind == 2:
-        Re = np.empty((3, 3))
-        for i in range(3):
-            for j in range(3):
-                Re[i, j] = Rt[i, 0] * R[j, 0] + Rt[i, 1] * R[j, 1] + Rt[i, 2] * R[j, 2]
-        wv = np.empty(3)
-        Jl = np.empty((3, 3))
-        oe = _log3_jlog3(Re, wv, Jl)
-        for i in range(3):
-            e[3 + i] = w * wv[i]
-            for j in range(n):
-                J[3 + i, j] = w * (Jl[i, 0] * J6[3, j] + Jl[i, 1] * J6[4, j] + Jl[i, 2] * J6[5, j])
-    elif kind == 1:
-        z0, z1, z2 = R[0, 2], R[1, 2], R[2, 2]
-        c0, c1, c2 = zt[0] - z0, zt[1] - z1, zt[2] - z2
-        chord = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-        oe = 2.0 * math.asin(min(1.0, 0.5 * chord))
-        e[3], e[4], e[5] = w * c0, w * c1, w * c2
-        for j in range(n):
-            a0, a1, a2 = J6[3, j], J6[4, j], J6[5, j]
-            # dz/dq_j = Jw_j x z
-            J[3, j] = w * (a1 * z2 - a2 * z1)
-            J[4, j] = w * (a2 * z0 - a0 * z2)
-            J[5, j] = w * (a0 * z1 - a1 * z0)
-    cost = 0.0
-    for i in range(m):
-        cost += e[i] * e[i]
-    cost *= 0.5
-    err[0], err[1], err[2] = pe, oe, cost
-    if pe <= tol_p and oe <= tol_o:
-        return 2
-    if last:
-        return 3
-    if _lm_step(J, e, gain * cost + dmin, q, lo, hi, qn):
-        return 1
-    return 0
-
-
 def _lm_step_np(
     J: np.ndarray, e: np.ndarray, lam: float, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray
 ) -> bool:
@@ -669,10 +704,10 @@ try:
 
     _lm_step = _numba.njit(cache=True, nogil=True)(_lm_step_py)
     _log3_jlog3 = _numba.njit(cache=True, nogil=True)(_log3_jlog3)
-    _task_step = _numba.njit(cache=True, nogil=True)(_task_step_py)
+    _lm_iteration = _numba.njit(cache=True, nogil=True)(_lm_iteration_py)
 except ImportError:  # pragma: no cover - exercised only without numba
     _lm_step = _lm_step_np
-    _task_step = None
+    _lm_iteration = None
 
 
 # ------------------------------------------------------------------------------------------
@@ -793,7 +828,7 @@ def solve_ik(
             task = _Task(2, p, R, None, w, tol_p, tol_o)
         else:
             task = _Task(1, p, None, a, w, tol_p, tol_o)
-    ref = ctx.default_seed if q0 is None else arm.check_q(q0, field="q0")
+    ref = ctx.default_seed if q0 is None else _reference(arm, q0)
     use_cf = ctx.analytic is not None and closed_form is not False
     if closed_form and ctx.analytic is None:
         raise IKInputError("closed_form", f"no closed form for this arm: {ctx.why_no_closed_form}")
@@ -907,11 +942,11 @@ def _seeds(
         # only the best compromise is wanted; seed from each branch (limits clipped) and q0
         if len(cf) == 0:
             for q in _closed_form_seeds(ctx, task, ref, within=False):
-                yield np.clip(q, ctx.lower, ctx.upper)
+                yield _clip(ctx, q)
         if axis_err <= task.tol_o or len(cf) == 0:
-            yield np.clip(ref, ctx.lower, ctx.upper)
+            yield _clip(ctx, ref)
         return
-    start = np.clip(ref, ctx.lower, ctx.upper)
+    start = _clip(ctx, ref)
     yield start
     n += 1
     rng = np.random.default_rng(seed)
