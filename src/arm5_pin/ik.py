@@ -207,6 +207,30 @@ def _finite(x: np.ndarray, name: str) -> None:
         raise IKInputError(name, f"must be finite, got {np.array2string(x, precision=6)}")
 
 
+def _pose_defects_py(T: np.ndarray) -> tuple[float, float, float]:
+    """How far a 4x4 matrix (array, or nested lists) is from a homogeneous transform.
+
+    Returns (0 if every entry is finite else NaN, sum of |last row - (0, 0, 0, 1)|, largest
+    deviation of the rotation columns from orthonormal and right-handed: x . x = 1, x . y = 0,
+    x cross y = z, ...). Written on scalars so that numba can compile it.
+    """
+    (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), (l0, l1, l2, l3) = T
+    probe = (r00 + r01 + r02 + px + r10 + r11 + r12 + py + r20 + r21 + r22 + pz + l0 + l1 + l2 + l3) * 0.0
+    last_dev = abs(l0) + abs(l1) + abs(l2) + abs(l3 - 1.0)
+    dev = max(
+        abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0),
+        abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
+        abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0),
+        abs(r00 * r01 + r10 * r11 + r20 * r21),
+        abs(r00 * r02 + r10 * r12 + r20 * r22),
+        abs(r01 * r02 + r11 * r12 + r21 * r22),
+        abs(r10 * r21 - r20 * r11 - r02),
+        abs(r20 * r01 - r00 * r21 - r12),
+        abs(r00 * r11 - r10 * r01 - r22),
+    )
+    return probe, last_dev, dev
+
+
 def _parse_pose(target: object, name: str = "target") -> tuple[np.ndarray, np.ndarray]:
     """A 4x4 homogeneous matrix or pin.SE3 -> (p (3,), R (3, 3)), checked."""
     if isinstance(target, pin.SE3):
@@ -220,26 +244,11 @@ def _parse_pose(target: object, name: str = "target") -> tuple[np.ndarray, np.nd
             ) from exc
         if T.shape != (4, 4):
             raise IKInputError(name, f"expected a 4x4 homogeneous matrix or a pin.SE3, got shape {T.shape}")
-    (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), last = T.tolist()
-    if (r00 + r01 + r02 + px + r10 + r11 + r12 + py + r20 + r21 + r22 + pz + sum(last)) * 0.0 != 0.0:
+    probe, last_dev, dev = _pose_defects(T)
+    if probe != 0.0:
         _finite(T, name)  # NaN or inf somewhere: name it
-    if (
-        last != [0.0, 0.0, 0.0, 1.0]
-        and abs(last[0]) + abs(last[1]) + abs(last[2]) + abs(last[3] - 1.0) > 1e-9
-    ):
-        raise IKInputError(name, f"last row must be (0, 0, 0, 1), got {last}")
-    # columns orthonormal and right-handed (x cross y = z)
-    dev = max(
-        abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0),
-        abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
-        abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0),
-        abs(r00 * r01 + r10 * r11 + r20 * r21),
-        abs(r00 * r02 + r10 * r12 + r20 * r22),
-        abs(r01 * r02 + r11 * r12 + r21 * r22),
-        abs(r10 * r21 - r20 * r11 - r02),
-        abs(r20 * r01 - r00 * r21 - r12),
-        abs(r00 * r11 - r10 * r01 - r22),
-    )
+    if last_dev > 1e-9:
+        raise IKInputError(name, f"last row must be (0, 0, 0, 1), got {T[3].tolist()}")
     if dev > 1e-6:
         raise IKInputError(name, f"rotation part is not a proper rotation matrix (deviation {dev:.2e})")
     return T[:3, 3].copy(), T[:3, :3].copy()
@@ -705,9 +714,14 @@ try:
     _lm_step = _numba.njit(cache=True, nogil=True)(_lm_step_py)
     _log3_jlog3 = _numba.njit(cache=True, nogil=True)(_log3_jlog3)
     _lm_iteration = _numba.njit(cache=True, nogil=True)(_lm_iteration_py)
+    _pose_defects = _numba.njit(cache=True, nogil=True)(_pose_defects_py)
 except ImportError:  # pragma: no cover - exercised only without numba
     _lm_step = _lm_step_np
     _lm_iteration = None
+
+    def _pose_defects(T: np.ndarray) -> tuple[float, float, float]:
+        """:func:`_pose_defects_py` on Python floats (indexing numpy scalars one by one is slow)."""
+        return _pose_defects_py(T.tolist())
 
 
 # ------------------------------------------------------------------------------------------
@@ -933,10 +947,9 @@ def _seeds(
     ctx: _Context, cf: np.ndarray, ref: np.ndarray, seed: int, max_restarts: int, axis_err: float, task: _Task
 ) -> Iterator[np.ndarray]:
     """Seeds in order: closed-form solutions, ``ref``, then random ones (deterministic)."""
-    n = 0
-    for q in cf:
-        yield q
-        n += 1
+    n = len(cf)
+    if n:
+        yield from cf
     if task.kind != 0 and not math.isnan(axis_err):
         # the closed form is complete for position+axis and pose: no exact answer exists, so
         # only the best compromise is wanted; seed from each branch (limits clipped) and q0
