@@ -180,6 +180,7 @@ class _Context:
         else:
             self.centre = np.zeros(3)
             self.reach = arm.params.reach
+        self.centre_xyz = tuple(self.centre.tolist())  # the same, as floats for math.dist
 
 
 _CONTEXTS: weakref.WeakKeyDictionary[Arm, _Context] = weakref.WeakKeyDictionary()
@@ -388,10 +389,16 @@ def _task_spec(ctx: _Context, task: _Task, max_iterations: int) -> np.ndarray:
 
 def _run_state(n: int) -> np.ndarray:
     """A fresh state vector for :func:`_lm_iteration_py`: no best iterate yet (cost inf), mu = 1."""
-    st = np.zeros(_S_BEST + 7 * n + 6)
-    st[_S_MU] = 1.0
-    st[_S_BEST_COST] = st[_S_BEST_PE] = st[_S_BEST_OE] = math.inf
-    return st
+    template = _STATE_TEMPLATES.get(n)
+    if template is None:
+        template = np.zeros(_S_BEST + 7 * n + 6)
+        template[_S_MU] = 1.0
+        template[_S_BEST_COST] = template[_S_BEST_PE] = template[_S_BEST_OE] = math.inf
+        _STATE_TEMPLATES[n] = template
+    return template.copy()
+
+
+_STATE_TEMPLATES: dict[int, np.ndarray] = {}
 
 
 def _lm_iteration_py(J6: np.ndarray, M: np.ndarray, spec: np.ndarray, q: np.ndarray, st: np.ndarray) -> int:
@@ -848,12 +855,11 @@ def solve_ik(
         raise IKInputError("closed_form", f"no closed form for this arm: {ctx.why_no_closed_form}")
 
     # -- quick exits: outside the reachable sphere -----------------------------------------
-    d = task.p - ctx.centre
-    dist = math.sqrt(d.dot(d))
+    dist = math.dist(task.p.tolist(), ctx.centre_xyz)
     if dist > ctx.reach + tol_p:
         qb = None
         if ctx.analytic is not None and dist > 0.0:  # stretched towards the target: the closest point
-            u = d / dist
+            u = (task.p - ctx.centre) / dist
             sols = ctx.analytic.solve(ctx.centre + ctx.reach * u, u, None, q_ref=ref)
             if len(sols):
                 qb = sols[0]
