@@ -167,6 +167,7 @@ class _Context:
         self.lower = np.asarray(arm.lower, dtype=float).copy()
         self.upper = np.asarray(arm.upper, dtype=float).copy()
         self.default_seed = self.lower + (self.upper - self.lower) * np.asarray(DEFAULT_SEED_FRACTIONS)
+        self.spec_template = _spec_template(self.lower, self.upper)
         try:
             self.analytic: AnalyticIK | None = AnalyticIK(arm)
             self.why_no_closed_form = ""
@@ -379,12 +380,23 @@ _S_IT, _S_MU, _S_STALL, _S_PE, _S_OE, _S_COST = 0, 1, 2, 3, 4, 5
 _S_BEST_COST, _S_BEST_PE, _S_BEST_OE, _S_BEST = 6, 7, 8, 9
 
 
+def _spec_template(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """A task vector for :func:`_task_spec` with only the joint limits (rad) filled in."""
+    spec = np.zeros(_T_LIM + 2 * lower.shape[0])
+    spec[_T_LIM:] = np.concatenate((lower, upper))
+    return spec
+
+
 def _task_spec(ctx: _Context, task: _Task, max_iterations: int) -> np.ndarray:
     """The task as one float vector: kind, weight (m/rad), tolerances (m, rad), budget, p*, R*, z*, limits."""
-    head = np.array((task.kind, task.w, task.tol_p, task.tol_o, max_iterations), dtype=float)
-    R = task.R if task.R is not None else _I3
-    z = task.z if task.z is not None else _Z3
-    return np.concatenate((head, task.p, R.ravel(), z, ctx.lower, ctx.upper))
+    spec = ctx.spec_template.copy()
+    spec[:_T_PT] = (task.kind, task.w, task.tol_p, task.tol_o, max_iterations)
+    spec[_T_PT:_T_RT] = task.p
+    if task.R is not None:
+        spec[_T_RT:_T_ZT] = task.R.ravel()
+    if task.z is not None:
+        spec[_T_ZT:_T_LIM] = task.z
+    return spec
 
 
 def _run_state(n: int) -> np.ndarray:
@@ -1023,6 +1035,7 @@ def _diagnose(
             wide.__dict__.update(ctx.__dict__)
             wide.lower = np.full(5, -1e9)
             wide.upper = np.full(5, 1e9)
+            wide.spec_template = _spec_template(wide.lower, wide.upper)
             for qs in (q, ctx.default_seed, ctx.lower + 0.25 * (ctx.upper - ctx.lower)):
                 _, _, ok_free, _, _, _ = _run(wide, qs.copy(), pos_task, max_iterations)
                 if ok_free:
