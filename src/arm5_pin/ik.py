@@ -168,6 +168,7 @@ class _Context:
         self.upper = np.asarray(arm.upper, dtype=float).copy()
         self.default_seed = self.lower + (self.upper - self.lower) * np.asarray(DEFAULT_SEED_FRACTIONS)
         self.spec_template = _spec_template(self.lower, self.upper)
+        self.restart_units: dict[int, np.ndarray] = {}  # seed -> draws, see _restart_units
         try:
             self.analytic: AnalyticIK | None = AnalyticIK(arm)
             self.why_no_closed_form = ""
@@ -980,15 +981,27 @@ def _seeds(
     start = _clip(ctx, ref)
     yield start
     n += 1
-    rng = np.random.default_rng(seed)
+    units = _restart_units(ctx, seed, max_restarts)
+    span = ctx.upper - ctx.lower
     # joints that cannot move the task (the roll, in position mode) keep the reference's value
-    rows = slice(0, 3) if task.kind == 0 else slice(0, 6)
-    idle = np.linalg.norm(_jac(ctx.model, ctx.data, start, ctx.fid, _LWA)[rows], axis=0) < 1e-12
-    while n <= max_restarts:
-        q = rng.uniform(ctx.lower, ctx.upper)
+    Jr = _jac(ctx.model, ctx.data, start, ctx.fid, _LWA)[: 3 if task.kind == 0 else 6]
+    idle = np.einsum("ij,ij->j", Jr, Jr) < 1e-24  # column norm < 1e-12
+    for u in units[: max(0, max_restarts + 1 - n)]:
+        q = ctx.lower + span * u  # = default_rng(seed).uniform(lower, upper), draw after draw
         q[idle] = start[idle]
         yield q
-        n += 1
+
+
+def _restart_units(ctx: _Context, seed: int, count: int) -> np.ndarray:
+    """The first ``count`` draws (count, n) in [0, 1) of ``np.random.default_rng(seed)``, cached per arm."""
+    units = ctx.restart_units.get(seed) if isinstance(seed, int) else None
+    if units is None or len(units) < count:
+        units = np.random.default_rng(seed).random((max(count, 20), ctx.lower.shape[0]))
+        if isinstance(seed, int):
+            if len(ctx.restart_units) >= 64:
+                ctx.restart_units.clear()
+            ctx.restart_units[seed] = units
+    return units
 
 
 def _diagnose(
