@@ -18,8 +18,9 @@ cannot be met. The solver minimises the weighted residual by Levenberg-Marquardt
     dq = (J^T J + lambda I)^-1 J^T e,   J = [Jv; w Jlog3(R* R^T) Jw] (pose),  [Jv; -w [z]x Jw] (axis)
 
 with Jv, Jw the rows of Pinocchio's ``LOCAL_WORLD_ALIGNED`` frame Jacobian of ``tool0``. A step
-that raises the cost is undone and retried with ten times the damping (Levenberg-Marquardt's
-acceptance test); an accepted one lowers the damping again. Joints
+that raises the cost is undone and retried from the best iterate (whose residual and Jacobian are
+kept) with ten times the damping (Levenberg-Marquardt's acceptance test); an accepted one lowers
+the damping again. Joints
 that sit at a limit and would be pushed past it are frozen for that step, the rest projected,
 so every iterate (and every answer) is within the limits. A run that stalls is restarted from
 other seeds: the closed-form solutions (paper geometry), the caller's ``q0``, then random
