@@ -170,6 +170,8 @@ class _Context:
         self.default_seed = self.lower + (self.upper - self.lower) * np.asarray(DEFAULT_SEED_FRACTIONS)
         self.spec_template = _spec_template(self.lower, self.upper)
         self.restart_units: dict[int, np.ndarray] = {}  # seed -> draws, see _restart_units
+        self.start_key = b""  # q.tobytes() of the last run's start, see _start_kinematics
+        self.start_kinematics: tuple[np.ndarray, np.ndarray] = (np.empty((6, 0)), np.empty((4, 4)))
         try:
             self.analytic: AnalyticIK | None = AnalyticIK(arm)
             self.why_no_closed_form = ""
@@ -351,6 +353,20 @@ def _run(
     return _run_numpy(ctx, q, task, max_iterations)
 
 
+def _start_kinematics(ctx: _Context, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``LOCAL_WORLD_ALIGNED`` Jacobian (6, n) and 4x4 pose (m) of ``tool0`` at a run's first ``q``.
+
+    Remembered for the last start, as runs often start from the same seed (the default one,
+    a caller's fixed ``q0``). The arrays are Pinocchio's copies; nobody writes into them.
+    """
+    key = q.tobytes()
+    if key != ctx.start_key:
+        J6 = _jac(ctx.model, ctx.data, q, ctx.fid, _LWA)
+        ctx.start_kinematics = (J6, _update(ctx.model, ctx.data, ctx.fid).homogeneous)
+        ctx.start_key = key
+    return ctx.start_kinematics
+
+
 def _run_compiled(
     ctx: _Context, q: np.ndarray, task: _Task, max_iterations: int
 ) -> tuple[np.ndarray, int, bool, float, float, float]:
@@ -363,11 +379,10 @@ def _run_compiled(
     spec = _task_spec(ctx, task, max_iterations)
     st = _run_state(q.shape[0])
     kernel = _lm_iteration
-    while True:
+    flag = kernel(*_start_kinematics(ctx, q), spec, q, st)
+    while not flag:
         J6 = _jac(model, data, q, fid, _LWA)  # also runs the forward kinematics
         flag = kernel(J6, _update(model, data, fid).homogeneous, spec, q, st)
-        if flag:
-            break
     n = q.shape[0]
     if flag == 2:  # q itself converged
         return q, int(st[_S_IT]), True, st[_S_PE], st[_S_OE], st[_S_COST]
