@@ -418,7 +418,12 @@ def test_watchdog_release_stops_the_pulses_on_a_board_built_for_it() -> None:
         assert st.watchdog_trips == 1 and not st.outputs_on and st.state == State.ARMED
         time.sleep(0.3)
         tr = br.board.pulses()
-        assert all(not (tr.on(p)[0] > st.uptime).any() for p in PINS), "pulses after the release"
+        # The release switches the outputs off between two pulses (never a cut pulse), so at most
+        # the pulse of the period in which the trip happened may start after it: none may start
+        # a period or more after the status that reported the trip (board's microsecond clock).
+        released_by = st.uptime_us * 1e-6 + PERIOD
+        assert all(not (tr.on(p)[0] > released_by).any() for p in PINS), "pulses after the release"
+        assert all((tr.on(p)[0] < released_by).any() for p in PINS)       # and there were pulses before
         br.move_to(np.radians([95, 90, 0, 0, 90]), 0.2)  # restarts from the last pose
         assert br.status().outputs_on
 
