@@ -11,7 +11,8 @@ import pytest
 
 from arm5_pin import Arm, ArmParams
 from arm5_pin.cli import main
-from arm5_pin.workspace import Workspace, dh_jacobian, plot_workspace, sample_workspace
+from arm5_pin.dh import dh_jacobian
+from arm5_pin.workspace import Workspace, plot_workspace, sample_workspace
 
 
 @pytest.fixture(scope="module")

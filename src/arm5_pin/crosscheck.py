@@ -32,7 +32,6 @@ import numpy as np
 from . import dh
 from .exceptions import ParamsError
 from .model import Arm
-from .params import ArmParams, DHRow
 
 log = logging.getLogger(__name__)
 
@@ -121,11 +120,6 @@ def finite_difference_jacobian(fk: Callable[[np.ndarray], np.ndarray], q: np.nda
         scale = np.where(sin > 0, angle / np.where(sin > 0, sin, 1.0), 1.0)
         J[..., 3:, k] = w * scale / (2 * h)
     return J
-
-
-def _with_rows(params: ArmParams, change: Callable[[int, DHRow], DHRow]) -> ArmParams:
-    joints = tuple(dataclasses.replace(j, dh=change(i, j.dh)) for i, j in enumerate(params.joints))
-    return dataclasses.replace(params, joints=joints)
 
 
 def _max(x: np.ndarray) -> float:
@@ -217,14 +211,14 @@ def check_conclusions(arm: Arm, Q: np.ndarray, J: np.ndarray, report: CheckRepor
         report: Receives one :class:`Comparison` per conclusion.
     """
     add = report.comparisons.append
-    other_d1 = Arm(_with_rows(arm.params, lambda i, r: dataclasses.replace(r, d=r.d * 3.0 + 0.2) if i == 0 else r))
+    other_d1 = Arm(arm.params.with_dh(lambda i, r: dataclasses.replace(r, d=r.d * 3.0 + 0.2) if i == 0 else r))
     add(Comparison("velocity does not depend on d1 (Jacobian change when d1 changes)",
                    _max(other_d1.jacobian(Q) - J), "m/rad, rad/rad"))
     Q5 = Q.copy()
     Q5[:, 4] = np.random.default_rng(report.seed + 1).uniform(-np.pi, np.pi, len(Q))
     add(Comparison("linear velocity does not depend on theta5",
                    _max(arm.jacobian(Q5)[:, :3] - J[:, :3]), "m/rad"))
-    scaled = Arm(_with_rows(arm.params,
+    scaled = Arm(arm.params.with_dh(
                             lambda i, r: dataclasses.replace(r, a=r.a * 1.7 + 0.01 * i, d=r.d * 0.6 + 0.02)))
     add(Comparison("angular velocity does not depend on link lengths",
                    _max(scaled.jacobian(Q)[:, 3:] - J[:, 3:]), "rad/rad"))

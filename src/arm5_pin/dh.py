@@ -95,6 +95,27 @@ def dh_fk(table: np.ndarray, q: np.ndarray) -> np.ndarray:
     return dh_frames(table, q)[..., -1, :, :]
 
 
+def dh_jacobian(table: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tool pose and geometric Jacobian of any revolute DH chain, batched.
+
+    Column i: linear z_{i-1} x (o_n - o_{i-1}) (m/rad), angular z_{i-1}; axes of the base
+    frame, reference point at the tool (the paper's Eq. 14 for any DH table).
+
+    Args:
+        table: ``(n, 4)`` DH rows ``(a [m], alpha [rad], d [m], theta_offset [rad])``.
+        q: ``(..., n)`` joint angles (rad).
+
+    Returns:
+        ``(T, J)``: ``(..., 4, 4)`` tool poses and ``(..., 6, n)`` Jacobians.
+    """
+    frames = dh_frames(table, q)
+    o = frames[..., :, :3, 3]
+    z = frames[..., :-1, :3, 2]
+    lever = o[..., -1:, :] - o[..., :-1, :]
+    J = np.concatenate([np.swapaxes(np.cross(z, lever), -1, -2), np.swapaxes(z, -1, -2)], axis=-2)
+    return frames[..., -1, :, :], J
+
+
 @dataclass(frozen=True)
 class PaperGeometry:
     """The four lengths that the paper's closed forms depend on (m).

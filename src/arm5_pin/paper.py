@@ -45,7 +45,7 @@ import numpy as np
 
 from . import crosscheck, dh
 from .model import Arm
-from .params import ArmParams
+from .params import ArmParams, DHRow
 
 log = logging.getLogger(__name__)
 
@@ -528,14 +528,16 @@ class Claim:
 
 def _with_lengths(params: ArmParams, **scale: float) -> ArmParams:
     """A copy of the description with d1/a2/a3/d5 multiplied by the given factors."""
-    where = {"d1": (0, "d"), "a2": (1, "a"), "a3": (2, "a"), "d5": (4, "d")}
-    joints = list(params.joints)
-    for key, factor in scale.items():
-        i, attr = where[key]
-        row = joints[i].dh
-        new_row = dataclasses.replace(row, **{attr: getattr(row, attr) * factor})
-        joints[i] = dataclasses.replace(joints[i], dh=new_row)
-    return dataclasses.replace(params, joints=tuple(joints))
+    where = {0: "d1", 1: "a2", 2: "a3", 4: "d5"}
+    attr = {"d1": "d", "a2": "a", "a3": "a", "d5": "d"}
+
+    def change(i: int, row: DHRow) -> DHRow:
+        key = where.get(i)
+        if key not in scale:
+            return row
+        return dataclasses.replace(row, **{attr[key]: getattr(row, attr[key]) * scale[key]})
+
+    return params.with_dh(change)
 
 
 def conclusions(samples: int = 500, seed: int = 0, arm: Arm | None = None,

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -178,6 +179,17 @@ class ArmParams:
     def from_dict(cls, data: dict[str, Any], source: str | None = None) -> ArmParams:
         """Build from the parsed TOML structure (same keys and units as the file)."""
         return _parse(data, source)
+
+    def with_dh(self, change: Callable[[int, DHRow], DHRow]) -> ArmParams:
+        """A copy whose DH row i is ``change(i, row)`` (limits, servos and the rest unchanged).
+
+        Example:
+            >>> p = ArmParams.default().with_dh(lambda i, r: replace(r, d=0.2) if i == 0 else r)
+            >>> p.joints[0].dh.d, p.joints[1].dh.a
+            (0.2, 0.105)
+        """
+        joints = tuple(replace(j, dh=change(i, j.dh)) for i, j in enumerate(self.joints))
+        return replace(self, joints=joints)
 
     # -- views -------------------------------------------------------------------------
     @property

@@ -44,27 +44,6 @@ log = logging.getLogger(__name__)
 CHUNK = 25_000
 
 
-def dh_jacobian(table: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tool pose and geometric Jacobian of any revolute DH chain, batched.
-
-    Column i: linear z_{i-1} x (o_n - o_{i-1}) (m/rad), angular z_{i-1}; axes of the base
-    frame, reference point at the tool (the paper's Eq. 14 for any DH table).
-
-    Args:
-        table: ``(n, 4)`` DH rows ``(a [m], alpha [rad], d [m], theta_offset [rad])``.
-        q: ``(..., n)`` joint angles (rad).
-
-    Returns:
-        ``(T, J)``: ``(..., 4, 4)`` tool poses and ``(..., 6, n)`` Jacobians.
-    """
-    frames = dh.dh_frames(table, q)
-    o = frames[..., :, :3, 3]
-    z = frames[..., :-1, :3, 2]
-    lever = o[..., -1:, :] - o[..., :-1, :]
-    J = np.concatenate([np.swapaxes(np.cross(z, lever), -1, -2), np.swapaxes(z, -1, -2)], axis=-2)
-    return frames[..., -1, :, :], J
-
-
 def _cell_keys(cells: np.ndarray) -> np.ndarray:
     """One int64 per row of an ``(n, k)`` integer array, equal iff the rows are equal."""
     shifted = cells - cells.min(axis=0)
@@ -248,7 +227,7 @@ def sample_workspace(arm: Arm | ArmParams | None = None, samples: int = 200_000,
         if geometry is not None:
             T, J = dh.paper_fk(qs, geometry), dh.paper_jacobian(qs, geometry)
         else:
-            T, J = dh_jacobian(table, qs)
+            T, J = dh.dh_jacobian(table, qs)
         points[start:start + CHUNK] = T[:, :3, 3]
         w[start:start + CHUNK] = translational_manipulability(J)
         log.debug("workspace: %d of %d configurations", min(start + CHUNK, samples), samples)
