@@ -37,8 +37,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from arm5_pin import Arm, ik_analytic
-from arm5_pin.ik import DEFAULT_SEED_FRACTIONS, closed_form_solver, solve_ik
+from arm5_pin import Arm
+from arm5_pin.ik import analytic as ik_analytic
+from arm5_pin.ik.solve import DEFAULT_SEED_FRACTIONS, closed_form_solver, solve_ik
 
 warnings.filterwarnings("ignore")
 
@@ -251,9 +252,7 @@ def main(argv: list[str] | None = None) -> int:
             init = np.concatenate(([0.0], q_seed, [0.0]))
 
             def ikpy_solve(T: np.ndarray) -> np.ndarray:
-                sol = chain.inverse_kinematics(
-                    T[:3, 3], T[:3, :3], orientation_mode="all", initial_position=init
-                )
+                sol = chain.inverse_kinematics(T[:3, 3], T[:3, :3], orientation_mode="all", initial_position=init)
                 return np.asarray(sol[1:-1], dtype=float)
 
             run_single(arm, "ikpy inverse_kinematics", ikpy_solve, targets, rows)

@@ -26,8 +26,8 @@ import numpy as np
 import pinocchio as pin
 
 from arm5_pin import Arm
-from arm5_pin import batch as batch_fk
-from arm5_pin.dh import paper_fk
+from arm5_pin.kinematics import batch as batch_fk
+from arm5_pin.kinematics.dh import paper_fk
 
 warnings.filterwarnings("ignore")
 
@@ -111,10 +111,16 @@ def main(argv: list[str] | None = None) -> int:
     single.append(("FK", "arm5_pin Arm.fk", fk["arm"]))
     single.append(("FK", "roboticstoolbox ETS.eval", per_call_us(lambda: ets.eval(q), 5000) if ets else None))
     full = np.concatenate([[0.0], q, [0.0]])
-    single.append(("FK", "ikpy Chain.forward_kinematics",
-                   per_call_us(lambda: chain.forward_kinematics(full), 500) if chain else None))
-    jac = paired_per_call_us({"raw": lambda: pin.computeFrameJacobian(model, data, q, fid, LWA),
-                              "arm": lambda: arm.jacobian(q)}, 20000)
+    single.append(
+        (
+            "FK",
+            "ikpy Chain.forward_kinematics",
+            per_call_us(lambda: chain.forward_kinematics(full), 500) if chain else None,
+        )
+    )
+    jac = paired_per_call_us(
+        {"raw": lambda: pin.computeFrameJacobian(model, data, q, fid, LWA), "arm": lambda: arm.jacobian(q)}, 20000
+    )
     raw_j_us = jac["raw"]
     single.append(("Jacobian", "raw Pinocchio computeFrameJacobian (LOCAL_WORLD_ALIGNED)", raw_j_us))
     single.append(("Jacobian", "arm5_pin Arm.jacobian", jac["arm"]))
@@ -123,11 +129,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"measuring batches of {args.batch} configurations ...", file=sys.stderr)
     n = args.batch
     batches: list[tuple[str, float | None]] = []
-    batches.append(("arm5_pin fk_batch (numba)", wall_s(lambda: batch_fk.fk_batch(Q, backend="numba"))
-                    if batch_fk.HAVE_NUMBA else None))
+    batches.append(
+        (
+            "arm5_pin fk_batch (numba)",
+            wall_s(lambda: batch_fk.fk_batch(Q, backend="numba")) if batch_fk.HAVE_NUMBA else None,
+        )
+    )
     batches.append(("arm5_pin fk_batch (numpy)", wall_s(lambda: batch_fk.fk_batch(Q, backend="numpy"))))
     batches.append(("arm5_pin dh.paper_fk (the paper's m11..m34, plain numpy)", wall_s(lambda: paper_fk(Q))))
-    m = min(n, 200_000)                       # the loop is linear in n: time a slice, scale up
+    m = min(n, 200_000)  # the loop is linear in n: time a slice, scale up
     Qm = Q[:m]
 
     def pin_loop() -> None:
@@ -152,8 +162,11 @@ def main(argv: list[str] | None = None) -> int:
     ]
     for what, name, us in single:
         base = raw_fk_us if what == "FK" else raw_j_us
-        lines.append(f"| {what} | {name} | {us:.3f} | {us / base:.2f}x |" if us is not None
-                     else f"| {what} | {name} | not installed | |")
+        lines.append(
+            f"| {what} | {name} | {us:.3f} | {us / base:.2f}x |"
+            if us is not None
+            else f"| {what} | {name} | not installed | |"
+        )
     lines += [
         "",
         f"Batch forward kinematics of {n:,} configurations (full 4x4 poses):",
@@ -171,12 +184,17 @@ def main(argv: list[str] | None = None) -> int:
     fk_ratio = single[1][2] / raw_fk_us
     j_ratio = single[5][2] / raw_j_us
     best = min(s for _, s in batches[:2] if s is not None)
-    lines += ["", "Goals:",
-              f"- Arm.fk at most 2x raw Pinocchio: {fk_ratio:.2f}x -> {'met' if fk_ratio <= 2 else 'NOT met'}",
-              f"- Arm.jacobian at most 2x raw Pinocchio: {j_ratio:.2f}x -> {'met' if j_ratio <= 2 else 'NOT met'}"]
+    lines += [
+        "",
+        "Goals:",
+        f"- Arm.fk at most 2x raw Pinocchio: {fk_ratio:.2f}x -> {'met' if fk_ratio <= 2 else 'NOT met'}",
+        f"- Arm.jacobian at most 2x raw Pinocchio: {j_ratio:.2f}x -> {'met' if j_ratio <= 2 else 'NOT met'}",
+    ]
     if rtb_s:
-        lines.append(f"- batched FK at least 3x roboticstoolbox vectorised: {rtb_s / best:.2f}x -> "
-                     f"{'met' if rtb_s / best >= 3 else 'NOT met'}")
+        lines.append(
+            f"- batched FK at least 3x roboticstoolbox vectorised: {rtb_s / best:.2f}x -> "
+            f"{'met' if rtb_s / best >= 3 else 'NOT met'}"
+        )
     text = "\n".join(lines) + "\n"
     print(text)
     out = Path(args.out)

@@ -21,8 +21,8 @@ import time
 
 import numpy as np
 
-from arm5_pin.bridge import ServoBridge
-from arm5_pin.protocol import Command, encode_frame, stream_data
+from arm5_pin.hardware.bridge import ServoBridge
+from arm5_pin.hardware.protocol import Command, encode_frame, stream_data
 
 
 def main() -> None:
@@ -46,7 +46,8 @@ def main() -> None:
         status_board = ((s1.uptime_us - s0.uptime_us) % 2**32) / 1e6 / (args.n + 1)
         status_wall = (w1 - w0) / args.n
         status_bytes = len(encode_frame(0, Command.STATUS)) + len(
-            encode_frame(0, Command.STATUS | 0x80, bytes(4 + 2 * 5 + 36)))
+            encode_frame(0, Command.STATUS | 0x80, bytes(4 + 2 * 5 + 36))
+        )
         speed_a = ((s1.uptime_us - s0.uptime_us) % 2**32) / 1e6 / (w1 - w0)
 
         # ACKed setpoint stream, back to back
@@ -59,7 +60,8 @@ def main() -> None:
         stream_board = ((s3.uptime_us - s2.uptime_us) % 2**32) / 1e6 / (args.n + 1)
         stream_wall = (w3 - w2) / args.n
         stream_bytes = len(encode_frame(0, Command.STREAM, stream_data(0, 10, ticks))) + len(
-            encode_frame(0, Command.STREAM | 0x80, b"\x02"))
+            encode_frame(0, Command.STREAM | 0x80, b"\x02")
+        )
         speed_b = ((s3.uptime_us - s2.uptime_us) % 2**32) / 1e6 / (w3 - w2)
         lost = (s3.stream_setpoints - s2.stream_setpoints) - args.n
         gaps = s3.stream_gaps - s2.stream_gaps
@@ -72,21 +74,29 @@ def main() -> None:
         ("STREAM setpoint + ACK", stream_bytes, stream_board, stream_wall),
     ]
     print(f"## Serial link on the emulated board ({baud} baud, {args.n} requests each)\n")
-    print("| exchange | bytes (req+reply) | line limit (ms) | board clock (ms) | ratio to limit "
-          "| rate, board clock (Hz) | wall clock (ms) | rate, wall clock (Hz) |")
+    print(
+        "| exchange | bytes (req+reply) | line limit (ms) | board clock (ms) | ratio to limit "
+        "| rate, board clock (Hz) | wall clock (ms) | rate, wall clock (Hz) |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for name, nbytes, board, wall in rows:
         lim = limit(nbytes)
-        print(f"| {name} | {nbytes} | {lim * 1e3:.2f} | {board * 1e3:.2f} | {board / lim:.2f}x "
-              f"| {1 / board:.0f} | {wall * 1e3:.2f} | {1 / wall:.0f} |")
+        print(
+            f"| {name} | {nbytes} | {lim * 1e3:.2f} | {board * 1e3:.2f} | {board / lim:.2f}x "
+            f"| {1 / board:.0f} | {wall * 1e3:.2f} | {1 / wall:.0f} |"
+        )
     print()
-    print(f"Emulator speed (board s per wall s): {speed_a:.2f} during the STATUS run, "
-          f"{speed_b:.2f} during the stream run.")
+    print(
+        f"Emulator speed (board s per wall s): {speed_a:.2f} during the STATUS run, "
+        f"{speed_b:.2f} during the stream run."
+    )
     print(f"Stream check: {lost} setpoints lost or duplicated, {gaps} index gaps (board counters).")
     goal_rate = 1 / stream_board >= 100
     goal_limit = stream_board / limit(stream_bytes) <= 2.0
-    print(f"Goal (board clock): ACKed streaming >= 100 Hz: {'met' if goal_rate else 'NOT met'}; "
-          f"within 2x of the line limit: {'met' if goal_limit else 'NOT met'}.")
+    print(
+        f"Goal (board clock): ACKed streaming >= 100 Hz: {'met' if goal_rate else 'NOT met'}; "
+        f"within 2x of the line limit: {'met' if goal_limit else 'NOT met'}."
+    )
 
 
 if __name__ == "__main__":

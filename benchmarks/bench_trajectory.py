@@ -146,16 +146,17 @@ def main() -> None:
 
     def phase() -> object:
         q0, qf = cycle()
-        return plan_move(q0, qf, profile="scurve", velocity_limit=v, acceleration_limit=a, jerk_limit=j,
-                         sync="phase")
+        return plan_move(q0, qf, profile="scurve", velocity_limit=v, acceleration_limit=a, jerk_limit=j, sync="phase")
 
     W = np.vstack([Q0[0], 0.5 * (Q0[0] + QF[0]) + 0.1 * np.sign(arm.neutral() - Q0[0]), QF[0], Q0[1]])
     W = arm.clip_to_limits(W)
 
     plans = [
         ("ruckig 0.19 (time-optimal, 5 joints)", t_rk),
-        ("S-curve `MovePlanner(arm).plan` (limits checked once, like ruckig's)",
-         best_per_call(sc_planner, calls, reps)),
+        (
+            "S-curve `MovePlanner(arm).plan` (limits checked once, like ruckig's)",
+            best_per_call(sc_planner, calls, reps),
+        ),
         ("S-curve `SCurveProfile.from_limits` (limits checked per call)", best_per_call(sc, calls, reps)),
         ("S-curve + coefficients built (first `sample`)", best_per_call(sc_built, calls, reps)),
         ("S-curve `plan_move(arm=...)` (checks q0, qf in range)", best_per_call(sc_arm, calls, reps)),
@@ -164,10 +165,14 @@ def main() -> None:
         ("trapezoid `TrapezoidProfile.from_limits`", best_per_call(tr, calls, reps)),
         ("cubic `plan_move(profile='cubic')` (limits -> T)", best_per_call(cub, calls, reps)),
         ("quintic `plan_move(profile='quintic')` (limits -> T)", best_per_call(qui, calls, reps)),
-        ("cubic spline `plan_via`, 4 waypoints (limits -> times)",
-         best_per_call(lambda: plan_via(W, kind="cubic", arm=arm), max(calls // 20, 5), reps)),
-        ("quintic spline `plan_via`, 4 waypoints (limits -> times)",
-         best_per_call(lambda: plan_via(W, kind="quintic", arm=arm), max(calls // 20, 5), reps)),
+        (
+            "cubic spline `plan_via`, 4 waypoints (limits -> times)",
+            best_per_call(lambda: plan_via(W, kind="cubic", arm=arm), max(calls // 20, 5), reps),
+        ),
+        (
+            "quintic spline `plan_via`, 4 waypoints (limits -> times)",
+            best_per_call(lambda: plan_via(W, kind="quintic", arm=arm), max(calls // 20, 5), reps),
+        ),
     ]
 
     # -- sampling throughput ---------------------------------------------------------------------
@@ -201,8 +206,10 @@ def main() -> None:
     print(f"## Trajectory planning ({args.moves} random rest-to-rest moves of the paper's arm, 5 joints)")
     print()
     print(f"Python {platform.python_version()}, numpy {np.__version__}, ruckig 0.19; best of {reps} runs.")
-    print(f"Durations vs ruckig: S-curve max relative deviation {dev_sc:.1e}, trapezoid (ruckig with "
-          f"infinite jerk) {dev_tr:.1e}.")
+    print(
+        f"Durations vs ruckig: S-curve max relative deviation {dev_sc:.1e}, trapezoid (ruckig with "
+        f"infinite jerk) {dev_tr:.1e}."
+    )
     print()
     print("| planner | time per plan (us) | ratio to ruckig |")
     print("|---|---:|---:|")
@@ -217,12 +224,16 @@ def main() -> None:
     t_sc = plans[1][1]
     t_built = plans[3][1]
     sc_rate = rates["S-curve"]
-    print(f"Goal: synchronised 5-joint S-curve plan within 2x ruckig: {t_sc / t_rk:.2f}x "
-          f"({'met' if t_sc <= 2 * t_rk else 'NOT met'}; with the coefficients built: "
-          f"{t_built / t_rk:.2f}x).")
+    print(
+        f"Goal: synchronised 5-joint S-curve plan within 2x ruckig: {t_sc / t_rk:.2f}x "
+        f"({'met' if t_sc <= 2 * t_rk else 'NOT met'}; with the coefficients built: "
+        f"{t_built / t_rk:.2f}x)."
+    )
     slowest = min(r for name, r in rates.items() if not name.startswith("ruckig"))
-    print(f"Goal: sampling >= 1e6 points/s: slowest profile {slowest:.3g}/s "
-          f"({'met' if slowest >= 1e6 else 'NOT met'}; S-curve {sc_rate:.3g}/s).")
+    print(
+        f"Goal: sampling >= 1e6 points/s: slowest profile {slowest:.3g}/s "
+        f"({'met' if slowest >= 1e6 else 'NOT met'}; S-curve {sc_rate:.3g}/s)."
+    )
 
 
 if __name__ == "__main__":

@@ -9,8 +9,9 @@ from hypothesis import HealthCheck, settings
 from arm5_pin import Arm
 
 # Deterministic runs: the same examples on every machine and every run.
-settings.register_profile("arm5", derandomize=True, deadline=None, print_blob=True,
-                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile(
+    "arm5", derandomize=True, deadline=None, print_blob=True, suppress_health_check=[HealthCheck.too_slow]
+)
 settings.load_profile("arm5")
 
 

@@ -12,9 +12,9 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 
-from arm5_pin.firmware_config import joint_configs
-from arm5_pin.params import ArmParams
-from arm5_pin.protocol import (
+from arm5_pin.description.params import ArmParams
+from arm5_pin.hardware.firmware_config import joint_configs
+from arm5_pin.hardware.protocol import (
     NAK,
     REPLY,
     Command,
@@ -64,8 +64,17 @@ def main() -> None:
     params = ArmParams.default()
     cfg = joint_configs(params)
     c = params.controller
-    hello_reply = struct.pack("<BBBBHBIH", 1, len(cfg), 1, 0, round(c.watchdog * 1000),
-                              1 if c.watchdog_action == "release" else 0, c.baud, 20000)
+    hello_reply = struct.pack(
+        "<BBBBHBIH",
+        1,
+        len(cfg),
+        1,
+        0,
+        round(c.watchdog * 1000),
+        1 if c.watchdog_action == "release" else 0,
+        c.baud,
+        20000,
+    )
     for j in cfg:
         hello_reply += struct.pack("<HHH", j.min_ticks, j.max_ticks, j.max_speed)
     mid = [3000] * 5
@@ -82,24 +91,36 @@ def main() -> None:
     for data in [b"123456789", b"", b"\x00", b"\xff\xff", bytes(range(32))]:
         lines.append(f"crc {h(data)} {crc16(data):04x}")
     lines.append("")
-    cobs_cases = [b"", b"\x00", b"\x00\x00", b"\x11\x22\x00\x33", b"\x11\x22\x33\x44",
-                  b"\x11\x00\x00\x00", bytes(range(1, 255)), bytes(range(0, 255)),
-                  bytes(range(1, 256)), bytes(range(2, 256)) + b"\x00",
-                  bytes(range(3, 256)) + b"\x00\x01"]
+    cobs_cases = [
+        b"",
+        b"\x00",
+        b"\x00\x00",
+        b"\x11\x22\x00\x33",
+        b"\x11\x22\x33\x44",
+        b"\x11\x00\x00\x00",
+        bytes(range(1, 255)),
+        bytes(range(0, 255)),
+        bytes(range(1, 256)),
+        bytes(range(2, 256)) + b"\x00",
+        bytes(range(3, 256)) + b"\x00\x01",
+    ]
     for raw in cobs_cases:
         lines.append(f"cobs {h(raw)} {h(cobs_encode(raw))}")
     lines.append("")
-    frames = [(1, Command.HELLO, b"\x01"), (0, Command.STATUS, b""), (255, Command.ESTOP, b""),
-              (7, Command.MOVE, struct.pack("<H5H", 1000, 1000, 5000, 3000, 0, 256)),
-              (42, NAK, bytes([Command.MOVE, ErrorCode.OUT_OF_RANGE, 2]))]
+    frames = [
+        (1, Command.HELLO, b"\x01"),
+        (0, Command.STATUS, b""),
+        (255, Command.ESTOP, b""),
+        (7, Command.MOVE, struct.pack("<H5H", 1000, 1000, 5000, 3000, 0, 256)),
+        (42, NAK, bytes([Command.MOVE, ErrorCode.OUT_OF_RANGE, 2])),
+    ]
     for seq, cmd, data in frames:
         lines.append(f"frame {seq} {int(cmd):02x} {h(data)} {h(encode_frame(seq, cmd, data))}")
     lines.append("")
     good = encode_frame(3, Command.STATUS)[:-1]
     bad_crc = bytearray(encode_frame(3, Command.STATUS)[:-1])
     bad_crc[-1] ^= 0x01
-    for block in [bytes(bad_crc), b"\x05\x01\x02", b"\x01", b"\x02\x03", cobs_encode(bytes(70)),
-                  good[:-1]]:
+    for block in [bytes(bad_crc), b"\x05\x01\x02", b"\x01", b"\x02\x03", cobs_encode(bytes(70)), good[:-1]]:
         lines.append(f"bad {h(block)}")
     lines.append("")
 
@@ -115,42 +136,74 @@ def main() -> None:
     session("hello", [(encode_frame(1, Command.HELLO, b"\x01"), ack(1, Command.HELLO, hello_reply))])
     session("empty_frames_are_silent", [(b"\x00\x00\x00", b"")])
     session("move_needs_enable", [(move(1, mid), nak(1, Command.MOVE, ErrorCode.NOT_ENABLED))])
-    session("enable_then_move", [(en, ack(1, Command.ENABLE, b"\x01")),
-                                 (move(2, mid, 500), ack(2, Command.MOVE, b"\x02"))])
-    session("out_of_range", [(en, ack(1, Command.ENABLE, b"\x01")),
-                             (move(2, [3000, 3000, 999, 3000, 3000]),
-                              nak(2, Command.MOVE, ErrorCode.OUT_OF_RANGE, 2)),
-                             (move(3, [3000, 3000, 3000, 3000, 5001]),
-                              nak(3, Command.MOVE, ErrorCode.OUT_OF_RANGE, 4))])
+    session(
+        "enable_then_move", [(en, ack(1, Command.ENABLE, b"\x01")), (move(2, mid, 500), ack(2, Command.MOVE, b"\x02"))]
+    )
+    session(
+        "out_of_range",
+        [
+            (en, ack(1, Command.ENABLE, b"\x01")),
+            (move(2, [3000, 3000, 999, 3000, 3000]), nak(2, Command.MOVE, ErrorCode.OUT_OF_RANGE, 2)),
+            (move(3, [3000, 3000, 3000, 3000, 5001]), nak(3, Command.MOVE, ErrorCode.OUT_OF_RANGE, 4)),
+        ],
+    )
     session("bad_crc", [(bytes(bad_crc) + b"\x00", nak(3, 0, ErrorCode.BAD_CRC))])
-    session("garbage_then_valid", [(b"\x05\x01\x02\x00", nak(0, 0, ErrorCode.BAD_FRAME)),
-                                   (b"\x01\x02\x03\x00", nak(0, 0, ErrorCode.BAD_LENGTH, 2)),
-                                   (en, ack(1, Command.ENABLE, b"\x01"))])
-    session("truncated_frame", [(encode_frame(9, Command.ENABLE)[:3], b""),
-                                (b"\x00", frame_error_reply(encode_frame(9, Command.ENABLE)[:3])),
-                                (en, ack(1, Command.ENABLE, b"\x01"))])
-    session("oversize", [(b"\x11" * 80 + b"\x00", nak(0, 0, ErrorCode.OVERSIZE)),
-                         (en, ack(1, Command.ENABLE, b"\x01"))])
-    session("unknown_command", [(encode_frame(4, 0x42, b"\x01\x02"),
-                                 nak(4, 0x42, ErrorCode.UNKNOWN_COMMAND))])
-    session("bad_length", [(encode_frame(4, Command.ENABLE, b"\x01"),
-                            nak(4, Command.ENABLE, ErrorCode.BAD_LENGTH, 1)),
-                           (encode_frame(5, Command.MOVE, b"\x01\x02\x03"),
-                            nak(5, Command.MOVE, ErrorCode.BAD_LENGTH, 3))])
-    session("retry_is_not_applied_twice", [(en, ack(1, Command.ENABLE, b"\x01")),
-                                           (move(2, mid), ack(2, Command.MOVE, b"\x02")),
-                                           (move(2, mid), ack(2, Command.MOVE, b"\x02")),
-                                           (move(3, mid), ack(3, Command.MOVE, b"\x02"))])
-    session("estop_needs_reenable", [(en, ack(1, Command.ENABLE, b"\x01")),
-                                     (move(2, mid), ack(2, Command.MOVE, b"\x02")),
-                                     (encode_frame(3, Command.ESTOP), ack(3, Command.ESTOP, b"\x03")),
-                                     (move(4, mid), nak(4, Command.MOVE, ErrorCode.ESTOPPED)),
-                                     (encode_frame(5, Command.ENABLE), ack(5, Command.ENABLE, b"\x01")),
-                                     (move(6, mid), ack(6, Command.MOVE, b"\x02"))])
-    session("stream", [(en, ack(1, Command.ENABLE, b"\x01")),
-                       (stream(2, 1, mid), ack(2, Command.STREAM, b"\x02")),
-                       (stream(3, 2, [3010] * 5), ack(3, Command.STREAM, b"\x02")),
-                       (encode_frame(4, Command.STOP, b"\x00"), ack(4, Command.STOP, b"\x02"))])
+    session(
+        "garbage_then_valid",
+        [
+            (b"\x05\x01\x02\x00", nak(0, 0, ErrorCode.BAD_FRAME)),
+            (b"\x01\x02\x03\x00", nak(0, 0, ErrorCode.BAD_LENGTH, 2)),
+            (en, ack(1, Command.ENABLE, b"\x01")),
+        ],
+    )
+    session(
+        "truncated_frame",
+        [
+            (encode_frame(9, Command.ENABLE)[:3], b""),
+            (b"\x00", frame_error_reply(encode_frame(9, Command.ENABLE)[:3])),
+            (en, ack(1, Command.ENABLE, b"\x01")),
+        ],
+    )
+    session(
+        "oversize", [(b"\x11" * 80 + b"\x00", nak(0, 0, ErrorCode.OVERSIZE)), (en, ack(1, Command.ENABLE, b"\x01"))]
+    )
+    session("unknown_command", [(encode_frame(4, 0x42, b"\x01\x02"), nak(4, 0x42, ErrorCode.UNKNOWN_COMMAND))])
+    session(
+        "bad_length",
+        [
+            (encode_frame(4, Command.ENABLE, b"\x01"), nak(4, Command.ENABLE, ErrorCode.BAD_LENGTH, 1)),
+            (encode_frame(5, Command.MOVE, b"\x01\x02\x03"), nak(5, Command.MOVE, ErrorCode.BAD_LENGTH, 3)),
+        ],
+    )
+    session(
+        "retry_is_not_applied_twice",
+        [
+            (en, ack(1, Command.ENABLE, b"\x01")),
+            (move(2, mid), ack(2, Command.MOVE, b"\x02")),
+            (move(2, mid), ack(2, Command.MOVE, b"\x02")),
+            (move(3, mid), ack(3, Command.MOVE, b"\x02")),
+        ],
+    )
+    session(
+        "estop_needs_reenable",
+        [
+            (en, ack(1, Command.ENABLE, b"\x01")),
+            (move(2, mid), ack(2, Command.MOVE, b"\x02")),
+            (encode_frame(3, Command.ESTOP), ack(3, Command.ESTOP, b"\x03")),
+            (move(4, mid), nak(4, Command.MOVE, ErrorCode.ESTOPPED)),
+            (encode_frame(5, Command.ENABLE), ack(5, Command.ENABLE, b"\x01")),
+            (move(6, mid), ack(6, Command.MOVE, b"\x02")),
+        ],
+    )
+    session(
+        "stream",
+        [
+            (en, ack(1, Command.ENABLE, b"\x01")),
+            (stream(2, 1, mid), ack(2, Command.STREAM, b"\x02")),
+            (stream(3, 2, [3010] * 5), ack(3, Command.STREAM, b"\x02")),
+            (encode_frame(4, Command.STOP, b"\x00"), ack(4, Command.STOP, b"\x02")),
+        ],
+    )
     OUT.write_text("\n".join(lines), encoding="utf-8")
 
 

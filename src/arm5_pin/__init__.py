@@ -1,13 +1,13 @@
 """arm5_pin: a 5-DOF hobby-servo arm from its DH table to moving hardware.
 
-The arm's description (:mod:`arm5_pin.params`) generates a URDF (:mod:`arm5_pin.urdf`) that
+The arm's description (:mod:`arm5_pin.description.params`) generates a URDF (:mod:`arm5_pin.description.urdf`) that
 feeds Pinocchio (:class:`arm5_pin.Arm`); the paper's hand-derived equations
-(:mod:`arm5_pin.dh`) cross-check it. Units are SI throughout (m, rad, s).
+(:mod:`arm5_pin.kinematics.dh`) cross-check it. Units are SI throughout (m, rad, s).
 """
 
+from .description.params import ArmParams
 from .exceptions import Arm5Error, ConfigurationError, FrameNotFoundError, InputError, ParamsError
-from .model import Arm, Twist
-from .params import ArmParams
+from .kinematics.model import Arm, Twist
 
 __all__ = [
     "Arm",

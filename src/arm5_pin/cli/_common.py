@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from ..model import Arm
-from ..params import ArmParams
+from ..description.params import ArmParams
+from ..kinematics.model import Arm
 
 
 def add_params_argument(parser: argparse.ArgumentParser) -> None:
@@ -21,8 +21,13 @@ def add_params_argument(parser: argparse.ArgumentParser) -> None:
 
 def add_joint_arguments(parser: argparse.ArgumentParser, name: str = "q", optional: bool = False) -> None:
     """Positional joint values and ``--deg``."""
-    parser.add_argument(name, nargs="*" if optional else "+", type=float, metavar="Q",
-                        help="joint values, one per joint (rad, or degrees with --deg)")
+    parser.add_argument(
+        name,
+        nargs="*" if optional else "+",
+        type=float,
+        metavar="Q",
+        help="joint values, one per joint (rad, or degrees with --deg)",
+    )
     if not any(a.dest == "deg" for a in parser._actions):
         parser.add_argument("--deg", action="store_true", help="joint values are in degrees")
 
@@ -71,6 +76,6 @@ def print_json(obj: Any) -> None:
 
 def format_matrix(M: np.ndarray, precision: int = 6) -> str:
     """A matrix as aligned rows of fixed-point numbers."""
-    M = np.round(np.atleast_2d(M), precision) + 0.0      # + 0.0: no "-0.000000"
+    M = np.round(np.atleast_2d(M), precision) + 0.0  # + 0.0: no "-0.000000"
     rows = [" ".join(f"{x: .{precision}f}" for x in row) for row in M]
     return "\n".join("  " + r for r in rows)

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..crosscheck import cross_validate
-from ..model import Arm
-from ..urdf import urdf_from_params
+from ..description.urdf import urdf_from_params
+from ..kinematics.crosscheck import cross_validate
+from ..kinematics.model import Arm
 
 STEPS = 8
 
@@ -25,11 +25,16 @@ STEPS = 8
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="the main job: paper reproduced, pick and place planned, previewed, streamed")
     p.add_argument("--out", default="out", help="output folder (default: out)")
-    p.add_argument("--port", default="sim",
-                   help="serial port of the arm, or 'sim' for the emulated board (default)")
+    p.add_argument("--port", default="sim", help="serial port of the arm, or 'sim' for the emulated board (default)")
     p.add_argument("--no-stream", action="store_true", help="plan and preview only; send nothing")
-    p.add_argument("--cases", nargs="+", type=int, default=[1, 2, 3, 4], metavar="K",
-                   help="which of the paper's four cases to pick and place (default: all)")
+    p.add_argument(
+        "--cases",
+        nargs="+",
+        type=int,
+        default=[1, 2, 3, 4],
+        metavar="K",
+        help="which of the paper's four cases to pick and place (default: all)",
+    )
     p.add_argument("--rate", type=float, default=50.0, help="streaming rate (Hz, default 50)")
     p.set_defaults(func=cmd_demo)
 
@@ -69,11 +74,11 @@ def _progress_bar(label: str):
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from .. import paper
-    from ..figure4 import figure4, plot_figure4
-    from ..pick_and_place import plan_pick_and_place
+    from ..kinematics.workspace import plot_workspace, sample_workspace
+    from ..paper import reproduction as paper
+    from ..paper.figure4 import figure4, plot_figure4
+    from ..paper.pick_and_place import plan_pick_and_place
     from ..trajectory import plot_trajectory
-    from ..workspace import plot_workspace, sample_workspace
 
     if not args.cases or any(c not in (1, 2, 3, 4) for c in args.cases):
         raise ValueError(f"cases: expected case numbers among 1, 2, 3, 4, got {args.cases}")
@@ -95,23 +100,31 @@ def cmd_demo(args: argparse.Namespace) -> int:
     worst = max(report.comparisons, key=lambda c: c.error / c.tolerance)
     if not report.ok:
         failures.append("cross-validation")
-    steps.done(f"{len(report.comparisons)} comparisons over {report.samples} configurations: "
-               f"{'all within 1e-9' if report.ok else 'SOME FAILED'}; largest {worst.error:.1e} {worst.unit} "
-               f"({worst.name})")
+    steps.done(
+        f"{len(report.comparisons)} comparisons over {report.samples} configurations: "
+        f"{'all within 1e-9' if report.ok else 'SOME FAILED'}; largest {worst.error:.1e} {worst.unit} "
+        f"({worst.name})"
+    )
 
     # 2. Table 2 ------------------------------------------------------------------------------
     steps.start("Table 2: recovering the four cases' joint angles from the printed velocities")
     t2 = paper.table2(starts=16)
-    print(f"      case | {'printed v (10^3 mm/s)':23} | {'recovered theta1..theta5 (deg)':39} "
-          f"| correct v at 20 deg/s (m/s)")
+    print(
+        f"      case | {'printed v (10^3 mm/s)':23} | {'recovered theta1..theta5 (deg)':39} "
+        f"| correct v at 20 deg/s (m/s)"
+    )
     for rec, vel in zip(t2.recoveries, t2.velocities, strict=True):
-        print(f"      {rec.case:4d} | {_fmt(rec.printed[:3], 7, 3)} | {_fmt(np.degrees(rec.best.q), 7, 2)} "
-              f"| {_fmt(vel.linear, 7, 4)}")
+        print(
+            f"      {rec.case:4d} | {_fmt(rec.printed[:3], 7, 3)} | {_fmt(np.degrees(rec.best.q), 7, 2)} "
+            f"| {_fmt(vel.linear, 7, 4)}"
+        )
     fitting = [i.interpretation.key for i in t2.interpretations if i.fits]
     if not all(r.best.fits for r in t2.recoveries):
         failures.append("Table 2")
-    steps.done(f"every printed digit reproduced: {all(r.best.fits for r in t2.recoveries)}; the numbers fit "
-               f"only '{', '.join(fitting)}' (the rate 20 used as if in rad/s: linear values 57.3x too large)")
+    steps.done(
+        f"every printed digit reproduced: {all(r.best.fits for r in t2.recoveries)}; the numbers fit "
+        f"only '{', '.join(fitting)}' (the rate 20 used as if in rad/s: linear values 57.3x too large)"
+    )
 
     # 3. Figure 4 -----------------------------------------------------------------------------
     steps.start("Figure 4: cubic and quintic trajectories of the four cases")
@@ -129,13 +142,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
     plot_trajectory(plan.trajectory, plot_path, deg=True, title="Pick and place of the paper's four cases")
     files += [Path(csv_path), plot_path]
     m = plan.metrics
-    print(f"      {len(plan.segments)} segments, {plan.duration:.2f} s; peak joint speed "
-          f"{m.peak_velocity.max():.2f} rad/s (limit {arm.velocity_limit.min():.1f}), peak acceleration "
-          f"{m.peak_acceleration.max():.1f} rad/s^2 (limit {arm.acceleration_limit.min():.1f})")
+    print(
+        f"      {len(plan.segments)} segments, {plan.duration:.2f} s; peak joint speed "
+        f"{m.peak_velocity.max():.2f} rad/s (limit {arm.velocity_limit.min():.1f}), peak acceleration "
+        f"{m.peak_acceleration.max():.1f} rad/s^2 (limit {arm.acceleration_limit.min():.1f})"
+    )
     if not plan.ok:
         failures.append("pick and place limits")
-    steps.done(f"within the joint range: {plan.within_limits}; within speed and acceleration limits: "
-               f"{plan.within_speeds}")
+    steps.done(
+        f"within the joint range: {plan.within_limits}; within speed and acceleration limits: {plan.within_speeds}"
+    )
 
     # 5. workspace ------------------------------------------------------------------------------
     steps.start("workspace within the joint limits, coloured by manipulability")
@@ -159,9 +175,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     # 7. stream ---------------------------------------------------------------------------------
     if not args.no_stream:
-        steps.start(f"streaming the motion to {'the emulated board' if args.port == 'sim' else args.port} "
-                    f"at {args.rate:g} Hz")
-        from ..bridge import ServoBridge
+        steps.start(
+            f"streaming the motion to {'the emulated board' if args.port == 'sim' else args.port} at {args.rate:g} Hz"
+        )
+        from ..hardware.bridge import ServoBridge
 
         with ServoBridge(args.port, arm.params) as bridge:
             bridge.enable()
@@ -173,9 +190,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
         expected = result.setpoints
         if status.stream_setpoints != expected or lost:
             failures.append("stream")
-        steps.done(f"{result.setpoints} setpoints acknowledged at {result.rate_hz:.1f} Hz, board counted "
-                   f"{status.stream_setpoints} applied, {lost} missing, {status.duplicates} duplicates; "
-                   f"final pulses {', '.join(f'{p:.0f}' for p in status.pulse_us)} us")
+        steps.done(
+            f"{result.setpoints} setpoints acknowledged at {result.rate_hz:.1f} Hz, board counted "
+            f"{status.stream_setpoints} applied, {lost} missing, {status.duplicates} duplicates; "
+            f"final pulses {', '.join(f'{p:.0f}' for p in status.pulse_us)} us"
+        )
 
     # 8. summary --------------------------------------------------------------------------------
     steps.start("summary")

@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bridge import ServoBridge
-from ..emulator import EmulatedBoard
-from ..firmware_config import firmware_config_header
-from ..protocol import Flag
-from ..servo import ServoMap
+from ..hardware.bridge import ServoBridge
+from ..hardware.emulator import EmulatedBoard
+from ..hardware.firmware_config import firmware_config_header
+from ..hardware.protocol import Flag
+from ..hardware.servo import ServoMap
 from ..trajectory import read_csv
 from ._common import add_joint_arguments, add_params_argument, load_params, print_json, to_jsonable
 
@@ -22,8 +22,9 @@ from ._common import add_joint_arguments, add_params_argument, load_params, prin
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sim", help="start the emulated board and print its serial port")
     p.add_argument("--vcd", metavar="FILE", help="also write a VCD trace of the servo pins")
-    p.add_argument("--seconds", type=float, default=0.0,
-                   help="stop after this many seconds (default: run until Ctrl-C)")
+    p.add_argument(
+        "--seconds", type=float, default=0.0, help="stop after this many seconds (default: run until Ctrl-C)"
+    )
     add_params_argument(p)
     p.set_defaults(func=cmd_sim)
 
@@ -37,8 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("stream", help="stream a joint trajectory from a CSV file (t,joint1..joint5)")
     _port(p)
     p.add_argument("file", metavar="FILE.csv", help="CSV with header t,joint1,...; s and rad")
-    p.add_argument("--rate", type=float, default=None, metavar="HZ",
-                   help="setpoint rate (Hz; default: from the file's time step)")
+    p.add_argument(
+        "--rate", type=float, default=None, metavar="HZ", help="setpoint rate (Hz; default: from the file's time step)"
+    )
     add_params_argument(p)
     p.set_defaults(func=cmd_stream)
 
@@ -64,8 +66,11 @@ def cmd_sim(args: argparse.Namespace) -> int:
     board = EmulatedBoard(params, vcd=args.vcd, max_seconds=args.seconds or 3600.0)
     port = board.start()
     print(port, flush=True)
-    print(f"emulated Mega2560 running; connect with: arm5 status --port {port}   (Ctrl-C stops)",
-          file=sys.stderr, flush=True)
+    print(
+        f"emulated Mega2560 running; connect with: arm5 status --port {port}   (Ctrl-C stops)",
+        file=sys.stderr,
+        flush=True,
+    )
     try:
         end = time.monotonic() + args.seconds if args.seconds else math.inf
         while board.running and time.monotonic() < end:
@@ -114,10 +119,12 @@ def cmd_stream(args: argparse.Namespace) -> int:
         report = arm.stream((t, q), rate, progress=progress)
         print(file=sys.stderr)
         st = arm.status()
-    print(f"streamed {report.setpoints} of {n} setpoints at {report.rate_hz:.1f} Hz "
-          f"(requested {rate:.1f} Hz), {report.retries} retries, longest round trip "
-          f"{report.max_rtt * 1e3:.1f} ms; board: {st.stream_setpoints} setpoints, "
-          f"{st.stream_gaps} gaps, {st.watchdog_trips} watchdog trips")
+    print(
+        f"streamed {report.setpoints} of {n} setpoints at {report.rate_hz:.1f} Hz "
+        f"(requested {rate:.1f} Hz), {report.retries} retries, longest round trip "
+        f"{report.max_rtt * 1e3:.1f} ms; board: {st.stream_setpoints} setpoints, "
+        f"{st.stream_gaps} gaps, {st.watchdog_trips} watchdog trips"
+    )
     return 0
 
 
@@ -133,16 +140,19 @@ def cmd_status(args: argparse.Namespace) -> int:
         return 0
     assert info is not None
     major, minor = info.firmware_version
-    print(f"protocol {info.protocol_version}, firmware {major}.{minor}, {info.n_joints} joints, "
-          f"{info.baud} baud, watchdog {info.watchdog * 1e3:.0f} ms ({info.watchdog_action})")
+    print(
+        f"protocol {info.protocol_version}, firmware {major}.{minor}, {info.n_joints} joints, "
+        f"{info.baud} baud, watchdog {info.watchdog * 1e3:.0f} ms ({info.watchdog_action})"
+    )
     flags = "|".join(f.name for f in Flag if f in st.flags) or "-"
     print(f"state {st.state.name}, flags {flags}, uptime {st.uptime:.3f} s, last error {st.last_error.name}")
     print("pulse (us): " + " ".join(f"{p:.1f}" for p in st.pulse_us))
-    print(f"frames {st.rx_frames}, crc errors {st.crc_errors}, length errors {st.length_errors}, "
-          f"framing errors {st.framing_errors}, unknown commands {st.unknown_commands}, "
-          f"range errors {st.range_errors}, state errors {st.state_errors}, duplicates {st.duplicates}")
-    print(f"stream: {st.stream_setpoints} setpoints, {st.stream_gaps} gaps, "
-          f"{st.watchdog_trips} watchdog trips")
+    print(
+        f"frames {st.rx_frames}, crc errors {st.crc_errors}, length errors {st.length_errors}, "
+        f"framing errors {st.framing_errors}, unknown commands {st.unknown_commands}, "
+        f"range errors {st.range_errors}, state errors {st.state_errors}, duplicates {st.duplicates}"
+    )
+    print(f"stream: {st.stream_setpoints} setpoints, {st.stream_gaps} gaps, {st.watchdog_trips} watchdog trips")
     return 0
 
 

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..ik import MODES, closed_form_solver, solve_ik
+from ..ik.solve import MODES, closed_form_solver, solve_ik
 from ._common import add_params_argument, load_arm, print_json
 
 
@@ -33,9 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=("position", "position+axis", "pose"),
         help="task (default: position, or position+axis with --approach); pose = position+axis with --roll",
     )
-    p.add_argument(
-        "--q0", nargs="+", type=float, metavar="Q", help="reference configuration (rad, or deg with --deg)"
-    )
+    p.add_argument("--q0", nargs="+", type=float, metavar="Q", help="reference configuration (rad, or deg with --deg)")
     p.add_argument("--all", action="store_true", help="every closed-form solution, not only the nearest")
     p.add_argument("--tol", type=float, default=1e-6, help="position (m) and orientation (rad) tolerance")
     p.add_argument("--deg", action="store_true", help="angles in and out in degrees")

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..crosscheck import cross_validate
-from ..urdf import urdf_from_params
+from ..description.urdf import urdf_from_params
+from ..kinematics.crosscheck import cross_validate
 from ._common import (
     add_joint_arguments,
     add_params_argument,
@@ -43,16 +43,21 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("jacobian", help="geometric Jacobian of tool0 (6 x n, linear rows first)")
     add_joint_arguments(p)
-    p.add_argument("--reference", choices=("world_aligned", "local", "world"), default="world_aligned",
-                   help="world_aligned (default) is the paper's Eq. 14")
+    p.add_argument(
+        "--reference",
+        choices=("world_aligned", "local", "world"),
+        default="world_aligned",
+        help="world_aligned (default) is the paper's Eq. 14",
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
     add_params_argument(p)
     p.set_defaults(func=cmd_jacobian)
 
     p = sub.add_parser("velocity", help="tool velocity for given joint rates (Eq. 11)")
     add_joint_arguments(p)
-    p.add_argument("--qd", nargs="+", type=float, required=True, metavar="QD",
-                   help="joint rates (rad/s, or deg/s with --deg)")
+    p.add_argument(
+        "--qd", nargs="+", type=float, required=True, metavar="QD", help="joint rates (rad/s, or deg/s with --deg)"
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
     add_params_argument(p)
     p.set_defaults(func=cmd_velocity)
@@ -100,7 +105,7 @@ def cmd_fk(args: argparse.Namespace) -> int:
         print_json(out)
         return 0
     for name, T in poses.items():
-        x, y, z = np.round(T[:3, 3], 6) + 0.0          # + 0.0: no "-0.000000"
+        x, y, z = np.round(T[:3, 3], 6) + 0.0  # + 0.0: no "-0.000000"
         print(f"{name}: position [m] = ({x:.6f}, {y:.6f}, {z:.6f})")
         print("  rotation:")
         print(format_matrix(T[:3, :3]))
@@ -112,8 +117,15 @@ def cmd_jacobian(args: argparse.Namespace) -> int:
     q = joint_values(args.q, arm, args.deg)
     J = arm.jacobian(q, args.reference)
     if args.json:
-        print_json({"q_rad": q, "reference": args.reference, "jacobian": J,
-                    "rows": ["vx", "vy", "vz", "wx", "wy", "wz"], "units": "m/rad (rows 1-3), rad/rad (rows 4-6)"})
+        print_json(
+            {
+                "q_rad": q,
+                "reference": args.reference,
+                "jacobian": J,
+                "rows": ["vx", "vy", "vz", "wx", "wy", "wz"],
+                "units": "m/rad (rows 1-3), rad/rad (rows 4-6)",
+            }
+        )
         return 0
     print(f"Jacobian of tool0, reference {args.reference} (rows vx vy vz [m/rad], wx wy wz [rad/rad]):")
     print(format_matrix(J))
@@ -126,8 +138,7 @@ def cmd_velocity(args: argparse.Namespace) -> int:
     qd = joint_values(args.qd, arm, args.deg, field="qd")
     twist = arm.velocity(q, qd)
     if args.json:
-        print_json({"q_rad": q, "qd_rad_s": qd, "linear_velocity": twist.linear,
-                    "angular_velocity": twist.angular})
+        print_json({"q_rad": q, "qd_rad_s": qd, "linear_velocity": twist.linear, "angular_velocity": twist.angular})
         return 0
     v, w = twist.linear, twist.angular
     print(f"linear velocity  [m/s]   = ({v[0]:.6f}, {v[1]:.6f}, {v[2]:.6f})   |v| = {np.linalg.norm(v):.6f}")

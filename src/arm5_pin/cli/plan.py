@@ -70,9 +70,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(acceleration), F^3 (jerk), so the fastest move takes 1/F as long (default 1)",
     )
     p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="CSV sample rate (Hz, default 50)")
-    p.add_argument(
-        "--out", required=True, metavar="DIR", help="output folder for trajectory.png and trajectory.csv"
-    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder for trajectory.png and trajectory.csv")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     add_params_argument(p)
     p.set_defaults(func=cmd_plan)
@@ -118,9 +116,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     print(f"[1/3] planned a {args.profile} move of {traj.duration:.4f} s", file=sys.stderr)
     csv_path = traj.to_csv(out / "trajectory.csv", rate_hz=args.rate, joint_names=arm.joint_names)
-    print(
-        f"[2/3] wrote {csv_path} ({len(traj.times(args.rate))} samples at {args.rate:g} Hz)", file=sys.stderr
-    )
+    print(f"[2/3] wrote {csv_path} ({len(traj.times(args.rate))} samples at {args.rate:g} Hz)", file=sys.stderr)
     png_path = out / "trajectory.png"
     traj.plot(
         png_path,
@@ -142,10 +138,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         f"{'joint':<8} {'peak vel':>10} {'limit':>10} {'peak acc':>10} {'limit':>10} "
         f"{'peak jerk':>10} {'max acc jump':>13}"
     )
-    units = (
-        f"{'':<8} {u + '/s':>10} {u + '/s':>10} {u + '/s^2':>10} {u + '/s^2':>10} "
-        f"{u + '/s^3':>10} {u + '/s^2':>13}"
-    )
+    units = f"{'':<8} {u + '/s':>10} {u + '/s':>10} {u + '/s^2':>10} {u + '/s^2':>10} {u + '/s^3':>10} {u + '/s^2':>13}"
     print(header)
     print(units)
     for j, name in enumerate(arm.joint_names):

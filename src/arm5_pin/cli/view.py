@@ -19,30 +19,55 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
     p.add_argument("--frames", action="store_true", help="draw the DH frames as axis triads")
     p.add_argument("--png", metavar="FILE", help="also write a screenshot (headless chromium)")
-    p.add_argument("--exit-after", type=float, default=None, metavar="S",
-                   help="stop the viewer after S seconds (default: run until Ctrl-C)")
+    p.add_argument(
+        "--exit-after",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop the viewer after S seconds (default: run until Ctrl-C)",
+    )
     add_params_argument(p)
     p.set_defaults(func=cmd_view)
 
     p = sub.add_parser("animate", help="animate a motion: a static HTML page (--out) or the live viewer")
-    p.add_argument("csv", nargs="?", metavar="CSV",
-                   help="trajectory file with header t,joint1..joint5 (s, rad)")
-    p.add_argument("--from", dest="q_from", nargs="+", type=float, metavar="Q",
-                   help="start configuration (rad, or degrees with --deg)")
-    p.add_argument("--to", dest="q_to", nargs="+", type=float, metavar="Q",
-                   help="goal configuration (rad, or degrees with --deg)")
+    p.add_argument("csv", nargs="?", metavar="CSV", help="trajectory file with header t,joint1..joint5 (s, rad)")
+    p.add_argument(
+        "--from",
+        dest="q_from",
+        nargs="+",
+        type=float,
+        metavar="Q",
+        help="start configuration (rad, or degrees with --deg)",
+    )
+    p.add_argument(
+        "--to", dest="q_to", nargs="+", type=float, metavar="Q", help="goal configuration (rad, or degrees with --deg)"
+    )
     p.add_argument("--deg", action="store_true", help="--from/--to are in degrees")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="length of the --from/--to motion (s; default: the shortest the joint limits allow)")
-    p.add_argument("--profile", choices=PROFILES, default="quintic",
-                   help="time profile of the --from/--to motion (default quintic)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="length of the --from/--to motion (s; default: the shortest the joint limits allow)",
+    )
+    p.add_argument(
+        "--profile",
+        choices=PROFILES,
+        default="quintic",
+        help="time profile of the --from/--to motion (default quintic)",
+    )
     p.add_argument("--fps", type=float, default=30.0, help="animation frame rate (Hz, default 30)")
     p.add_argument("--out", metavar="FILE.html", help="write a self-contained HTML page (no server needed)")
     p.add_argument("--png", metavar="FILE", help="also write a screenshot of the final pose")
     p.add_argument("--frames", action="store_true", help="draw the DH frames as axis triads")
     p.add_argument("--port", type=int, default=None, help="web port of the live viewer")
-    p.add_argument("--exit-after", type=float, default=None, metavar="S",
-                   help="without --out: stop the live viewer after S seconds (default: Ctrl-C)")
+    p.add_argument(
+        "--exit-after",
+        type=float,
+        default=None,
+        metavar="S",
+        help="without --out: stop the live viewer after S seconds (default: Ctrl-C)",
+    )
     add_params_argument(p)
     p.set_defaults(func=cmd_animate)
 
@@ -105,8 +130,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
         try:
             out.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise ValueError(f"--out: cannot create the folder {str(out.parent)!r}: "
-                             f"{exc.strerror or exc}") from exc
+            raise ValueError(f"--out: cannot create the folder {str(out.parent)!r}: {exc.strerror or exc}") from exc
     from ..viz import ArmViewer
 
     with ArmViewer(arm, port=args.port, frames=args.frames) as viewer:

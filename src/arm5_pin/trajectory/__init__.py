@@ -10,7 +10,7 @@ Modules:
 * :mod:`.profiles` -- :class:`CubicProfile` (the paper's Eqs. 21-34), :class:`QuinticProfile`,
   :class:`TrapezoidProfile` (LSPB), :class:`SCurveProfile` (seven segments, jerk-limited);
 * :mod:`.sync` -- :func:`plan_move`: synchronised moves within per-joint limits (from an
-  :class:`~arm5_pin.model.Arm` or explicit);
+  :class:`~arm5_pin.kinematics.model.Arm` or explicit);
 * :mod:`.spline` -- :class:`CubicSpline`, :class:`QuinticSpline`, :func:`plan_via` through
   via points; :func:`from_samples` for recorded or Cartesian motions;
 * :mod:`.sequence` -- :func:`concatenate` moves (and :func:`hold` pauses) into one trajectory;

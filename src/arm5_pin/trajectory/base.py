@@ -131,9 +131,7 @@ class Trajectory(ABC):
         """Angle, velocity and acceleration against time for every joint (see :func:`plot_trajectory`)."""
         from .plot import plot_trajectory
 
-        return plot_trajectory(
-            self, path=path, deg=deg, rate_hz=rate_hz, joint_names=joint_names, title=title
-        )
+        return plot_trajectory(self, path=path, deg=deg, rate_hz=rate_hz, joint_names=joint_names, title=title)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(n_joints={self.n_joints}, duration={self.duration:.6g} s)"

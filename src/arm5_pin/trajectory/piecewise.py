@@ -48,14 +48,10 @@ class PiecewisePolynomial(Trajectory):
         breaks = np.asarray(breaks, dtype=np.float64)
         coeffs = np.asarray(coeffs, dtype=np.float64)
         if coeffs.ndim != 3:
-            raise TrajectoryError(
-                "coeffs", f"expected shape (n_joints, segments, degree+1), got {coeffs.shape}"
-            )
+            raise TrajectoryError("coeffs", f"expected shape (n_joints, segments, degree+1), got {coeffs.shape}")
         n, m, k1 = coeffs.shape
         if breaks.shape not in ((m + 1,), (n, m + 1)):
-            raise TrajectoryError(
-                "breaks", f"expected shape ({m + 1},) or ({n}, {m + 1}), got {breaks.shape}"
-            )
+            raise TrajectoryError("breaks", f"expected shape ({m + 1},) or ({n}, {m + 1}), got {breaks.shape}")
         if not np.isfinite(breaks).all() or not np.isfinite(coeffs).all():
             raise TrajectoryError("coeffs", "breaks and coefficients must be finite")
         if (np.diff(breaks, axis=-1) < 0).any():
@@ -67,9 +63,7 @@ class PiecewisePolynomial(Trajectory):
         b2 = np.broadcast_to(breaks, (n, m + 1))
         T = float(b2[:, -1].max())
         if T <= 0.0 or abs(b2[:, 0]).max() > 0.0 or (T - b2[:, -1]).max() > 1e-12 * max(1.0, T):
-            raise TrajectoryError(
-                "breaks", "every joint must start at t = 0 and end at the same duration > 0"
-            )
+            raise TrajectoryError("breaks", "every joint must start at t = 0 and end at the same duration > 0")
         self._breaks = breaks
         self._coeffs = coeffs
         self._duration = T

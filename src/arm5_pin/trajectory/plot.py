@@ -54,9 +54,7 @@ def plot_trajectory(
         keys = np.concatenate([np.ones(t.size), np.zeros(bp.size), 2 * np.ones(bp.size)])
         order = np.lexsort((keys, tt))
         tt = tt[order]
-        data = [
-            np.concatenate([getattr(s, f), getattr(tl, f), getattr(tr, f)])[order] for f in ("q", "qd", "qdd")
-        ]
+        data = [np.concatenate([getattr(s, f), getattr(tl, f), getattr(tr, f)])[order] for f in ("q", "qd", "qdd")]
     else:
         tt = np.unique(np.concatenate([t, bp]))
         s = traj.sample(tt)

@@ -88,9 +88,7 @@ class CubicProfile(PiecewisePolynomial):
         v_0 = check_optional_vector(v0, "v0", n)
         v_f = check_optional_vector(vf, "vf", n)
         D = b - a
-        c = np.stack(
-            [a, v_0, (3.0 * D - (2.0 * v_0 + v_f) * T) / T**2, (-2.0 * D + (v_0 + v_f) * T) / T**3], axis=1
-        )
+        c = np.stack([a, v_0, (3.0 * D - (2.0 * v_0 + v_f) * T) / T**2, (-2.0 * D + (v_0 + v_f) * T) / T**3], axis=1)
         super().__init__(np.array([0.0, T]), c[:, None, :])
         self.q0, self.qf, self.v0, self.vf = a, b, v_0, v_f
 
@@ -292,9 +290,7 @@ class _SevenSegmentProfile(PiecewisePolynomial):
         return self._raw_shapes
 
     def _make_pieces(self) -> tuple[np.ndarray, np.ndarray]:
-        return _seven_segment_pieces(
-            self.q0.tolist(), (self.qf - self.q0).tolist(), self._shapes, self._duration
-        )
+        return _seven_segment_pieces(self.q0.tolist(), (self.qf - self.q0).tolist(), self._shapes, self._duration)
 
     def _shape_column(self, k: int) -> np.ndarray:
         return np.array([s[k] for s in self._shapes])
@@ -397,9 +393,7 @@ class TrapezoidProfile(_SevenSegmentProfile):
         shapes: list[Shape] = []
         for D in np.abs(b - a).tolist():
             vp = D / (T - Ta)
-            shapes.append(
-                (0.0, Ta, T - 2.0 * Ta, vp, vp / Ta, 0.0) if D > 0.0 else (0.0, 0.0, T, 0.0, 0.0, 0.0)
-            )
+            shapes.append((0.0, Ta, T - 2.0 * Ta, vp, vp / Ta, 0.0) if D > 0.0 else (0.0, 0.0, T, 0.0, 0.0, 0.0))
         self._build(a, b, shapes, T)
 
     @classmethod

@@ -273,9 +273,7 @@ def compute_metrics(traj: Any, samples_per_segment: int = 256) -> Metrics:
         start = traj.sample(0.0).qdd
         end = -traj.sample(traj.duration).qdd
         jumps = [AccelerationJump(0.0, j, float(start[j])) for j in range(n) if abs(start[j]) > 1e-9]
-        jumps += [
-            AccelerationJump(float(traj.duration), j, float(end[j])) for j in range(n) if abs(end[j]) > 1e-9
-        ]
+        jumps += [AccelerationJump(float(traj.duration), j, float(end[j])) for j in range(n) if abs(end[j]) > 1e-9]
         biggest = np.maximum(np.abs(start), np.abs(end))
     return Metrics(
         duration=float(traj.duration),

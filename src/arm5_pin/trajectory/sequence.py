@@ -43,9 +43,7 @@ class TrajectorySequence(Trajectory):
             end, start = parts[i - 1].sample(parts[i - 1].duration), parts[i].sample(0.0)
             dq = np.abs(end.q - start.q).max()
             if dq > tol:
-                raise TrajectoryError(
-                    "parts", f"part {i} starts {dq:.3g} rad away from where part {i - 1} ends"
-                )
+                raise TrajectoryError("parts", f"part {i} starts {dq:.3g} rad away from where part {i - 1} ends")
             dv = np.abs(end.qd - start.qd).max()
             if dv > tol:
                 raise TrajectoryError(

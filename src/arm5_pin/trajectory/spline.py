@@ -34,14 +34,12 @@ from .sampling import metric_times
 from .sync import joint_limits
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..model import Arm
+    from ..kinematics.model import Arm
 
 SplineKind = Literal["cubic", "quintic"]
 
 
-def check_waypoints(
-    waypoints: object, field: str = "waypoints", n: int | None = None, min_rows: int = 2
-) -> np.ndarray:
+def check_waypoints(waypoints: object, field: str = "waypoints", n: int | None = None, min_rows: int = 2) -> np.ndarray:
     """``(K, n)`` finite float array with K >= ``min_rows``."""
     try:
         W = np.array(waypoints, dtype=np.float64)
@@ -72,9 +70,7 @@ def check_times(times: object, k: int, field: str = "times") -> np.ndarray:
     dt = np.diff(t)
     if (dt <= 0.0).any():
         i = int(np.flatnonzero(dt <= 0.0)[0])
-        raise TrajectoryError(
-            field, f"must increase strictly; times[{i}] = {t[i]} >= times[{i + 1}] = {t[i + 1]}"
-        )
+        raise TrajectoryError(field, f"must increase strictly; times[{i}] = {t[i]} >= times[{i + 1}] = {t[i + 1]}")
     return t - t[0]
 
 
@@ -151,9 +147,7 @@ class CubicSpline(PiecewisePolynomial):
         W = check_waypoints(waypoints)
         t = check_times(times, W.shape[0])
         n = W.shape[1]
-        V = _cubic_knot_velocities(
-            t, W, check_optional_vector(v0, "v0", n), check_optional_vector(vf, "vf", n)
-        )
+        V = _cubic_knot_velocities(t, W, check_optional_vector(v0, "v0", n), check_optional_vector(vf, "vf", n))
         super().__init__(t, _hermite3(t, W, V))
         self.knot_times, self.waypoints, self.knot_velocities = t, W, V
 
@@ -183,9 +177,7 @@ class QuinticSpline(PiecewisePolynomial):
         W = check_waypoints(waypoints)
         t = check_times(times, W.shape[0])
         n = W.shape[1]
-        V = _cubic_knot_velocities(
-            t, W, check_optional_vector(v0, "v0", n), check_optional_vector(vf, "vf", n)
-        )
+        V = _cubic_knot_velocities(t, W, check_optional_vector(v0, "v0", n), check_optional_vector(vf, "vf", n))
         c3 = _hermite3(t, W, V)  # accelerations of the cubic spline at the knots
         A = np.empty_like(W)
         A[:-1] = 2.0 * c3[:, :, 2].T
@@ -300,9 +292,7 @@ def plan_via(
         )
         if (h <= 0.0).any():
             i = int(np.flatnonzero(h <= 0.0)[0])
-            raise TrajectoryError(
-                "waypoints", f"rows {i} and {i + 1} are identical; give times to pause there"
-            )
+            raise TrajectoryError("waypoints", f"rows {i} and {i + 1} are identical; give times to pause there")
         t = np.concatenate([[0.0], np.cumsum(h)])
         m = _spline(kind, t, W).metrics()
         k = max(

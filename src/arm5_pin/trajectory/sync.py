@@ -15,7 +15,7 @@ Two ways to synchronise the trapezoid and the S-curve:
 
 The cubic and quintic are always phase-synchronised (one polynomial in t/T for all joints).
 
-Limits come from an :class:`~arm5_pin.model.Arm` (``arm.velocity_limit``,
+Limits come from an :class:`~arm5_pin.kinematics.model.Arm` (``arm.velocity_limit``,
 ``arm.acceleration_limit``; rad/s, rad/s^2) unless given explicitly. The arm description has
 no jerk limit: the default is ``10 * acceleration_limit`` (rad/s^3), see
 :data:`~arm5_pin.trajectory.timescaling.JERK_PER_ACCELERATION`. With an arm, ``q0`` and ``qf``
@@ -43,7 +43,7 @@ from .profiles import (
 from .timescaling import JERK_PER_ACCELERATION, PROFILES, ProfileName, TimeScaling, polynomial_min_duration
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..model import Arm
+    from ..kinematics.model import Arm
 
 Sync = Literal["time", "phase"]
 
@@ -70,11 +70,7 @@ def joint_limits(
             velocity and acceleration are known.
     """
     v = velocity_limit if velocity_limit is not None else (arm.velocity_limit if arm is not None else None)
-    a = (
-        acceleration_limit
-        if acceleration_limit is not None
-        else (arm.acceleration_limit if arm is not None else None)
-    )
+    a = acceleration_limit if acceleration_limit is not None else (arm.acceleration_limit if arm is not None else None)
     if v is None and a is None:
         if jerk_limit is not None:
             raise TrajectoryError("acceleration_limit", "is needed with jerk_limit (or pass arm)")
@@ -193,15 +189,11 @@ def plan_move(
         return _from_duration(profile, a, b, check_duration(duration))
     if profile in ("cubic", "quintic"):
         m = moving
-        T_min = polynomial_min_duration(
-            profile, lim.velocity[m] / D[m], lim.acceleration[m] / D[m], lim.jerk[m] / D[m]
-        )
+        T_min = polynomial_min_duration(profile, lim.velocity[m] / D[m], lim.acceleration[m] / D[m], lim.jerk[m] / D[m])
         T = _limits_duration(duration, T_min)
         return CubicProfile(a, b, T) if profile == "cubic" else QuinticProfile(a, b, T)
     if sync == "phase":
-        ts = TimeScaling.from_limits(
-            D, lim.velocity, lim.acceleration, lim.jerk, profile=profile, duration=duration
-        )
+        ts = TimeScaling.from_limits(D, lim.velocity, lim.acceleration, lim.jerk, profile=profile, duration=duration)
         return ts.along(a, b)
     if profile == "trapezoid":
         return TrapezoidProfile.from_limits(a, b, lim.velocity, lim.acceleration, duration)

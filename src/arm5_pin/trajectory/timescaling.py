@@ -131,9 +131,7 @@ class TimeScaling:
         return cls(TrapezoidProfile([0.0], [1.0], duration, accel_fraction), "trapezoid")
 
     @classmethod
-    def scurve(
-        cls, duration: float, accel_fraction: float = 1.0 / 3.0, jerk_fraction: float = 0.25
-    ) -> TimeScaling:
+    def scurve(cls, duration: float, accel_fraction: float = 1.0 / 3.0, jerk_fraction: float = 0.25) -> TimeScaling:
         """Seven-segment S-curve (see :class:`~arm5_pin.trajectory.profiles.SCurveProfile`)."""
         return cls(SCurveProfile([0.0], [1.0], duration, accel_fraction, jerk_fraction), "scurve")
 
@@ -186,9 +184,7 @@ class TimeScaling:
         as_ = float(np.min(a[moving] / L[moving]))
         js = float(np.min(j[moving] / L[moving]))
         if profile in ("cubic", "quintic"):
-            T = _limits_duration(
-                duration, polynomial_min_duration(profile, np.array(vs), np.array(as_), np.array(js))
-            )
+            T = _limits_duration(duration, polynomial_min_duration(profile, np.array(vs), np.array(as_), np.array(js)))
             return cls.from_duration(profile, T)
         if profile == "trapezoid":
             prof = TrapezoidProfile._sync(np.zeros(1), np.ones(1), [trapezoid_shape(1.0, vs, as_)], duration)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model import Arm
+from ..kinematics.model import Arm
 from .errors import BrowserError, ExportError, ViewerInputError
 
 #: Flags of every chromium started by the project (a fresh --user-data-dir is added per run).
@@ -54,8 +54,9 @@ def find_chromium() -> str:
         path = shutil.which(name)
         if path:
             return path
-    raise BrowserError("chromium not found: run `make setup` (scripts/setup-system.sh installs Debian's "
-                       "chromium) or set ARM5_CHROMIUM")
+    raise BrowserError(
+        "chromium not found: run `make setup` (scripts/setup-system.sh installs Debian's chromium) or set ARM5_CHROMIUM"
+    )
 
 
 def browser_args() -> list[str]:
@@ -69,8 +70,9 @@ def _check_size(value: int, field: str) -> int:
     return value
 
 
-def screenshot_html(html: str, path: str | Path, width: int = 800, height: int = 600,
-                    settle_ms: int = 3000, timeout: float = 90.0) -> Path:
+def screenshot_html(
+    html: str, path: str | Path, width: int = 800, height: int = 600, settle_ms: int = 3000, timeout: float = 90.0
+) -> Path:
     """Render the page ``html`` in headless chromium and write a ``width`` x ``height`` PNG to ``path``.
 
     ``settle_ms`` of virtual time lets the page load and draw (and a playing animation run
@@ -86,12 +88,17 @@ def screenshot_html(html: str, path: str | Path, width: int = 800, height: int =
         page = Path(tmp) / "scene.html"
         page.write_text(html, encoding="utf-8")
         png = Path(tmp) / "shot.png"
-        args = [exe, *CHROMIUM_FLAGS, f"--user-data-dir={Path(tmp) / 'profile'}",
-                f"--window-size={width},{height}", f"--virtual-time-budget={int(settle_ms)}",
-                f"--screenshot={png}", page.as_uri()]
+        args = [
+            exe,
+            *CHROMIUM_FLAGS,
+            f"--user-data-dir={Path(tmp) / 'profile'}",
+            f"--window-size={width},{height}",
+            f"--virtual-time-budget={int(settle_ms)}",
+            f"--screenshot={png}",
+            page.as_uri(),
+        ]
         try:
-            proc = subprocess.run(args, stdin=subprocess.DEVNULL, capture_output=True, timeout=timeout,
-                                  check=False)
+            proc = subprocess.run(args, stdin=subprocess.DEVNULL, capture_output=True, timeout=timeout, check=False)
         except subprocess.TimeoutExpired:
             raise BrowserError(f"chromium did not finish the screenshot within {timeout:g} s") from None
         if proc.returncode != 0 or not png.exists():
@@ -104,8 +111,14 @@ def screenshot_html(html: str, path: str | Path, width: int = 800, height: int =
     return path
 
 
-def render_png(arm: Arm, q: np.ndarray | Sequence[float], path: str | Path, width: int = 800,
-               height: int = 600, frames: bool = False) -> Path:
+def render_png(
+    arm: Arm,
+    q: np.ndarray | Sequence[float],
+    path: str | Path,
+    width: int = 800,
+    height: int = 600,
+    frames: bool = False,
+) -> Path:
     """A PNG of the arm at ``q`` (rad), ``width`` x ``height`` px, rendered by headless chromium.
 
     Starts a viewer (and its 127.0.0.1 server) for the time of the call. ``frames`` also

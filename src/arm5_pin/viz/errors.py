@@ -27,8 +27,9 @@ class PortInUseError(ServerError):
 
     def __init__(self, port: int) -> None:
         self.port = port
-        super().__init__(f"port {port} on 127.0.0.1 is already in use; choose another port "
-                         "or leave it unset to pick a free one")
+        super().__init__(
+            f"port {port} on 127.0.0.1 is already in use; choose another port or leave it unset to pick a free one"
+        )
 
 
 class ExportError(VizError, OSError):

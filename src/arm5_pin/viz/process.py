@@ -34,8 +34,7 @@ def check_loopback_url(url: str, field: str = "zmq_url") -> str:
     """
     parsed = urlparse(url)
     if parsed.scheme != "tcp" or parsed.hostname not in LOOPBACK_HOSTS or parsed.port is None:
-        raise ViewerInputError(field, "expected tcp://127.0.0.1:PORT (a server on this machine), "
-                               f"got {url!r}")
+        raise ViewerInputError(field, f"expected tcp://127.0.0.1:PORT (a server on this machine), got {url!r}")
     return url
 
 
@@ -75,8 +74,9 @@ class MeshcatServer:
         if port is not None:
             args += ["--port", str(port)]
         self._stderr = tempfile.TemporaryFile()
-        self._proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                      stderr=self._stderr, close_fds=True)
+        self._proc = subprocess.Popen(
+            args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr, close_fds=True
+        )
         self.pid: int = self._proc.pid
         self._finalizer = weakref.finalize(self, _stop, self._proc)
         atexit.register(self._finalizer)
@@ -87,7 +87,7 @@ class MeshcatServer:
             try:
                 for raw in self._proc.stdout:
                     lines.put(raw.decode("utf-8", "replace").strip())
-            except (OSError, ValueError):    # the pipe was closed by close()
+            except (OSError, ValueError):  # the pipe was closed by close()
                 pass
             lines.put(None)
 
@@ -146,4 +146,3 @@ class MeshcatServer:
     def __repr__(self) -> str:
         state = "running" if self.running else "stopped"
         return f"MeshcatServer(pid={self.pid}, web_url={self.web_url!r}, {state})"
-

@@ -41,8 +41,7 @@ def _watch_stdin(stop) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="meshcat server bound to 127.0.0.1")
     parser.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
-    parser.add_argument("--zmq-port", type=int, default=None,
-                        help="ZeroMQ port (default: first free from 6000)")
+    parser.add_argument("--zmq-port", type=int, default=None, help="ZeroMQ port (default: first free from 6000)")
     args = parser.parse_args(argv)
 
     with warnings.catch_warnings():

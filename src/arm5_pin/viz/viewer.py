@@ -46,7 +46,7 @@ import numpy as np
 import pinocchio as pin
 import zmq
 
-from ..model import Arm
+from ..kinematics.model import Arm
 from .errors import ExportError, ServerError, ViewerInputError
 from .process import MeshcatServer, check_loopback_url
 
@@ -105,8 +105,9 @@ def check_fps(fps: object, field: str = "fps") -> float:
     return value
 
 
-def trajectory_samples(arm: Arm, trajectory: TrajectoryLike, fps: float,
-                       field: str = "trajectory") -> tuple[np.ndarray, np.ndarray]:
+def trajectory_samples(
+    arm: Arm, trajectory: TrajectoryLike, fps: float, field: str = "trajectory"
+) -> tuple[np.ndarray, np.ndarray]:
     """Times (s, from 0) and configurations (rad, ``(N, nq)``) of a trajectory at ``fps`` Hz.
 
     ``trajectory`` is an object with ``resample(rate_hz) -> (times, q)`` (the trajectory
@@ -123,8 +124,9 @@ def trajectory_samples(arm: Arm, trajectory: TrajectoryLike, fps: float,
         times, q = trajectory
         resample = True
     else:
-        raise ViewerInputError(field, "expected an object with resample(rate_hz) or a pair "
-                               f"(times, q), got {type(trajectory).__name__}")
+        raise ViewerInputError(
+            field, f"expected an object with resample(rate_hz) or a pair (times, q), got {type(trajectory).__name__}"
+        )
     t = np.asarray(times, dtype=float)
     if t.ndim != 1 or t.size == 0:
         raise ViewerInputError(f"{field}.times", f"expected a non-empty 1-D array, got shape {t.shape}")
@@ -134,8 +136,9 @@ def trajectory_samples(arm: Arm, trajectory: TrajectoryLike, fps: float,
         raise ViewerInputError(f"{field}.times", "must be strictly increasing")
     Q = np.asarray(q, dtype=float)
     if Q.ndim != 2 or Q.shape != (t.size, arm.nq):
-        raise ViewerInputError(f"{field}.q", f"expected shape ({t.size}, {arm.nq}) to match the "
-                               f"{t.size} times, got {Q.shape}")
+        raise ViewerInputError(
+            f"{field}.q", f"expected shape ({t.size}, {arm.nq}) to match the {t.size} times, got {Q.shape}"
+        )
     arm.check_q(Q, field=f"{field}.q", batched=True)
     t = t - t[0]
     if resample and t.size > 1:
@@ -178,9 +181,16 @@ class ArmViewer:
     Use as a context manager (or call :meth:`close`): the server it started stops then.
     """
 
-    def __init__(self, arm: Arm | None = None, *, zmq_url: str | None = None, port: int | None = None,
-                 q: np.ndarray | Sequence[float] | None = None, frames: bool = False,
-                 timeout: float = 20.0) -> None:
+    def __init__(
+        self,
+        arm: Arm | None = None,
+        *,
+        zmq_url: str | None = None,
+        port: int | None = None,
+        q: np.ndarray | Sequence[float] | None = None,
+        frames: bool = False,
+        timeout: float = 20.0,
+    ) -> None:
         self.arm = arm if arm is not None else Arm.default()
         q0 = self.arm.neutral() if q is None else self.arm.check_q(q, field="q")
         self.server: MeshcatServer | None = None
@@ -195,7 +205,7 @@ class ArmViewer:
         self.zmq_url: str = zmq_url
         self._closed = False
         try:
-            with contextlib.redirect_stdout(io.StringIO()):   # meshcat prints the URL
+            with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL
                 self._vis = meshcat.Visualizer(zmq_url=zmq_url)
             sock = self._vis.window.zmq_socket
             sock.setsockopt(zmq.RCVTIMEO, ZMQ_TIMEOUT_MS)
@@ -228,11 +238,10 @@ class ArmViewer:
                 self._vis[f"{FRAMES_ROOT}/{name}"].set_object(mg.triad(0.05))
             self._vis[FRAMES_ROOT].set_property("visible", bool(frames))
             lowered = _translation(np.array([0.0, 0.0, -CAMERA_TARGET_HEIGHT]))
-            self._vis.set_transform(lowered)                  # /meshcat: everything drawn here
+            self._vis.set_transform(lowered)  # /meshcat: everything drawn here
             self._vis["/Grid"].set_transform(lowered)
-            self._vis["/Cameras/default/rotated/<object>"].set_property(
-                "position", _three_position(CAMERA_OFFSET))
-            self._vis["/Axes"].set_property("visible", False)   # dh0 is the base frame
+            self._vis["/Cameras/default/rotated/<object>"].set_property("position", _three_position(CAMERA_OFFSET))
+            self._vis["/Axes"].set_property("visible", False)  # dh0 is the base frame
         self._frames_visible = bool(frames)
         self.q: np.ndarray = arm.neutral()
         self.q_planned: np.ndarray | None = None
@@ -247,8 +256,9 @@ class ArmViewer:
             yield
         except zmq.Again:
             self._closed = True
-            raise ServerError(f"the meshcat server at {self.zmq_url} did not answer within "
-                              f"{ZMQ_TIMEOUT_MS / 1000:g} s") from None
+            raise ServerError(
+                f"the meshcat server at {self.zmq_url} did not answer within {ZMQ_TIMEOUT_MS / 1000:g} s"
+            ) from None
 
     def _placements(self, viz: MeshcatVisualizer, q: np.ndarray) -> dict[str, np.ndarray]:
         """Scene path -> 4x4 pose (base_link) of every visual of ``viz`` at ``q``."""
@@ -318,8 +328,12 @@ class ArmViewer:
         """Whether the DH frames are drawn."""
         return self._frames_visible
 
-    def set_target(self, position: Sequence[float] | np.ndarray,
-                   approach: Sequence[float] | np.ndarray | None = None, length: float = 0.06) -> None:
+    def set_target(
+        self,
+        position: Sequence[float] | np.ndarray,
+        approach: Sequence[float] | np.ndarray | None = None,
+        length: float = 0.06,
+    ) -> None:
         """Mark a target: a sphere at ``position`` (m, base_link) and an arrow ``length`` m long
         that ends at the target along the unit ``approach`` axis (the direction the tool moves
         in; e.g. ``(0, 0, -1)`` for a top-down grasp). ``approach=None`` draws the point only.
@@ -335,15 +349,15 @@ class ArmViewer:
         if not (math.isfinite(length) and length > 0.0):
             raise ViewerInputError("length", f"expected a positive length in m, got {length!r}")
         with self._talking():
-            self._vis[f"{TARGET_NODE}/point"].set_object(mg.Sphere(0.012),
-                                                         mg.MeshPhongMaterial(color=TARGET_COLOUR))
+            self._vis[f"{TARGET_NODE}/point"].set_object(mg.Sphere(0.012), mg.MeshPhongMaterial(color=TARGET_COLOUR))
             self._vis[f"{TARGET_NODE}/point"].set_transform(_translation(p))
             node = self._vis[f"{TARGET_NODE}/approach"]
             if a is None:
                 node.delete()
             else:
-                node.set_object(mg.Cylinder(length, 0.003),
-                                mg.MeshPhongMaterial(color=TARGET_COLOUR, opacity=0.8, transparent=True))
+                node.set_object(
+                    mg.Cylinder(length, 0.003), mg.MeshPhongMaterial(color=TARGET_COLOUR, opacity=0.8, transparent=True)
+                )
                 # meshcat cylinders run along their local y axis, centred at the origin.
                 T = _frame_with_y_axis(a)
                 T[:3, 3] = p - a * (length / 2.0 + 0.012)
@@ -368,8 +382,9 @@ class ArmViewer:
         if not np.all(np.isfinite(P)):
             raise ViewerInputError("points", "contains NaN or infinite values")
         with self._talking():
-            self._vis[PATH_NODE].set_object(mg.Line(mg.PointsGeometry(P.T.astype(np.float32)),
-                                                    mg.LineBasicMaterial(color=PATH_COLOUR, linewidth=2)))
+            self._vis[PATH_NODE].set_object(
+                mg.Line(mg.PointsGeometry(P.T.astype(np.float32)), mg.LineBasicMaterial(color=PATH_COLOUR, linewidth=2))
+            )
 
     def show_tool_path(self, q_path: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
         """Draw the path of ``tool0`` through configurations ``(N, nq)`` (rad). Returns the points (m)."""
@@ -379,8 +394,16 @@ class ArmViewer:
         return points
 
     # -- animation ---------------------------------------------------------------------------
-    def animate(self, trajectory: TrajectoryLike, fps: float = 30.0, *, planned: TrajectoryLike | None = None,
-                play: bool = True, repetitions: int = 1, path: bool = True) -> float:
+    def animate(
+        self,
+        trajectory: TrajectoryLike,
+        fps: float = 30.0,
+        *,
+        planned: TrajectoryLike | None = None,
+        play: bool = True,
+        repetitions: int = 1,
+        path: bool = True,
+    ) -> float:
         """Play ``trajectory`` in the viewer (and in :meth:`save_html`'s page). Returns its duration (s).
 
         ``trajectory`` is an object with ``resample(rate_hz)`` (the trajectory module) or a
@@ -452,13 +475,17 @@ class ArmViewer:
 
         from IPython.display import HTML
 
-        return HTML(f'<div style="height: {int(height)}px; width: 100%; resize: both; overflow: hidden">'
-                    f'<iframe srcdoc="{escape(self.static_html(), quote=True)}" '
-                    'style="width: 100%; height: 100%; border: none"></iframe></div>')
+        return HTML(
+            f'<div style="height: {int(height)}px; width: 100%; resize: both; overflow: hidden">'
+            f'<iframe srcdoc="{escape(self.static_html(), quote=True)}" '
+            'style="width: 100%; height: 100%; border: none"></iframe></div>'
+        )
 
     def _iframe(self, height: int = 400) -> str:
-        return (f'<div style="height: {int(height)}px; width: 100%; resize: both; overflow: hidden">'
-                f'<iframe src="{self.url}" style="width: 100%; height: 100%; border: none"></iframe></div>')
+        return (
+            f'<div style="height: {int(height)}px; width: 100%; resize: both; overflow: hidden">'
+            f'<iframe src="{self.url}" style="width: 100%; height: 100%; border: none"></iframe></div>'
+        )
 
     def _repr_html_(self) -> str:
         return self._iframe()

@@ -1,0 +1,478 @@
+"""ServoBridge: drive the arm's servo firmware over a serial port (pyserial).
+
+The bridge speaks the protocol of :mod:`arm5_pin.hardware.protocol` with the firmware in
+``firmware/arm5_servo``: it connects with a handshake that checks the protocol version and
+that the board's joint count and pulse limits match the arm description, converts joint
+angles (rad) to pulse widths with :class:`~arm5_pin.hardware.servo.ServoMap` (which refuses anything
+outside the joint limits, NaN included), retries a frame that got no answer or a damaged one
+(the firmware answers a retried frame from its cache and never applies it twice), and turns
+every refusal into a typed exception.
+
+The port is a device path (``/dev/ttyACM0``) or ``"sim"``, which starts the emulated board
+(:class:`~arm5_pin.hardware.emulator.EmulatedBoard`), with firmware built for the bridge's arm
+description, and stops it on :meth:`ServoBridge.close`.
+
+Example::
+
+    with ServoBridge("sim") as arm:
+        arm.enable()
+        arm.move_to([1.57, 1.57, 0.0, 0.0, 1.57], duration=1.0)
+        print(arm.status().pulse_us)
+"""
+
+from __future__ import annotations
+
+import errno
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import serial
+from numpy.typing import ArrayLike
+
+from ..description.params import ArmParams
+from ..exceptions import Arm5Error, InputError
+from .emulator import EmulatedBoard
+from .protocol import (
+    NAK,
+    PROTOCOL_VERSION,
+    REPLY,
+    Command,
+    ErrorCode,
+    Frame,
+    FrameReader,
+    HelloInfo,
+    ProtocolError,
+    Status,
+    encode_frame,
+    hello_data,
+    move_data,
+    parse_hello,
+    parse_nak,
+    parse_status,
+    stream_data,
+)
+from .servo import ServoMap
+
+log = logging.getLogger(__name__)
+
+#: Longest MOVE the protocol can express (s).
+MAX_DURATION = 65.535
+
+
+def _name(cmd: int) -> str:
+    try:
+        return Command(cmd).name
+    except ValueError:
+        return f"command 0x{cmd:02X}"
+
+
+class BridgeError(Arm5Error):
+    """Base class of the serial bridge's errors."""
+
+
+class PortNotFoundError(BridgeError, OSError):
+    """The serial port does not exist or cannot be opened."""
+
+
+class PortClosedError(BridgeError):
+    """The bridge was used after :meth:`ServoBridge.close`, or the port went away."""
+
+
+class NoAnswerError(BridgeError, TimeoutError):
+    """The board did not answer a frame after every retry."""
+
+
+class VersionMismatchError(BridgeError):
+    """The board speaks another protocol version, or its configuration differs from the
+    arm description (joint count, pulse limits): regenerate and upload the firmware."""
+
+
+class NakError(BridgeError):
+    """The board refused a command.
+
+    Attributes:
+        command: The refused command.
+        code: Why (:class:`~arm5_pin.hardware.protocol.ErrorCode`).
+        detail: More detail: the joint index for ``OUT_OF_RANGE``.
+    """
+
+    def __init__(self, command: int, code: ErrorCode, detail: int) -> None:
+        self.command = command
+        self.code = code
+        self.detail = detail
+        name = _name(command)
+        extra = f" (joint {detail + 1})" if code == ErrorCode.OUT_OF_RANGE else ""
+        super().__init__(f"the board refused {name}: {code.name}{extra}")
+
+
+class StreamError(BridgeError, InputError):
+    """A trajectory to stream is malformed or faster than a joint's speed limit.
+
+    Attributes:
+        field: What is wrong (``trajectory``, ``times``, or a joint name).
+    """
+
+
+#: Relative margin on the joint speed limit when checking a streamed trajectory.
+SPEED_MARGIN = 0.02
+
+
+class Resamplable(Protocol):
+    """A trajectory that can be sampled at a fixed rate."""
+
+    def resample(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+@dataclass(frozen=True)
+class StreamReport:
+    """Outcome of :meth:`ServoBridge.stream`.
+
+    Attributes:
+        setpoints: Setpoints sent (and acknowledged).
+        retries: Frames sent again after no or a damaged answer.
+        duration: Wall-clock time of the stream (s).
+        rate_hz: Achieved setpoint rate by the wall clock (Hz).
+        max_rtt: Longest round trip of one setpoint (s).
+    """
+
+    setpoints: int
+    retries: int
+    duration: float
+    rate_hz: float
+    max_rtt: float
+
+
+class ServoBridge:
+    """The servo controller on a serial port.
+
+    Args:
+        port: Device path, or ``"sim"`` for the emulated board.
+        params: The arm description (default: the paper's arm); the board's limits must match.
+        timeout: How long to wait for each answer (s).
+        retries: How often a frame is sent again after no (or a damaged) answer.
+        baud: Baud rate (default: the description's ``controller.baud``).
+        connect: Open the port and handshake now (otherwise call :meth:`connect`).
+        connect_timeout: How long the handshake keeps trying (s). Opening the port of a real
+            Mega2560 resets it, and its bootloader runs for about a second first.
+
+    Raises:
+        PortNotFoundError, NoAnswerError, VersionMismatchError: From :meth:`connect`.
+    """
+
+    def __init__(
+        self,
+        port: str,
+        params: ArmParams | None = None,
+        *,
+        timeout: float = 0.5,
+        retries: int = 3,
+        baud: int | None = None,
+        connect: bool = True,
+        connect_timeout: float = 3.0,
+    ) -> None:
+        self.params = params or ArmParams.default()
+        self.servo = ServoMap(self.params)
+        self.port_name = port
+        self.timeout = float(timeout)
+        self.retries = int(retries)
+        self.baud = baud or self.params.controller.baud
+        self.board: EmulatedBoard | None = None
+        self.info: HelloInfo | None = None
+        self.retry_count = 0
+        self.connect_timeout = float(connect_timeout)
+        self._serial: serial.Serial | None = None
+        self._reader = FrameReader()
+        self._seq = 0
+        self._stream_index = 0
+        if connect:
+            self.connect()
+
+    # -- connection ----------------------------------------------------------------------
+    def connect(self) -> HelloInfo:
+        """Open the port and run the handshake.
+
+        Raises:
+            PortNotFoundError: The port does not exist or cannot be opened.
+            NoAnswerError: Nothing answered the handshake.
+            VersionMismatchError: Another protocol version, or other limits than the description.
+        """
+        port = self.port_name
+        if port == "sim":
+            self.board = EmulatedBoard(self.params)
+            port = self.board.start()
+        try:
+            self._serial = serial.Serial(port, self.baud, timeout=self.timeout, write_timeout=2.0)
+        except serial.SerialException as exc:
+            self._stop_board()
+            missing = isinstance(exc.errno, int) and exc.errno in (errno.ENOENT, errno.ENODEV, errno.ENXIO)
+            what = "does not exist" if missing else "cannot be opened"
+            raise PortNotFoundError(f"port {port!r} {what}: {exc}") from exc
+        self._serial.reset_input_buffer()
+        self._serial.write(b"\x00")  # end whatever partial frame the board holds
+        retries = self.retries
+        self.retries = max(retries, math.ceil(self.connect_timeout / self.timeout) - 1)
+        try:
+            frame = self._transact(Command.HELLO, hello_data())
+            info = parse_hello(frame.data)
+            self._check_info(info)
+        except BridgeError:
+            self.close()
+            raise
+        finally:
+            self.retries = retries
+        self.info = info
+        log.info(
+            "connected to %s: protocol %d, firmware %d.%d, %d joints",
+            port,
+            info.protocol_version,
+            *info.firmware_version,
+            info.n_joints,
+        )
+        return info
+
+    def _check_info(self, info: HelloInfo) -> None:
+        if info.protocol_version != PROTOCOL_VERSION:
+            raise VersionMismatchError(
+                f"the board speaks protocol version {info.protocol_version}, this library version {PROTOCOL_VERSION}"
+            )
+        if info.n_joints != self.servo.n_joints:
+            raise VersionMismatchError(
+                f"the board drives {info.n_joints} joints, the arm description has {self.servo.n_joints}"
+            )
+        for i, j in enumerate(info.joints):
+            lo, hi = self.servo.min_us[i], self.servo.max_us[i]
+            if abs(j.min_us - lo) > 1e-9 or abs(j.max_us - hi) > 1e-9:
+                raise VersionMismatchError(
+                    f"{self.servo.names[i]}: the board allows {j.min_us:g}..{j.max_us:g} us, the arm "
+                    f"description {lo:g}..{hi:g} us; regenerate arm5_config.h and upload the firmware"
+                )
+
+    def _stop_board(self) -> None:
+        if self.board is not None:
+            self.board.close()
+            self.board = None
+
+    def close(self) -> None:
+        """Close the port (the board keeps holding its pose) and stop an emulated board."""
+        if self._serial is not None:
+            try:
+                self._serial.close()
+            finally:
+                self._serial = None
+        self._stop_board()
+
+    def __enter__(self) -> ServoBridge:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- commands -----------------------------------------------------------------------
+    def enable(self) -> None:
+        """Arm the outputs; the pulses start with the first pose sent (:meth:`move_to`).
+
+        Also the way out of an emergency stop.
+        """
+        self._transact(Command.ENABLE)
+
+    def disable(self) -> None:
+        """Stop the pulses (the servos go limp) and forget the pose."""
+        self._transact(Command.DISABLE)
+
+    def estop(self) -> None:
+        """Emergency stop: the pulses stop within one PWM period; :meth:`enable` re-arms."""
+        self._transact(Command.ESTOP)
+
+    def stop(self, halt: bool = True) -> None:
+        """End a stream or a move and hold the pose.
+
+        Args:
+            halt: Stop where the ramp is now (default); ``False`` finishes the ramp to the
+                last target first. Either way the stream (and its watchdog) ends.
+        """
+        self._transact(Command.STOP, bytes([1 if halt else 0]))
+
+    def move_to(self, q: ArrayLike, duration: float = 1.0) -> None:
+        """Ramp to the joint angles ``q`` (rad) in ``duration`` seconds.
+
+        The firmware ramps every joint linearly and slows down a joint that would exceed
+        its speed limit. The first pose after :meth:`enable` is applied at once (the servos
+        report no position to ramp from).
+
+        Raises:
+            ServoRangeError: ``q`` is outside the joint limits or not finite (nothing is sent).
+            ValueError: ``duration`` is negative, not finite or above 65.535 s.
+            NakError: The board refused (e.g. ``NOT_ENABLED``).
+        """
+        ticks = self.servo.ticks(q)
+        if ticks.shape != (self.servo.n_joints,):
+            raise ValueError(f"q: expected {self.servo.n_joints} joint angles, got shape {ticks.shape}")
+        if not (math.isfinite(duration) and 0.0 <= duration <= MAX_DURATION):
+            raise ValueError(f"duration: must be 0..{MAX_DURATION} s, got {duration!r}")
+        self._transact(Command.MOVE, move_data([int(t) for t in ticks], round(duration * 1000)))
+
+    def status(self) -> Status:
+        """The board's state, pulse widths, error counters and uptime."""
+        return parse_status(self._transact(Command.STATUS).data)
+
+    def stream(
+        self,
+        trajectory: Resamplable | tuple[ArrayLike, ArrayLike],
+        rate_hz: float = 50.0,
+        *,
+        progress: Callable[[int, int], None] | None = None,
+        check_speed: bool = True,
+    ) -> StreamReport:
+        """Stream a trajectory as setpoints at ``rate_hz``, paced by the wall clock.
+
+        ``trajectory`` is an object with ``resample(rate_hz) -> (times [s] (N,), q [rad] (N, n))``
+        or a ``(times, q)`` pair sampled at ``rate_hz``. Every setpoint is checked before the
+        first one is sent: the joint limits, and (``check_speed``) the joint speeds
+        ``|q[k+1] - q[k]| / (t[k+1] - t[k])`` against the description's ``velocity_rad_s``
+        (2 % margin), since the firmware would otherwise slow the joint down and lag behind.
+        Each setpoint is acknowledged by the board, which interpolates between them and trips
+        its watchdog if the stream stalls. The stream ends with a STOP that lets the last
+        setpoint finish, then holds.
+
+        Raises:
+            ServoRangeError: A setpoint is outside the joint limits or not finite (nothing sent).
+            StreamError: Bad shapes or times, or too fast for a joint (nothing sent).
+            ValueError: Bad rate.
+            NakError: The board refused a setpoint.
+        """
+        if not (math.isfinite(rate_hz) and 1.0 <= rate_hz <= 1000.0):
+            raise ValueError(f"rate_hz: must be 1..1000 Hz, got {rate_hz!r}")
+        if hasattr(trajectory, "resample"):
+            times, q = trajectory.resample(rate_hz)  # type: ignore[union-attr]
+        else:
+            times, q = trajectory  # type: ignore[misc]
+        times = np.asarray(times, dtype=float)
+        q = np.asarray(q, dtype=float)
+        if q.ndim != 2 or times.shape != (q.shape[0],) or q.shape[0] == 0:
+            raise StreamError(
+                "trajectory", f"expected times (N,) and q (N, {self.servo.n_joints}), got {times.shape} and {q.shape}"
+            )
+        if not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
+            raise StreamError("times", "must be finite and increasing")
+        ticks = self.servo.ticks(q)
+        if check_speed and len(times) > 1:
+            speed = np.abs(np.diff(q, axis=0)) / np.diff(times)[:, None]
+            over = speed > self.params.velocity_limit * (1 + SPEED_MARGIN)
+            if over.any():
+                k, j = map(int, np.argwhere(over)[0])
+                raise StreamError(
+                    self.servo.names[j],
+                    f"needs {speed[k, j]:.3g} rad/s at t = {times[k]:.3f} s, the "
+                    f"limit is {self.params.velocity_limit[j]:.3g} rad/s",
+                )
+        dt_ms = max(1, round(1000.0 / rate_hz))
+        period = 1.0 / rate_hz
+        retries0 = self.retry_count
+        max_rtt = 0.0
+        t0 = time.monotonic()
+        for k, row in enumerate(ticks):
+            wait = t0 + k * period - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            self._stream_index = (self._stream_index + 1) & 0xFFFF
+            t = time.monotonic()
+            self._transact(Command.STREAM, stream_data(self._stream_index, dt_ms, [int(x) for x in row]))
+            max_rtt = max(max_rtt, time.monotonic() - t)
+            if progress is not None:
+                progress(k + 1, len(ticks))
+        duration = time.monotonic() - t0
+        self.stop(halt=False)
+        n = len(ticks)
+        return StreamReport(
+            setpoints=n,
+            retries=self.retry_count - retries0,
+            duration=duration,
+            rate_hz=(n - 1) / duration if n > 1 and duration > 0 else 0.0,
+            max_rtt=max_rtt,
+        )
+
+    # -- frames -------------------------------------------------------------------------
+    def send_raw(self, data: bytes) -> None:
+        """Write raw bytes to the port (for tests of the firmware's error handling)."""
+        self._port().write(data)
+
+    def read_frames(self, wait: float) -> list[Frame | ProtocolError]:
+        """Every frame (or undecodable block) that arrives within ``wait`` seconds."""
+        s = self._port()
+        out: list[Frame | ProtocolError] = []
+        end = time.monotonic() + wait
+        while time.monotonic() < end:
+            s.timeout = max(0.0, min(0.05, end - time.monotonic()))
+            chunk = s.read(max(1, s.in_waiting))
+            out += list(self._reader.feed(chunk))
+        s.timeout = self.timeout
+        return out
+
+    def request(self, cmd: int, data: bytes = b"") -> Frame:
+        """Send one command and return the board's reply frame (NAKs raise :class:`NakError`)."""
+        return self._transact(cmd, data)
+
+    def _port(self) -> serial.Serial:
+        if self._serial is None:
+            raise PortClosedError(f"the bridge to {self.port_name!r} is closed")
+        return self._serial
+
+    def _transact(self, cmd: int, data: bytes = b"") -> Frame:
+        s = self._port()
+        self._seq = (self._seq + 1) & 0xFF
+        seq = self._seq
+        wire = encode_frame(seq, int(cmd), data)
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self.retry_count += 1
+                level = logging.INFO if cmd == Command.HELLO else logging.WARNING
+                log.log(level, "no valid answer to %s (seq %d), retry %d", _name(cmd), seq, attempt)
+            try:
+                s.write(wire)
+                reply = self._wait_reply(s, seq)
+            except (serial.SerialException, OSError) as exc:
+                raise PortClosedError(f"port {self.port_name!r} failed: {exc}") from exc
+            if reply is None:
+                continue
+            if reply.cmd == NAK:
+                nak = parse_nak(reply.data)
+                if nak.cmd == 0 and nak.code in (
+                    ErrorCode.BAD_CRC,
+                    ErrorCode.BAD_FRAME,
+                    ErrorCode.BAD_LENGTH,
+                    ErrorCode.OVERSIZE,
+                ):
+                    continue  # the frame was damaged on the way: send it again
+                raise NakError(nak.cmd, nak.code, nak.detail)
+            if reply.cmd != (int(cmd) | REPLY):
+                raise ProtocolError("cmd", f"reply 0x{reply.cmd:02X} to command 0x{int(cmd):02X}")
+            return reply
+        raise NoAnswerError(
+            f"no answer from {self.port_name!r} to {_name(cmd)} after {self.retries + 1} attempts of {self.timeout:g} s"
+        )
+
+    def _wait_reply(self, s: serial.Serial, seq: int) -> Frame | None:
+        end = time.monotonic() + self.timeout
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                return None
+            s.timeout = left
+            chunk = s.read(max(1, s.in_waiting))
+            if not chunk:
+                return None
+            for item in self._reader.feed(chunk):
+                if isinstance(item, ProtocolError):
+                    log.debug("damaged reply: %s", item)
+                    continue
+                if item.seq == seq:
+                    return item
+                if item.cmd == NAK and item.data[:1] == b"\x00":
+                    # a frame-level NAK: the board could not read our frame (seq unknown)
+                    return item
+                log.debug("ignoring a stale reply (seq %d, waiting for %d)", item.seq, seq)

@@ -1,0 +1,30 @@
+"""Inverse kinematics: damped least squares on Pinocchio (:func:`solve_ik`), the paper's closed
+form (:class:`AnalyticIK`), IK along tool paths and resolved-rate control."""
+
+from .analytic import AnalyticIK, roll_of, tool_x_from_roll
+from .path import Jump, PathResult, SpeedViolation, arc_poses, cartesian_path, line_poses, solve_path
+from .rate import RateResult, jog_step, resolved_rate
+from .solve import MODES, IKInputError, IKResult, IKStatus, closed_form_solver, ik, solve_ik
+
+__all__ = [
+    "MODES",
+    "AnalyticIK",
+    "IKInputError",
+    "IKResult",
+    "IKStatus",
+    "Jump",
+    "PathResult",
+    "RateResult",
+    "SpeedViolation",
+    "arc_poses",
+    "cartesian_path",
+    "closed_form_solver",
+    "ik",
+    "jog_step",
+    "line_poses",
+    "resolved_rate",
+    "roll_of",
+    "solve_ik",
+    "solve_path",
+    "tool_x_from_roll",
+]

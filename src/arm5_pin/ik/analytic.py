@@ -1,0 +1,450 @@
+"""Closed-form inverse kinematics of the paper's arm (yaw, three parallel pitch joints, roll).
+
+The paper's forward kinematics (the entries m13..m34 of A_5^0) give, with
+theta_234 = theta2 + theta3 + theta4:
+
+* approach axis (z of ``tool0``): a = (c1 s234, s1 s234, -c234);
+* tool position: p = w + d5 a, where the wrist point w = (c1 r, s1 r, d1 + h) lies on the planar
+  two-link arm r = a2 c2 + a3 c23, h = a2 s2 + a3 s23 in the vertical plane at yaw theta1;
+* tool x axis: x = c5 u + s5 v with u = (c1 c234, s1 c234, s234) and v = (s1, -c1, 0).
+
+So a target "position + approach" is reachable only if the approach lies in the vertical plane
+through the base axis and the tool position. Solving:
+
+1. yaw: theta1 = atan2(py, px) ("front" reach) or that + pi ("back" reach, r < 0); when the
+   position is on the base axis the approach's horizontal direction decides;
+2. the approach is projected into that plane (the angle it had to turn is reported as the
+   *axis error*; 0 for a reachable target); theta_234 = atan2(s234, c234);
+3. wrist point and the two-link arm: cos theta3 = (r^2 + h^2 - a2^2 - a3^2) / (2 a2 a3),
+   theta3 = +-acos(...) (elbow up/down), theta2 = atan2(h, r) - atan2(a3 s3, a2 + a3 c3),
+   theta4 = theta_234 - theta2 - theta3;
+4. roll: theta5 = atan2(x . v, x . u) for a wanted tool x axis, otherwise the reference's.
+
+Every angle is brought into its joint range by multiples of 2 pi where possible; solutions
+outside the limits are dropped (or flagged, in the batched form). Up to four solutions
+(front/back x elbow up/down), ordered by distance to a reference configuration.
+
+The closed form applies only to the paper's structure (checked by
+:meth:`arm5_pin.kinematics.dh.PaperGeometry.from_params`); :class:`AnalyticIK` raises
+:class:`~arm5_pin.exceptions.ParamsError` for any other DH table, whose IK then goes through
+the damped-least-squares solver (:mod:`arm5_pin.ik.solve`) alone.
+
+Example:
+    >>> import numpy as np
+    >>> from arm5_pin import Arm
+    >>> arm = Arm.default()
+    >>> ik = AnalyticIK(arm)
+    >>> q = np.radians([30.0, 60.0, 40.0, -20.0, 90.0])
+    >>> T = arm.fk(q)
+    >>> sols = ik.solve(T[:3, 3], T[:3, 2], x_axis=T[:3, 0], q_ref=q)
+    >>> bool(np.allclose(sols[0], q))
+    True
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..kinematics.dh import PaperGeometry
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..kinematics.model import Arm
+
+_TWO_PI = 2.0 * math.pi
+#: Angles within this of a joint limit (rad) are clipped onto it rather than rejected (acos near a
+#: stretched elbow loses half the digits; 1e-7 rad moves the tool by < 4e-8 m).
+LIMIT_TOL = 1e-7
+#: Below this (m), a position is treated as lying on the base axis.
+AXIS_EPS = 1e-12
+
+
+def roll_reference(approach: np.ndarray) -> np.ndarray:
+    """The direction from which a tool roll is measured, for an approach axis ``a`` (unit).
+
+    It is the unit vector perpendicular to ``a`` in the vertical plane through ``a``, pointing
+    upwards: normalize(e_z - (e_z . a) a). For a vertical approach (|a_z| > 1 - 1e-9) that plane
+    is undefined and base x projected perpendicular to ``a`` is used instead.
+    """
+    a = np.asarray(approach, dtype=float)
+    ref = np.array([0.0, 0.0, 1.0]) if abs(a[2]) < 1.0 - 1e-9 else np.array([1.0, 0.0, 0.0])
+    ref = ref - ref.dot(a) * a
+    return ref / np.linalg.norm(ref)
+
+
+def tool_x_from_roll(approach: np.ndarray, roll: float) -> np.ndarray:
+    """Tool x axis for ``approach`` (unit) turned by ``roll`` (rad) about it from :func:`roll_reference`."""
+    a = np.asarray(approach, dtype=float)
+    ref = roll_reference(a)
+    return math.cos(roll) * ref + math.sin(roll) * np.cross(a, ref)
+
+
+def roll_of(rotation: np.ndarray) -> float:
+    """The roll (rad, in (-pi, pi]) of a tool rotation about its approach axis, see :func:`roll_reference`."""
+    R = np.asarray(rotation, dtype=float)
+    a, x = R[:, 2], R[:, 0]
+    ref = roll_reference(a)
+    return math.atan2(float(np.cross(ref, x).dot(a)), float(ref.dot(x)))
+
+
+def _wrap_k(t: float, lo: float, hi: float) -> float:
+    """``t`` moved by a multiple of 2 pi into [lo, hi] (clipped within LIMIT_TOL), or NaN."""
+    t = t - _TWO_PI * math.floor((t - lo + LIMIT_TOL) / _TWO_PI)
+    if t <= hi + LIMIT_TOL:
+        return min(max(t, lo), hi)
+    return math.nan
+
+
+def _single_py(
+    g: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    p: np.ndarray,
+    a: np.ndarray,
+    x: np.ndarray,
+    has_x: bool,
+    ref: np.ndarray,
+    within: bool,
+    out: np.ndarray,
+) -> int:
+    """The closed form for one target; writes up to 4 rows into ``out``, returns how many.
+
+    Plain Python on scalars so that numba can compile it unchanged (see :data:`ACCELERATED`).
+    """
+    d1, a2, a3, d5 = g[0], g[1], g[2], g[3]
+    px, py, pz = p[0], p[1], p[2]
+    ax, ay, az = a[0], a[1], a[2]
+    rh = math.hypot(px, py)
+    if rh > AXIS_EPS:
+        phi = math.atan2(py, px)
+    elif math.hypot(ax, ay) > AXIS_EPS:
+        phi = math.atan2(ay, ax)
+    else:
+        phi = ref[0]
+    aa = 2.0 * a2 * a3
+    bb = a2 * a2 + a3 * a3
+    k = 0
+    for branch in range(2):
+        t1raw = phi + math.pi * branch
+        t1 = _wrap_k(t1raw, lo[0], hi[0])
+        if math.isnan(t1):
+            if within:
+                continue
+            t1 = t1raw
+        c1, s1 = math.cos(t1), math.sin(t1)
+        a_r = c1 * ax + s1 * ay
+        n = math.hypot(a_r, az)
+        if n > 1e-12:
+            s234, c234 = a_r / n, -az / n
+        else:  # approach perpendicular to the arm's plane: keep the reference's elevation
+            tr = ref[1] + ref[2] + ref[3]
+            s234, c234 = math.sin(tr), math.cos(tr)
+        r = c1 * px + s1 * py - d5 * s234
+        h = pz - d1 + d5 * c234
+        D = (r * r + h * h - bb) / aa
+        if D > 1.0:
+            if D > 1.0 + 1e-12:
+                continue
+            D = 1.0
+        elif D < -1.0:
+            if D < -1.0 - 1e-12:
+                continue
+            D = -1.0
+        t3a = math.acos(D)
+        t234 = math.atan2(s234, c234)
+        if has_x:
+            t5raw = math.atan2(x[0] * s1 - x[1] * c1, (x[0] * c1 + x[1] * s1) * c234 + x[2] * s234)
+        else:
+            t5raw = ref[4]
+        t5 = _wrap_k(t5raw, lo[4], hi[4])
+        if math.isnan(t5):
+            if within:
+                continue
+            t5 = t5raw
+        base = math.atan2(h, r)
+        n_elbow = 2 if t3a > 1e-12 else 1
+        for e in range(n_elbow):
+            t3raw = t3a if e == 0 else -t3a
+            t2raw = base - math.atan2(a3 * math.sin(t3raw), a2 + a3 * math.cos(t3raw))
+            t4raw = t234 - t2raw - t3raw
+            t2 = _wrap_k(t2raw, lo[1], hi[1])
+            t3 = _wrap_k(t3raw, lo[2], hi[2])
+            t4 = _wrap_k(t4raw, lo[3], hi[3])
+            if math.isnan(t2) or math.isnan(t3) or math.isnan(t4):
+                if within:
+                    continue
+                t2 = t2raw if math.isnan(t2) else t2
+                t3 = t3raw if math.isnan(t3) else t3
+                t4 = t4raw if math.isnan(t4) else t4
+            out[k, 0] = t1
+            out[k, 1] = t2
+            out[k, 2] = t3
+            out[k, 3] = t4
+            out[k, 4] = t5
+            k += 1
+    # insertion sort by squared distance to ref (k <= 4)
+    for i in range(1, k):
+        j = i
+        while j > 0:
+            dj = 0.0
+            dp = 0.0
+            for m in range(5):
+                dj += (out[j, m] - ref[m]) ** 2
+                dp += (out[j - 1, m] - ref[m]) ** 2
+            if dj >= dp:
+                break
+            for m in range(5):
+                tmp = out[j, m]
+                out[j, m] = out[j - 1, m]
+                out[j - 1, m] = tmp
+            j -= 1
+    return k
+
+
+def _batch_py(
+    g: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    P: np.ndarray,
+    A: np.ndarray,
+    X: np.ndarray,
+    has_x: bool,
+    R: np.ndarray,
+    out: np.ndarray,
+    valid: np.ndarray,
+) -> None:
+    """:func:`_single_py` over ``(N, 3)`` targets into ``out`` ``(N, 4, 5)`` and ``valid`` ``(N, 4)``."""
+    for i in range(P.shape[0]):
+        k = _single(g, lo, hi, P[i], A[i], X[i], has_x, R[i], True, out[i])
+        for j in range(4):
+            valid[i, j] = j < k
+        for j in range(k, 4):
+            for m in range(5):
+                out[i, j, m] = math.nan
+
+
+try:  # compiled kernels when numba is installed (the ``fast`` extra); same code otherwise
+    import numba as _numba
+
+    _wrap_k = _numba.njit(cache=True, nogil=True)(_wrap_k)
+    _single = _numba.njit(cache=True, nogil=True)(_single_py)
+    _batch = _numba.njit(cache=True, nogil=True)(_batch_py)
+    #: Whether the closed form runs compiled (numba) or as plain Python/numpy.
+    ACCELERATED = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    _single = _single_py
+    _batch = None
+    ACCELERATED = False
+
+
+class AnalyticIK:
+    """Closed-form IK of an arm with the paper's structure.
+
+    Args:
+        arm: The arm; its description must have the paper's DH structure.
+
+    Raises:
+        ParamsError: The arm's DH table is not of the paper's form (the field is named).
+    """
+
+    def __init__(self, arm: Arm) -> None:
+        self.geometry: PaperGeometry = PaperGeometry.from_params(arm.params)
+        g = self.geometry
+        self.lower = np.asarray(arm.lower, dtype=float).copy()
+        self.upper = np.asarray(arm.upper, dtype=float).copy()
+        self._mid = (0.5 * (self.lower + self.upper)).tolist()
+        self._g = (g.d1, g.a2, g.a3, g.d5)
+        self._garr = np.array(self._g)
+        self._mid_arr = 0.5 * (self.lower + self.upper)
+
+    # -- reach ---------------------------------------------------------------------------
+    @property
+    def max_reach(self) -> float:
+        """Largest distance from the shoulder (0, 0, d1) to the tool (m): a2 + a3 + d5."""
+        g = self.geometry
+        return g.a2 + g.a3 + g.d5
+
+    def axis_error(self, position: np.ndarray, approach: np.ndarray) -> float:
+        """Angle (rad) between ``approach`` and the nearest approach the arm can have at ``position``.
+
+        That nearest approach lies in the vertical plane through the base axis and the position
+        (any approach is possible for a position on the base axis). 0 means the axis is reachable
+        as far as its direction is concerned (the position must still be reachable).
+        """
+        px, py = position.tolist()[:2] if hasattr(position, "tolist") else (position[0], position[1])
+        ax, ay, az = approach.tolist() if hasattr(approach, "tolist") else approach
+        rh = math.hypot(px, py)
+        if rh <= AXIS_EPS:
+            return 0.0
+        c1, s1 = px / rh, py / rh
+        a_n = -s1 * ax + c1 * ay
+        return math.atan2(abs(a_n), math.hypot(c1 * ax + s1 * ay, az))
+
+    # -- single target -------------------------------------------------------------------
+    def solve(
+        self,
+        position: np.ndarray,
+        approach: np.ndarray,
+        x_axis: np.ndarray | None = None,
+        q_ref: np.ndarray | None = None,
+        within_limits: bool = True,
+    ) -> np.ndarray:
+        """All joint solutions for a tool position and approach axis (and optionally its x axis).
+
+        Args:
+            position: Tool position (m), 3 numbers, in ``base_link``.
+            approach: Unit approach axis (z of ``tool0``); if it is not in the vertical plane
+                through the position, it is first turned into it (see :meth:`axis_error`).
+            x_axis: Wanted x axis of ``tool0`` (sets the roll theta5; projected onto the plane
+                perpendicular to the approach). ``None``: theta5 is taken from ``q_ref``.
+            q_ref: Reference configuration (rad): solutions are ordered by Euclidean distance
+                to it, and it supplies the free angles (theta5 without ``x_axis``, theta1 for a
+                position and approach both on the base axis, theta_234 for an approach
+                perpendicular to the arm's plane). Default: the middle of the joint ranges.
+            within_limits: Drop solutions outside the joint limits (default). With False every
+                solution of the geometry is returned, wrapped into the ranges where possible.
+
+        Returns:
+            ``(k, 5)`` array (rad), k in 0..4, nearest to ``q_ref`` first; k = 0 when the target
+            is out of reach (or only reachable outside the limits). Inputs are not validated
+            here (see :func:`arm5_pin.ik.solve.solve_ik`).
+        """
+        out = np.empty((4, 5))
+        p = np.asarray(position, dtype=float)
+        a = np.asarray(approach, dtype=float)
+        has_x = x_axis is not None
+        x = np.asarray(x_axis, dtype=float) if has_x else a
+        ref = self._mid_arr if q_ref is None else np.asarray(q_ref, dtype=float)
+        k = _single(self._garr, self.lower, self.upper, p, a, x, has_x, ref, within_limits, out)
+        return out[:k]
+
+    def solve_pose(self, T: np.ndarray, q_ref: np.ndarray | None = None, within_limits: bool = True) -> np.ndarray:
+        """:meth:`solve` for a 4x4 pose: position ``T[:3, 3]``, approach ``T[:3, 2]``, x axis ``T[:3, 0]``."""
+        T = np.asarray(T, dtype=float)
+        return self.solve(T[:3, 3], T[:3, 2], T[:3, 0], q_ref=q_ref, within_limits=within_limits)
+
+    # -- batched -------------------------------------------------------------------------
+    def solve_batch(
+        self,
+        positions: np.ndarray,
+        approaches: np.ndarray,
+        x_axes: np.ndarray | None = None,
+        q_ref: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve` over many targets at once (numpy, no Python loop over targets).
+
+        Args:
+            positions: ``(..., 3)`` tool positions (m).
+            approaches: ``(..., 3)`` unit approach axes.
+            x_axes: ``(..., 3)`` wanted tool x axes, or ``None`` (theta5 from ``q_ref``).
+            q_ref: ``(5,)`` or ``(..., 5)`` reference configuration(s) (rad); default: middle of
+                the ranges.
+
+        Returns:
+            ``(q, valid)``: ``q`` is ``(..., 4, 5)`` (rad), the four branches of each target ordered
+            by distance to ``q_ref`` with the valid ones first; ``valid`` is ``(..., 4)`` bool,
+            True where the branch exists and lies within the joint limits. Invalid rows hold NaN.
+        """
+        P = np.asarray(positions, dtype=float)
+        A = np.asarray(approaches, dtype=float)
+        if _batch is None:
+            return self._solve_batch_numpy(P, A, x_axes, q_ref)
+        shape = np.broadcast_shapes(P.shape[:-1], A.shape[:-1])
+        N = int(np.prod(shape))
+        P = np.ascontiguousarray(np.broadcast_to(P, shape + (3,)).reshape(N, 3))
+        A = np.ascontiguousarray(np.broadcast_to(A, shape + (3,)).reshape(N, 3))
+        X = (
+            A
+            if x_axes is None
+            else np.ascontiguousarray(np.broadcast_to(np.asarray(x_axes, dtype=float), shape + (3,)).reshape(N, 3))
+        )
+        ref = self._mid_arr if q_ref is None else np.asarray(q_ref, dtype=float)
+        R = np.ascontiguousarray(np.broadcast_to(ref, shape + (5,)).reshape(N, 5))
+        out = np.empty((N, 4, 5))
+        valid = np.empty((N, 4), dtype=np.bool_)
+        _batch(self._garr, self.lower, self.upper, P, A, X, x_axes is not None, R, out, valid)
+        return out.reshape(shape + (4, 5)), valid.reshape(shape + (4,))
+
+    def _solve_batch_numpy(
+        self, P: np.ndarray, A: np.ndarray, x_axes: np.ndarray | None, q_ref: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve_batch` in plain numpy (used without numba; the same results)."""
+        d1, a2, a3, d5 = self._g
+        shape = np.broadcast_shapes(P.shape[:-1], A.shape[:-1])
+        P = np.broadcast_to(P, shape + (3,)).reshape(-1, 3)
+        A = np.broadcast_to(A, shape + (3,)).reshape(-1, 3)
+        N = P.shape[0]
+        if q_ref is None:
+            ref = np.broadcast_to(np.asarray(self._mid), (N, 5))
+        else:
+            ref = np.broadcast_to(np.asarray(q_ref, dtype=float), shape + (5,)).reshape(-1, 5)
+        lo, hi = self.lower, self.upper
+        px, py, pz = P[:, 0], P[:, 1], P[:, 2]
+        ax, ay, az = A[:, 0], A[:, 1], A[:, 2]
+        rh = np.hypot(px, py)
+        on_axis = rh <= AXIS_EPS
+        phi = np.where(
+            on_axis, np.where(np.hypot(ax, ay) > AXIS_EPS, np.arctan2(ay, ax), ref[:, 0]), np.arctan2(py, px)
+        )
+        # branches: (front, back) x (elbow +, elbow -) -> index 2 * b + e
+        t1 = np.stack([phi, phi + np.pi], axis=-1)  # (N, 2)
+        t1 = t1 - 2 * np.pi * np.floor((t1 - lo[0] + LIMIT_TOL) / (2 * np.pi))
+        ok1 = t1 <= hi[0] + LIMIT_TOL
+        t1 = np.clip(t1, lo[0], hi[0])
+        c1, s1 = np.cos(t1), np.sin(t1)
+        a_r = c1 * ax[:, None] + s1 * ay[:, None]
+        n = np.hypot(a_r, az[:, None])
+        t234_ref = (ref[:, 1] + ref[:, 2] + ref[:, 3])[:, None]
+        good_n = n > 1e-12
+        n_safe = np.where(good_n, n, 1.0)
+        s234 = np.where(good_n, a_r / n_safe, np.sin(t234_ref))
+        c234 = np.where(good_n, -az[:, None] / n_safe, np.cos(t234_ref))
+        r = c1 * px[:, None] + s1 * py[:, None] - d5 * s234
+        h = pz[:, None] - d1 + d5 * c234
+        D = (r * r + h * h - a2 * a2 - a3 * a3) / (2 * a2 * a3)
+        okD = np.abs(D) <= 1.0 + 1e-12
+        t3a = np.arccos(np.clip(D, -1.0, 1.0))
+        t234 = np.arctan2(s234, c234)
+        if x_axes is None:
+            t5 = np.broadcast_to(ref[:, 4:5], (N, 2))
+        else:
+            X = np.broadcast_to(np.asarray(x_axes, dtype=float), shape + (3,)).reshape(-1, 3)
+            xx, xy, xz = X[:, 0:1], X[:, 1:2], X[:, 2:3]
+            t5 = np.arctan2(xx * s1 - xy * c1, xx * c1 * c234 + xy * s1 * c234 + xz * s234)
+        t5 = t5 - 2 * np.pi * np.floor((t5 - lo[4] + LIMIT_TOL) / (2 * np.pi))
+        ok5 = t5 <= hi[4] + LIMIT_TOL
+        t5 = np.clip(t5, lo[4], hi[4])
+        base = np.arctan2(h, r)
+        t3 = np.stack([t3a, -t3a], axis=-1)  # (N, 2, 2)
+        t2 = base[..., None] - np.arctan2(a3 * np.sin(t3), a2 + a3 * np.cos(t3))
+        t4 = t234[..., None] - t2 - t3
+        q = np.empty((N, 2, 2, 5))
+        q[..., 0] = t1[..., None]
+        q[..., 1] = t2
+        q[..., 2] = t3
+        q[..., 3] = t4
+        q[..., 4] = t5[..., None]
+        # wrap joints 2..4 into their ranges
+        lo3, hi3 = lo[1:4], hi[1:4]
+        w = q[..., 1:4]
+        w = w - 2 * np.pi * np.floor((w - lo3 + LIMIT_TOL) / (2 * np.pi))
+        okw = np.all(w <= hi3 + LIMIT_TOL, axis=-1)
+        q[..., 1:4] = np.clip(w, lo3, hi3)
+        valid = okw & (ok1 & ok5 & okD)[..., None]
+        valid[..., 1] &= t3a > 1e-12  # stretched elbow: one solution
+        q = q.reshape(N, 4, 5)
+        valid = valid.reshape(N, 4)
+        dist = np.sum((q - ref[:, None, :]) ** 2, axis=-1)
+        dist = np.where(valid, dist, np.inf)
+        order = np.argsort(dist, axis=-1, kind="stable")
+        q = np.take_along_axis(q, order[..., None], axis=1)
+        valid = np.take_along_axis(valid, order, axis=1)
+        q[~valid] = np.nan
+        return q.reshape(shape + (4, 5)), valid.reshape(shape + (4,))
+
+    def solve_pose_batch(self, T: np.ndarray, q_ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve_batch` for ``(..., 4, 4)`` poses (position, approach = z, x axis = x)."""
+        T = np.asarray(T, dtype=float)
+        return self.solve_batch(T[..., :3, 3], T[..., :3, 2], T[..., :3, 0], q_ref=q_ref)

@@ -1,0 +1,6 @@
+"""Kinematics: the Pinocchio model (:class:`Arm`), the paper's closed forms and generic DH,
+the cross-checks between them, and the reachable workspace."""
+
+from .model import Arm, Twist
+
+__all__ = ["Arm", "Twist"]

@@ -1,0 +1,300 @@
+"""The reachable workspace of the arm within its joint limits, with manipulability.
+
+Many configurations are drawn uniformly within the joint limits and pushed through a batched
+forward kinematics; each tool position gets Yoshikawa's translational manipulability
+w = sqrt(det(J_v J_v^T)) (m^3) of the 3 x n linear part of the paper's Jacobian (Eq. 14,
+Pinocchio's ``world_aligned``). For the paper's geometry the closed forms
+:func:`dh.paper_fk` / :func:`dh.paper_jacobian` are used; for any other DH table the generic
+product :func:`dh.dh_frames` with the geometric Jacobian J_v,i = z_{i-1} x (o_n - o_{i-1}).
+Everything is numpy, batched in chunks: 200 000 configurations take well under a second.
+
+Numbers reported (SI): the largest distance of the tool from the base origin (bounded by
+:attr:`ArmParams.reach`), the largest horizontal radius, the z range, a volume estimate (the
+cross-section in joint 1's plane swept through joint 1's range, or occupied voxels for arms
+that leave that plane), and the largest manipulability with its configuration.
+
+Plots (matplotlib, imported only by :func:`plot_workspace`, Agg backend): a side view in the
+arm's vertical plane and a top view, coloured by manipulability, written as PNG.
+
+Example:
+    >>> ws = sample_workspace(samples=20_000, seed=0)
+    >>> bool(ws.reach <= ws.reach_bound)
+    True
+    >>> ws.points.shape, ws.manipulability.shape
+    ((20000, 3), (20000,))
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from ..description.params import ArmParams
+from ..exceptions import ParamsError
+from . import dh
+from .model import Arm
+
+log = logging.getLogger(__name__)
+
+#: Configurations per batch (bounds the memory of the generic route to ~100 MB).
+CHUNK = 25_000
+
+
+def _cell_keys(cells: np.ndarray) -> np.ndarray:
+    """One int64 per row of an ``(n, k)`` integer array, equal iff the rows are equal."""
+    shifted = cells - cells.min(axis=0)
+    key = np.zeros(len(cells), dtype=np.int64)
+    for column, size in zip(shifted.T, shifted.max(axis=0) + 1, strict=True):
+        key = key * int(size) + column
+    return key
+
+
+def _count_distinct(cells: np.ndarray) -> int:
+    """Number of distinct rows of an ``(n, k)`` integer array."""
+    return int(np.unique(_cell_keys(cells)).shape[0])
+
+
+def translational_manipulability(J: np.ndarray) -> np.ndarray:
+    """sqrt(det(J_v J_v^T)) of the linear rows of stacked ``(..., 6, n)`` Jacobians (m^3)."""
+    Jv = J[..., :3, :]
+    return np.sqrt(np.maximum(np.linalg.det(Jv @ np.swapaxes(Jv, -1, -2)), 0.0))
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Sampled reachable workspace.
+
+    Attributes:
+        q: ``(n, nq)`` the configurations (rad), uniform within the joint limits.
+        points: ``(n, 3)`` tool positions in ``base_link`` (m).
+        manipulability: ``(n,)`` translational manipulability (m^3).
+        voxel: Edge of the voxels of :attr:`voxel_volume` (m).
+        cell: Edge of the (r, z) cells of :attr:`revolution_volume` (m).
+        q_span: Range of joint 1, upper - lower (rad).
+        theta1_offset: DH theta offset of joint 1 (rad).
+        reach_bound: The description's bound on the distance from the base origin (m).
+        route: ``"closed form"`` (the paper's equations) or ``"DH product"``.
+    """
+
+    q: np.ndarray
+    points: np.ndarray
+    manipulability: np.ndarray
+    voxel: float
+    cell: float
+    q_span: float
+    theta1_offset: float
+    reach_bound: float
+    route: str
+
+    @property
+    def samples(self) -> int:
+        return int(self.points.shape[0])
+
+    @property
+    def reach(self) -> float:
+        """Largest distance of the tool from the base origin (m)."""
+        return float(np.max(np.linalg.norm(self.points, axis=1)))
+
+    @property
+    def radius(self) -> float:
+        """Largest horizontal distance of the tool from the base axis (m)."""
+        return float(np.max(np.hypot(self.points[:, 0], self.points[:, 1])))
+
+    @property
+    def z_range(self) -> tuple[float, float]:
+        """Lowest and highest tool height (m)."""
+        return float(self.points[:, 2].min()), float(self.points[:, 2].max())
+
+    @cached_property
+    def voxels(self) -> int:
+        """Number of voxels (edge :attr:`voxel`) that hold at least one sample."""
+        cells = np.floor(self.points / self.voxel).astype(np.int64)
+        return _count_distinct(cells)
+
+    @property
+    def voxel_volume(self) -> float:
+        """Volume estimate from the 3-D samples (m^3): occupied voxels x voxel volume.
+
+        Boundary voxels count whole (over-estimate), unsampled interior voxels not at all
+        (under-estimate); it needs many samples per voxel to converge.
+        """
+        return self.voxels * self.voxel**3
+
+    def plane_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each sample in the vertical plane of joint 1: (r, out-of-plane offset) (m).
+
+        r = x cos(theta1) + y sin(theta1) (signed: negative when the arm reaches back over its
+        base), offset = -x sin(theta1) + y cos(theta1), with theta1 = q1 + theta_offset1.
+        """
+        t1 = self.q[:, 0] + self.theta1_offset
+        c, s = np.cos(t1), np.sin(t1)
+        x, y = self.points[:, 0], self.points[:, 1]
+        return x * c + y * s, -x * s + y * c
+
+    @cached_property
+    def planar(self) -> bool:
+        """Whether the chain after joint 1 stays in joint 1's vertical plane (offset < 1e-9 m)."""
+        return bool(np.max(np.abs(self.plane_coordinates()[1])) < 1e-9)
+
+    @cached_property
+    def revolution_volume(self) -> float | None:
+        """Volume (m^3) as a solid of revolution, or ``None`` if the arm is not :attr:`planar`.
+
+        Joint 1 turns the whole arm about the base z axis, so the workspace is its cross-section
+        in the (r, z) plane swept through the range of theta1 (width D): V = sum over occupied
+        cells of |r| dA times the angle swept, D where only one sign of r is reached at that
+        |r| and z, min(2 D, 2 pi) where both are. The cross-section is 2-D (cell edge
+        :attr:`cell`), so it converges with far fewer samples than voxels.
+        """
+        if not self.planar:
+            return None
+        r, _ = self.plane_coordinates()
+        span = min(float(self.q_span), 2 * np.pi)
+        ir = np.floor(np.abs(r) / self.cell).astype(np.int64)
+        iz = np.floor(self.points[:, 2] / self.cell).astype(np.int64)
+        key = _cell_keys(np.stack([ir, iz], axis=1))
+        both = np.intersect1d(key[r >= 0], key[r < 0])  # cells reached with both signs of r
+        cells, first = np.unique(key, return_index=True)
+        angle = np.where(np.isin(cells, both), min(2 * span, 2 * np.pi), span)
+        return float(np.sum((ir[first] + 0.5) * self.cell * self.cell**2 * angle))
+
+    @property
+    def volume(self) -> float:
+        """Best volume estimate (m^3): :attr:`revolution_volume`, else :attr:`voxel_volume`."""
+        v = self.revolution_volume
+        return v if v is not None else self.voxel_volume
+
+    @property
+    def max_manipulability(self) -> float:
+        """Largest translational manipulability among the samples (m^3)."""
+        return float(np.max(self.manipulability))
+
+    @property
+    def q_at_max(self) -> np.ndarray:
+        """The configuration (rad) with the largest manipulability."""
+        return self.q[int(np.argmax(self.manipulability))]
+
+    def summary(self) -> dict:
+        """The numbers, JSON-ready (SI units; the keys say which)."""
+        z0, z1 = self.z_range
+        return {
+            "samples": self.samples,
+            "route": self.route,
+            "reach_m": self.reach,
+            "reach_bound_m": self.reach_bound,
+            "radius_m": self.radius,
+            "z_min_m": z0,
+            "z_max_m": z1,
+            "volume_m3": self.volume,
+            "revolution_volume_m3": self.revolution_volume,
+            "cell_m": self.cell,
+            "voxel_volume_m3": self.voxel_volume,
+            "voxel_m": self.voxel,
+            "voxels": self.voxels,
+            "max_manipulability_m3": self.max_manipulability,
+            "q_at_max_manipulability_rad": self.q_at_max,
+            "median_manipulability_m3": float(np.median(self.manipulability)),
+        }
+
+
+def sample_workspace(
+    arm: Arm | ArmParams | None = None, samples: int = 200_000, seed: int = 0, voxel: float = 0.01, cell: float = 0.005
+) -> Workspace:
+    """Sample the reachable workspace within the joint limits.
+
+    Args:
+        arm: The arm (an :class:`Arm` or its :class:`ArmParams`; default the paper's arm).
+        samples: Number of configurations, drawn uniformly within the limits.
+        seed: Seed of the configurations.
+        voxel: Voxel edge of the 3-D volume estimate (m).
+        cell: Cell edge of the cross-section of the solid-of-revolution estimate (m).
+
+    Raises:
+        ValueError: ``samples`` < 1, or ``voxel`` or ``cell`` not > 0.
+    """
+    if samples < 1:
+        raise ValueError(f"samples: must be at least 1, got {samples}")
+    if not voxel > 0:
+        raise ValueError(f"voxel: must be > 0 m, got {voxel}")
+    if not cell > 0:
+        raise ValueError(f"cell: must be > 0 m, got {cell}")
+    params = arm.params if isinstance(arm, Arm) else (arm if arm is not None else ArmParams.default())
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(params.lower, params.upper, size=(samples, params.n_joints))
+    try:
+        geometry: dh.PaperGeometry | None = dh.PaperGeometry.from_params(params)
+    except ParamsError:
+        geometry = None
+    route = "closed form" if geometry is not None else "DH product"
+    points = np.empty((samples, 3))
+    w = np.empty(samples)
+    table = params.dh_table
+    for start in range(0, samples, CHUNK):
+        qs = q[start : start + CHUNK]
+        if geometry is not None:
+            T, J = dh.paper_fk(qs, geometry), dh.paper_jacobian(qs, geometry)
+        else:
+            T, J = dh.dh_jacobian(table, qs)
+        points[start : start + CHUNK] = T[:, :3, 3]
+        w[start : start + CHUNK] = translational_manipulability(J)
+        log.debug("workspace: %d of %d configurations", min(start + CHUNK, samples), samples)
+    return Workspace(
+        q=q,
+        points=points,
+        manipulability=w,
+        voxel=float(voxel),
+        cell=float(cell),
+        q_span=float(params.upper[0] - params.lower[0]),
+        theta1_offset=float(params.joints[0].dh.theta_offset),
+        reach_bound=params.reach,
+        route=route,
+    )
+
+
+def plot_workspace(
+    ws: Workspace, out_dir: str | Path, max_points: int = 60_000, prefix: str = "workspace"
+) -> list[Path]:
+    """Write the side view and the top view as PNG files; returns their paths.
+
+    Side view: height z against the signed distance in the arm's vertical plane,
+    r = x cos(theta1) + y sin(theta1) (negative when the arm reaches back over its base).
+    Top view: x against y. Points are coloured by translational manipulability (10^-3 m^3)
+    and drawn in increasing order, so the best value at a spot is the one seen.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(0)
+    idx = rng.choice(ws.samples, size=min(max_points, ws.samples), replace=False)
+    idx = idx[np.argsort(ws.manipulability[idx])]
+    p, w = ws.points[idx], ws.manipulability[idx] * 1e3
+    r = ws.plane_coordinates()[0][idx]
+    label = r"translational manipulability $\sqrt{\det J_v J_v^T}$ ($10^{-3}$ m$^3$)"
+    paths = []
+    views = (
+        ("side", r, p[:, 2], "distance in the arm's plane r (m)", "z (m)"),
+        ("top", p[:, 0], p[:, 1], "x (m)", "y (m)"),
+    )
+    for name, x, y, xl, yl in views:
+        fig, ax = plt.subplots(figsize=(7, 6), dpi=110)
+        sc = ax.scatter(x, y, c=w, s=1.5, cmap="viridis", linewidths=0, rasterized=True)
+        ax.set_aspect("equal")
+        ax.set_xlabel(xl)
+        ax.set_ylabel(yl)
+        ax.set_title(f"Reachable workspace, {name} view ({ws.samples} configurations within the limits)", fontsize=9)
+        ax.plot([0], [0], "r+", markersize=12)
+        ax.grid(True, alpha=0.3)
+        fig.colorbar(sc, ax=ax, label=label, shrink=0.85)
+        path = out / f"{prefix}_{name}.png"
+        fig.savefig(path, bbox_inches="tight")
+        plt.close(fig)
+        paths.append(path)
+    return paths

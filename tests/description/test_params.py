@@ -1,0 +1,149 @@
+"""The arm description: defaults, SI conversion, and errors that name the bad field."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from arm5_pin import Arm, ArmParams, ParamsError
+from arm5_pin.description.params import PULSE_RANGE_US
+
+DEFAULT_TOML = (Path(__file__).parents[2] / "src/arm5_pin/data/arm5.toml").read_text()
+
+
+def test_default_is_table_1_in_si() -> None:
+    p = ArmParams.default()
+    # Table 1: a (mm), alpha (deg), d (mm)
+    table = [(0, 90, 105), (105, 0, 0), (100, 0, 0), (0, 90, 0), (0, 0, 150)]
+    for row, (a, alpha, d) in zip(p.dh_table, table, strict=True):
+        assert row[0] == pytest.approx(a / 1000, abs=1e-15)
+        assert row[1] == pytest.approx(math.radians(alpha), abs=1e-15)
+        assert row[2] == pytest.approx(d / 1000, abs=1e-15)
+        assert row[3] == 0.0
+    np.testing.assert_allclose(np.degrees(p.lower), [0, 0, -90, -90, 0])
+    np.testing.assert_allclose(np.degrees(p.upper), [180, 180, 90, 90, 180])
+    np.testing.assert_allclose(p.velocity_limit, 6.0)
+    assert p.joint_names == [f"joint{i}" for i in range(1, 6)]
+    assert p.controller.baud == 115200 and p.controller.watchdog_action == "hold"
+    assert p.reach == pytest.approx(0.46)
+
+
+def test_servo_calibration_maps_limits_to_pulses() -> None:
+    p = ArmParams.default()
+    for j in p.joints:
+        lo, hi = j.servo.pulse_at(j.limits.lower), j.servo.pulse_at(j.limits.upper)
+        assert lo == pytest.approx(500.0) and hi == pytest.approx(2500.0)
+        assert j.servo.angle_at(1500.0) == pytest.approx(0.5 * (j.limits.lower + j.limits.upper))
+    assert sorted(j.servo.pin for j in p.joints) == [2, 3, 5, 6, 7]
+
+
+def _edit(old: str, new: str, count: int = 1) -> str:
+    assert old in DEFAULT_TOML, old
+    return DEFAULT_TOML.replace(old, new, count)
+
+
+BAD_FILES = [
+    # (description, edited TOML, field named in the error, words in the message)
+    ("missing field", _edit("d_m = 0.105\n", ""), "joints[0].d_m", "missing"),
+    ("wrong type", _edit("a_m = 0.105", 'a_m = "0.105"'), "joints[1].a_m", "expected a number"),
+    ("NaN", _edit("alpha_deg = 0.0", "alpha_deg = nan"), "joints[1].alpha_deg", "finite"),
+    ("infinite", _edit("upper_deg = 90.0", "upper_deg = inf"), "joints[2].upper_deg", "finite"),
+    (
+        "lower above upper",
+        _edit("lower_deg = -90.0\nupper_deg = 90.0", "lower_deg = 95.0\nupper_deg = 90.0"),
+        "joints[2].lower_deg",
+        "above",
+    ),
+    ("unknown key", _edit("effort_nm = 1.5", "effort_nm = 1.5\nmass_kg = 2.0"), "joints[0].mass_kg", "unknown key"),
+    ("unknown top-level key", "colour = 'red'\n" + DEFAULT_TOML, "colour", "unknown key"),
+    ("zero velocity limit", _edit("velocity_rad_s = 6.0", "velocity_rad_s = 0.0"), "joints[0].velocity_rad_s", "> 0"),
+    ("bool for a number", _edit("d_m = 0.105", "d_m = true"), "joints[0].d_m", "expected a number"),
+    ("pin without PWM", _edit("pin = 2 ", "pin = 4 "), "joints[0].servo.pin", "timer PWM pins"),
+    ("pin used twice", _edit("pin = 3 ", "pin = 2 "), "joints[1].servo.pin", "also used"),
+    ("duplicate joint name", _edit('name = "joint2"', 'name = "joint1"'), "joints[1].name", "also the name"),
+    (
+        "pulse outside the servo range",
+        _edit("pulse_us = [500.0, 2500.0] #", "pulse_us = [100.0, 2500.0] #"),
+        "joints[0].servo.pulse_us[0]",
+        "outside the servo range",
+    ),
+    (
+        "calibration pair of one",
+        _edit("angle_deg = [0.0, 180.0] #", "angle_deg = [0.0] #"),
+        "joints[0].servo.angle_deg",
+        "two numbers",
+    ),
+    (
+        "bad watchdog action",
+        _edit('watchdog_action = "hold"', 'watchdog_action = "explode"'),
+        "controller.watchdog_action",
+        "hold, release",
+    ),
+    ("negative baud", _edit("baud = 115200", "baud = -1"), "controller.baud", "positive integer"),
+    ("no joints", "joints = []\n" + DEFAULT_TOML.split("[[joints]]")[0], "joints", "at least one"),
+    ("missing arm table", DEFAULT_TOML.replace('[arm]\nname = "arm5"\n', ""), "arm", "missing"),
+    ("not TOML", DEFAULT_TOML + "\n[[joints]\n", "<file>", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize(("what", "text", "field", "words"), BAD_FILES, ids=[b[0] for b in BAD_FILES])
+def test_bad_description_names_the_field(what: str, text: str, field: str, words: str) -> None:
+    with pytest.raises(ParamsError) as info:
+        ArmParams.from_toml(text, source="my_arm.toml")
+    assert info.value.field == field
+    message = str(info.value)
+    assert message.startswith(f"my_arm.toml: {field}: "), message
+    assert words in message
+    assert isinstance(info.value, ValueError)
+
+
+def test_calibration_that_maps_a_limit_outside_the_servo_range() -> None:
+    text = _edit("angle_deg = [0.0, 180.0] # two", "angle_deg = [0.0, 90.0] # two")
+    with pytest.raises(ParamsError, match=re.escape("joints[0].servo.pulse_us: the joint limit upper_deg")) as info:
+        ArmParams.from_toml(text)
+    assert f"{PULSE_RANGE_US[1]:g}" in str(info.value)
+
+
+def test_load_missing_file_names_it(tmp_path: Path) -> None:
+    with pytest.raises(ParamsError, match="nope.toml: <file>: cannot read"):
+        ArmParams.load(tmp_path / "nope.toml")
+
+
+def test_user_file_with_another_chain(tmp_path: Path) -> None:
+    """Any serial chain of revolute DH joints: here a 3-joint arm with a theta offset."""
+    text = "\n".join(
+        [
+            '[arm]\nname = "planar3"',
+            *(
+                f"""
+[[joints]]
+name = "j{i}"
+a_m = {0.2 - 0.05 * i}
+alpha_deg = {90.0 if i == 0 else 0.0}
+d_m = {0.1 if i == 0 else 0.0}
+theta_offset_deg = {30.0 if i == 1 else 0.0}
+lower_deg = -120.0
+upper_deg = 120.0
+velocity_rad_s = 3.0
+[joints.servo]
+pin = {(2, 3, 5)[i]}
+angle_deg = [-120.0, 120.0]
+pulse_us = [2500.0, 500.0]
+"""
+                for i in range(3)
+            ),
+        ]
+    )
+    path = tmp_path / "planar3.toml"
+    path.write_text(text)
+    p = ArmParams.load(path)
+    assert p.n_joints == 3 and p.source == str(path)
+    assert p.joints[0].servo.us_per_rad < 0  # reversed servo
+    assert p.joints[1].dh.theta_offset == pytest.approx(math.radians(30))
+    arm = Arm(p)
+    assert arm.nq == 3
+    assert arm.fk(np.zeros(3)).shape == (4, 4)

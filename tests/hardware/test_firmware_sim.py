@@ -1,0 +1,453 @@
+"""The real firmware on the emulated ATmega2560, driven through the serial bridge.
+
+The fixture builds the firmware and the libsimavr harness (``make -C firmware``) and starts
+the emulated board; pulses are measured on the pin trace by the simulated 16 MHz clock.
+"""
+
+from __future__ import annotations
+
+import os
+import pty
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from arm5_pin.description.params import ArmParams
+from arm5_pin.hardware.bridge import (
+    NakError,
+    NoAnswerError,
+    PortClosedError,
+    PortNotFoundError,
+    ServoBridge,
+    StreamError,
+    VersionMismatchError,
+)
+from arm5_pin.hardware.emulator import EmulatedBoard
+from arm5_pin.hardware.protocol import Command, ErrorCode, Flag, Frame, State, encode_frame
+from arm5_pin.hardware.servo import ServoMap, ServoRangeError
+
+ROOT = Path(__file__).resolve().parents[2]
+PINS = [2, 3, 5, 6, 7]  # joint1..joint5
+PERIOD = 0.020
+
+
+@pytest.fixture(scope="module")
+def board():
+    b = EmulatedBoard(max_seconds=900)
+    b.start()
+    yield b
+    b.close()
+
+
+@pytest.fixture
+def bridge(board):
+    br = ServoBridge(board.port, timeout=1.0)
+    _reset(br)
+    yield br
+    br.close()
+
+
+def _reset(br: ServoBridge) -> None:
+    """Back to the power-on state: outputs off, disabled, pose unknown."""
+    br.estop()
+    br.enable()
+    br.disable()
+
+
+def _wait_pulses(board: EmulatedBoard, after: float, count: int = 3, timeout: float = 20.0):
+    """The trace once every servo pin has ``count`` pulses that rose after ``after`` (s, board time)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        tr = board.pulses()
+        if all((tr.on(p)[0] > after).sum() >= count for p in PINS):
+            return tr
+        time.sleep(0.1)
+    raise AssertionError("the servo pins did not pulse")
+
+
+def test_handshake_reports_version_and_limits(bridge) -> None:
+    info = bridge.info
+    assert info.protocol_version == 1 and info.n_joints == 5
+    assert info.baud == 115200 and info.watchdog == pytest.approx(0.25)
+    assert info.period == pytest.approx(0.020)
+    assert [j.min_us for j in info.joints] == [500.0] * 5
+    assert [j.max_us for j in info.joints] == [2500.0] * 5
+
+
+def test_outputs_stay_off_until_enabled_and_posed(bridge, board) -> None:
+    st0 = bridge.status()
+    assert st0.state == State.DISABLED and not st0.outputs_on
+    with pytest.raises(NakError) as info:
+        bridge.move_to(np.radians([90, 90, 0, 0, 90]), 0.0)
+    assert info.value.code == ErrorCode.NOT_ENABLED
+    bridge.enable()
+    t = bridge.status().uptime
+    time.sleep(0.3)
+    tr = board.pulses()
+    assert not any((tr.on(p)[0] > t).any() for p in PINS), "pulses before a pose was sent"
+
+
+def test_commanded_angle_gives_calibrated_pulse(bridge, board) -> None:
+    q = np.radians([30.0, 120.0, -45.0, 60.0, 170.0])
+    expected = ServoMap.default().pulse_us(q)
+    bridge.enable()
+    bridge.move_to(q, 0.0)
+    t = bridge.status().uptime
+    tr = _wait_pulses(board, t + PERIOD)
+    for p, want in zip(PINS, expected, strict=True):
+        rise, width = tr.on(p)
+        w = width[rise > t + PERIOD]
+        # the pulse width within 1 us; single edges in the trace jitter by up to ~1 us
+        # (simavr runs timer events between instructions), so every pulse within 2 us
+        assert abs(np.median(w) - want) <= 1.0, (p, w[:5], want)
+        assert np.abs(w - want).max() <= 2.0, (p, w[:5], want)
+        assert np.median(np.diff(rise[rise > t])) == pytest.approx(0.020, abs=2e-6)
+
+
+def test_move_is_ramped_within_the_speed_limit(bridge, board) -> None:
+    bridge.enable()
+    bridge.move_to(np.radians([10, 90, 0, 0, 90]), 0.0)
+    t = bridge.status().uptime
+    bridge.move_to(np.radians([170, 90, 0, 0, 90]), 0.0)  # as fast as allowed
+    time.sleep(1.5)
+    tr = _wait_pulses(board, t + 0.5, count=10)
+    rise, width = tr.on(2)
+    w = width[rise > t]
+    steps = np.diff(w)
+    limit = bridge.info.joints[0].max_speed_us_s * PERIOD
+    assert steps.max() <= limit + 1.0 and steps.max() > 0.5 * limit
+    assert w[-1] == pytest.approx(ServoMap.default().pulse_us(np.radians([170, 90, 0, 0, 90]))[0], abs=1.0)
+
+
+def test_stream_5s_at_50hz_arrives_complete_and_is_followed(bridge, board) -> None:
+    servo = ServoMap.default()
+    t = np.arange(250) * 0.02
+    s = 0.5 - 0.5 * np.cos(np.pi * t / t[-1])  # 0 -> 1, monotone
+    q0, q1 = np.radians([60, 60, -30, -30, 60]), np.radians([120, 130, 30, 40, 150])
+    q = q0 + s[:, None] * (q1 - q0)
+    bridge.enable()
+    bridge.move_to(q[0], 0.0)
+    before = bridge.status()
+    report = bridge.stream((t, q), 50.0)
+    time.sleep(0.3)
+    after = bridge.status()
+    assert report.setpoints == 250
+    assert after.stream_setpoints - before.stream_setpoints == 250
+    assert after.stream_gaps == before.stream_gaps
+    assert after.duplicates - before.duplicates == report.retries
+    assert after.watchdog_trips == before.watchdog_trips
+    assert after.pulse_us == pytest.approx(tuple(servo.pulse_us(q[-1])), abs=0.5)
+
+    tr = board.pulses()
+    p0, p1 = servo.pulse_us(q0), servo.pulse_us(q1)
+    rise1, w1 = tr.on(PINS[0])
+    sel = (rise1 > before.uptime) & (rise1 < after.uptime)
+    rise1, w1 = rise1[sel], w1[sel]
+    assert len(rise1) > 50
+    assert np.all(np.diff(w1) >= -1.0), "joint1 does not follow the monotone trajectory"
+    s1 = (w1 - p0[0]) / (p1[0] - p0[0])  # progress along the path, from joint1
+    for j in range(1, 5):
+        rise, w = tr.on(PINS[j])
+        k = np.searchsorted(rise, rise1)
+        k = np.clip(k, 0, len(rise) - 1)
+        close = np.abs(rise[k] - rise1) < 0.002  # the same PWM period
+        sj = (w[k] - p0[j]) / (p1[j] - p0[j])
+        tol = 1.5 / abs(p1[j] - p0[j]) + 1.5 / abs(p1[0] - p0[0])
+        assert np.abs(sj[close] - s1[close]).max() <= tol, f"joint{j + 1} leaves the path"
+
+
+def test_watchdog_holds_when_the_stream_stalls(bridge, board) -> None:
+    q = np.tile(np.radians([90, 90, 0, 0, 90]), (20, 1))
+    q[:, 0] += np.radians(np.linspace(0, 10, 20))
+    bridge.enable()
+    bridge.move_to(q[0], 0.0)
+    before = bridge.status()
+    for k in range(20):  # a stream that stops without STOP
+        bridge._stream_index += 1
+        from arm5_pin.hardware.protocol import stream_data
+
+        bridge.request(
+            Command.STREAM, stream_data(bridge._stream_index, 20, [int(x) for x in bridge.servo.ticks(q[k])])
+        )
+        time.sleep(0.02)
+    st1 = bridge.status()
+    assert st1.flags & Flag.STREAMING
+    end = time.monotonic() + 10
+    while time.monotonic() < end:
+        st2 = bridge.status()
+        if st2.watchdog_trips > before.watchdog_trips:
+            break
+        time.sleep(0.1)
+    assert st2.watchdog_trips == before.watchdog_trips + 1
+    assert st2.flags & Flag.WATCHDOG and not st2.flags & Flag.STREAMING
+    assert st2.outputs_on, "watchdog_action = hold keeps the pulses"
+    stall = st2.uptime - st1.uptime
+    assert stall >= 0.25 - 0.03
+    t = st2.uptime
+    tr = _wait_pulses(board, t, count=3)
+    rise, w = tr.on(2)
+    assert np.allclose(w[rise > t], st2.pulse_us[0], atol=1.0)
+
+
+def test_emergency_stop_cuts_pulses_within_one_period(bridge, board) -> None:
+    bridge.enable()
+    bridge.move_to(np.radians([90, 90, 0, 0, 90]), 0.0)
+    t = bridge.status().uptime
+    _wait_pulses(board, t, count=3)
+    bridge.estop()
+    st = bridge.status()
+    assert st.state == State.ESTOP and not st.outputs_on
+    time.sleep(0.3)
+    tr = board.pulses()
+    t_estop = tr.delimiters[tr.delimiters < st.uptime + 0.05][-2]  # the ESTOP frame, before STATUS
+    for p in PINS:
+        rise, width = tr.on(p)
+        assert (rise < t_estop).any()
+        last_end = (rise + width * 1e-6).max()
+        assert last_end <= t_estop + PERIOD, f"pin {p} pulsed {last_end - t_estop:.4f} s after ESTOP"
+        assert not (rise > t_estop + PERIOD).any()
+    with pytest.raises(NakError) as info:
+        bridge.move_to(np.radians([90, 90, 0, 0, 90]), 0.0)
+    assert info.value.code == ErrorCode.ESTOPPED
+    bridge.enable()  # the explicit re-enable
+    bridge.move_to(np.radians([90, 90, 0, 0, 90]), 0.0)
+    t = bridge.status().uptime
+    assert bridge.status().outputs_on
+    tr = _wait_pulses(board, t - 0.005, count=3)
+    for p in PINS:  # the pulses restart whole, although the stop cut one short
+        rise, width = tr.on(p)
+        assert np.abs(width[rise > t - 0.005] - 1500.0).max() <= 2.0
+
+
+def _sessions() -> list[tuple[str, list[tuple[bytes, bytes]]]]:
+    out, name, steps, sent = [], None, [], b""
+    for line in (ROOT / "firmware/protocol/vectors.txt").read_text().splitlines():
+        parts = line.split()
+        if not parts:
+            continue
+        if parts[0] == "session":
+            name, steps = parts[1], []
+        elif parts[0] == ">":
+            sent = b"" if parts[1] == "-" else bytes.fromhex(parts[1])
+        elif parts[0] == "<":
+            steps.append((sent, b"" if parts[1] == "-" else bytes.fromhex(parts[1])))
+        elif parts[0] == "end":
+            out.append((name, steps))
+    return out
+
+
+def test_shared_session_vectors_on_the_board(bridge) -> None:
+    """Bad CRCs, truncated and oversize frames, garbage: the exact NAKs (or silence) of the spec."""
+    for name, steps in _sessions():
+        _reset(bridge)
+        bridge.request(Command.HELLO, b"\x01")  # clears the board's retry cache
+        for sent, want in steps:
+            bridge.send_raw(sent)
+            if want:
+                got = _read_exact(bridge, len(want))
+            else:
+                frames = bridge.read_frames(0.35)
+                got = b"".join(encode_frame(f.seq, f.cmd, f.data) for f in frames if isinstance(f, Frame))
+            assert got == want, f"session {name}: sent {sent.hex()}, got {got.hex()}, expected {want.hex()}"
+
+
+def _read_exact(bridge: ServoBridge, n: int, timeout: float = 3.0) -> bytes:
+    s = bridge._port()
+    s.timeout = timeout
+    data = s.read(n)
+    s.timeout = bridge.timeout
+    return data
+
+
+@settings(max_examples=25)
+@given(st.binary(min_size=1, max_size=200))
+def test_random_bytes_never_break_the_link(board, data: bytes) -> None:
+    with ServoBridge(board.port, timeout=1.0) as br:
+        before = br.status()
+        br.send_raw(data + b"\x00")
+        replies = br.read_frames(0.15)
+        assert all(isinstance(f, Frame) and f.cmd == 0xFF for f in replies), replies  # NAKs or silence
+        br.send_raw(data)  # garbage without a delimiter: the next frame is damaged, then retried
+        st = br.status()
+        assert st.state == before.state or before.state == State.ACTIVE
+        assert st.rx_frames >= before.rx_frames + 1
+        assert board.running
+
+
+def test_nothing_invalid_is_sent(bridge) -> None:
+    bridge.enable()
+    before = bridge.status().rx_frames
+    for q in ([np.nan, 1, 0, 0, 1], [1, 1, 0, 0, 4.0], [1, 1, 0, 0]):
+        with pytest.raises(ServoRangeError):
+            bridge.move_to(q, 1.0)
+    with pytest.raises(ValueError, match="duration"):
+        bridge.move_to([1, 1, 0, 0, 1], float("nan"))
+    with pytest.raises(ServoRangeError):
+        bridge.stream((np.arange(3) * 0.02, np.array([[1, 1, 0, 0, 1], [1, 1, 0, 0, 1], [1, 1, 9, 0, 1]])))
+    fast = np.array([[1, 1, 0, 0, 1], [1, 1.2, 0, 0, 1], [1, 1.2, 0, 0, 1]])  # 0.2 rad in 20 ms
+    with pytest.raises(StreamError, match="joint2.*rad/s"):
+        bridge.stream((np.arange(3) * 0.02, fast))
+    with pytest.raises(StreamError, match="times"):
+        bridge.stream((np.array([0.0, 0.0]), np.array([[1, 1, 0, 0, 1], [1, 1, 0, 0, 1]])))
+    assert bridge.status().rx_frames == before + 1  # only the STATUS itself
+
+
+def test_description_mismatch_is_a_version_error(board) -> None:
+    text = (ROOT / "src/arm5_pin/data/arm5.toml").read_text()
+    text = text.replace("upper_deg = 180.0", "upper_deg = 170.0", 1)
+    with pytest.raises(VersionMismatchError, match="joint1"):
+        ServoBridge(board.port, ArmParams.from_toml(text))
+
+
+def test_closed_missing_and_silent_ports_give_clear_errors(board) -> None:
+    br = ServoBridge(board.port)
+    br.close()
+    with pytest.raises(PortClosedError, match="closed"):
+        br.status()
+    with pytest.raises(PortNotFoundError, match="does not exist"):
+        ServoBridge("/dev/arm5-no-such-port")
+    master, slave = pty.openpty()  # a port with nothing behind it
+    try:
+        t = time.monotonic()
+        with pytest.raises(NoAnswerError, match="HELLO"):
+            ServoBridge(os.ttyname(slave), timeout=0.2, retries=1, connect_timeout=0.4)
+        assert time.monotonic() - t < 2.0
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+class _Resampled:
+    """The trajectory interface ServoBridge.stream accepts: resample(rate_hz) -> (t, q)."""
+
+    def __init__(self, q0: np.ndarray, q1: np.ndarray, duration: float) -> None:
+        self.q0, self.q1, self.duration = q0, q1, duration
+
+    def resample(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+        t = np.arange(0.0, self.duration + 1e-9, 1.0 / rate_hz)
+        return t, self.q0 + (t / self.duration)[:, None] * (self.q1 - self.q0)
+
+
+def test_stream_accepts_a_resamplable_trajectory(bridge) -> None:
+    q0, q1 = np.radians([90, 90, 0, 0, 90]), np.radians([100, 80, 10, -10, 90])
+    bridge.enable()
+    bridge.move_to(q0, 0.0)
+    before = bridge.status()
+    report = bridge.stream(_Resampled(q0, q1, 0.5), rate_hz=100.0)
+    time.sleep(0.2)
+    st = bridge.status()
+    assert report.setpoints == 51 == st.stream_setpoints - before.stream_setpoints
+    assert st.pulse_us == pytest.approx(tuple(ServoMap.default().pulse_us(q1)), abs=0.5)
+
+
+def test_cli_send_stream_status(board, tmp_path, capsys) -> None:
+    from arm5_pin.cli import main
+
+    assert main(["send", "--port", board.port, "45", "90", "0", "0", "90", "--deg", "--duration", "0"]) == 0
+    assert "sent 1000.0 1500.0 1500.0 1500.0 1500.0 us" in capsys.readouterr().out
+    t = np.arange(0, 0.4, 0.02)
+    q = np.tile(np.radians([45, 90, 0, 0, 90]), (len(t), 1))
+    q[:, 2] += 0.2 * t
+    csv = tmp_path / "traj.csv"
+    np.savetxt(csv, np.column_stack([t, q]), delimiter=",", header="t,joint1,joint2,joint3,joint4,joint5", comments="")
+    assert main(["stream", "--port", board.port, str(csv)]) == 0
+    assert "streamed 20 of 20 setpoints" in capsys.readouterr().out
+    assert main(["status", "--port", board.port, "--json"]) == 0
+    import json
+
+    st = json.loads(capsys.readouterr().out)
+    assert st["state"] == "ACTIVE" and st["stream_gaps"] == 0
+    # out-of-range input is refused before the port is touched
+    assert main(["send", "--port", board.port, "190", "90", "0", "0", "90", "--deg"]) == 2
+    assert "joint1" in capsys.readouterr().err
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,a,b\n0,1,2\n")
+    assert main(["stream", "--port", board.port, str(bad)]) == 2
+    assert "header" in capsys.readouterr().err
+
+
+def test_cli_firmware_config_matches_committed_header(tmp_path, capsys) -> None:
+    from arm5_pin.cli import main
+
+    out = tmp_path / "arm5_config.h"
+    assert main(["firmware-config", "-o", str(out)]) == 0
+    assert out.read_text() == (ROOT / "firmware/arm5_servo/arm5_config.h").read_text()
+
+
+def test_vcd_trace_records_the_pins(tmp_path) -> None:
+    vcd = tmp_path / "pins.vcd"
+    board = EmulatedBoard(vcd=vcd)
+    board.start()
+    try:
+        with ServoBridge(board.port) as br:
+            br.enable()
+            br.move_to(np.radians([90, 90, 0, 0, 90]), 0.0)
+            t = br.status().uptime
+            _wait_pulses(board, t, count=3)
+    finally:
+        board.close()
+    text = vcd.read_text()
+    assert "D2_OC3B" in text and "D7_OC4B" in text
+    assert text.count("\n#") > 10  # time stamps of pin changes
+
+
+def test_watchdog_release_stops_the_pulses_on_a_board_built_for_it() -> None:
+    """watchdog_action = "release" in the description: a firmware built for it stops the pulses."""
+    from arm5_pin.hardware.protocol import stream_data
+
+    text = (ROOT / "src/arm5_pin/data/arm5.toml").read_text()
+    text = text.replace('watchdog_action = "hold"', 'watchdog_action = "release"')
+    text = text.replace("watchdog_ms = 250", "watchdog_ms = 120")
+    params = ArmParams.from_toml(text, source="release.toml")
+    with ServoBridge("sim", params, timeout=1.0) as br:
+        assert br.info.watchdog_action == "release" and br.info.watchdog == pytest.approx(0.12)
+        q = np.radians([90, 90, 0, 0, 90])
+        br.enable()
+        br.move_to(q, 0.0)
+        for k in range(10):
+            br.request(Command.STREAM, stream_data(k + 1, 20, [int(x) for x in br.servo.ticks(q)]))
+            time.sleep(0.02)
+        end = time.monotonic() + 10
+        while time.monotonic() < end:
+            st = br.status()
+            if st.watchdog_trips:
+                break
+            time.sleep(0.05)
+        assert st.watchdog_trips == 1 and not st.outputs_on and st.state == State.ARMED
+        time.sleep(0.3)
+        tr = br.board.pulses()
+        # The release switches the outputs off between two pulses (never a cut pulse), so at most
+        # the pulse of the period in which the trip happened may start after it: none may start
+        # a period or more after the status that reported the trip (board's microsecond clock).
+        released_by = st.uptime_us * 1e-6 + PERIOD
+        assert all(not (tr.on(p)[0] > released_by).any() for p in PINS), "pulses after the release"
+        assert all((tr.on(p)[0] < released_by).any() for p in PINS)  # and there were pulses before
+        br.move_to(np.radians([95, 90, 0, 0, 90]), 0.2)  # restarts from the last pose
+        assert br.status().outputs_on
+
+
+def test_switching_outputs_never_gives_a_short_or_long_pulse(bridge, board) -> None:
+    """ENABLE/DISABLE at every phase of the PWM period: each pulse is whole (servos read a cut
+    or late-started pulse as a position outside their range)."""
+    q = np.radians([30.0, 150.0, 45.0, -60.0, 10.0])
+    want = ServoMap.default().pulse_us(q)
+    t0 = bridge.status().uptime
+    for k in range(16):
+        bridge.enable()
+        bridge.move_to(q, 0.0)
+        time.sleep(0.004 + 0.0037 * k)
+        bridge.disable()
+        time.sleep(0.003 * (k % 4))
+    time.sleep(0.2)
+    tr = board.pulses()
+    for p, w in zip(PINS, want, strict=True):
+        rise, width = tr.on(p)
+        width = width[rise > t0]
+        assert len(width) >= 5  # short enables may end before their first whole pulse
+        # a cut or late-started pulse would be off by tens of us at least; the trace's edge
+        # jitter is about 1 us
+        assert np.abs(width - w).max() <= 2.0, f"pin {p}: {np.unique(np.round(width))} us, want {w:g}"

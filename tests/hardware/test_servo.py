@@ -1,0 +1,88 @@
+"""Joint angle <-> pulse width: calibration, sign, range checks, and the firmware header."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from arm5_pin.description.params import ArmParams
+from arm5_pin.hardware.firmware_config import firmware_config_header, joint_configs
+from arm5_pin.hardware.servo import ServoMap, ServoRangeError
+
+ROOT = Path(__file__).resolve().parents[2]
+TOML = (ROOT / "src/arm5_pin/data/arm5.toml").read_text()
+
+
+def test_default_calibration_points() -> None:
+    m = ServoMap.default()
+    q = np.radians([0.0, 180.0, -90.0, 90.0, 45.0])
+    assert m.pulse_us(q) == pytest.approx([500.0, 2500.0, 500.0, 2500.0, 1000.0])
+    assert m.ticks(q).tolist() == [1000, 5000, 1000, 5000, 2000]
+
+
+def test_batched_round_trip(arm, rng) -> None:
+    m = ServoMap(arm.params)
+    q = arm.random_configuration(50, rng)
+    p = m.pulse_us(q)
+    assert p.shape == (50, 5)
+    assert m.angle(p) == pytest.approx(q, abs=1e-12)
+
+
+def test_reversed_servo_and_offset() -> None:
+    text = TOML.replace("pulse_us = [500.0, 2500.0] # ... give", "pulse_us = [2400.0, 600.0] # ... give")
+    m = ServoMap(ArmParams.from_toml(text))
+    assert m.slope[0] < 0
+    assert m.pulse_us(np.radians([0.0, 90, 0, 0, 90]))[0] == pytest.approx(2400.0)
+    assert m.pulse_us(np.radians([180.0, 90, 0, 0, 90]))[0] == pytest.approx(600.0)
+    assert (m.min_us[0], m.max_us[0]) == (600.0, 2400.0)
+
+
+@pytest.mark.parametrize(
+    "bad, joint",
+    [
+        ([-0.01, 1, 0, 0, 1], "joint1"),
+        ([1, 1, 0, 0, 3.2], "joint5"),
+        ([1, 1, math.nan, 0, 1], "joint3"),
+        ([1, 1, 0, math.inf, 1], "joint4"),
+    ],
+)
+def test_refuses_outside_range(bad, joint) -> None:
+    m = ServoMap.default()
+    with pytest.raises(ServoRangeError, match=joint) as info:
+        m.ticks(bad)
+    assert info.value.joint == joint
+    assert isinstance(info.value, ValueError)
+
+
+def test_refuses_bad_shape_and_pulse() -> None:
+    m = ServoMap.default()
+    with pytest.raises(ServoRangeError, match="shape"):
+        m.pulse_us([0.0, 1.0])
+    with pytest.raises(ServoRangeError, match="pulse range"):
+        m.angle([1500, 1500, 1500, 1500, 2600])
+
+
+def test_pulse_range_is_rounded_inward() -> None:
+    text = TOML.replace("upper_deg = 180.0", "upper_deg = 100.1", 1)  # joint1
+    p = ArmParams.from_toml(text)
+    cfg = joint_configs(p)[0]
+    top = p.joints[0].servo.pulse_at(p.joints[0].limits.upper)  # 1612.2 us
+    assert cfg.max_ticks / 2 <= top < cfg.max_ticks / 2 + 0.5
+    assert ServoMap(p).pulse_us(p.upper)[0] <= top
+
+
+def test_committed_header_is_up_to_date() -> None:
+    header = ROOT / "firmware/arm5_servo/arm5_config.h"
+    fresh = firmware_config_header(ArmParams.load(ROOT / "src/arm5_pin/data/arm5.toml"))
+    assert header.read_text() == fresh, "run: arm5 firmware-config -o firmware/arm5_servo/arm5_config.h"
+
+
+def test_header_follows_the_description() -> None:
+    text = TOML.replace('watchdog_action = "hold"', 'watchdog_action = "release"')
+    text = text.replace("baud = 115200", "baud = 57600")
+    h = firmware_config_header(ArmParams.from_toml(text))
+    assert "#define ARM5_WATCHDOG_RELEASE 1" in h and "#define ARM5_BAUD 57600UL" in h
+    assert "{2, 3, 'B', 1000u, 5000u," in h
