@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from arm5_pin.cli import main
+from arm5_pin.paper import recovered_cases
 from arm5_pin.paper.figure4 import DURATION, figure4, plot_figure4
-from arm5_pin.paper.reproduction import recovered_cases
 
 
 def test_cubic_jumps_are_6_dq_over_tf2_and_the_quintic_has_none() -> None:

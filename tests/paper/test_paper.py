@@ -8,10 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from arm5_pin import ArmParams
+from arm5_pin import ArmParams, paper
 from arm5_pin.cli import main
 from arm5_pin.kinematics import dh
-from arm5_pin.paper import reproduction as paper
 
 RATE = math.radians(paper.JOINT_RATE_DEG_S)  # 20 deg/s in rad/s
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from arm5_pin import Arm
+from arm5_pin.paper import recovered_cases
 from arm5_pin.paper.pick_and_place import HOME_DEG, PickAndPlaceError, plan_pick_and_place
-from arm5_pin.paper.reproduction import recovered_cases
 
 
 @pytest.fixture(scope="module")

@@ -74,8 +74,8 @@ def _progress_bar(label: str):
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    from .. import paper
     from ..kinematics.workspace import plot_workspace, sample_workspace
-    from ..paper import reproduction as paper
     from ..paper.figure4 import figure4, plot_figure4
     from ..paper.pick_and_place import plan_pick_and_place
     from ..trajectory import plot_trajectory

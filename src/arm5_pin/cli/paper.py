@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from .. import paper
 from ..kinematics.workspace import plot_workspace, sample_workspace
-from ..paper import reproduction as paper
 from ..paper.figure4 import DURATION, HOME_DEG, figure4, plot_figure4
 from ._common import add_params_argument, load_arm, print_json, to_jsonable
 

@@ -9,7 +9,7 @@ such jump. This module plans both for the four cases and measures the jumps.
 The paper does not print where the moves start or how long they take. Here each case is a
 move from :data:`HOME_DEG` (the middle of every joint's range, theta5 = 90 deg as in all of
 the paper's cases, so joint 5 stays still as the paper notes) to the case's configuration
-recovered from Table 2 (:func:`arm5_pin.paper.reproduction.recovered_cases`), in :data:`DURATION` seconds.
+recovered from Table 2 (:func:`arm5_pin.paper.data.recovered_cases`), in :data:`DURATION` seconds.
 
 Example:
     >>> cases = figure4()
@@ -30,7 +30,7 @@ import numpy as np
 from ..trajectory import CubicProfile, Metrics, QuinticProfile, compute_metrics, plot_trajectory
 from ..trajectory.piecewise import hold
 from ..trajectory.sequence import concatenate
-from .reproduction import recovered_cases
+from .data import recovered_cases
 
 #: Start of every move (deg): the middle of each joint's range, theta5 = 90 deg.
 HOME_DEG = (90.0, 90.0, 0.0, 0.0, 90.0)

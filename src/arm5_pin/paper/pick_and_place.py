@@ -2,7 +2,7 @@
 
 The paper's arm sorts objects from a conveyor belt into a discharge station (its Figure 3,
 four cases). The four cases' joint angles, recovered from Table 2
-(:func:`arm5_pin.paper.reproduction.recovered_cases`), put the tool about 0.22 m above the base plane,
+(:func:`arm5_pin.paper.data.recovered_cases`), put the tool about 0.22 m above the base plane,
 reaching outwards and slightly down: they are the poses at which the arm takes the objects.
 This module turns them into a complete motion:
 
@@ -38,7 +38,7 @@ from ..motion.cartesian import plan_cartesian
 from ..trajectory import Metrics, compute_metrics, plan_move
 from ..trajectory.piecewise import hold
 from ..trajectory.sequence import concatenate
-from .reproduction import recovered_cases
+from .data import recovered_cases
 
 log = logging.getLogger(__name__)
 

@@ -1,21 +1,12 @@
-"""The paper's data (Table 1, Table 2) and its reproduction with the Pinocchio model.
-
-This module is one of the edges where the paper's own units appear, and every name says
-which: Table 1 is kept in mm and degrees as printed, Table 2 in its printed units (linear
-velocity in units of 10^3 mm/s, angular velocity in units of 10^3 deg/s). Everything computed
-here is SI (m, rad, s) unless the name ends in ``_mm``, ``_deg`` or ``_printed``.
+"""Table 2 reproduced: the readings of its units, the four cases recovered, the rate estimated.
 
 What is reproduced:
 
-* :func:`equations` — Table 1's arm in Pinocchio against the paper's hand-derived entries
-  m11..m34 of A_5^0 and the Jacobian columns J11..J15 of Eq. 14, entry by entry, as the
-  largest difference over many configurations.
 * :func:`recover_cases` — the four cases' joint angles, which the paper shows only in a
   figure, recovered from Table 2 by nonlinear least squares (theta5 = 90 deg as stated), with
   every branch found from many starts; :func:`weigh_interpretations` settles the units
   question from the residuals; :func:`units_table` gives what the printed numbers are and the
-  physically correct velocities at 20 deg/s per joint.
-* :func:`conclusions` — the paper's Section 6/7 claims checked one by one.
+  physically correct velocities at 20 deg/s per joint; :func:`table2` does all of it.
 
 The units finding, in short: Table 2 is J(theta) times the joint-rate *number* 20 for every
 joint (rate in deg/s, never converted to rad/s), with lengths in mm. For the angular rows
@@ -27,8 +18,6 @@ m/s, not 13.178 m/s).
 
 Example:
     >>> cases = recovered_cases()           # (4, 5) rad, theta5 = pi/2
-    >>> np.round(np.degrees(cases[0]), 1)
-    array([ 36. ,  70. , -45.1,  54. ,  90. ])
     >>> pred = table2_model(cases, INTERPRETATIONS["rate_number"])
     >>> bool(np.all(np.abs(pred - TABLE2_PRINTED) <= PRINT_PRECISION))
     True
@@ -36,88 +25,26 @@ Example:
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..description.params import ArmParams, DHRow
-from ..kinematics import crosscheck, dh
+from ..kinematics import dh
 from ..kinematics.model import Arm
+from .data import (
+    JOINT_RATE_DEG_S,
+    JOINT_RATE_RAD_S,
+    PRINT_PRECISION,
+    TABLE2_COLUMNS,
+    TABLE2_PRINTED,
+    THETA5_DEG,
+    recovered_cases,
+    table1_geometry,
+)
 
 log = logging.getLogger(__name__)
-
-# ------------------------------------------------------------------------------------------
-# The paper's data, as printed
-# ------------------------------------------------------------------------------------------
-
-#: Table 1 as printed: (link, a_i [mm], alpha_i [deg], d_i [mm]); theta_i is the joint variable.
-TABLE1_MM_DEG: tuple[tuple[int, float, float, float], ...] = (
-    (1, 0.0, 90.0, 105.0),
-    (2, 105.0, 0.0, 0.0),
-    (3, 100.0, 0.0, 0.0),
-    (4, 0.0, 90.0, 0.0),
-    (5, 0.0, 0.0, 150.0),
-)
-
-#: Columns of Table 2.
-TABLE2_COLUMNS = ("vx", "vy", "vz", "wx", "wy", "wz")
-
-#: Table 2 as printed: rows = cases 1..4; columns vx, vy, vz in units of 10^3 mm/s and
-#: wx, wy, wz in units of 10^3 deg/s (the paper's headers).
-TABLE2_PRINTED = np.array(
-    [
-        [-4.793, 3.286, 13.178, 0.051, -0.037, 0.016],
-        [0.625, -5.082, 12.429, -0.003, 0.063, 0.016],
-        [-4.004, 3.517, 12.618, 0.045, -0.045, 0.016],
-        [-3.131, 3.890, 12.252, 0.035, -0.053, 0.016],
-    ]
-)
-TABLE2_PRINTED.flags.writeable = False
-
-#: Half a unit of the last printed digit (printed units): the largest rounding error.
-PRINT_PRECISION = 0.0005
-
-#: The joint velocity the paper states for Table 2 (deg/s), for every joint.
-JOINT_RATE_DEG_S = 20.0
-
-#: theta5 in every case (deg): "the fifth joint of the robotic arm was constant (90 deg)".
-THETA5_DEG = 90.0
-
-#: The four cases' joint angles recovered from Table 2 by :func:`recover_cases` (deg,
-#: theta1..theta5), rounded to 0.001 deg. A test recomputes them.
-RECOVERED_CASES_DEG = np.array(
-    [
-        [35.974, 70.045, -45.072, 54.048, 90.0],
-        [164.636, 90.581, -65.944, 53.708, 90.0],
-        [26.892, 84.179, -58.285, 52.207, 90.0],
-        [15.335, 94.281, -68.445, 52.325, 90.0],
-    ]
-)
-RECOVERED_CASES_DEG.flags.writeable = False
-
-
-def table1_geometry() -> dh.PaperGeometry:
-    """Table 1's free lengths converted to SI (m): d1, a2, a3, d5."""
-    rows = {link: (a, d) for link, a, _alpha, d in TABLE1_MM_DEG}
-    return dh.PaperGeometry(d1=rows[1][1] / 1e3, a2=rows[2][0] / 1e3, a3=rows[3][0] / 1e3, d5=rows[5][1] / 1e3)
-
-
-def table1_dh_table() -> np.ndarray:
-    """Table 1 as an ``(5, 4)`` SI DH table ``(a [m], alpha [rad], d [m], theta_offset [rad])``."""
-    return np.array([[a / 1e3, math.radians(alpha), d / 1e3, 0.0] for _l, a, alpha, d in TABLE1_MM_DEG])
-
-
-def recovered_cases() -> np.ndarray:
-    """The four cases of Table 2 as joint angles, ``(4, 5)`` rad (theta5 = pi/2).
-
-    These are the start/goal configurations behind the paper's Figures 3 and 4; see
-    :data:`RECOVERED_CASES_DEG` and :func:`recover_cases`.
-    """
-    return np.radians(RECOVERED_CASES_DEG)
-
 
 # ------------------------------------------------------------------------------------------
 # Table 2: interpretations of the units and the model of the printed numbers
@@ -147,8 +74,6 @@ class Interpretation:
     angular_scale: float
 
 
-_RAD_S = math.radians(JOINT_RATE_DEG_S)
-
 #: The hypotheses that :func:`weigh_interpretations` weighs against the printed numbers.
 INTERPRETATIONS: dict[str, Interpretation] = {
     "rate_number": Interpretation(
@@ -163,7 +88,7 @@ INTERPRETATIONS: dict[str, Interpretation] = {
         "rad_s",
         "every joint at 20 deg/s converted to 0.349 rad/s, lengths in mm: v [mm/s] = 0.349 J_v[mm], "
         "w converted back to deg/s; printed = value / 10^3 (the physically correct table)",
-        (_RAD_S,) * 5,
+        (JOINT_RATE_RAD_S,) * 5,
         1.0,
         math.degrees(1.0) / 1e3,
     ),
@@ -474,278 +399,11 @@ def units_table(cases: np.ndarray | None = None, arm: Arm | None = None) -> list
     out = []
     for k, q in enumerate(cases):
         as_rad = arm.velocity(q, np.full(5, JOINT_RATE_DEG_S))
-        ok = arm.velocity(q, np.full(5, _RAD_S))
+        ok = arm.velocity(q, np.full(5, JOINT_RATE_RAD_S))
         out.append(
             CaseVelocities(k + 1, q, TABLE2_PRINTED[k].copy(), as_rad.linear, as_rad.angular, ok.linear, ok.angular)
         )
     return out
-
-
-# ------------------------------------------------------------------------------------------
-# Table 1 and the hand-derived equations against Pinocchio, entry by entry
-# ------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class EntryDifference:
-    """Largest |Pinocchio - paper| of one entry over all sampled configurations."""
-
-    name: str
-    error: float
-    unit: str
-
-    def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
-
-def equations(samples: int = 2000, seed: int = 0, arm: Arm | None = None) -> list[EntryDifference]:
-    """Each entry m11..m34 of A_5^0 and each Jacobian column J11..J15 (and the angular columns
-    z0..z4) of the paper against Pinocchio, over ``samples`` random configurations (a full turn
-    of every joint; the equations hold everywhere).
-
-    Units: m for m14, m24, m34 and the linear columns (m/rad), 1 for the rotation entries and
-    the angular columns.
-    """
-    arm = arm if arm is not None else Arm(_table1_params())
-    g = dh.PaperGeometry.from_params(arm.params)
-    Q = np.random.default_rng(seed).uniform(-math.pi, math.pi, size=(samples, 5))
-    T_pin = arm.fk(Q)
-    T_paper = dh.paper_fk(Q, g)
-    out = []
-    for i in range(3):
-        for j in range(4):
-            err = float(np.max(np.abs(T_pin[:, i, j] - T_paper[:, i, j])))
-            out.append(EntryDifference(f"m{i + 1}{j + 1}", err, "m" if j == 3 else "1"))
-    J_pin = arm.jacobian(Q, "world_aligned")
-    J_paper = dh.paper_jacobian(Q, g)
-    for k in range(5):
-        out.append(
-            EntryDifference(
-                f"J1{k + 1} (linear column {k + 1}, z{k} x (o5 - o{k}))",
-                float(np.max(np.abs(J_pin[:, :3, k] - J_paper[:, :3, k]))),
-                "m/rad",
-            )
-        )
-    for k in range(5):
-        out.append(
-            EntryDifference(
-                f"angular column {k + 1} (z{k})", float(np.max(np.abs(J_pin[:, 3:, k] - J_paper[:, 3:, k]))), "1"
-            )
-        )
-    return out
-
-
-def _table1_params() -> ArmParams:
-    """The default description with its DH rows set from :data:`TABLE1_MM_DEG` (they agree)."""
-    base = ArmParams.default()
-    table = table1_dh_table()
-    joints = tuple(
-        dataclasses.replace(j, dh=dataclasses.replace(j.dh, a=float(r[0]), alpha=float(r[1]), d=float(r[2])))
-        for j, r in zip(base.joints, table, strict=True)
-    )
-    return dataclasses.replace(base, joints=joints)
-
-
-# ------------------------------------------------------------------------------------------
-# The paper's conclusions
-# ------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Claim:
-    """One claim of the paper and what the numbers say.
-
-    Attributes:
-        claim: The paper's statement (paraphrased closely).
-        holds: Whether the check passes.
-        detail: What was measured, in words and numbers.
-        check: The code that checks it.
-        value: The measured quantity (a largest difference, a count, ...).
-        note: ``True`` for context the numbers add, which is not a claim of the paper (its
-            ``holds`` says only that it was measured).
-    """
-
-    claim: str
-    holds: bool
-    detail: str
-    check: str
-    value: float = float("nan")
-    note: bool = False
-
-    def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
-
-def _with_lengths(params: ArmParams, **scale: float) -> ArmParams:
-    """A copy of the description with d1/a2/a3/d5 multiplied by the given factors."""
-    where = {0: "d1", 1: "a2", 2: "a3", 4: "d5"}
-    attr = {"d1": "d", "a2": "a", "a3": "a", "d5": "d"}
-
-    def change(i: int, row: DHRow) -> DHRow:
-        key = where.get(i)
-        if key not in scale:
-            return row
-        return dataclasses.replace(row, **{attr[key]: getattr(row, attr[key]) * scale[key]})
-
-    return params.with_dh(change)
-
-
-def conclusions(samples: int = 500, seed: int = 0, arm: Arm | None = None, tolerance: float = 1e-12) -> list[Claim]:
-    """The paper's conclusions (Sections 6 and 7), each checked.
-
-    Case claims use the recovered cases and Pinocchio at 20 deg/s per joint; the independence
-    claims are checked as properties over ``samples`` random configurations by
-    :mod:`arm5_pin.kinematics.crosscheck` and, in addition, at the four cases. Entries with
-    ``note=True`` are context the numbers add, not claims of the paper. Needs an arm with the
-    paper's structure (:meth:`dh.PaperGeometry.from_params`).
-    """
-    arm = arm if arm is not None else Arm.default()
-    cases = recovered_cases()
-    rates = np.full(5, _RAD_S)
-    claims: list[Claim] = []
-
-    # -- Section 6: the largest components -----------------------------------------------
-    v = np.stack([arm.velocity(q, rates).linear for q in cases])
-    w = np.stack([arm.velocity(q, rates).angular for q in cases])
-    printed_z = np.argmax(np.abs(TABLE2_PRINTED[:, :3]), axis=1)
-    computed_z = np.argmax(np.abs(v), axis=1)
-    n_z = int(np.sum((printed_z == 2) & (computed_z == 2)))
-    claims.append(
-        Claim(
-            "the highest linear velocity is in the z-direction (every case)",
-            n_z == 4,
-            f"|v_z| is the largest linear component in {n_z} of 4 cases (printed and recomputed); "
-            f"largest: case {int(np.argmax(v[:, 2])) + 1}, v_z = {np.max(v[:, 2]):.4f} m/s at 20 deg/s "
-            f"(printed {np.max(TABLE2_PRINTED[:, 2]):.3f} x 10^3 mm/s)",
-            "paper.conclusions: argmax |v| over the recovered cases, Arm.velocity",
-            float(n_z),
-        )
-    )
-    frac = _z_dominant_fraction(arm, samples * 20, seed)
-    claims.append(
-        Claim(
-            "z dominance over the whole joint range",
-            True,
-            f"with every joint at the same rate, |v_z| is the largest component in {100 * frac:.1f}% of "
-            f"{samples * 20} random configurations within the limits: a property of these cases, not of the arm",
-            "paper._z_dominant_fraction",
-            frac,
-            note=True,
-        )
-    )
-    flat = int(np.argmax(np.abs(TABLE2_PRINTED[:, 3:])))
-    ang_case, ang_axis = divmod(flat, 3)
-    ang_value = float(TABLE2_PRINTED[ang_case, 3 + ang_axis])
-    per_case = ["xyz"[int(k)] for k in np.argmax(np.abs(w), axis=1)]
-    claims.append(
-        Claim(
-            "the angular velocity is highest in the y-direction, the maximum 0.063 x 10^3 deg/s",
-            ang_axis == 1 and abs(abs(ang_value) - 0.063) < 1e-12,
-            f"the largest printed angular component is w_{'xyz'[ang_axis]} of case {ang_case + 1} "
-            f"({ang_value:.3f} x 10^3 deg/s; recomputed {np.degrees(w[ang_case, ang_axis]):.2f} deg/s); per case "
-            f"the largest recomputed component is w_{', w_'.join(per_case)} (the print of case 3 ties w_x and "
-            f"w_y at 0.045): y is the largest in {per_case.count('y')} of 4 cases, so the claim holds for the "
-            f"maximum, not for every case",
-            "paper.conclusions: argmax |w| over Table 2 and over the recovered cases",
-            abs(ang_value),
-        )
-    )
-    wz = np.degrees(w[:, 2])
-    claims.append(
-        Claim(
-            "w_z = 0.016 x 10^3 deg/s in every case",
-            bool(np.all(np.abs(wz / 1e3 - 0.016) <= PRINT_PRECISION)),
-            "w_z = qd1 - cos(theta2 + theta3 + theta4) qd5 = 20 (1 - c234) deg/s: recomputed "
-            + ", ".join(f"{x:.2f}" for x in wz)
-            + " deg/s, so theta2 + theta3 + theta4 = "
-            + ", ".join(f"{x:.1f}" for x in np.degrees(cases[:, 1:4].sum(axis=1)))
-            + " deg",
-            "paper.conclusions: Arm.velocity at the recovered cases",
-            float(np.max(np.abs(wz / 1e3 - 0.016))),
-        )
-    )
-
-    speed = np.linalg.norm(v, axis=1)
-    spin = np.linalg.norm(w, axis=1)
-    claims.append(
-        Claim(
-            "the linear velocity has more effect on the end-effector velocity than the angular velocity",
-            True,
-            f"a comparison of mm/s with deg/s, which the units do not allow: |v| = "
-            f"{speed.min():.3f}..{speed.max():.3f} m/s and |w| = {spin.min():.3f}..{spin.max():.3f} rad/s, so a "
-            f"point {np.mean(speed / spin):.2f} m from the tool centre moves as fast through the rotation as "
-            f"through the translation",
-            "paper.conclusions: |v| and |w| at the recovered cases",
-            float(np.mean(speed / spin)),
-            note=True,
-        )
-    )
-
-    # -- Section 7: independence, as properties (crosscheck) and at the cases --------------
-    Q = np.random.default_rng(seed).uniform(-math.pi, math.pi, size=(samples, 5))
-    report = crosscheck.CheckReport(samples=samples, seed=seed)
-    crosscheck.check_conclusions(arm, Q, arm.jacobian(Q), report)
-    general = {c.name: c for c in report.comparisons}
-
-    def case_diff(other: Arm, rows: slice, q_other: np.ndarray | None = None) -> float:
-        qo = cases if q_other is None else q_other
-        change = other.jacobian(qo)[:, rows] @ rates - arm.jacobian(cases)[:, rows] @ rates
-        return float(np.max(np.abs(change)))
-
-    d1_arm = Arm(_with_lengths(arm.params, d1=2.5))
-    c_general = general["velocity does not depend on d1 (Jacobian change when d1 changes)"]
-    diff = case_diff(d1_arm, slice(0, 6))
-    claims.append(
-        Claim(
-            "the end-effector velocity does not depend on the length of the first link (d1)",
-            c_general.error <= tolerance and diff <= tolerance,
-            f"largest Jacobian change with d1 x 2.5: {c_general.error:.1e} over {samples} random configurations, "
-            f"twist change at the four cases {diff:.1e} (m/s, rad/s)",
-            "crosscheck.check_conclusions + paper.conclusions (Arm with d1 changed)",
-            max(c_general.error, diff),
-        )
-    )
-
-    c_general = general["linear velocity does not depend on theta5"]
-    q5 = cases.copy()
-    q5[:, 4] = np.radians([0.0, 45.0, 135.0, 180.0])
-    diff = case_diff(arm, slice(0, 3), q5)
-    claims.append(
-        Claim(
-            "the linear velocity does not depend on the fifth joint angle",
-            c_general.error <= tolerance and diff <= tolerance,
-            f"largest linear-Jacobian change with theta5 redrawn: {c_general.error:.1e} m/rad over {samples} "
-            f"configurations; at the four cases with theta5 = 0, 45, 135, 180 deg: {diff:.1e} m/s",
-            "crosscheck.check_conclusions + paper.conclusions (theta5 changed)",
-            max(c_general.error, diff),
-        )
-    )
-
-    c_general = general["angular velocity does not depend on link lengths"]
-    lengths_arm = Arm(_with_lengths(arm.params, a2=1.7, a3=0.6, d5=1.3))
-    diff = case_diff(lengths_arm, slice(3, 6))
-    control = case_diff(lengths_arm, slice(0, 3))
-    claims.append(
-        Claim(
-            "the angular velocity does not depend on the lengths of the second, third and fifth links",
-            c_general.error <= tolerance and diff <= tolerance,
-            f"largest angular-Jacobian change with every length changed: {c_general.error:.1e} over {samples} "
-            f"configurations; at the four cases with a2 x 1.7, a3 x 0.6, d5 x 1.3: {diff:.1e} rad/s "
-            f"(the linear velocity changes by {control:.3f} m/s: the check can see a change)",
-            "crosscheck.check_conclusions + paper.conclusions (Arm with a2, a3, d5 changed)",
-            max(c_general.error, diff),
-        )
-    )
-    return claims
-
-
-def _z_dominant_fraction(arm: Arm, n: int, seed: int) -> float:
-    """Fraction of random in-limit configurations where |v_z| is the largest component of
-    J_v(q) (1, 1, 1, 1, 1) (closed-form Jacobian, batched)."""
-    q = arm.random_configuration(n, np.random.default_rng(seed))
-    g = dh.PaperGeometry.from_params(arm.params)
-    v = dh.paper_jacobian(q, g)[..., :3, :].sum(axis=-1)
-    return float(np.mean(np.argmax(np.abs(v), axis=-1) == 2))
 
 
 @dataclass
