@@ -4,11 +4,12 @@ Chromium is Debian's ``chromium`` (installed by ``scripts/setup-system.sh``); th
 environment variable ``ARM5_CHROMIUM`` names another executable. It runs with software
 WebGL (SwiftShader), no sandbox, no network services and a fresh, temporary profile.
 
+This module knows pages, not arms: :func:`arm5_pin.viz.render.render_png` builds the arm's
+scene with :class:`~arm5_pin.viz.viewer.ArmViewer` and hands its page to :func:`screenshot_html`.
+
 Example:
-    >>> import numpy as np
-    >>> from arm5_pin import Arm
-    >>> render_png(Arm.default(), np.radians([0, 60, -30, -30, 0]), "out/arm.png")  # doctest: +SKIP
-    PosixPath('out/arm.png')
+    >>> browser_args()[:2]
+    ['--no-sandbox', '--use-angle=swiftshader']
 """
 
 from __future__ import annotations
@@ -17,12 +18,8 @@ import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
-from ..kinematics.model import Arm
 from .errors import BrowserError, ExportError, ViewerInputError
 
 #: Flags of every chromium started by the project (a fresh --user-data-dir is added per run).
@@ -109,23 +106,3 @@ def screenshot_html(
         except OSError as exc:
             raise ExportError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
     return path
-
-
-def render_png(
-    arm: Arm,
-    q: np.ndarray | Sequence[float],
-    path: str | Path,
-    width: int = 800,
-    height: int = 600,
-    frames: bool = False,
-) -> Path:
-    """A PNG of the arm at ``q`` (rad), ``width`` x ``height`` px, rendered by headless chromium.
-
-    Starts a viewer (and its 127.0.0.1 server) for the time of the call. ``frames`` also
-    draws the DH frames.
-    """
-    from .viewer import ArmViewer
-
-    q = arm.check_q(q, field="q")
-    with ArmViewer(arm, q=q, frames=frames) as viewer:
-        return viewer.save_png(path, width=width, height=height)

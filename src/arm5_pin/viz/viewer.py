@@ -47,6 +47,7 @@ import pinocchio as pin
 import zmq
 
 from ..kinematics.model import Arm
+from .browser import screenshot_html
 from .errors import ExportError, ServerError, ViewerInputError
 from .process import MeshcatServer, check_loopback_url
 
@@ -459,8 +460,6 @@ class ArmViewer:
 
     def save_png(self, path: str | Path, width: int = 800, height: int = 600) -> Path:
         """A screenshot of the current scene (PNG, ``width`` x ``height`` px) by headless chromium."""
-        from .browser import screenshot_html
-
         return screenshot_html(self.static_html(), path, width=width, height=height)
 
     def jupyter_cell(self, height: int = 400) -> Any:
