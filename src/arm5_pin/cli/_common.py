@@ -1,16 +1,21 @@
-"""Helpers shared by the command modules: joint-value arguments, the arm, JSON output."""
+"""Helpers shared by the command modules: joint-value arguments, the arm, output files, JSON."""
 
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import math
+import os
 import sys
+import tempfile
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..description.params import ArmParams
+from ..exceptions import InputError
 from ..kinematics.model import Arm
 
 
@@ -51,6 +56,123 @@ def joint_values(values: list[float], arm: Arm, deg: bool, field: str = "q") -> 
     if deg:
         q = np.radians(q)
     return arm.check_q(q, field=field)
+
+
+def warn_outside_limits(arm: Arm, q: np.ndarray, field: str = "q") -> bool:
+    """Print a warning (stderr) for every joint of ``q`` (rad) outside its range; True if any is.
+
+    The kinematics hold for any angle, so ``fk``, ``jacobian`` and ``view`` still answer; the
+    warning says that the real arm cannot go there.
+    """
+    q = np.asarray(q, dtype=float)
+    outside = [
+        (name, x, lo, hi)
+        for name, x, lo, hi in zip(arm.joint_names, q, arm.lower, arm.upper, strict=True)
+        if not lo - 1e-12 <= x <= hi + 1e-12
+    ]
+    for name, x, lo, hi in outside:
+        print(
+            f"warning: {field}: {name} = {x:.6g} rad ({math.degrees(x):.2f} deg) is outside its range "
+            f"[{lo:.4g}, {hi:.4g}] rad ([{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg); "
+            "the arm cannot reach this configuration",
+            file=sys.stderr,
+        )
+    return bool(outside)
+
+
+def check_motion_within_limits(arm: Arm, Q: np.ndarray, field: str, tol: float = 1e-6) -> None:
+    """Refuse a motion ``Q`` ``(N, n)`` (rad) whose samples leave a joint's range by more than ``tol``."""
+    Q = np.asarray(Q, dtype=float)
+    below, above = Q < arm.lower - tol, Q > arm.upper + tol
+    bad = below | above
+    if not bad.any():
+        return
+    k, j = (int(i) for i in np.argwhere(bad)[0])
+    lo, hi = arm.lower[j], arm.upper[j]
+    raise InputError(
+        field,
+        f"{arm.joint_names[j]} = {Q[k, j]:.6g} rad at sample {k + 1} is outside its range [{lo:.4g}, {hi:.4g}] rad "
+        f"({int(bad.any(axis=1).sum())} of {len(Q)} samples outside); the arm cannot follow this motion",
+    )
+
+
+#: Plain words for the file-system errors a user meets (the errno text says less).
+_REASONS = {
+    errno.EACCES: "permission denied",
+    errno.EPERM: "the system does not allow it",
+    errno.EROFS: "the file system is read-only",
+    errno.ENOSPC: "the disk is full",
+    errno.EEXIST: "a file of that name is in the way",
+    errno.ENOTDIR: "a part of the path is a file, not a folder",
+    errno.EISDIR: "it is a folder, not a file",
+    errno.ENOENT: "no such file or folder",
+    errno.ENAMETOOLONG: "the name is too long",
+    errno.EINVAL: "the name is not valid there",
+}
+
+
+def os_reason(exc: OSError) -> str:
+    """Why a file operation failed, in words (no ``[Errno ...]``)."""
+    return _REASONS.get(exc.errno or 0) or (exc.strerror or str(exc)).lower()
+
+
+def describe_os_error(exc: OSError) -> str:
+    """A one-line description of a file-system error that no command turned into its own message."""
+    where = f" {exc.filename!r}" if exc.filename else ""
+    if exc.filename2:
+        where += f" -> {exc.filename2!r}"
+    return f"file operation on{where} failed: {os_reason(exc)}"
+
+
+def ensure_folder(path: str | Path, field: str) -> Path:
+    """The output folder ``path``, created with its parents and checked to be writable.
+
+    Called before any work is done, so that a command that cannot write its results fails at
+    once, with a message that names ``field`` and says why.
+
+    Raises:
+        InputError: The folder cannot be created or written.
+    """
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(field, f"cannot use {str(folder)!r} as the output folder: it is a file")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(field, f"cannot create the folder {str(folder)!r}: {_mkdir_reason(exc)}") from None
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".arm5-write-test-"):
+            pass
+    except OSError as exc:
+        raise InputError(field, f"cannot write into the folder {str(folder)!r}: {os_reason(exc)}") from None
+    return folder
+
+
+def ensure_writable_file(path: str | Path, field: str) -> Path:
+    """The output file ``path``: its folder created and writable, and the path not a folder."""
+    file = Path(path)
+    if file.is_dir():
+        raise InputError(field, f"cannot write {str(file)!r}: it is a folder, not a file")
+    if file.exists() and not os.access(file, os.W_OK):
+        raise InputError(field, f"cannot write {str(file)!r}: permission denied")
+    ensure_folder(file.parent, field)
+    return file
+
+
+def write_text(path: str | Path, text: str, field: str) -> Path:
+    """Write ``text`` to ``path`` (its folder created), or raise an error that says what failed."""
+    file = ensure_writable_file(path, field)
+    try:
+        file.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise InputError(field, f"cannot write {str(file)!r}: {os_reason(exc)}") from None
+    return file
+
+
+def _mkdir_reason(exc: OSError) -> str:
+    if exc.errno == errno.ENOENT:  # mkdir -p found no way to make a parent
+        return "no folder can be made there"
+    return os_reason(exc)
 
 
 def to_jsonable(obj: Any) -> Any:

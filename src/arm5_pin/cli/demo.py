@@ -11,13 +11,19 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..description.urdf import urdf_from_params
 from ..kinematics.crosscheck import cross_validate
 from ..kinematics.model import Arm
+from ._common import ensure_folder
+
+if TYPE_CHECKING:
+    from ..paper.pick_and_place import PickAndPlacePlan
 
 STEPS = 8
 
@@ -73,41 +79,67 @@ def _progress_bar(label: str):
     return update
 
 
-def cmd_demo(args: argparse.Namespace) -> int:
-    from .. import paper
-    from ..kinematics.workspace import plot_workspace, sample_workspace
-    from ..paper.figure4 import figure4, plot_figure4
-    from ..paper.pick_and_place import plan_pick_and_place
-    from ..trajectory import plot_trajectory
+@dataclass
+class _Run:
+    """What the steps of one demo share: the arguments, the arm, the output folder, the results."""
 
+    args: argparse.Namespace
+    arm: Arm
+    out: Path
+    steps: _Steps
+    files: list[Path] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    _check_arguments(args)
+    run = _start(args)
+    _model(run)
+    _table2(run)
+    _figure4(run)
+    plan = _pick_and_place(run)
+    _workspace(run)
+    _preview(run, plan)
+    if not args.no_stream:
+        _stream(run, plan)
+    return _summary(run)
+
+
+def _check_arguments(args: argparse.Namespace) -> None:
+    """Refuse bad arguments before anything is computed or written."""
     if not args.cases or any(c not in (1, 2, 3, 4) for c in args.cases):
         raise ValueError(f"cases: expected case numbers among 1, 2, 3, 4, got {args.cases}")
     if not 1.0 <= args.rate <= 1000.0:
         raise ValueError(f"--rate: must be 1..1000 Hz, got {args.rate:g}")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    arm = Arm.default()
-    steps = _Steps(STEPS if not args.no_stream else STEPS - 1)
-    files: list[Path] = []
-    failures: list[str] = []
 
-    # 1. the model -------------------------------------------------------------------------
-    steps.start("URDF from the DH table, cross-validated against the paper's equations")
-    urdf_path = out / "arm5.urdf"
-    urdf_path.write_text(urdf_from_params(arm.params), encoding="utf-8")
-    files.append(urdf_path)
-    report = cross_validate(arm, samples=1000)
+
+def _start(args: argparse.Namespace) -> _Run:
+    out = ensure_folder(args.out, "--out")
+    return _Run(args, Arm.default(), out, _Steps(STEPS if not args.no_stream else STEPS - 1))
+
+
+def _model(run: _Run) -> None:
+    """1. The URDF from the DH table, and Pinocchio cross-validated against the paper's equations."""
+    run.steps.start("URDF from the DH table, cross-validated against the paper's equations")
+    urdf_path = run.out / "arm5.urdf"
+    urdf_path.write_text(urdf_from_params(run.arm.params), encoding="utf-8")
+    run.files.append(urdf_path)
+    report = cross_validate(run.arm, samples=1000)
     worst = max(report.comparisons, key=lambda c: c.error / c.tolerance)
     if not report.ok:
-        failures.append("cross-validation")
-    steps.done(
+        run.failures.append("cross-validation")
+    run.steps.done(
         f"{len(report.comparisons)} comparisons over {report.samples} configurations: "
         f"{'all within 1e-9' if report.ok else 'SOME FAILED'}; largest {worst.error:.1e} {worst.unit} "
         f"({worst.name})"
     )
 
-    # 2. Table 2 ------------------------------------------------------------------------------
-    steps.start("Table 2: recovering the four cases' joint angles from the printed velocities")
+
+def _table2(run: _Run) -> None:
+    """2. The four cases' joint angles recovered from Table 2, and the units settled."""
+    from .. import paper
+
+    run.steps.start("Table 2: recovering the four cases' joint angles from the printed velocities")
     t2 = paper.table2(starts=16)
     print(
         f"      case | {'printed v (10^3 mm/s)':23} | {'recovered theta1..theta5 (deg)':39} "
@@ -119,28 +151,39 @@ def cmd_demo(args: argparse.Namespace) -> int:
             f"| {_fmt(vel.linear, 7, 4)}"
         )
     fitting = [i.interpretation.key for i in t2.interpretations if i.fits]
-    if not all(r.best.fits for r in t2.recoveries):
-        failures.append("Table 2")
-    steps.done(
-        f"every printed digit reproduced: {all(r.best.fits for r in t2.recoveries)}; the numbers fit "
+    fits = all(r.best.fits for r in t2.recoveries)
+    if not fits:
+        run.failures.append("Table 2")
+    run.steps.done(
+        f"every printed digit reproduced: {fits}; the numbers fit "
         f"only '{', '.join(fitting)}' (the rate 20 used as if in rad/s: linear values 57.3x too large)"
     )
 
-    # 3. Figure 4 -----------------------------------------------------------------------------
-    steps.start("Figure 4: cubic and quintic trajectories of the four cases")
+
+def _figure4(run: _Run) -> None:
+    """3. Figure 4: the cubic's acceleration jumps measured, the quintic without them."""
+    from ..paper.figure4 import figure4, plot_figure4
+
+    run.steps.start("Figure 4: cubic and quintic trajectories of the four cases")
     f4 = figure4()
-    files += plot_figure4(f4, out / "figure4")
+    run.files += plot_figure4(f4, run.out / "figure4")
     jumps = np.degrees(np.max([np.abs(c.cubic_metrics.start_acceleration_jump).max() for c in f4]))
     qjumps = np.degrees(np.max([np.abs(c.quintic_metrics.max_acceleration_jump).max() for c in f4]))
-    steps.done(f"cubic acceleration jumps up to {jumps:.2f} deg/s^2 (= 6 dq/tf^2); quintic: {qjumps:.1e}")
+    run.steps.done(f"cubic acceleration jumps up to {jumps:.2f} deg/s^2 (= 6 dq/tf^2); quintic: {qjumps:.1e}")
 
-    # 4. pick and place -----------------------------------------------------------------------
-    steps.start(f"pick and place of cases {', '.join(map(str, args.cases))}: IK along the paths, S-curves")
-    plan = plan_pick_and_place(arm, cases=args.cases, progress=lambda m: print(f"      {m}", flush=True))
-    csv_path = plan.trajectory.to_csv(out / "pick_and_place.csv", args.rate)
-    plot_path = out / "pick_and_place.png"
+
+def _pick_and_place(run: _Run) -> PickAndPlacePlan:
+    """4. The pick and place of the chosen cases, checked against every limit; its CSV and plot."""
+    from ..paper.pick_and_place import plan_pick_and_place
+    from ..trajectory import plot_trajectory
+
+    arm, cases = run.arm, run.args.cases
+    run.steps.start(f"pick and place of cases {', '.join(map(str, cases))}: IK along the paths, S-curves")
+    plan = plan_pick_and_place(arm, cases=cases, progress=lambda m: print(f"      {m}", flush=True))
+    csv_path = plan.trajectory.to_csv(run.out / "pick_and_place.csv", run.args.rate)
+    plot_path = run.out / "pick_and_place.png"
     plot_trajectory(plan.trajectory, plot_path, deg=True, title="Pick and place of the paper's four cases")
-    files += [Path(csv_path), plot_path]
+    run.files += [Path(csv_path), plot_path]
     m = plan.metrics
     print(
         f"      {len(plan.segments)} segments, {plan.duration:.2f} s; peak joint speed "
@@ -148,62 +191,70 @@ def cmd_demo(args: argparse.Namespace) -> int:
         f"{m.peak_acceleration.max():.1f} rad/s^2 (limit {arm.acceleration_limit.min():.1f})"
     )
     if not plan.ok:
-        failures.append("pick and place limits")
-    steps.done(
+        run.failures.append("pick and place limits")
+    run.steps.done(
         f"within the joint range: {plan.within_limits}; within speed and acceleration limits: {plan.within_speeds}"
     )
+    return plan
 
-    # 5. workspace ------------------------------------------------------------------------------
-    steps.start("workspace within the joint limits, coloured by manipulability")
-    ws = sample_workspace(arm, samples=100_000, seed=0)
-    files += plot_workspace(ws, out)
-    steps.done(f"reach {ws.reach:.3f} m, z from {ws.points[:, 2].min():.3f} to {ws.points[:, 2].max():.3f} m")
 
-    # 6. preview --------------------------------------------------------------------------------
-    steps.start("preview: self-contained HTML animation and a screenshot (meshcat, headless chromium)")
+def _workspace(run: _Run) -> None:
+    """5. The reachable workspace within the joint limits, coloured by manipulability."""
+    from ..kinematics.workspace import plot_workspace, sample_workspace
+
+    run.steps.start("workspace within the joint limits, coloured by manipulability")
+    ws = sample_workspace(run.arm, samples=100_000, seed=0)
+    run.files += plot_workspace(ws, run.out)
+    z = ws.points[:, 2]
+    run.steps.done(f"reach {ws.reach:.3f} m, z from {z.min():.3f} to {z.max():.3f} m")
+
+
+def _preview(run: _Run, plan: PickAndPlacePlan) -> None:
+    """6. A self-contained HTML animation of the pick and place, and a screenshot."""
     from ..viz import ArmViewer
 
-    with ArmViewer(arm) as viewer:
+    run.steps.start("preview: self-contained HTML animation and a screenshot (meshcat, headless chromium)")
+    with ArmViewer(run.arm) as viewer:
         for T in plan.picks:
             viewer.set_target(T[:3, 3], approach=T[:3, 2])
         viewer.animate(plan.trajectory, fps=30)
-        html = viewer.save_html(out / "pick_and_place.html")
+        html = viewer.save_html(run.out / "pick_and_place.html")
         viewer.show(np.asarray(plan.trajectory.sample(np.array([plan.segments[1].start + 0.8])).q[0]))
-        png = viewer.save_png(out / "arm.png")
-    files += [html, png]
-    steps.done(f"open {html} in any browser (no server needed)")
+        png = viewer.save_png(run.out / "arm.png")
+    run.files += [html, png]
+    run.steps.done(f"open {html} in any browser (no server needed)")
 
-    # 7. stream ---------------------------------------------------------------------------------
-    if not args.no_stream:
-        steps.start(
-            f"streaming the motion to {'the emulated board' if args.port == 'sim' else args.port} at {args.rate:g} Hz"
-        )
-        from ..hardware.bridge import ServoBridge
 
-        with ServoBridge(args.port, arm.params) as bridge:
-            bridge.enable()
-            bridge.move_to(plan.trajectory.q_start, duration=0.0)
-            result = bridge.stream(plan.trajectory, rate_hz=args.rate, progress=_progress_bar("setpoints"))
-            status = bridge.status()
-            bridge.disable()
-        lost = status.stream_gaps
-        expected = result.setpoints
-        if status.stream_setpoints != expected or lost:
-            failures.append("stream")
-        steps.done(
-            f"{result.setpoints} setpoints acknowledged at {result.rate_hz:.1f} Hz, board counted "
-            f"{status.stream_setpoints} applied, {lost} missing, {status.duplicates} duplicates; "
-            f"final pulses {', '.join(f'{p:.0f}' for p in status.pulse_us)} us"
-        )
+def _stream(run: _Run, plan: PickAndPlacePlan) -> None:
+    """7. The motion streamed to the board, checked with the board's own counters."""
+    from ..hardware.bridge import ServoBridge
 
-    # 8. summary --------------------------------------------------------------------------------
-    steps.start("summary")
-    for f in files:
+    port, rate = run.args.port, run.args.rate
+    run.steps.start(f"streaming the motion to {'the emulated board' if port == 'sim' else port} at {rate:g} Hz")
+    with ServoBridge(port, run.arm.params) as bridge:
+        bridge.enable()
+        bridge.move_to(plan.trajectory.q_start, duration=0.0)
+        result = bridge.stream(plan.trajectory, rate_hz=rate, progress=_progress_bar("setpoints"))
+        status = bridge.status()
+        bridge.disable()
+    if status.stream_setpoints != result.setpoints or status.stream_gaps:
+        run.failures.append("stream")
+    run.steps.done(
+        f"{result.setpoints} setpoints acknowledged at {result.rate_hz:.1f} Hz, board counted "
+        f"{status.stream_setpoints} applied, {status.stream_gaps} missing, {status.duplicates} duplicates; "
+        f"final pulses {', '.join(f'{p:.0f}' for p in status.pulse_us)} us"
+    )
+
+
+def _summary(run: _Run) -> int:
+    """8. The files written, and the exit code: 1 if any check failed."""
+    run.steps.start("summary")
+    for f in run.files:
         print(f"      {f}")
-    if failures:
-        print(f"      FAILED: {', '.join(failures)}")
+    if run.failures:
+        print(f"      FAILED: {', '.join(run.failures)}")
         return 1
-    steps.done("everything checked; files above")
+    run.steps.done("everything checked; files above")
     return 0
 
 
