@@ -19,7 +19,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "axis (z of tool0) along AX AY AZ and a roll about it. Exit code 1 when "
         "the target cannot be met, with the reason.",
     )
-    p.add_argument("xyz", nargs=3, type=float, metavar=("X", "Y", "Z"), help="tool position (m)")
+    # three positionals, not one with nargs=3: argparse cannot format a tuple metavar of a positional
+    for axis in "xyz":
+        p.add_argument(axis, type=float, metavar=axis.upper(), help=f"tool position, {axis} (m)")
     p.add_argument(
         "--approach",
         nargs=3,
@@ -70,7 +72,7 @@ def cmd_ik(args: argparse.Namespace) -> int:
             approach = approach / n
     r = solve_ik(
         arm,
-        np.array(args.xyz),
+        np.array([args.x, args.y, args.z]),
         mode,
         q0,
         approach=approach,
