@@ -134,29 +134,44 @@ def ensure_folder(path: str | Path, field: str) -> Path:
         InputError: The folder cannot be created or written.
     """
     folder = Path(path)
-    if folder.exists() and not folder.is_dir():
-        raise InputError(field, f"cannot use {str(folder)!r} as the output folder: it is a file")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(field, f"cannot create the folder {str(folder)!r}: {_mkdir_reason(exc)}") from None
-    try:
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".arm5-write-test-"):
-            pass
-    except OSError as exc:
-        raise InputError(field, f"cannot write into the folder {str(folder)!r}: {os_reason(exc)}") from None
+    problem = _folder_problem(folder)
+    if problem:
+        raise InputError(field, f"cannot use {str(folder)!r} as the output folder: {problem}")
     return folder
 
 
 def ensure_writable_file(path: str | Path, field: str) -> Path:
-    """The output file ``path``: its folder created and writable, and the path not a folder."""
+    """The output file ``path``: its folder created and writable, the path not a folder."""
     file = Path(path)
     if file.is_dir():
-        raise InputError(field, f"cannot write {str(file)!r}: it is a folder, not a file")
-    if file.exists() and not os.access(file, os.W_OK):
-        raise InputError(field, f"cannot write {str(file)!r}: permission denied")
-    ensure_folder(file.parent, field)
+        problem = "it is a folder, not a file"
+    elif file.exists() and not os.access(file, os.W_OK):
+        problem = "permission denied"
+    else:
+        problem = _folder_problem(file.parent)
+        if problem:
+            problem = f"its folder {str(file.parent)!r}: {problem}"
+    if problem:
+        raise InputError(field, f"cannot write {str(file)!r}: {problem}")
     return file
+
+
+def _folder_problem(folder: Path) -> str | None:
+    """Why ``folder`` cannot be created or written into, or None (it then exists)."""
+    if folder.exists() and not folder.is_dir():
+        return "it is a file, not a folder"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        if exc.errno == errno.ENOENT:  # mkdir -p found no way to make a parent
+            return "no folder can be created there"
+        return f"it cannot be created: {os_reason(exc)}"
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".arm5-write-test-"):
+            pass
+    except OSError as exc:
+        return f"nothing can be written into it: {os_reason(exc)}"
+    return None
 
 
 def write_text(path: str | Path, text: str, field: str) -> Path:
@@ -167,12 +182,6 @@ def write_text(path: str | Path, text: str, field: str) -> Path:
     except OSError as exc:
         raise InputError(field, f"cannot write {str(file)!r}: {os_reason(exc)}") from None
     return file
-
-
-def _mkdir_reason(exc: OSError) -> str:
-    if exc.errno == errno.ENOENT:  # mkdir -p found no way to make a parent
-        return "no folder can be made there"
-    return os_reason(exc)
 
 
 def to_jsonable(obj: Any) -> Any:

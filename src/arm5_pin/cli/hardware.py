@@ -6,7 +6,6 @@ import argparse
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -16,7 +15,15 @@ from ..hardware.firmware_config import firmware_config_header
 from ..hardware.protocol import Flag
 from ..hardware.servo import ServoMap
 from ..trajectory import read_csv
-from ._common import add_joint_arguments, add_params_argument, load_params, print_json, to_jsonable
+from ._common import (
+    add_joint_arguments,
+    add_params_argument,
+    ensure_writable_file,
+    load_params,
+    print_json,
+    to_jsonable,
+    write_text,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -63,6 +70,8 @@ def _port(p: argparse.ArgumentParser) -> None:
 def cmd_sim(args: argparse.Namespace) -> int:
     print("building the firmware and the emulator (make -C firmware) ...", file=sys.stderr)
     params = load_params(args) if args.params else None
+    if args.vcd:
+        ensure_writable_file(args.vcd, "--vcd")
     board = EmulatedBoard(params, vcd=args.vcd, max_seconds=args.seconds or 3600.0)
     port = board.start()
     print(port, flush=True)
@@ -159,8 +168,7 @@ def cmd_status(args: argparse.Namespace) -> int:
 def cmd_firmware_config(args: argparse.Namespace) -> int:
     text = firmware_config_header(load_params(args))
     if args.output:
-        Path(args.output).write_text(text, encoding="utf-8")
-        print(f"wrote {args.output}", file=sys.stderr)
+        print(f"wrote {write_text(args.output, text, '--output')}", file=sys.stderr)
     else:
         sys.stdout.write(text)
     return 0

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -18,6 +17,8 @@ from ._common import (
     load_arm,
     load_params,
     print_json,
+    warn_outside_limits,
+    write_text,
 )
 
 
@@ -66,9 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_urdf(args: argparse.Namespace) -> int:
     text = urdf_from_params(load_params(args))
     if args.output:
-        path = Path(args.output)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text, encoding="utf-8")
+        path = write_text(args.output, text, "--output")
         print(f"wrote {path}", file=sys.stderr)
     else:
         sys.stdout.write(text)
@@ -96,6 +95,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 def cmd_fk(args: argparse.Namespace) -> int:
     arm = load_arm(args)
     q = joint_values(args.q, arm, args.deg)
+    warn_outside_limits(arm, q)
     names = arm.link_frames if args.frames else ["tool0"]
     poses = arm.frame_poses(q, names)
     if args.json:
@@ -115,6 +115,7 @@ def cmd_fk(args: argparse.Namespace) -> int:
 def cmd_jacobian(args: argparse.Namespace) -> int:
     arm = load_arm(args)
     q = joint_values(args.q, arm, args.deg)
+    warn_outside_limits(arm, q)
     J = arm.jacobian(q, args.reference)
     if args.json:
         print_json(
@@ -136,6 +137,7 @@ def cmd_velocity(args: argparse.Namespace) -> int:
     arm = load_arm(args)
     q = joint_values(args.q, arm, args.deg)
     qd = joint_values(args.qd, arm, args.deg, field="qd")
+    warn_outside_limits(arm, q)
     twist = arm.velocity(q, qd)
     if args.json:
         print_json({"q_rad": q, "qd_rad_s": qd, "linear_velocity": twist.linear, "angular_velocity": twist.angular})

@@ -13,7 +13,7 @@ import numpy as np
 from .. import paper
 from ..kinematics.workspace import plot_workspace, sample_workspace
 from ..paper.figure4 import DURATION, HOME_DEG, figure4, plot_figure4
-from ._common import add_params_argument, load_arm, print_json, to_jsonable
+from ._common import add_params_argument, ensure_folder, load_arm, print_json, to_jsonable, write_text
 
 #: Largest accepted difference between Pinocchio and the paper's closed forms (m, 1).
 EQUATIONS_TOLERANCE = 1e-12
@@ -64,13 +64,16 @@ def _positive(value: int, name: str) -> int:
     return value
 
 
+def _check_out(args: argparse.Namespace) -> None:
+    """``--out DIR`` created and checked for writing before anything is computed."""
+    if args.out:
+        ensure_folder(args.out, "--out")
+
+
 def _write_json(args: argparse.Namespace, name: str, obj: Any) -> Path | None:
     if not args.out:
         return None
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / f"paper_{name}.json"
-    path.write_text(json.dumps(to_jsonable(obj), indent=2) + "\n", encoding="utf-8")
+    path = write_text(Path(args.out) / f"paper_{name}.json", json.dumps(to_jsonable(obj), indent=2) + "\n", "--out")
     print(f"wrote {path}", file=sys.stderr)
     return path
 
@@ -84,6 +87,7 @@ def _fmt(row: np.ndarray, width: int = 7, precision: int = 3) -> str:
 
 def cmd_equations(args: argparse.Namespace) -> int:
     samples = _positive(args.samples, "--samples")
+    _check_out(args)
     entries = paper.equations(samples=samples, seed=args.seed)
     ok = all(e.error <= EQUATIONS_TOLERANCE for e in entries)
     result = {
@@ -120,6 +124,7 @@ def cmd_equations(args: argparse.Namespace) -> int:
 
 def cmd_table2(args: argparse.Namespace) -> int:
     starts = _positive(args.starts, "--starts")
+    _check_out(args)
     print(f"fitting theta1..theta4 to Table 2 ({starts} starts per case, 3 interpretations) ...", file=sys.stderr)
     report = paper.table2(starts=starts, seed=args.seed)
     result = report.as_dict()
@@ -189,6 +194,7 @@ def _fits(report: paper.Table2Report) -> bool:
 
 def cmd_conclusions(args: argparse.Namespace) -> int:
     samples = _positive(args.samples, "--samples")
+    _check_out(args)
     claims = paper.conclusions(samples=samples, seed=args.seed)
     ok = all(c.holds for c in claims if not c.note)
     result = {"samples": samples, "seed": args.seed, "all_hold": ok, "claims": [c.as_dict() for c in claims]}
@@ -211,6 +217,7 @@ def cmd_conclusions(args: argparse.Namespace) -> int:
 def cmd_figure4(args: argparse.Namespace) -> int:
     if not args.duration > 0:
         raise ValueError(f"--duration: must be > 0 s, got {args.duration}")
+    _check_out(args)
     cases = figure4(duration=args.duration)
     rows = []
     for c in cases:
@@ -258,6 +265,7 @@ def cmd_figure4(args: argparse.Namespace) -> int:
 def cmd_workspace(args: argparse.Namespace) -> int:
     samples = _positive(args.samples, "--samples")
     arm = load_arm(args)
+    _check_out(args)
     print(f"sampling {samples} configurations within the limits ...", file=sys.stderr)
     ws = sample_workspace(arm, samples=samples, seed=args.seed, voxel=args.voxel, cell=args.cell)
     summary = ws.summary()

@@ -5,12 +5,19 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from ..trajectory import PROFILES, plan_move, read_csv
-from ._common import add_joint_arguments, add_params_argument, joint_values, load_arm
+from ._common import (
+    add_joint_arguments,
+    add_params_argument,
+    check_motion_within_limits,
+    ensure_writable_file,
+    joint_values,
+    load_arm,
+    warn_outside_limits,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -87,8 +94,11 @@ def _wait(seconds: float | None) -> None:
 def cmd_view(args: argparse.Namespace) -> int:
     arm = load_arm(args)
     q = joint_values(args.q, arm, args.deg) if args.q else arm.neutral()
+    warn_outside_limits(arm, q)
     if args.exit_after is not None and args.exit_after < 0:
         raise ValueError(f"--exit-after: must be >= 0 s, got {args.exit_after}")
+    if args.png:
+        ensure_writable_file(args.png, "--png")
     from ..viz import ArmViewer  # imported here: meshcat and its dependencies load slowly
 
     with ArmViewer(arm, q=q, port=args.port, frames=args.frames) as viewer:
@@ -107,12 +117,16 @@ def _announce(exit_after: float | None) -> None:
 
 def cmd_animate(args: argparse.Namespace) -> int:
     arm = load_arm(args)
+    out = ensure_writable_file(args.out, "--out") if args.out else None  # before any work
+    if args.png:
+        ensure_writable_file(args.png, "--png")
     if args.csv and (args.q_from or args.q_to):
         raise ValueError("give either a CSV file or --from/--to, not both")
     if args.csv:
         if args.duration is not None:
             raise ValueError("--duration: only for --from/--to (the CSV has its own times)")
         trajectory = read_csv(args.csv, arm.joint_names)
+        check_motion_within_limits(arm, trajectory[1], field=args.csv)
         source = args.csv
     elif args.q_from is not None and args.q_to is not None:
         q_from = joint_values(args.q_from, arm, args.deg, field="--from")
@@ -125,12 +139,6 @@ def cmd_animate(args: argparse.Namespace) -> int:
         source = "--from/--to"
     else:
         raise ValueError("give a CSV file (t,joint1..joint5) or both --from and --to")
-    out = Path(args.out) if args.out else None
-    if out is not None:
-        try:
-            out.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise ValueError(f"--out: cannot create the folder {str(out.parent)!r}: {exc.strerror or exc}") from exc
     from ..viz import ArmViewer
 
     with ArmViewer(arm, port=args.port, frames=args.frames) as viewer:
