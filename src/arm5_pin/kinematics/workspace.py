@@ -13,8 +13,10 @@ Numbers reported (SI): the largest distance of the tool from the base origin (bo
 cross-section in joint 1's plane swept through joint 1's range, or occupied voxels for arms
 that leave that plane), and the largest manipulability with its configuration.
 
-Plots (matplotlib, imported only by :func:`plot_workspace`, Agg backend): a side view in the
-arm's vertical plane and a top view, coloured by manipulability, written as PNG.
+Plots (matplotlib, imported only when a plot is asked for, drawn on figures of their own without
+pyplot, so the caller's backend and open figures are left alone): a side view in the arm's
+vertical plane and a top view, coloured by manipulability; :func:`workspace_figures` returns
+them (a notebook shows them inline), :func:`plot_workspace` writes them as PNG.
 
 Example:
     >>> ws = sample_workspace(samples=20_000, seed=0)
@@ -30,6 +32,7 @@ import logging
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,6 +40,9 @@ from ..description.params import ArmParams
 from ..exceptions import ParamsError
 from . import dh
 from .model import Arm
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
 
 log = logging.getLogger(__name__)
 
@@ -255,36 +261,35 @@ def sample_workspace(
     )
 
 
-def plot_workspace(
-    ws: Workspace, out_dir: str | Path, max_points: int = 60_000, prefix: str = "workspace"
-) -> list[Path]:
-    """Write the side view and the top view as PNG files; returns their paths.
+def workspace_figures(ws: Workspace, max_points: int = 60_000) -> dict[str, Figure]:
+    """The side view and the top view as matplotlib figures, ``{"side": ..., "top": ...}``.
 
     Side view: height z against the signed distance in the arm's vertical plane,
     r = x cos(theta1) + y sin(theta1) (negative when the arm reaches back over its base).
     Top view: x against y. Points are coloured by translational manipulability (10^-3 m^3)
     and drawn in increasing order, so the best value at a spot is the one seen.
+
+    The figures are made without pyplot (on an Agg canvas): the caller's backend is not
+    switched and no global figure is left open; Jupyter shows a returned figure inline.
     """
-    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(0)
     idx = rng.choice(ws.samples, size=min(max_points, ws.samples), replace=False)
     idx = idx[np.argsort(ws.manipulability[idx])]
     p, w = ws.points[idx], ws.manipulability[idx] * 1e3
     r = ws.plane_coordinates()[0][idx]
     label = r"translational manipulability $\sqrt{\det J_v J_v^T}$ ($10^{-3}$ m$^3$)"
-    paths = []
     views = (
         ("side", r, p[:, 2], "distance in the arm's plane r (m)", "z (m)"),
         ("top", p[:, 0], p[:, 1], "x (m)", "y (m)"),
     )
+    figures = {}
     for name, x, y, xl, yl in views:
-        fig, ax = plt.subplots(figsize=(7, 6), dpi=110)
+        fig = Figure(figsize=(7, 6), dpi=110)
+        FigureCanvasAgg(fig)
+        ax = fig.subplots()
         sc = ax.scatter(x, y, c=w, s=1.5, cmap="viridis", linewidths=0, rasterized=True)
         ax.set_aspect("equal")
         ax.set_xlabel(xl)
@@ -293,8 +298,22 @@ def plot_workspace(
         ax.plot([0], [0], "r+", markersize=12)
         ax.grid(True, alpha=0.3)
         fig.colorbar(sc, ax=ax, label=label, shrink=0.85)
+        figures[name] = fig
+    return figures
+
+
+def plot_workspace(
+    ws: Workspace, out_dir: str | Path, max_points: int = 60_000, prefix: str = "workspace"
+) -> list[Path]:
+    """Write :func:`workspace_figures` as ``<prefix>_side.png`` and ``<prefix>_top.png`` into
+    ``out_dir`` (created if missing); returns their paths. The caller's matplotlib backend is
+    left as it is.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in workspace_figures(ws, max_points).items():
         path = out / f"{prefix}_{name}.png"
         fig.savefig(path, bbox_inches="tight")
-        plt.close(fig)
         paths.append(path)
     return paths
