@@ -64,3 +64,11 @@ def test_plot_workspace_writes_both_views(ws, tmp_path: Path) -> None:
     paths = plot_workspace(ws, tmp_path / "new" / "folder", max_points=2_000, prefix="ws")
     assert [p.name for p in paths] == ["ws_side.png", "ws_top.png"]
     assert all(p.read_bytes()[:4] == b"\x89PNG" for p in paths)
+
+
+def test_the_figures_show_inline_in_jupyter(ws) -> None:
+    """IPython's display machinery (as in a notebook without `%matplotlib inline`) finds a PNG."""
+    from IPython.core.interactiveshell import InteractiveShell
+
+    data, _ = InteractiveShell.instance().display_formatter.format(workspace_figures(ws, max_points=500)["side"])
+    assert data["image/png"][:4] == b"\x89PNG"

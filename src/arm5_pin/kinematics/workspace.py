@@ -28,6 +28,8 @@ Example:
 
 from __future__ import annotations
 
+import functools
+import io
 import logging
 from dataclasses import dataclass
 from functools import cached_property
@@ -270,11 +272,9 @@ def workspace_figures(ws: Workspace, max_points: int = 60_000) -> dict[str, Figu
     and drawn in increasing order, so the best value at a spot is the one seen.
 
     The figures are made without pyplot (on an Agg canvas): the caller's backend is not
-    switched and no global figure is left open; Jupyter shows a returned figure inline.
+    switched and no global figure is left open. They carry a PNG representation, so Jupyter
+    shows a returned figure inline whatever its matplotlib set-up.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     rng = np.random.default_rng(0)
     idx = rng.choice(ws.samples, size=min(max_points, ws.samples), replace=False)
     idx = idx[np.argsort(ws.manipulability[idx])]
@@ -287,8 +287,7 @@ def workspace_figures(ws: Workspace, max_points: int = 60_000) -> dict[str, Figu
     )
     figures = {}
     for name, x, y, xl, yl in views:
-        fig = Figure(figsize=(7, 6), dpi=110)
-        FigureCanvasAgg(fig)
+        fig = _inline_figure_class()(figsize=(7, 6), dpi=110)
         ax = fig.subplots()
         sc = ax.scatter(x, y, c=w, s=1.5, cmap="viridis", linewidths=0, rasterized=True)
         ax.set_aspect("equal")
@@ -300,6 +299,25 @@ def workspace_figures(ws: Workspace, max_points: int = 60_000) -> dict[str, Figu
         fig.colorbar(sc, ax=ax, label=label, shrink=0.85)
         figures[name] = fig
     return figures
+
+
+@functools.cache
+def _inline_figure_class() -> type[Figure]:
+    """A matplotlib ``Figure`` on its own Agg canvas with ``_repr_png_`` (matplotlib loads lazily)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    class InlineFigure(Figure):
+        def __init__(self, *args: object, **kwargs: object) -> None:
+            super().__init__(*args, **kwargs)
+            FigureCanvasAgg(self)
+
+        def _repr_png_(self) -> bytes:
+            buf = io.BytesIO()
+            self.savefig(buf, format="png", bbox_inches="tight")
+            return buf.getvalue()
+
+    return InlineFigure
 
 
 def plot_workspace(
