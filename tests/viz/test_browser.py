@@ -201,10 +201,12 @@ def test_static_page_plays_the_animation_and_ends_at_the_final_pose(arm, page, t
 
 
 def test_render_png(arm, tmp_path):
-    out = render_png(arm, Q0, ARTEFACTS / "render.png", width=640, height=480)
+    out = render_png(arm, Q0, tmp_path / "new" / "folder" / "render.png", width=640, height=480)  # folders made
+    shutil.copyfile(out, ARTEFACTS / "render.png")
     png = out.read_bytes()
     assert Image.open(io.BytesIO(png)).size == (640, 480)
     pixels = colour_pixels(png)
     assert all(n > 100 for n in pixels.values()), pixels
+    (tmp_path / "a_file").write_text("")
     with pytest.raises(ExportError, match="cannot write"):
-        render_png(arm, Q0, tmp_path / "missing" / "render.png")
+        render_png(arm, Q0, tmp_path / "a_file" / "render.png")

@@ -189,9 +189,16 @@ def test_bad_trajectory_is_refused_before_anything_is_sent(viewer, arm):
     assert viewer.static_html() == before
 
 
+def test_save_html_creates_missing_folders_as_to_csv_does(viewer, tmp_path):
+    path = viewer.save_html(tmp_path / "missing" / "deeper" / "scene.html")
+    assert "MeshCat" in path.read_text(encoding="utf-8")
+
+
 def test_save_html_to_an_unwritable_path_raises(viewer, tmp_path):
-    with pytest.raises(ExportError, match="save_html: cannot write .*missing"):
-        viewer.save_html(tmp_path / "missing" / "scene.html")
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    with pytest.raises(ExportError, match="save_html: cannot write .*a_file"):
+        viewer.save_html(blocker / "scene.html")  # a file where a folder would go
     with pytest.raises(ExportError, match="save_html: cannot write"):
         viewer.save_html(tmp_path)  # a folder
     assert isinstance(ExportError("x"), OSError)

@@ -73,13 +73,15 @@ def screenshot_html(
     """Render the page ``html`` in headless chromium and write a ``width`` x ``height`` PNG to ``path``.
 
     ``settle_ms`` of virtual time lets the page load and draw (and a playing animation run
-    on). Raises :class:`BrowserError` when chromium fails, :class:`ExportError` when
-    ``path`` cannot be written.
+    on). Missing parent folders of ``path`` are created. Raises :class:`BrowserError` when
+    chromium fails, :class:`ExportError` when ``path`` cannot be written.
     """
     width, height = _check_size(width, "width"), _check_size(height, "height")
     path = Path(path)
-    if not path.parent.is_dir():
-        raise ExportError(f"cannot write {str(path)!r}: no folder {str(path.parent)!r}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ExportError(f"cannot write {str(path)!r}: cannot create the folder {str(path.parent)!r}") from exc
     exe = find_chromium()
     with tempfile.TemporaryDirectory(prefix="arm5-chromium-") as tmp:
         page = Path(tmp) / "scene.html"

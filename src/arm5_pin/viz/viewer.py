@@ -449,10 +449,12 @@ class ArmViewer:
             return self._vis.static_html()
 
     def save_html(self, path: str | Path) -> Path:
-        """Write :meth:`static_html` to ``path``; raises :class:`~arm5_pin.viz.ExportError` if it cannot."""
+        """Write :meth:`static_html` to ``path``, creating missing parent folders (as ``to_csv`` does);
+        raises :class:`~arm5_pin.viz.ExportError` if it cannot."""
         path = Path(path)
         html = self.static_html()
         try:
+            path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(html, encoding="utf-8")
         except OSError as exc:
             raise ExportError(f"save_html: cannot write {str(path)!r}: {exc.strerror or exc}") from exc
