@@ -218,3 +218,17 @@ def test_the_units_numbers() -> None:
     fitting = next(i for i in report.interpretations if i.interpretation.key == "rate_number")
     assert round(float(fitting.max_ratio.max()), 2) == float(said[1])
     assert (round(min(report.rates), 2), round(max(report.rates), 2)) == (float(said[2]), float(said[3]))
+
+
+def test_angles_outside_the_range_warn_or_are_refused(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    """ "`fk`, `jacobian`, `velocity` and `view` answer with a warning ...; `animate`, `send` and
+    `stream` refuse the motion." (view and animate: tests/cli/test_errors.py)"""
+    assert "`animate`, `send` and `stream` refuse the motion" in " ".join(README.split())
+    far = ["9", "1", "0", "0", "0"]
+    assert main(["fk", *far]) == 0 and capsys.readouterr().err.startswith("warning: q: joint1 = 9 rad")
+    assert main(["send", "--port", "/dev/null-not-opened", *far]) == 2  # refused before the port is opened
+    assert "outside the joint range" in capsys.readouterr().err
+    csv = tmp_path / "far.csv"
+    csv.write_text("t,joint1,joint2,joint3,joint4,joint5\n0,0.5,1,0,0,0\n0.1,9,1,0,0,0\n")
+    assert main(["stream", "--port", "/dev/null-not-opened", str(csv)]) == 2
+    assert "outside the joint range" in capsys.readouterr().err
