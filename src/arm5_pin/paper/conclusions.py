@@ -52,7 +52,7 @@ class Claim:
 
 
 @dataclass(frozen=True)
-class _Cases:
+class CaseTwists:
     """The four recovered cases and the tool twist there at 20 deg/s per joint (m/s, rad/s)."""
 
     arm: Arm
@@ -61,7 +61,7 @@ class _Cases:
     w: np.ndarray  # (4, 3) rad/s
 
     @classmethod
-    def of(cls, arm: Arm) -> _Cases:
+    def of(cls, arm: Arm) -> CaseTwists:
         q = recovered_cases()
         twists = [arm.velocity(qk, _rates(arm)) for qk in q]
         return cls(arm, q, np.stack([t.linear for t in twists]), np.stack([t.angular for t in twists]))
@@ -84,7 +84,7 @@ def conclusions(samples: int = 500, seed: int = 0, arm: Arm | None = None, toler
     paper's structure (:meth:`dh.PaperGeometry.from_params`).
     """
     arm = arm if arm is not None else Arm.default()
-    cases = _Cases.of(arm)
+    cases = CaseTwists.of(arm)
     general = _general_properties(arm, samples, seed)
     return [
         z_is_highest(cases),
@@ -101,7 +101,7 @@ def conclusions(samples: int = 500, seed: int = 0, arm: Arm | None = None, toler
 # -- Section 6: the largest components at the cases ----------------------------------------
 
 
-def z_is_highest(cases: _Cases) -> Claim:
+def z_is_highest(cases: CaseTwists) -> Claim:
     """ "The highest linear velocity is in the z-direction", in the print and recomputed."""
     printed_z = np.argmax(np.abs(TABLE2_PRINTED[:, :3]), axis=1)
     computed_z = np.argmax(np.abs(cases.v), axis=1)
@@ -132,7 +132,7 @@ def z_over_the_joint_range(arm: Arm, n: int, seed: int) -> Claim:
     )
 
 
-def angular_is_highest_in_y(cases: _Cases) -> Claim:
+def angular_is_highest_in_y(cases: CaseTwists) -> Claim:
     """ "The angular velocity is highest in the y-direction, the maximum 0.063 x 10^3 deg/s"."""
     flat = int(np.argmax(np.abs(TABLE2_PRINTED[:, 3:])))
     ang_case, ang_axis = divmod(flat, 3)
@@ -151,7 +151,7 @@ def angular_is_highest_in_y(cases: _Cases) -> Claim:
     )
 
 
-def wz_is_constant(cases: _Cases) -> Claim:
+def wz_is_constant(cases: CaseTwists) -> Claim:
     """ "w_z = 0.016 x 10^3 deg/s in every case", and what it says about theta2 + theta3 + theta4."""
     wz = np.degrees(cases.w[:, 2])
     return Claim(
@@ -167,7 +167,7 @@ def wz_is_constant(cases: _Cases) -> Claim:
     )
 
 
-def linear_against_angular(cases: _Cases) -> Claim:
+def linear_against_angular(cases: CaseTwists) -> Claim:
     """A note on "the linear velocity has more effect than the angular velocity": the units."""
     speed = np.linalg.norm(cases.v, axis=1)
     spin = np.linalg.norm(cases.w, axis=1)
@@ -187,7 +187,7 @@ def linear_against_angular(cases: _Cases) -> Claim:
 # -- Section 7: independence, as properties (crosscheck) and at the cases -------------------
 
 
-def independent_of_d1(cases: _Cases, general: dict, samples: int, tolerance: float) -> Claim:
+def independent_of_d1(cases: CaseTwists, general: dict, samples: int, tolerance: float) -> Claim:
     """ "The end-effector velocity does not depend on the length of the first link (d1)"."""
     c_general = general["velocity does not depend on d1 (Jacobian change when d1 changes)"]
     diff = cases.twist_change(Arm(_with_lengths(cases.arm.params, d1=2.5)), slice(0, 6))
@@ -201,7 +201,7 @@ def independent_of_d1(cases: _Cases, general: dict, samples: int, tolerance: flo
     )
 
 
-def linear_independent_of_theta5(cases: _Cases, general: dict, samples: int, tolerance: float) -> Claim:
+def linear_independent_of_theta5(cases: CaseTwists, general: dict, samples: int, tolerance: float) -> Claim:
     """ "The linear velocity does not depend on the fifth joint angle"."""
     c_general = general["linear velocity does not depend on theta5"]
     q5 = cases.q.copy()
@@ -217,7 +217,7 @@ def linear_independent_of_theta5(cases: _Cases, general: dict, samples: int, tol
     )
 
 
-def angular_independent_of_lengths(cases: _Cases, general: dict, samples: int, tolerance: float) -> Claim:
+def angular_independent_of_lengths(cases: CaseTwists, general: dict, samples: int, tolerance: float) -> Claim:
     """ "The angular velocity does not depend on the lengths of the second, third and fifth links"."""
     c_general = general["angular velocity does not depend on link lengths"]
     lengths_arm = Arm(_with_lengths(cases.arm.params, a2=1.7, a3=0.6, d5=1.3))
