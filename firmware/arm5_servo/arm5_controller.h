@@ -6,8 +6,9 @@
 #ifndef ARM5_CONTROLLER_H
 #define ARM5_CONTROLLER_H
 
-#include <stdint.h>
+#include <stdbool.h>
 #include <stddef.h>
+#include <stdint.h>
 #include "arm5_protocol.h"
 
 typedef struct {
@@ -39,10 +40,10 @@ enum {
 };
 
 typedef struct {
-  // Connect (on = 1) or disconnect every servo output. With immediate = 0 the hardware
-  // switches between two pulses, so no pulse is cut short or started late; immediate = 1
-  // (emergency stop) cuts the outputs at once.
-  void (*outputs)(uint8_t on, uint8_t immediate);
+  // Connect (on) or disconnect every servo output. Without immediate the hardware switches
+  // between two pulses, so no pulse is cut short or started late; immediate (the emergency
+  // stop) cuts the outputs at once.
+  void (*outputs)(bool on, bool immediate);
   void (*pulse)(uint8_t joint, uint16_t ticks);    // set the pulse of one joint
   uint32_t (*millis)(void);
   uint32_t (*micros)(void);
@@ -68,7 +69,7 @@ typedef struct {
   uint8_t state;
   uint8_t flags;
   uint8_t last_error;
-  uint8_t watchdog_release;        // 1: the watchdog stops the pulses; 0: it holds the pose
+  bool watchdog_release;           // true: the watchdog stops the pulses; false: it holds the pose
   uint16_t watchdog_ms;            // stream pause that trips the watchdog (ms)
   int32_t pos[ARM5_N_JOINTS];      // commanded position (Q8 ticks)
   int32_t target[ARM5_N_JOINTS];   // where the ramp goes (Q8 ticks)
@@ -79,9 +80,9 @@ typedef struct {
   // frame reception
   uint8_t rx[ARM5_MAX_ENCODED];
   uint8_t rx_len;
-  uint8_t rx_overflow;
+  bool rx_overflow;
   // the last reply, resent when the same frame (seq and CRC) arrives again
-  uint8_t have_last;
+  bool have_last;
   uint8_t last_seq;
   uint16_t last_crc;
   uint8_t last_reply[ARM5_MAX_ENCODED + 1];

@@ -17,6 +17,20 @@
 // Largest decoded frame (seq + cmd + data + crc) and its largest COBS encoding.
 #define ARM5_MAX_FRAME 64
 #define ARM5_MAX_ENCODED (ARM5_MAX_FRAME + ARM5_MAX_FRAME / 254 + 1)
+// Largest data field: the frame without seq, cmd and the two CRC bytes.
+#define ARM5_MAX_DATA (ARM5_MAX_FRAME - 4)
+
+// Data lengths of the commands and replies for n joints (bytes).
+#define ARM5_HELLO_LEN 1                       // u8 host_version
+#define ARM5_MOVE_LEN(n) (2 + 2 * (n))         // u16 duration_ms, u16 ticks[n]
+#define ARM5_STREAM_LEN(n) (4 + 2 * (n))       // u16 index, u16 dt_ms, u16 ticks[n]
+#define ARM5_STOP_LEN 1                        // u8 halt
+#define ARM5_HELLO_REPLY_FIXED 13              // version .. period_us
+#define ARM5_HELLO_REPLY_PER_JOINT 6           // u16 min_ticks, max_ticks, max_speed
+#define ARM5_HELLO_REPLY_LEN(n) (ARM5_HELLO_REPLY_FIXED + ARM5_HELLO_REPLY_PER_JOINT * (n))
+#define ARM5_STATUS_REPLY_HEAD 4               // state, flags, last_error, n_joints
+#define ARM5_STATUS_REPLY_COUNTERS 36          // rx_frames .. uptime_us
+#define ARM5_STATUS_REPLY_LEN(n) (ARM5_STATUS_REPLY_HEAD + 2 * (n) + ARM5_STATUS_REPLY_COUNTERS)
 
 // Commands (host -> board). A reply carries cmd | 0x80; a refusal is ARM5_NAK.
 enum {

@@ -1,8 +1,8 @@
 // arm5 servo controller for the Arduino Mega2560.
 //
-// Five hobby servos on the 16-bit timers' hardware PWM: Timer3 and Timer4 in fast PWM mode
-// 14 (TOP = ICRn = 39999) at prescaler 8 give a 20 ms period with 0.5 us resolution and no
-// interrupt jitter. Which pin drives which joint, the pulse limits, speeds, baud rate and
+// Up to six hobby servos on the 16-bit timers' hardware PWM: Timer3 and Timer4 in fast PWM
+// mode 14 (TOP = ICRn = PWM_TOP) at prescaler 8 give a 20 ms period with 0.5 us resolution and
+// no interrupt jitter. Which pin drives which joint, the pulse limits, speeds, baud rate and
 // watchdog come from arm5_config.h, generated from the arm's description file.
 //
 // Safe by default: after reset the outputs are disconnected (pins driven low) until the host
@@ -13,6 +13,11 @@
 #include "arm5_controller.h"
 
 static Arm5Controller controller;
+
+// Timer3/Timer4 at 16 MHz / prescaler 8 count in 0.5 us ticks; one PWM period is
+// ARM5_PERIOD_MS (20 ms) = 40000 ticks, so the counter runs 0 .. PWM_TOP.
+#define TICKS_PER_US 2u
+#define PWM_TOP ((uint16_t)(ARM5_PERIOD_MS * 1000u * TICKS_PER_US - 1u))  // 39999
 
 // Output-compare register and COM bit of a joint's timer channel.
 static volatile uint16_t *ocr_of(uint8_t timer, char ch) {
@@ -29,10 +34,13 @@ static uint8_t com_bit_of(char ch) {
 // would read it as a pulse outside its range), so connecting and (orderly) disconnecting
 // the compare outputs wait for the quiet part of the period: after the longest pulse has
 // ended and before the next period starts. Only the emergency stop cuts at once.
-#define QUIET_END 39000u              // 0.5 ms before TOP
-static uint16_t quiet_start;          // longest allowed pulse + 0.1 ms (ticks)
-static volatile uint8_t pending;      // 0 nothing, 1 connect, 2 disconnect
-static uint8_t latch_dirty;           // an emergency stop may have cut a pulse
+#define QUIET_BEFORE_TOP_TICKS 1000u  // the quiet part ends 0.5 ms before the period does
+#define QUIET_END ((uint16_t)(PWM_TOP + 1u - QUIET_BEFORE_TOP_TICKS))  // 39000
+#define QUIET_AFTER_PULSE_TICKS 200u  // and starts 0.1 ms after the longest allowed pulse
+enum { SWITCH_NONE = 0, SWITCH_CONNECT = 1, SWITCH_DISCONNECT = 2 };
+static uint16_t quiet_start;          // longest allowed pulse + QUIET_AFTER_PULSE_TICKS
+static volatile uint8_t pending;      // SWITCH_NONE, SWITCH_CONNECT or SWITCH_DISCONNECT
+static bool latch_dirty;              // an emergency stop may have cut a pulse
 
 static void compare_bits(uint8_t *com3, uint8_t *com4) {
   *com3 = 0;
@@ -67,7 +75,7 @@ static void connect_now(void) {
   // An emergency stop cut a pulse, so an output-compare latch may still be high (with the
   // outputs disconnected nothing clears it). Clear every latch first (Normal mode with
   // clear-on-match and a forced compare, a few cycles), then back to mode 14.
-  latch_dirty = 0;
+  latch_dirty = false;
   TCCR3B = _BV(CS31);
   TCCR4B = _BV(CS41);
   TCCR3A = com3;
@@ -81,27 +89,27 @@ static void connect_now(void) {
   SREG = sreg;
 }
 
-static void hw_outputs(uint8_t on, uint8_t immediate) {
+static void hw_outputs(bool on, bool immediate) {
   if (!on && immediate) {
-    pending = 0;
+    pending = SWITCH_NONE;
     disconnect_now();
-    latch_dirty = 1;
+    latch_dirty = true;
   } else {
-    pending = on ? 1 : 2;
+    pending = on ? SWITCH_CONNECT : SWITCH_DISCONNECT;
   }
 }
 
 // Applies a pending switch when both timers are in the quiet part of the period.
 static void apply_pending(void) {
-  if (!pending) return;
+  if (pending == SWITCH_NONE) return;
   uint8_t sreg = SREG;
   cli();
   uint16_t t3 = TCNT3, t4 = TCNT4;
   SREG = sreg;
   if (t3 < quiet_start || t3 > QUIET_END || t4 < quiet_start || t4 > QUIET_END) return;
-  if (pending == 1) connect_now();
+  if (pending == SWITCH_CONNECT) connect_now();
   else disconnect_now();
-  pending = 0;
+  pending = SWITCH_NONE;
 }
 
 static void hw_pulse(uint8_t joint, uint16_t ticks) {
@@ -122,20 +130,20 @@ static void setup_timers(void) {
   for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) {
     if (arm5_joints[j].max_ticks > longest) longest = arm5_joints[j].max_ticks;
   }
-  quiet_start = (uint16_t)(longest + 200);
+  quiet_start = (uint16_t)(longest + QUIET_AFTER_PULSE_TICKS);
   for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) {
     digitalWrite(arm5_joints[j].pin, LOW);
     pinMode(arm5_joints[j].pin, OUTPUT);
   }
   uint8_t sreg = SREG;
   cli();
-  // mode 14: fast PWM, TOP = ICRn; prescaler 8 -> 2 MHz, 40000 counts = 20 ms
+  // mode 14: fast PWM, TOP = ICRn; prescaler 8 -> 2 MHz, PWM_TOP + 1 counts = one period
   TCCR3B = 0;
   TCCR4B = 0;
   TCCR3A = _BV(WGM31);
   TCCR4A = _BV(WGM41);
-  ICR3 = 39999;
-  ICR4 = 39999;
+  ICR3 = PWM_TOP;
+  ICR4 = PWM_TOP;
   OCR3A = OCR3B = OCR3C = 0;
   OCR4A = OCR4B = OCR4C = 0;
   TCNT3 = 0;

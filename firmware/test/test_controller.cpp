@@ -32,13 +32,13 @@ static int failures = 0, checks = 0;
 
 // ---- fake hardware ----------------------------------------------------------------------
 static uint32_t now_ms = 0;
-static uint8_t hw_on = 0;
-static uint8_t hw_cut_immediately = 0;
+static bool hw_on = false;
+static bool hw_cut_immediately = false;
 static uint16_t hw_ticks[ARM5_N_JOINTS];
 static Bytes sent;
-static void f_outputs(uint8_t on, uint8_t immediate) {
+static void f_outputs(bool on, bool immediate) {
   hw_on = on;
-  hw_cut_immediately = (uint8_t)(!on && immediate);
+  hw_cut_immediately = !on && immediate;
 }
 static void f_pulse(uint8_t j, uint16_t t) { hw_ticks[j] = t; }
 static uint32_t f_millis(void) { return now_ms; }
@@ -48,7 +48,7 @@ static const Arm5Hal HAL = {f_outputs, f_pulse, f_millis, f_micros, f_send};
 
 static void reset(Arm5Controller *c) {
   now_ms = 0;
-  hw_on = 0;
+  hw_on = false;
   std::memset(hw_ticks, 0, sizeof(hw_ticks));
   sent.clear();
   arm5_init(c, &HAL);
@@ -265,7 +265,7 @@ static void test_stream_counters_and_watchdog_hold() {
 static void test_watchdog_release() {
   Arm5Controller c;
   enable_at(&c, MID);
-  c.watchdog_release = 1;
+  c.watchdog_release = true;
   feed(&c, frame(3, ARM5_CMD_STREAM, stream_data(1, 20, MID)));
   run_ms(&c, ARM5_WATCHDOG_MS - 20);
   CHECK(hw_on, "released too early");
