@@ -1,8 +1,10 @@
 // State machine of the arm5 servo controller (see arm5_controller.h and docs/protocol.md).
 //
 // A received frame goes frame_end() (COBS, length, CRC, retries) -> handle() (known command,
-// payload length) -> one on_<command>() handler, which either applies the command and answers
-// with ack() (or its own reply), or returns an error code that refuse() turns into a NAK.
+// payload length, stale frames) -> one on_<command>() handler, which either applies the command
+// and answers with ack() (or its own reply), or returns an error code that refuse() turns into
+// a NAK. Only an ack() is remembered as the answer to a retry: a refused frame was not applied,
+// and a HELLO or STATUS changes nothing, so neither replaces the remembered frame.
 #include "arm5_controller.h"
 
 const Arm5JointConfig arm5_joints[ARM5_N_JOINTS] = ARM5_JOINTS_INIT;
@@ -29,27 +31,28 @@ typedef struct {
 } Arm5Request;
 
 // ---- replies ----------------------------------------------------------------------------
-// Sends a reply frame; with cache, it is also kept as the answer to a retry.
-static void reply(Arm5Controller *c, uint8_t seq, uint8_t cmd, const uint8_t *data, size_t len, bool cache) {
+static void reply(Arm5Controller *c, uint8_t seq, uint8_t cmd, const uint8_t *data, size_t len) {
   uint8_t out[ARM5_MAX_ENCODED + 1];
   size_t n = arm5_frame_build(seq, cmd, data, len, out);
-  if (cache) {
-    for (size_t i = 0; i < n; ++i) c->last_reply[i] = out[i];
-    c->last_reply_len = (uint8_t)n;
-  }
   c->hal.send(out, n);
 }
 
-// The acknowledgement of an applied command: its reply code and the state after it.
+// The acknowledgement of an applied command (its reply code and the state after it), kept
+// with the frame's seq and CRC as the answer to a retry of that frame.
 static void ack(Arm5Controller *c, const Arm5Request *r) {
   uint8_t state = c->state;
-  reply(c, r->seq, r->cmd | ARM5_REPLY, &state, 1, true);
+  size_t n = arm5_frame_build(r->seq, r->cmd | ARM5_REPLY, &state, 1, c->last_reply);
+  c->last_reply_len = (uint8_t)n;
+  c->have_last = true;
+  c->last_seq = r->seq;
+  c->last_crc = r->crc;
+  c->hal.send(c->last_reply, n);
 }
 
-static void nak(Arm5Controller *c, uint8_t seq, uint8_t cmd, uint8_t code, uint8_t detail, bool cache) {
+static void nak(Arm5Controller *c, uint8_t seq, uint8_t cmd, uint8_t code, uint8_t detail) {
   uint8_t d[3] = {cmd, code, detail};
   c->last_error = code;
-  reply(c, seq, ARM5_NAK, d, 3, cache);
+  reply(c, seq, ARM5_NAK, d, 3);
 }
 
 // A refused command: counted by its cause, answered with a NAK.
@@ -57,10 +60,13 @@ static void refuse(Arm5Controller *c, const Arm5Request *r, uint8_t code, uint8_
   switch (code) {
     case ARM5_ERR_BAD_LENGTH: c->count.length_errors++; break;
     case ARM5_ERR_UNKNOWN_COMMAND: c->count.unknown_commands++; break;
-    case ARM5_ERR_OUT_OF_RANGE: c->count.range_errors++; break;
+    case ARM5_ERR_OUT_OF_RANGE:
+    case ARM5_ERR_BAD_ARGUMENT: c->count.range_errors++; break;
+    case ARM5_ERR_STALE:
+    case ARM5_ERR_STALE_INDEX: c->count.stale_frames++; break;
     default: c->count.state_errors++; break;  // NOT_ENABLED, ESTOPPED
   }
-  nak(c, r->seq, r->cmd, code, detail, true);
+  nak(c, r->seq, r->cmd, code, detail);
 }
 
 // ---- outputs and ramps ------------------------------------------------------------------
@@ -147,13 +153,20 @@ static void start_move(Arm5Controller *c, const uint8_t *ticks, uint16_t duratio
 // Each returns ARM5_ERR_NONE once it has answered, or an error code (and *detail) to refuse.
 typedef uint8_t (*Arm5Handler)(Arm5Controller *c, const Arm5Request *r, uint8_t *detail);
 
+// A new conversation: the retry cache is forgotten and the sequence window starts at this
+// frame (frame_end). A host of another protocol version gets only the version and the joint
+// count, the two bytes every version keeps.
 static uint8_t on_hello(Arm5Controller *c, const Arm5Request *r, uint8_t *detail) {
   (void)detail;
-  c->have_last = false;  // a new conversation: forget the retry cache
+  c->have_last = false;
   uint8_t d[ARM5_HELLO_REPLY_LEN(ARM5_N_JOINTS)];
   uint8_t *p = d;
   *p++ = ARM5_PROTOCOL_VERSION;
   *p++ = ARM5_N_JOINTS;
+  if (r->data[0] != ARM5_PROTOCOL_VERSION) {
+    reply(c, r->seq, r->cmd | ARM5_REPLY, d, ARM5_HELLO_OTHER_VERSION_LEN);
+    return ARM5_ERR_NONE;
+  }
   *p++ = ARM5_FW_MAJOR;
   *p++ = ARM5_FW_MINOR;
   p = put16(p, ARM5_WATCHDOG_MS);
@@ -165,7 +178,7 @@ static uint8_t on_hello(Arm5Controller *c, const Arm5Request *r, uint8_t *detail
     p = put16(p, arm5_joints[j].max_ticks);
     p = put16(p, arm5_joints[j].max_speed);
   }
-  reply(c, r->seq, r->cmd | ARM5_REPLY, d, (size_t)(p - d), false);
+  reply(c, r->seq, r->cmd | ARM5_REPLY, d, (size_t)(p - d));
   return ARM5_ERR_NONE;
 }
 
@@ -186,13 +199,14 @@ static uint8_t on_status(Arm5Controller *c, const Arm5Request *r, uint8_t *detai
   p = put16(p, c->count.range_errors);
   p = put16(p, c->count.state_errors);
   p = put16(p, c->count.duplicates);
+  p = put16(p, c->count.stale_frames);
   p = put32(p, c->count.stream_setpoints);
   p = put16(p, c->count.stream_gaps);
   p = put16(p, c->count.watchdog_trips);
   p = put16(p, c->stream_index);
   p = put32(p, c->hal.millis());
   p = put32(p, c->hal.micros());
-  reply(c, r->seq, r->cmd | ARM5_REPLY, d, (size_t)(p - d), true);
+  reply(c, r->seq, r->cmd | ARM5_REPLY, d, (size_t)(p - d));
   return ARM5_ERR_NONE;
 }
 
@@ -229,9 +243,12 @@ static uint8_t on_estop(Arm5Controller *c, const Arm5Request *r, uint8_t *detail
 }
 
 // data[0] = 1: halt where the ramp is now; 0: finish the ramp to the last target. Either way
-// the stream ends (and with it the watchdog).
+// the stream ends (and with it the watchdog). Any other value is refused.
 static uint8_t on_stop(Arm5Controller *c, const Arm5Request *r, uint8_t *detail) {
-  (void)detail;
+  if (r->data[0] > 1) {
+    *detail = 0;  // offset of halt
+    return ARM5_ERR_BAD_ARGUMENT;
+  }
   if (r->data[0]) hold(c);
   else c->flags &= (uint8_t)~ARM5_FLAG_STREAMING;
   ack(c, r);
@@ -248,36 +265,48 @@ static uint8_t on_move(Arm5Controller *c, const Arm5Request *r, uint8_t *detail)
   return ARM5_ERR_NONE;
 }
 
+// A setpoint: dt_ms (the time to reach it, 0 = as fast as the speed limits allow) may not
+// exceed the watchdog time; during a stream the index must grow (by one; a larger step is
+// counted as a gap), and an index that does not grow is a late or repeated setpoint.
 static uint8_t on_stream(Arm5Controller *c, const Arm5Request *r, uint8_t *detail) {
   const uint8_t *ticks = r->data + 4;
   uint8_t err = check_pose(c, ticks, detail);
   if (err) return err;
   uint16_t index = get16(r->data);
-  if ((c->flags & ARM5_FLAG_STREAMING) && index != (uint16_t)(c->stream_index + 1)) c->count.stream_gaps++;
+  uint16_t dt_ms = get16(r->data + 2);
+  if (dt_ms > c->watchdog_ms) {
+    *detail = 2;  // offset of dt_ms
+    return ARM5_ERR_BAD_ARGUMENT;
+  }
+  bool streaming = c->flags & ARM5_FLAG_STREAMING;
+  uint16_t ahead = (uint16_t)(index - c->stream_index);
+  if (streaming && (ahead == 0 || ahead > ARM5_INDEX_WINDOW)) return ARM5_ERR_STALE_INDEX;
+  if (streaming && ahead != 1) c->count.stream_gaps++;
   c->stream_index = index;
   c->count.stream_setpoints++;
   c->last_stream_ms = c->hal.millis();
   c->flags = (uint8_t)((c->flags | ARM5_FLAG_STREAMING) & ~ARM5_FLAG_WATCHDOG);
-  start_move(c, ticks, get16(r->data + 2));
+  start_move(c, ticks, dt_ms);
   ack(c, r);
   return ARM5_ERR_NONE;
 }
 
 typedef struct {
   uint8_t cmd;
-  uint8_t data_len;  // the payload length the command must have
+  uint8_t data_len;      // the payload length the command must have
+  bool checks_seq;       // refused when stale (every command that changes something, but ESTOP)
   Arm5Handler run;
 } Arm5Command;
 
 static const Arm5Command COMMANDS[] = {
-    {ARM5_CMD_HELLO, ARM5_HELLO_LEN, on_hello},
-    {ARM5_CMD_ENABLE, 0, on_enable},
-    {ARM5_CMD_DISABLE, 0, on_disable},
-    {ARM5_CMD_MOVE, ARM5_MOVE_LEN(ARM5_N_JOINTS), on_move},
-    {ARM5_CMD_STREAM, ARM5_STREAM_LEN(ARM5_N_JOINTS), on_stream},
-    {ARM5_CMD_STOP, ARM5_STOP_LEN, on_stop},
-    {ARM5_CMD_ESTOP, 0, on_estop},
-    {ARM5_CMD_STATUS, 0, on_status},
+    {ARM5_CMD_HELLO, ARM5_HELLO_LEN, false, on_hello},
+    {ARM5_CMD_ENABLE, 0, true, on_enable},
+    {ARM5_CMD_DISABLE, 0, true, on_disable},
+    {ARM5_CMD_MOVE, ARM5_MOVE_LEN(ARM5_N_JOINTS), true, on_move},
+    {ARM5_CMD_STREAM, ARM5_STREAM_LEN(ARM5_N_JOINTS), true, on_stream},
+    {ARM5_CMD_STOP, ARM5_STOP_LEN, true, on_stop},
+    {ARM5_CMD_ESTOP, 0, false, on_estop},  // an emergency stop is always obeyed
+    {ARM5_CMD_STATUS, 0, false, on_status},
 };
 
 static const Arm5Command *find_command(uint8_t cmd) {
@@ -285,6 +314,17 @@ static const Arm5Command *find_command(uint8_t cmd) {
     if (COMMANDS[i].cmd == cmd) return &COMMANDS[i];
   }
   return NULL;
+}
+
+// How far seq is ahead of the newest frame read (mod 256): 1..ARM5_SEQ_WINDOW is a new frame,
+// 0 the newest itself (or another frame with its seq), anything else a frame from behind.
+static uint8_t seq_ahead(const Arm5Controller *c, uint8_t seq) { return (uint8_t)(seq - c->newest_seq); }
+
+static bool is_stale(const Arm5Controller *c, const Arm5Request *r) {
+  if (!c->have_newest) return false;  // after reset every seq is new
+  if (r->seq == c->newest_seq && r->crc == c->newest_crc) return false;  // its retry: not applied yet
+  uint8_t ahead = seq_ahead(c, r->seq);
+  return ahead == 0 || ahead > ARM5_SEQ_WINDOW;
 }
 
 static void handle(Arm5Controller *c, const Arm5Request *r) {
@@ -297,6 +337,10 @@ static void handle(Arm5Controller *c, const Arm5Request *r) {
     refuse(c, r, ARM5_ERR_BAD_LENGTH, (uint8_t)r->len);
     return;
   }
+  if (command->checks_seq && is_stale(c, r)) {
+    refuse(c, r, ARM5_ERR_STALE, 0);
+    return;
+  }
   uint8_t detail = 0;
   uint8_t err = command->run(c, r, &detail);
   if (err) refuse(c, r, err, detail);
@@ -306,7 +350,7 @@ static void handle(Arm5Controller *c, const Arm5Request *r) {
 // A frame that could not be read (request cmd 0 in the NAK).
 static void frame_error(Arm5Controller *c, uint16_t *counter, uint8_t seq, uint8_t code, uint8_t detail) {
   (*counter)++;
-  nak(c, seq, 0, code, detail, false);
+  nak(c, seq, 0, code, detail);
 }
 
 static void frame_end(Arm5Controller *c) {
@@ -336,17 +380,18 @@ static void frame_end(Arm5Controller *c) {
   }
   c->count.rx_frames++;
   Arm5Request r = {raw[0], raw[1], crc, raw + 2, (size_t)n - 4};
-  bool read_only = r.cmd == ARM5_CMD_STATUS || r.cmd == ARM5_CMD_HELLO;
-  if (c->have_last && r.seq == c->last_seq && r.crc == c->last_crc && !read_only) {
+  if (c->have_last && r.seq == c->last_seq && r.crc == c->last_crc) {  // a retry of an applied frame
     c->count.duplicates++;
     c->hal.send(c->last_reply, c->last_reply_len);
     return;
   }
+  bool stale = is_stale(c, &r);
   handle(c, &r);
-  if (!read_only) {
-    c->have_last = true;
-    c->last_seq = r.seq;
-    c->last_crc = r.crc;
+  // The window moves forward only (a stale frame never moves it back); HELLO restarts it.
+  if (r.cmd == ARM5_CMD_HELLO || !c->have_newest || (!stale && seq_ahead(c, r.seq) != 0)) {
+    c->have_newest = true;
+    c->newest_seq = r.seq;
+    c->newest_crc = r.crc;
   }
 }
 

@@ -29,6 +29,13 @@ typedef struct {
 #include "arm5_config.h"
 #endif
 
+// The Mega2560 outputs the firmware drives: Timer3 and Timer4, three channels each.
+#define ARM5_MAX_OUTPUTS 6
+#define ARM5_MAX_JOINTS (ARM5_MAX_OUTPUTS < ARM5_MAX_JOINTS_FRAME ? ARM5_MAX_OUTPUTS : ARM5_MAX_JOINTS_FRAME)
+#if ARM5_N_JOINTS < 1 || ARM5_N_JOINTS > ARM5_MAX_JOINTS
+#error "arm5_config.h: ARM5_N_JOINTS must be 1..6 (the Timer3/Timer4 outputs; the frames carry 7)"
+#endif
+
 enum { ARM5_STATE_DISABLED = 0, ARM5_STATE_ARMED = 1, ARM5_STATE_ACTIVE = 2, ARM5_STATE_ESTOP = 3 };
 
 enum {
@@ -59,6 +66,7 @@ typedef struct {
   uint16_t range_errors;
   uint16_t state_errors;   // refused because not enabled or emergency-stopped
   uint16_t duplicates;     // retried frames answered from the cache, not applied again
+  uint16_t stale_frames;   // refused as STALE or STALE_INDEX (late or repeated frames)
   uint32_t stream_setpoints;
   uint16_t stream_gaps;    // stream index jumps (a setpoint missing between two)
   uint16_t watchdog_trips;
@@ -81,7 +89,11 @@ typedef struct {
   uint8_t rx[ARM5_MAX_ENCODED];
   uint8_t rx_len;
   bool rx_overflow;
-  // the last reply, resent when the same frame (seq and CRC) arrives again
+  // the newest frame read (good CRC, not stale): the reference of the sequence window
+  bool have_newest;
+  uint8_t newest_seq;
+  uint16_t newest_crc;
+  // the last applied frame and its reply, resent when the same frame (seq and CRC) comes again
   bool have_last;
   uint8_t last_seq;
   uint16_t last_crc;

@@ -10,9 +10,9 @@
 #include <stdint.h>
 #include <stddef.h>
 
-#define ARM5_PROTOCOL_VERSION 1
+#define ARM5_PROTOCOL_VERSION 2
 #define ARM5_FW_MAJOR 1
-#define ARM5_FW_MINOR 0
+#define ARM5_FW_MINOR 1
 
 // Largest decoded frame (seq + cmd + data + crc) and its largest COBS encoding.
 #define ARM5_MAX_FRAME 64
@@ -29,8 +29,18 @@
 #define ARM5_HELLO_REPLY_PER_JOINT 6           // u16 min_ticks, max_ticks, max_speed
 #define ARM5_HELLO_REPLY_LEN(n) (ARM5_HELLO_REPLY_FIXED + ARM5_HELLO_REPLY_PER_JOINT * (n))
 #define ARM5_STATUS_REPLY_HEAD 4               // state, flags, last_error, n_joints
-#define ARM5_STATUS_REPLY_COUNTERS 36          // rx_frames .. uptime_us
+#define ARM5_STATUS_REPLY_COUNTERS 38          // rx_frames .. uptime_us
 #define ARM5_STATUS_REPLY_LEN(n) (ARM5_STATUS_REPLY_HEAD + 2 * (n) + ARM5_STATUS_REPLY_COUNTERS)
+#define ARM5_HELLO_OTHER_VERSION_LEN 2         // the reply to a host of another version
+
+// Most joints the frames can carry: the HELLO reply is the longest payload per joint.
+#define ARM5_MAX_JOINTS_FRAME ((ARM5_MAX_DATA - ARM5_HELLO_REPLY_FIXED) / ARM5_HELLO_REPLY_PER_JOINT)  // 7
+
+// Sequence numbers: a state-changing frame is new when its seq is 1..ARM5_SEQ_WINDOW ahead of
+// the newest one read; 0 or more behind it is a stale frame (docs/protocol.md, "Retries").
+#define ARM5_SEQ_WINDOW 127
+// Stream indices: a setpoint of a running stream must be 1..ARM5_INDEX_WINDOW ahead.
+#define ARM5_INDEX_WINDOW 32767u
 
 // Commands (host -> board). A reply carries cmd | 0x80; a refusal is ARM5_NAK.
 enum {
@@ -56,7 +66,10 @@ enum {
   ARM5_ERR_OUT_OF_RANGE = 5,
   ARM5_ERR_NOT_ENABLED = 6,
   ARM5_ERR_ESTOPPED = 7,
-  ARM5_ERR_OVERSIZE = 8
+  ARM5_ERR_OVERSIZE = 8,
+  ARM5_ERR_STALE = 9,         // seq not ahead of the newest frame: a late or repeated frame
+  ARM5_ERR_STALE_INDEX = 10,  // a STREAM index that does not grow during a stream
+  ARM5_ERR_BAD_ARGUMENT = 11  // a value outside its range (detail: its offset in the data)
 };
 
 #ifdef __cplusplus

@@ -16,6 +16,7 @@ from arm5_pin.description.params import ArmParams
 from arm5_pin.hardware.firmware_config import joint_configs
 from arm5_pin.hardware.protocol import (
     NAK,
+    PROTOCOL_VERSION,
     REPLY,
     Command,
     ErrorCode,
@@ -66,10 +67,10 @@ def main() -> None:
     c = params.controller
     hello_reply = struct.pack(
         "<BBBBHBIH",
-        1,
+        PROTOCOL_VERSION,
         len(cfg),
         1,
-        0,
+        1,
         round(c.watchdog * 1000),
         1 if c.watchdog_action == "release" else 0,
         c.baud,
@@ -133,7 +134,11 @@ def main() -> None:
         lines.append("")
 
     en = encode_frame(1, Command.ENABLE)
-    session("hello", [(encode_frame(1, Command.HELLO, b"\x01"), ack(1, Command.HELLO, hello_reply))])
+    session("hello", [(encode_frame(1, Command.HELLO, bytes([PROTOCOL_VERSION])), ack(1, Command.HELLO, hello_reply))])
+    session(
+        "hello_from_another_version",
+        [(encode_frame(1, Command.HELLO, b"\x01"), ack(1, Command.HELLO, bytes([PROTOCOL_VERSION, len(cfg)])))],
+    )
     session("empty_frames_are_silent", [(b"\x00\x00\x00", b"")])
     session("move_needs_enable", [(move(1, mid), nak(1, Command.MOVE, ErrorCode.NOT_ENABLED))])
     session(
@@ -182,6 +187,97 @@ def main() -> None:
             (move(2, mid), ack(2, Command.MOVE, b"\x02")),
             (move(2, mid), ack(2, Command.MOVE, b"\x02")),
             (move(3, mid), ack(3, Command.MOVE, b"\x02")),
+        ],
+    )
+    a, b = [2000] * 5, [4000] * 5
+    session(
+        "retry_after_a_nak_is_not_applied_again",
+        [
+            (en, ack(1, Command.ENABLE, b"\x01")),
+            (stream(2, 1, mid), ack(2, Command.STREAM, b"\x02")),
+            (move(3, [3000, 3000, 999, 3000, 3000]), nak(3, Command.MOVE, ErrorCode.OUT_OF_RANGE, 2)),
+            (stream(2, 1, mid), ack(2, Command.STREAM, b"\x02")),
+            (stream(4, 2, mid), ack(4, Command.STREAM, b"\x02")),
+        ],
+    )
+    session(
+        "retry_of_a_refused_frame_is_read_again",
+        [
+            (move(1, mid), nak(1, Command.MOVE, ErrorCode.NOT_ENABLED)),
+            (move(1, mid), nak(1, Command.MOVE, ErrorCode.NOT_ENABLED)),
+        ],
+    )
+    session(
+        "stale_frame_is_refused",
+        [
+            (en, ack(1, Command.ENABLE, b"\x01")),
+            (move(2, a), ack(2, Command.MOVE, b"\x02")),
+            (move(3, b), ack(3, Command.MOVE, b"\x02")),
+            (move(2, a), nak(2, Command.MOVE, ErrorCode.STALE)),  # the older frame again: never moves back
+            (move(2, [2500] * 5), nak(2, Command.MOVE, ErrorCode.STALE)),
+            (move(200, a), nak(200, Command.MOVE, ErrorCode.STALE)),
+            (move(3, a), nak(3, Command.MOVE, ErrorCode.STALE)),
+            (move(4, a), ack(4, Command.MOVE, b"\x02")),
+        ],
+    )
+    session(
+        "stream_index_must_grow",
+        [
+            (en, ack(1, Command.ENABLE, b"\x01")),
+            (stream(2, 10, mid), ack(2, Command.STREAM, b"\x02")),
+            (stream(3, 11, mid), ack(3, Command.STREAM, b"\x02")),
+            (stream(4, 12, mid), ack(4, Command.STREAM, b"\x02")),
+            (stream(5, 11, mid), nak(5, Command.STREAM, ErrorCode.STALE_INDEX)),
+            (stream(6, 12, mid), nak(6, Command.STREAM, ErrorCode.STALE_INDEX)),
+            (stream(7, 13, mid), ack(7, Command.STREAM, b"\x02")),
+            (encode_frame(8, Command.STOP, b"\x01"), ack(8, Command.STOP, b"\x02")),
+            (stream(9, 1, mid), ack(9, Command.STREAM, b"\x02")),  # a new stream may start anywhere
+        ],
+    )
+    wd_ms = round(c.watchdog * 1000)
+    session(
+        "stream_dt_ms",
+        [
+            (en, ack(1, Command.ENABLE, b"\x01")),
+            (stream(2, 1, mid, wd_ms + 1), nak(2, Command.STREAM, ErrorCode.BAD_ARGUMENT, 2)),
+            (stream(3, 1, mid, wd_ms), ack(3, Command.STREAM, b"\x02")),
+            (stream(4, 2, mid, 0), ack(4, Command.STREAM, b"\x02")),
+        ],
+    )
+    session(
+        "stop_halt_must_be_0_or_1",
+        [
+            (en, ack(1, Command.ENABLE, b"\x01")),
+            (encode_frame(2, Command.STOP, b"\x02"), nak(2, Command.STOP, ErrorCode.BAD_ARGUMENT, 0)),
+            (encode_frame(3, Command.STOP, b"\x01"), ack(3, Command.STOP, b"\x01")),
+        ],
+    )
+    session(
+        "enable_keeps_an_active_arm",
+        [
+            (en, ack(1, Command.ENABLE, b"\x01")),
+            (encode_frame(2, Command.ENABLE), ack(2, Command.ENABLE, b"\x01")),
+            (move(3, mid), ack(3, Command.MOVE, b"\x02")),
+            (encode_frame(4, Command.ENABLE), ack(4, Command.ENABLE, b"\x02")),
+        ],
+    )
+    session(
+        "disable_leaves_an_estop_stopped",
+        [
+            (en, ack(1, Command.ENABLE, b"\x01")),
+            (encode_frame(2, Command.ESTOP), ack(2, Command.ESTOP, b"\x03")),
+            (encode_frame(3, Command.DISABLE), ack(3, Command.DISABLE, b"\x03")),
+            (encode_frame(4, Command.ENABLE), ack(4, Command.ENABLE, b"\x01")),
+            (encode_frame(5, Command.DISABLE), ack(5, Command.DISABLE, b"\x00")),
+        ],
+    )
+    session(
+        "estop_is_obeyed_even_when_stale",
+        [
+            (en, ack(1, Command.ENABLE, b"\x01")),
+            (move(9, mid), ack(9, Command.MOVE, b"\x02")),
+            (encode_frame(5, Command.ESTOP), ack(5, Command.ESTOP, b"\x03")),
+            (move(10, mid), nak(10, Command.MOVE, ErrorCode.ESTOPPED)),
         ],
     )
     session(

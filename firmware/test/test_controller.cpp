@@ -290,6 +290,76 @@ static void test_estop() {
   CHECK(!hw_on && c.state == ARM5_STATE_ARMED, "re-enable arms without pulses");
 }
 
+// Decodes the first frame in bytes (seq, cmd, data...); empty when there is none.
+static Bytes first_frame(const Bytes &b) {
+  uint8_t dec[ARM5_MAX_ENCODED];
+  size_t end = 0;
+  while (end < b.size() && b[end] != 0) ++end;
+  int n = end < b.size() ? arm5_cobs_decode(b.data(), end, dec) : -1;
+  return n >= 4 ? Bytes(dec, dec + n - 2) : Bytes();
+}
+
+static void test_retry_after_status_gets_its_own_reply() {  // issue: the cached STATUS came back
+  Arm5Controller c;
+  enable_at(&c, MID);
+  Bytes move = frame(60, ARM5_CMD_MOVE, move_data(0, MID));
+  Bytes first = feed(&c, move);
+  feed(&c, frame(61, ARM5_CMD_STATUS, Bytes()));
+  Bytes again = feed(&c, move);
+  Bytes f = first_frame(again);
+  CHECK(again == first && f.size() == 3 && f[0] == 60 && f[1] == (ARM5_CMD_MOVE | ARM5_REPLY),
+        "retry after STATUS answered %s, expected %s", hex(again).c_str(), hex(first).c_str());
+  CHECK(c.count.duplicates == 1, "duplicates %u", c.count.duplicates);
+}
+
+static void test_retry_after_a_nak_is_not_applied_twice() {
+  Arm5Controller c;
+  enable_at(&c, MID);
+  Bytes s80 = frame(80, ARM5_CMD_STREAM, stream_data(1, 20, MID));
+  feed(&c, s80);
+  uint16_t bad[ARM5_N_JOINTS];
+  std::memcpy(bad, MID, sizeof bad);
+  bad[0] = (uint16_t)(arm5_joints[0].max_ticks + 1);
+  Bytes r = feed(&c, frame(81, ARM5_CMD_MOVE, move_data(0, bad)));
+  CHECK(first_frame(r).size() == 5 && first_frame(r)[1] == ARM5_NAK, "no NAK: %s", hex(r).c_str());
+  feed(&c, s80);
+  CHECK(c.count.stream_setpoints == 1 && c.count.duplicates == 1, "setpoints %u (applied twice?), dups %u",
+        c.count.stream_setpoints, c.count.duplicates);
+}
+
+static void test_stale_frames_never_move_the_arm() {
+  Arm5Controller c;
+  enable_at(&c, MID);
+  uint16_t a[ARM5_N_JOINTS], b[ARM5_N_JOINTS];
+  for (int j = 0; j < ARM5_N_JOINTS; ++j) { a[j] = 2500; b[j] = 3500; }
+  Bytes m70 = frame(70, ARM5_CMD_MOVE, move_data(0, a));
+  feed(&c, m70);
+  run_ms(&c, 1000);
+  feed(&c, frame(71, ARM5_CMD_MOVE, move_data(0, b)));
+  run_ms(&c, 1000);
+  Bytes r = feed(&c, m70);
+  run_ms(&c, 1000);
+  Bytes f = first_frame(r);
+  CHECK(hw_ticks[0] == 3500, "a stale MOVE moved joint1 back to %u", hw_ticks[0]);
+  CHECK(f.size() == 5 && f[1] == ARM5_NAK && f[3] == ARM5_ERR_STALE && c.count.stale_frames == 1,
+        "stale MOVE answered %s", hex(r).c_str());
+  // STREAM indices 10, 11, 12, 11, 12: the last two are refused
+  uint16_t idx[] = {10, 11, 12, 11, 12};
+  for (int k = 0; k < 5; ++k) {
+    uint16_t t[ARM5_N_JOINTS];
+    std::memcpy(t, MID, sizeof t);
+    t[0] = (uint16_t)(3000 + 100 * idx[k]);
+    feed(&c, frame((uint8_t)(72 + k), ARM5_CMD_STREAM, stream_data(idx[k], 20, t)));
+  }
+  CHECK(c.count.stream_setpoints == 3 && c.count.stale_frames == 3 && c.stream_index == 12,
+        "setpoints %u stale %u index %u", c.count.stream_setpoints, c.count.stale_frames, c.stream_index);
+  // 300 STATUS requests move the window on: a later MOVE is new, not stale
+  for (int k = 0; k < 300; ++k) feed(&c, frame((uint8_t)(77 + k), ARM5_CMD_STATUS, Bytes()));
+  r = feed(&c, frame((uint8_t)(77 + 300), ARM5_CMD_MOVE, move_data(0, MID)));
+  f = first_frame(r);
+  CHECK(f.size() == 3 && f[1] == (ARM5_CMD_MOVE | ARM5_REPLY), "MOVE after many STATUS refused: %s", hex(r).c_str());
+}
+
 static void test_random_bytes_never_break() {
   Arm5Controller c;
   reset(&c);
@@ -318,6 +388,9 @@ int main(int argc, char **argv) {
   test_stream_counters_and_watchdog_hold();
   test_watchdog_release();
   test_estop();
+  test_retry_after_status_gets_its_own_reply();
+  test_retry_after_a_nak_is_not_applied_twice();
+  test_stale_frames_never_move_the_arm();
   test_random_bytes_never_break();
   std::printf("%d checks, %d failures\n", checks, failures);
   return failures ? 1 : 0;

@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from arm5_pin.description.params import ArmParams
 from arm5_pin.hardware.bridge import (
+    BridgeInputError,
     NakError,
     NoAnswerError,
     PortClosedError,
@@ -27,7 +28,19 @@ from arm5_pin.hardware.bridge import (
     VersionMismatchError,
 )
 from arm5_pin.hardware.emulator import EmulatedBoard
-from arm5_pin.hardware.protocol import Command, ErrorCode, Flag, Frame, State, encode_frame
+from arm5_pin.hardware.protocol import (
+    PROTOCOL_VERSION,
+    Command,
+    ErrorCode,
+    Flag,
+    Frame,
+    State,
+    encode_frame,
+    hello_data,
+    move_data,
+    parse_status,
+    stream_data,
+)
 from arm5_pin.hardware.servo import ServoMap, ServoRangeError
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -52,7 +65,9 @@ def bridge(board):
 
 
 def _reset(br: ServoBridge) -> None:
-    """Back to the power-on state: outputs off, disabled, pose unknown."""
+    """A new conversation (HELLO restarts the board's sequence window), then back to the
+    power-on state: outputs off, disabled, pose unknown."""
+    br.request(Command.HELLO, hello_data())
     br.estop()
     br.enable()
     br.disable()
@@ -71,7 +86,7 @@ def _wait_pulses(board: EmulatedBoard, after: float, count: int = 3, timeout: fl
 
 def test_handshake_reports_version_and_limits(bridge) -> None:
     info = bridge.info
-    assert info.protocol_version == 1 and info.n_joints == 5
+    assert info.protocol_version == PROTOCOL_VERSION == 2 and info.n_joints == 5
     assert info.baud == 115200 and info.watchdog == pytest.approx(0.25)
     assert info.period == pytest.approx(0.020)
     assert [j.min_us for j in info.joints] == [500.0] * 5
@@ -244,7 +259,9 @@ def test_shared_session_vectors_on_the_board(bridge) -> None:
     """Bad CRCs, truncated and oversize frames, garbage: the exact NAKs (or silence) of the spec."""
     for name, steps in _sessions():
         _reset(bridge)
-        bridge.request(Command.HELLO, b"\x01")  # clears the board's retry cache
+        # a HELLO with seq 0 clears the retry cache and starts the sequence window below the
+        # sessions' seqs, as on a freshly reset board
+        assert _exchange(bridge, encode_frame(0, Command.HELLO, hello_data())).seq == 0
         for sent, want in steps:
             bridge.send_raw(sent)
             if want:
@@ -253,6 +270,85 @@ def test_shared_session_vectors_on_the_board(bridge) -> None:
                 frames = bridge.read_frames(0.35)
                 got = b"".join(encode_frame(f.seq, f.cmd, f.data) for f in frames if isinstance(f, Frame))
             assert got == want, f"session {name}: sent {sent.hex()}, got {got.hex()}, expected {want.hex()}"
+    _reset(bridge)
+
+
+def _exchange(bridge: ServoBridge, wire: bytes, timeout: float = 3.0) -> Frame:
+    """Send raw frame bytes and return the first frame that comes back."""
+    bridge.send_raw(wire)
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        frames = [f for f in bridge.read_frames(0.05) if isinstance(f, Frame)]
+        if frames:
+            return frames[0]
+    raise AssertionError(f"no reply to {wire.hex()}")
+
+
+def _raw_session(bridge: ServoBridge) -> None:
+    """Start a raw conversation at seq 0 and enable (seq 1); the caller continues from seq 2."""
+    _reset(bridge)
+    _exchange(bridge, encode_frame(0, Command.HELLO, hello_data()))
+    assert _exchange(bridge, encode_frame(1, Command.ENABLE)).cmd == Command.ENABLE | 0x80
+
+
+def _raw_status(bridge: ServoBridge, seq: int):
+    return parse_status(_exchange(bridge, encode_frame(seq, Command.STATUS)).data)
+
+
+def _ticks(q) -> list[int]:
+    return [int(t) for t in ServoMap.default().ticks(np.radians(q))]
+
+
+def test_a_retry_after_a_status_gets_its_own_reply(bridge) -> None:
+    """MOVE seq 60, STATUS seq 61, the MOVE again: the MOVE's ACK comes back, not the STATUS."""
+    _raw_session(bridge)
+    move = encode_frame(60, Command.MOVE, move_data(_ticks([90, 90, 0, 0, 90]), 0))
+    first = _exchange(bridge, move)
+    st = _raw_status(bridge, 61)
+    again = _exchange(bridge, move)
+    assert first == again == Frame(60, Command.MOVE | 0x80, bytes([State.ACTIVE]))
+    assert _raw_status(bridge, 62).duplicates == st.duplicates + 1
+
+
+def test_a_retry_after_a_refused_frame_is_not_applied_twice(bridge) -> None:
+    """STREAM seq 80, a frame that draws a NAK, STREAM seq 80 again: one setpoint applied."""
+    _raw_session(bridge)
+    st0 = _raw_status(bridge, 2)
+    s80 = encode_frame(80, Command.STREAM, stream_data(1, 20, _ticks([90, 90, 0, 0, 90])))
+    assert _exchange(bridge, s80).cmd == Command.STREAM | 0x80
+    bad = list(_ticks([90, 90, 0, 0, 90]))
+    bad[2] = 0
+    assert _exchange(bridge, encode_frame(81, Command.MOVE, move_data(bad, 0))).cmd == 0xFF
+    assert _exchange(bridge, s80).cmd == Command.STREAM | 0x80
+    st = _raw_status(bridge, 82)
+    assert st.stream_setpoints == st0.stream_setpoints + 1
+    assert st.duplicates == st0.duplicates + 1
+
+
+def test_stale_frames_never_move_the_arm(bridge, board) -> None:
+    """MOVE seq 70, MOVE seq 71, seq 70 again: refused, the arm stays; STREAM indices 10, 11,
+    12, 11, 12: the last two are refused."""
+    _raw_session(bridge)
+    m70 = encode_frame(70, Command.MOVE, move_data(_ticks([60, 90, 0, 0, 90]), 0))
+    assert _exchange(bridge, m70).cmd == Command.MOVE | 0x80
+    assert _exchange(bridge, encode_frame(71, Command.MOVE, move_data(_ticks([90, 90, 0, 0, 90]), 0))).data == b"\x02"
+    nak = _exchange(bridge, m70)
+    assert nak.cmd == 0xFF and nak.data == bytes([Command.MOVE, ErrorCode.STALE, 0])
+    time.sleep(1.0)  # a stale MOVE would ramp joint1 back to 60 deg within 0.4 s
+    st = _raw_status(bridge, 72)
+    assert st.pulse_us[0] == pytest.approx(1500.0, abs=0.5) and st.stale_frames >= 1
+    before = st
+    for k, index in enumerate([10, 11, 12, 11, 12]):
+        q = [90 + index, 90, 0, 0, 90]
+        reply = _exchange(bridge, encode_frame(73 + k, Command.STREAM, stream_data(index, 20, _ticks(q))))
+        if k < 3:
+            assert reply.cmd == Command.STREAM | 0x80
+        else:
+            assert reply.data == bytes([Command.STREAM, ErrorCode.STALE_INDEX, 0])
+    st = _raw_status(bridge, 78)
+    assert st.stream_setpoints - before.stream_setpoints == 3
+    assert st.stale_frames - before.stale_frames == 2 and st.stream_index == 12
+    _exchange(bridge, encode_frame(79, Command.STOP, b"\x00"))
 
 
 def _read_exact(bridge: ServoBridge, n: int, timeout: float = 3.0) -> bytes:
@@ -284,8 +380,12 @@ def test_nothing_invalid_is_sent(bridge) -> None:
     for q in ([np.nan, 1, 0, 0, 1], [1, 1, 0, 0, 4.0], [1, 1, 0, 0]):
         with pytest.raises(ServoRangeError):
             bridge.move_to(q, 1.0)
-    with pytest.raises(ValueError, match="duration"):
+    with pytest.raises(BridgeInputError, match="duration"):
         bridge.move_to([1, 1, 0, 0, 1], float("nan"))
+    with pytest.raises(StreamError, match="rate_hz.*watchdog"):  # 2 Hz: 500 ms between setpoints
+        bridge.stream((np.arange(3) * 0.5, np.array([[1, 1, 0, 0, 1]] * 3)), rate_hz=2.0)
+    with pytest.raises(StreamError, match="trajectory"):
+        bridge.stream("not a trajectory")
     with pytest.raises(ServoRangeError):
         bridge.stream((np.arange(3) * 0.02, np.array([[1, 1, 0, 0, 1], [1, 1, 0, 0, 1], [1, 1, 9, 0, 1]])))
     fast = np.array([[1, 1, 0, 0, 1], [1, 1.2, 0, 0, 1], [1, 1.2, 0, 0, 1]])  # 0.2 rad in 20 ms
@@ -321,23 +421,14 @@ def test_closed_missing_and_silent_ports_give_clear_errors(board) -> None:
         os.close(slave)
 
 
-class _Resampled:
-    """The trajectory interface ServoBridge.stream accepts: resample(rate_hz) -> (t, q)."""
+def test_stream_accepts_a_trajectory(bridge) -> None:
+    from arm5_pin.trajectory import plan_move
 
-    def __init__(self, q0: np.ndarray, q1: np.ndarray, duration: float) -> None:
-        self.q0, self.q1, self.duration = q0, q1, duration
-
-    def resample(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
-        t = np.arange(0.0, self.duration + 1e-9, 1.0 / rate_hz)
-        return t, self.q0 + (t / self.duration)[:, None] * (self.q1 - self.q0)
-
-
-def test_stream_accepts_a_resamplable_trajectory(bridge) -> None:
     q0, q1 = np.radians([90, 90, 0, 0, 90]), np.radians([100, 80, 10, -10, 90])
     bridge.enable()
     bridge.move_to(q0, 0.0)
     before = bridge.status()
-    report = bridge.stream(_Resampled(q0, q1, 0.5), rate_hz=100.0)
+    report = bridge.stream(plan_move(q0, q1, profile="quintic", duration=0.5), rate_hz=100.0)
     time.sleep(0.2)
     st = bridge.status()
     assert report.setpoints == 51 == st.stream_setpoints - before.stream_setpoints

@@ -28,15 +28,17 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 import serial
 from numpy.typing import ArrayLike
 
+from .._validate import integer, nonnegative, positive
 from ..description.params import ArmParams
 from ..exceptions import Arm5Error, InputError
+from ..trajectory import Trajectory
 from .emulator import EmulatedBoard
+from .firmware_config import check_joint_count
 from .protocol import (
     NAK,
     PROTOCOL_VERSION,
@@ -110,22 +112,26 @@ class NakError(BridgeError):
         super().__init__(f"the board refused {name}: {code.name}{extra}")
 
 
-class StreamError(BridgeError, InputError):
+class BridgeInputError(BridgeError, InputError):
+    """A bad argument to the bridge (a duration, a rate, a timeout); nothing was sent.
+
+    Attributes:
+        field: The argument, e.g. ``duration`` or ``rate_hz``.
+    """
+
+
+class StreamError(BridgeInputError):
     """A trajectory to stream is malformed or faster than a joint's speed limit.
 
     Attributes:
-        field: What is wrong (``trajectory``, ``times``, or a joint name).
+        field: What is wrong (``trajectory``, ``times``, ``rate_hz``, or a joint name).
     """
 
 
 #: Relative margin on the joint speed limit when checking a streamed trajectory.
 SPEED_MARGIN = 0.02
-
-
-class Resamplable(Protocol):
-    """A trajectory that can be sampled at a fixed rate."""
-
-    def resample(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray]: ...
+#: Setpoint rates the bridge streams at (Hz); the board also needs 1/rate <= its watchdog.
+RATE_RANGE_HZ = (1.0, 1000.0)
 
 
 @dataclass(frozen=True)
@@ -161,6 +167,9 @@ class ServoBridge:
             Mega2560 resets it, and its bootloader runs for about a second first.
 
     Raises:
+        BridgeInputError: A bad ``timeout``, ``retries``, ``baud`` or ``connect_timeout``.
+        ParamsError: The description has more joints than the firmware can drive
+            (:data:`~arm5_pin.hardware.firmware_config.MAX_JOINTS`).
         PortNotFoundError, NoAnswerError, VersionMismatchError: From :meth:`connect`.
     """
 
@@ -176,15 +185,17 @@ class ServoBridge:
         connect_timeout: float = 3.0,
     ) -> None:
         self.params = params or ArmParams.default()
+        check_joint_count(self.params)
         self.servo = ServoMap(self.params)
         self.port_name = port
-        self.timeout = float(timeout)
-        self.retries = int(retries)
-        self.baud = baud or self.params.controller.baud
+        self.timeout = positive(timeout, "timeout", error=BridgeInputError, unit="s")
+        self.retries = integer(retries, "retries", error=BridgeInputError, minimum=0, maximum=100)
+        baud = self.params.controller.baud if baud is None else baud
+        self.baud = integer(baud, "baud", error=BridgeInputError, minimum=1)
         self.board: EmulatedBoard | None = None
         self.info: HelloInfo | None = None
         self.retry_count = 0
-        self.connect_timeout = float(connect_timeout)
+        self.connect_timeout = positive(connect_timeout, "connect_timeout", error=BridgeInputError, unit="s")
         self._serial: serial.Serial | None = None
         self._reader = FrameReader()
         self._seq = 0
@@ -306,14 +317,13 @@ class ServoBridge:
 
         Raises:
             ServoRangeError: ``q`` is outside the joint limits or not finite (nothing is sent).
-            ValueError: ``duration`` is negative, not finite or above 65.535 s.
+            BridgeInputError: ``duration`` is negative, not finite or above 65.535 s.
             NakError: The board refused (e.g. ``NOT_ENABLED``).
         """
         ticks = self.servo.ticks(q)
         if ticks.shape != (self.servo.n_joints,):
-            raise ValueError(f"q: expected {self.servo.n_joints} joint angles, got shape {ticks.shape}")
-        if not (math.isfinite(duration) and 0.0 <= duration <= MAX_DURATION):
-            raise ValueError(f"duration: must be 0..{MAX_DURATION} s, got {duration!r}")
+            raise BridgeInputError("q", f"expected {self.servo.n_joints} joint angles, got shape {ticks.shape}")
+        duration = nonnegative(duration, "duration", error=BridgeInputError, unit="s", maximum=MAX_DURATION)
         self._transact(Command.MOVE, move_data([int(t) for t in ticks], round(duration * 1000)))
 
     def status(self) -> Status:
@@ -322,7 +332,7 @@ class ServoBridge:
 
     def stream(
         self,
-        trajectory: Resamplable | tuple[ArrayLike, ArrayLike],
+        trajectory: Trajectory | tuple[ArrayLike, ArrayLike],
         rate_hz: float = 50.0,
         *,
         progress: Callable[[int, int], None] | None = None,
@@ -330,29 +340,45 @@ class ServoBridge:
     ) -> StreamReport:
         """Stream a trajectory as setpoints at ``rate_hz``, paced by the wall clock.
 
-        ``trajectory`` is an object with ``resample(rate_hz) -> (times [s] (N,), q [rad] (N, n))``
-        or a ``(times, q)`` pair sampled at ``rate_hz``. Every setpoint is checked before the
+        ``trajectory`` is a :class:`~arm5_pin.trajectory.Trajectory` (resampled at ``rate_hz``)
+        or a ``(times [s] (N,), q [rad] (N, n))`` pair sampled at ``rate_hz``. Every setpoint is checked before the
         first one is sent: the joint limits, and (``check_speed``) the joint speeds
         ``|q[k+1] - q[k]| / (t[k+1] - t[k])`` against the description's ``velocity_rad_s``
         (2 % margin), since the firmware would otherwise slow the joint down and lag behind.
         Each setpoint is acknowledged by the board, which interpolates between them and trips
         its watchdog if the stream stalls. The stream ends with a STOP that lets the last
-        setpoint finish, then holds.
+        setpoint finish, then holds. The setpoint indices grow by one (the board refuses an
+        index that does not grow during a stream, ``STALE_INDEX``).
 
         Raises:
             ServoRangeError: A setpoint is outside the joint limits or not finite (nothing sent).
-            StreamError: Bad shapes or times, or too fast for a joint (nothing sent).
-            ValueError: Bad rate.
+            StreamError: Bad shapes or times, too fast for a joint, or a rate outside
+                1..1000 Hz or slower than the board's watchdog allows (nothing sent).
             NakError: The board refused a setpoint.
         """
-        if not (math.isfinite(rate_hz) and 1.0 <= rate_hz <= 1000.0):
-            raise ValueError(f"rate_hz: must be 1..1000 Hz, got {rate_hz!r}")
-        if hasattr(trajectory, "resample"):
-            times, q = trajectory.resample(rate_hz)  # type: ignore[union-attr]
+        rate_hz = positive(rate_hz, "rate_hz", error=StreamError, unit="Hz", maximum=RATE_RANGE_HZ[1])
+        if rate_hz < RATE_RANGE_HZ[0]:
+            raise StreamError("rate_hz", f"must be >= {RATE_RANGE_HZ[0]:g} Hz, got {rate_hz:g}")
+        dt_ms = max(1, round(1000.0 / rate_hz))
+        watchdog_ms = round((self.info.watchdog if self.info else self.params.controller.watchdog) * 1000)
+        if dt_ms > watchdog_ms:
+            raise StreamError(
+                "rate_hz",
+                f"{rate_hz:g} Hz sends a setpoint every {dt_ms} ms, longer than the board's watchdog "
+                f"({watchdog_ms} ms): stream at >= {1000 / watchdog_ms:g} Hz",
+            )
+        if isinstance(trajectory, Trajectory):
+            times, q = trajectory.resample(rate_hz)
+        elif isinstance(trajectory, tuple | list) and len(trajectory) == 2:
+            times, q = trajectory
         else:
-            times, q = trajectory  # type: ignore[misc]
-        times = np.asarray(times, dtype=float)
-        q = np.asarray(q, dtype=float)
+            what = type(trajectory).__name__
+            raise StreamError("trajectory", f"expected a Trajectory or a (times, q) pair, got {what}")
+        try:
+            times = np.asarray(times, dtype=float)
+            q = np.asarray(q, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise StreamError("trajectory", f"times and q must be arrays of numbers: {exc}") from exc
         if q.ndim != 2 or times.shape != (q.shape[0],) or q.shape[0] == 0:
             raise StreamError(
                 "trajectory", f"expected times (N,) and q (N, {self.servo.n_joints}), got {times.shape} and {q.shape}"
@@ -370,7 +396,6 @@ class ServoBridge:
                     f"needs {speed[k, j]:.3g} rad/s at t = {times[k]:.3f} s, the "
                     f"limit is {self.params.velocity_limit[j]:.3g} rad/s",
                 )
-        dt_ms = max(1, round(1000.0 / rate_hz))
         period = 1.0 / rate_hz
         retries0 = self.retry_count
         max_rtt = 0.0

@@ -10,11 +10,19 @@ fails when it differs from freshly generated text.
 Units in the header: pulse widths in timer ticks of 0.5 us (Timer3/Timer4 at 16 MHz with
 prescaler 8); speeds in ticks per second and in Q8 ticks (ticks * 256) per 20 ms period.
 
+The firmware drives at most :data:`MAX_JOINTS` (6) joints: the six output-compare channels of
+Timer3 and Timer4 (:data:`~arm5_pin.description.params.SERVO_PINS`); the frames could carry
+seven (:data:`~arm5_pin.hardware.protocol.MAX_JOINTS_FRAME`, the HELLO reply being the longest
+payload per joint). A description with more joints is refused with a
+:class:`~arm5_pin.exceptions.ParamsError`.
+
 Example:
     >>> from arm5_pin.description.params import ArmParams
     >>> text = firmware_config_header(ArmParams.default())
     >>> "#define ARM5_N_JOINTS 5" in text
     True
+    >>> MAX_JOINTS
+    6
 """
 
 from __future__ import annotations
@@ -23,9 +31,12 @@ import math
 from dataclasses import dataclass
 
 from ..description.params import SERVO_PINS, ArmParams
+from ..exceptions import ParamsError
+from .protocol import MAX_JOINTS_FRAME, TICKS_PER_US
 
-#: Timer ticks per microsecond (16 MHz / prescaler 8).
-TICKS_PER_US = 2
+#: Most joints the firmware drives: one hardware-PWM output each (Timer3/Timer4, 6), and no
+#: more than the frames carry (7).
+MAX_JOINTS = min(len(SERVO_PINS), MAX_JOINTS_FRAME)
 #: The servo PWM period (s): 20 ms.
 PERIOD_S = 0.020
 
@@ -55,6 +66,22 @@ class JointFirmwareConfig:
     max_step_q8: int
 
 
+def check_joint_count(params: ArmParams) -> None:
+    """Refuse a description the firmware cannot drive.
+
+    Raises:
+        ParamsError: ``joints``: more than :data:`MAX_JOINTS` joints.
+    """
+    n = len(params.joints)
+    if n > MAX_JOINTS:
+        raise ParamsError(
+            "joints",
+            f"{n} joints, but the firmware drives at most {MAX_JOINTS} servos (one hardware-PWM "
+            f"output each: Mega2560 pins {sorted(SERVO_PINS)}, Timer3/Timer4)",
+            params.source,
+        )
+
+
 def joint_configs(params: ArmParams) -> list[JointFirmwareConfig]:
     """Per-joint firmware settings: the joint range mapped to pulse widths, rounded inward.
 
@@ -62,7 +89,11 @@ def joint_configs(params: ArmParams) -> list[JointFirmwareConfig]:
     servo calibration; ticks are rounded inward (ceil at the bottom, floor at the top) so the
     firmware never accepts a pulse outside the joint limits. The speed limit is
     ``velocity * |dp/dq| * 2 ticks/us`` (ticks/s), floored.
+
+    Raises:
+        ParamsError: More joints than :data:`MAX_JOINTS`.
     """
+    check_joint_count(params)
     out = []
     for j in params.joints:
         timer, channel = SERVO_PINS[j.servo.pin]

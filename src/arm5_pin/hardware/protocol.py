@@ -28,15 +28,23 @@ from dataclasses import dataclass
 from ..exceptions import InputError
 
 #: The protocol version this module speaks (HELLO reports the firmware's).
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 #: Largest decoded frame: seq + cmd + data + CRC (bytes).
 MAX_FRAME = 64
 #: Largest data field of a frame (bytes).
 MAX_DATA = MAX_FRAME - 4
 #: Largest COBS encoding of a frame, without the delimiter (bytes).
 MAX_ENCODED = MAX_FRAME + MAX_FRAME // 254 + 1
-#: Pulse-width resolution: timer ticks per microsecond.
+#: Pulse-width resolution: timer ticks per microsecond (16 MHz, prescaler 8).
 TICKS_PER_US = 2
+#: HELLO reply: fixed part (version .. period_us) and bytes per joint (min, max, speed).
+HELLO_FIXED, HELLO_PER_JOINT = 13, 6
+#: STATUS reply: head (state, flags, last_error, n_joints) and the counters after the pulses.
+STATUS_HEAD, STATUS_COUNTERS = 4, 38
+#: Most joints a frame can carry: the HELLO reply is the longest payload per joint (7).
+MAX_JOINTS_FRAME = (MAX_DATA - HELLO_FIXED) // HELLO_PER_JOINT
+#: A state-changing frame is new when its seq is 1..SEQ_WINDOW ahead of the newest frame read.
+SEQ_WINDOW = 127
 #: Bit flag that turns a command into its reply.
 REPLY = 0x80
 #: The NAK command byte.
@@ -68,6 +76,9 @@ class ErrorCode(enum.IntEnum):
     NOT_ENABLED = 6
     ESTOPPED = 7
     OVERSIZE = 8
+    STALE = 9
+    STALE_INDEX = 10
+    BAD_ARGUMENT = 11
 
 
 class State(enum.IntEnum):
@@ -242,6 +253,16 @@ class FrameReader:
 # ------------------------------------------------------------------------------------------
 
 
+def hello_length(n_joints: int) -> int:
+    """Data length of the HELLO reply for ``n_joints`` joints (bytes)."""
+    return HELLO_FIXED + HELLO_PER_JOINT * n_joints
+
+
+def status_length(n_joints: int) -> int:
+    """Data length of the STATUS reply for ``n_joints`` joints (bytes)."""
+    return STATUS_HEAD + 2 * n_joints + STATUS_COUNTERS
+
+
 def _ticks(values: list[int] | tuple[int, ...], field: str) -> bytes:
     for i, t in enumerate(values):
         if not isinstance(t, int) or not 0 <= t <= 0xFFFF:
@@ -320,8 +341,8 @@ def parse_hello(data: bytes) -> HelloInfo:
     version, n = data[0], data[1]
     if version != PROTOCOL_VERSION:  # a different layout may follow: report only the version
         return HelloInfo(version, n, (0, 0), 0.0, "", 0, 0.0, ())
-    if len(data) != 13 + 6 * n:
-        raise ProtocolError("data", f"HELLO reply of {len(data)} bytes, expected {13 + 6 * n}")
+    if len(data) != hello_length(n):
+        raise ProtocolError("data", f"HELLO reply of {len(data)} bytes, expected {hello_length(n)}")
     major, minor, wd_ms, release, baud, period_us = struct.unpack_from("<BBHBIH", data, 2)
     joints = tuple(
         JointLimitsInfo(lo / TICKS_PER_US, hi / TICKS_PER_US, speed / TICKS_PER_US)
@@ -345,6 +366,7 @@ class Status:
         crc_errors, length_errors, framing_errors, unknown_commands, range_errors,
         state_errors: Refused frames by cause.
         duplicates: Retried frames answered again without being applied.
+        stale_frames: Frames refused as ``STALE`` or ``STALE_INDEX`` (late or repeated).
         stream_setpoints: Streamed setpoints applied.
         stream_gaps: Jumps in the stream index (setpoints missing).
         watchdog_trips: Times the stream watchdog fired.
@@ -365,6 +387,7 @@ class Status:
     range_errors: int
     state_errors: int
     duplicates: int
+    stale_frames: int
     stream_setpoints: int
     stream_gaps: int
     watchdog_trips: int
@@ -387,11 +410,11 @@ def parse_status(data: bytes) -> Status:
     if len(data) < 4:
         raise ProtocolError("data", f"STATUS reply of {len(data)} bytes is too short")
     n = data[3]
-    expected = 4 + 2 * n + 36
+    expected = status_length(n)
     if len(data) != expected:
         raise ProtocolError("data", f"STATUS reply of {len(data)} bytes, expected {expected}")
     pulses = struct.unpack_from(f"<{n}H", data, 4)
-    c = struct.unpack_from("<IHHHHHHHIHHHII", data, 4 + 2 * n)
+    c = struct.unpack_from("<IHHHHHHHHIHHHII", data, 4 + 2 * n)
     try:
         last_error = ErrorCode(data[2])
     except ValueError:
@@ -413,8 +436,9 @@ def parse_status(data: bytes) -> Status:
         c[9],
         c[10],
         c[11],
-        c[12] / 1e3,
-        c[13],
+        c[12],
+        c[13] / 1e3,
+        c[14],
     )
 
 

@@ -25,7 +25,8 @@ from numpy.typing import ArrayLike
 
 from ..description.params import ArmParams
 from ..exceptions import InputError
-from .firmware_config import TICKS_PER_US, joint_configs
+from .firmware_config import joint_configs
+from .protocol import TICKS_PER_US
 
 #: Angles this close outside a joint limit (rad) count as on the limit (rounding of inputs).
 ANGLE_TOLERANCE = 1e-9
