@@ -14,7 +14,7 @@ MCU     := atmega2560
 F_CPU   := 16000000L
 BUILD   ?= build
 CONFIG  ?=
-CORE_BUILD := build/core
+CORE_BUILD ?= build/core
 SKETCH  := arm5_servo
 PORT    ?= /dev/ttyACM0
 

@@ -61,7 +61,7 @@ def _port(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
-    print("building the firmware and the emulator (make -C firmware) ...", file=sys.stderr)
+    print("building the firmware and the emulator (in ~/.cache/arm5-pin) ...", file=sys.stderr)
     params = load_params(args) if args.params else None
     board = EmulatedBoard(params, vcd=args.vcd, max_seconds=args.seconds or 3600.0)
     port = board.start()

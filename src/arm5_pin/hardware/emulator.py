@@ -1,11 +1,16 @@
 """The emulated board: the servo firmware running as an ATmega2560 on libsimavr.
 
-:class:`EmulatedBoard` builds the firmware and the harness (``make -C firmware``) if needed,
-starts ``firmware/sim/build/arm5_sim`` on the built ELF, and gives the pseudo-terminal that
-stands for the board's USB serial port. The harness records every complete pulse on the
+:class:`EmulatedBoard` builds the firmware and the harness from the sources that come with
+the package (``arm5_pin/hardware/firmware``, the top-level ``firmware/`` folder of a checkout)
+into a per-user cache folder (:func:`cache_root`: ``$XDG_CACHE_HOME/arm5-pin``, by default
+``~/.cache/arm5-pin``; never into the installed package or the current directory), starts the
+harness on the built ELF, and gives the pseudo-terminal that stands for the board's USB serial
+port. Without the toolchain it raises :class:`ToolchainMissingError`, which names the Debian
+packages to install. The harness records every complete pulse on the
 servo pins, timed by the simulated 16 MHz clock; :meth:`EmulatedBoard.pulses` reads them.
 
-Example (needs the Debian packages gcc-avr, avr-libc, arduino-core-avr, libsimavr-dev)::
+Example (needs the Debian packages gcc-avr, binutils-avr, avr-libc, arduino-core-avr,
+libsimavr-dev, simavr)::
 
     with EmulatedBoard() as board:
         print(board.port)          # e.g. /dev/pts/3
@@ -13,13 +18,17 @@ Example (needs the Debian packages gcc-avr, avr-libc, arduino-core-avr, libsimav
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import logging
 import os
 import select
+import shutil
 import subprocess
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,23 +48,132 @@ class EmulatorError(Arm5Error):
     """The firmware or the harness cannot be built, or the emulated board does not start."""
 
 
-def firmware_dir() -> Path:
-    """The ``firmware/`` folder of the source tree (``$ARM5_FIRMWARE_DIR`` overrides it)."""
-    env = os.environ.get("ARM5_FIRMWARE_DIR")
-    path = Path(env) if env else Path(__file__).resolve().parents[3] / "firmware"
+class ToolchainMissingError(EmulatorError):
+    """A tool or library the build needs is not installed; the message names the Debian packages.
+
+    Attributes:
+        missing: What is missing (commands and files).
+        packages: The Debian packages that provide them.
+    """
+
+    def __init__(self, missing: list[str], packages: list[str]) -> None:
+        self.missing = list(missing)
+        self.packages = list(packages)
+        super().__init__(
+            f"building the firmware and the emulated board needs {', '.join(missing)}: "
+            f"install them with `sudo apt-get install {' '.join(packages)}`"
+        )
+
+
+#: What the build needs: (command or file, the Debian package that provides it).
+REQUIREMENTS: tuple[tuple[str, str], ...] = (
+    ("make", "make"),
+    ("gcc", "gcc"),
+    ("avr-gcc", "gcc-avr"),
+    ("avr-g++", "gcc-avr"),
+    ("avr-objcopy", "binutils-avr"),
+    ("/usr/lib/avr/include/avr/io.h", "avr-libc"),
+    ("/usr/share/arduino/hardware/arduino/avr/cores/arduino/Arduino.h", "arduino-core-avr"),
+    ("/usr/include/simavr/sim_avr.h", "libsimavr-dev"),
+)
+
+#: The source files of the firmware and the harness (relative to the firmware folder).
+SOURCES = ("Makefile", "arm5_servo/*.ino", "arm5_servo/*.cpp", "arm5_servo/*.h", "sim/*.c")
+
+
+def firmware_sources() -> Path:
+    """The firmware sources that come with the package (``arm5_pin/hardware/firmware``).
+
+    In a source checkout this is a link to the top-level ``firmware/`` folder; an installed
+    wheel carries a copy of the sources (not of the builds).
+
+    Raises:
+        EmulatorError: The sources are missing (a broken installation).
+    """
+    path = Path(__file__).resolve().with_name("firmware")
     if not (path / "Makefile").is_file():
-        raise EmulatorError(f"firmware folder not found at {path} (set ARM5_FIRMWARE_DIR)")
+        raise EmulatorError(f"the firmware sources are missing from {path}: reinstall arm5-pin")
     return path
 
 
-def build(target: str = "all", *variables: str) -> Path:
-    """Run ``make -C firmware TARGET [VAR=value ...]`` (incremental); returns the firmware folder.
+def cache_root() -> Path:
+    """The per-user folder for builds: ``$XDG_CACHE_HOME/arm5-pin`` (default ``~/.cache/arm5-pin``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "arm5-pin"
+
+
+def _present(what: str) -> bool:
+    return Path(what).is_file() if what.startswith("/") else shutil.which(what) is not None
+
+
+def check_toolchain() -> None:
+    """Check that the AVR toolchain, the Arduino core and libsimavr are installed.
 
     Raises:
+        ToolchainMissingError: Something is missing; the message says which Debian packages to install.
+    """
+    missing = [
+        what for what, _ in REQUIREMENTS if not (Path(what).is_file() if what.startswith("/") else shutil.which(what))
+    ]
+    if missing:
+        raise ToolchainMissingError(missing, sorted({pkg for what, pkg in REQUIREMENTS if what in missing}))
+
+
+def _digest(paths: list[Path], root: Path) -> str:
+    h = hashlib.sha256()
+    for path in paths:
+        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()[:12]
+
+
+@contextmanager
+def _build_lock(root: Path) -> Iterator[None]:
+    """One build at a time in the cache (other processes of this user wait)."""
+    root.mkdir(parents=True, exist_ok=True)
+    with open(root / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def build_dir() -> Path:
+    """The cache folder of the packaged sources: ``cache_root()/firmware-<hash>``.
+
+    The sources are copied there once per version of their content, so builds never write
+    into the installed package or the current directory, and two versions never mix.
+    """
+    src = firmware_sources()
+    files = sorted({p for pattern in SOURCES for p in src.glob(pattern) if p.is_file()})
+    dest = cache_root() / f"firmware-{_digest(files, src)}"
+    if (dest / ".complete").is_file():
+        return dest
+    with _build_lock(cache_root()):
+        if not (dest / ".complete").is_file():
+            for path in files:
+                target = dest / path.relative_to(src)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(path, target)
+            (dest / ".complete").touch()
+    return dest
+
+
+def build(target: str = "all", *variables: str) -> Path:
+    """Run ``make TARGET [VAR=value ...]`` (incremental) in :func:`build_dir`; returns that folder.
+
+    The Arduino core is compiled once per version of the Makefile into ``cache_root()``.
+
+    Raises:
+        ToolchainMissingError: avr-gcc, the Arduino core or libsimavr is not installed.
         EmulatorError: make failed; the message carries the end of its output.
     """
-    fw = firmware_dir()
-    proc = subprocess.run(["make", "-C", str(fw), "-s", target, *variables], capture_output=True, text=True)
+    check_toolchain()
+    fw = build_dir()
+    core = cache_root() / f"core-{_digest([fw / 'Makefile'], fw)}"
+    with _build_lock(cache_root()):
+        cmd = ["make", "-C", str(fw), "-s", target, f"CORE_BUILD={core}", *variables]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         tail = "\n".join((proc.stdout + proc.stderr).strip().splitlines()[-15:])
         raise EmulatorError(f"make -C {fw} {target} failed:\n{tail}")
@@ -65,14 +183,16 @@ def build(target: str = "all", *variables: str) -> Path:
 def build_for(params: ArmParams | None = None) -> Path:
     """Build the firmware and the harness for an arm description; returns the ELF.
 
-    The default description uses the committed ``arm5_config.h``. Any other gets its header
-    generated into ``firmware/build/variants/<hash>/`` and a build of its own there.
+    The default description uses the packaged ``arm5_config.h``. Any other gets its header
+    generated into ``build/variants/<hash>/`` of :func:`build_dir` and a build of its own there.
+
+    Raises:
+        ToolchainMissingError, EmulatorError: From :func:`build`.
+        ParamsError: More joints than the firmware drives.
     """
+    header = None if params is None else firmware_config_header(params)
     fw = build("all")
-    if params is None:
-        return fw / "build/arm5_servo.elf"
-    header = firmware_config_header(params)
-    if header == (fw / "arm5_servo/arm5_config.h").read_text(encoding="utf-8"):
+    if header is None or header == (fw / "arm5_servo/arm5_config.h").read_text(encoding="utf-8"):
         return fw / "build/arm5_servo.elf"
     key = hashlib.sha256(header.encode()).hexdigest()[:12]
     variant = fw / "build/variants" / key
@@ -138,7 +258,7 @@ class EmulatedBoard:
             EmulatorError: Build failure, or the harness did not report its port in time.
         """
         elf = build_for(self.params)
-        fw = firmware_dir()
+        fw = build_dir()
         self._tmp = tempfile.TemporaryDirectory(prefix="arm5-sim-")
         self.pulse_file = Path(self._tmp.name) / "pulses.txt"
         cmd = [
