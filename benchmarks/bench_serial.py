@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from arm5_pin.hardware.bridge import ServoBridge
-from arm5_pin.hardware.protocol import Command, encode_frame, stream_data
+from arm5_pin.hardware.protocol import Command, encode_frame, status_length, stream_data
 
 
 def main() -> None:
@@ -46,7 +46,7 @@ def main() -> None:
         status_board = ((s1.uptime_us - s0.uptime_us) % 2**32) / 1e6 / (args.n + 1)
         status_wall = (w1 - w0) / args.n
         status_bytes = len(encode_frame(0, Command.STATUS)) + len(
-            encode_frame(0, Command.STATUS | 0x80, bytes(4 + 2 * 5 + 36))
+            encode_frame(0, Command.STATUS | 0x80, bytes(status_length(arm.info.n_joints)))
         )
         speed_a = ((s1.uptime_us - s0.uptime_us) % 2**32) / 1e6 / (w1 - w0)
 
