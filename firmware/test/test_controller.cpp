@@ -360,6 +360,22 @@ static void test_stale_frames_never_move_the_arm() {
   CHECK(f.size() == 3 && f[1] == (ARM5_CMD_MOVE | ARM5_REPLY), "MOVE after many STATUS refused: %s", hex(r).c_str());
 }
 
+// The watchdog is checked once per PWM period: it trips after more than watchdog_ms and no
+// later than one period after that (docs/protocol.md).
+static void test_watchdog_granularity() {
+  for (uint32_t phase = 0; phase < ARM5_PERIOD_MS; phase += 7) {
+    Arm5Controller c;
+    enable_at(&c, MID);
+    now_ms += phase;  // the setpoint arrives at some point inside a period
+    uint32_t sent_at = now_ms;
+    feed(&c, frame(3, ARM5_CMD_STREAM, stream_data(1, 20, MID)));
+    while (c.count.watchdog_trips == 0 && now_ms < sent_at + 2 * ARM5_WATCHDOG_MS) run_ms(&c, ARM5_PERIOD_MS);
+    uint32_t after = now_ms - sent_at;
+    CHECK(after > ARM5_WATCHDOG_MS && after <= ARM5_WATCHDOG_MS + ARM5_PERIOD_MS,
+          "watchdog tripped %u ms after the setpoint (watchdog %u ms)", after, (unsigned)ARM5_WATCHDOG_MS);
+  }
+}
+
 static void test_random_bytes_never_break() {
   Arm5Controller c;
   reset(&c);
@@ -391,6 +407,7 @@ int main(int argc, char **argv) {
   test_retry_after_status_gets_its_own_reply();
   test_retry_after_a_nak_is_not_applied_twice();
   test_stale_frames_never_move_the_arm();
+  test_watchdog_granularity();
   test_random_bytes_never_break();
   std::printf("%d checks, %d failures\n", checks, failures);
   return failures ? 1 : 0;

@@ -542,3 +542,20 @@ def test_switching_outputs_never_gives_a_short_or_long_pulse(bridge, board) -> N
         # a cut or late-started pulse would be off by tens of us at least; the trace's edge
         # jitter is about 1 us
         assert np.abs(width - w).max() <= 2.0, f"pin {p}: {np.unique(np.round(width))} us, want {w:g}"
+
+
+def test_the_bridge_reports_frames_made_stale_by_another_host(bridge) -> None:
+    """Another host's HELLO moves the board's sequence window; the bridge's next command is then
+    behind it and refused as STALE (nothing applied), with a hint; a new handshake recovers."""
+    other = (bridge._seq + 128) & 0xFF
+    assert _exchange(bridge, encode_frame(other, Command.HELLO, hello_data())).seq == other
+    before = _raw_status(bridge, (other + 1) & 0xFF)
+    with pytest.raises(NakError, match="STALE.*another host") as info:
+        bridge.enable()
+    assert info.value.code == ErrorCode.STALE
+    bridge.close()
+    bridge.connect()  # the handshake restarts the window at the bridge's seq
+    st = bridge.status()
+    assert st.state == before.state == State.DISABLED and st.stale_frames == before.stale_frames + 1
+    bridge.enable()
+    assert bridge.status().state == State.ARMED

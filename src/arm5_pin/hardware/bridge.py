@@ -108,7 +108,12 @@ class NakError(BridgeError):
         self.code = code
         self.detail = detail
         name = _name(command)
-        extra = f" (joint {detail + 1})" if code == ErrorCode.OUT_OF_RANGE else ""
+        extra = {
+            ErrorCode.OUT_OF_RANGE: f" (joint {detail + 1})",
+            ErrorCode.BAD_ARGUMENT: f" (the field at data offset {detail})",
+            ErrorCode.STALE: " (the board has read newer frames: is another host talking to it?)",
+            ErrorCode.STALE_INDEX: " (a stream index that does not grow: is another stream running?)",
+        }.get(code, "")
         super().__init__(f"the board refused {name}: {code.name}{extra}")
 
 
