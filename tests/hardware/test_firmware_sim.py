@@ -292,7 +292,7 @@ def _raw_session(bridge: ServoBridge) -> None:
 
 
 def _raw_status(bridge: ServoBridge, seq: int):
-    return parse_status(_exchange(bridge, encode_frame(seq, Command.STATUS)).data)
+    return parse_status(_exchange(bridge, encode_frame(seq & 0xFF, Command.STATUS)).data)
 
 
 def _ticks(q) -> list[int]:
@@ -334,21 +334,27 @@ def test_stale_frames_never_move_the_arm(bridge, board) -> None:
     assert _exchange(bridge, encode_frame(71, Command.MOVE, move_data(_ticks([90, 90, 0, 0, 90]), 0))).data == b"\x02"
     nak = _exchange(bridge, m70)
     assert nak.cmd == 0xFF and nak.data == bytes([Command.MOVE, ErrorCode.STALE, 0])
-    time.sleep(1.0)  # a stale MOVE would ramp joint1 back to 60 deg within 0.4 s
-    st = _raw_status(bridge, 72)
+    seq = 72
+    t0 = _raw_status(bridge, seq).uptime
+    st = _raw_status(bridge, seq + 1)
+    while st.uptime < t0 + 0.5:  # by the board's clock: a stale MOVE would ramp joint1 back within 0.1 s
+        seq += 1
+        st = _raw_status(bridge, seq + 1)
+        time.sleep(0.05)
     assert st.pulse_us[0] == pytest.approx(1500.0, abs=0.5) and st.stale_frames >= 1
     before = st
+    seq += 2
     for k, index in enumerate([10, 11, 12, 11, 12]):
         q = [90 + index, 90, 0, 0, 90]
-        reply = _exchange(bridge, encode_frame(73 + k, Command.STREAM, stream_data(index, 20, _ticks(q))))
+        reply = _exchange(bridge, encode_frame((seq + k) & 0xFF, Command.STREAM, stream_data(index, 20, _ticks(q))))
         if k < 3:
             assert reply.cmd == Command.STREAM | 0x80
         else:
             assert reply.data == bytes([Command.STREAM, ErrorCode.STALE_INDEX, 0])
-    st = _raw_status(bridge, 78)
+    st = _raw_status(bridge, seq + 5)
     assert st.stream_setpoints - before.stream_setpoints == 3
     assert st.stale_frames - before.stale_frames == 2 and st.stream_index == 12
-    _exchange(bridge, encode_frame(79, Command.STOP, b"\x00"))
+    _exchange(bridge, encode_frame((seq + 6) & 0xFF, Command.STOP, b"\x00"))
 
 
 def _read_exact(bridge: ServoBridge, n: int, timeout: float = 3.0) -> bytes:

@@ -89,11 +89,17 @@ def test_firmware_for_n_joints_on_the_emulated_board(n: int) -> None:
         assert report.setpoints == st.stream_setpoints - before.stream_setpoints == 31
         assert st.stream_gaps == 0 and st.stale_frames == 0
         assert st.pulse_us == pytest.approx(tuple(br.servo.pulse_us(q1)), abs=0.5)
-        trace = br.board.pulses()
-        t = st.uptime
+        t = st.uptime  # board time: the emulator may run far slower than the wall clock
+        end = time.monotonic() + 30
+        while time.monotonic() < end:
+            trace = br.board.pulses()
+            if all((trace.on(pin)[0] > t).sum() >= 3 for pin in PINS[:n]):
+                break
+            time.sleep(0.1)
+        want = br.servo.pulse_us(q1)
         for k, pin in enumerate(PINS):
             rise, width = trace.on(pin)
-            if k < n:  # every output of the arm pulses, the last pulses at the final pose
-                assert len(rise) > 10 and abs(width[-1] - br.servo.pulse_us(q1)[k]) <= 2.0
+            if k < n:  # every output of the arm pulses, at the final pose once the stream is done
+                assert (rise > t).sum() >= 3 and np.abs(width[rise > t] - want[k]).max() <= 2.0, pin
             else:  # the others stay quiet
-                assert len(rise) == 0, f"pin {pin} pulsed on a {n}-joint board (t = {t})"
+                assert len(rise) == 0, f"pin {pin} pulsed on a {n}-joint board"
