@@ -135,3 +135,13 @@ def test_docstring_examples() -> None:
     for mod in (protocol, servo, firmware_config):
         result = doctest.testmod(mod)
         assert result.attempted > 0 and result.failed == 0, mod.__name__
+
+
+def test_hello_from_a_board_of_another_version_reports_only_the_version() -> None:
+    from arm5_pin.hardware.protocol import PROTOCOL_VERSION, hello_length, parse_hello
+
+    info = parse_hello(bytes([PROTOCOL_VERSION + 1, 5]))  # what a board of another version sends
+    assert info.protocol_version == PROTOCOL_VERSION + 1 and info.n_joints == 5 and info.joints == ()
+    with pytest.raises(ProtocolError, match="HELLO reply of 2 bytes"):
+        parse_hello(bytes([PROTOCOL_VERSION, 5]))
+    assert hello_length(5) == 43

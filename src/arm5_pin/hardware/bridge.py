@@ -254,7 +254,8 @@ class ServoBridge:
     def _check_info(self, info: HelloInfo) -> None:
         if info.protocol_version != PROTOCOL_VERSION:
             raise VersionMismatchError(
-                f"the board speaks protocol version {info.protocol_version}, this library version {PROTOCOL_VERSION}"
+                f"the board speaks protocol version {info.protocol_version}, this library version "
+                f"{PROTOCOL_VERSION}: upload the firmware that comes with this version (docs/firmware.md)"
             )
         if info.n_joints != self.servo.n_joints:
             raise VersionMismatchError(
