@@ -6,8 +6,9 @@
 #ifndef ARM5_CONTROLLER_H
 #define ARM5_CONTROLLER_H
 
-#include <stdint.h>
+#include <stdbool.h>
 #include <stddef.h>
+#include <stdint.h>
 #include "arm5_protocol.h"
 
 typedef struct {
@@ -28,6 +29,13 @@ typedef struct {
 #include "arm5_config.h"
 #endif
 
+// The Mega2560 outputs the firmware drives: Timer3 and Timer4, three channels each.
+#define ARM5_MAX_OUTPUTS 6
+#define ARM5_MAX_JOINTS (ARM5_MAX_OUTPUTS < ARM5_MAX_JOINTS_FRAME ? ARM5_MAX_OUTPUTS : ARM5_MAX_JOINTS_FRAME)
+#if ARM5_N_JOINTS < 1 || ARM5_N_JOINTS > ARM5_MAX_JOINTS
+#error "arm5_config.h: ARM5_N_JOINTS must be 1..6 (the Timer3/Timer4 outputs; the frames carry 7)"
+#endif
+
 enum { ARM5_STATE_DISABLED = 0, ARM5_STATE_ARMED = 1, ARM5_STATE_ACTIVE = 2, ARM5_STATE_ESTOP = 3 };
 
 enum {
@@ -39,10 +47,10 @@ enum {
 };
 
 typedef struct {
-  // Connect (on = 1) or disconnect every servo output. With immediate = 0 the hardware
-  // switches between two pulses, so no pulse is cut short or started late; immediate = 1
-  // (emergency stop) cuts the outputs at once.
-  void (*outputs)(uint8_t on, uint8_t immediate);
+  // Connect (on) or disconnect every servo output. Without immediate the hardware switches
+  // between two pulses, so no pulse is cut short or started late; immediate (the emergency
+  // stop) cuts the outputs at once.
+  void (*outputs)(bool on, bool immediate);
   void (*pulse)(uint8_t joint, uint16_t ticks);    // set the pulse of one joint
   uint32_t (*millis)(void);
   uint32_t (*micros)(void);
@@ -58,6 +66,7 @@ typedef struct {
   uint16_t range_errors;
   uint16_t state_errors;   // refused because not enabled or emergency-stopped
   uint16_t duplicates;     // retried frames answered from the cache, not applied again
+  uint16_t stale_frames;   // refused as STALE or STALE_INDEX (late or repeated frames)
   uint32_t stream_setpoints;
   uint16_t stream_gaps;    // stream index jumps (a setpoint missing between two)
   uint16_t watchdog_trips;
@@ -68,7 +77,7 @@ typedef struct {
   uint8_t state;
   uint8_t flags;
   uint8_t last_error;
-  uint8_t watchdog_release;        // 1: the watchdog stops the pulses; 0: it holds the pose
+  bool watchdog_release;           // true: the watchdog stops the pulses; false: it holds the pose
   uint16_t watchdog_ms;            // stream pause that trips the watchdog (ms)
   int32_t pos[ARM5_N_JOINTS];      // commanded position (Q8 ticks)
   int32_t target[ARM5_N_JOINTS];   // where the ramp goes (Q8 ticks)
@@ -79,9 +88,13 @@ typedef struct {
   // frame reception
   uint8_t rx[ARM5_MAX_ENCODED];
   uint8_t rx_len;
-  uint8_t rx_overflow;
-  // the last reply, resent when the same frame (seq and CRC) arrives again
-  uint8_t have_last;
+  bool rx_overflow;
+  // the newest frame read (good CRC, not stale): the reference of the sequence window
+  bool have_newest;
+  uint8_t newest_seq;
+  uint16_t newest_crc;
+  // the last applied frame and its reply, resent when the same frame (seq and CRC) comes again
+  bool have_last;
   uint8_t last_seq;
   uint16_t last_crc;
   uint8_t last_reply[ARM5_MAX_ENCODED + 1];
