@@ -15,7 +15,7 @@
     </visual>
     <collision>
       <origin xyz="0 0 -0.01" rpy="0 0 0"/>
-      <geometry><box size="0.12 0.12 0.02"/></geometry>
+      <geometry><box size="0.13 0.13 0.03"/></geometry>
     </collision>
     <inertial>
       <origin xyz="0 0 -0.01" rpy="0 0 0"/>
@@ -36,11 +36,11 @@
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.022" length="0.04"/></geometry>
+      <geometry><cylinder radius="0.027" length="0.05"/></geometry>
     </collision>
     <collision>
       <origin xyz="0 0 0.0525" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.015" length="0.105"/></geometry>
+      <geometry><cylinder radius="0.02" length="0.115"/></geometry>
     </collision>
     <inertial>
       <origin xyz="0 0 0.0525" rpy="0 0 0"/>
@@ -68,11 +68,11 @@
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.022" length="0.04"/></geometry>
+      <geometry><cylinder radius="0.027" length="0.05"/></geometry>
     </collision>
     <collision>
       <origin xyz="0.0525 0 0" rpy="0 1.5707963267948966 0"/>
-      <geometry><cylinder radius="0.015" length="0.105"/></geometry>
+      <geometry><cylinder radius="0.02" length="0.115"/></geometry>
     </collision>
     <inertial>
       <origin xyz="0.0525 0 0" rpy="0 0 0"/>
@@ -100,11 +100,11 @@
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.022" length="0.04"/></geometry>
+      <geometry><cylinder radius="0.027" length="0.05"/></geometry>
     </collision>
     <collision>
       <origin xyz="0.05 0 0" rpy="0 1.5707963267948966 0"/>
-      <geometry><cylinder radius="0.015" length="0.1"/></geometry>
+      <geometry><cylinder radius="0.02" length="0.11"/></geometry>
     </collision>
     <inertial>
       <origin xyz="0.05 0 0" rpy="0 0 0"/>
@@ -127,7 +127,7 @@
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.022" length="0.04"/></geometry>
+      <geometry><cylinder radius="0.027" length="0.05"/></geometry>
     </collision>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -155,11 +155,11 @@
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.022" length="0.04"/></geometry>
+      <geometry><cylinder radius="0.027" length="0.05"/></geometry>
     </collision>
     <collision>
       <origin xyz="0 0 0.075" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.015" length="0.15"/></geometry>
+      <geometry><cylinder radius="0.02" length="0.16"/></geometry>
     </collision>
     <inertial>
       <origin xyz="0 0 0.075" rpy="0 0 0"/>

@@ -8,6 +8,9 @@ Rz(offset) at the end of the joint's origin.
 
 Geometry is sized from the DH lengths: a servo housing (cylinder about the joint axis) at
 each joint, a cylinder along z for d_i and one along x for a_i, each link in its own colour.
+The ``<collision>`` shapes are the same cylinders grown by :data:`COLLISION_MARGIN` in radius
+and at both ends (the plinth box by the margin on every side), so they cover the visuals with
+that margin: a collision check on them keeps the drawn arm at least the margin away.
 Inertials treat each link as a plastic rod of the same size plus a servo's mass.
 
 Example:
@@ -31,6 +34,7 @@ HOUSING_RADIUS = 0.022  # m, radius of a servo housing
 HOUSING_LENGTH = 0.040  # m, length of a servo housing along the joint axis
 DENSITY = 1200.0  # kg/m^3, printed plastic
 SERVO_MASS = 0.055  # kg, a standard hobby servo
+COLLISION_MARGIN = 0.005  # m, the collision shapes cover the visuals with this margin on every side
 
 #: RGBA colour of base_link, link1, link2, ... (cycled for longer chains).
 COLOURS = (
@@ -126,8 +130,12 @@ def _cylinder(origin: str, radius: float, length: float, material: str | None, t
 
 
 def _link_shapes(a: float, d: float, material: str) -> str:
-    """Visual and collision cylinders of one link: housing at the joint, then d along z, a along x."""
-    shapes = []
+    """Visual and collision cylinders of one link: housing at the joint, then d along z, a along x.
+
+    The collision cylinders are the visual ones grown by :data:`COLLISION_MARGIN` in radius and
+    at both ends.
+    """
+    m = COLLISION_MARGIN
     housing = _origin((0.0, 0.0, 0.0), np.eye(3))
     parts = [(housing, HOUSING_RADIUS, HOUSING_LENGTH)]
     if abs(d) > 1e-9:
@@ -135,9 +143,8 @@ def _link_shapes(a: float, d: float, material: str) -> str:
     if abs(a) > 1e-9:
         along_x = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # Ry(pi/2)
         parts.append((_origin((a / 2.0, 0.0, d), along_x), LINK_RADIUS, abs(a)))
-    for tag in ("visual", "collision"):
-        for origin, radius, length in parts:
-            shapes.append(_cylinder(origin, radius, length, material, tag))
+    shapes = [_cylinder(origin, radius, length, material, "visual") for origin, radius, length in parts]
+    shapes += [_cylinder(origin, radius + m, length + 2.0 * m, None, "collision") for origin, radius, length in parts]
     return "".join(shapes)
 
 
@@ -167,10 +174,11 @@ def urdf_from_params(params: ArmParams) -> str:
         f'      <geometry><box size="0.12 0.12 {fmt(base_h)}"/></geometry>\n'
         '      <material name="c0"/>\n    </visual>'
     )
+    grown = _vec(round(x + 2.0 * COLLISION_MARGIN, 12) for x in (0.12, 0.12, base_h))
     lines.append(
         "    <collision>\n"
         f'      <origin xyz="0 0 {fmt(-base_h / 2)}" rpy="0 0 0"/>\n'
-        f'      <geometry><box size="0.12 0.12 {fmt(base_h)}"/></geometry>\n    </collision>'
+        f'      <geometry><box size="{grown}"/></geometry>\n    </collision>'
     )
     lines.append(
         "    <inertial>\n"

@@ -1,0 +1,211 @@
+"""Motions checked continuously, and collision-free IK answers.
+
+:func:`check_motion` walks a timed trajectory or a joint path by conservative advancement: at
+each point it takes the exact clearance d (coal's minimum distance over the checked pairs) and
+steps on by as much as the arm can move without covering d. No point of the arm moves more than
+sum_j R_j |dq_j| (R_j: the farthest shape surface from joint j along the chain, see
+:attr:`~arm5_pin.collision.spheres.SphereChecker.reach`), so for a joint path the step is
+d / sum_j R_j |q_b - q_a|_j of the segment, and for a trajectory d / sum_j R_j V_j with V_j the
+peak speed of joint j (taken from the trajectory's samples at 1 kHz, raised by its peak
+acceleration times the sampling step). Nothing thinner than the clearance can be stepped over;
+a clearance under ``tolerance`` counts as contact.
+
+Example:
+    >>> import numpy as np
+    >>> from arm5_pin import Arm
+    >>> from arm5_pin.collision import CollisionChecker, Scene, check_motion
+    >>> arm = Arm.default()
+    >>> scene = Scene()
+    >>> scene.add_box("wall", (0.01, 0.4, 0.4), (0.0, 0.25, 0.3))
+    >>> checker = CollisionChecker(arm, scene)
+    >>> path = np.radians([[0, 90, 0, 0, 90], [180, 90, 0, 0, 90]])
+    >>> report = check_motion(path, checker)
+    >>> report.free, report.contact.b
+    (False, 'wall')
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _validate as v
+from .checker import CollisionChecker, Contact
+from .errors import CollisionInputError
+
+#: Clearance (m) under which two shapes count as touching.
+TOLERANCE = 1e-4
+
+
+@dataclass
+class MotionReport:
+    """What :func:`check_motion` found.
+
+    Attributes:
+        free: No collision along the whole motion.
+        time: Time (s) of the first collision for a trajectory; for a path, the path parameter
+            (segment index + fraction along it). None when free.
+        q: The configuration (rad) of the first collision, or None.
+        contact: The pair that collides there (names of links or objects), or None.
+        min_clearance: Smallest clearance (m) seen along the motion (<= 0 at a collision).
+        checks: Distance queries made.
+    """
+
+    free: bool
+    time: float | None
+    q: np.ndarray | None
+    contact: Contact | None
+    min_clearance: float
+    checks: int
+
+    def __str__(self) -> str:
+        if self.free:
+            return f"free (clearance >= {self.min_clearance * 1e3:.1f} mm, {self.checks} checks)"
+        return f"collision {self.contact} at {self.time:.4f} ({self.checks} checks)"
+
+
+def _contact_at(checker: CollisionChecker, q: np.ndarray) -> Contact:
+    report = checker.check(q)
+    if report.contacts:
+        return report.contacts[0]
+    return checker.distance(q).closest  # within the tolerance but not overlapping
+
+
+def check_motion(motion: object, checker: CollisionChecker, tolerance: float = TOLERANCE) -> MotionReport:
+    """Check a trajectory (``duration`` and ``sample(t)``) or a joint path ``(K, n)`` continuously.
+
+    Args:
+        motion: A trajectory of :mod:`arm5_pin.trajectory`, or waypoints (rad) joined by straight
+            joint-space segments.
+        checker: The :class:`CollisionChecker` (arm and scene).
+        tolerance: Clearance (m) that counts as contact (also bounds the smallest step).
+
+    Returns:
+        :class:`MotionReport` with the first collision (time, configuration, pair).
+
+    Raises:
+        CollisionInputError: A path of the wrong shape, or a bad tolerance.
+    """
+    tol = v.positive(tolerance, "tolerance", error=CollisionInputError, unit="m")
+    reach = checker.spheres.reach
+    if hasattr(motion, "sample") and hasattr(motion, "duration"):
+        return _check_trajectory(motion, checker, reach, tol)
+    path = v.array(motion, "motion", error=CollisionInputError)
+    if path.ndim != 2 or path.shape[1] != checker.nq or len(path) < 1:
+        raise CollisionInputError(
+            "motion", f"expected a trajectory or a (K, {checker.nq}) path, got shape {path.shape}"
+        )
+    checks, lowest = 0, math.inf
+    for k in range(max(1, len(path) - 1)):
+        qa = path[k]
+        qb = path[k + 1] if len(path) > 1 else qa
+        rate = float(np.abs(qb - qa) @ reach)  # m per unit of the segment parameter
+        s = 0.0
+        while True:
+            q = qa + s * (qb - qa)
+            d = checker.clearance(q)
+            checks += 1
+            lowest = min(lowest, d)
+            if d <= tol:
+                return MotionReport(False, k + s, q, _contact_at(checker, q), lowest, checks)
+            if s >= 1.0 or rate == 0.0:
+                break
+            s = min(1.0, s + d / rate)
+    return MotionReport(True, None, None, None, lowest, checks)
+
+
+def _check_trajectory(traj, checker: CollisionChecker, reach: np.ndarray, tol: float) -> MotionReport:
+    T = float(traj.duration)
+    n_grid = max(2, int(math.ceil(T * 1000.0)) + 1)
+    grid = np.linspace(0.0, T, n_grid)
+    smp = traj.sample(grid)
+    h = T / (n_grid - 1)
+    V = np.max(np.abs(smp.qd), axis=0) + np.max(np.abs(smp.qdd), axis=0) * h
+    rate = float(V @ reach)  # m/s
+    checks, lowest, t = 0, math.inf, 0.0
+    while True:
+        q = np.asarray(traj.sample(np.array([t])).q[0], dtype=float)
+        d = checker.clearance(q)
+        checks += 1
+        lowest = min(lowest, d)
+        if d <= tol:
+            return MotionReport(False, t, q, _contact_at(checker, q), lowest, checks)
+        if t >= T or rate == 0.0:
+            break
+        t = min(T, t + d / rate)
+    return MotionReport(True, None, None, None, lowest, checks)
+
+
+@dataclass
+class IKFilterResult:
+    """The collision-free IK answers for one target (see :func:`filter_ik`).
+
+    Attributes:
+        status: ``"ok"`` (at least one free answer), ``"collision"`` (reachable, but only in
+            collision: ``contact`` names the pair of the nearest answer) or ``"unreachable"``.
+        q: The free answer nearest to the reference, or None.
+        solutions: ``(k, n)`` free answers, nearest first.
+        contact: For ``"collision"``, a pair that collides.
+        candidates: Answers the IK produced before filtering.
+    """
+
+    status: str
+    q: np.ndarray | None
+    solutions: np.ndarray
+    contact: Contact | None
+    candidates: int
+
+    @property
+    def success(self) -> bool:
+        return self.status == "ok"
+
+
+def ik_candidates(arm, target: object, mode: str = "pose", q_ref: object = None, seeds: int = 4) -> np.ndarray:
+    """Every IK answer for ``target``: all closed-form branches (when the arm has them) and DLS runs.
+
+    The DLS runs start from ``q_ref`` with ``seeds`` different restart seeds, so arms without a
+    closed form get several branches too. Answers are within the joint limits and deduplicated.
+    """
+    from ..ik.solve import closed_form_solver, solve_ik
+
+    ref = arm.neutral() if q_ref is None else arm.check_q(q_ref, field="q_ref")
+    found: list[np.ndarray] = []
+    T = np.asarray(target, dtype=float)
+    solver = closed_form_solver(arm)
+    if solver is not None and T.shape == (4, 4) and mode in ("pose", "position+axis"):
+        sols = solver.solve_pose(T, q_ref=ref) if mode == "pose" else solver.solve(T[:3, 3], T[:3, 2], q_ref=ref)
+        for q in sols:
+            r = solve_ik(arm, T, mode=mode, q0=q, max_restarts=0)
+            if r.success and np.allclose(r.q, q, atol=1e-6):
+                found.append(r.q)
+    for seed in range(seeds):
+        r = solve_ik(arm, target, mode=mode, q0=ref, seed=seed)
+        if r.success:
+            found.append(r.q)
+    out: list[np.ndarray] = []
+    for q in found:
+        if not any(np.allclose(q, p, atol=1e-6) for p in out):
+            out.append(q)
+    out.sort(key=lambda q: float(np.linalg.norm(q - ref)))
+    return np.array(out).reshape(-1, arm.nq)
+
+
+def filter_ik(
+    arm, target: object, checker: CollisionChecker, mode: str = "pose", q_ref: object = None, seeds: int = 4
+) -> IKFilterResult:
+    """The collision-free IK answers for a tool ``target`` (``mode`` as in ``solve_ik``), nearest ``q_ref`` first.
+
+    Every closed-form branch is tried, then DLS runs (see :func:`ik_candidates`); the answers in
+    collision (exact check) are dropped.
+    """
+    cands = ik_candidates(arm, target, mode, q_ref, seeds)
+    if len(cands) == 0:
+        return IKFilterResult("unreachable", None, cands, None, 0)
+    hit = np.atleast_1d(checker.in_collision(cands))
+    free = cands[~hit]
+    if len(free) == 0:
+        report = checker.check(cands[0])
+        return IKFilterResult("collision", None, free, report.contacts[0], len(cands))
+    return IKFilterResult("ok", free[0], free, None, len(cands))

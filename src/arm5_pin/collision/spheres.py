@@ -1,0 +1,399 @@
+"""`SphereChecker`: a fast, conservative collision check on the sphere model, batched over configurations.
+
+Every collision shape of the arm is covered by spheres (:mod:`.geometry`), so when the spheres
+of two checked shapes are apart, the shapes are apart, and when a shape's spheres are clear of an
+obstacle, the shape is: the check never calls a configuration free that the exact (coal) check
+finds in collision. Obstacles are tested exactly (half spaces, boxes, cylinders, spheres) or by a
+box that contains them (a mesh's hull).
+
+The kernel computes the joint frames of each configuration from the Pinocchio model (revolute
+and prismatic joints about any axis), then tests, pair by pair, one bounding sphere per shape
+first and the shape's spheres only when those overlap (in the spirit of VAMP's vectorised
+checks). ``backend="numba"`` compiles it (no Python per configuration); ``"numpy"`` vectorises
+it over configurations with plain numpy; ``"auto"`` takes numba when it is installed.
+
+``inflate`` (m) grows every sphere: a configuration is then free only with that much clearance.
+:meth:`SphereChecker.motion_free` uses it to check a straight joint-space edge without
+tunnelling: no point of the arm moves more than :meth:`swept` between two samples, the samples
+are at most ``2 * inflate`` of swept distance apart, so every point of the arm between two
+samples is within ``inflate`` of where it is at one of them.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import CollisionInputError
+
+Backend = Literal["auto", "numba", "numpy"]
+HAVE_NUMBA = importlib.util.find_spec("numba") is not None
+
+PLANE, BOX, CYLINDER, SPHERE = 0, 1, 2, 3
+_KERNELS: dict[str, object] = {}
+
+
+def _kernels():  # pragma: no cover - compiled
+    if _KERNELS:
+        return _KERNELS
+    import numba
+
+    @numba.njit(cache=True, fastmath=True, error_model="numpy")
+    def sdist(ot, oR, otr, op, o, x, y, z):
+        if ot[o] == PLANE:
+            return op[o, 0] * x + op[o, 1] * y + op[o, 2] * z - op[o, 3]
+        dx, dy, dz = x - otr[o, 0], y - otr[o, 1], z - otr[o, 2]
+        if ot[o] == SPHERE:
+            return math.sqrt(dx * dx + dy * dy + dz * dz) - op[o, 0]
+        lx = oR[o, 0, 0] * dx + oR[o, 1, 0] * dy + oR[o, 2, 0] * dz
+        ly = oR[o, 0, 1] * dx + oR[o, 1, 1] * dy + oR[o, 2, 1] * dz
+        lz = oR[o, 0, 2] * dx + oR[o, 1, 2] * dy + oR[o, 2, 2] * dz
+        if ot[o] == BOX:
+            qx, qy, qz = abs(lx) - op[o, 0], abs(ly) - op[o, 1], abs(lz) - op[o, 2]
+            ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+            return math.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+        qr = math.sqrt(lx * lx + ly * ly) - op[o, 0]
+        qa = abs(lz) - op[o, 1]
+        orr, oa = max(qr, 0.0), max(qa, 0.0)
+        return math.sqrt(orr * orr + oa * oa) + min(max(qr, qa), 0.0)
+
+    @numba.njit(cache=True, fastmath=True, error_model="numpy")
+    def one(
+        q, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, infl, R, t, B, C
+    ):
+        J = parent.shape[0]
+        for j in range(1, J):
+            p = parent[j]
+            # M = oM[p] * placement[j]
+            for a in range(3):
+                for b in range(3):
+                    R[j, a, b] = R[p, a, 0] * Rp[j, 0, b] + R[p, a, 1] * Rp[j, 1, b] + R[p, a, 2] * Rp[j, 2, b]
+                t[j, a] = R[p, a, 0] * tp[j, 0] + R[p, a, 1] * tp[j, 1] + R[p, a, 2] * tp[j, 2] + t[p, a]
+            if kind[j] == 1:
+                th = q[qi[j]]
+                c, s = math.cos(th), math.sin(th)
+                ux, uy, uz = ax[j, 0], ax[j, 1], ax[j, 2]
+                k1 = 1.0 - c
+                r00, r01, r02 = c + ux * ux * k1, ux * uy * k1 - uz * s, ux * uz * k1 + uy * s
+                r10, r11, r12 = uy * ux * k1 + uz * s, c + uy * uy * k1, uy * uz * k1 - ux * s
+                r20, r21, r22 = uz * ux * k1 - uy * s, uz * uy * k1 + ux * s, c + uz * uz * k1
+                for a in range(3):
+                    m0, m1, m2 = R[j, a, 0], R[j, a, 1], R[j, a, 2]
+                    R[j, a, 0] = m0 * r00 + m1 * r10 + m2 * r20
+                    R[j, a, 1] = m0 * r01 + m1 * r11 + m2 * r21
+                    R[j, a, 2] = m0 * r02 + m1 * r12 + m2 * r22
+            elif kind[j] == 2:
+                d = q[qi[j]]
+                for a in range(3):
+                    t[j, a] += d * (R[j, a, 0] * ax[j, 0] + R[j, a, 1] * ax[j, 1] + R[j, a, 2] * ax[j, 2])
+        for g in range(gj.shape[0]):
+            j = gj[g]
+            for a in range(3):
+                B[g, a] = R[j, a, 0] * bc[g, 0] + R[j, a, 1] * bc[g, 1] + R[j, a, 2] * bc[g, 2] + t[j, a]
+            for s_ in range(gs[g], ge[g]):
+                for a in range(3):
+                    C[s_, a] = R[j, a, 0] * sc[s_, 0] + R[j, a, 1] * sc[s_, 1] + R[j, a, 2] * sc[s_, 2] + t[j, a]
+        # obstacles
+        for k in range(pg.shape[0]):
+            g, o = pg[k], po[k]
+            if sdist(ot, oR, otr, op, o, B[g, 0], B[g, 1], B[g, 2]) >= br[g] + infl:
+                continue
+            for s_ in range(gs[g], ge[g]):
+                if sdist(ot, oR, otr, op, o, C[s_, 0], C[s_, 1], C[s_, 2]) < sr[s_] + infl:
+                    return True
+        # self pairs
+        for k in range(pa.shape[0]):
+            g1, g2 = pa[k], pb[k]
+            dx, dy, dz = B[g1, 0] - B[g2, 0], B[g1, 1] - B[g2, 1], B[g1, 2] - B[g2, 2]
+            lim = br[g1] + br[g2] + 2.0 * infl
+            if dx * dx + dy * dy + dz * dz >= lim * lim:
+                continue
+            for s1 in range(gs[g1], ge[g1]):
+                for s2 in range(gs[g2], ge[g2]):
+                    lim = sr[s1] + sr[s2] + 2.0 * infl
+                    ex, ey, ez = C[s1, 0] - C[s2, 0], C[s1, 1] - C[s2, 1], C[s1, 2] - C[s2, 2]
+                    if ex * ex + ey * ey + ez * ez < lim * lim:
+                        return True
+        return False
+
+    @numba.njit(cache=True, fastmath=True, error_model="numpy")
+    def many(
+        Q, out, first, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, infl
+    ):
+        J = parent.shape[0]
+        R = np.zeros((J, 3, 3))
+        R[0, 0, 0] = 1.0
+        R[0, 1, 1] = 1.0
+        R[0, 2, 2] = 1.0
+        t = np.zeros((J, 3))
+        B = np.empty((gj.shape[0], 3))
+        C = np.empty((sc.shape[0], 3))
+        for k in range(Q.shape[0]):
+            hit = one(
+                Q[k],
+                parent,
+                kind,
+                qi,
+                Rp,
+                tp,
+                ax,
+                gj,
+                gs,
+                ge,
+                bc,
+                br,
+                sc,
+                sr,
+                pa,
+                pb,
+                pg,
+                po,
+                ot,
+                oR,
+                otr,
+                op,
+                infl,
+                R,
+                t,
+                B,
+                C,
+            )
+            out[k] = hit
+            if hit and first:
+                return k
+        return -1
+
+    _KERNELS["many"] = many
+    return _KERNELS
+
+
+def _joint_table(model: pin.Model) -> tuple[np.ndarray, ...]:
+    J = model.njoints
+    parent = np.array([model.parents[j] for j in range(J)], dtype=np.int64)
+    kind = np.zeros(J, dtype=np.int64)
+    qi = np.zeros(J, dtype=np.int64)
+    ax = np.zeros((J, 3))
+    Rp = np.zeros((J, 3, 3))
+    tp = np.zeros((J, 3))
+    Rp[0] = np.eye(3)
+    for j in range(1, J):
+        jm = model.joints[j]
+        name = jm.shortname()
+        M = model.jointPlacements[j]
+        Rp[j], tp[j] = M.rotation, M.translation
+        qi[j] = jm.idx_q
+        if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
+            kind[j] = 1
+            ax[j, "XYZ".index(name[-1])] = 1.0
+        elif name == "JointModelRevoluteUnaligned":
+            kind[j], ax[j] = 1, np.asarray(jm.axis, dtype=float)
+        elif name in ("JointModelPX", "JointModelPY", "JointModelPZ"):
+            kind[j] = 2
+            ax[j, "XYZ".index(name[-1])] = 1.0
+        elif name == "JointModelPrismaticUnaligned":
+            kind[j], ax[j] = 2, np.asarray(jm.axis, dtype=float)
+        else:
+            raise CollisionInputError("arm", f"the sphere checker handles revolute and prismatic joints, not {name}")
+    return parent, kind, qi, Rp, tp, ax
+
+
+class SphereChecker:
+    """The conservative sphere check of an arm in a scene (built by :class:`CollisionChecker`).
+
+    Args:
+        arm: The arm (its Pinocchio model).
+        groups: For each checked arm shape: ``(joint index, centres (k, 3), radii (k,))`` in the
+            joint frame (m).
+        self_pairs: ``(a, b)`` indices into ``groups`` of the self pairs to check.
+        obstacles: ``(kind, pose 4x4, params)`` with kind ``PLANE`` (params n, d), ``BOX``
+            (half sizes), ``CYLINDER`` (radius, half length), ``SPHERE`` (radius).
+        scene_pairs: ``(group, obstacle)`` pairs to check.
+        inflate: Clearance (m) by which every sphere is grown.
+        backend: ``"auto"``, ``"numba"`` or ``"numpy"``.
+    """
+
+    def __init__(
+        self, arm, groups, self_pairs, obstacles, scene_pairs, inflate: float = 0.0, backend: Backend = "auto"
+    ):
+        if backend == "auto":
+            backend = "numba" if HAVE_NUMBA else "numpy"
+        if backend not in ("numba", "numpy"):
+            raise CollisionInputError("backend", f"expected 'auto', 'numba' or 'numpy', got {backend!r}")
+        if backend == "numba" and not HAVE_NUMBA:
+            raise CollisionInputError("backend", "'numba' needs the numba package (pip install arm5-pin[fast])")
+        self.backend = backend
+        self.arm = arm
+        self.nq = arm.model.nq
+        self.inflate = float(inflate)
+        self._joints = _joint_table(arm.model)
+        gj, gs, ge, bc, br, sc, sr = [], [], [], [], [], [], []
+        start = 0
+        for j, c, r in groups:
+            c, r = np.asarray(c, float).reshape(-1, 3), np.asarray(r, float)
+            centre = (c.min(axis=0) + c.max(axis=0)) / 2.0
+            gj.append(j)
+            gs.append(start)
+            ge.append(start + len(r))
+            start += len(r)
+            bc.append(centre)
+            br.append(float(np.max(np.linalg.norm(c - centre, axis=1) + r)))
+            sc.append(c)
+            sr.append(r)
+        self._groups = (
+            np.array(gj, dtype=np.int64),
+            np.array(gs, dtype=np.int64),
+            np.array(ge, dtype=np.int64),
+            np.array(bc, dtype=float).reshape(-1, 3),
+            np.array(br, dtype=float),
+            np.concatenate(sc) if sc else np.zeros((0, 3)),
+            np.concatenate(sr) if sr else np.zeros(0),
+        )
+        sp = np.array(self_pairs, dtype=np.int64).reshape(-1, 2)
+        gp = np.array(scene_pairs, dtype=np.int64).reshape(-1, 2)
+        O = len(obstacles)
+        ot = np.zeros(O, dtype=np.int64)
+        oR = np.zeros((O, 3, 3))
+        otr = np.zeros((O, 3))
+        op = np.zeros((O, 4))
+        for k, (kind, T, params) in enumerate(obstacles):
+            ot[k], oR[k], otr[k] = kind, np.asarray(T)[:3, :3], np.asarray(T)[:3, 3]
+            op[k, : len(params)] = params
+        self._pairs = (np.ascontiguousarray(sp[:, 0]), np.ascontiguousarray(sp[:, 1]))
+        self._scene = (np.ascontiguousarray(gp[:, 0]), np.ascontiguousarray(gp[:, 1]), ot, oR, otr, op)
+        self.n_spheres = int(len(self._groups[6]))
+        self._reach = self._joint_reach()
+
+    # -- sizes ---------------------------------------------------------------------------
+    def _joint_reach(self) -> np.ndarray:
+        """R_j (m, per rad or per m): no point of the arm moves more than sum_j R_j |dq_j|."""
+        parent, kind, qi, Rp, tp, ax = self._joints
+        gj, gs, ge, _, _, sc, sr = self._groups
+        reach = np.zeros(self.nq)
+        for g in range(len(gj)):
+            far = float(np.max(np.linalg.norm(sc[gs[g] : ge[g]], axis=1) + sr[gs[g] : ge[g]])) if ge[g] > gs[g] else 0
+            j, path = int(gj[g]), far
+            while j > 0:  # walk up: joint j moves everything below it by (distance to its origin) x angle
+                if kind[j] == 1:
+                    reach[qi[j]] = max(reach[qi[j]], path)
+                elif kind[j] == 2:
+                    reach[qi[j]] = max(reach[qi[j]], 1.0)
+                path += float(np.linalg.norm(tp[j]))
+                j = int(parent[j])
+        return reach
+
+    @property
+    def reach(self) -> np.ndarray:
+        """Per joint, the farthest any sphere surface is from it along the chain (m): see :meth:`swept`."""
+        return self._reach.copy()
+
+    def swept(self, q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
+        """Upper bound (m) on how far any point of the arm moves on the straight joint-space move a -> b."""
+        return np.abs(np.asarray(q_b) - np.asarray(q_a)) @ self._reach
+
+    # -- checks --------------------------------------------------------------------------
+    def _args(self, inflate: float) -> tuple:
+        parent, kind, qi, Rp, tp, ax = self._joints
+        return (parent, kind, qi, Rp, tp, ax, *self._groups, *self._pairs, *self._scene, float(inflate))
+
+    def in_collision(self, q: object, inflate: float | None = None) -> bool | np.ndarray:
+        """Whether the sphere model collides at ``q`` ``(n,)`` -> bool, ``(..., n)`` -> bool array."""
+        Q = np.asarray(q, dtype=np.float64)
+        if Q.ndim == 0 or Q.shape[-1] != self.nq:
+            raise CollisionInputError("q", f"expected shape (..., {self.nq}), got {Q.shape}")
+        flat = np.ascontiguousarray(Q.reshape(-1, self.nq))
+        out = self._run(flat, self.inflate if inflate is None else inflate, first=False)[0]
+        return bool(out[0]) if Q.ndim == 1 else out.reshape(Q.shape[:-1])
+
+    def first_collision(self, Q: np.ndarray, inflate: float | None = None) -> int:
+        """Index of the first row of ``Q`` ``(k, n)`` whose spheres collide, or -1 (stops there)."""
+        flat = np.ascontiguousarray(np.asarray(Q, dtype=np.float64).reshape(-1, self.nq))
+        return self._run(flat, self.inflate if inflate is None else inflate, first=True)[1]
+
+    def _run(self, flat: np.ndarray, inflate: float, first: bool) -> tuple[np.ndarray, int]:
+        if self.backend == "numba":
+            out = np.zeros(len(flat), dtype=np.bool_)
+            k = _kernels()["many"](flat, out, first, *self._args(inflate))
+            return out, int(k)
+        out = np.zeros(len(flat), dtype=bool)
+        step = 2048
+        for s in range(0, len(flat), step):
+            out[s : s + step] = self._numpy(flat[s : s + step], inflate)
+            if first and out[s : s + step].any():
+                return out, s + int(np.argmax(out[s : s + step]))
+        return out, (int(np.argmax(out)) if (first and out.any()) else -1)
+
+    def motion_free(self, q_a: np.ndarray, q_b: np.ndarray, inflate: float | None = None) -> bool:
+        """Whether the straight joint-space move a -> b is free of collision for the spheres.
+
+        Samples the edge so that no point moves more than ``2 * inflate`` between samples and
+        checks them, grown by ``inflate``, in one call that stops at the first collision.
+        """
+        infl = self.inflate if inflate is None else inflate
+        if infl <= 0:
+            raise CollisionInputError("inflate", f"a motion check needs inflate > 0 m, got {infl}")
+        q_a, q_b = np.asarray(q_a, dtype=float), np.asarray(q_b, dtype=float)
+        k = max(1, math.ceil(float(self.swept(q_a, q_b)) / (2.0 * infl)))
+        s = np.linspace(0.0, 1.0, k + 1)[:, None]
+        return self.first_collision(q_a + s * (q_b - q_a), infl) < 0
+
+    # -- numpy backend -------------------------------------------------------------------
+    def _frames(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        parent, kind, qi, Rp, tp, ax = self._joints
+        N, J = len(Q), len(parent)
+        R = np.empty((N, J, 3, 3))
+        t = np.empty((N, J, 3))
+        R[:, 0], t[:, 0] = np.eye(3), 0.0
+        for j in range(1, J):
+            p = parent[j]
+            Rm = R[:, p] @ Rp[j]
+            tm = R[:, p] @ tp[j] + t[:, p]
+            if kind[j] == 1:
+                th = Q[:, qi[j]]
+                c, s = np.cos(th), np.sin(th)
+                u = ax[j]
+                K = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
+                Rot = c[:, None, None] * np.eye(3) + s[:, None, None] * K + (1 - c)[:, None, None] * np.outer(u, u)
+                Rm = Rm @ Rot
+            elif kind[j] == 2:
+                tm = tm + Q[:, qi[j], None] * (Rm @ ax[j])
+            R[:, j], t[:, j] = Rm, tm
+        return R, t
+
+    def _numpy(self, Q: np.ndarray, infl: float) -> np.ndarray:
+        gj, gs, ge, _, _, sc, sr = self._groups
+        R, t = self._frames(Q)
+        sj = np.repeat(gj, ge - gs)
+        C = np.einsum("nsab,sb->nsa", R[:, sj], sc) + t[:, sj]  # (N, S, 3) sphere centres
+        hit = np.zeros(len(Q), dtype=bool)
+        pg, po, ot, oR, otr, op = self._scene
+        for o in range(len(ot)):
+            groups = pg[po == o]
+            if len(groups) == 0:
+                continue
+            idx = np.concatenate([np.arange(gs[g], ge[g]) for g in groups])
+            P = C[:, idx]
+            if ot[o] == PLANE:
+                d = P @ op[o, :3] - op[o, 3]
+            elif ot[o] == SPHERE:
+                d = np.linalg.norm(P - otr[o], axis=-1) - op[o, 0]
+            else:
+                L = (P - otr[o]) @ oR[o]
+                if ot[o] == BOX:
+                    qv = np.abs(L) - op[o, :3]
+                else:
+                    qv = np.stack([np.hypot(L[..., 0], L[..., 1]) - op[o, 0], np.abs(L[..., 2]) - op[o, 1]], axis=-1)
+                d = np.linalg.norm(np.maximum(qv, 0.0), axis=-1) + np.minimum(qv.max(axis=-1), 0.0)
+            hit |= np.any(d < sr[idx] + infl, axis=-1)
+        pa, pb = self._pairs
+        if len(pa):
+            ia = np.concatenate(
+                [np.repeat(np.arange(gs[a], ge[a]), ge[b] - gs[b]) for a, b in zip(pa, pb, strict=True)]
+            )
+            ib = np.concatenate([np.tile(np.arange(gs[b], ge[b]), ge[a] - gs[a]) for a, b in zip(pa, pb, strict=True)])
+            d2 = np.sum((C[:, ia] - C[:, ib]) ** 2, axis=-1)
+            hit |= np.any(d2 < (sr[ia] + sr[ib] + 2 * infl) ** 2, axis=-1)
+        return hit

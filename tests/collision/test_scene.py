@@ -1,0 +1,123 @@
+"""Scenes: built in Python or read from TOML; the paper's scene."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from arm5_pin.collision import CollisionChecker, CollisionDataError, CollisionInputError, Scene
+from arm5_pin.paper.pick_and_place import STATION
+from arm5_pin.paper.reproduction import recovered_cases
+
+
+def test_build_in_python(tmp_path: Path) -> None:
+    scene = Scene()
+    scene.add_plane("floor", z=-0.1)
+    scene.add_box("box", (0.1, 0.2, 0.3), (0.3, 0.0, 0.1))
+    T = np.eye(4)
+    T[:3, 3] = (0.0, 0.3, 0.1)
+    scene.add_cylinder("post", 0.02, 0.4, T)
+    scene.add_sphere("ball", 0.05, [0.2, 0.2, 0.4])
+    assert scene.names == ["floor", "box", "post", "ball"] and len(scene) == 4
+    assert scene["floor"].params == (0.0, 0.0, 1.0, -0.1)
+    assert scene["box"].pose[:3, 3].tolist() == [0.3, 0.0, 0.1]
+    scene.remove("ball")
+    assert "ball" not in scene.names
+
+
+@pytest.mark.parametrize(
+    ("call", "field"),
+    [
+        (lambda s: s.add_box("b", (0.1, -0.1, 0.1), (0, 0, 0)), "size_xyz[1]"),
+        (lambda s: s.add_box("b", (0.1, 0.1), (0, 0, 0)), "size_xyz"),
+        (lambda s: s.add_sphere("b", 0.1, np.ones((3, 3))), "pose"),
+        (lambda s: s.add_sphere("b", 0.1, 2 * np.eye(4)), "pose"),
+        (lambda s: s.add_cylinder("b", 0.0, 0.1, (0, 0, 0)), "radius"),
+        (lambda s: s.add_plane("b", normal=(0, 0, 0)), "normal"),
+        (lambda s: s.add_mesh("b", "/nonexistent.stl", (0, 0, 0)), "file"),
+        (lambda s: s.add_sphere("", 0.1, (0, 0, 0)), "name"),
+    ],
+)
+def test_bad_input_names_the_field(call, field: str) -> None:
+    with pytest.raises(CollisionInputError) as exc:
+        call(Scene())
+    assert exc.value.field == field
+
+
+def test_duplicate_name() -> None:
+    scene = Scene()
+    scene.add_sphere("b", 0.1, (0, 0, 0))
+    with pytest.raises(CollisionInputError, match="already"):
+        scene.add_sphere("b", 0.1, (0, 0, 0))
+
+
+def test_from_file_with_mesh(tmp_path: Path) -> None:
+    import trimesh  # installed with yourdfpy
+
+    trimesh.creation.box(extents=(0.1, 0.1, 0.1)).export(tmp_path / "crate.stl")
+    (tmp_path / "s.toml").write_text(
+        """
+[[object]]
+name = "floor"
+type = "plane"
+z_m = -0.02
+allow = ["base_link", "link1"]
+
+[[object]]
+name = "crate"
+type = "mesh"
+file = "crate.stl"
+xyz_m = [0.3, 0.0, 0.2]
+rpy_deg = [0, 0, 45]
+
+[[object]]
+name = "post"
+type = "cylinder"
+radius_m = 0.02
+length_m = 0.3
+pose = [[1, 0, 0, 0], [0, 1, 0, 0.3], [0, 0, 1, 0.15], [0, 0, 0, 1]]
+"""
+    )
+    scene = Scene.from_file(tmp_path / "s.toml")
+    assert [o.kind for o in scene] == ["plane", "mesh", "cylinder"]
+    crate = scene["crate"]
+    np.testing.assert_allclose(crate.params, (0.1, 0.1, 0.1), atol=1e-9)
+    np.testing.assert_allclose(crate.pose[:2, 0], [np.sqrt(0.5), np.sqrt(0.5)])
+    assert scene["floor"].allow == ("base_link", "link1")
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("[[object]]\nname = 'a'\ntype = 'cone'\n", "type"),
+        ("[[object]]\nname = 'a'\ntype = 'box'\nxyz_m = [0, 0, 0]\n", "size_m: missing"),
+        ("[[object]]\nname = 'a'\ntype = 'box'\nsize_m = [1, 1, 1]\ncolour = 1\n", "colour: unknown key"),
+        ("objects = 1\n", "unknown top-level key"),
+        ("[[object]\n", "not valid TOML"),
+    ],
+)
+def test_bad_file(tmp_path: Path, text: str, match: str) -> None:
+    (tmp_path / "s.toml").write_text(text)
+    with pytest.raises(CollisionDataError, match=match):
+        Scene.from_file(tmp_path / "s.toml")
+
+
+def test_paper_scene(arm) -> None:
+    scene = Scene.paper()
+    assert scene.names == ["table", "conveyor", "conveyor_return", "station"]
+    checker = CollisionChecker(arm, scene)
+    # the recovered Table 2 cases pick free of the conveyor, just above it
+    for q in recovered_cases():
+        d = checker.distance(q)
+        assert 0.0 < d.distance < 0.05
+    # the conveyor is under the picks and the station under the drop point
+    for q in recovered_cases():
+        p = arm.fk(q)[:3, 3]
+        box = scene["conveyor"] if p[0] > 0 else scene["conveyor_return"]
+        top = box.pose[2, 3] + box.params[2] / 2
+        assert 0.02 < p[2] - top < 0.06
+        assert abs(p[1] - box.pose[1, 3]) < box.params[1] / 2
+    st = scene["station"]
+    assert np.allclose(st.pose[:2, 3], STATION[:2]) and st.pose[2, 3] + st.params[2] / 2 < STATION[2]
