@@ -92,3 +92,22 @@ def test_filter_ik_collision_status(arm) -> None:
     far = np.eye(4)
     far[:3, 3] = (2.0, 0.0, 0.0)
     assert filter_ik(arm, far, CollisionChecker(arm)).status == "unreachable"
+
+
+def test_swept_bound_holds(arm, rng: np.random.Generator) -> None:
+    """No point of a shape moves farther than the bound sum_j R_j |dq_j| (checked on sampled surface points)."""
+    checker = CollisionChecker(arm)
+    spheres = checker.spheres
+    gm = checker.geometry_model
+    frames = [arm.model.frames[go.parentFrame].name for go in gm.geometryObjects]
+    points = [rng.normal(size=(20, 3)) for _ in frames]
+    points = [0.02 * p / np.linalg.norm(p, axis=1, keepdims=True) for p in points]  # on the rods' surfaces
+    for _ in range(50):
+        qa = arm.random_configuration(rng=rng)
+        qb = np.clip(qa + rng.normal(scale=0.3, size=5), arm.lower, arm.upper)
+        bound = spheres.swept(qa, qb)
+        for go, name, p in zip(gm.geometryObjects, frames, points, strict=True):
+            local = (go.placement.homogeneous[:3, :3] @ p.T).T + go.placement.translation
+            Ta, Tb = arm.frame_pose(qa, name), arm.frame_pose(qb, name)
+            moved = np.linalg.norm((local @ Tb[:3, :3].T + Tb[:3, 3]) - (local @ Ta[:3, :3].T + Ta[:3, 3]), axis=1)
+            assert moved.max() <= bound + 1e-12

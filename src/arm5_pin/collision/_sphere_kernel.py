@@ -1,0 +1,147 @@
+"""The compiled sphere-check kernel (numba); imported by :mod:`.spheres` on first use only.
+
+Module-level functions, so that numba caches their machine code between processes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+PLANE, BOX, CYLINDER, SPHERE = 0, 1, 2, 3
+
+
+@numba.njit(cache=True, fastmath=True, error_model="numpy", inline="always")
+def sdist(ot, oR, otr, op, o, x, y, z):
+    if ot[o] == PLANE:
+        return op[o, 0] * x + op[o, 1] * y + op[o, 2] * z - op[o, 3]
+    dx, dy, dz = x - otr[o, 0], y - otr[o, 1], z - otr[o, 2]
+    if ot[o] == SPHERE:
+        return math.sqrt(dx * dx + dy * dy + dz * dz) - op[o, 0]
+    lx = oR[o, 0, 0] * dx + oR[o, 1, 0] * dy + oR[o, 2, 0] * dz
+    ly = oR[o, 0, 1] * dx + oR[o, 1, 1] * dy + oR[o, 2, 1] * dz
+    lz = oR[o, 0, 2] * dx + oR[o, 1, 2] * dy + oR[o, 2, 2] * dz
+    if ot[o] == BOX:
+        qx, qy, qz = abs(lx) - op[o, 0], abs(ly) - op[o, 1], abs(lz) - op[o, 2]
+        ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+        return math.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+    qr = math.sqrt(lx * lx + ly * ly) - op[o, 0]
+    qa = abs(lz) - op[o, 1]
+    orr, oa = max(qr, 0.0), max(qa, 0.0)
+    return math.sqrt(orr * orr + oa * oa) + min(max(qr, qa), 0.0)
+
+
+@numba.njit(cache=True, fastmath=True, error_model="numpy", inline="always")
+def one(
+    q, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl, R, t, B, C
+):
+    J = parent.shape[0]
+    for j in range(1, J):
+        p = parent[j]
+        # M = oM[p] * placement[j]
+        for a in range(3):
+            for b in range(3):
+                R[j, a, b] = R[p, a, 0] * Rp[j, 0, b] + R[p, a, 1] * Rp[j, 1, b] + R[p, a, 2] * Rp[j, 2, b]
+            t[j, a] = R[p, a, 0] * tp[j, 0] + R[p, a, 1] * tp[j, 1] + R[p, a, 2] * tp[j, 2] + t[p, a]
+        if kind[j] == 1:
+            th = q[qi[j]]
+            c, s = math.cos(th), math.sin(th)
+            ux, uy, uz = ax[j, 0], ax[j, 1], ax[j, 2]
+            k1 = 1.0 - c
+            r00, r01, r02 = c + ux * ux * k1, ux * uy * k1 - uz * s, ux * uz * k1 + uy * s
+            r10, r11, r12 = uy * ux * k1 + uz * s, c + uy * uy * k1, uy * uz * k1 - ux * s
+            r20, r21, r22 = uz * ux * k1 - uy * s, uz * uy * k1 + ux * s, c + uz * uz * k1
+            for a in range(3):
+                m0, m1, m2 = R[j, a, 0], R[j, a, 1], R[j, a, 2]
+                R[j, a, 0] = m0 * r00 + m1 * r10 + m2 * r20
+                R[j, a, 1] = m0 * r01 + m1 * r11 + m2 * r21
+                R[j, a, 2] = m0 * r02 + m1 * r12 + m2 * r22
+        elif kind[j] == 2:
+            d = q[qi[j]]
+            for a in range(3):
+                t[j, a] += d * (R[j, a, 0] * ax[j, 0] + R[j, a, 1] * ax[j, 1] + R[j, a, 2] * ax[j, 2])
+    for g in range(gj.shape[0]):
+        j = gj[g]
+        for a in range(3):
+            B[g, a] = R[j, a, 0] * bc[g, 0] + R[j, a, 1] * bc[g, 1] + R[j, a, 2] * bc[g, 2] + t[j, a]
+        for s_ in range(gs[g], ge[g]):
+            for a in range(3):
+                C[s_, a] = R[j, a, 0] * sc[s_, 0] + R[j, a, 1] * sc[s_, 1] + R[j, a, 2] * sc[s_, 2] + t[j, a]
+    # obstacles
+    for k in range(pg.shape[0]):
+        g, o = pg[k], po[k]
+        if ot[o] != PLANE:  # bounding spheres first (no square root)
+            dx, dy, dz = B[g, 0] - otr[o, 0], B[g, 1] - otr[o, 1], B[g, 2] - otr[o, 2]
+            lim = br[g] + obr[o] + infl
+            if dx * dx + dy * dy + dz * dz >= lim * lim:
+                continue
+        if sdist(ot, oR, otr, op, o, B[g, 0], B[g, 1], B[g, 2]) >= br[g] + infl:
+            continue
+        for s_ in range(gs[g], ge[g]):
+            if sdist(ot, oR, otr, op, o, C[s_, 0], C[s_, 1], C[s_, 2]) < sr[s_] + infl:
+                return True
+    # self pairs
+    for k in range(pa.shape[0]):
+        g1, g2 = pa[k], pb[k]
+        dx, dy, dz = B[g1, 0] - B[g2, 0], B[g1, 1] - B[g2, 1], B[g1, 2] - B[g2, 2]
+        lim = br[g1] + br[g2] + 2.0 * infl
+        if dx * dx + dy * dy + dz * dz >= lim * lim:
+            continue
+        for s1 in range(gs[g1], ge[g1]):
+            for s2 in range(gs[g2], ge[g2]):
+                lim = sr[s1] + sr[s2] + 2.0 * infl
+                ex, ey, ez = C[s1, 0] - C[s2, 0], C[s1, 1] - C[s2, 1], C[s1, 2] - C[s2, 2]
+                if ex * ex + ey * ey + ez * ez < lim * lim:
+                    return True
+    return False
+
+
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
+def many(
+    Q, out, first, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl
+):
+    J = parent.shape[0]
+    R = np.zeros((J, 3, 3))
+    R[0, 0, 0] = 1.0
+    R[0, 1, 1] = 1.0
+    R[0, 2, 2] = 1.0
+    t = np.zeros((J, 3))
+    B = np.empty((gj.shape[0], 3))
+    C = np.empty((sc.shape[0], 3))
+    for k in range(Q.shape[0]):
+        hit = one(
+            Q[k],
+            parent,
+            kind,
+            qi,
+            Rp,
+            tp,
+            ax,
+            gj,
+            gs,
+            ge,
+            bc,
+            br,
+            sc,
+            sr,
+            pa,
+            pb,
+            pg,
+            po,
+            ot,
+            oR,
+            otr,
+            op,
+            obr,
+            infl,
+            R,
+            t,
+            B,
+            C,
+        )
+        out[k] = hit
+        if hit and first:
+            return k
+    return -1

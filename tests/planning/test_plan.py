@@ -1,0 +1,148 @@
+"""plan_path: known answers, statuses, determinism, and every returned trajectory re-checked at 1 kHz with coal."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from arm5_pin.collision import CollisionChecker, Scene, check_motion
+from arm5_pin.planning import PlanningInputError, PlanStatus, plan_path
+
+Q0 = np.radians([30, 90, 0, 0, 90])
+Q1 = np.radians([150, 90, 0, 0, 90])
+
+
+def _recheck_1khz(checker: CollisionChecker, traj) -> float:
+    """The test's own check: coal at 1 kHz along the trajectory; returns the smallest distance (m)."""
+    _, Q = traj.resample(1000.0)
+    assert not checker.in_collision(Q).any()
+    return float(checker.distance(Q)[0].min())
+
+
+@pytest.fixture(scope="module")
+def crate(arm) -> CollisionChecker:
+    """A crate that the straight joint-space move Q0 -> Q1 (a yaw of the upright arm) passes through."""
+    scene = Scene.paper()
+    scene.add_box("crate", (0.06, 0.06, 0.5), (0.0, 0.12, 0.25))
+    return CollisionChecker(arm, scene)
+
+
+def test_box_across_the_straight_move_is_planned_around(arm, crate: CollisionChecker) -> None:
+    straight = check_motion(np.stack([Q0, Q1]), crate)
+    assert not straight.free and straight.contact.b == "crate"
+    r = plan_path(arm, Q0, Q1, crate, seed=1)
+    assert r.status == PlanStatus.SOLVED and r.success and r.planner == "rrtconnect"
+    np.testing.assert_allclose(r.path[0], Q0)
+    np.testing.assert_allclose(r.path[-1], Q1)
+    assert len(r.path) >= 3 and r.length > np.linalg.norm(Q1 - Q0)
+    assert r.report.free and r.checks > 0 and r.exact_checks > 0 and 0 < r.planning_time <= r.total_time
+    assert _recheck_1khz(crate, r.trajectory) > 0
+    np.testing.assert_allclose(r.trajectory.sample(np.array([r.trajectory.duration])).q[0], Q1, atol=1e-9)
+    # within the arm's limits
+    m = r.trajectory.metrics()
+    assert m.within(arm.velocity_limit, arm.acceleration_limit)
+
+
+def test_deterministic_for_a_seed(arm, crate: CollisionChecker) -> None:
+    a = plan_path(arm, Q0, Q1, crate, seed=3)
+    b = plan_path(arm, Q0, Q1, crate, seed=3)
+    np.testing.assert_array_equal(a.path, b.path)
+    assert a.checks == b.checks
+
+
+def test_free_straight_move(arm) -> None:
+    checker = CollisionChecker(arm, Scene.paper())
+    r = plan_path(arm, Q0, Q1, checker)
+    assert r.success and r.planner == "straight" and len(r.path) == 2
+
+
+def test_start_and_goal_in_collision(arm, crate: CollisionChecker) -> None:
+    below = np.radians([90, 0, 0, 0, 90])  # tool under the table
+    r = plan_path(arm, below, Q1, crate)
+    assert r.status == PlanStatus.START_IN_COLLISION and r.contact.b == "table" and r.trajectory is None
+    r = plan_path(arm, Q0, below, crate)
+    assert r.status == PlanStatus.GOAL_IN_COLLISION and r.contact.b == "table"
+
+
+def test_tool_target_goal(arm, crate: CollisionChecker) -> None:
+    T = arm.fk(Q1)
+    r = plan_path(arm, Q0, T, crate, seed=2)
+    assert r.success
+    np.testing.assert_allclose(arm.fk(r.path[-1]), T, atol=1e-6)
+    assert _recheck_1khz(crate, r.trajectory) > 0
+    # a tool target inside an obstacle: every IK answer collides
+    scene = Scene()
+    scene.add_sphere("ball", 0.03, T[:3, 3])
+    r = plan_path(arm, Q0, T, CollisionChecker(arm, scene))
+    assert r.status == PlanStatus.GOAL_IN_COLLISION and r.contact.b == "ball"
+    far = np.eye(4)
+    far[:3, 3] = (1.0, 0.0, 0.0)
+    assert plan_path(arm, Q0, far, crate).status == PlanStatus.GOAL_UNREACHABLE
+
+
+def test_unsolvable_gives_no_path(arm) -> None:
+    """A wall in the plane x = 0 with only a small window around the base: the arm cannot cross it."""
+    scene = Scene.paper()
+    scene.add_box("wall_left", (0.01, 0.54, 0.62), (0.0, 0.33, 0.29))
+    scene.add_box("wall_right", (0.01, 0.54, 0.62), (0.0, -0.33, 0.29))
+    scene.add_box("lintel", (0.01, 0.12, 0.44), (0.0, 0.0, 0.38))  # the window: |y| < 0.06 m, z < 0.16 m
+    checker = CollisionChecker(arm, scene)
+    start, goal = np.radians([10, 45, 30, 30, 90]), np.radians([170, 45, 30, 30, 90])
+    assert not checker.in_collision(start) and not checker.in_collision(goal)
+    r = plan_path(arm, start, goal, checker, time_limit=0.3)
+    assert r.status == PlanStatus.NO_PATH and r.trajectory is None and r.path is None
+    assert "no path" in r.message and r.checks > 0
+
+
+def _cluttered(seed: int) -> Scene:
+    scene = Scene.paper()
+    r = np.random.default_rng(seed)
+    for k in range(5):
+        scene.add_box(f"box{k}", r.uniform(0.03, 0.08, 3), r.uniform([-0.3, -0.3, 0.05], [0.3, 0.3, 0.4]))
+    return scene
+
+
+def test_random_queries_in_clutter(arm) -> None:
+    checker = CollisionChecker(arm, _cluttered(11))
+    rng = np.random.default_rng(5)
+    Q = arm.random_configuration(400, rng)
+    free = Q[~checker.in_collision(Q)]
+    solved = 0
+    for k in range(6):
+        r = plan_path(arm, free[2 * k], free[2 * k + 1], checker, seed=k, time_limit=2.0)
+        assert r.status in (PlanStatus.SOLVED, PlanStatus.NO_PATH)
+        if r.success:
+            solved += 1
+            assert _recheck_1khz(checker, r.trajectory) > 0
+    assert solved >= 5
+
+
+@pytest.mark.slow
+def test_many_random_queries_in_clutter(arm) -> None:
+    checker = CollisionChecker(arm, _cluttered(12))
+    rng = np.random.default_rng(6)
+    Q = arm.random_configuration(1000, rng)
+    free = Q[~checker.in_collision(Q)]
+    results = [plan_path(arm, free[2 * k], free[2 * k + 1], checker, seed=k, time_limit=2.0) for k in range(30)]
+    for r in results:
+        if r.success:
+            _recheck_1khz(checker, r.trajectory)
+    assert sum(r.success for r in results) >= 28
+
+
+def test_bad_input(arm, crate: CollisionChecker) -> None:
+    with pytest.raises(PlanningInputError, match="planner"):
+        plan_path(arm, Q0, Q1, crate, planner="astar")
+    with pytest.raises(PlanningInputError, match="time_limit"):
+        plan_path(arm, Q0, Q1, crate, time_limit=0)
+    with pytest.raises(PlanningInputError, match="q_start"):
+        plan_path(arm, np.radians([-30, 90, 0, 0, 90]), Q1, crate)
+    with pytest.raises(PlanningInputError, match="inflate"):
+        plan_path(arm, Q0, Q1, CollisionChecker(arm, inflate=0.0))
+
+
+@pytest.mark.parametrize("planner", ["rrt", "aorrtc"])
+def test_other_planners(arm, crate: CollisionChecker, planner: str) -> None:
+    r = plan_path(arm, Q0, Q1, crate, planner=planner, seed=1, time_limit=2.0)
+    assert r.success and r.planner == planner
+    assert _recheck_1khz(crate, r.trajectory) > 0
