@@ -111,3 +111,15 @@ def test_swept_bound_holds(arm, rng: np.random.Generator) -> None:
             Ta, Tb = arm.frame_pose(qa, name), arm.frame_pose(qb, name)
             moved = np.linalg.norm((local @ Tb[:3, :3].T + Tb[:3, 3]) - (local @ Ta[:3, :3].T + Ta[:3, 3]), axis=1)
             assert moved.max() <= bound + 1e-12
+
+
+def test_sweep_free(thin: CollisionChecker) -> None:
+    from arm5_pin.collision.motion import sweep_free
+
+    q_before, q_after = np.radians([70, 90, 0, 0, 90]), np.radians([110, 90, 0, 0, 90])
+    free, n = sweep_free(np.stack([q_before, q_after]), thin, 0.002)
+    assert not free and n > 1
+    away = np.stack([np.radians([20, 90, 0, 0, 90]), np.radians([50, 90, 0, 0, 90])])
+    free, n = sweep_free(away, thin, 0.002)
+    assert free and n > 10 and check_motion(away, thin).free
+    assert all(r.security_margin == 0 for r in thin.geometry_data.collisionRequests)  # restored

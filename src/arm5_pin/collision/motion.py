@@ -73,6 +73,38 @@ def _contact_at(checker: CollisionChecker, q: np.ndarray) -> Contact:
     return checker.distance(q).closest  # within the tolerance but not overlapping
 
 
+def sweep_free(path: np.ndarray, checker: CollisionChecker, margin: float) -> tuple[bool, int]:
+    """A quick exact test that a joint path is free by at least ``margin`` (m) everywhere (coal).
+
+    Samples each segment so that no point moves more than ``2 * margin`` between samples and
+    runs coal's collision test with the security margin ``margin`` at each: if none reports a
+    collision, every point of the motion is free (within ``margin`` of a sample that is clear by
+    ``margin``). A False answer only means "closer than the margin somewhere": decide that with
+    :func:`check_motion`. Returns ``(free, samples checked)``.
+    """
+    import pinocchio as pin
+
+    margin = v.positive(margin, "margin", error=CollisionInputError, unit="m")
+    reach = checker.spheres.reach
+    model, data, gm, gd = checker.model, checker.data, checker.geometry_model, checker.geometry_data
+    requests = list(gd.collisionRequests)
+    old = [r.security_margin for r in requests]
+    for r in requests:
+        r.security_margin = margin
+    checks = 0
+    try:
+        for qa, qb in zip(path[:-1], path[1:], strict=True):
+            k = max(1, math.ceil(float(np.abs(qb - qa) @ reach) / (2.0 * margin)))
+            for s in np.arange(k + 1) / k:
+                checks += 1
+                if pin.computeCollisions(model, data, gm, gd, qa + s * (qb - qa), True):
+                    return False, checks
+    finally:
+        for r, m in zip(requests, old, strict=True):
+            r.security_margin = m
+    return True, checks
+
+
 def check_motion(motion: object, checker: CollisionChecker, tolerance: float = TOLERANCE) -> MotionReport:
     """Check a trajectory (``duration`` and ``sample(t)``) or a joint path ``(K, n)`` continuously.
 

@@ -147,6 +147,8 @@ class SphereChecker:
         self._obr = np.ascontiguousarray(obr)
         self.n_spheres = int(len(self._groups[6]))
         self._reach = self._joint_reach()
+        self._cached: dict[float, tuple] = {}
+        self._out1 = np.zeros(1, dtype=np.bool_)
 
     # -- sizes ---------------------------------------------------------------------------
     def _joint_reach(self) -> np.ndarray:
@@ -195,6 +197,16 @@ class SphereChecker:
         out = self._run(flat, self.inflate if inflate is None else inflate, first=False)[0]
         return bool(out[0]) if Q.ndim == 1 else out.reshape(Q.shape[:-1])
 
+    def state_free(self, q: np.ndarray, inflate: float | None = None) -> bool:
+        """Fast path for one configuration ``(n,)`` float64 (no input checks): spheres free."""
+        infl = self.inflate if inflate is None else inflate
+        if self.backend != "numba":
+            return not self._numpy(q.reshape(1, -1), infl)[0]
+        args = self._cached.get(infl)
+        if args is None:
+            args = self._cached[infl] = self._args(infl)
+        return _kernels()["many"](q.reshape(1, -1), self._out1, True, *args) < 0
+
     def first_collision(self, Q: np.ndarray, inflate: float | None = None) -> int:
         """Index of the first row of ``Q`` ``(k, n)`` whose spheres collide, or -1 (stops there)."""
         flat = np.ascontiguousarray(np.asarray(Q, dtype=np.float64).reshape(-1, self.nq))
@@ -222,10 +234,16 @@ class SphereChecker:
         infl = self.inflate if inflate is None else inflate
         if infl <= 0:
             raise CollisionInputError("inflate", f"a motion check needs inflate > 0 m, got {infl}")
-        q_a, q_b = np.asarray(q_a, dtype=float), np.asarray(q_b, dtype=float)
-        k = max(1, math.ceil(float(self.swept(q_a, q_b)) / (2.0 * infl)))
-        s = np.linspace(0.0, 1.0, k + 1)[:, None]
-        return self.first_collision(q_a + s * (q_b - q_a), infl) < 0
+        q_a = np.asarray(q_a, dtype=np.float64)
+        d = np.asarray(q_b, dtype=np.float64) - q_a
+        k = max(1, math.ceil(float(np.abs(d) @ self._reach) / (2.0 * infl)))
+        Q = q_a + (np.arange(k + 1) / k)[:, None] * d
+        if self.backend != "numba":
+            return self.first_collision(Q, infl) < 0
+        args = self._cached.get(infl)
+        if args is None:
+            args = self._cached[infl] = self._args(infl)
+        return _kernels()["many"](Q, np.zeros(k + 1, dtype=np.bool_), True, *args) < 0
 
     # -- numpy backend -------------------------------------------------------------------
     def _frames(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

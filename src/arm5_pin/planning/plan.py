@@ -10,8 +10,10 @@ How a plan is made:
    validity check: states are checked with spheres grown by ``inflate``, and a motion
    validator checks each whole edge in one compiled call, sampled finely enough that nothing
    can be tunnelled through (see :meth:`~arm5_pin.collision.spheres.SphereChecker.motion_free`).
-3. The path is shortened and smoothed by OMPL's simplifier (the same checks), then verified
-   exactly and continuously with coal (:func:`~arm5_pin.collision.check_motion`).
+3. The path is shortened by OMPL's simplifier (rope shortcuts and vertex reduction, the same
+   checks), then verified exactly and continuously with coal: first sampled finely enough with
+   coal's security margin (:func:`~arm5_pin.collision.motion.sweep_free`), and where that finds
+   it closer than the margin, by :func:`~arm5_pin.collision.check_motion`.
 4. It is timed as a rest-to-rest spline through the waypoints within the speed, acceleration and
    jerk limits (:func:`~arm5_pin.trajectory.plan_via`); if that spline leaves the verified path
    into a collision, each segment becomes a synchronised S-curve move
@@ -39,7 +41,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
@@ -47,7 +49,7 @@ import numpy as np
 from .. import _validate as v
 from ..collision import CollisionChecker, check_motion, filter_ik
 from ..collision.checker import Contact
-from ..collision.motion import MotionReport
+from ..collision.motion import MotionReport, sweep_free
 from ..exceptions import InputError
 
 log = logging.getLogger(__name__)
@@ -78,8 +80,10 @@ class PlanResult:
         status: :class:`PlanStatus`.
         trajectory: The timed motion (trajectory protocol), or None unless solved.
         path: ``(K, n)`` waypoints (rad) joined by straight joint-space segments, or None.
-        planning_time: Seconds spent finding and simplifying the path (IK and checks included).
-        total_time: Seconds for everything, timing and final checks included.
+        planning_time: Seconds spent finding and simplifying the path (start and goal checks, IK,
+            the straight-move test, OMPL and its simplifier).
+        total_time: Seconds for everything: planning, the exact verification of the path, the
+            timing and the continuous check of the timed trajectory.
         checks: Configurations checked by the sphere model (states and edge samples).
         exact_checks: Exact (coal) queries made (start, goal, path and trajectory checks).
         message: A sentence for a person.
@@ -87,6 +91,7 @@ class PlanResult:
         report: The final continuous check of the trajectory (:class:`MotionReport`).
         goal: The goal configuration that was reached (rad), or None.
         planner: The planner that was used (``"straight"`` when the direct move was free).
+        verify_time: Seconds of the exact (coal) verification of the path, or None.
     """
 
     status: PlanStatus
@@ -101,7 +106,7 @@ class PlanResult:
     report: MotionReport | None = None
     goal: np.ndarray | None = None
     planner: str = ""
-    extra: dict = field(default_factory=dict)
+    verify_time: float | None = None
 
     @property
     def success(self) -> bool:
@@ -151,9 +156,15 @@ def _ompl_path(
     ob, og, ou = _ompl()
     n = len(q_start)
     counter = _Counter()
-    special = [q_start, *goals]  # exactly checked already: always valid
-    # a start or goal that the grown spheres call blocked gets its edges checked exactly
-    blocked = [p for p in special if spheres.in_collision(p)]
+    # the start and the goals were checked exactly: always valid. One that the grown spheres call
+    # blocked (free, but closer than the growth to something) gets its edges checked with less
+    # growth (finer samples), exactly if even that fails.
+    special: dict[tuple[float, ...], float] = {}
+    for p in [q_start, *goals]:
+        infl = spheres.inflate
+        while infl > spheres.inflate / 4 and spheres.in_collision(p, infl):
+            infl /= 2
+        special[tuple(p.tolist())] = infl if not spheres.in_collision(p, infl) else 0.0
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
     for i in range(n):
@@ -162,38 +173,44 @@ def _ompl_path(
     space.setBounds(bounds)
     ss = og.SimpleSetup(space)
     si = ss.getSpaceInformation()
-    buf = np.empty(n)
-    nq = n
-
-    def values(s) -> np.ndarray:
-        for i in range(nq):
-            buf[i] = s[i]
-        return buf.copy()
-
-    def is_special(q: np.ndarray) -> bool:
-        return any(np.array_equal(q, p) for p in special)
-
-    def is_blocked(q: np.ndarray) -> bool:
-        return any(np.array_equal(q, p) for p in blocked)
+    idx = range(n)
+    default = spheres.inflate
+    state_free, edge_free, swept = spheres.state_free, spheres.motion_free, spheres.swept
 
     def valid(s) -> bool:
-        q = values(s)
+        t = tuple([s[i] for i in idx])
         counter.checks += 1
-        return is_special(q) or not spheres.in_collision(q)
+        return t in special or state_free(np.array(t))
 
     class Edges(ob.MotionValidator):
         def checkMotion(self, s1, s2, *rest):  # noqa: N802 (OMPL's name)
-            a, b = values(s1), values(s2)
-            k = max(1, math.ceil(float(spheres.swept(a, b)) / (2.0 * spheres.inflate)))
-            counter.checks += k + 1
-            if blocked and (is_blocked(a) or is_blocked(b)):
-                return spheres.motion_free(a, b) or _edge_exact(a, b)
-            return spheres.motion_free(a, b)
+            ta, tb = tuple([s1[i] for i in idx]), tuple([s2[i] for i in idx])
+            a, b = np.array(ta), np.array(tb)
+            infl = min(special.get(ta, default), special.get(tb, default))
+            if infl > 0:
+                counter.checks += max(1, math.ceil(float(swept(a, b)) / (2.0 * infl))) + 1
+                return edge_free(a, b, infl)
+            return _edge_exact(a, b)
 
     def _edge_exact(a: np.ndarray, b: np.ndarray) -> bool:
-        # an edge out of a start or goal that the grown spheres call blocked: the exact continuous check
-        counter.checks += 1
-        return check_motion(np.stack([a, b]), _edge_exact.checker).free
+        # an edge out of a start or goal that even slightly grown spheres call blocked: walk out of
+        # the tight spot by exact conservative advancement until the spheres are free, the rest on spheres
+        if tuple(b.tolist()) in special and special[tuple(b.tolist())] == 0.0:
+            a, b = b, a
+        checker, tiny = _edge_exact.checker, default / 4
+        rate = float(swept(a, b))
+        s_ = 0.0
+        while s_ < 1.0:
+            q = a + s_ * (b - a)
+            if state_free(q, tiny):
+                counter.checks += max(1, math.ceil(rate * (1 - s_) / (2.0 * tiny))) + 1
+                return edge_free(q, b, tiny)
+            d = checker.clearance(q)
+            counter.checks += 1
+            if d <= 1e-4:
+                return False
+            s_ += d / rate if rate > 0 else 1.0
+        return not checker.in_collision(b)
 
     _edge_exact.checker = spheres.exact_checker
     ss.setStateValidityChecker(valid)
@@ -219,14 +236,36 @@ def _ompl_path(
         status = ss.solve(float(time_limit))
         if not ss.haveExactSolutionPath():
             return None, counter.checks
-        if simplify:
-            ss.simplifySolution(float(time_limit))
         path = ss.getSolutionPath()
+        if simplify:  # shortcut, drop needless vertices (the timing smooths the corners)
+            ps = og.PathSimplifier(si)
+            ps.ropeShortcutPath(path)
+            ps.reduceVertices(path)
+            ps.ropeShortcutPath(path)
         out = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
     finally:
         ou.setLogLevel(level)
     log.debug("OMPL %s: %s, %d states", planner, status, len(out))
     return out, counter.checks
+
+
+def _escape(spheres, checker, p: np.ndarray, lower, upper, rng: np.random.Generator) -> tuple[np.ndarray, int]:
+    """``p`` itself if the grown spheres call it free, else a nearby configuration they call free that
+    the straight move from ``p`` reaches without collision (exact check); ``p`` if none is found."""
+    if spheres.state_free(p):
+        return p, 1
+    checks = 1
+    for radius in (0.03, 0.08, 0.2, 0.4):
+        for _ in range(8):
+            u = rng.normal(size=len(p))
+            q = np.clip(p + radius * u / np.linalg.norm(u), lower, upper)
+            checks += 1
+            if spheres.state_free(q):
+                report = check_motion(np.stack([p, q]), checker)
+                checks += report.checks
+                if report.free:
+                    return q, checks
+    return p, checks
 
 
 def _time_path(arm, path: np.ndarray, checker: CollisionChecker, limits: dict) -> tuple[object, MotionReport, int]:
@@ -306,9 +345,11 @@ def plan_path(
 
     def done(status, message, contact=None, path=None, traj=None, report=None, goal_q=None, checks=0, used=""):
         t = time.perf_counter() - t0
-        return PlanResult(status, traj, path, t_plan or t, t, checks, exact, message, contact, report, goal_q, used)
+        return PlanResult(
+            status, traj, path, t_plan or t, t, checks, exact, message, contact, report, goal_q, used, t_verify
+        )
 
-    t_plan = None
+    t_plan = t_verify = None
     start_report = checker.check(q_start)
     if start_report.in_collision:
         return done(
@@ -345,19 +386,37 @@ def plan_path(
             path, used = np.stack([q_start, g]), "straight"
             break
     if path is None:
-        path, c = _ompl_path(spheres, q_start, goals, arm.lower, arm.upper, planner, time_limit, seed, simplify)
+        # starts and goals that the grown spheres call blocked (free, but close to something) are
+        # left along a short, exactly checked move first, so the planner never starts in a tight spot
+        rng = np.random.default_rng(seed)
+        start_e, c = _escape(spheres, checker, q_start, arm.lower, arm.upper, rng)
+        checks += c
+        goals_e = []
+        for g in goals:
+            g_e, c = _escape(spheres, checker, g, arm.lower, arm.upper, rng)
+            goals_e.append(g_e)
+            checks += c
+        goals_e = np.array(goals_e)
+        path, c = _ompl_path(spheres, start_e, goals_e, arm.lower, arm.upper, planner, time_limit, seed, simplify)
         checks += c
         used = planner
+        if path is not None:
+            reached = int(np.argmin(np.linalg.norm(goals_e - path[-1], axis=1)))
+            head = [q_start] if not np.array_equal(start_e, q_start) else []
+            tail = [goals[reached]] if not np.array_equal(goals_e[reached], goals[reached]) else []
+            path = np.array([*head, *path, *tail])
     if path is None:
         t_plan = time.perf_counter() - t0
         return done(PlanStatus.NO_PATH, f"{planner} found no path within {time_limit:g} s", checks=checks, used=used)
-    path_report = check_motion(path, checker)
-    exact += path_report.checks
-    if not path_report.free:  # the sphere model is conservative: this means a bug, say so loudly
-        log.error("the planned path collides exactly (%s); refusing it", path_report)
-        t_plan = time.perf_counter() - t0
-        return done(PlanStatus.NO_PATH, f"the planned path failed the exact check: {path_report}", checks=checks)
     t_plan = time.perf_counter() - t0
+    quick, c = sweep_free(path, checker, spheres.inflate / 2)  # exact (coal), free by a margin
+    exact += c
+    path_report = check_motion(path, checker) if not quick else None  # close somewhere: decide exactly
+    exact += path_report.checks if path_report else 0
+    t_verify = time.perf_counter() - t0 - t_plan
+    if path_report is not None and not path_report.free:  # the sphere model is conservative: a bug
+        log.error("the planned path collides exactly (%s); refusing it", path_report)
+        return done(PlanStatus.NO_PATH, f"the planned path failed the exact check: {path_report}", checks=checks)
     traj, report, c = _time_path(arm, path, checker, limits)
     exact += c
     if not report.free:
