@@ -26,8 +26,8 @@ Run: ``python benchmarks/bench_collision.py [--configs N] [--queries Q] [--seed 
     scene; the rate is over all queries. Times are wall clock per plan; the path length is the
     joint-space length (rad); checks are collision checks per plan (configurations).
 
-The machine is shared: the numbers are from one run on a loaded 2-core machine; ratios between
-rows of the same run are what to compare.
+The machine is shared: times are CPU time of this process by default (``--clock wall`` for wall
+time), and ratios between rows of the same run are what to compare.
 """
 
 from __future__ import annotations
@@ -47,7 +47,12 @@ import pinocchio as pin
 
 from arm5_pin import Arm
 from arm5_pin.collision import CollisionChecker, Scene, check_motion
+from arm5_pin.collision.motion import TOLERANCE
 from arm5_pin.planning import plan_path
+
+#: The clock: CPU time of this process (``--clock cpu``, the default: on a shared machine it is
+#: what one core spends, unaffected by waiting for the CPU) or wall time (``--clock wall``).
+CLOCK = time.process_time
 
 
 def pct(xs, q):
@@ -97,9 +102,9 @@ def bench_checks(arm: Arm, n: int, seed: int) -> str:
     def per_call(f):
         ts = []
         for q in Q:
-            t = time.perf_counter()
+            t = CLOCK()
             f(q)
-            ts.append(time.perf_counter() - t)
+            ts.append(CLOCK() - t)
         return statistics.median(ts) * 1e6
 
     ours = checker.in_collision
@@ -113,9 +118,9 @@ def bench_checks(arm: Arm, n: int, seed: int) -> str:
     t_sph = per_call(spheres)
     Qb = arm.random_configuration(max(n, 200_000), seed + 1)
     spheres(Qb[:1000])
-    t = time.perf_counter()
+    t = CLOCK()
     spheres(Qb)
-    per_batch = (time.perf_counter() - t) / len(Qb)
+    per_batch = (CLOCK() - t) / len(Qb)
     hit = ours(Q)
     rows.append(["raw pinocchio.computeCollisions (same pairs)", f"{t_raw:.1f}", "1.00", f"{1e6 / t_raw:,.0f}"])
     rows.append(
@@ -182,12 +187,12 @@ class Afternoon:
         ss.setStartAndGoalStates(a, b)
         ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
         self.checks = 0
-        t = time.perf_counter()
+        t = CLOCK()
         ss.solve(time_limit)
         ok = ss.haveExactSolutionPath()
         if ok:
             ss.simplifySolution()
-        dt = time.perf_counter() - t
+        dt = CLOCK() - t
         if not ok:
             return None, dt, self.checks
         p = ss.getSolutionPath()
@@ -243,7 +248,7 @@ class PyBulletPlanning:
         random.seed(seed)
         np.random.seed(seed)  # noqa: NPY002 (pybullet-planning draws from the legacy global generator)
         pp.set_joint_positions(self.robot, self.joints, q0)
-        t = time.perf_counter()
+        t = CLOCK()
         path = pp.plan_joint_motion(
             self.robot,
             self.joints,
@@ -253,14 +258,15 @@ class PyBulletPlanning:
             disabled_collisions=self.disabled,
             max_time=time_limit,
         )
-        dt = time.perf_counter() - t
+        dt = CLOCK() - t
         return (None if path is None else np.array(path)), dt, math.nan
 
 
 def queries(arm: Arm, checker: CollisionChecker, count: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
     rng = np.random.default_rng(seed)
-    Q = arm.random_configuration(20 * count, rng)
-    free = Q[~checker.in_collision(Q)]
+    Q = arm.random_configuration(5 * count, rng)
+    dist, _ = checker.distance(Q)
+    free = Q[dist > TOLERANCE]  # free: clearer than the contact tolerance of the continuous check
     return [(free[2 * k], free[2 * k + 1]) for k in range(count)]
 
 
@@ -282,9 +288,11 @@ def bench_planning(arm: Arm, count: int, seed: int, pybullet_ok: bool) -> str:
             for k, (q0, q1) in enumerate(qs):
                 if peer is None:
                     r = plan_path(arm, q0, q1, checker, seed=k, time_limit=2.0)
-                    path, dt, c = r.path, r.planning_time, r.checks
+                    cpu = CLOCK is time.process_time
+                    dt = r.planning_cpu if cpu else r.planning_time
+                    path, c = r.path, r.checks
                     straight += r.planner == "straight"
-                    verified.append(r.planning_time + (r.verify_time or 0.0))
+                    verified.append(dt + ((r.verify_cpu if cpu else r.verify_time) or 0.0))
                 else:
                     path, dt, c = peer.plan(q0, q1, k)
                 times.append(dt)
@@ -344,7 +352,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--queries", type=int, default=100)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", type=Path)
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu")
     args = ap.parse_args(argv)
+    global CLOCK
+    CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
     arm = Arm.default()
     try:
         import pybullet_planning  # noqa: F401
@@ -354,7 +365,7 @@ def main(argv: list[str] | None = None) -> int:
         pybullet_ok, note = False, f"pybullet-planning: not installed ({exc}); its row is left out"
     head = (
         f"arm5_pin collision benchmark — Python {platform.python_version()}, pin {pin.__version__}, "
-        f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}; {note}"
+        f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}; {args.clock} time; {note}"
     )
     text = "\n".join(
         [head, bench_checks(arm, args.configs, args.seed), bench_planning(arm, args.queries, args.seed, pybullet_ok)]

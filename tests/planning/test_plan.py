@@ -146,3 +146,20 @@ def test_other_planners(arm, crate: CollisionChecker, planner: str) -> None:
     r = plan_path(arm, Q0, Q1, crate, planner=planner, seed=1, time_limit=2.0)
     assert r.success and r.planner == planner
     assert _recheck_1khz(crate, r.trajectory) > 0
+
+
+def test_goal_touching_counts_as_collision(arm) -> None:
+    up = np.radians([90, 90, 0, 0, 90])
+    tip = arm.fk(up)[:3, 3]  # the tool points along +y; its shape ends 5 mm beyond tool0
+    scene = Scene()
+    scene.add_sphere("ball", 0.02, tip + [0.0, 0.025 + 5e-5, 0.0])  # 0.05 mm from the tool shape
+    checker = CollisionChecker(arm, scene)
+    assert not checker.in_collision(up) and 0 < checker.distance(up).distance < 1e-4
+    r = plan_path(arm, Q0, up, checker)
+    assert r.status == PlanStatus.GOAL_IN_COLLISION and r.contact.b == "ball"
+
+
+def test_times_are_reported(arm, crate: CollisionChecker) -> None:
+    r = plan_path(arm, Q0, Q1, crate, seed=1)
+    assert 0 < r.planning_time and r.verify_time > 0 and r.planning_time + r.verify_time <= r.total_time
+    assert 0 < r.planning_cpu and r.verify_cpu >= 0

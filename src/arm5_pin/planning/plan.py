@@ -2,9 +2,11 @@
 
 How a plan is made:
 
-1. The start is checked exactly (coal); a tool-target goal is solved through every closed-form
-   branch and DLS runs, and the collision-free answers become the goal states (all of them:
-   the planner reaches whichever it can); a configuration goal is checked exactly.
+1. The start is checked exactly (coal; closer than the contact tolerance of
+   :func:`~arm5_pin.collision.check_motion`, 0.1 mm, counts as touching); a tool-target goal
+   is solved through every closed-form branch and DLS runs, and the collision-free answers
+   become the goal states (all of them: the planner reaches whichever it can); a configuration
+   goal is checked exactly.
 2. If the straight joint-space move is free, that is the path. Otherwise OMPL plans
    (RRT-Connect by default; ``planner=`` picks another) with the fast sphere model as its
    validity check: states are checked with spheres grown by ``inflate``, and a motion
@@ -28,12 +30,12 @@ Example:
     >>> from arm5_pin.collision import CollisionChecker, Scene
     >>> arm = Arm.default()
     >>> scene = Scene.paper()
-    >>> scene.add_box("crate", (0.06, 0.06, 0.5), (0.0, 0.2, 0.25))
+    >>> scene.add_box("crate", (0.06, 0.06, 0.5), (0.0, 0.12, 0.25))  # across the straight move
     >>> checker = CollisionChecker(arm, scene)
     >>> q0, q1 = np.radians([30, 90, 0, 0, 90]), np.radians([150, 90, 0, 0, 90])
     >>> result = plan_path(arm, q0, q1, checker, seed=1)
-    >>> result.status, result.report.free
-    (<PlanStatus.SOLVED: 'solved'>, True)
+    >>> result.status, result.planner, result.report.free
+    (<PlanStatus.SOLVED: 'solved'>, 'rrtconnect', True)
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ import numpy as np
 from .. import _validate as v
 from ..collision import CollisionChecker, check_motion, filter_ik
 from ..collision.checker import Contact
-from ..collision.motion import MotionReport, sweep_free
+from ..collision.motion import TOLERANCE, MotionReport, sweep_free
 from ..exceptions import InputError
 
 log = logging.getLogger(__name__)
@@ -92,6 +94,7 @@ class PlanResult:
         goal: The goal configuration that was reached (rad), or None.
         planner: The planner that was used (``"straight"`` when the direct move was free).
         verify_time: Seconds of the exact (coal) verification of the path, or None.
+        planning_cpu, verify_cpu: The same two as CPU time of the process (s).
     """
 
     status: PlanStatus
@@ -107,6 +110,8 @@ class PlanResult:
     goal: np.ndarray | None = None
     planner: str = ""
     verify_time: float | None = None
+    planning_cpu: float = math.nan
+    verify_cpu: float | None = None
 
     @property
     def success(self) -> bool:
@@ -249,6 +254,15 @@ def _ompl_path(
     return out, counter.checks
 
 
+def _touching(checker: CollisionChecker, q: np.ndarray) -> Contact | None:
+    """The colliding pair at ``q``, or the closest one if it is within the contact tolerance, else None."""
+    report = checker.check(q)
+    if report.in_collision:
+        return report.contacts[0]
+    d = checker.distance(q)
+    return d.closest if d.distance <= TOLERANCE else None
+
+
 def _escape(spheres, checker, p: np.ndarray, lower, upper, rng: np.random.Generator) -> tuple[np.ndarray, int]:
     """``p`` itself if the grown spheres call it free, else a nearby configuration they call free that
     the straight move from ``p`` reaches without collision (exact check); ``p`` if none is found."""
@@ -325,7 +339,7 @@ def plan_path(
         PlanningInputError: Unknown planner, bad time limit, a start outside the joint limits.
         ConfigurationError / CollisionInputError: Malformed configurations.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if planner not in PLANNERS:
         raise PlanningInputError("planner", f"expected one of {', '.join(PLANNERS)}, got {planner!r}")
     time_limit = v.positive(time_limit, "time_limit", error=PlanningInputError, unit="s")
@@ -346,15 +360,27 @@ def plan_path(
     def done(status, message, contact=None, path=None, traj=None, report=None, goal_q=None, checks=0, used=""):
         t = time.perf_counter() - t0
         return PlanResult(
-            status, traj, path, t_plan or t, t, checks, exact, message, contact, report, goal_q, used, t_verify
+            status,
+            traj,
+            path,
+            t_plan or t,
+            t,
+            checks,
+            exact,
+            message,
+            contact,
+            report,
+            goal_q,
+            used,
+            t_verify,
+            cpu_plan or time.process_time() - c0,
+            cpu_verify,
         )
 
-    t_plan = t_verify = None
-    start_report = checker.check(q_start)
-    if start_report.in_collision:
-        return done(
-            PlanStatus.START_IN_COLLISION, f"the start is in collision: {start_report}", start_report.contacts[0]
-        )
+    t_plan = t_verify = cpu_plan = cpu_verify = None
+    contact = _touching(checker, q_start)
+    if contact is not None:
+        return done(PlanStatus.START_IN_COLLISION, f"the start is in collision: {contact}", contact)
     G = np.asarray(goal, dtype=float)
     if G.shape == (arm.nq,):
         goal_q = arm.check_q(G, field="goal")
@@ -362,9 +388,9 @@ def plan_path(
             raise PlanningInputError("goal", f"outside the joint limits: {np.round(goal_q, 4).tolist()}")
         goal_q = arm.clip_to_limits(goal_q)
         exact += 1
-        rep = checker.check(goal_q)
-        if rep.in_collision:
-            return done(PlanStatus.GOAL_IN_COLLISION, f"the goal is in collision: {rep}", rep.contacts[0])
+        contact = _touching(checker, goal_q)
+        if contact is not None:
+            return done(PlanStatus.GOAL_IN_COLLISION, f"the goal is in collision: {contact}", contact)
         goals = goal_q[None]
     else:
         res = filter_ik(arm, goal, checker, mode=mode, q_ref=q_start)
@@ -408,12 +434,12 @@ def plan_path(
     if path is None:
         t_plan = time.perf_counter() - t0
         return done(PlanStatus.NO_PATH, f"{planner} found no path within {time_limit:g} s", checks=checks, used=used)
-    t_plan = time.perf_counter() - t0
+    t_plan, cpu_plan = time.perf_counter() - t0, time.process_time() - c0
     quick, c = sweep_free(path, checker, spheres.inflate / 2)  # exact (coal), free by a margin
     exact += c
     path_report = check_motion(path, checker) if not quick else None  # close somewhere: decide exactly
     exact += path_report.checks if path_report else 0
-    t_verify = time.perf_counter() - t0 - t_plan
+    t_verify, cpu_verify = time.perf_counter() - t0 - t_plan, time.process_time() - c0 - cpu_plan
     if path_report is not None and not path_report.free:  # the sphere model is conservative: a bug
         log.error("the planned path collides exactly (%s); refusing it", path_report)
         return done(PlanStatus.NO_PATH, f"the planned path failed the exact check: {path_report}", checks=checks)
