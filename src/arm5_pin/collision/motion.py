@@ -93,6 +93,9 @@ def sweep_free(path: np.ndarray, checker: CollisionChecker, margin: float) -> tu
         r.security_margin = margin
     checks = 0
     try:
+        if len(path) == 1:
+            checks += 1
+            return not pin.computeCollisions(model, data, gm, gd, path[0], True), checks
         for qa, qb in zip(path[:-1], path[1:], strict=True):
             k = max(1, math.ceil(float(np.abs(qb - qa) @ reach) / (2.0 * margin)))
             for s in np.arange(k + 1) / k:

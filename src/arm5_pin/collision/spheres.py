@@ -45,6 +45,26 @@ def _kernels():  # pragma: no cover - compiled
     return _KERNELS
 
 
+_ORDERS: dict[int, np.ndarray] = {}
+
+
+def _coarse_to_fine(k: int) -> np.ndarray:
+    """The k + 1 parameters i / k (i = 0..k) in coarse-to-fine order: both ends, the middle, the
+    middles of the halves, ... (breadth first), so that a blocked edge is found after few samples."""
+    out = _ORDERS.get(k)
+    if out is None:
+        order, queue, head = [0, k], [(0, k)], 0
+        while head < len(queue):
+            lo, hi = queue[head]
+            head += 1
+            if hi - lo > 1:
+                mid = (lo + hi) // 2
+                order.append(mid)
+                queue += [(lo, mid), (mid, hi)]
+        out = _ORDERS[k] = np.array(order[: k + 1] if k > 0 else [0], dtype=float) / max(k, 1)
+    return out
+
+
 def _joint_table(model: pin.Model) -> tuple[np.ndarray, ...]:
     J = model.njoints
     parent = np.array([model.parents[j] for j in range(J)], dtype=np.int64)
@@ -237,7 +257,7 @@ class SphereChecker:
         q_a = np.asarray(q_a, dtype=np.float64)
         d = np.asarray(q_b, dtype=np.float64) - q_a
         k = max(1, math.ceil(float(np.abs(d) @ self._reach) / (2.0 * infl)))
-        Q = q_a + (np.arange(k + 1) / k)[:, None] * d
+        Q = q_a + _coarse_to_fine(k)[:, None] * d  # midpoints first: a blocked edge is found early
         if self.backend != "numba":
             return self.first_collision(Q, infl) < 0
         args = self._cached.get(infl)

@@ -259,6 +259,8 @@ def _touching(checker: CollisionChecker, q: np.ndarray) -> Contact | None:
     report = checker.check(q)
     if report.in_collision:
         return report.contacts[0]
+    if sweep_free(q[None], checker, TOLERANCE)[0]:  # coal with the tolerance as security margin
+        return None
     d = checker.distance(q)
     return d.closest if d.distance <= TOLERANCE else None
 
@@ -275,7 +277,12 @@ def _escape(spheres, checker, p: np.ndarray, lower, upper, rng: np.random.Genera
             q = np.clip(p + radius * u / np.linalg.norm(u), lower, upper)
             checks += 1
             if spheres.state_free(q):
-                report = check_motion(np.stack([p, q]), checker)
+                edge = np.stack([p, q])
+                quick, c = sweep_free(edge, checker, TOLERANCE)
+                checks += c
+                if quick:
+                    return q, checks
+                report = check_motion(edge, checker)
                 checks += report.checks
                 if report.free:
                     return q, checks
