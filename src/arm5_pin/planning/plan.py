@@ -1,0 +1,460 @@
+"""`plan_path`: collision-free motion between configurations or to a tool target (OMPL, coal, the trajectory module).
+
+How a plan is made:
+
+1. The start is checked exactly (coal; closer than the contact tolerance of
+   :func:`~arm5_pin.collision.check_motion`, 0.1 mm, counts as touching); a tool-target goal
+   is solved through every closed-form branch and DLS runs, and the collision-free answers
+   become the goal states (all of them: the planner reaches whichever it can); a configuration
+   goal is checked exactly.
+2. If the straight joint-space move is free, that is the path. Otherwise OMPL plans
+   (RRT-Connect by default; ``planner=`` picks another) with the fast sphere model as its
+   validity check: states are checked with spheres grown by ``inflate``, and a motion
+   validator checks each whole edge in one compiled call, sampled finely enough that nothing
+   can be tunnelled through (see :meth:`~arm5_pin.collision.spheres.SphereChecker.motion_free`).
+3. The path is shortened by OMPL's simplifier (rope shortcuts and vertex reduction, the same
+   checks), then verified exactly and continuously with coal: first sampled finely enough with
+   coal's security margin (:func:`~arm5_pin.collision.motion.sweep_free`), and where that finds
+   it closer than the margin, by :func:`~arm5_pin.collision.check_motion`.
+4. It is timed as a rest-to-rest spline through the waypoints within the speed, acceleration and
+   jerk limits (:func:`~arm5_pin.trajectory.plan_via`); if that spline leaves the verified path
+   into a collision, each segment becomes a synchronised S-curve move
+   (:func:`~arm5_pin.trajectory.plan_move`), which follows the path exactly. The timed
+   trajectory is checked continuously once more.
+
+Same arguments and ``seed``, same result.
+
+Example:
+    >>> import numpy as np
+    >>> from arm5_pin import Arm
+    >>> from arm5_pin.collision import CollisionChecker, Scene
+    >>> arm = Arm.default()
+    >>> scene = Scene.paper()
+    >>> scene.add_box("crate", (0.06, 0.06, 0.5), (0.0, 0.12, 0.25))  # across the straight move
+    >>> checker = CollisionChecker(arm, scene)
+    >>> q0, q1 = np.radians([30, 90, 0, 0, 90]), np.radians([150, 90, 0, 0, 90])
+    >>> result = plan_path(arm, q0, q1, checker, seed=1)
+    >>> result.status, result.planner, result.report.free
+    (<PlanStatus.SOLVED: 'solved'>, 'rrtconnect', True)
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+
+from .. import _validate as v
+from ..collision import CollisionChecker, check_motion, filter_ik
+from ..collision.checker import Contact
+from ..collision.motion import TOLERANCE, MotionReport, sweep_free
+from ..exceptions import InputError
+
+log = logging.getLogger(__name__)
+
+#: Planners by name (OMPL geometric planners).
+PLANNERS = ("rrtconnect", "rrt", "rrtstar", "aorrtc", "informedrrtstar", "prm", "kpiece", "bitstar")
+
+
+class PlanningInputError(InputError):
+    """A bad argument of :func:`plan_path` (the message names it)."""
+
+
+class PlanStatus(StrEnum):
+    """How a plan ended."""
+
+    SOLVED = "solved"
+    START_IN_COLLISION = "start_in_collision"
+    GOAL_IN_COLLISION = "goal_in_collision"
+    GOAL_UNREACHABLE = "goal_unreachable"
+    NO_PATH = "no_path"
+
+
+@dataclass
+class PlanResult:
+    """The answer of :func:`plan_path`.
+
+    Attributes:
+        status: :class:`PlanStatus`.
+        trajectory: The timed motion (trajectory protocol), or None unless solved.
+        path: ``(K, n)`` waypoints (rad) joined by straight joint-space segments, or None.
+        planning_time: Seconds spent finding and simplifying the path (start and goal checks, IK,
+            the straight-move test, OMPL and its simplifier).
+        total_time: Seconds for everything: planning, the exact verification of the path, the
+            timing and the continuous check of the timed trajectory.
+        checks: Configurations checked by the sphere model (states and edge samples).
+        exact_checks: Exact (coal) queries made (start, goal, path and trajectory checks).
+        message: A sentence for a person.
+        contact: For ``start_in_collision`` / ``goal_in_collision``, the pair that collides.
+        report: The final continuous check of the trajectory (:class:`MotionReport`).
+        goal: The goal configuration that was reached (rad), or None.
+        planner: The planner that was used (``"straight"`` when the direct move was free).
+        verify_time: Seconds of the exact (coal) verification of the path, or None.
+        planning_cpu, verify_cpu: The same two as CPU time of the process (s).
+    """
+
+    status: PlanStatus
+    trajectory: object | None
+    path: np.ndarray | None
+    planning_time: float
+    total_time: float
+    checks: int
+    exact_checks: int
+    message: str
+    contact: Contact | None = None
+    report: MotionReport | None = None
+    goal: np.ndarray | None = None
+    planner: str = ""
+    verify_time: float | None = None
+    planning_cpu: float = math.nan
+    verify_cpu: float | None = None
+
+    @property
+    def success(self) -> bool:
+        return self.status == PlanStatus.SOLVED
+
+    @property
+    def length(self) -> float:
+        """Joint-space length of the path (rad, Euclidean), NaN without one."""
+        if self.path is None:
+            return math.nan
+        return float(np.sum(np.linalg.norm(np.diff(self.path, axis=0), axis=1)))
+
+
+class _Counter:
+    def __init__(self) -> None:
+        self.checks = 0
+
+
+def _ompl():
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    return ob, og, ou
+
+
+def _planner(name: str, si, og):
+    classes = {
+        "rrtconnect": "RRTConnect",
+        "rrt": "RRT",
+        "rrtstar": "RRTstar",
+        "aorrtc": "AORRTC",
+        "informedrrtstar": "InformedRRTstar",
+        "prm": "PRM",
+        "kpiece": "KPIECE1",
+        "bitstar": "BITstar",
+    }
+    cls = getattr(og, classes[name], None)
+    if cls is None:
+        raise PlanningInputError("planner", f"{name!r} is not in this OMPL build")
+    return cls(si)
+
+
+def _ompl_path(
+    spheres, q_start: np.ndarray, goals: np.ndarray, lower, upper, planner: str, time_limit: float, seed: int, simplify
+) -> tuple[np.ndarray | None, int]:
+    ob, og, ou = _ompl()
+    n = len(q_start)
+    counter = _Counter()
+    # the start and the goals were checked exactly: always valid. One that the grown spheres call
+    # blocked (free, but closer than the growth to something) gets its edges checked with less
+    # growth (finer samples), exactly if even that fails.
+    special: dict[tuple[float, ...], float] = {}
+    for p in [q_start, *goals]:
+        infl = spheres.inflate
+        while infl > spheres.inflate / 4 and spheres.in_collision(p, infl):
+            infl /= 2
+        special[tuple(p.tolist())] = infl if not spheres.in_collision(p, infl) else 0.0
+    space = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    for i in range(n):
+        bounds.setLow(i, float(lower[i]))
+        bounds.setHigh(i, float(upper[i]))
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+    si = ss.getSpaceInformation()
+    idx = range(n)
+    default = spheres.inflate
+    state_free, edge_free, swept = spheres.state_free, spheres.motion_free, spheres.swept
+
+    def valid(s) -> bool:
+        t = tuple([s[i] for i in idx])
+        counter.checks += 1
+        return t in special or state_free(np.array(t))
+
+    class Edges(ob.MotionValidator):
+        def checkMotion(self, s1, s2, *rest):  # noqa: N802 (OMPL's name)
+            ta, tb = tuple([s1[i] for i in idx]), tuple([s2[i] for i in idx])
+            a, b = np.array(ta), np.array(tb)
+            infl = min(special.get(ta, default), special.get(tb, default))
+            if infl > 0:
+                counter.checks += max(1, math.ceil(float(swept(a, b)) / (2.0 * infl))) + 1
+                return edge_free(a, b, infl)
+            return _edge_exact(a, b)
+
+    def _edge_exact(a: np.ndarray, b: np.ndarray) -> bool:
+        # an edge out of a start or goal that even slightly grown spheres call blocked: walk out of
+        # the tight spot by exact conservative advancement until the spheres are free, the rest on spheres
+        if tuple(b.tolist()) in special and special[tuple(b.tolist())] == 0.0:
+            a, b = b, a
+        checker, tiny = _edge_exact.checker, default / 4
+        rate = float(swept(a, b))
+        s_ = 0.0
+        while s_ < 1.0:
+            q = a + s_ * (b - a)
+            if state_free(q, tiny):
+                counter.checks += max(1, math.ceil(rate * (1 - s_) / (2.0 * tiny))) + 1
+                return edge_free(q, b, tiny)
+            d = checker.clearance(q)
+            counter.checks += 1
+            if d <= 1e-4:
+                return False
+            s_ += d / rate if rate > 0 else 1.0
+        return not checker.in_collision(b)
+
+    _edge_exact.checker = spheres.exact_checker
+    ss.setStateValidityChecker(valid)
+    mv = Edges(si)
+    si.setMotionValidator(mv)
+    start = space.allocState()
+    for i in range(n):
+        start[i] = float(q_start[i])
+    ss.setStartState(start)
+    goal_states = ob.GoalStates(si)
+    for g in goals:
+        st = space.allocState()
+        for i in range(n):
+            st[i] = float(g[i])
+        goal_states.addState(st)
+    ss.setGoal(goal_states)
+    ss.setPlanner(_planner(planner, si, og))
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed))
+        ss.setup()
+        status = ss.solve(float(time_limit))
+        if not ss.haveExactSolutionPath():
+            return None, counter.checks
+        path = ss.getSolutionPath()
+        if simplify:  # shortcut, drop needless vertices (the timing smooths the corners)
+            ps = og.PathSimplifier(si)
+            ps.ropeShortcutPath(path)
+            ps.reduceVertices(path)
+            ps.ropeShortcutPath(path)
+        out = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
+    finally:
+        ou.setLogLevel(level)
+    log.debug("OMPL %s: %s, %d states", planner, status, len(out))
+    return out, counter.checks
+
+
+def _touching(checker: CollisionChecker, q: np.ndarray) -> Contact | None:
+    """The colliding pair at ``q``, or the closest one if it is within the contact tolerance, else None."""
+    report = checker.check(q)
+    if report.in_collision:
+        return report.contacts[0]
+    if sweep_free(q[None], checker, TOLERANCE)[0]:  # coal with the tolerance as security margin
+        return None
+    d = checker.distance(q)
+    return d.closest if d.distance <= TOLERANCE else None
+
+
+def _escape(spheres, checker, p: np.ndarray, lower, upper, rng: np.random.Generator) -> tuple[np.ndarray, int]:
+    """``p`` itself if the grown spheres call it free, else a nearby configuration they call free that
+    the straight move from ``p`` reaches without collision (exact check); ``p`` if none is found."""
+    if spheres.state_free(p):
+        return p, 1
+    checks = 1
+    for radius in (0.03, 0.08, 0.2, 0.4):
+        for _ in range(8):
+            u = rng.normal(size=len(p))
+            q = np.clip(p + radius * u / np.linalg.norm(u), lower, upper)
+            checks += 1
+            if spheres.state_free(q):
+                edge = np.stack([p, q])
+                quick, c = sweep_free(edge, checker, TOLERANCE)
+                checks += c
+                if quick:
+                    return q, checks
+                report = check_motion(edge, checker)
+                checks += report.checks
+                if report.free:
+                    return q, checks
+    return p, checks
+
+
+def _time_path(arm, path: np.ndarray, checker: CollisionChecker, limits: dict) -> tuple[object, MotionReport, int]:
+    from ..trajectory import TrajectoryError, concatenate, plan_move, plan_via
+
+    tries = []
+    if len(path) > 2:
+        try:
+            tries.append(plan_via(path, kind="quintic", arm=arm, **limits))
+        except (TrajectoryError, ValueError) as exc:
+            log.debug("spline through the path refused: %s", exc)
+    tries.append(concatenate(*[plan_move(a, b, arm=arm, **limits) for a, b in zip(path[:-1], path[1:], strict=True)]))
+    checks = 0
+    for traj in tries:
+        report = check_motion(traj, checker)
+        checks += report.checks
+        if report.free:
+            return traj, report, checks
+    return tries[-1], report, checks
+
+
+def plan_path(
+    arm,
+    q_start: object,
+    goal: object,
+    checker: CollisionChecker,
+    *,
+    mode: str = "pose",
+    planner: str = "rrtconnect",
+    time_limit: float = 1.0,
+    seed: int = 0,
+    simplify: bool = True,
+    velocity_limit: object = None,
+    acceleration_limit: object = None,
+    jerk_limit: object = None,
+) -> PlanResult:
+    """A collision-free, timed motion from ``q_start`` to ``goal`` (see the module docstring).
+
+    Args:
+        arm: The arm.
+        q_start: Start configuration (rad), ``(n,)``, within the joint limits.
+        goal: A configuration ``(n,)`` (rad), or a tool target for ``solve_ik`` (a 4x4 pose; a
+            position for ``mode="position"``).
+        checker: The :class:`~arm5_pin.collision.CollisionChecker` of the arm in its scene; its
+            ``inflate`` (m) is the clearance the planner keeps on the sphere model.
+        mode: IK mode for a tool target (``"pose"``, ``"position+axis"``, ``"position"``).
+        planner: One of :data:`PLANNERS` (OMPL), default RRT-Connect.
+        time_limit: Seconds OMPL may search (and again simplify).
+        seed: Seed of the planner's random numbers (same seed, same answer).
+        simplify: Shorten and smooth the path (OMPL's simplifier).
+        velocity_limit, acceleration_limit, jerk_limit: Limits for the timing (default: the arm's).
+
+    Returns:
+        :class:`PlanResult`; statuses are values, not exceptions.
+
+    Raises:
+        PlanningInputError: Unknown planner, bad time limit, a start outside the joint limits.
+        ConfigurationError / CollisionInputError: Malformed configurations.
+    """
+    t0, c0 = time.perf_counter(), time.process_time()
+    if planner not in PLANNERS:
+        raise PlanningInputError("planner", f"expected one of {', '.join(PLANNERS)}, got {planner!r}")
+    time_limit = v.positive(time_limit, "time_limit", error=PlanningInputError, unit="s")
+    seed = v.integer(seed, "seed", error=PlanningInputError, minimum=0)
+    if checker.arm is not arm:
+        raise PlanningInputError("checker", "was built for another arm")
+    q_start = arm.check_q(q_start, field="q_start")
+    if not arm.within_limits(q_start, tol=1e-9):
+        raise PlanningInputError("q_start", f"outside the joint limits: {np.round(q_start, 4).tolist()}")
+    q_start = arm.clip_to_limits(q_start)
+    spheres = checker.spheres
+    spheres.exact_checker = checker
+    if spheres.inflate <= 0:
+        raise PlanningInputError("checker", "plan_path needs a checker with inflate > 0 m")
+    limits = {"velocity_limit": velocity_limit, "acceleration_limit": acceleration_limit, "jerk_limit": jerk_limit}
+    exact = 1
+
+    def done(status, message, contact=None, path=None, traj=None, report=None, goal_q=None, checks=0, used=""):
+        t = time.perf_counter() - t0
+        return PlanResult(
+            status,
+            traj,
+            path,
+            t_plan or t,
+            t,
+            checks,
+            exact,
+            message,
+            contact,
+            report,
+            goal_q,
+            used,
+            t_verify,
+            cpu_plan or time.process_time() - c0,
+            cpu_verify,
+        )
+
+    t_plan = t_verify = cpu_plan = cpu_verify = None
+    contact = _touching(checker, q_start)
+    if contact is not None:
+        return done(PlanStatus.START_IN_COLLISION, f"the start is in collision: {contact}", contact)
+    G = np.asarray(goal, dtype=float)
+    if G.shape == (arm.nq,):
+        goal_q = arm.check_q(G, field="goal")
+        if not arm.within_limits(goal_q, tol=1e-9):
+            raise PlanningInputError("goal", f"outside the joint limits: {np.round(goal_q, 4).tolist()}")
+        goal_q = arm.clip_to_limits(goal_q)
+        exact += 1
+        contact = _touching(checker, goal_q)
+        if contact is not None:
+            return done(PlanStatus.GOAL_IN_COLLISION, f"the goal is in collision: {contact}", contact)
+        goals = goal_q[None]
+    else:
+        res = filter_ik(arm, goal, checker, mode=mode, q_ref=q_start)
+        exact += max(1, res.candidates)
+        if res.status == "unreachable":
+            return done(PlanStatus.GOAL_UNREACHABLE, "no IK answer reaches the tool target within the joint limits")
+        if res.status == "collision":
+            msg = f"every IK answer for the target is in collision ({res.candidates} tried): {res.contact}"
+            return done(PlanStatus.GOAL_IN_COLLISION, msg, res.contact)
+        goals = res.solutions
+
+    # the straight move first
+    checks = 0
+    path, used = None, ""
+    for g in goals:
+        k = max(1, math.ceil(float(spheres.swept(q_start, g)) / (2.0 * spheres.inflate)))
+        checks += k + 1
+        if spheres.motion_free(q_start, g):
+            path, used = np.stack([q_start, g]), "straight"
+            break
+    if path is None:
+        # starts and goals that the grown spheres call blocked (free, but close to something) are
+        # left along a short, exactly checked move first, so the planner never starts in a tight spot
+        rng = np.random.default_rng(seed)
+        start_e, c = _escape(spheres, checker, q_start, arm.lower, arm.upper, rng)
+        checks += c
+        goals_e = []
+        for g in goals:
+            g_e, c = _escape(spheres, checker, g, arm.lower, arm.upper, rng)
+            goals_e.append(g_e)
+            checks += c
+        goals_e = np.array(goals_e)
+        path, c = _ompl_path(spheres, start_e, goals_e, arm.lower, arm.upper, planner, time_limit, seed, simplify)
+        checks += c
+        used = planner
+        if path is not None:
+            reached = int(np.argmin(np.linalg.norm(goals_e - path[-1], axis=1)))
+            head = [q_start] if not np.array_equal(start_e, q_start) else []
+            tail = [goals[reached]] if not np.array_equal(goals_e[reached], goals[reached]) else []
+            path = np.array([*head, *path, *tail])
+    if path is None:
+        t_plan = time.perf_counter() - t0
+        return done(PlanStatus.NO_PATH, f"{planner} found no path within {time_limit:g} s", checks=checks, used=used)
+    t_plan, cpu_plan = time.perf_counter() - t0, time.process_time() - c0
+    quick, c = sweep_free(path, checker, spheres.inflate / 2)  # exact (coal), free by a margin
+    exact += c
+    path_report = check_motion(path, checker) if not quick else None  # close somewhere: decide exactly
+    exact += path_report.checks if path_report else 0
+    t_verify, cpu_verify = time.perf_counter() - t0 - t_plan, time.process_time() - c0 - cpu_plan
+    if path_report is not None and not path_report.free:  # the sphere model is conservative: a bug
+        log.error("the planned path collides exactly (%s); refusing it", path_report)
+        return done(PlanStatus.NO_PATH, f"the planned path failed the exact check: {path_report}", checks=checks)
+    traj, report, c = _time_path(arm, path, checker, limits)
+    exact += c
+    if not report.free:
+        return done(PlanStatus.NO_PATH, f"the timed motion collides: {report}", path=path, checks=checks, used=used)
+    goal_q = path[-1]
+    clear = report.min_clearance * 1e3
+    msg = f"solved with {used}: {len(path)} waypoints, {traj.duration:.2f} s, clearance {clear:.1f} mm"
+    return done(PlanStatus.SOLVED, msg, None, path, traj, report, goal_q, checks, used)
