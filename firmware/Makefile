@@ -84,7 +84,7 @@ size: $(BUILD)/$(SKETCH).elf
 
 $(SIM_BIN): sim/arm5_sim.c
 	@mkdir -p $(@D)
-	gcc -O2 -Wall -Wextra -I/usr/include/simavr $< -o $@ -lsimavr -lutil
+	gcc -O2 -Wall -Wextra -I/usr/include/simavr $< -o $@ -lsimavr -lutil -lm
 
 $(TEST_BIN): test/test_controller.cpp $(SK_SRC) $(SK_HDR)
 	@mkdir -p $(@D)

@@ -14,6 +14,16 @@
  * --vcd FILE     a VCD trace of the six Timer3/Timer4 output-compare pins
  * --watch-stdin  exit when stdin reaches end of file (the parent process has gone)
  * --max-seconds  exit after this much wall-clock time
+ * --servo PIN:DEADBAND_US:SPEED_US_S:TAU_S
+ *                servo model of one pin (PIN 0: every pin without its own); default
+ *                0:2:4400:0.03 (a hobby servo of about 0.15 s/60 deg at 2000 us per 180 deg)
+ *
+ * The servo model stands for the shaft a real servo would turn: after every complete pulse
+ * of width w the model's reference becomes w unless it lies within the dead band of the
+ * current reference; the shaft follows the reference as a first-order lag (time constant
+ * TAU_S) whose speed never exceeds SPEED_US_S. It is logged in the pulse file as
+ *                  S <pin> <cycle> <shaft_nanoseconds>     shaft position in pulse units (ns)
+ * after each pulse. The first pulse places the shaft at once (its position before is unknown).
  *
  * The simulation never runs ahead of real time (it sleeps when it would); on this machine
  * it usually runs slower. It exits with status 1 if the firmware crashes.
@@ -28,6 +38,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <math.h>
 #include <termios.h>
 #include <time.h>
 #include <unistd.h>
@@ -68,6 +79,56 @@ static int uart_off;
 static avr_irq_t *uart_in;
 static volatile sig_atomic_t stop;
 
+/* servo model per pin */
+typedef struct {
+  double deadband_us, speed_us_s, tau_s;
+  double ref_us, shaft_us;
+  uint64_t last_cycle;
+  int started;
+} servo_t;
+static servo_t servo[NPINS];
+
+static void servo_update(size_t k, double width_us) {
+  servo_t *m = &servo[k];
+  uint64_t now = avr->cycle;
+  if (!m->started) {
+    m->started = 1;
+    m->ref_us = m->shaft_us = width_us;
+  } else {
+    if (width_us - m->ref_us > m->deadband_us || m->ref_us - width_us > m->deadband_us) m->ref_us = width_us;
+    double dt = (double)(now - m->last_cycle) / FREQ;
+    if (dt > 0.1) dt = 0.1; /* a servo without pulses holds; do not integrate the gap */
+    double step = (m->ref_us - m->shaft_us) * (m->tau_s > 0 ? 1.0 - exp(-dt / m->tau_s) : 1.0);
+    double vmax = m->speed_us_s * dt;
+    if (step > vmax) step = vmax;
+    if (step < -vmax) step = -vmax;
+    m->shaft_us += step;
+  }
+  m->last_cycle = now;
+  if (pulses) {
+    fprintf(pulses, "S %d %llu %lld\n", PINS[k].arduino_pin, (unsigned long long)now,
+            (long long)llround(m->shaft_us * 1000.0));
+  }
+}
+
+static int parse_servo(const char *arg, double defaults[3]) {
+  int pin;
+  double db, speed, tau;
+  if (sscanf(arg, "%d:%lf:%lf:%lf", &pin, &db, &speed, &tau) != 4 || db < 0 || speed <= 0 || tau < 0) return -1;
+  if (pin == 0) {
+    defaults[0] = db, defaults[1] = speed, defaults[2] = tau;
+    return 0;
+  }
+  for (size_t k = 0; k < NPINS; ++k) {
+    if (PINS[k].arduino_pin == pin) {
+      servo[k].deadband_us = db, servo[k].speed_us_s = speed, servo[k].tau_s = tau;
+      servo[k].started = -1; /* configured; reset to 0 in main */
+      return 0;
+    }
+  }
+  return -1;
+}
+
 static void on_signal(int sig) { (void)sig; stop = 1; }
 
 static void pin_changed(struct avr_irq_t *irq, uint32_t value, void *param) {
@@ -78,9 +139,13 @@ static void pin_changed(struct avr_irq_t *irq, uint32_t value, void *param) {
   level[k] = v;
   if (v) {
     rise_at[k] = avr->cycle;
-  } else if (rise_at[k] && pulses) {
-    fprintf(pulses, "P %d %llu %llu\n", PINS[k].arduino_pin, (unsigned long long)rise_at[k],
-            (unsigned long long)(avr->cycle - rise_at[k]));
+  } else if (rise_at[k]) {
+    uint64_t width = avr->cycle - rise_at[k];
+    if (pulses) {
+      fprintf(pulses, "P %d %llu %llu\n", PINS[k].arduino_pin, (unsigned long long)rise_at[k],
+              (unsigned long long)width);
+    }
+    servo_update(k, (double)width * 1e6 / FREQ);
   }
 }
 
@@ -124,11 +189,18 @@ int main(int argc, char **argv) {
   const char *elf = NULL, *pulse_path = NULL, *vcd_path = NULL;
   int watch_stdin = 0;
   double max_seconds = 0;
+  double servo_default[3] = {2.0, 4400.0, 0.03};
   for (int i = 1; i < argc; ++i) {
     if (!strcmp(argv[i], "--pulses") && i + 1 < argc) pulse_path = argv[++i];
     else if (!strcmp(argv[i], "--vcd") && i + 1 < argc) vcd_path = argv[++i];
     else if (!strcmp(argv[i], "--watch-stdin")) watch_stdin = 1;
     else if (!strcmp(argv[i], "--max-seconds") && i + 1 < argc) max_seconds = atof(argv[++i]);
+    else if (!strcmp(argv[i], "--servo") && i + 1 < argc) {
+      if (parse_servo(argv[++i], servo_default) != 0) {
+        fprintf(stderr, "arm5_sim: --servo wants PIN:DEADBAND_US:SPEED_US_S:TAU_S, got %s\n", argv[i]);
+        return 2;
+      }
+    }
     else if (argv[i][0] != '-' && !elf) elf = argv[i];
     else {
       fprintf(stderr, "arm5_sim: unknown argument %s\n", argv[i]);
@@ -137,8 +209,16 @@ int main(int argc, char **argv) {
   }
   if (!elf) {
     fprintf(stderr, "usage: arm5_sim FIRMWARE.elf [--pulses FILE] [--vcd FILE] "
-                    "[--watch-stdin] [--max-seconds S]\n");
+                    "[--watch-stdin] [--max-seconds S] [--servo PIN:DB_US:SPEED_US_S:TAU_S]\n");
     return 2;
+  }
+  for (size_t k = 0; k < NPINS; ++k) {
+    if (servo[k].started != -1) {
+      servo[k].deadband_us = servo_default[0];
+      servo[k].speed_us_s = servo_default[1];
+      servo[k].tau_s = servo_default[2];
+    }
+    servo[k].started = 0;
   }
 
   elf_firmware_t fw;

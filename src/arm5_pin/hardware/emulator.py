@@ -115,15 +115,21 @@ class EmulatedBoard:
             i.e. the packaged description).
         vcd: Also write a VCD trace of the servo pins to this file.
         max_seconds: Stop the emulator after this much wall-clock time (default: 1 hour).
+        sim_args: More arguments for the harness (e.g. ``--servo`` settings of its servo model).
 
     The emulator stops when :meth:`stop` is called, when this process exits (it watches its
     stdin), or after ``max_seconds``.
     """
 
     def __init__(
-        self, params: ArmParams | None = None, vcd: str | Path | None = None, max_seconds: float = 3600.0
+        self,
+        params: ArmParams | None = None,
+        vcd: str | Path | None = None,
+        max_seconds: float = 3600.0,
+        sim_args: tuple[str, ...] = (),
     ) -> None:
         self.params = params
+        self.sim_args = tuple(sim_args)
         self.vcd = Path(vcd) if vcd else None
         self.max_seconds = max_seconds
         self.port: str | None = None
@@ -152,6 +158,7 @@ class EmulatedBoard:
         ]
         if self.vcd:
             cmd += ["--vcd", str(self.vcd)]
+        cmd += list(self.sim_args)
         log.info("starting the emulated board: %s", " ".join(cmd))
         self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         deadline = time.monotonic() + timeout

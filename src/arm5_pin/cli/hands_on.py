@@ -1,0 +1,274 @@
+"""``arm5 ports``, ``arm5 jog``, ``arm5 teach``, ``arm5 run``, ``arm5 calibrate``,
+``arm5 calibrate-kinematics``: hands on the arm."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..hardware.ports import list_ports, open_bridge
+from ._common import add_params_argument, load_arm, load_params, print_json
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("ports", help="list serial ports with USB ids and a guess of the board")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--no-sim", action="store_true", help="leave out the emulated board")
+    p.set_defaults(func=cmd_ports)
+
+    p = sub.add_parser("jog", help="move the arm from the keyboard (or a key script)")
+    _jog_arguments(p)
+    p.set_defaults(func=cmd_jog)
+
+    p = sub.add_parser("teach", help="jog and record waypoints, then save them as a program (TOML)")
+    _jog_arguments(p)
+    p.add_argument("-o", "--output", required=True, metavar="PROGRAM.toml", help="program file to write")
+    p.add_argument("--names", default="", metavar="A,B,...", help="names of the recorded waypoints, in order")
+    p.add_argument("--program-speed", type=float, default=0.5, metavar="S", help="speed scaling of the program (0..1]")
+    p.set_defaults(func=cmd_teach)
+
+    p = sub.add_parser("run", help="plan a taught program and stream it")
+    p.add_argument("program", metavar="PROGRAM.toml")
+    _port_argument(p)
+    p.add_argument("--loop", type=int, default=1, metavar="N", help="run the program N times (default 1)")
+    p.add_argument("--speed", type=float, default=None, metavar="S", help="speed scaling (0..1], over the file's")
+    p.add_argument("--preview", metavar="FILE.html", help="write the planned motion as an HTML animation first")
+    p.add_argument("--plan-only", action="store_true", help="plan and check, stream nothing")
+    p.add_argument("--start", nargs="+", type=float, metavar="Q", help="the pose the arm is in (deg)")
+    p.add_argument("--twin", action="store_true", help="show the live twin in a meshcat viewer")
+    add_params_argument(p)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("calibrate", help="calibrate the servos: pulses at reference angles, fit, write back")
+    _port_argument(p)
+    p.add_argument("--joint", action="append", metavar="J", help="joint name or number (repeatable; default all)")
+    p.add_argument("--keys", metavar="FILE", help="commands from a file (default: stdin)")
+    p.add_argument("--write", metavar="FILE.toml", help="description file to update (default: --params)")
+    p.add_argument("--header", metavar="FILE.h", help="firmware header to regenerate (default: next to the file)")
+    add_params_argument(p)
+    p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("calibrate-kinematics", help="identify joint offsets and link lengths from measurements")
+    p.add_argument("data", metavar="DATA.csv", help="CSV: joint1..jointN (deg), x, y, z (m) of the tool")
+    p.add_argument("--identify", default="theta_offset,a,d", help="parameter kinds (theta_offset,a,d)")
+    p.add_argument("-o", "--output", metavar="FILE.toml", help="write the corrected description")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    add_params_argument(p)
+    p.set_defaults(func=cmd_calibrate_kinematics)
+
+
+def _port_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--port", required=True, help="serial port, 'auto' (the one arm board) or 'sim'")
+
+
+def _jog_arguments(p: argparse.ArgumentParser) -> None:
+    _port_argument(p)
+    p.add_argument(
+        "--keys", metavar="FILE", help="scripted keys: lines 'SECONDS KEY down|up' (default: stdin if not a tty)"
+    )
+    p.add_argument("--keymap", metavar="FILE.toml", help="remap keys: a [keys] table of key = action")
+    p.add_argument(
+        "--start", nargs="+", type=float, metavar="Q", help="the pose the arm is in (deg); default: mid-range"
+    )
+    p.add_argument("--mode", choices=("cartesian", "joint"), default="cartesian")
+    p.add_argument("--frame", choices=("base", "tool"), default="base")
+    p.add_argument("--task", choices=("position", "position+axis"), default="position")
+    p.add_argument(
+        "--tool-speed", dest="linear_speed", type=float, default=0.03, metavar="M_S", help="tool speed (m/s)"
+    )
+    p.add_argument("--joint-speed", type=float, default=30.0, metavar="DEG_S", help="joint speed (deg/s)")
+    p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="setpoint rate (Hz, >= 50)")
+    p.add_argument("--twin", action="store_true", help="show the live twin in a meshcat viewer")
+    p.add_argument("--json", action="store_true", help="print a JSON report")
+    add_params_argument(p)
+
+
+def cmd_ports(args: argparse.Namespace) -> int:
+    ports = list_ports(include_sim=not args.no_sim)
+    if args.json:
+        print_json([p.to_dict() for p in ports])
+        return 0
+    width = max(len(p.device) for p in ports) if ports else 6
+    print(f"{'port':<{width}}  {'usb id':<9}  guess")
+    for p in ports:
+        print(
+            f"{p.device:<{width}}  {p.usb_id():<9}  {p.guess or '-'}" + (f" - {p.description}" if p.description else "")
+        )
+    n = sum(p.arm_board and p.device != "sim" for p in ports)
+    print(f"{n} arm board(s) plugged in" + ("; --port auto picks it" if n == 1 else ""), file=sys.stderr)
+    return 0
+
+
+def _key_source(args: argparse.Namespace):
+    from ..hardware.jog import ScriptedKeys, TerminalKeys, parse_key_script
+
+    if args.keys:
+        return ScriptedKeys(parse_key_script(Path(args.keys).read_text(encoding="utf-8"), args.keys))
+    if not sys.stdin.isatty():
+        return ScriptedKeys(parse_key_script(sys.stdin.read(), "stdin"))
+    return TerminalKeys()
+
+
+def _start(args: argparse.Namespace, arm) -> np.ndarray:
+    if args.start is None:
+        return arm.neutral()
+    if len(args.start) != arm.nq:
+        raise ValueError(f"--start: expected {arm.nq} joint angles (deg), got {len(args.start)}")
+    return np.radians(args.start)
+
+
+def _twin(args: argparse.Namespace, bridge, arm):
+    if not getattr(args, "twin", False):
+        return None, None
+    from ..hardware.twin import LiveTwin
+    from ..viz import ArmViewer
+
+    viewer = ArmViewer(arm)
+    print(f"live twin: {viewer.url} (solid: the board, ghost: commanded)", file=sys.stderr)
+    return LiveTwin(bridge, viewer), viewer
+
+
+def _jog(args: argparse.Namespace, names: list[str] = ()):
+    from ..hardware.jog import JogController, JogSession, load_keymap, start_pose
+
+    params = load_params(args)
+    arm = load_arm(args)
+    keymap = load_keymap(args.keymap)
+    keys = _key_source(args)  # read the script before the port opens
+    q_start = _start(args, arm)
+    bridge = open_bridge(args.port, params)
+    viewer = None
+    try:
+        twin, viewer = _twin(args, bridge, arm)
+        q0 = start_pose(bridge, q_start)
+        c = JogController(
+            arm,
+            q0,
+            rate_hz=args.rate,
+            linear_speed=args.linear_speed,
+            joint_speed=np.radians(args.joint_speed),
+            frame=args.frame,
+            mode=args.mode,
+            task=args.task,
+            keymap=keymap,
+        )
+        print(
+            f"jogging at {args.rate:g} Hz in {c.mode} mode ({c.frame} frame); q quits, space = ESTOP", file=sys.stderr
+        )
+        rep = JogSession(bridge, c, keys, twin=twin, names=names).run()
+        st = bridge.status()
+    finally:
+        if hasattr(keys, "close"):
+            keys.close()
+        if viewer is not None:
+            viewer.close()
+        bridge.close()
+    return arm, rep, st
+
+
+def cmd_jog(args: argparse.Namespace) -> int:
+    arm, rep, st = _jog(args)
+    out = {
+        "periods": rep.periods,
+        "setpoints": rep.setpoints,
+        "stops": rep.stops,
+        "estopped": rep.estopped,
+        "q_deg": np.degrees(rep.q),
+        "tool_m": arm.fk(rep.q)[:3, 3],
+        "board_setpoints": st.stream_setpoints,
+        "board_state": st.state.name,
+        "max_step_ms": rep.max_step_time * 1e3,
+    }
+    if args.json:
+        print_json(out)
+    else:
+        print(
+            f"{rep.setpoints} setpoints in {rep.periods} periods, {rep.stops} stops"
+            + (", ESTOP" if rep.estopped else "")
+            + f"; board: {st.state.name}, {st.stream_setpoints} setpoints; tool at "
+            + " ".join(f"{x:.4f}" for x in out["tool_m"])
+            + " m"
+        )
+    return 0
+
+
+def cmd_teach(args: argparse.Namespace) -> int:
+    from ..hardware.program import Program
+
+    names = [n.strip() for n in args.names.split(",") if n.strip()]
+    arm, rep, st = _jog(args, names)
+    if not any(w.move != "io" for w in rep.waypoints):
+        print("no waypoint recorded (p: joint move, l: line move); nothing written", file=sys.stderr)
+        return 1
+    prog = Program.from_waypoints(arm, rep.waypoints, speed=args.program_speed, name=Path(args.output).stem)
+    prog.save(args.output)
+    print(f"wrote {args.output}: {len(prog.steps)} steps ({', '.join(s.describe() for s in prog.steps)})")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from ..hardware.jog import start_pose
+    from ..hardware.program import Program, plan_program, run_plan
+
+    params = load_params(args)
+    arm = load_arm(args)
+    prog = Program.load(args.program)
+    speed = prog.speed if args.speed is None else args.speed
+    q_start = _start(args, arm) if args.start is not None else None
+    # plan from the first waypoint (or --start) before anything is opened: a refusal moves nothing
+    plan = plan_program(arm, prog, q_start=q_start, speed=speed, loops=args.loop)
+    print(f"planned {len(plan.segments)} moves, {plan.duration:.2f} s at speed {speed:g}: {plan.summary()}")
+    if args.preview:
+        from ..viz import ArmViewer
+
+        with ArmViewer(arm) as v:
+            v.animate(plan.trajectory())
+            v.save_html(args.preview)
+        print(f"preview: {args.preview}")
+    if args.plan_only:
+        return 0
+    bridge = open_bridge(args.port, params)
+    viewer = None
+    try:
+        twin, viewer = _twin(args, bridge, arm)
+        q0 = start_pose(bridge, plan.q_start)
+        if np.max(np.abs(q0 - plan.q_start)) > 1e-3:
+            plan = plan_program(arm, prog, q_start=q0, speed=speed, loops=args.loop)
+        rep = run_plan(bridge, plan, twin=twin)
+        st = bridge.status()
+    finally:
+        if viewer is not None:
+            viewer.close()
+        bridge.close()
+    print(
+        f"ran {rep.segments} moves, {rep.setpoints} setpoints in {rep.duration:.2f} s; "
+        f"board: {st.stream_setpoints} setpoints, {st.stream_gaps} gaps, {st.watchdog_trips} watchdog trips"
+    )
+    return 0
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from ..hardware.calibrate import run_calibration_cli
+
+    return run_calibration_cli(args)
+
+
+def cmd_calibrate_kinematics(args: argparse.Namespace) -> int:
+    from ..calibration import identify, read_measurements, write_description
+
+    params = load_params(args)
+    q, p = read_measurements(args.data, params)
+    kinds = tuple(k.strip() for k in args.identify.split(",") if k.strip())
+    fit = identify(params, q, p, kinds=kinds)
+    if args.json:
+        print_json(fit.to_dict())
+    else:
+        print(fit.report())
+    if args.output:
+        src = args.params or None
+        write_description(fit, args.output, template=src)
+        print(f"wrote {args.output}", file=sys.stderr)
+    return 0

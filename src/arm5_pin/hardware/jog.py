@@ -1,0 +1,645 @@
+"""Jogging: move the arm from the keyboard (or a script of keys) through the resolved-rate IK.
+
+:class:`JogController` is the logic without I/O: it holds the pose, the keys that are down,
+the mode (Cartesian or joint), the frame (base or tool) and the selected joint, and
+:meth:`JogController.step` gives the next setpoint, one control period ahead:
+
+* Cartesian mode: the held keys give a direction in the chosen frame; the tool moves along it
+  at ``linear_speed`` through :func:`arm5_pin.ik.jog_step` (damped least squares, damping
+  switched on near singularities, joints at a limit frozen, every joint within its speed
+  limit), in one of the IK's task modes (``position``: the orientation follows;
+  ``position+axis``: the approach axis is held too);
+* joint mode: ``+``/``-`` turn the selected joint at ``joint_speed`` (capped at its speed
+  limit), never past its range;
+* with a scene (``is_free(q) -> bool``, optionally ``distance(q) -> m``), a step that comes
+  closer than ``slow_distance`` to an obstacle is slowed in proportion to the clearance left,
+  and a step into a collision is shortened (halved until free) or refused: the arm stops
+  before contact.
+
+:class:`JogSession` runs the loop against a :class:`~arm5_pin.hardware.bridge.ServoBridge`:
+one STREAM setpoint per period (50 Hz by default) while a motion key is held; when the keys
+are released it sends STOP (halt) in the next period (the deadman: the arm stops within one
+period); the board's stream watchdog holds the arm if the host dies mid-motion; ``space``
+sends ESTOP; ``q`` quits with the arm holding its pose.
+
+Default keys (remappable with :func:`load_keymap`):
+
+=========  ==============================================================
+key        action
+=========  ==============================================================
+w / s      +x / -x of the chosen frame (Cartesian mode)
+a / d      +y / -y
+r / f      +z / -z
+t          toggle the frame: base_link / tool0
+m          toggle joint mode
+1 .. 9     select joint 1 .. 9 (joint mode)
+\\+ / \\-  turn the selected joint (joint mode)
+p          record the pose as a waypoint, reached by a joint move
+l          record the pose as a waypoint, reached by a straight tool line
+g          record a gripper / I/O step (a placeholder command)
+space      emergency stop (ESTOP)
+q          quit (the arm holds)
+=========  ==============================================================
+
+Scripted keys: lines ``SECONDS KEY down|up`` (seconds since the start; ``space``, ``plus``
+and ``minus`` name those keys; ``#`` starts a comment).
+
+Example:
+    >>> events = parse_key_script("0.0 w down\\n0.5 w up\\n")
+    >>> [(e.t, e.key, e.down) for e in events]
+    [(0.0, 'w', True), (0.5, 'w', False)]
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import select
+import sys
+import time
+import tomllib
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from .._validate import positive
+from ..exceptions import InputError
+from ..ik import jog_step
+from ..kinematics.model import Arm
+from .protocol import Command, Flag, stream_data
+
+log = logging.getLogger(__name__)
+
+#: Actions a key can be bound to.
+ACTIONS = (
+    "+x",
+    "-x",
+    "+y",
+    "-y",
+    "+z",
+    "-z",
+    "frame",
+    "mode",
+    "joint+",
+    "joint-",
+    "record",
+    "record-line",
+    "io",
+    "estop",
+    "quit",
+) + tuple(f"select{k}" for k in range(1, 10))
+
+#: The default key bindings: key -> action.
+DEFAULT_KEYS: dict[str, str] = {
+    "w": "+x",
+    "s": "-x",
+    "a": "+y",
+    "d": "-y",
+    "r": "+z",
+    "f": "-z",
+    "t": "frame",
+    "m": "mode",
+    "+": "joint+",
+    "-": "joint-",
+    "p": "record",
+    "l": "record-line",
+    "g": "io",
+    " ": "estop",
+    "q": "quit",
+    **{str(k): f"select{k}" for k in range(1, 10)},
+}
+
+_KEY_NAMES = {"space": " ", "plus": "+", "minus": "-"}
+_AXES = {"+x": (0, 1.0), "-x": (0, -1.0), "+y": (1, 1.0), "-y": (1, -1.0), "+z": (2, 1.0), "-z": (2, -1.0)}
+_DISCRETE = {"frame", "mode", "record", "record-line", "io", "estop", "quit"} | {f"select{k}" for k in range(1, 10)}
+
+
+class JogError(InputError):
+    """A bad key script, key map or jog setting (the field is named)."""
+
+
+@dataclass(frozen=True)
+class KeyEvent:
+    """A key going down or up at ``t`` seconds after the start."""
+
+    t: float
+    key: str
+    down: bool
+
+
+def key_name(token: str) -> str:
+    """The key a script token names (``space`` -> ``" "``)."""
+    return _KEY_NAMES.get(token.lower(), token)
+
+
+def parse_key_script(text: str, source: str = "keys") -> list[KeyEvent]:
+    """Parse lines ``SECONDS KEY down|up`` (sorted by time; ``#`` comments, blank lines skipped).
+
+    Raises:
+        JogError: A malformed line (named by ``source:line``), or times that go back.
+    """
+    events: list[KeyEvent] = []
+    for n, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = line.split()
+        where = f"{source}:{n}"
+        if len(parts) != 3 or parts[2].lower() not in ("down", "up"):
+            raise JogError(where, f"expected 'SECONDS KEY down|up', got {raw.strip()!r}")
+        try:
+            t = float(parts[0])
+        except ValueError as exc:
+            raise JogError(where, f"{parts[0]!r} is not a number of seconds") from exc
+        if not math.isfinite(t) or t < 0:
+            raise JogError(where, f"time must be >= 0 s, got {parts[0]}")
+        if events and t < events[-1].t:
+            raise JogError(where, f"time {t:g} s is before the previous line's {events[-1].t:g} s")
+        events.append(KeyEvent(t, key_name(parts[1]), parts[2].lower() == "down"))
+    return events
+
+
+def load_keymap(path: str | Path | None = None, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Key bindings: ``base`` (default: :data:`DEFAULT_KEYS`) with a TOML file's ``[keys]`` over it.
+
+    The file maps keys to actions, e.g. ``[keys]`` ``i = "+x"``, ``k = "-x"``; a key bound to
+    ``""`` is unbound. A key bound to an action replaces that action's default key.
+
+    Raises:
+        JogError: An unknown action or a key that is not one character (or ``space`` ...).
+    """
+    keys = dict(DEFAULT_KEYS if base is None else base)
+    if path is None:
+        return keys
+    data = tomllib.loads(Path(path).read_text(encoding="utf-8")).get("keys", {})
+    for raw_key, action in data.items():
+        key = key_name(raw_key)
+        if len(key) != 1:
+            raise JogError(f"keys.{raw_key}", "a key is one character, or space/plus/minus")
+        if action == "":
+            keys.pop(key, None)
+            continue
+        if action not in ACTIONS:
+            raise JogError(f"keys.{raw_key}", f"unknown action {action!r} (one of {', '.join(ACTIONS)})")
+        for k in [k for k, a in keys.items() if a == action]:
+            del keys[k]
+        keys[key] = action
+    return keys
+
+
+class Scene(Protocol):
+    """What the jog loop asks of a scene: whether a configuration is free of collisions."""
+
+    def is_free(self, q: np.ndarray) -> bool: ...
+
+
+@dataclass
+class JogStep:
+    """What one period did.
+
+    Attributes:
+        q: The setpoint for the end of the period (rad).
+        moving: Whether any motion key is held (and the step is not refused).
+        scale: Fraction of the asked speed actually used (1: all; lower near limits, speed
+            limits, singularities or obstacles; 0: refused).
+        reason: Why it was slowed or refused (``""``, ``"limit"``, ``"collision"``, ...).
+    """
+
+    q: np.ndarray
+    moving: bool
+    scale: float = 1.0
+    reason: str = ""
+
+
+class JogController:
+    """The jog logic: keys in, setpoints out, no I/O.
+
+    Args:
+        arm: The arm.
+        q0: The pose to start from (rad).
+        rate_hz: Control rate (Hz): one setpoint per period.
+        linear_speed: Tool speed in Cartesian mode (m/s).
+        joint_speed: Joint speed in joint mode (rad/s), capped at each joint's limit.
+        frame: ``"base"`` or ``"tool"``: the axes of the Cartesian keys.
+        mode: ``"cartesian"`` or ``"joint"``.
+        task: IK task mode in Cartesian mode: ``"position"`` or ``"position+axis"``.
+        keymap: Key -> action (default :data:`DEFAULT_KEYS`).
+        scene: ``is_free(q) -> bool`` (a callable or an object with ``is_free``); an object
+            with ``distance(q) -> m`` too gets slowed down near obstacles.
+        slow_distance: Clearance below which an approaching step is slowed (m).
+        stop_distance: Clearance at which it stops (m).
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        q0: np.ndarray,
+        *,
+        rate_hz: float = 50.0,
+        linear_speed: float = 0.03,
+        joint_speed: float = 0.5,
+        frame: str = "base",
+        mode: str = "cartesian",
+        task: str = "position",
+        keymap: dict[str, str] | None = None,
+        scene: Scene | Callable[[np.ndarray], bool] | None = None,
+        slow_distance: float = 0.03,
+        stop_distance: float = 0.005,
+    ) -> None:
+        self.arm = arm
+        self.q = arm.check_q(q0, field="q0").copy()
+        if not arm.within_limits(self.q, tol=1e-9):
+            raise JogError("q0", f"{np.degrees(self.q).round(2).tolist()} deg is outside the joint limits")
+        self.rate_hz = positive(rate_hz, "rate_hz", error=JogError, unit="Hz")
+        if self.rate_hz < 50.0:
+            raise JogError("rate_hz", f"jogging streams at 50 Hz or more, got {rate_hz:g}")
+        self.dt = 1.0 / self.rate_hz
+        self.linear_speed = positive(linear_speed, "linear_speed", error=JogError, unit="m/s")
+        self.joint_speed = positive(joint_speed, "joint_speed", error=JogError, unit="rad/s")
+        if frame not in ("base", "tool"):
+            raise JogError("frame", f"expected 'base' or 'tool', got {frame!r}")
+        if mode not in ("cartesian", "joint"):
+            raise JogError("mode", f"expected 'cartesian' or 'joint', got {mode!r}")
+        if task not in ("position", "position+axis"):
+            raise JogError("task", f"expected 'position' or 'position+axis', got {task!r}")
+        self.frame, self.mode, self.task = frame, mode, task
+        self.keymap = dict(DEFAULT_KEYS if keymap is None else keymap)
+        self.selected = 0
+        self.held: set[str] = set()
+        if scene is None:
+            self._is_free: Callable[[np.ndarray], bool] | None = None
+        elif hasattr(scene, "is_free"):
+            self._is_free = scene.is_free  # type: ignore[union-attr]
+        else:
+            self._is_free = scene  # type: ignore[assignment]
+        self._distance = getattr(scene, "distance", None)
+        self.slow_distance = positive(slow_distance, "slow_distance", error=JogError, unit="m")
+        self.stop_distance = positive(stop_distance, "stop_distance", error=JogError, unit="m")
+
+    # -- keys ------------------------------------------------------------------------------
+    def handle(self, event: KeyEvent) -> str | None:
+        """Apply a key event; returns the discrete action it triggers (``estop``, ``quit``,
+        ``record``, ``record-line``, ``io``), handled by the caller, else ``None``."""
+        action = self.keymap.get(event.key)
+        if action is None:
+            if event.down:
+                log.info("key %r is not bound", event.key)
+            return None
+        if action not in _DISCRETE:
+            (self.held.add if event.down else self.held.discard)(action)
+            return None
+        if not event.down:
+            return None
+        if action == "frame":
+            self.frame = "tool" if self.frame == "base" else "base"
+            log.info("jog frame: %s", self.frame)
+        elif action == "mode":
+            self.mode = "joint" if self.mode == "cartesian" else "cartesian"
+            self.held.clear()
+            log.info("jog mode: %s", self.mode)
+        elif action.startswith("select"):
+            j = int(action[6:]) - 1
+            if j < self.arm.nq:
+                self.selected = j
+                log.info("jog joint: %s", self.arm.joint_names[j])
+        else:
+            return action
+        return None
+
+    def release_all(self) -> None:
+        """Forget every held key (the deadman: nothing moves until a key goes down again)."""
+        self.held.clear()
+
+    # -- motion ----------------------------------------------------------------------------
+    def direction(self) -> np.ndarray:
+        """Unit direction of the held Cartesian keys in ``base_link`` axes (zero: none)."""
+        v = np.zeros(3)
+        for a in self.held:
+            if a in _AXES:
+                axis, sign = _AXES[a]
+                v[axis] += sign
+        n = float(np.linalg.norm(v))
+        if n == 0.0:
+            return v
+        v /= n
+        if self.frame == "tool":
+            v = self.arm.fk(self.q)[:3, :3] @ v
+        return v
+
+    def _candidate(self) -> tuple[np.ndarray, float, str] | None:
+        if self.mode == "cartesian":
+            v = self.direction()
+            if not v.any():
+                return None
+            angular = np.zeros(3) if self.task == "position+axis" else None
+            q_next, r = jog_step(self.arm, self.q, self.linear_speed * v, angular, dt=self.dt, mode=self.task)
+            reason = "limit" if r.blocked else ("speed" if r.scale < 1.0 else ("singular" if r.damped else ""))
+            return q_next, r.scale, reason
+        sign = ("joint+" in self.held) - ("joint-" in self.held)
+        if sign == 0:
+            return None
+        j = self.selected
+        speed = min(self.joint_speed, float(self.arm.velocity_limit[j]))
+        q_next = self.q.copy()
+        q_next[j] = np.clip(self.q[j] + sign * speed * self.dt, self.arm.lower[j], self.arm.upper[j])
+        at_limit = abs(q_next[j] - self.q[j]) < 0.5 * speed * self.dt
+        return q_next, 1.0, "limit" if at_limit else ""
+
+    def step(self) -> JogStep:
+        """The setpoint one period ahead; updates :attr:`q` to it."""
+        cand = self._candidate()
+        if cand is None:
+            return JogStep(self.q.copy(), False, 0.0, "")
+        q_next, scale, reason = cand
+        delta = q_next - self.q
+        if self._distance is not None:
+            d_now, d_next = float(self._distance(self.q)), float(self._distance(q_next))
+            if d_next < d_now:  # approaching: slow down with the clearance left
+                f = (d_next - self.stop_distance) / (self.slow_distance - self.stop_distance)
+                f = float(np.clip(f, 0.0, 1.0))
+                if f < 1.0:
+                    delta *= f
+                    scale *= f
+                    reason = "obstacle"
+        if self._is_free is not None:
+            f = 1.0
+            for _ in range(8):
+                if self._is_free(self.q + f * delta):
+                    break
+                f *= 0.5
+            else:
+                f = 0.0
+            if f < 1.0:
+                delta *= f
+                scale *= f
+                reason = "collision"
+        if not np.any(np.abs(delta) > 1e-12):
+            return JogStep(self.q.copy(), False, 0.0, reason or "limit")
+        self.q = np.clip(self.q + delta, self.arm.lower, self.arm.upper)
+        return JogStep(self.q.copy(), True, scale, reason)
+
+
+# ------------------------------------------------------------------------------------------
+# Key sources
+# ------------------------------------------------------------------------------------------
+
+
+class ScriptedKeys:
+    """Key events from a script, released by the loop's clock (see :func:`parse_key_script`)."""
+
+    def __init__(self, events: Iterable[KeyEvent]) -> None:
+        self.events = sorted(events, key=lambda e: e.t)
+        self._next = 0
+
+    def poll(self, now: float) -> list[KeyEvent]:
+        """Events due at ``now`` (s since the start)."""
+        out = []
+        while self._next < len(self.events) and self.events[self._next].t <= now:
+            out.append(self.events[self._next])
+            self._next += 1
+        return out
+
+    @property
+    def done(self) -> bool:
+        """Every event was delivered."""
+        return self._next >= len(self.events)
+
+    @property
+    def end(self) -> float:
+        """Time of the last event (s)."""
+        return self.events[-1].t if self.events else 0.0
+
+
+class TerminalKeys:
+    """Keys from a terminal in cbreak mode.
+
+    A terminal reports key presses (and their auto-repeat), never releases: a key counts as
+    held while its repeats arrive and as released ``hold`` seconds after the last one. The
+    deadman is therefore ``hold`` late (0.6 s; the first auto-repeat comes after about 0.5 s);
+    scripted keys and a gamepad report releases exactly.
+    """
+
+    def __init__(self, hold: float = 0.6, stream: object = None) -> None:
+        import termios
+        import tty
+
+        self.hold = hold
+        self.fd = (stream or sys.stdin).fileno()  # type: ignore[union-attr]
+        self._saved = termios.tcgetattr(self.fd)
+        tty.setcbreak(self.fd)
+        self._last: dict[str, float] = {}
+        self.done = False
+        self.end = math.inf
+
+    def poll(self, now: float) -> list[KeyEvent]:
+        out = []
+        while select.select([self.fd], [], [], 0)[0]:
+            ch = os.read(self.fd, 1).decode(errors="replace")
+            if not ch:
+                break
+            if ch not in self._last:
+                out.append(KeyEvent(now, ch, True))
+            self._last[ch] = now
+        for ch, t in list(self._last.items()):
+            if now - t > self.hold:
+                del self._last[ch]
+                out.append(KeyEvent(now, ch, False))
+        return out
+
+    def close(self) -> None:
+        import termios
+
+        termios.tcsetattr(self.fd, termios.TCSADRAIN, self._saved)
+
+
+# ------------------------------------------------------------------------------------------
+# The loop against the board
+# ------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Waypoint:
+    """A pose recorded while jogging: joint angles (rad) and how the program should reach it."""
+
+    name: str
+    q: np.ndarray
+    move: str = "joint"  # "joint", "line", or "io" (a placeholder step)
+
+
+@dataclass
+class JogReport:
+    """What a jog session did.
+
+    Attributes:
+        periods: Control periods run.
+        setpoints: STREAM setpoints sent.
+        stops: STOPs sent on key release (deadman).
+        estopped: The session ended with an emergency stop.
+        q: Final commanded pose (rad).
+        waypoints: Poses recorded (``p``, ``l``) and I/O steps (``g``).
+        timeline: ``(t [s], moving, q)`` per period (host clock).
+        key_times: ``(t [s], key, down)`` of the events as they were applied (host clock).
+        max_step_time: Longest computation of one period (s).
+        late_periods: Periods whose deadline was missed.
+    """
+
+    periods: int = 0
+    setpoints: int = 0
+    stops: int = 0
+    estopped: bool = False
+    q: np.ndarray | None = None
+    waypoints: list[Waypoint] = field(default_factory=list)
+    timeline: list[tuple[float, bool, np.ndarray]] = field(default_factory=list)
+    key_times: list[tuple[float, str, bool]] = field(default_factory=list)
+    max_step_time: float = 0.0
+    late_periods: int = 0
+
+
+def start_pose(bridge: object, q_start: np.ndarray | None) -> np.ndarray:
+    """Enable the board and give the pose to jog from (rad).
+
+    When the board already holds a pose (outputs on), jogging starts from it and nothing
+    moves. Otherwise the board is enabled and ``q_start`` is sent as the first pose (which a
+    servo takes at once: send the pose the arm is in).
+
+    Raises:
+        JogError: The board holds no pose and no ``q_start`` was given.
+    """
+    servo = bridge.servo  # type: ignore[attr-defined]
+    st = bridge.status()  # type: ignore[attr-defined]
+    if (st.flags & Flag.OUTPUTS_ON) and (st.flags & Flag.POSE_KNOWN):
+        q = np.clip(servo.angle(np.array(st.pulse_us)), servo.lower, servo.upper)
+        log.info("the board holds a pose: jogging from %s deg", np.degrees(q).round(2).tolist())
+        return q
+    if q_start is None:
+        raise JogError("start", "the board holds no pose: give the pose the arm is in (--start)")
+    q = servo.check_angles(q_start, field="start")
+    bridge.enable()  # type: ignore[attr-defined]
+    bridge.move_to(q, 0.0)  # type: ignore[attr-defined]
+    log.info("enabled; first pose %s deg", np.degrees(q).round(2).tolist())
+    return q
+
+
+class JogSession:
+    """Runs a :class:`JogController` against a board at the controller's rate.
+
+    Args:
+        bridge: A connected :class:`~arm5_pin.hardware.bridge.ServoBridge` (enabled, with a
+            pose: see :func:`start_pose`).
+        controller: The jog logic.
+        keys: A key source (:class:`ScriptedKeys`, :class:`TerminalKeys` or anything with
+            ``poll(now) -> [KeyEvent]``, ``done`` and ``end``).
+        twin: A :class:`~arm5_pin.hardware.twin.LiveTwin` sampled at its rate (optional).
+        tail: With scripted keys, seconds to keep running after the last event.
+        names: Names for recorded waypoints, in order (then ``wp<k>``).
+        on_step: Called with ``(t, JogStep)`` after each period (for a display).
+    """
+
+    def __init__(
+        self,
+        bridge: object,
+        controller: JogController,
+        keys: object,
+        *,
+        twin: object | None = None,
+        tail: float = 0.3,
+        names: Iterable[str] = (),
+        on_step: Callable[[float, JogStep], None] | None = None,
+    ) -> None:
+        self.bridge = bridge
+        self.c = controller
+        self.keys = keys
+        self.twin = twin
+        self.tail = tail
+        self._names: Iterator[str] = iter(list(names))
+        self.on_step = on_step
+        self._index = 0
+        self._streaming = False
+
+    def _name(self, n: int) -> str:
+        return next(self._names, f"wp{n}")
+
+    def _send(self, q: np.ndarray) -> None:
+        ticks = self.bridge.servo.ticks(q)  # type: ignore[attr-defined]
+        self._index = (self._index + 1) & 0xFFFF
+        dt_ms = max(1, round(1000.0 * self.c.dt))
+        self.bridge.request(Command.STREAM, stream_data(self._index, dt_ms, [int(t) for t in ticks]))  # type: ignore[attr-defined]
+
+    def run(self, max_seconds: float = math.inf) -> JogReport:
+        """Run until ``q``, ESTOP, the end of a script (plus ``tail``) or ``max_seconds``."""
+        rep = JogReport()
+        period = self.c.dt
+        twin_every = 1
+        if self.twin is not None:
+            twin_every = max(1, int(self.c.rate_hz // max(20.0, self.twin.rate_hz)))  # type: ignore[attr-defined]
+        t0 = time.monotonic()
+        k = 0
+        try:
+            while True:
+                deadline = t0 + k * period
+                wait = deadline - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+                elif wait < -period:
+                    rep.late_periods += 1
+                now = time.monotonic() - t0
+                t_start = time.perf_counter()
+                quit_now = False
+                for ev in self.keys.poll(now):  # type: ignore[attr-defined]
+                    rep.key_times.append((now, ev.key, ev.down))
+                    action = self.c.handle(ev)
+                    if action == "estop":
+                        self.bridge.estop()  # type: ignore[attr-defined]
+                        log.warning("ESTOP: the pulses are off; enable again to continue")
+                        rep.estopped = True
+                        quit_now = True
+                        break
+                    if action == "quit":
+                        quit_now = True
+                        break
+                    if action in ("record", "record-line"):
+                        wp = Waypoint(
+                            self._name(len(rep.waypoints) + 1),
+                            self.c.q.copy(),
+                            "joint" if action == "record" else "line",
+                        )
+                        rep.waypoints.append(wp)
+                        log.info("recorded %s (%s move): %s deg", wp.name, wp.move, np.degrees(wp.q).round(2).tolist())
+                    elif action == "io":
+                        rep.waypoints.append(Waypoint(f"io{len(rep.waypoints) + 1}", self.c.q.copy(), "io"))
+                if quit_now:
+                    break
+                s = self.c.step()
+                if s.moving:
+                    self._send(s.q)
+                    self._streaming = True
+                    rep.setpoints += 1
+                elif self._streaming:
+                    self.bridge.stop(halt=True)  # type: ignore[attr-defined]
+                    self._streaming = False
+                    rep.stops += 1
+                rep.max_step_time = max(rep.max_step_time, time.perf_counter() - t_start)
+                rep.timeline.append((now, s.moving, s.q))
+                if self.twin is not None:
+                    self.twin.command(s.q)  # type: ignore[attr-defined]
+                    if k % twin_every == 0:
+                        self.twin.sample()  # type: ignore[attr-defined]
+                if self.on_step is not None:
+                    self.on_step(now, s)
+                rep.periods += 1
+                k += 1
+                if getattr(self.keys, "done", False) and now >= self.keys.end + self.tail:  # type: ignore[attr-defined]
+                    break
+                if now >= max_seconds:
+                    break
+        finally:
+            if self._streaming and not rep.estopped:
+                self.bridge.stop(halt=True)  # type: ignore[attr-defined]
+                rep.stops += 1
+            self._streaming = False
+        rep.q = self.c.q.copy()
+        return rep

@@ -1,0 +1,184 @@
+"""Find the arm's board: serial ports with their USB ids and a guess of what is behind them.
+
+:func:`list_ports` asks ``serial.tools.list_ports`` for the serial ports of this machine and
+adds the emulated board as ``sim``; :func:`classify` turns a USB vendor/product id into a
+guess (an Arduino Mega 2560, or one of its clones with a CH340 or another USB-serial chip);
+:func:`resolve_port` turns ``--port auto`` into the one arm board or says why it cannot;
+:func:`open_bridge` opens a :class:`~arm5_pin.hardware.bridge.ServoBridge` on a port, the
+emulated board (with its servo model) included.
+
+Example:
+    >>> classify(0x2341, 0x0042)
+    ('Arduino Mega 2560', True)
+    >>> classify(0x1A86, 0x7523)
+    ('CH340 USB-serial (Mega 2560 clone?)', True)
+    >>> classify(None, None)
+    (None, False)
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass
+
+from serial.tools import list_ports as _list_ports
+
+from ..description.params import ArmParams
+from ..exceptions import Arm5Error
+
+log = logging.getLogger(__name__)
+
+#: USB ids of boards that run the firmware: (vid, pid) -> name. Arduino LLC and Arduino SRL.
+MEGA_IDS: dict[tuple[int, int], str] = {
+    (0x2341, 0x0010): "Arduino Mega 2560",
+    (0x2341, 0x0042): "Arduino Mega 2560",
+    (0x2341, 0x0242): "Arduino Mega 2560 (bootloader)",
+    (0x2A03, 0x0010): "Arduino Mega 2560",
+    (0x2A03, 0x0042): "Arduino Mega 2560",
+    (0x2341, 0x003F): "Arduino Mega ADK",
+    (0x2341, 0x0044): "Arduino Mega ADK",
+}
+
+#: USB-serial chips of Mega 2560 clones: (vid, pid) -> chip. Such a port may be another device.
+CLONE_IDS: dict[tuple[int, int], str] = {
+    (0x1A86, 0x7523): "CH340",
+    (0x1A86, 0x5523): "CH341",
+    (0x1A86, 0x55D4): "CH9102",
+    (0x0403, 0x6001): "FTDI FT232R",
+    (0x10C4, 0xEA60): "CP210x",
+}
+
+#: The port name of the emulated board.
+SIM = "sim"
+
+
+class PortError(Arm5Error):
+    """``--port auto`` found no arm board, or several."""
+
+
+@dataclass(frozen=True)
+class PortInfo:
+    """One serial port.
+
+    Attributes:
+        device: What to pass as ``--port`` (``/dev/ttyACM0``, ``COM3``, ``sim``).
+        description: The system's description of the port.
+        vid, pid: USB vendor and product id (``None`` for a port that is not USB).
+        serial_number, manufacturer: As the USB device reports them.
+        guess: What is probably behind the port (``None``: nothing known).
+        arm_board: Whether it is probably a board that runs the firmware.
+    """
+
+    device: str
+    description: str
+    vid: int | None
+    pid: int | None
+    serial_number: str | None
+    manufacturer: str | None
+    guess: str | None
+    arm_board: bool
+
+    def usb_id(self) -> str:
+        """``VID:PID`` in hex, or ``-``."""
+        return f"{self.vid:04X}:{self.pid:04X}" if self.vid is not None and self.pid is not None else "-"
+
+    def to_dict(self) -> dict[str, object]:
+        """A JSON-friendly dict (``usb_id`` added)."""
+        d = asdict(self)
+        d["usb_id"] = self.usb_id()
+        return d
+
+
+def classify(vid: int | None, pid: int | None) -> tuple[str | None, bool]:
+    """``(guess, arm_board)`` for a USB vendor/product id.
+
+    A genuine Mega 2560 (Arduino's ids) and the USB-serial chips of its clones (CH340 and
+    friends) count as arm boards; a clone's chip also sits on other devices, which the guess
+    says with a question mark.
+    """
+    if vid is None or pid is None:
+        return None, False
+    key = (int(vid), int(pid))
+    if key in MEGA_IDS:
+        return MEGA_IDS[key], True
+    if key in CLONE_IDS:
+        return f"{CLONE_IDS[key]} USB-serial (Mega 2560 clone?)", True
+    if key[0] in (0x2341, 0x2A03):
+        return f"another Arduino board (PID {key[1]:04X})", False
+    return None, False
+
+
+def sim_port() -> PortInfo:
+    """The entry of the emulated board."""
+    return PortInfo(
+        SIM, "emulated ATmega2560 (simavr, firmware/sim)", None, None, None, None, "emulated Mega 2560", True
+    )
+
+
+def list_ports(include_sim: bool = True) -> list[PortInfo]:
+    """Every serial port of this machine (``serial.tools.list_ports.comports``), classified,
+    then the emulated board (``sim``) when ``include_sim``."""
+    out = []
+    for p in sorted(_list_ports.comports(), key=lambda p: p.device):
+        guess, arm = classify(p.vid, p.pid)
+        desc = p.description if p.description and p.description != "n/a" else ""
+        out.append(PortInfo(p.device, desc, p.vid, p.pid, p.serial_number, p.manufacturer, guess, arm))
+    if include_sim:
+        out.append(sim_port())
+    return out
+
+
+def resolve_port(port: str, ports: list[PortInfo] | None = None) -> str:
+    """``port`` itself, or for ``"auto"`` the one arm board among the real ports.
+
+    Args:
+        port: A device, ``sim`` or ``auto``.
+        ports: The ports to choose from (default: :func:`list_ports` without ``sim``).
+
+    Raises:
+        PortError: ``auto`` with no arm board (the message lists what is there and suggests
+            ``--port sim``) or with several (it names them).
+    """
+    if port != "auto":
+        return port
+    if ports is None:
+        ports = list_ports(include_sim=False)
+    boards = [p for p in ports if p.arm_board and p.device != SIM]
+    if len(boards) == 1:
+        log.info("--port auto: %s (%s)", boards[0].device, boards[0].guess)
+        return boards[0].device
+    if not boards:
+        seen = ", ".join(f"{p.device} ({p.usb_id()})" for p in ports if p.device != SIM) or "no serial ports at all"
+        raise PortError(
+            f"--port auto: no Arduino Mega 2560 (or CH340-style clone) is plugged in; found {seen}. "
+            "Plug the board in, name the port, or use --port sim for the emulated board"
+        )
+    names = ", ".join(f"{p.device} ({p.guess})" for p in boards)
+    raise PortError(f"--port auto: {len(boards)} possible arm boards ({names}); name one with --port")
+
+
+def open_bridge(port: str, params: ArmParams | None = None, servo_model: object | None = None, **kwargs: object):
+    """A connected :class:`~arm5_pin.hardware.bridge.ServoBridge` on ``port`` (``auto`` resolved).
+
+    For ``sim`` the emulated board starts with the servo model ``servo_model`` (a
+    :class:`~arm5_pin.hardware.twin.ServoModel`; default: its defaults) and stops when the
+    bridge closes (``bridge.board`` is the :class:`~arm5_pin.hardware.emulator.EmulatedBoard`).
+    """
+    from .bridge import ServoBridge
+    from .emulator import EmulatedBoard
+    from .twin import ServoModel
+
+    params = params or ArmParams.default()
+    port = resolve_port(port)
+    if port != SIM:
+        return ServoBridge(port, params, **kwargs)  # type: ignore[arg-type]
+    model = servo_model if isinstance(servo_model, ServoModel) else ServoModel()
+    board = EmulatedBoard(params, sim_args=model.sim_args(params))
+    try:
+        device = board.start()
+        bridge = ServoBridge(device, params, **kwargs)  # type: ignore[arg-type]
+    except BaseException:
+        board.close()
+        raise
+    bridge.board = board
+    return bridge

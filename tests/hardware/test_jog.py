@@ -1,0 +1,165 @@
+"""Jogging with scripted keys against the firmware on the emulated board: the board's pulses."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from arm5_pin.cli import main
+from arm5_pin.hardware.jog import (
+    DEFAULT_KEYS,
+    JogController,
+    JogError,
+    JogSession,
+    KeyEvent,
+    ScriptedKeys,
+    load_keymap,
+    parse_key_script,
+    start_pose,
+)
+from arm5_pin.hardware.ports import open_bridge
+from arm5_pin.hardware.servo import ServoMap
+
+START = np.radians([90.0, 60.0, -30.0, 45.0, 90.0])
+PINS = [2, 3, 5, 6, 7]
+
+
+def test_parse_key_script_and_errors():
+    ev = parse_key_script("# move\n0 w down\n0.25 space down\n1.5 plus up  # comment\n")
+    assert ev == [KeyEvent(0.0, "w", True), KeyEvent(0.25, " ", True), KeyEvent(1.5, "+", False)]
+    with pytest.raises(JogError, match="keys:1"):
+        parse_key_script("0 w sideways")
+    with pytest.raises(JogError, match="keys:2.*before"):
+        parse_key_script("1 w down\n0.5 w up")
+    with pytest.raises(JogError, match="not a number"):
+        parse_key_script("soon w down")
+
+
+def test_keymap_remap(tmp_path):
+    f = tmp_path / "keys.toml"
+    f.write_text('[keys]\ni = "+x"\nspace = ""\n')
+    keys = load_keymap(f)
+    assert keys["i"] == "+x" and "w" not in keys and " " not in keys
+    assert load_keymap() == DEFAULT_KEYS
+    f.write_text('[keys]\ni = "fly"\n')
+    with pytest.raises(JogError, match="unknown action 'fly'"):
+        load_keymap(f)
+
+
+def _run(c: JogController, script: str, steps: int) -> list:
+    keys = ScriptedKeys(parse_key_script(script))
+    out = []
+    for k in range(steps):
+        for e in keys.poll(k * c.dt):
+            c.handle(e)
+        out.append(c.step())
+    return out
+
+
+def test_controller_cartesian_moves_along_the_key_and_stops(arm):
+    c = JogController(arm, START, linear_speed=0.02)
+    x0 = arm.fk(START)[:3, 3]
+    steps = _run(c, "0 w down\n0.5 w up\n", 40)
+    x1 = arm.fk(c.q)[:3, 3]
+    assert all(s.moving for s in steps[:25]) and not any(s.moving for s in steps[26:])
+    d = x1 - x0
+    assert d[0] == pytest.approx(0.02 * 0.5, rel=0.1) and abs(d[1]) < 1e-3 and abs(d[2]) < 1e-3
+    # tool frame: +x of tool0 in base axes
+    c2 = JogController(arm, START, linear_speed=0.02, frame="tool")
+    _run(c2, "0 w down\n0.2 w up\n", 15)
+    d2 = arm.fk(c2.q)[:3, 3] - x0
+    ax = arm.fk(START)[:3, 0]
+    assert d2 @ ax / np.linalg.norm(d2) > 0.99
+
+
+def test_controller_joint_mode_never_past_a_limit(arm):
+    c = JogController(arm, START, mode="joint", joint_speed=2.0)
+    _run(c, "0 1 down\n0 1 up\n0.01 plus down\n2.0 plus up\n", 100)
+    assert c.q[0] == pytest.approx(arm.upper[0]) and np.allclose(c.q[1:], START[1:])
+    s = c.step()
+    assert not s.moving
+
+
+def test_scene_hook_slows_and_stops_before_contact(arm):
+    # a wall at x = x0 + 1 cm: free while the tool stays in front of it
+    x_wall = arm.fk(START)[0, 3] + 0.01
+
+    class Wall:
+        def is_free(self, q):
+            return arm.fk(q)[0, 3] < x_wall
+
+        def distance(self, q):
+            return x_wall - arm.fk(q)[0, 3]
+
+    c = JogController(arm, START, linear_speed=0.02, scene=Wall(), slow_distance=0.008, stop_distance=0.002)
+    steps = _run(c, "0 w down\n", 100)
+    xs = [arm.fk(s.q)[0, 3] for s in steps]
+    assert max(xs) < x_wall and x_wall - max(xs) < 0.003
+    assert steps[-1].moving is False or steps[-1].scale < 0.05
+    assert any(s.reason == "obstacle" for s in steps)
+    # a plain callable is a scene too, refusing outright
+    c = JogController(arm, START, scene=lambda q: False)
+    assert _run(c, "0 w down\n", 3)[-1].moving is False
+
+
+@pytest.fixture(scope="module")
+def bridge():
+    br = open_bridge("sim")
+    yield br
+    br.close()
+
+
+def _pulses_after(board, pin, t_from):
+    t, w = board.pulses().on(pin)
+    return t[t >= t_from], w[t >= t_from]
+
+
+@pytest.mark.firmware
+def test_jog_session_against_the_emulated_board(bridge, arm):
+    servo = ServoMap(bridge.params)
+    q0 = start_pose(bridge, START)
+    c = JogController(arm, q0, linear_speed=0.03)
+    keys = ScriptedKeys(parse_key_script("0.1 r down\n0.8 r up\n"))
+    rep = JogSession(bridge, c, keys, tail=0.6).run()
+    assert rep.setpoints >= 30 and rep.stops == 1 and not rep.estopped
+    st = bridge.status()
+    assert st.stream_setpoints >= rep.setpoints and st.watchdog_trips == 0
+    # the board's last pulses: the tool went up by ~ 0.03 m/s * 0.7 s
+    q_board = servo.angle(np.array(st.pulse_us))
+    dz = arm.fk(q_board)[2, 3] - arm.fk(START)[2, 3]
+    assert dz == pytest.approx(0.021, abs=0.004)
+    # every pulse on every pin within the pulse range; the last 10 periods did not change
+    trace = bridge.board.pulses()
+    for j, pin in enumerate(PINS):
+        t, w = trace.on(pin)
+        assert w.min() >= servo.min_us[j] - 0.5 and w.max() <= servo.max_us[j] + 0.5
+        assert np.ptp(w[-10:]) <= 0.5
+
+
+@pytest.mark.firmware
+def test_estop_key_cuts_the_pulses(bridge, arm):
+    bridge.enable()
+    q0 = start_pose(bridge, START)
+    c = JogController(arm, q0)
+    rep = JogSession(bridge, c, ScriptedKeys(parse_key_script("0 w down\n0.3 space down\n"))).run()
+    assert rep.estopped
+    st = bridge.status()
+    assert st.state.name == "ESTOP" and not st.outputs_on
+    bridge.enable()
+
+
+@pytest.mark.firmware
+def test_cli_jog_with_keys_file_and_stdin(tmp_path, capsys, monkeypatch):
+    keys = tmp_path / "keys.txt"
+    keys.write_text("0 m down\n0 m up\n0.05 2 down\n0.1 plus down\n0.6 plus up\n0.7 q down\n")
+    assert main(["jog", "--port", "sim", "--keys", str(keys), "--start", "90", "60", "-30", "45", "90", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["q_deg"][1] == pytest.approx(60 + 30 * 0.5, abs=2.5) and out["setpoints"] > 20
+    assert np.allclose(np.array(out["q_deg"])[[0, 2, 3, 4]], [90, -30, 45, 90])
+    import io
+
+    monkeypatch.setattr("sys.stdin", io.StringIO("0 s down\n0.3 s up\n"))
+    assert main(["jog", "--port", "sim", "--start", "90", "60", "-30", "45", "90"]) == 0
+    assert "setpoints" in capsys.readouterr().out
