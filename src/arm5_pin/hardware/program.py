@@ -1,0 +1,434 @@
+"""Teach and replay: programs of waypoints, planned as a whole and streamed to the board.
+
+A program (TOML, written by ``arm5 teach``) holds named waypoints (joint angles and the tool
+pose they give) and steps: a **joint move** to a waypoint (a synchronised S-curve,
+:func:`arm5_pin.trajectory.plan_move`), a **line move** (the tool on a straight line through
+the IK path, :func:`arm5_pin.motion.plan_cartesian`) or a **command** (a gripper or I/O step:
+a placeholder that pauses and is logged; the firmware has no such output yet)::
+
+    [program]
+    name = "pick"
+    speed = 0.5              # fraction of the joint speed and acceleration limits
+
+    [[waypoints]]
+    name = "above"
+    q_deg = [90.0, 60.0, -30.0, 45.0, 90.0]
+    tool_xyz_m = [0.0, 0.16, 0.06]      # what q_deg gives (checked when the program is planned)
+    tool_rpy_deg = [...]
+
+    [[steps]]
+    move = "joint"           # or "line"
+    to = "above"
+    speed = 1.0              # optional: times the program's speed
+
+    [[steps]]
+    command = "gripper"      # placeholder
+    value = "close"
+    seconds = 0.5
+
+A waypoint may give only ``tool_xyz_m``: it is solved by the IK (position mode) from the
+pose before it. :func:`plan_program` plans every move before anything moves and refuses (a
+:class:`ProgramError` naming the step) when a waypoint is unreachable, a waypoint's tool
+pose no longer matches its joint angles (another description or calibration), a line cannot
+be followed, a limit would be exceeded or, with a scene, a sample collides.
+:func:`run_plan` streams the whole plan at 50 Hz.
+
+Example:
+    >>> import numpy as np
+    >>> from arm5_pin import Arm
+    >>> arm = Arm.default()
+    >>> a, b = np.radians([90, 60, -30, 45, 90]), np.radians([60, 70, -20, 30, 90])
+    >>> prog = Program.from_waypoints(arm, [Waypoint("a", a), Waypoint("b", b, "line")], speed=0.5)
+    >>> plan = plan_program(arm, prog, q_start=np.radians([80, 70, -30, 40, 90]))
+    >>> [s.kind for s in plan.segments], plan.duration > 0
+    (['joint', 'line'], True)
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import tomlkit
+
+from ..exceptions import InputError
+from ..ik import solve_ik
+from ..kinematics.model import Arm
+from ..motion import plan_cartesian
+from ..trajectory import hold, plan_move
+from ..trajectory.spline import SampledTrajectory
+from .jog import Waypoint
+from .protocol import Command, stream_data
+
+log = logging.getLogger(__name__)
+
+#: A waypoint's stored tool position may differ this much from its joint angles' FK (m).
+POSE_TOLERANCE = 1e-3
+#: Tool speed and acceleration of a line move at speed 1 (m/s, m/s^2).
+LINE_SPEED = 0.1
+LINE_ACCELERATION = 0.5
+
+
+class ProgramError(InputError):
+    """A program that cannot be read or run; ``field`` names the step or waypoint."""
+
+
+@dataclass
+class Step:
+    """One step of a program: a move to a waypoint, or a placeholder command."""
+
+    move: str  # "joint", "line" or "command"
+    to: str = ""
+    speed: float = 1.0
+    command: str = ""
+    value: str = ""
+    seconds: float = 0.5
+
+    def describe(self) -> str:
+        """A few words for a person."""
+        if self.move == "command":
+            return f"{self.command} {self.value}".strip()
+        return f"{self.move} to {self.to}"
+
+
+def _rpy(R: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (rad) of a rotation: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+    return np.array([math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])])
+
+
+@dataclass
+class Program:
+    """Waypoints and steps (see the module docstring)."""
+
+    name: str
+    speed: float
+    waypoints: dict[str, dict[str, list[float]]]
+    steps: list[Step]
+    source: str | None = None
+
+    @classmethod
+    def from_waypoints(cls, arm: Arm, waypoints: list[Waypoint], speed: float = 0.5, name: str = "program") -> Program:
+        """A program that visits recorded waypoints in order (``io`` ones become commands)."""
+        wps: dict[str, dict[str, list[float]]] = {}
+        steps: list[Step] = []
+        for w in waypoints:
+            if w.move == "io":
+                steps.append(Step("command", command="gripper", value="toggle"))
+                continue
+            T = arm.fk(w.q)
+            wps[w.name] = {
+                "q_deg": [round(float(x), 6) for x in np.degrees(w.q)],
+                "tool_xyz_m": [round(float(x), 6) for x in T[:3, 3]],
+                "tool_rpy_deg": [round(float(x), 4) for x in np.degrees(_rpy(T[:3, :3]))],
+            }
+            steps.append(Step(w.move, to=w.name))
+        return cls(name, float(speed), wps, steps)
+
+    # -- files ---------------------------------------------------------------------------
+    @classmethod
+    def load(cls, path: str | Path) -> Program:
+        """Read a program file.
+
+        Raises:
+            ProgramError: Not TOML, or a field missing or of the wrong kind (named).
+        """
+        src = str(path)
+        try:
+            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ProgramError(src, f"cannot read the program: {exc}") from exc
+        head = data.get("program", {})
+        speed = head.get("speed", 1.0)
+        if not isinstance(speed, (int, float)) or not 0 < speed <= 1:
+            raise ProgramError("program.speed", f"must be in (0, 1], got {speed!r}")
+        wps: dict[str, dict[str, list[float]]] = {}
+        for i, w in enumerate(data.get("waypoints", [])):
+            name = w.get("name")
+            if not isinstance(name, str) or not name:
+                raise ProgramError(f"waypoints[{i}].name", "missing")
+            if "q_deg" not in w and "tool_xyz_m" not in w:
+                raise ProgramError(f"waypoints[{i}]", f"{name}: needs q_deg or tool_xyz_m")
+            wps[name] = {k: [float(x) for x in v] for k, v in w.items() if k != "name"}
+        steps = []
+        for i, s in enumerate(data.get("steps", [])):
+            if "command" in s:
+                steps.append(
+                    Step(
+                        "command",
+                        command=str(s["command"]),
+                        value=str(s.get("value", "")),
+                        seconds=float(s.get("seconds", 0.5)),
+                    )
+                )
+                continue
+            move, to = s.get("move"), s.get("to")
+            if move not in ("joint", "line"):
+                raise ProgramError(f"steps[{i}].move", f"expected 'joint' or 'line', got {move!r}")
+            if to not in wps:
+                raise ProgramError(f"steps[{i}].to", f"no waypoint named {to!r}")
+            sp = float(s.get("speed", 1.0))
+            if not 0 < sp <= 1:
+                raise ProgramError(f"steps[{i}].speed", f"must be in (0, 1], got {sp!r}")
+            steps.append(Step(move, to=to, speed=sp))
+        if not steps:
+            raise ProgramError("steps", "the program has no steps")
+        return cls(str(head.get("name", Path(path).stem)), float(speed), wps, steps, src)
+
+    def to_toml(self) -> str:
+        """The program as TOML text (comments say the units)."""
+        doc = tomlkit.document()
+        doc.add(tomlkit.comment("arm5 program (arm5 teach); run it with: arm5 run FILE --port PORT"))
+        doc.add(tomlkit.comment("q_deg: joint angles (deg); tool_xyz_m: the tool position they give (m)"))
+        head = tomlkit.table()
+        head.add("name", self.name)
+        head.add("speed", self.speed)
+        head["speed"].comment("fraction of the joint speed and acceleration limits")
+        doc.add("program", head)
+        wps = tomlkit.aot()
+        for name, w in self.waypoints.items():
+            t = tomlkit.table()
+            t.add("name", name)
+            for k, v in w.items():
+                t.add(k, v)
+            wps.append(t)
+        doc.add("waypoints", wps)
+        steps = tomlkit.aot()
+        for s in self.steps:
+            t = tomlkit.table()
+            if s.move == "command":
+                t.add("command", s.command)
+                t.add("value", s.value)
+                t.add("seconds", s.seconds)
+                t["command"].comment("placeholder: no gripper/I/O output on the board yet")
+            else:
+                t.add("move", s.move)
+                t.add("to", s.to)
+                if s.speed != 1.0:
+                    t.add("speed", s.speed)
+            steps.append(t)
+        doc.add("steps", steps)
+        return tomlkit.dumps(doc)
+
+    def save(self, path: str | Path) -> Path:
+        """Write :meth:`to_toml` to ``path``."""
+        p = Path(path)
+        p.write_text(self.to_toml(), encoding="utf-8")
+        return p
+
+
+@dataclass
+class Segment:
+    """One planned step: its kind, the step's description and the trajectory (rad)."""
+
+    kind: str
+    label: str
+    trajectory: object
+    command: str = ""
+
+
+@dataclass
+class Plan:
+    """A program planned from ``q_start``: segments in order."""
+
+    q_start: np.ndarray
+    segments: list[Segment] = field(default_factory=list)
+
+    @property
+    def duration(self) -> float:
+        """Total duration (s)."""
+        return float(sum(s.trajectory.duration for s in self.segments))  # type: ignore[attr-defined]
+
+    def summary(self) -> str:
+        """The segments in a line."""
+        return "; ".join(f"{s.label} {s.trajectory.duration:.2f} s" for s in self.segments)  # type: ignore[attr-defined]
+
+    def trajectory(self) -> object:
+        """The whole plan as one trajectory through its 50 Hz setpoints (for a preview)."""
+        t, q, _ = self.samples(50.0)
+        return SampledTrajectory(t, q)
+
+    def samples(self, rate_hz: float = 50.0) -> tuple[np.ndarray, np.ndarray, list[tuple[int, Segment]]]:
+        """``(times, q, events)``: setpoints at ``rate_hz`` across every segment, and the sample
+        index at which each command segment starts."""
+        ts, qs, events = [], [], []
+        t0, n = 0.0, 0
+        for seg in self.segments:
+            t, q = seg.trajectory.resample(rate_hz)  # type: ignore[attr-defined]
+            if ts:
+                t, q = t[1:], q[1:]  # the junction is the previous segment's last sample
+            if seg.kind == "command":
+                events.append((n, seg))
+            ts.append(t + t0)
+            qs.append(q)
+            n += len(t)
+            t0 += seg.trajectory.duration  # type: ignore[attr-defined]
+        return np.concatenate(ts), np.concatenate(qs), events
+
+
+def _waypoint_q(arm: Arm, name: str, w: dict[str, list[float]], q_prev: np.ndarray) -> np.ndarray:
+    if "q_deg" in w:
+        q = np.radians(np.array(w["q_deg"], dtype=float))
+        if q.shape != (arm.nq,):
+            raise ProgramError(f"waypoint {name}", f"q_deg has {q.size} values, the arm {arm.nq} joints")
+        if not arm.within_limits(q, tol=1e-9):
+            raise ProgramError(
+                f"waypoint {name}", f"{np.round(np.degrees(q), 3).tolist()} deg is outside the joint limits"
+            )
+        if "tool_xyz_m" in w:
+            err = float(np.linalg.norm(arm.fk(q)[:3, 3] - np.array(w["tool_xyz_m"])))
+            if err > POSE_TOLERANCE:
+                raise ProgramError(
+                    f"waypoint {name}",
+                    f"its joint angles put the tool {err * 1e3:.1f} mm from the taught tool_xyz_m: the "
+                    "description or calibration changed since it was taught",
+                )
+        return q
+    r = solve_ik(arm, np.array(w["tool_xyz_m"], dtype=float), mode="position", q0=q_prev)
+    if not r.success:
+        raise ProgramError(f"waypoint {name}", f"tool_xyz_m {w['tool_xyz_m']} is unreachable: {r.message}")
+    return r.q
+
+
+def plan_program(
+    arm: Arm,
+    program: Program,
+    q_start: np.ndarray | None = None,
+    *,
+    speed: float | None = None,
+    loops: int = 1,
+    is_free: Callable[[np.ndarray], bool] | None = None,
+    check_rate_hz: float = 50.0,
+) -> Plan:
+    """Plan every step of ``program`` (``loops`` times) from ``q_start`` (default: the first
+    waypoint), before anything moves.
+
+    Args:
+        speed: Speed scaling in (0, 1] (default: the program's).
+        is_free: Scene hook ``is_free(q) -> bool``; every sample is checked at ``check_rate_hz``.
+
+    Raises:
+        ProgramError: The step that cannot be run and why.
+    """
+    s0 = program.speed if speed is None else float(speed)
+    if not (math.isfinite(s0) and 0.0 < s0 <= 1.0):
+        raise ProgramError("speed", f"must be in (0, 1], got {speed!r}")
+    if not isinstance(loops, int) or loops < 1:
+        raise ProgramError("loop", f"must be a positive integer, got {loops!r}")
+    targets: dict[str, np.ndarray] = {}
+    q = None if q_start is None else arm.check_q(q_start, field="q_start")
+    for step in program.steps:  # resolve the waypoints in order (IK seeds from the previous)
+        if step.move != "command" and step.to not in targets:
+            seed = q if q is not None else arm.neutral()
+            targets[step.to] = _waypoint_q(arm, step.to, program.waypoints[step.to], seed)
+            q = targets[step.to]
+    first = next((targets[s.to] for s in program.steps if s.move != "command"), None)
+    if first is None:
+        raise ProgramError("steps", "the program has no move")
+    q = first.copy() if q_start is None else arm.check_q(q_start, field="q_start")
+    if not arm.within_limits(q, tol=1e-9):
+        raise ProgramError("q_start", "the start pose is outside the joint limits")
+    plan = Plan(q_start=q.copy())
+    for loop in range(loops):
+        for i, step in enumerate(program.steps):
+            label = f"{'' if loops == 1 else f'loop {loop + 1} '}step {i + 1} ({step.describe()})"
+            s = s0 * step.speed
+            if step.move == "command":
+                plan.segments.append(Segment("command", label, hold(q, step.seconds), f"{step.command} {step.value}"))
+                continue
+            target = targets[step.to]
+            if np.max(np.abs(target - q)) < 1e-9:
+                continue
+            if step.move == "joint":
+                traj = plan_move(
+                    q,
+                    target,
+                    "scurve",
+                    arm=arm,
+                    velocity_limit=arm.velocity_limit * s,
+                    acceleration_limit=arm.acceleration_limit * s,
+                )
+            else:
+                m = plan_cartesian(
+                    arm,
+                    arm.fk(q),
+                    arm.fk(target),
+                    mode="pose",
+                    orientation="arm",
+                    q0=q,
+                    profile="scurve",
+                    max_speed=LINE_SPEED * s,
+                    max_acceleration=LINE_ACCELERATION * s,
+                )
+                if not m.ok:
+                    raise ProgramError(label, f"the tool cannot follow the line: {m.path.summary()}")
+                traj = m.trajectory
+                _, qs = traj.resample(check_rate_hz)
+                if np.max(np.abs(qs[-1] - target)) > 1e-3:
+                    raise ProgramError(label, "the line ends in another arm configuration than the waypoint")
+                # end exactly on the waypoint
+                times, qq = traj.resample(check_rate_hz)
+                qq[-1] = target
+                traj = SampledTrajectory(times, qq)
+            _, qs = traj.resample(check_rate_hz)
+            bad = ~arm.within_limits(qs, tol=1e-6)
+            if np.any(bad):
+                raise ProgramError(label, f"a joint limit is exceeded at sample {int(np.argmax(bad))}")
+            if is_free is not None:
+                for k, qk in enumerate(qs):
+                    if not is_free(qk):
+                        raise ProgramError(label, f"collision at t = {k / check_rate_hz:.2f} s of the move")
+            plan.segments.append(Segment(step.move, label, traj))
+            q = target
+    if not plan.segments:
+        raise ProgramError("steps", "nothing to do: every waypoint is where the arm already is")
+    return plan
+
+
+@dataclass
+class RunReport:
+    """What :func:`run_plan` streamed."""
+
+    segments: int
+    setpoints: int
+    duration: float
+    commands: list[str]
+
+
+def run_plan(bridge: object, plan: Plan, rate_hz: float = 50.0, twin: object | None = None) -> RunReport:
+    """Stream a plan to a board that holds ``plan.q_start`` (see :func:`~arm5_pin.hardware.jog.start_pose`).
+
+    One STREAM setpoint per period; the twin (optional) is told each setpoint and sampled at
+    its own rate; command segments are logged as placeholders. Ends with a STOP that lets
+    the last setpoint finish, then the arm holds.
+    """
+    times, q, events = plan.samples(rate_hz)
+    bridge.servo.check_angles(q)  # type: ignore[attr-defined]
+    ticks = bridge.servo.ticks(q)  # type: ignore[attr-defined]
+    starts = {n: seg for n, seg in events}
+    dt_ms = max(1, round(1000.0 / rate_hz))
+    every = 1 if twin is None else max(1, int(rate_hz // max(20.0, twin.rate_hz)))  # type: ignore[attr-defined]
+    commands = []
+    index = 0
+    t0 = time.monotonic()
+    for k, row in enumerate(ticks):
+        wait = t0 + times[k] - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        if k in starts:
+            log.info("placeholder command: %s (no output on the board)", starts[k].command)
+            commands.append(starts[k].command)
+        index = (index + 1) & 0xFFFF
+        bridge.request(Command.STREAM, stream_data(index, dt_ms, [int(t) for t in row]))  # type: ignore[attr-defined]
+        if twin is not None:
+            twin.command(q[k])  # type: ignore[attr-defined]
+            if k % every == 0:
+                twin.sample()  # type: ignore[attr-defined]
+    bridge.stop(halt=False)  # type: ignore[attr-defined]
+    return RunReport(len(plan.segments), len(ticks), time.monotonic() - t0, commands)
