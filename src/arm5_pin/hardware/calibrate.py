@@ -1,0 +1,395 @@
+"""Servo calibration: find the pulse of each joint at reference angles, fit, check, write back.
+
+A person steps one servo's pulse (fine and coarse steps, never outside the pulse range the
+description allows; the arm enabled only while calibrating) until the joint sits at a
+reference angle (0 and 90 deg against a square, say), records it, repeats for two or more
+angles, and :func:`fit_servo` fits pulse <-> angle:
+
+    p(q) = offset + direction * scale * q          (us, q in rad)
+
+by least squares (with more than two points also the piecewise-linear map through them, and
+the largest deviation of the line from it). A fit that is not plausible is refused with the
+reason: fewer than two distinct angles, pulses that do not grow (or shrink) monotonically
+with the angle, a scale outside what hobby servos have, or joint limits that map outside the
+pulse range a servo accepts. :func:`write_servo_calibration` writes the fit into the
+description file with ``tomlkit`` (comments and layout kept; the description stores two
+points per joint: the line at the outermost reference angles) and regenerates the firmware
+header.
+
+The session commands (one per line, from a file or typed):
+
+==================  ========================================================
+``+`` / ``-``       one fine step (1 us) up / down
+``>`` / ``<``       one coarse step (20 us) up / down
+``goto US``         set the pulse (us)
+``record DEG``      the joint is at DEG degrees now: record the pulse
+``fit``             fit the recorded points and say what came out
+``verify DEG ...``  move to test angles with the fit (check them by eye)
+``next``            on to the next joint
+``write``           write every accepted fit into the description file
+``quit``            stop (the outputs are switched off)
+==================  ========================================================
+
+Example:
+    >>> import math
+    >>> f = fit_servo("joint1", [0.0, 90.0, 180.0], [510.0, 1500.0, 2490.0])
+    >>> round(f.scale, 1), f.direction, round(f.offset, 1)
+    (630.3, 1, 510.0)
+    >>> fit_servo("joint1", [0.0, 90.0, 180.0], [510.0, 1600.0, 1500.0])  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    arm5_pin.hardware.calibrate.CalibrationError: joint1: not monotonic: the pulse goes up then down ...
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import tomlkit
+
+from ..description.params import PULSE_RANGE_US, ArmParams
+from ..exceptions import InputError
+from .firmware_config import TICKS_PER_US, firmware_config_header
+from .protocol import Command, move_data
+from .servo import ServoMap
+
+log = logging.getLogger(__name__)
+
+#: Fine and coarse pulse steps (us).
+FINE_US = 1.0
+COARSE_US = 20.0
+#: Plausible servo scales (us/rad): 2000 us over 180 deg is 637 us/rad, over 270 deg 424.
+SCALE_RANGE = (250.0, 1600.0)
+
+
+class CalibrationError(InputError):
+    """A fit that is refused, or a bad calibration command; ``field`` names the joint."""
+
+
+@dataclass(frozen=True)
+class ServoFit:
+    """A servo's pulse <-> angle map.
+
+    Attributes:
+        joint: Joint name.
+        angles: Reference angles (rad), sorted.
+        pulses: Pulses recorded at them (us).
+        offset: Pulse at q = 0 (us) of the least-squares line.
+        scale: |dp/dq| (us/rad).
+        direction: +1 if the pulse grows with the angle, -1 for a reversed servo.
+        max_residual: Largest distance of a recorded point from the line (us).
+    """
+
+    joint: str
+    angles: np.ndarray
+    pulses: np.ndarray
+    offset: float
+    scale: float
+    direction: int
+    max_residual: float
+
+    def pulse_at(self, q: float | np.ndarray) -> np.ndarray:
+        """Pulse (us) of the line at joint angle(s) ``q`` (rad)."""
+        return self.offset + self.direction * self.scale * np.asarray(q, dtype=float)
+
+    def piecewise_pulse_at(self, q: float | np.ndarray) -> np.ndarray:
+        """Pulse (us) of the piecewise-linear map through the points (the line outside them)."""
+        q = np.asarray(q, dtype=float)
+        inside = np.interp(q, self.angles, self.pulses)
+        return np.where((q < self.angles[0]) | (q > self.angles[-1]), self.pulse_at(q), inside)
+
+    def two_points(self) -> tuple[list[float], list[float]]:
+        """``(angle_deg, pulse_us)`` for the description: the line at the outermost angles."""
+        a = [float(self.angles[0]), float(self.angles[-1])]
+        return [round(math.degrees(x), 4) for x in a], [round(float(self.pulse_at(x)), 1) for x in a]
+
+    def describe(self) -> str:
+        """One line for a person."""
+        sign = "" if self.direction > 0 else " (reversed)"
+        return (
+            f"{self.joint}: {self.offset:.1f} us at 0 deg, {self.scale * math.pi / 180:.3f} us/deg{sign}, "
+            f"{len(self.angles)} points, largest residual {self.max_residual:.1f} us"
+        )
+
+
+def fit_servo(
+    joint: str,
+    angles_deg: Iterable[float],
+    pulses_us: Iterable[float],
+    limits_rad: tuple[float, float] | None = None,
+) -> ServoFit:
+    """Fit pulse <-> angle from reference points, or refuse with the reason.
+
+    Args:
+        joint: Joint name (for the messages).
+        angles_deg: Reference angles (deg); at least two distinct.
+        pulses_us: The pulse recorded at each (us).
+        limits_rad: The joint's range (rad): both ends must map inside the servo pulse range.
+
+    Raises:
+        CalibrationError: Too few points, not monotonic, implausible scale, out of range.
+    """
+    a = np.radians(np.asarray(list(angles_deg), dtype=float))
+    p = np.asarray(list(pulses_us), dtype=float)
+    if a.shape != p.shape or a.size < 2 or not (np.isfinite(a).all() and np.isfinite(p).all()):
+        raise CalibrationError(joint, f"needs two or more finite (angle, pulse) points, got {a.size}")
+    order = np.argsort(a)
+    a, p = a[order], p[order]
+    if np.any(np.diff(a) < math.radians(5.0)):
+        raise CalibrationError(joint, "the reference angles must differ by at least 5 deg")
+    dp = np.diff(p)
+    if not (np.all(dp > 0) or np.all(dp < 0)):
+        trend = "up then down" if dp[0] > 0 else "down then up"
+        pts = ", ".join(f"{x:g}" for x in p)
+        degs = ", ".join(f"{math.degrees(x):g}" for x in a)
+        raise CalibrationError(joint, f"not monotonic: the pulse goes {trend} ({pts} us at {degs} deg)")
+    slope, offset = np.polyfit(a, p, 1)
+    scale = abs(float(slope))
+    if not SCALE_RANGE[0] <= scale <= SCALE_RANGE[1]:
+        raise CalibrationError(
+            joint,
+            f"implausible scale {scale * math.pi / 180:.2f} us/deg (hobby servos have "
+            f"{SCALE_RANGE[0] * math.pi / 180:.1f}..{SCALE_RANGE[1] * math.pi / 180:.1f} us/deg): check the angles",
+        )
+    fit = ServoFit(
+        joint,
+        a,
+        p,
+        float(offset),
+        scale,
+        1 if slope > 0 else -1,
+        float(np.max(np.abs(np.polyval([slope, offset], a) - p))),
+    )
+    if limits_rad is not None:
+        for name, q in zip(("lower", "upper"), limits_rad, strict=True):
+            pq = float(fit.pulse_at(q))
+            if not PULSE_RANGE_US[0] <= pq <= PULSE_RANGE_US[1]:
+                raise CalibrationError(
+                    joint,
+                    f"out of range: the {name} limit {math.degrees(q):g} deg maps to {pq:.0f} us, outside "
+                    f"{PULSE_RANGE_US[0]:g}..{PULSE_RANGE_US[1]:g} us",
+                )
+    return fit
+
+
+def write_servo_calibration(
+    path: str | Path, fits: Iterable[ServoFit], header: str | Path | None = None
+) -> tuple[Path, Path | None]:
+    """Write fits into the description file (comments and layout kept) and regenerate the header.
+
+    The new text is checked as a description before anything is written.
+
+    Returns:
+        ``(description path, header path or None)``.
+
+    Raises:
+        CalibrationError: A joint not in the file, or the result is not a valid description.
+    """
+    path = Path(path)
+    doc = tomlkit.parse(path.read_text(encoding="utf-8"))
+    joints = doc["joints"]
+    by_name = {str(j["name"]): j for j in joints}  # type: ignore[union-attr]
+    for fit in fits:
+        if fit.joint not in by_name:
+            raise CalibrationError(fit.joint, f"no such joint in {path}")
+        servo = by_name[fit.joint]["servo"]
+        angles, pulses = fit.two_points()
+        for key, value in (("angle_deg", angles), ("pulse_us", pulses)):
+            old = servo.get(key)
+            comment = old.trivia.comment if old is not None and hasattr(old, "trivia") else ""
+            new = tomlkit.array(value)
+            if comment:
+                new.comment(comment.lstrip("#").strip())
+            servo[key] = new
+    text = tomlkit.dumps(doc)
+    try:
+        params = ArmParams.from_toml(text, source=str(path))
+    except ValueError as exc:
+        raise CalibrationError("calibration", f"the calibrated description would be invalid: {exc}") from exc
+    path.write_text(text, encoding="utf-8")
+    out = None
+    if header is not None:
+        out = Path(header)
+        out.write_text(firmware_config_header(params), encoding="utf-8")
+    return path, out
+
+
+class CalibrationSession:
+    """Steps one joint's pulse at a time on the board and records reference points.
+
+    Args:
+        bridge: A connected :class:`~arm5_pin.hardware.bridge.ServoBridge`.
+        joints: Indices of the joints to calibrate, in order.
+        say: Where messages for the person go (default: the log).
+    """
+
+    def __init__(self, bridge: object, joints: list[int], say=None) -> None:
+        self.bridge = bridge
+        self.servo: ServoMap = bridge.servo  # type: ignore[attr-defined]
+        self.params: ArmParams = bridge.params  # type: ignore[attr-defined]
+        self.joints = joints
+        self.k = 0
+        self.say = say or log.info
+        self.points: dict[int, list[tuple[float, float]]] = {j: [] for j in joints}
+        self.fits: dict[int, ServoFit] = {}
+        self.pulse = 0.5 * (self.servo.min_us + self.servo.max_us)
+        self.enabled = False
+
+    @property
+    def joint(self) -> int:
+        return self.joints[self.k]
+
+    def _name(self) -> str:
+        return self.servo.names[self.joint]
+
+    def start(self) -> None:
+        """Enable and send the start pose: every joint in the middle of its pulse range."""
+        self.bridge.enable()  # type: ignore[attr-defined]
+        self.enabled = True
+        self._send(0.0)
+        self.say(f"calibrating {self._name()}: pulse {self.pulse[self.joint]:.1f} us")
+
+    def _send(self, duration: float) -> None:
+        ticks = [int(round(p * TICKS_PER_US)) for p in self.pulse]
+        self.bridge.request(Command.MOVE, move_data(ticks, round(duration * 1000)))  # type: ignore[attr-defined]
+
+    def set_pulse(self, us: float) -> float:
+        """Move the current joint to ``us`` (clamped into the description's pulse range)."""
+        j = self.joint
+        lo, hi = float(self.servo.min_us[j]), float(self.servo.max_us[j])
+        target = min(max(us, lo), hi)
+        if target != us:
+            self.say(f"{self._name()}: {us:.1f} us is outside the pulse range {lo:g}..{hi:g} us; stopped at {target:g}")
+        step = abs(target - self.pulse[j])
+        self.pulse[j] = round(target * TICKS_PER_US) / TICKS_PER_US
+        speed = float(self.params.velocity_limit[j] * abs(self.servo.slope[j])) * 0.25  # a quarter of the limit
+        self._send(max(0.05, step / speed))
+        return self.pulse[j]
+
+    def command(self, line: str) -> bool:
+        """Run one command line; ``False`` when the session is over.
+
+        Raises:
+            CalibrationError: A command that is not understood (the session goes on).
+        """
+        parts = line.split("#", 1)[0].split()
+        if not parts:
+            return True
+        cmd, rest = parts[0].lower(), parts[1:]
+        j = self.joint
+        steps = {"+": FINE_US, "-": -FINE_US, ">": COARSE_US, "<": -COARSE_US}
+        if cmd in steps:
+            self.set_pulse(self.pulse[j] + steps[cmd] * max(1, int(rest[0]) if rest else 1))
+            self.say(f"{self._name()}: {self.pulse[j]:.1f} us")
+        elif cmd == "goto" and len(rest) == 1:
+            self.set_pulse(float(rest[0]))
+            self.say(f"{self._name()}: {self.pulse[j]:.1f} us")
+        elif cmd == "record" and len(rest) == 1:
+            deg = float(rest[0])
+            self.points[j].append((deg, float(self.pulse[j])))
+            self.say(f"{self._name()}: recorded {deg:g} deg at {self.pulse[j]:.1f} us")
+        elif cmd == "fit":
+            self.fit()
+        elif cmd == "verify" and rest:
+            self.verify([float(x) for x in rest])
+        elif cmd == "next":
+            if self.k + 1 >= len(self.joints):
+                self.say("that was the last joint")
+            else:
+                self.k += 1
+                self.say(f"calibrating {self._name()}: pulse {self.pulse[self.joint]:.1f} us")
+        elif cmd in ("write", "quit"):
+            return cmd != "quit"
+        else:
+            raise CalibrationError("command", f"not understood: {line.strip()!r}")
+        return True
+
+    def fit(self) -> ServoFit:
+        """Fit the current joint's points (refusals raise :class:`CalibrationError`)."""
+        j = self.joint
+        pts = self.points[j]
+        spec = self.params.joints[j]
+        f = fit_servo(spec.name, [a for a, _ in pts], [p for _, p in pts], (spec.limits.lower, spec.limits.upper))
+        self.fits[j] = f
+        self.say(f.describe())
+        return f
+
+    def verify(self, angles_deg: list[float]) -> list[tuple[float, float, float]]:
+        """Move to test angles with the current joint's fit; ``(deg, wanted us, board us)`` each."""
+        j = self.joint
+        f = self.fits.get(j) or self.fit()
+        out = []
+        for deg in angles_deg:
+            want = float(f.piecewise_pulse_at(math.radians(deg)))
+            self.set_pulse(want)
+            board = self.bridge.status().pulse_us[j]  # type: ignore[attr-defined]
+            self.say(f"{self._name()}: {deg:g} deg -> {want:.1f} us (board {board:.1f}); is the joint at {deg:g} deg?")
+            out.append((deg, want, board))
+        return out
+
+    def stop(self) -> None:
+        """Switch the outputs off (the servos go limp)."""
+        if self.enabled:
+            self.bridge.disable()  # type: ignore[attr-defined]
+            self.enabled = False
+
+
+def run_calibration_cli(args: argparse.Namespace) -> int:
+    """``arm5 calibrate``: the session on ``--port`` with commands from ``--keys`` or stdin."""
+    from .ports import open_bridge
+
+    src = args.write or args.params
+    params = ArmParams.load(src) if src else ArmParams.default()
+    names = params.joint_names
+    joints: list[int] = []
+    for j in args.joint or names:
+        if j in names:
+            joints.append(names.index(j))
+        elif j.isdigit() and 1 <= int(j) <= len(names):
+            joints.append(int(j) - 1)
+        else:
+            raise CalibrationError("joint", f"{j!r} is not a joint (names {', '.join(names)} or 1..{len(names)})")
+    if args.keys:
+        lines: Iterable[str] = Path(args.keys).read_text(encoding="utf-8").splitlines()
+    else:
+        lines = sys.stdin
+
+    def say(msg: str) -> None:
+        print(msg, flush=True)
+
+    bridge = open_bridge(args.port, params)
+    session = CalibrationSession(bridge, joints, say)
+    wrote = False
+    try:
+        session.start()
+        for line in lines:
+            try:
+                going = session.command(line)
+            except CalibrationError as exc:
+                say(f"refused: {exc}")
+                continue
+            if line.strip().lower().startswith("write"):
+                if not session.fits:
+                    say("nothing to write: no accepted fit")
+                    continue
+                if not src:
+                    raise CalibrationError("write", "give the description file to update (--write FILE or --params)")
+                header = args.header or str(Path(src).with_name("arm5_config.h"))
+                p, h = write_servo_calibration(src, session.fits.values(), header)
+                say(f"wrote {p} ({', '.join(f.joint for f in session.fits.values())}) and {h}")
+                wrote = True
+            if not going:
+                break
+    finally:
+        session.stop()
+        bridge.close()
+    if not wrote:
+        say("nothing written")
+    return 0
