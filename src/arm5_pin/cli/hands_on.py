@@ -127,8 +127,12 @@ def _twin(args: argparse.Namespace, bridge, arm):
     from ..viz import ArmViewer
 
     viewer = ArmViewer(arm)
-    print(f"live twin: {viewer.url} (solid: the board, ghost: commanded)", file=sys.stderr)
-    return LiveTwin(bridge, viewer), viewer
+    # a real board: STATUS (what it outputs); the emulated board: its servo model, read from its
+    # log without serial traffic
+    real = getattr(bridge, "board", None) is None
+    what = "the board's STATUS pulses" if real else "the emulated servos"
+    print(f"live twin: {viewer.url} (solid: {what}; ghost: commanded)", file=sys.stderr)
+    return LiveTwin(bridge, viewer, use_status=real), viewer
 
 
 def _jog(args: argparse.Namespace, names: list[str] = ()):
