@@ -17,7 +17,8 @@ the mode (Cartesian or joint), the frame (base or tool) and the selected joint, 
   before contact.
 
 :class:`JogSession` runs the loop against a :class:`~arm5_pin.hardware.bridge.ServoBridge`:
-one STREAM setpoint per period (50 Hz by default) while a motion key is held; when the keys
+one STREAM setpoint per period (50 Hz by default) while a motion key is held (a key pressed
+while the arm is still starts a period at once, not at the next tick); when the keys
 are released it sends STOP (halt) in the next period (the deadman: the arm stops within one
 period); the board's stream watchdog holds the arm if the host dies mid-motion; ``space``
 sends ESTOP; ``q`` quits with the arm holding its pose.
@@ -403,6 +404,16 @@ class ScriptedKeys:
             self._next += 1
         return out
 
+    def wait(self, timeout: float, now: float) -> bool:
+        """Sleep up to ``timeout`` s, less when an event falls due first; ``True`` if one did."""
+        if self._next < len(self.events):
+            due = self.events[self._next].t - now
+            if due < timeout:
+                time.sleep(max(0.0, due))
+                return True
+        time.sleep(max(0.0, timeout))
+        return False
+
     @property
     def done(self) -> bool:
         """Every event was delivered."""
@@ -434,6 +445,10 @@ class TerminalKeys:
         self._last: dict[str, float] = {}
         self.done = False
         self.end = math.inf
+
+    def wait(self, timeout: float, now: float) -> bool:
+        """Sleep up to ``timeout`` s, less when a key arrives; ``True`` if one did."""
+        return bool(select.select([self.fd], [], [], max(0.0, timeout))[0])
 
     def poll(self, now: float) -> list[KeyEvent]:
         out = []
@@ -483,6 +498,7 @@ class JogReport:
         waypoints: Poses recorded (``p``, ``l``) and I/O steps (``g``).
         timeline: ``(t [s], moving, q)`` per period (host clock).
         key_times: ``(t [s], key, down)`` of the events as they were applied (host clock).
+        send_times: ``t [s]`` at which each STREAM setpoint's frame was written (host clock).
         max_step_time: Longest computation of one period (s).
         late_periods: Periods whose deadline was missed.
     """
@@ -495,6 +511,7 @@ class JogReport:
     waypoints: list[Waypoint] = field(default_factory=list)
     timeline: list[tuple[float, bool, np.ndarray]] = field(default_factory=list)
     key_times: list[tuple[float, str, bool]] = field(default_factory=list)
+    send_times: list[float] = field(default_factory=list)
     max_step_time: float = 0.0
     late_periods: int = 0
 
@@ -576,14 +593,19 @@ class JogSession:
         twin_every = 1
         if self.twin is not None:
             twin_every = max(1, int(self.c.rate_hz // max(20.0, self.twin.rate_hz)))  # type: ignore[attr-defined]
-        t0 = time.monotonic()
+        t0 = grid = time.monotonic()  # t0: the clock of keys and reports; grid: of periods
         k = 0
         try:
             while True:
-                deadline = t0 + k * period
+                deadline = grid + k * period
                 wait = deadline - time.monotonic()
                 if wait > 0:
-                    time.sleep(wait)
+                    woke = self.keys.wait(wait, time.monotonic() - t0) if hasattr(self.keys, "wait") else None
+                    if woke is None:
+                        time.sleep(wait)
+                    elif woke and not self._streaming:
+                        # idle and a key came: start a period now rather than at the next tick
+                        grid = time.monotonic() - k * period
                 elif wait < -period:
                     rep.late_periods += 1
                 now = time.monotonic() - t0
@@ -615,6 +637,7 @@ class JogSession:
                     break
                 s = self.c.step()
                 if s.moving:
+                    rep.send_times.append(time.monotonic() - t0)
                     self._send(s.q)
                     self._streaming = True
                     rep.setpoints += 1
