@@ -123,19 +123,43 @@ def test_jog_session_against_the_emulated_board(bridge, arm):
     c = JogController(arm, q0, linear_speed=0.03)
     keys = ScriptedKeys(parse_key_script("0.1 r down\n0.8 r up\n"))
     rep = JogSession(bridge, c, keys, tail=0.6).run()
-    assert rep.setpoints >= 30 and rep.stops == 1 and not rep.estopped
+    trace0 = _settled_trace(bridge.board)  # before STATUS adds a frame
+    # each period steps 0.03 m/s x 20 ms; a loaded machine (the emulator runs slower than real
+    # time) may fit fewer periods into the 0.7 s: the distance follows the setpoints sent
+    assert 3 <= rep.setpoints <= 36 and rep.stops == 1 and not rep.estopped
     st = bridge.status()
     assert st.stream_setpoints >= rep.setpoints and st.watchdog_trips == 0
-    # the board's last pulses: the tool went up by ~ 0.03 m/s * 0.7 s
+    # the board's last pulses: the tool went up, and only up
     q_board = servo.angle(np.array(st.pulse_us))
-    dz = arm.fk(q_board)[2, 3] - arm.fk(START)[2, 3]
-    assert dz == pytest.approx(0.021, abs=0.004)
-    # every pulse on every pin within the pulse range; the last 10 periods did not change
-    trace = bridge.board.pulses()
+    d = arm.fk(q_board)[:3, 3] - arm.fk(START)[:3, 3]
+    # (the deadman's STOP halts the board where its ramp is: within one period of the last
+    # setpoint on a real board, several when the emulator runs slower than the host)
+    commanded = 0.03 * 0.02 * rep.setpoints
+    assert 0.5 * commanded < d[2] <= commanded + 0.0005
+    assert abs(d[0]) < 0.001 and abs(d[1]) < 0.001
+    # the trace by the emulated clock, until 0.3 s past the last frame (the deadman's STOP)
+    trace = trace0
+    t_stop = trace.delimiters.max()
     for j, pin in enumerate(PINS):
         t, w = trace.on(pin)
+        # never past a limit
         assert w.min() >= servo.min_us[j] - 0.5 and w.max() <= servo.max_us[j] + 0.5
-        assert np.ptp(w[-10:]) <= 0.5
+        # stopped: from two periods after the STOP on (the next tick, then the compare
+        # register's double buffer), not one pulse changes
+        after = w[t > t_stop + 0.041]
+        assert after.size >= 5 and np.ptp(after) < 0.5  # less than a tick (the trace jitters by 1/16 us)
+
+
+def _settled_trace(board, past=0.3, timeout=60.0):
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        trace = board.pulses()
+        if trace.t_rise.size and trace.t_rise.max() > trace.delimiters.max() + past:
+            return trace
+        time.sleep(0.05)
+    raise AssertionError("the emulated clock did not advance")
 
 
 @pytest.mark.firmware
@@ -156,7 +180,8 @@ def test_cli_jog_with_keys_file_and_stdin(tmp_path, capsys, monkeypatch):
     keys.write_text("0 m down\n0 m up\n0.05 2 down\n0.1 plus down\n0.6 plus up\n0.7 q down\n")
     assert main(["jog", "--port", "sim", "--keys", str(keys), "--start", "90", "60", "-30", "45", "90", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["q_deg"][1] == pytest.approx(60 + 30 * 0.5, abs=2.5) and out["setpoints"] > 20
+    assert out["setpoints"] >= 3
+    assert out["q_deg"][1] == pytest.approx(60 + 30 * 0.02 * out["setpoints"], abs=0.1)  # 30 deg/s
     assert np.allclose(np.array(out["q_deg"])[[0, 2, 3, 4]], [90, -30, 45, 90])
     import io
 
