@@ -188,3 +188,30 @@ def test_cli_jog_with_keys_file_and_stdin(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr("sys.stdin", io.StringIO("0 s down\n0.3 s up\n"))
     assert main(["jog", "--port", "sim", "--start", "90", "60", "-30", "45", "90"]) == 0
     assert "setpoints" in capsys.readouterr().out
+
+
+def test_terminal_keys_on_a_pseudo_terminal():
+    import os
+    import pty
+    import time
+
+    from arm5_pin.hardware.jog import TerminalKeys
+
+    master, slave = pty.openpty()
+    with os.fdopen(slave, "rb", buffering=0) as tty:
+        keys = TerminalKeys(hold=0.2, stream=tty)
+        try:
+            os.write(master, b"w")
+            time.sleep(0.05)
+            assert keys.poll(1.0) == [KeyEvent(1.0, "w", True)]
+            os.write(master, b"w")  # auto-repeat: still held, no new event
+            time.sleep(0.05)
+            assert keys.poll(1.1) == []
+            assert keys.wait(0.01, 1.1) is False
+            assert keys.poll(1.35) == [KeyEvent(1.35, "w", False)]  # released after `hold`
+            os.write(master, b" ")
+            assert keys.wait(1.0, 1.4) is True
+            assert keys.poll(1.4) == [KeyEvent(1.4, " ", True)]
+        finally:
+            keys.close()
+    os.close(master)

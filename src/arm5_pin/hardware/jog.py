@@ -431,7 +431,7 @@ class TerminalKeys:
     A terminal reports key presses (and their auto-repeat), never releases: a key counts as
     held while its repeats arrive and as released ``hold`` seconds after the last one. The
     deadman is therefore ``hold`` late (0.6 s; the first auto-repeat comes after about 0.5 s);
-    scripted keys and a gamepad report releases exactly.
+    scripted keys report releases exactly.
     """
 
     def __init__(self, hold: float = 0.6, stream: object = None) -> None:

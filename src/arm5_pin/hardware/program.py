@@ -64,7 +64,7 @@ from ..motion import plan_cartesian
 from ..trajectory import hold, plan_move
 from ..trajectory.spline import SampledTrajectory
 from .jog import Waypoint
-from .protocol import Command, stream_data
+from .protocol import Command, Flag, stream_data
 
 log = logging.getLogger(__name__)
 
@@ -401,12 +401,15 @@ class RunReport:
     commands: list[str]
 
 
-def run_plan(bridge: object, plan: Plan, rate_hz: float = 50.0, twin: object | None = None) -> RunReport:
+def run_plan(
+    bridge: object, plan: Plan, rate_hz: float = 50.0, twin: object | None = None, settle_timeout: float = 10.0
+) -> RunReport:
     """Stream a plan to a board that holds ``plan.q_start`` (see :func:`~arm5_pin.hardware.jog.start_pose`).
 
     One STREAM setpoint per period; the twin (optional) is told each setpoint and sampled at
     its own rate; command segments are logged as placeholders. Ends with a STOP that lets
-    the last setpoint finish, then the arm holds.
+    the last setpoint finish, and returns when the board reports that it no longer moves (or
+    after ``settle_timeout`` s); then the arm holds.
     """
     times, q, events = plan.samples(rate_hz)
     bridge.servo.check_angles(q)  # type: ignore[attr-defined]
@@ -431,4 +434,7 @@ def run_plan(bridge: object, plan: Plan, rate_hz: float = 50.0, twin: object | N
             if k % every == 0:
                 twin.sample()  # type: ignore[attr-defined]
     bridge.stop(halt=False)  # type: ignore[attr-defined]
+    end = time.monotonic() + settle_timeout
+    while time.monotonic() < end and bridge.status().flags & Flag.MOVING:  # type: ignore[attr-defined]
+        time.sleep(0.02)
     return RunReport(len(plan.segments), len(ticks), time.monotonic() - t0, commands)
