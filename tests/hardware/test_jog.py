@@ -215,3 +215,42 @@ def test_terminal_keys_on_a_pseudo_terminal():
         finally:
             keys.close()
     os.close(master)
+
+
+@pytest.mark.slow
+@pytest.mark.firmware
+def test_board_watchdog_holds_when_the_host_dies_mid_motion(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from arm5_pin.hardware.bridge import ServoBridge
+    from arm5_pin.hardware.emulator import EmulatedBoard
+    from arm5_pin.hardware.protocol import Flag
+
+    keys = tmp_path / "keys.txt"
+    keys.write_text("0 w down\n30 w up\n")  # held for 30 s: the host dies long before
+    with EmulatedBoard() as board:
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+        cmd = [sys.executable, "-m", "arm5_pin", "jog", "--port", board.port, "--keys", str(keys), "--start"]
+        proc = subprocess.Popen([*cmd, "90", "60", "-30", "45", "90"], env=env, stderr=subprocess.DEVNULL)
+        try:
+            end = time.monotonic() + 60
+            while time.monotonic() < end and len(board.pulses().delimiters) < 30:  # streaming
+                time.sleep(0.05)
+            assert len(board.pulses().delimiters) >= 30
+        finally:
+            os.kill(proc.pid, signal.SIGKILL)  # the host crashes: no STOP is sent
+            proc.wait()
+        with ServoBridge(board.port, timeout=2.0) as br:
+            end = time.monotonic() + 30
+            st = br.status()
+            while time.monotonic() < end and not st.flags & Flag.WATCHDOG:
+                time.sleep(0.1)
+                st = br.status()
+            assert st.watchdog_trips == 1 and st.flags & Flag.WATCHDOG and st.outputs_on  # "hold"
+            assert not st.flags & Flag.STREAMING and not st.flags & Flag.MOVING
+            time.sleep(0.3)
+            assert br.status().pulse_us == st.pulse_us  # holds the pose
