@@ -20,11 +20,16 @@ from __future__ import annotations
 
 import logging
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
 
 from serial.tools import list_ports as _list_ports
 
 from ..description.params import ArmParams
 from ..exceptions import Arm5Error
+
+if TYPE_CHECKING:
+    from .bridge import ServoBridge
+    from .twin import ServoModel
 
 log = logging.getLogger(__name__)
 
@@ -157,7 +162,9 @@ def resolve_port(port: str, ports: list[PortInfo] | None = None) -> str:
     raise PortError(f"--port auto: {len(boards)} possible arm boards ({names}); name one with --port")
 
 
-def open_bridge(port: str, params: ArmParams | None = None, servo_model: object | None = None, **kwargs: object):
+def open_bridge(
+    port: str, params: ArmParams | None = None, servo_model: ServoModel | None = None, **kwargs: Any
+) -> ServoBridge:
     """A connected :class:`~arm5_pin.hardware.bridge.ServoBridge` on ``port`` (``auto`` resolved).
 
     For ``sim`` the emulated board starts with the servo model ``servo_model`` (a
@@ -171,12 +178,12 @@ def open_bridge(port: str, params: ArmParams | None = None, servo_model: object 
     params = params or ArmParams.default()
     port = resolve_port(port)
     if port != SIM:
-        return ServoBridge(port, params, **kwargs)  # type: ignore[arg-type]
-    model = servo_model if isinstance(servo_model, ServoModel) else ServoModel()
+        return ServoBridge(port, params, **kwargs)
+    model = servo_model if servo_model is not None else ServoModel()
     board = EmulatedBoard(params, sim_args=model.sim_args(params))
     try:
         device = board.start()
-        bridge = ServoBridge(device, params, **kwargs)  # type: ignore[arg-type]
+        bridge = ServoBridge(device, params, **kwargs)
     except BaseException:
         board.close()
         raise
