@@ -1,0 +1,771 @@
+"""The panel's controller: every motion the page asks for, checked and streamed to the board.
+
+:class:`PanelController` owns a connected :class:`~arm5_pin.hardware.bridge.ServoBridge` (or
+any object with its public API) and runs one control thread at ``rate_hz`` (50 Hz) that sends
+the next setpoint of the current motion as a STREAM frame and polls the board's STATUS for the
+live twin. A motion is one of:
+
+* ``target``: the joints go to a target (the page's sliders) at ``speed`` times each joint's
+  speed limit;
+* ``jog``: the tool moves along a direction of the base or tool frame through the resolved-rate
+  IK (:func:`arm5_pin.ik.jog_step`), either while the page holds the button (it repeats the
+  request; without a repeat within ``jog_hold`` s the jog ends: a deadman) or for one step of a
+  given length;
+* ``trajectory``: a planned move (:func:`arm5_pin.trajectory.plan_move`) to an IK target, or
+  the moves of a program, streamed sample by sample.
+
+Every value is checked as the library checks it before anything moves: joint angles by the
+servo map's range check (:meth:`~arm5_pin.hardware.servo.ServoMap.check_angles`, the same check
+that :meth:`ServoBridge.move_to` applies), every setpoint again before it is sent, and every
+setpoint by the optional collision callable ``is_free(q) -> bool`` (a configuration it calls
+not free is never sent; a motion that reaches one stops there). Streaming keeps the board's
+stream watchdog armed, so a host that dies mid-motion leaves the board holding (or releasing,
+as the description says) within the watchdog time.
+
+E-STOP (:meth:`PanelController.estop`) runs in the caller's thread: it cancels the motion and
+sends ESTOP at once (waiting at most for the frame in flight); the board stays in ESTOP until an
+explicit :meth:`PanelController.enable`. :meth:`PanelController.heartbeat` must be called by the
+controlling page at least every ``heartbeat_timeout`` s while something moves, or the motion
+stops.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .. import _validate
+from ..hardware.bridge import BridgeError, NakError
+from ..hardware.protocol import Command, State, Status, stream_data
+from ..hardware.servo import ServoMap, ServoRangeError
+from ..ik import jog_step, solve_ik
+from ..kinematics.model import Arm
+from ..trajectory import plan_move
+from .errors import PanelError, PanelInputError
+
+log = logging.getLogger(__name__)
+
+#: Directions of a jog, in the base frame or in the tool frame.
+FRAMES = ("base", "tool")
+#: Jog modes: move while held, or one step of a given length.
+JOG_MODES = ("hold", "step")
+#: Longest jog step (m).
+MAX_JOG_STEP = 0.05
+#: Fastest tool speed of a jog (m/s).
+MAX_JOG_SPEED = 0.2
+
+
+@dataclass
+class _Motion:
+    kind: str  # "target", "jog", "trajectory"
+    label: str = ""
+    target: np.ndarray | None = None
+    direction: np.ndarray | None = None  # unit vector, base frame (jog)
+    deadline: float = math.inf  # hold-to-move: end of the jog without a repeat (monotonic s)
+    remaining: float = math.inf  # step jog: distance left (m)
+    times: np.ndarray | None = None
+    Q: np.ndarray | None = None
+    k: int = 0
+    program: str | None = None
+    segment: int = 0  # program: index of the waypoint the current move goes to
+    loop: bool = False
+    loops_done: int = 0
+    paused: bool = False
+
+
+@dataclass
+class Program:
+    """A named list of joint-space waypoints (rad), run as rest-to-rest moves in order."""
+
+    name: str
+    waypoints: list[np.ndarray] = field(default_factory=list)
+
+
+def _direction(value: object, field_name: str) -> np.ndarray:
+    v = _validate.vector(value, field_name, 3, error=PanelInputError)
+    n = float(np.linalg.norm(v))
+    if n < 1e-9:
+        raise PanelInputError(field_name, f"must be a nonzero vector, got {v.tolist()}")
+    return v / n
+
+
+class PanelController:
+    """Drives the board for the panel (see the module docstring).
+
+    Args:
+        bridge: A connected :class:`~arm5_pin.hardware.bridge.ServoBridge`.
+        arm: The arm model (default: built from ``bridge.params``).
+        is_free: Optional collision callable ``is_free(q) -> bool`` (rad); every setpoint and
+            every planned move is checked with it.
+        rate_hz: Setpoint rate of the control thread (Hz).
+        speed: Fraction (0..1] of each joint's speed and acceleration limit used by the panel's
+            motions (the page can change it).
+        jog_speed: Tool speed of a jog (m/s).
+        jog_hold: A held jog ends this long after its last repeat (s).
+        heartbeat_timeout: A motion stops when the controlling page's heartbeat is older (s).
+        status_every: Poll STATUS every this many control periods.
+    """
+
+    def __init__(
+        self,
+        bridge: Any,
+        arm: Arm | None = None,
+        *,
+        is_free: Callable[[np.ndarray], bool] | None = None,
+        rate_hz: float = 50.0,
+        speed: float = 0.3,
+        jog_speed: float = 0.03,
+        jog_hold: float = 0.25,
+        heartbeat_timeout: float = 1.0,
+        status_every: int = 2,
+    ) -> None:
+        self.bridge = bridge
+        self.params = bridge.params
+        self.servo: ServoMap = bridge.servo
+        self._loop_arm = arm if arm is not None else Arm(self.params)
+        self.arm = Arm(self.params)  # for planning, under self._plan_lock (an Arm is not thread-safe)
+        self.is_free = is_free
+        self.rate_hz = _validate.positive(rate_hz, "rate_hz", error=PanelInputError, unit="Hz")
+        self.dt = 1.0 / self.rate_hz
+        self.speed = self._check_speed(speed)
+        self.jog_speed = self._check_jog_speed(jog_speed)
+        self.jog_hold = _validate.positive(jog_hold, "jog_hold", error=PanelInputError, unit="s")
+        self.heartbeat_timeout = _validate.positive(
+            heartbeat_timeout, "heartbeat_timeout", error=PanelInputError, unit="s"
+        )
+        self.status_every = max(1, int(status_every))
+        self.n = self.servo.n_joints
+        self._lock = threading.RLock()  # controller state
+        self._bridge_lock = threading.Lock()  # one frame at a time on the serial port
+        self._plan_lock = threading.Lock()
+        self._motion: _Motion | None = None
+        self._streaming = False
+        self._stop_pending: bool | None = None  # None: nothing; True: STOP(halt); False: STOP(finish)
+        self._index = 0
+        self._last_beat = time.monotonic()
+        self.status: Status | None = None
+        self.status_time = 0.0
+        self.rtt = 0.0
+        self.naks = 0
+        self.errors = 0
+        self.events: list[tuple[float, str]] = []
+        self.preview: dict[str, Any] | None = None
+        self.programs: dict[str, Program] = {}
+        self.trace: list[list[float]] = []
+        self._thread: threading.Thread | None = None
+        self._running = threading.Event()
+        st = self._poll_status()
+        q0 = self._loop_arm.neutral()
+        if st is not None and st.outputs_on and all(p > 0 for p in st.pulse_us):
+            try:
+                q0 = self.servo.angle(st.pulse_us)
+            except ServoRangeError:
+                pass
+        self.q_cmd: np.ndarray = np.clip(np.asarray(q0, dtype=float), self.servo.lower, self.servo.upper)
+
+    # -- life cycle ------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start the control thread."""
+        if self._thread is not None:
+            return
+        self._running.set()
+        self._thread = threading.Thread(target=self._run, name="arm5-panel-control", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        """Stop any motion (the board holds its pose) and the control thread."""
+        self.halt("the panel stops")
+        if self._thread is not None:
+            time.sleep(2 * self.dt)
+            self._running.clear()
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        with self._bridge_lock:
+            if self._streaming:
+                self._try(lambda: self.bridge.stop(halt=True))
+                self._streaming = False
+
+    def __enter__(self) -> PanelController:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- events --------------------------------------------------------------------------
+    def _event(self, text: str) -> None:
+        log.info("%s", text)
+        with self._lock:
+            self.events.append((time.time(), text))
+            del self.events[:-50]
+
+    # -- safety ---------------------------------------------------------------------------
+    def estop(self) -> float:
+        """Emergency stop from any state: cancel the motion and send ESTOP now.
+
+        Returns the time the ESTOP frame took (s), waiting for the frame in flight included.
+        The board stays in ESTOP until :meth:`enable`.
+        """
+        t0 = time.perf_counter()
+        with self._lock:
+            self._motion = None
+            self._stop_pending = None
+            self.preview = None
+        with self._bridge_lock:
+            self._streaming = False
+            self._try(self.bridge.estop)
+        dt = time.perf_counter() - t0
+        self._event(f"E-STOP ({dt * 1e3:.1f} ms to the board's answer)")
+        self._poll_status()
+        return dt
+
+    def halt(self, reason: str = "stop") -> None:
+        """Stop the motion where it is now; the board holds the pose."""
+        with self._lock:
+            had = self._motion is not None
+            self._motion = None
+            if self._streaming:
+                self._stop_pending = True
+        if had:
+            self._event(f"motion stopped: {reason}")
+
+    def heartbeat(self) -> None:
+        """The controlling page is alive (call at least every ``heartbeat_timeout`` s)."""
+        self._last_beat = time.monotonic()
+
+    def enable(self) -> None:
+        """Arm the outputs (also the way out of an E-STOP); pulses start with the first motion, at
+        the commanded pose (the ghost)."""
+        with self._bridge_lock:
+            self._streaming = False
+            self._try(self.bridge.enable, raise_=True)
+        self._event("enabled")
+        self._poll_status()
+
+    def disable(self) -> None:
+        """Stop any motion and the pulses (the servos go limp)."""
+        with self._lock:
+            self._motion = None
+            self._stop_pending = None
+        with self._bridge_lock:
+            self._streaming = False
+            self._try(self.bridge.disable, raise_=True)
+        self._event("disabled")
+        self._poll_status()
+
+    # -- checks ----------------------------------------------------------------------------
+    @staticmethod
+    def _check_speed(value: object) -> float:
+        v = _validate.real(value, "speed", error=PanelInputError)
+        if not 0.01 <= v <= 1.0:
+            raise PanelInputError("speed", f"must be 0.01..1 (a fraction of the joint limits), got {v!r}")
+        return v
+
+    @staticmethod
+    def _check_jog_speed(value: object) -> float:
+        v = _validate.positive(value, "jog_speed", error=PanelInputError, unit="m/s")
+        if v > MAX_JOG_SPEED:
+            raise PanelInputError("jog_speed", f"must be at most {MAX_JOG_SPEED} m/s, got {v!r}")
+        return v
+
+    def check_q(self, q: object, field_name: str = "q") -> np.ndarray:
+        """``q`` (rad) checked as the bridge checks it (joint ranges, finite) and by ``is_free``.
+
+        Raises:
+            ServoRangeError: Outside a joint range or not finite.
+            PanelError: In collision.
+        """
+        a = self.servo.check_angles(q, field=field_name)
+        if a.shape != (self.n,):
+            raise PanelInputError(field_name, f"expected {self.n} joint angles, got shape {a.shape}")
+        if self.is_free is not None and not self.is_free(a):
+            raise PanelError(f"{field_name}: the configuration is in collision")
+        return a
+
+    def _require_enabled(self) -> None:
+        st = self.status
+        if st is None or st.state not in (State.ARMED, State.ACTIVE):
+            name = st.state.name if st is not None else "unknown"
+            raise PanelError(f"the board is {name}: enable it first")
+
+    def set_speed(self, value: object) -> None:
+        """The fraction (0.01..1) of the joint speed limits the panel's motions use."""
+        v = self._check_speed(value)
+        with self._lock:
+            self.speed = v
+
+    # -- motions ---------------------------------------------------------------------------
+    def set_joint(self, index: object, value: object) -> np.ndarray:
+        """Move one joint to ``value`` (rad), the others to where they are going. Returns the target."""
+        j = _validate.integer(index, "index", error=PanelInputError)
+        if not 0 <= j < self.n:
+            raise PanelInputError("index", f"expected a joint index 0..{self.n - 1}, got {j}")
+        v = _validate.real(value, "value", error=PanelInputError, unit="rad")
+        with self._lock:
+            m = self._motion
+            base = m.target.copy() if m is not None and m.kind == "target" and m.target is not None else self.q_cmd
+            q = base.copy()
+        q[j] = v
+        return self.move_joints(q, label=f"{self.servo.names[j]}")
+
+    def move_joints(self, q: object, label: str = "joints") -> np.ndarray:
+        """Go to the joint angles ``q`` (rad) at the panel's speed. Returns the checked target."""
+        target = self.check_q(q, "q")
+        self._require_enabled()
+        with self._lock:
+            self.preview = None
+            self._motion = _Motion("target", label=label, target=target)
+        return target
+
+    def jog(
+        self,
+        direction: object,
+        frame: str = "base",
+        mode: str = "hold",
+        step: float = 0.005,
+        speed: float | None = None,
+    ) -> None:
+        """Move the tool along ``direction`` of the ``base`` or ``tool`` frame (position task).
+
+        ``mode="hold"``: until no repeat of the same request arrives within ``jog_hold`` s (the
+        page repeats it while the button is held). ``mode="step"``: ``step`` m, then stop.
+        """
+        d = _direction(direction, "direction")
+        if frame not in FRAMES:
+            raise PanelInputError("frame", f"expected one of {', '.join(FRAMES)}, got {frame!r}")
+        if mode not in JOG_MODES:
+            raise PanelInputError("mode", f"expected one of {', '.join(JOG_MODES)}, got {mode!r}")
+        length = _validate.positive(step, "step", error=PanelInputError, unit="m")
+        if length > MAX_JOG_STEP:
+            raise PanelInputError("step", f"must be at most {MAX_JOG_STEP} m, got {length!r}")
+        v = self.jog_speed if speed is None else self._check_jog_speed(speed)
+        self._require_enabled()
+        with self._lock:
+            if frame == "tool":
+                with self._plan_lock:
+                    R = self.arm.fk(self.q_cmd)[:3, :3]
+                d = R @ d
+            m = self._motion
+            now = time.monotonic()
+            if mode == "hold" and m is not None and m.kind == "jog" and np.allclose(m.direction, d, atol=1e-6):
+                m.deadline = now + self.jog_hold  # a repeat: keep going
+                return
+            self.preview = None
+            self._motion = _Motion(
+                "jog",
+                label=f"jog {frame} {np.round(d, 3).tolist()}",
+                direction=d * v,
+                deadline=now + self.jog_hold if mode == "hold" else math.inf,
+                remaining=math.inf if mode == "hold" else length,
+            )
+
+    def jog_release(self) -> None:
+        """End a held jog now."""
+        with self._lock:
+            if self._motion is not None and self._motion.kind == "jog" and math.isfinite(self._motion.deadline):
+                self._motion = None
+                if self._streaming:
+                    self._stop_pending = True
+
+    def _plan(self, q0: np.ndarray, q1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A rest-to-rest S-curve from q0 to q1 at the panel's speed, sampled and checked."""
+        if np.allclose(q0, q1, atol=1e-9):
+            return np.array([0.0]), q1[None, :].copy()
+        with self._plan_lock:
+            traj = plan_move(
+                q0,
+                q1,
+                profile="scurve",
+                arm=self.arm,
+                velocity_limit=self.arm.velocity_limit * self.speed,
+                acceleration_limit=self.arm.acceleration_limit * self.speed,
+            )
+        times, Q = traj.resample(self.rate_hz)
+        Q = self.servo.check_angles(Q, field="trajectory")
+        if self.is_free is not None:
+            for k, q in enumerate(Q):
+                if not self.is_free(q):
+                    raise PanelError(f"the move collides at t = {times[k]:.2f} s")
+        return times, Q
+
+    def preview_target(self, position: object, approach: object | None = None) -> dict[str, Any]:
+        """Solve the IK for a tool ``position`` (m, base frame) and optional ``approach`` axis, plan
+        the move from the commanded pose and keep it as the preview. Returns its summary."""
+        p = _validate.vector(position, "position", 3, error=PanelInputError)
+        a = None if approach is None else _direction(approach, "approach")
+        with self._lock:
+            q0 = self.q_cmd.copy()
+        with self._plan_lock:
+            if a is None:
+                r = solve_ik(self.arm, p, mode="position", q0=q0)
+            else:
+                r = solve_ik(self.arm, p, mode="position+axis", q0=q0, approach=a)
+        if not r.success:
+            with self._lock:
+                self.preview = None
+            raise PanelError(f"IK: {r.status.value if hasattr(r.status, 'value') else r.status}: {r.message}")
+        q1 = self.check_q(r.q, "ik.q")
+        times, Q = self._plan(q0, q1)
+        with self._plan_lock:
+            tool = self.arm.fk(Q)[:, :3, 3]
+        prev = {
+            "position": p.tolist(),
+            "approach": None if a is None else a.tolist(),
+            "q": q1.tolist(),
+            "q_start": q0.tolist(),
+            "duration": float(times[-1]),
+            "path": tool.tolist(),
+            "times": times,
+            "Q": Q,
+            "position_error": float(r.position_error),
+        }
+        with self._lock:
+            self.preview = prev
+        self._event(f"preview: {times[-1]:.2f} s to {np.round(p * 1e3, 1).tolist()} mm")
+        return prev
+
+    def run_preview(self) -> None:
+        """Run the previewed move (refused if the arm moved since the preview)."""
+        self._require_enabled()
+        with self._lock:
+            prev = self.preview
+            if prev is None:
+                raise PanelError("nothing previewed: preview a target first")
+            if not np.allclose(prev["q_start"], self.q_cmd, atol=1e-6):
+                self.preview = None
+                raise PanelError("the arm moved since the preview: preview again")
+            self._motion = _Motion("trajectory", label="IK move", times=prev["times"], Q=prev["Q"])
+            self.preview = None
+
+    def teach(self, program: object) -> int:
+        """Append the commanded pose to ``program`` (created if new). Returns its waypoint count."""
+        name = self._program_name(program)
+        with self._lock:
+            prog = self.programs.setdefault(name, Program(name))
+            prog.waypoints.append(self.q_cmd.copy())
+            count = len(prog.waypoints)
+        self._event(f"{name}: waypoint {count} recorded")
+        return count
+
+    def add_program(self, name: object, waypoints: Sequence[object]) -> Program:
+        """Add (or replace) a program of joint-space waypoints (rad); each is checked."""
+        n = self._program_name(name)
+        wps = [self.check_q(w, f"{n}.waypoints[{k}]") for k, w in enumerate(waypoints)]
+        if not wps:
+            raise PanelInputError("waypoints", "a program needs at least one waypoint")
+        prog = Program(n, wps)
+        with self._lock:
+            self.programs[n] = prog
+        return prog
+
+    @staticmethod
+    def _program_name(name: object) -> str:
+        if not isinstance(name, str) or not 1 <= len(name.strip()) <= 40:
+            raise PanelInputError("program", f"expected a name of 1..40 characters, got {name!r}")
+        return name.strip()
+
+    def run_program(self, name: object, loop: bool = False) -> None:
+        """Run a program from the commanded pose through its waypoints (``loop``: again and again)."""
+        n = self._program_name(name)
+        self._require_enabled()
+        with self._lock:
+            prog = self.programs.get(n)
+            if prog is None or not prog.waypoints:
+                raise PanelError(f"program: no program {n!r} with waypoints")
+            q0 = self.q_cmd.copy()
+        # the whole program is planned and checked before anything moves
+        q = q0
+        for wp in prog.waypoints:
+            self._plan(q, wp)
+            q = wp
+        if loop and len(prog.waypoints) > 1:
+            self._plan(q, prog.waypoints[0])
+        times, Q = self._plan(q0, prog.waypoints[0])
+        with self._lock:
+            self.preview = None
+            self._motion = _Motion(
+                "trajectory", label=f"program {n}", times=times, Q=Q, program=n, segment=0, loop=bool(loop)
+            )
+        self._event(f"program {n} started ({len(prog.waypoints)} waypoints{', loop' if loop else ''})")
+
+    def pause(self) -> None:
+        """Pause a running program or move (stops where it is; :meth:`resume` goes on)."""
+        with self._lock:
+            m = self._motion
+            if m is None or m.kind != "trajectory":
+                raise PanelError("nothing to pause")
+            m.paused = True
+            if self._streaming:
+                self._stop_pending = True
+
+    def resume(self) -> None:
+        """Resume a paused move: re-planned from where it stopped to the waypoint it went to."""
+        self._require_enabled()
+        with self._lock:
+            m = self._motion
+            if m is None or not m.paused or m.Q is None:
+                raise PanelError("nothing paused")
+            goal = m.Q[-1].copy()
+            q0 = self.q_cmd.copy()
+        times, Q = self._plan(q0, goal)
+        with self._lock:
+            if self._motion is m:
+                m.times, m.Q, m.k, m.paused = times, Q, 0, False
+
+    # -- the control thread ----------------------------------------------------------------
+    def _try(self, fn: Callable[[], Any], raise_: bool = False) -> Any:
+        """Call a bridge function (bridge lock held by the caller); count and log refusals."""
+        t0 = time.perf_counter()
+        try:
+            out = fn()
+        except NakError as exc:
+            self.naks += 1
+            self._event(str(exc))
+            if raise_:
+                raise
+            return None
+        except BridgeError as exc:
+            self.errors += 1
+            self._event(str(exc))
+            if raise_:
+                raise
+            return None
+        self.rtt = time.perf_counter() - t0
+        return out
+
+    def _poll_status(self) -> Status | None:
+        with self._bridge_lock:
+            st = self._try(self.bridge.status)
+        if st is not None:
+            with self._lock:
+                self.status = st
+                self.status_time = time.monotonic()
+                q = self.board_q()
+                if q is not None:
+                    with self._plan_lock:
+                        p = self.arm.fk(q)[:3, 3]
+                    self.trace.append(p.tolist())
+                    del self.trace[:-300]
+        return st
+
+    def board_q(self) -> np.ndarray | None:
+        """The pose the board reports (rad, from its pulses), or None when the outputs are off."""
+        st = self.status
+        if st is None or not st.outputs_on or any(p <= 0 for p in st.pulse_us):
+            return None
+        try:
+            return self.servo.angle(st.pulse_us)
+        except ServoRangeError:
+            return None
+
+    def _next_setpoint(self, m: _Motion, now: float) -> np.ndarray | None:
+        """The motion's next setpoint, or None when it has ended (state lock held)."""
+        q = self.q_cmd
+        if m.kind == "target":
+            step = self._loop_arm.velocity_limit * self.speed * self.dt
+            dq = np.clip(m.target - q, -step, step)
+            if np.all(np.abs(m.target - q) < 1e-9):
+                return None
+            return q + dq
+        if m.kind == "jog":
+            if now > m.deadline or m.remaining <= 1e-6:
+                return None
+            v = m.direction
+            speed = float(np.linalg.norm(v))
+            if m.remaining * 1.0 < speed * self.dt:
+                v = v * (m.remaining / (speed * self.dt))
+            q_next, r = jog_step(self._loop_arm, q, v, dt=self.dt)
+            moved = float(np.linalg.norm(self._loop_arm.fk(q_next)[:3, 3] - self._loop_arm.fk(q)[:3, 3]))
+            if moved < 1e-7:
+                self._event("jog: the tool cannot move further that way (joint limit or singularity)")
+                return None
+            if math.isfinite(m.remaining):
+                m.remaining -= moved
+            return q_next
+        # trajectory
+        if m.paused:
+            return None
+        m.k += 1
+        if m.k < len(m.Q):
+            return m.Q[m.k]
+        if m.program is not None:
+            prog = self.programs.get(m.program)
+            if prog is not None:
+                nxt = m.segment + 1
+                if nxt >= len(prog.waypoints) and m.loop:
+                    nxt = 0
+                    m.loops_done += 1
+                if nxt < len(prog.waypoints):
+                    try:
+                        times, Q = self._plan(q, prog.waypoints[nxt])
+                    except Exception as exc:  # noqa: BLE001 - reported, the motion ends
+                        self._event(f"program {m.program}: {exc}")
+                        return None
+                    m.times, m.Q, m.k, m.segment = times, Q, 0, nxt
+                    return m.Q[0] if len(m.Q) == 1 else m.Q[1]
+        return None
+
+    def _tick(self, tick: int) -> None:
+        now = time.monotonic()
+        with self._lock:
+            m = self._motion
+            q_next = None
+            if m is not None:
+                if now - self._last_beat > self.heartbeat_timeout:
+                    self._motion = None
+                    self._stop_pending = True if self._streaming else None
+                    m = None
+                    self._event("motion stopped: no heartbeat from the controlling page")
+            if m is not None:
+                q_next = self._next_setpoint(m, now)
+                if q_next is None and not (m.kind == "trajectory" and m.paused):
+                    self._motion = None
+                    if self._streaming:
+                        self._stop_pending = False
+            if q_next is not None:
+                try:
+                    q_next = self.servo.check_angles(q_next, field="setpoint")
+                    if self.is_free is not None and not self.is_free(q_next):
+                        raise PanelError("the next setpoint is in collision")
+                except (ServoRangeError, PanelError) as exc:
+                    self._motion = None
+                    self._stop_pending = True if self._streaming else None
+                    self._event(f"motion stopped: {exc}")
+                    q_next = None
+            stop = self._stop_pending
+            self._stop_pending = None
+        if q_next is not None:
+            ticks = [int(t) for t in self.servo.ticks(q_next)]
+            self._index = (self._index + 1) & 0xFFFF
+            data = stream_data(self._index, max(1, round(self.dt * 1000)), ticks)
+            with self._bridge_lock:
+                with self._lock:
+                    still = self._motion is m  # not cancelled (E-STOP, halt) since it was computed
+                if still:
+                    reply = self._try(lambda: self.bridge.request(Command.STREAM, data))
+                    with self._lock:
+                        if reply is not None:
+                            self._streaming = True
+                            self.q_cmd = q_next
+                        elif self._motion is m:
+                            self._motion = None
+        elif stop is not None:
+            with self._bridge_lock:
+                if self._streaming:
+                    self._try(lambda: self.bridge.stop(halt=stop))
+                    self._streaming = False
+        if tick % self.status_every == 0:
+            self._poll_status()
+
+    def _run(self) -> None:
+        tick = 0
+        t0 = time.monotonic()
+        while self._running.is_set():
+            try:
+                self._tick(tick)
+            except Exception:  # noqa: BLE001 - the loop must survive; the board watchdog covers the rest
+                log.exception("panel control tick failed")
+                with self._lock:
+                    self._motion = None
+            tick += 1
+            wait = t0 + tick * self.dt - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            else:
+                t0 = time.monotonic() - tick * self.dt  # late: do not try to catch up
+
+    # -- the page's view -----------------------------------------------------------------
+    def snapshot(self) -> dict[str, Any]:
+        """Everything the page shows, as plain data (angles in rad, lengths in m, times in s)."""
+        with self._lock:
+            st = self.status
+            m = self._motion
+            motion = None
+            if m is not None:
+                motion = {"kind": m.kind, "label": m.label, "paused": m.paused}
+                if m.kind == "trajectory" and m.Q is not None:
+                    motion["progress"] = min(1.0, m.k / max(1, len(m.Q) - 1))
+                    if m.program is not None:
+                        prog = self.programs.get(m.program)
+                        total = len(prog.waypoints) if prog else 1
+                        motion.update(
+                            program=m.program,
+                            segment=m.segment,
+                            waypoints=total,
+                            loops=m.loops_done,
+                            loop=m.loop,
+                            progress=min(1.0, (m.segment + min(1.0, m.k / max(1, len(m.Q) - 1))) / total),
+                        )
+            q_board = self.board_q()
+            prev = self.preview
+            out: dict[str, Any] = {
+                "q_cmd": self.q_cmd.tolist(),
+                "q_board": None if q_board is None else q_board.tolist(),
+                "motion": motion,
+                "speed": self.speed,
+                "programs": {k: len(p.waypoints) for k, p in self.programs.items()},
+                "preview": None
+                if prev is None
+                else {k: prev[k] for k in ("position", "approach", "q", "duration", "position_error")},
+                "events": [e[1] for e in self.events[-8:]],
+                "link": {
+                    "rtt_ms": self.rtt * 1e3,
+                    "retries": int(getattr(self.bridge, "retry_count", 0)),
+                    "naks": self.naks,
+                    "errors": self.errors,
+                    "status_age_s": time.monotonic() - self.status_time if st is not None else None,
+                },
+            }
+            if st is not None:
+                out["board"] = {
+                    "state": st.state.name,
+                    "outputs_on": st.outputs_on,
+                    "pulse_us": list(st.pulse_us),
+                    "counters": {
+                        k: getattr(st, k)
+                        for k in (
+                            "rx_frames",
+                            "crc_errors",
+                            "length_errors",
+                            "framing_errors",
+                            "unknown_commands",
+                            "range_errors",
+                            "state_errors",
+                            "duplicates",
+                            "stream_setpoints",
+                            "stream_gaps",
+                            "watchdog_trips",
+                        )
+                    },
+                    "last_error": st.last_error.name,
+                    "uptime_s": st.uptime,
+                }
+            else:
+                out["board"] = None
+        return out
+
+    def joints_info(self) -> list[dict[str, Any]]:
+        """Name and limits (rad) of each joint."""
+        return [
+            {"name": name, "lower": float(lo), "upper": float(hi)}
+            for name, lo, hi in zip(self.servo.names, self.servo.lower, self.servo.upper, strict=True)
+        ]
+
+    def scene_view(self) -> dict[str, Any]:
+        """What the 3-D scene shows: the commanded and reported poses, the tool trace, the preview."""
+        with self._lock:
+            q_board = self.board_q()
+            prev = self.preview
+            return {
+                "q_cmd": self.q_cmd.tolist(),
+                "q_board": None if q_board is None else q_board.tolist(),
+                "trace": list(self.trace),
+                "preview_full": None if prev is None else {k: prev[k] for k in ("q", "position", "path")},
+            }

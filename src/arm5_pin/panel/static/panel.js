@@ -1,0 +1,209 @@
+// The arm5 control panel page. Every value is checked again by the server; this page only
+// shows the state and sends requests. The E-STOP button and the keys space / escape work in
+// every state, controlling or view-only.
+"use strict";
+(function () {
+  const token = document.body.dataset.token;
+  const $ = (id) => document.getElementById(id);
+  const deg = (r) => (r * 180) / Math.PI;
+  const rad = (d) => (d * Math.PI) / 180;
+  const panel = { connected: false, state: null, joints: [], role: "view", errors: [], sent: 0 };
+  window.panel = panel;
+  const viewer = new MeshCat.Viewer($("scene"));
+  window.viewer = viewer;
+  // at most about 15 frames per second: the controls stay responsive on a slow (software) GPU
+  const render = viewer.render.bind(viewer);
+  let lastRender = 0;
+  viewer.render = function () {
+    const now = performance.now();
+    if (now - lastRender < 66) return; // stays dirty: drawn on a later frame
+    lastRender = now;
+    render();
+  };
+
+  const ws = new WebSocket(`ws://${location.host}/ws?token=${encodeURIComponent(token)}`);
+  ws.binaryType = "arraybuffer";
+  function send(msg) {
+    if (ws.readyState === WebSocket.OPEN) {
+      ws.send(JSON.stringify(msg));
+      panel.sent++;
+    }
+  }
+  panel.send = send;
+
+  function estop() {
+    send({ type: "estop" });
+  }
+  $("estop").addEventListener("click", estop);
+  document.addEventListener(
+    "keydown",
+    (ev) => {
+      const typing = ev.target && ev.target.tagName === "INPUT" && ev.target.type === "text";
+      if (ev.key === "Escape" || (ev.key === " " && !typing)) {
+        ev.preventDefault();
+        ev.stopPropagation();
+        estop();
+      }
+    },
+    true
+  );
+
+  ws.onopen = () => {
+    panel.connected = true;
+    document.body.classList.remove("disconnected");
+  };
+  ws.onclose = () => {
+    panel.connected = false;
+    document.body.classList.add("disconnected");
+    $("state").textContent = "disconnected";
+    $("state").className = "state ESTOP";
+  };
+  ws.onmessage = (ev) => {
+    if (typeof ev.data !== "string") {
+      viewer.handle_command_bytearray(new Uint8Array(ev.data));
+      return;
+    }
+    const msg = JSON.parse(ev.data);
+    if (msg.type === "hello") setup(msg);
+    else if (msg.type === "state") update(msg);
+    else if (msg.type === "error") showError(msg.message);
+    else if (msg.type === "preview") {
+      $("preview-info").textContent = `move of ${msg.duration.toFixed(2)} s to q = [${msg.q
+        .map((x) => deg(x).toFixed(1))
+        .join(", ")}] deg (orange ghost)`;
+      $("run-preview").disabled = false;
+    }
+  };
+  function showError(text) {
+    panel.errors.push(text);
+    $("error").textContent = text;
+  }
+
+  setInterval(() => send({ type: "heartbeat" }), 100);
+
+  // -- joints ------------------------------------------------------------------------------
+  function setup(hello) {
+    panel.client = hello.client;
+    panel.joints = hello.joints;
+    const box = $("joints");
+    box.innerHTML = "";
+    hello.joints.forEach((j, i) => {
+      const row = document.createElement("div");
+      row.className = "joint";
+      const lo = deg(j.lower), hi = deg(j.upper);
+      row.innerHTML = `<span>${j.name}</span>
+        <input type="range" id="joint${i}" min="${lo}" max="${hi}" step="0.5" value="${(lo + hi) / 2}"
+               title="${lo.toFixed(1)}..${hi.toFixed(1)} deg">
+        <span><b id="joint${i}-cmd">-</b> / <span id="joint${i}-board">-</span></span>`;
+      box.appendChild(row);
+      const input = row.querySelector("input");
+      input.addEventListener("input", () => {
+        input.dataset.touched = String(Date.now());
+        send({ type: "joint", index: i, value: rad(parseFloat(input.value)) });
+      });
+    });
+  }
+
+  // -- buttons -----------------------------------------------------------------------------
+  $("enable").onclick = () => send({ type: "enable" });
+  $("disable").onclick = () => send({ type: "disable" });
+  $("stop").onclick = () => send({ type: "stop" });
+  $("take").onclick = () => send({ type: "take_control" });
+  $("speed").oninput = () => {
+    $("speed-value").textContent = `${Math.round(parseFloat($("speed").value) * 100)}%`;
+    send({ type: "speed", value: parseFloat($("speed").value) });
+  };
+  const radio = (name) => document.querySelector(`input[name=${name}]:checked`).value;
+  document.querySelectorAll(".jog").forEach((b) => {
+    const dir = b.dataset.dir.split(",").map(Number);
+    let timer = null;
+    const jog = () =>
+      send({ type: "jog", direction: dir, frame: radio("frame"), mode: radio("jogmode"), step: parseFloat($("step").value) / 1000 });
+    const release = () => {
+      if (timer !== null) {
+        clearInterval(timer);
+        timer = null;
+        send({ type: "jog_release" });
+      }
+    };
+    b.addEventListener("pointerdown", (ev) => {
+      ev.preventDefault();
+      if (radio("jogmode") === "step") {
+        jog();
+        return;
+      }
+      jog();
+      timer = setInterval(jog, 80);
+    });
+    b.addEventListener("pointerup", release);
+    b.addEventListener("pointerleave", release);
+    b.addEventListener("pointercancel", release);
+    window.addEventListener("blur", release);
+  });
+  $("preview").onclick = () => {
+    const p = ["tx", "ty", "tz"].map((id) => parseFloat($(id).value) / 1000);
+    const a = $("approach").value ? $("approach").value.split(",").map(Number) : null;
+    $("run-preview").disabled = true;
+    send({ type: "preview", position: p, approach: a });
+  };
+  $("run-preview").onclick = () => {
+    $("run-preview").disabled = true;
+    send({ type: "run_preview" });
+  };
+  $("teach").onclick = () => send({ type: "teach", program: $("program-name").value });
+  $("pause").onclick = () => send({ type: "pause" });
+  $("resume").onclick = () => send({ type: "resume" });
+
+  // -- state -------------------------------------------------------------------------------
+  function update(s) {
+    panel.state = s;
+    panel.role = s.role;
+    const board = s.board;
+    const name = board ? board.state : "no board";
+    $("state").textContent = name;
+    $("state").className = `state ${name}`;
+    $("role").textContent = s.role === "control" ? `controlling (${s.clients} page${s.clients > 1 ? "s" : ""})` : "view only";
+    $("role").className = `role ${s.role}`;
+    document.body.classList.toggle("view-only", s.role !== "control");
+    $("take").style.display = s.role === "control" ? "none" : "";
+    const now = Date.now();
+    s.q_cmd.forEach((q, i) => {
+      const input = $(`joint${i}`);
+      if (!input) return;
+      $(`joint${i}-cmd`).textContent = deg(q).toFixed(1);
+      $(`joint${i}-board`).textContent = s.q_board ? deg(s.q_board[i]).toFixed(1) : "off";
+      const touched = parseInt(input.dataset.touched || "0", 10);
+      const moving = s.motion && s.motion.kind === "target";
+      if (now - touched > 1500 && !moving) input.value = deg(q).toFixed(1);
+    });
+    const l = s.link;
+    $("link").textContent = `round trip ${l.rtt_ms.toFixed(1)} ms | retries ${l.retries} | NAKs ${l.naks} | errors ${l.errors}`;
+    const m = s.motion;
+    $("motion").textContent = m ? `${m.label}${m.paused ? " (paused)" : ""}` : "idle";
+    $("progress").value = m && m.progress !== undefined ? m.progress : 0;
+    const list = $("programs");
+    const names = Object.keys(s.programs);
+    if (list.dataset.names !== JSON.stringify(s.programs)) {
+      list.dataset.names = JSON.stringify(s.programs);
+      list.innerHTML = "";
+      names.forEach((n) => {
+        const li = document.createElement("li");
+        li.textContent = `${n} (${s.programs[n]} waypoints)`;
+        const b = document.createElement("button");
+        b.textContent = "Run";
+        b.className = "run-program";
+        b.dataset.name = n;
+        b.onclick = () => send({ type: "run_program", name: n, loop: $("loop").checked });
+        li.appendChild(b);
+        list.appendChild(li);
+      });
+    }
+    if (board) {
+      const c = board.counters;
+      $("counters").innerHTML = Object.keys(c)
+        .map((k) => `<tr><td>${k.replace(/_/g, " ")}</td><td id="c-${k}">${c[k]}</td></tr>`)
+        .join("") + `<tr><td>pulses (us)</td><td>${board.pulse_us.map((p) => p.toFixed(1)).join(" ")}</td></tr>`;
+    }
+    $("events").innerHTML = s.events.map((e) => `<li>${e.replace(/</g, "&lt;")}</li>`).join("");
+  }
+})();

@@ -1,0 +1,303 @@
+"""The control panel in the real browser (Debian's chromium, headless, driven by Playwright)
+against the real firmware on the emulated board (simavr).
+
+Pulses are read from the emulator's pin trace (timed by the simulated clock) and from the
+board's STATUS; the page is driven as a person would (clicks, slider input, keys).
+"""
+
+from __future__ import annotations
+
+import time
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+from playwright.sync_api import sync_playwright
+
+from arm5_pin.hardware.bridge import ServoBridge
+from arm5_pin.hardware.protocol import State
+from arm5_pin.kinematics.model import Arm
+from arm5_pin.panel import PanelController, PanelServer
+from arm5_pin.viz import browser_args, find_chromium
+
+pytestmark = [pytest.mark.browser, pytest.mark.firmware, pytest.mark.slow]
+
+
+@pytest.fixture(scope="module")
+def rig():
+    bridge = ServoBridge("sim", timeout=1.0)
+    controller = PanelController(bridge, heartbeat_timeout=1.0)
+    server = PanelServer(controller)
+    server.start()
+    try:
+        yield server
+    finally:
+        server.stop()
+        bridge.close()
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    with sync_playwright() as p:
+        context = p.chromium.launch_persistent_context(
+            str(tmp_path_factory.mktemp("chromium-profile")),
+            executable_path=find_chromium(),
+            headless=True,
+            args=browser_args(),
+            viewport={"width": 1100, "height": 720},
+        )
+        try:
+            yield context
+        finally:
+            context.close()
+
+
+def wait_for(cond, timeout=15.0, what="condition"):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = cond()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}: last {value!r}")
+
+
+def status(server):
+    c = server.controller
+    return c._poll_status()
+
+
+def open_page(browser, server):
+    page = browser.new_page()
+    page.goto(server.url)
+    page.wait_for_function("window.panel && window.panel.connected && window.panel.state !== null")
+    return page
+
+
+@pytest.fixture
+def page(browser, rig):
+    """A controlling page on a freshly reset, enabled board."""
+    c = rig.controller
+    c.estop()
+    c.enable()
+    p = open_page(browser, rig)
+    p.wait_for_function("window.panel.role === 'control'")
+    yield p
+    p.close()
+    wait_for(lambda: rig.controlling is None, what="the page to leave")
+
+
+def slide(page, joint, value_deg):
+    """Move a joint's slider as a person does (the input event of a range input)."""
+    page.evaluate(
+        "([j, v]) => { const s = document.getElementById('joint' + j); s.value = String(v);"
+        " s.dispatchEvent(new Event('input')); }",
+        [joint, value_deg],
+    )
+
+
+def pin_widths_after(server, joint, t_after):
+    pin = server.controller.params.joints[joint].servo.pin
+    rise, width = server.controller.bridge.board.pulses().on(pin)
+    return width[rise > t_after]
+
+
+def test_page_needs_token_host_and_origin(rig, browser) -> None:
+    base = f"http://127.0.0.1:{rig.port}/"
+
+    def code(url, headers=None):
+        req = urllib.request.Request(url, headers=headers or {})
+        try:
+            with urllib.request.urlopen(req, timeout=5) as r:
+                return r.status
+        except urllib.error.HTTPError as e:
+            return e.code
+
+    assert code(rig.url) == 200
+    assert code(base) == 403
+    assert code(base + "?token=wrong") == 403
+    assert code(base + "static/meshcat.js") == 403
+    assert code(rig.url, {"Origin": "http://evil.example"}) == 403
+    assert code(rig.url, {"Host": f"evil.example:{rig.port}"}) == 403
+    # in the browser: the page without the token is refused, with it it loads the 3-D scene
+    page = browser.new_page()
+    resp = page.goto(base)
+    assert resp.status == 403
+    page.goto(rig.url)
+    page.wait_for_function("window.panel && window.panel.connected")
+    page.wait_for_function("window.viewer.scene.getObjectByName('board') !== undefined")
+    # a websocket from a foreign origin is refused (the browser sends the page's Origin)
+    foreign = browser.new_page()
+    foreign.goto("about:blank")
+    result = foreign.evaluate(
+        """(url) => new Promise(res => { const ws = new WebSocket(url);
+            ws.onopen = () => res('open'); ws.onerror = () => res('refused'); })""",
+        rig.url.replace("http://", "ws://").replace("/?", "/ws?"),
+    )
+    assert result == "refused"
+    foreign.close()
+    page.close()
+
+
+def test_slider_moves_the_pulse_to_the_calibrated_value(rig, page) -> None:
+    c = rig.controller
+    target = np.radians(60.0)
+    slide(page, 0, 60)
+    expected = c.servo.pulse_us(np.r_[target, c.q_cmd[1:]])[0]  # the calibration: 60 deg -> us
+    wait_for(lambda: abs(status(rig).pulse_us[0] - expected) < 0.6, what=f"the joint1 pulse {expected} us")
+    t = status(rig).uptime
+    widths = wait_for(lambda: (w := pin_widths_after(rig, 0, t)).size >= 3 and list(w), what="pulses on the pin")
+    assert np.allclose(widths[-3:], expected, atol=1.0)
+    page.wait_for_function("Math.abs(parseFloat(document.getElementById('joint0-board').textContent) - 60) < 0.6")
+
+
+def test_jog_pad_moves_the_tool_the_way_it_says(rig, page) -> None:
+    c = rig.controller
+    arm = Arm(c.params)
+    # start from a pose away from singularities
+    c.move_joints(np.radians([90, 60, -30, -30, 90]))
+    wait_for(lambda: c._motion is None, what="the move")
+    time.sleep(0.4)
+    status(rig)
+    p0 = arm.fk(c.board_q())[:3, 3]
+    page.check("input[name=jogmode][value=step]")
+    page.fill("#step", "10")
+    page.click("button.jog[data-dir='0,0,1']")  # +Z, 10 mm
+    wait_for(lambda: c._motion is None, what="the jog step")
+    time.sleep(0.4)
+    status(rig)
+    p1 = arm.fk(c.board_q())[:3, 3]
+    d = p1 - p0
+    assert d[2] == pytest.approx(0.010, abs=0.0015), c.events[-5:]
+    assert abs(d[0]) < 0.002 and abs(d[1]) < 0.002
+    # hold to move along -X for a while, then release: it stops
+    page.check("input[name=jogmode][value=hold]")
+    btn = page.locator("button.jog[data-dir='-1,0,0']")
+    box = btn.bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.mouse.down()
+    time.sleep(1.5)
+    page.mouse.up()
+    wait_for(lambda: c._motion is None, what="the jog to stop")
+    time.sleep(0.4)
+    status(rig)
+    p2 = arm.fk(c.board_q())[:3, 3]
+    d = p2 - p1
+    assert d[0] < -0.002, d  # 1.5 s at 30 mm/s; less when the page's repeats come late (the deadman)
+    assert abs(d[1]) < 0.2 * abs(d[0]) and abs(d[2]) < 0.2 * abs(d[0]), d
+    time.sleep(0.3)
+    status(rig)
+    p3 = arm.fk(c.board_q())[:3, 3]
+    assert np.linalg.norm(p3 - p2) < 1e-4, "the tool moved after the button was released"
+
+
+def test_program_runs_and_shows_progress(rig, page) -> None:
+    c = rig.controller
+    c.move_joints(np.radians([90, 90, 0, 0, 90]))
+    wait_for(lambda: c._motion is None, what="the move")
+    page.fill("#program-name", "pick")
+    page.click("#teach")
+    c.move_joints(np.radians([60, 80, -20, -10, 90]))
+    wait_for(lambda: c._motion is None, what="the move")
+    page.click("#teach")
+    page.wait_for_selector("button.run-program[data-name=pick]")
+    page.click("button.run-program[data-name=pick]")
+    page.wait_for_function("document.getElementById('progress').value > 0.05")
+    page.wait_for_function("document.getElementById('motion').textContent.includes('program pick')")
+    wait_for(lambda: c._motion is None, timeout=30, what="the program to end")
+    time.sleep(0.3)
+    status(rig)
+    assert not any("heartbeat" in e for _, e in c.events[-3:]), c.events[-3:]
+    np.testing.assert_allclose(c.board_q(), np.radians([60, 80, -20, -10, 90]), atol=np.radians(0.2))
+
+
+@pytest.mark.parametrize("start", ["DISABLED", "ARMED", "ACTIVE", "ESTOP", "MOVING"])
+def test_estop_from_every_state_cuts_the_pulses(rig, page, start) -> None:
+    c = rig.controller
+    if start == "DISABLED":
+        c.disable()
+    elif start == "ESTOP":
+        c.estop()
+    elif start in ("ACTIVE", "MOVING"):
+        q = c.q_cmd.copy()
+        q[4] += -0.1 if q[4] > 1.0 else 0.1  # a pose other than the commanded one: pulses start
+        c.move_joints(q)
+        wait_for(lambda: status(rig).state == State.ACTIVE, what="ACTIVE")
+        if start == "MOVING":
+            slide(page, 0, 10)
+            wait_for(lambda: c._motion is not None, what="the motion")
+    page.wait_for_function(f"window.panel.state.board.state === '{'ACTIVE' if start == 'MOVING' else start}'")
+    key = {"DISABLED": "Escape", "ARMED": " ", "ACTIVE": "click", "ESTOP": "Escape", "MOVING": "click"}[start]
+    if key == "click":
+        page.click("#estop")
+    else:
+        page.keyboard.press("Space" if key == " " else key)
+    st = wait_for(lambda: (s := status(rig)).state == State.ESTOP and s, what="ESTOP")
+    assert not st.outputs_on
+    time.sleep(0.1)
+    assert len(pin_widths_after(rig, 0, st.uptime + 0.001)) == 0, "pulses after the E-STOP"
+    page.wait_for_function("window.panel.state.board.state === 'ESTOP'")
+    # it needs an explicit re-enable
+    page.evaluate("() => document.getElementById('joint1').dispatchEvent(new Event('input'))")
+    page.wait_for_function("window.panel.errors.some(e => e.includes('enable'))")
+    assert status(rig).state == State.ESTOP
+    page.click("#enable")
+    wait_for(lambda: status(rig).state == State.ARMED, what="ARMED after enable")
+
+
+def test_second_page_is_view_only_until_it_takes_control(rig, browser, page) -> None:
+    c = rig.controller
+    other = open_page(browser, rig)
+    other.wait_for_function("window.panel.role === 'view'")
+    other.evaluate("() => window.panel.send({type: 'joint', index: 0, value: 0.5})")
+    other.wait_for_function("window.panel.errors.some(e => e.includes('view-only'))")
+    assert c._motion is None
+    other.click("#take")
+    other.wait_for_function("window.panel.role === 'control'")
+    page.wait_for_function("window.panel.role === 'view'")
+    # a view-only page's E-STOP still works
+    c.move_joints(np.radians([90, 90, 0, 0, 90])) if status(rig).state != State.ESTOP else None
+    page.click("#estop")
+    wait_for(lambda: status(rig).state == State.ESTOP, what="ESTOP from the view-only page")
+    other.close()
+
+
+def test_closing_the_controlling_page_stops_motion(rig, page) -> None:
+    c = rig.controller
+    c.move_joints(np.radians([150, 90, 0, 0, 90]))
+    wait_for(lambda: c._motion is None, what="the move")
+    c.set_speed(0.05)
+    try:
+        slide(page, 0, 20)
+        wait_for(lambda: c._motion is not None, what="the motion")
+        time.sleep(0.3)
+        page.close()
+        wait_for(lambda: c._motion is None, timeout=3.0, what="the motion to stop")
+        time.sleep(0.2)
+        p1 = status(rig).pulse_us[0]
+        time.sleep(0.5)
+        p2 = status(rig).pulse_us[0]
+        assert p1 == p2, "the pulse kept changing after the controlling page closed"
+        q = c.servo.angle(status(rig).pulse_us)[0]
+        assert np.degrees(q) > 30, "the joint went on to the slider's target"
+        assert status(rig).state == State.ACTIVE, "the board holds its pose"
+    finally:
+        c.set_speed(0.3)
+
+
+def test_missing_heartbeat_stops_motion(rig, page) -> None:
+    c = rig.controller
+    c.set_speed(0.05)
+    try:
+        slide(page, 0, 170)
+        wait_for(lambda: c._motion is not None, what="the motion")
+        # the page freezes: its timers (heartbeat included) stop, the websocket stays open
+        cdp = page.context.new_cdp_session(page)
+        cdp.send("Debugger.enable")
+        cdp.send("Debugger.pause")
+        wait_for(lambda: c._motion is None, timeout=3.0, what="the motion to stop")
+        assert any("heartbeat" in e for _, e in c.events)
+        cdp.send("Debugger.resume")
+    finally:
+        c.set_speed(0.3)
