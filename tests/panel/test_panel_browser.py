@@ -161,6 +161,7 @@ def test_jog_pad_moves_the_tool_the_way_it_says(rig, page) -> None:
     time.sleep(0.4)
     status(rig)
     p0 = arm.fk(c.board_q())[:3, 3]
+    pc0 = arm.fk(c.q_cmd)[:3, 3]
     page.check("input[name=jogmode][value=step]")
     page.fill("#step", "10")
     page.click("button.jog[data-dir='0,0,1']")  # +Z, 10 mm
@@ -169,7 +170,8 @@ def test_jog_pad_moves_the_tool_the_way_it_says(rig, page) -> None:
     status(rig)
     p1 = arm.fk(c.board_q())[:3, 3]
     d = p1 - p0
-    assert d[2] == pytest.approx(0.010, abs=0.0015), c.events[-5:]
+    dc = arm.fk(c.q_cmd)[:3, 3] - pc0
+    assert d[2] == pytest.approx(0.010, abs=0.0015), (d, dc, c.events[-5:], page.evaluate("window.panel.sent"))
     assert abs(d[0]) < 0.002 and abs(d[1]) < 0.002
     # hold to move along -X for a while, then release: it stops
     page.check("input[name=jogmode][value=hold]")

@@ -43,7 +43,7 @@ import numpy as np
 
 from .. import _validate
 from ..hardware.bridge import BridgeError, NakError
-from ..hardware.protocol import Command, State, Status, stream_data
+from ..hardware.protocol import Command, State, Status, encode_frame, stream_data
 from ..hardware.servo import ServoMap, ServoRangeError
 from ..ik import jog_step, solve_ik
 from ..kinematics.model import Arm
@@ -78,6 +78,8 @@ class _Motion:
     loop: bool = False
     loops_done: int = 0
     paused: bool = False
+    created: float = field(default_factory=time.perf_counter)
+    first_sent: float | None = None
 
 
 @dataclass
@@ -149,6 +151,8 @@ class PanelController:
         self._streaming = False
         self._stop_pending: bool | None = None  # None: nothing; True: STOP(halt); False: STOP(finish)
         self._index = 0
+        self._estop_seq = 0x80
+        self._wake = threading.Event()
         self._last_beat = time.monotonic()
         self.status: Status | None = None
         self.status_time = 0.0
@@ -159,6 +163,10 @@ class PanelController:
         self.preview: dict[str, Any] | None = None
         self.programs: dict[str, Program] = {}
         self.trace: list[list[float]] = []
+        #: perf_counter times of the last E-STOP: entered, frame written, answered.
+        self.last_estop: dict[str, float] = {}
+        #: perf_counter times of the last motion: created, its first setpoint written.
+        self.last_motion_start: dict[str, float] = {}
         self._thread: threading.Thread | None = None
         self._running = threading.Event()
         st = self._poll_status()
@@ -218,10 +226,20 @@ class PanelController:
             self._motion = None
             self._stop_pending = None
             self.preview = None
+            self._estop_seq = (self._estop_seq + 1) & 0xFF
+            frame = encode_frame(self._estop_seq, Command.ESTOP)
+        # The frame goes out now, even while another frame waits for its answer (the bridge
+        # ignores the extra reply); then the bridge's own ESTOP confirms the state.
+        try:
+            self.bridge.send_raw(frame)
+        except (BridgeError, OSError) as exc:
+            self._event(f"E-STOP: the immediate frame failed: {exc}")
+        t1 = time.perf_counter()
         with self._bridge_lock:
             self._streaming = False
             self._try(self.bridge.estop)
         dt = time.perf_counter() - t0
+        self.last_estop = {"entered": t0, "written": t1, "answered": t0 + dt}
         self._event(f"E-STOP ({dt * 1e3:.1f} ms to the board's answer)")
         self._poll_status()
         return dt
@@ -322,6 +340,7 @@ class PanelController:
         with self._lock:
             self.preview = None
             self._motion = _Motion("target", label=label, target=target)
+        self._wake.set()
         return target
 
     def jog(
@@ -365,6 +384,7 @@ class PanelController:
                 deadline=now + self.jog_hold if mode == "hold" else math.inf,
                 remaining=math.inf if mode == "hold" else length,
             )
+        self._wake.set()
 
     def jog_release(self) -> None:
         """End a held jog now."""
@@ -649,6 +669,9 @@ class PanelController:
                 with self._lock:
                     still = self._motion is m  # not cancelled (E-STOP, halt) since it was computed
                 if still:
+                    if m.first_sent is None:
+                        m.first_sent = time.perf_counter()
+                        self.last_motion_start = {"created": m.created, "sent": m.first_sent}
                     reply = self._try(lambda: self.bridge.request(Command.STREAM, data))
                     with self._lock:
                         if reply is not None:
@@ -676,10 +699,11 @@ class PanelController:
                     self._motion = None
             tick += 1
             wait = t0 + tick * self.dt - time.monotonic()
-            if wait > 0:
-                time.sleep(wait)
-            else:
+            if wait > 0 and self._wake.wait(wait):  # a new motion: its first setpoint now
+                t0 = time.monotonic() - tick * self.dt
+            elif wait <= 0:
                 t0 = time.monotonic() - tick * self.dt  # late: do not try to catch up
+            self._wake.clear()
 
     # -- the page's view -----------------------------------------------------------------
     def snapshot(self) -> dict[str, Any]:

@@ -160,6 +160,8 @@ class PanelServer:
         self.period = 1.0 / state_rate_hz
         self.clients: dict[int, _Client] = {}
         self.controlling: int | None = None
+        #: perf_counter time at which the last message from a page arrived.
+        self.last_receipt = 0.0
         self._broadcaster: asyncio.Task[None] | None = None
         self._page = resources.files("arm5_pin.panel").joinpath("static/index.html").read_text("utf-8")
         self._assets = {
@@ -235,13 +237,14 @@ class PanelServer:
                 self.controller.halt("the controlling page closed")
 
     async def _handle(self, client: _Client, text: str) -> None:
+        self.last_receipt = time.perf_counter()
         try:
             msg = json.loads(text)
             if not isinstance(msg, dict) or not isinstance(msg.get("type"), str):
                 raise PanelInputError("message", "expected a JSON object with a 'type'")
             kind = msg["type"]
-            if kind == "estop":  # from every page, controlling or not
-                await asyncio.to_thread(self.controller.estop)
+            if kind == "estop":  # from every page, controlling or not; at once, in this thread
+                self.controller.estop()
                 return
             if kind == "take_control":
                 if self.controlling != client.id:
@@ -343,6 +346,10 @@ class PanelServer:
             loop.call_soon(started.set)
             try:
                 loop.run_until_complete(self._server.serve(sockets=[self._sock]))
+                if self._broadcaster is not None:
+                    self._broadcaster.cancel()
+                    with contextlib.suppress(asyncio.CancelledError):
+                        loop.run_until_complete(self._broadcaster)
             finally:
                 loop.close()
 
@@ -365,6 +372,9 @@ class PanelServer:
 
     def stop(self) -> None:
         """Stop serving (pages are disconnected), then the controller (the board holds its pose)."""
+        if self.loop is not None and self._broadcaster is not None and not self.loop.is_closed():
+            with contextlib.suppress(RuntimeError):
+                self.loop.call_soon_threadsafe(self._broadcaster.cancel)
         if self._server is not None:
             self._server.should_exit = True
         if self._thread is not None:

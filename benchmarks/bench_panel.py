@@ -1,0 +1,159 @@
+"""Control panel latencies on the emulated board: E-STOP and slider to pulse.
+
+The panel (:class:`arm5_pin.panel.PanelServer`) runs against the real firmware on the emulated
+ATmega2560; a websocket client sends what the page sends (``estop``, ``joint``) with the page's
+Origin. Each latency is split where the clocks change:
+
+* host: from the message reaching the server to the frame being written to the serial port
+  (wall clock; for the E-STOP this includes waiting for the frame in flight, for the slider
+  the wait for the next tick of the 50 Hz control loop);
+* line: the frame's bytes at the board's baud rate (10 bits per byte);
+* board: from the frame's last byte reaching the USART to the pulses being cut (E-STOP: the end
+  of every pulse in flight, 0 when none was) or to the first pulse with the new width (slider),
+  by the simulated 16 MHz clock (the emulator runs slower than real time; a real Mega2560 sees
+  these board times).
+
+STATUS polling is off during the trials so that the frames on the trace are the panel's own.
+Goals (from the issue): E-STOP within one PWM period (20 ms) after the click reaches the
+server, slider to pulse within three periods (60 ms).
+
+    PYTHONPATH=src python benchmarks/bench_panel.py [--trials 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+from websockets.sync.client import connect
+
+from arm5_pin.hardware.bridge import ServoBridge
+from arm5_pin.hardware.protocol import Command, encode_frame, stream_data
+from arm5_pin.panel import PanelController, PanelServer
+
+
+def wait_idle(seconds: float = 0.3) -> None:
+    time.sleep(seconds)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=20, help="trials per latency (default 20)")
+    args = ap.parse_args()
+
+    bridge = ServoBridge("sim", timeout=1.0)
+    board = bridge.board
+    controller = PanelController(bridge, status_every=10**9, heartbeat_timeout=5.0)
+    server = PanelServer(controller)
+    server.start()
+    baud = bridge.info.baud
+    pin0 = bridge.params.joints[0].servo.pin
+    n = bridge.servo.n_joints
+    estop_line = len(encode_frame(0, Command.ESTOP)) * 10 / baud
+    stream_line = len(encode_frame(0, Command.STREAM, stream_data(0, 20, [3000] * n))) * 10 / baud
+    origin = f"http://127.0.0.1:{server.port}"
+    ws_url = server.url.replace("http://", "ws://").replace("/?", "/ws?")
+    rows_e, rows_s = [], []
+    try:
+        with connect(ws_url, origin=origin, open_timeout=10) as ws:
+            ws.recv(timeout=10)  # hello
+
+            def send(msg: dict) -> None:
+                ws.send(json.dumps(msg))
+
+            def drain() -> None:
+                try:
+                    while True:
+                        ws.recv(timeout=0)
+                except TimeoutError:
+                    pass
+
+            for trial in range(args.trials):
+                # -- slider: joint1 to a new angle from rest -------------------------------
+                controller._poll_status()
+                if controller.status.state.name not in ("ARMED", "ACTIVE"):
+                    controller.enable()
+                # rest (pulses on) at a pose other than the commanded one, so that a move happens
+                controller.move_joints(np.radians([90, 90, 0, 0, 90 + (5 if trial % 2 else -5)]))
+                while controller._motion is not None:
+                    send({"type": "heartbeat"})
+                    time.sleep(0.05)
+                wait_idle()
+                drain()
+                n0 = len(board.pulses().delimiters)
+                target = np.radians(90 + (20 if trial % 2 else -20))
+                before_start = controller.last_motion_start.get("sent", 0.0)
+                send({"type": "joint", "index": 0, "value": float(target)})
+                while controller.last_motion_start.get("sent", 0.0) == before_start:
+                    time.sleep(0.002)
+                t_recv = server.last_receipt  # no other message was sent since
+                host_from_receipt = controller.last_motion_start["sent"] - t_recv
+                while controller._motion is not None:
+                    time.sleep(0.05)
+                wait_idle(0.2)
+                tr = board.pulses()
+                d1 = tr.delimiters[n0]
+                rise, width = tr.on(pin0)
+                before = width[rise < d1][-1]
+                later = (rise > d1) & (np.abs(width - before) > 0.25)
+                board_s = float(rise[later][0] - d1)
+                rows_s.append((host_from_receipt, stream_line, board_s))
+
+                # -- E-STOP while joint1 moves ------------------------------------------------
+                controller.set_speed(0.1)
+                send({"type": "joint", "index": 0, "value": float(np.radians(90))})
+                time.sleep(0.25 + 0.02 * (trial % 5))  # a different phase of the PWM period each trial
+                prev = controller.last_estop.get("entered", 0.0)
+                send({"type": "estop"})
+                while controller.last_estop.get("entered", 0.0) == prev:
+                    time.sleep(0.005)
+                time.sleep(0.1)
+                e = controller.last_estop
+                host_e = e["written"] - server.last_receipt
+                wait_idle(0.3)
+                tr = board.pulses()
+                d_estop = tr.delimiters[-3]  # the immediate ESTOP frame, the bridge's ESTOP, a STATUS
+                cut = 0.0  # pins low when nothing was high after the frame arrived
+                for j in range(n):
+                    r, w = tr.on(bridge.params.joints[j].servo.pin)
+                    end = r + w * 1e-6
+                    high = end > d_estop  # a pulse in flight (or one begun before the frame was read)
+                    if high.any():
+                        cut = max(cut, float(end[high].max() - d_estop))
+                rows_e.append((host_e, estop_line, cut))
+                controller.set_speed(0.3)
+                controller.enable()
+    finally:
+        server.stop()
+        bridge.close()
+
+    def table(title: str, rows: list, goal: float) -> None:
+        a = np.array(rows, dtype=float) * 1e3
+        total = a.sum(axis=1)
+        print(f"### {title} ({len(rows)} trials, ms)\n")
+        print("| part | median | p95 | max |")
+        print("|---|---:|---:|---:|")
+        for k, name in enumerate(["host (wall clock)", "line (bytes at baud)", "board (simulated clock)"]):
+            print(f"| {name} | {np.median(a[:, k]):.2f} | {np.percentile(a[:, k], 95):.2f} | {a[:, k].max():.2f} |")
+        print(
+            f"| **total** | **{np.median(total):.2f}** | **{np.percentile(total, 95):.2f}** | **{total.max():.2f}** |"
+        )
+        met = total.max() <= goal
+        print(
+            f"\nGoal: within {goal:.0f} ms after the message reaches the server: {'met' if met else 'NOT met'} (max).\n"
+        )
+
+    inflight = sum(1 for r in rows_e if r[2] > 0)
+    print(f"## Control panel latencies on the emulated board ({baud} baud)\n")
+    table("E-STOP: message at the server -> pulses cut", rows_e, 20.0)
+    print(
+        f"A pulse was in flight (and was cut short) at {inflight} of {len(rows_e)} E-STOPs; otherwise the pins\n"
+        "were already low and no pulse followed.\n"
+    )
+    table("Slider: message at the server -> first pulse of the new width", rows_s, 60.0)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,236 @@
+"""The panel's controller and server against the real firmware on the emulated board, without
+a browser: the server's checks (token, Host, Origin, websocket), the controller's checks (joint
+ranges, the collision callable, refused programs), the IK move, the command line."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+from websockets.exceptions import InvalidStatus
+from websockets.sync.client import connect
+
+from arm5_pin.hardware.bridge import ServoBridge
+from arm5_pin.hardware.protocol import State
+from arm5_pin.hardware.servo import ServoRangeError
+from arm5_pin.kinematics.model import Arm
+from arm5_pin.panel import PanelController, PanelError, PanelInputError, PanelServer
+
+pytestmark = [pytest.mark.firmware]
+
+LIMIT = math.radians(150.0)  # the collision callable below: joint1 beyond 150 deg "collides"
+
+
+def is_free(q: np.ndarray) -> bool:
+    return bool(q[0] <= LIMIT)
+
+
+@pytest.fixture(scope="module")
+def bridge():
+    b = ServoBridge("sim", timeout=1.0)
+    yield b
+    b.close()
+
+
+@pytest.fixture
+def controller(bridge):
+    c = PanelController(bridge, is_free=is_free, heartbeat_timeout=5.0)
+    c.start()
+    c.estop()
+    c.enable()
+    yield c
+    c.close()
+
+
+def settle(c: PanelController, timeout: float = 20.0) -> None:
+    end = time.monotonic() + timeout
+    while c._motion is not None and time.monotonic() < end:
+        c.heartbeat()
+        time.sleep(0.05)
+    assert c._motion is None, "the motion did not end"
+    time.sleep(0.3)
+    c._poll_status()
+
+
+def test_values_are_checked_as_the_library_checks_them(controller) -> None:
+    c = controller
+    with pytest.raises(ServoRangeError, match="joint2"):
+        c.set_joint(1, math.radians(190.0))
+    with pytest.raises(ValueError, match="finite"):
+        c.set_joint(0, float("nan"))
+    with pytest.raises(PanelInputError, match="index"):
+        c.set_joint(7, 0.0)
+    with pytest.raises(PanelInputError, match="direction"):
+        c.jog([0, 0, 0])
+    with pytest.raises(PanelInputError, match="frame"):
+        c.jog([1, 0, 0], frame="world")
+    with pytest.raises(PanelInputError, match="step"):
+        c.jog([1, 0, 0], mode="step", step=1.0)
+    with pytest.raises(PanelInputError, match="speed"):
+        c.set_speed(3.0)
+    with pytest.raises(PanelError, match="collision"):
+        c.set_joint(0, math.radians(160.0))
+    assert c._motion is None
+
+
+def test_motion_stops_before_a_configuration_in_collision(controller) -> None:
+    c = controller
+    c.move_joints(np.radians([140, 90, 0, 0, 90]))
+    settle(c)
+    # a jog along +y turns joint1 further; it must stop at the collision limit
+    c.jog([0, 1, 0], mode="step", step=0.05, speed=0.1)
+    settle(c)
+    assert c.q_cmd[0] <= LIMIT + 1e-9
+    assert c.board_q()[0] <= LIMIT + 1e-3
+    # a program through a colliding waypoint is refused before anything moves
+    c.programs.clear()
+    c.add_program("ok", [np.radians([120, 90, 0, 0, 90])])
+    c.programs["bad"] = type(c.programs["ok"])("bad", [np.radians([170, 90, 0, 0, 90])])
+    q = c.q_cmd.copy()
+    with pytest.raises(PanelError, match="collides"):
+        c.run_program("bad")
+    assert c._motion is None and np.array_equal(c.q_cmd, q)
+
+
+def test_ik_target_previewed_then_run(controller) -> None:
+    c = controller
+    arm = Arm(c.params)
+    c.move_joints(np.radians([90, 90, 0, 0, 90]))
+    settle(c)
+    target = arm.fk(np.radians([70, 70, -20, -30, 90]))[:3, 3]
+    prev = c.preview_target(target)
+    assert prev["duration"] > 0 and len(prev["path"]) >= 2
+    assert c._motion is None, "a preview moves nothing"
+    c.run_preview()
+    settle(c)
+    np.testing.assert_allclose(arm.fk(c.board_q())[:3, 3], target, atol=1e-3)
+    with pytest.raises(PanelError, match="preview"):
+        c.run_preview()  # a preview runs once
+    with pytest.raises(PanelError, match="IK"):
+        c.preview_target([2.0, 0.0, 0.0])  # out of reach
+
+
+def test_program_pause_resume_and_loop(controller) -> None:
+    c = controller
+    c.move_joints(np.radians([90, 90, 0, 0, 90]))
+    settle(c)
+    c.add_program("p", [np.radians([60, 90, 0, 0, 90]), np.radians([120, 90, 0, 0, 90])])
+    c.run_program("p", loop=True)
+    time.sleep(0.5)
+    c.pause()
+    time.sleep(0.3)
+    c._poll_status()
+    q1 = c.board_q()
+    time.sleep(0.4)
+    c._poll_status()
+    np.testing.assert_allclose(c.board_q(), q1, atol=1e-9)  # paused: holds
+    c.resume()
+    end = time.monotonic() + 30
+    while time.monotonic() < end and (c.snapshot()["motion"] or {}).get("loops", 0) < 1:
+        c.heartbeat()
+        time.sleep(0.05)
+    assert c.snapshot()["motion"]["loops"] >= 1, "the program did not loop"
+    c.halt("test")
+    settle(c)
+
+
+def test_estop_needs_an_explicit_enable(controller) -> None:
+    c = controller
+    c.move_joints(np.radians([100, 90, 0, 0, 90]))
+    time.sleep(0.2)
+    c.estop()
+    st = c._poll_status()
+    assert st.state == State.ESTOP and not st.outputs_on and c._motion is None
+    with pytest.raises(PanelError, match="enable"):
+        c.set_joint(0, 1.0)
+    c.enable()
+    assert c.status.state == State.ARMED
+
+
+@pytest.fixture
+def server(bridge):
+    c = PanelController(bridge)
+    s = PanelServer(c)
+    s.start()
+    yield s
+    s.stop()
+
+
+def _code(url: str, headers: dict | None = None) -> int:
+    req = urllib.request.Request(url, headers=headers or {})
+    try:
+        with urllib.request.urlopen(req, timeout=5) as r:
+            return r.status
+    except urllib.error.HTTPError as e:
+        return e.code
+
+
+def test_server_refuses_without_token_and_from_other_sites(server) -> None:
+    base = f"http://127.0.0.1:{server.port}"
+    assert server.url.startswith("http://127.0.0.1:")
+    assert _code(server.url) == 200
+    for path in ("/", "/static/panel.js", "/static/meshcat.js", "/ws"):
+        assert _code(base + path) == 403
+    assert _code(f"{base}/static/meshcat.js?token={server.token}") == 200
+    assert _code(server.url, {"Host": "attacker.example"}) == 403  # DNS rebinding
+    assert _code(server.url, {"Origin": "http://attacker.example"}) == 403
+    ws = f"ws://127.0.0.1:{server.port}/ws"
+    for url, origin in (
+        (ws, None),
+        (ws + "?token=x", None),
+        (ws + f"?token={server.token}", "http://attacker.example"),
+        (ws + f"?token={server.token}", "null"),
+    ):
+        with pytest.raises(InvalidStatus) as info:
+            connect(url, origin=origin, open_timeout=5).close()
+        assert info.value.response.status_code == 403
+    with connect(ws + f"?token={server.token}", origin=f"http://127.0.0.1:{server.port}", open_timeout=5) as c:
+        hello = json.loads(c.recv(timeout=5))
+        assert hello["type"] == "hello" and len(hello["joints"]) == 5
+    # two tokens are never the same
+    assert PanelServer(server.controller).token != server.token
+
+
+def test_second_client_is_view_only(server) -> None:
+    url = server.url.replace("http://", "ws://").replace("/?", "/ws?")
+    origin = f"http://127.0.0.1:{server.port}"
+    with connect(url, origin=origin) as a, connect(url, origin=origin) as b:
+        a.recv(timeout=5)
+        b.recv(timeout=5)
+        server.controller.enable()
+        b.send(json.dumps({"type": "joint", "index": 0, "value": 1.0}))
+        end = time.monotonic() + 5
+        msg = {}
+        while time.monotonic() < end and msg.get("type") != "error":
+            m = b.recv(timeout=5)
+            msg = json.loads(m) if isinstance(m, str) else {}
+        assert "view-only" in msg["message"]
+        assert server.controller._motion is None
+
+
+def test_cli_prints_the_url_and_stops_by_itself() -> None:
+    env = dict(os.environ)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "arm5_pin", "panel", "--port", "sim", "--timeout", "6"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    try:
+        url = proc.stdout.readline().strip()
+        assert url.startswith("http://127.0.0.1:") and "?token=" in url
+        assert _code(url) == 200
+        assert _code(url.split("?")[0]) == 403
+        assert proc.wait(timeout=60) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
