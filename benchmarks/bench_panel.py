@@ -17,7 +17,9 @@ STATUS polling is off during the trials so that the frames on the trace are the 
 Goals (from the issue): E-STOP within one PWM period (20 ms) after the click reaches the
 server, slider to pulse within three periods (60 ms).
 
-    PYTHONPATH=src python benchmarks/bench_panel.py [--trials 20]
+    PYTHONPATH=src python benchmarks/bench_panel.py [--trials 20] [--screenshot docs/images/panel.png]
+
+``--screenshot`` also saves a picture of the page (headless chromium) with a move previewed.
 """
 
 from __future__ import annotations
@@ -38,9 +40,42 @@ def wait_idle(seconds: float = 0.3) -> None:
     time.sleep(seconds)
 
 
+def screenshot(server: PanelServer, path: str) -> None:
+    """The page with the arm at a pose, a program and a move previewed (orange ghost)."""
+    from playwright.sync_api import sync_playwright
+
+    from arm5_pin.viz import browser_args, find_chromium
+
+    c = server.controller
+    c.status_every = 2  # the twin again (the trials ran without STATUS polls)
+    c._poll_status()
+    if c.status.state.name not in ("ARMED", "ACTIVE"):
+        c.enable()
+    c.heartbeat()
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=find_chromium(), headless=True, args=browser_args())
+        page = browser.new_page(viewport={"width": 1280, "height": 800})
+        page.goto(server.url)
+        page.wait_for_function("window.panel && window.panel.connected && window.panel.state !== null")
+        c.move_joints(np.radians([90, 100, -40, -30, 90]))
+        while c._motion is not None:
+            time.sleep(0.05)
+        page.fill("#program-name", "pick")
+        page.click("#teach")
+        for axis, v in zip("xyz", (60.0, 160.0, 60.0), strict=True):
+            page.fill(f"#t{axis}", str(v))
+        page.click("#preview")
+        page.wait_for_function("!document.getElementById('run-preview').disabled")
+        time.sleep(1.5)
+        page.screenshot(path=path)
+        browser.close()
+    print(f"screenshot: {path}\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=20, help="trials per latency (default 20)")
+    ap.add_argument("--screenshot", metavar="PNG", help="also save a screenshot of the page here")
     args = ap.parse_args()
 
     bridge = ServoBridge("sim", timeout=1.0)
@@ -125,6 +160,8 @@ def main() -> None:
                 rows_e.append((host_e, estop_line, cut))
                 controller.set_speed(0.3)
                 controller.enable()
+        if args.screenshot:
+            screenshot(server, args.screenshot)
     finally:
         server.stop()
         bridge.close()

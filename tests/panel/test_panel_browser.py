@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 import urllib.error
 import urllib.request
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,6 +23,8 @@ from arm5_pin.panel import PanelController, PanelServer
 from arm5_pin.viz import browser_args, find_chromium
 
 pytestmark = [pytest.mark.browser, pytest.mark.firmware, pytest.mark.slow]
+
+ARTEFACTS = Path(__file__).resolve().parents[2] / "out" / "test-artifacts"
 
 
 @pytest.fixture(scope="module")
@@ -303,3 +306,30 @@ def test_missing_heartbeat_stops_motion(rig, page) -> None:
         cdp.send("Debugger.resume")
     finally:
         c.set_speed(0.3)
+
+
+def test_ik_target_is_previewed_before_it_runs(rig, page) -> None:
+    c = rig.controller
+    arm = Arm(c.params)
+    c.move_joints(np.radians([90, 90, 0, 0, 90]))
+    wait_for(lambda: c._motion is None, what="the move")
+    target = arm.fk(np.radians([60, 70, -20, -40, 90]))[:3, 3]
+    for axis, v in zip("xyz", target * 1000, strict=True):
+        page.fill(f"#t{axis}", f"{v:.1f}")
+    page.click("#preview")
+    page.wait_for_function("!document.getElementById('run-preview').disabled")
+    page.wait_for_function("window.viewer.scene.getObjectByName('preview').visible === true")
+    assert "s to q" in page.inner_text("#preview-info")
+    q_before = c.q_cmd.copy()
+    time.sleep(0.3)
+    np.testing.assert_array_equal(c.q_cmd, q_before)  # a preview moves nothing
+    page.click("#run-preview")
+    wait_for(lambda: c._motion is not None, what="the move to start")
+    wait_for(lambda: c._motion is None, timeout=30, what="the move to end")
+    time.sleep(0.4)
+    status(rig)
+    p = arm.fk(c.board_q())[:3, 3]
+    np.testing.assert_allclose(p, np.round(target * 1000, 1) / 1000, atol=1e-3)
+    page.wait_for_function("window.viewer.scene.getObjectByName('preview').visible === false")
+    ARTEFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTEFACTS / "panel.png"))
