@@ -167,7 +167,9 @@ def test_jog_pad_moves_the_tool_the_way_it_says(rig, page) -> None:
     pc0 = arm.fk(c.q_cmd)[:3, 3]
     page.check("input[name=jogmode][value=step]")
     page.fill("#step", "10")
+    t_click = time.perf_counter()
     page.click("button.jog[data-dir='0,0,1']")  # +Z, 10 mm
+    wait_for(lambda: c.last_motion_start.get("created", 0.0) > t_click, what="the jog step to start")
     wait_for(lambda: c._motion is None, what="the jog step")
     time.sleep(0.4)
     status(rig)
@@ -262,7 +264,6 @@ def test_second_page_is_view_only_until_it_takes_control(rig, browser, page) -> 
     other.wait_for_function("window.panel.role === 'control'")
     page.wait_for_function("window.panel.role === 'view'")
     # a view-only page's E-STOP still works
-    c.move_joints(np.radians([90, 90, 0, 0, 90])) if status(rig).state != State.ESTOP else None
     page.click("#estop")
     wait_for(lambda: status(rig).state == State.ESTOP, what="ESTOP from the view-only page")
     other.close()
