@@ -234,3 +234,15 @@ def test_cli_prints_the_url_and_stops_by_itself() -> None:
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_jog_in_the_tool_frame_moves_along_the_tool_axis(controller) -> None:
+    c = controller
+    arm = Arm(c.params)
+    c.move_joints(np.radians([90, 60, -30, -30, 90]))
+    settle(c)
+    T0 = arm.fk(c.board_q())
+    c.jog([0, 0, 1], frame="tool", mode="step", step=0.01)
+    settle(c)
+    d = arm.fk(c.board_q())[:3, 3] - T0[:3, 3]
+    np.testing.assert_allclose(d, 0.01 * T0[:3, 2], atol=1.5e-3)

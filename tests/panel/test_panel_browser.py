@@ -243,7 +243,8 @@ def test_estop_from_every_state_cuts_the_pulses(rig, page, start) -> None:
     st = wait_for(lambda: (s := status(rig)).state == State.ESTOP and s, what="ESTOP")
     assert not st.outputs_on
     time.sleep(0.1)
-    assert len(pin_widths_after(rig, 0, st.uptime + 0.001)) == 0, "pulses after the E-STOP"
+    for j in range(len(rig.controller.params.joints)):
+        assert len(pin_widths_after(rig, j, st.uptime + 0.001)) == 0, f"joint{j + 1} pulsed after the E-STOP"
     page.wait_for_function("window.panel.state.board.state === 'ESTOP'")
     # it needs an explicit re-enable
     page.evaluate("() => document.getElementById('joint1').dispatchEvent(new Event('input'))")
