@@ -1,9 +1,27 @@
-"""The arm's description: DH rows, joint limits, servo calibration and controller settings.
+"""The arm's description: DH rows or a URDF, joint limits, the tool, servo calibration, controller.
 
 One TOML file describes the arm (``data/arm5.toml`` is the paper's arm, the default). It is
 the single source of truth: the URDF and the firmware's configuration header are generated
 from it. Units are part of the key names in the file (``a_m``, ``alpha_deg``, ...); the objects
 here hold SI values only (m, rad, s).
+
+The geometry comes from one of two places:
+
+* ``[[joints]]`` rows with a DH row each (``a_m``, ``alpha_deg``, ``d_m``,
+  ``theta_offset_deg``), limits and, optionally, a ``[joints.servo]`` calibration;
+* a ``[urdf]`` section: ``file = "my_arm.urdf"`` (relative to the TOML file), ``tip``,
+  ``base``, ``locked`` (a table joint -> value in rad or m, or a list of joint names locked at
+  their neutral value) and ``package_dirs``; names and limits then come from the URDF (see
+  :mod:`arm5_pin.description.urdf_source`), servos from ``[servos.<joint>]`` tables.
+
+Optional sections for either: ``[limits.<joint>]`` overrides (``lower_deg``/``upper_deg``, or
+``_m`` for prismatic joints, ``velocity_rad_s``/``velocity_m_s``, ``acceleration_rad_s2``/
+``acceleration_m_s2``, ``effort_nm``), ``[tool]`` (the tool centre point: ``name``,
+``xyz_m``, ``rpy_deg`` relative to the tip frame, and ``approach_axis``, the tool frame's axis
+that ``position+axis`` IK points, default z) and ``[controller]``. Servo calibrations are needed
+only by the bridge and the firmware: pure kinematics works without them, and reading a
+missing :attr:`JointSpec.servo` (a :class:`Missing`) raises a
+:class:`~arm5_pin.exceptions.ParamsError` that says what is missing and who needs it.
 
 Example:
     >>> p = ArmParams.default()
@@ -17,7 +35,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
@@ -26,6 +44,11 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ParamsError
+from .urdf_source import ACCELERATION_PER_VELOCITY, UrdfChain, load_urdf
+
+#: Base and tip frame names of the URDF generated from DH rows (:mod:`.urdf`).
+GENERATED_BASE = "base_link"
+GENERATED_TIP = "tool0"
 
 #: Mega2560 pins driven by a 16-bit timer's output-compare unit: pin -> (timer, channel).
 SERVO_PINS: dict[int, tuple[int, str]] = {
@@ -110,14 +133,106 @@ class ServoCalibration:
         return self.angle[0] + (pulse_us - self.pulse_us[0]) / self.us_per_rad
 
 
+class Missing:
+    """Stands for a part of a joint's description that is not given (a DH row, a servo).
+
+    It is falsy, and reading any attribute raises a :class:`ParamsError` that says what is
+    missing and who needs it, so that code written for complete descriptions fails with a
+    clear message instead of an ``AttributeError`` on ``None``.
+    """
+
+    __slots__ = ("field", "message")
+
+    def __init__(self, field: str, message: str) -> None:
+        object.__setattr__(self, "field", field)
+        object.__setattr__(self, "message", message)
+
+    def __getattr__(self, name: str) -> Any:
+        raise ParamsError(self.field, self.message)
+
+    def __bool__(self) -> bool:
+        return False
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Missing) and other.field == self.field
+
+    def __hash__(self) -> int:
+        return hash(self.field)
+
+    def __repr__(self) -> str:
+        return f"Missing({self.field!r})"
+
+
+def missing_dh(joint: str) -> Missing:
+    """The DH row of a joint of an arm described by a URDF."""
+    return Missing(
+        f"{joint}.dh", "the arm is described by a URDF, not by DH rows (`arm5 dh FILE.urdf` extracts a table)"
+    )
+
+
+def missing_servo(joint: str) -> Missing:
+    """The servo calibration of a joint whose description has none."""
+    return Missing(
+        f"{joint}.servo",
+        "missing: the bridge and the firmware need a servo calibration (pin, angle_deg, pulse_us) for every "
+        "joint ([joints.servo] or [servos.<joint>] in the description)",
+    )
+
+
 @dataclass(frozen=True)
 class JointSpec:
-    """Everything known about one joint: its DH row, limits and servo."""
+    """Everything known about one joint: its DH row, limits and servo.
+
+    Attributes:
+        name: Joint name.
+        dh: The DH row, or a :class:`Missing` (falsy; reading it raises) for a URDF arm.
+        limits: Position (rad or m), velocity, acceleration and effort limits.
+        servo: The servo calibration, or a :class:`Missing` when the description has none
+            (pure kinematics needs none; the bridge and firmware do).
+        type: ``"revolute"`` or ``"prismatic"``.
+    """
 
     name: str
-    dh: DHRow
+    dh: DHRow | Missing
     limits: JointLimits
-    servo: ServoCalibration
+    servo: ServoCalibration | Missing
+    type: str = "revolute"
+
+
+@dataclass(frozen=True)
+class ToolSpec:
+    """The tool centre point (TCP) relative to the arm's tip frame, and its approach axis.
+
+    Attributes:
+        name: Name of the tool frame added at the tip (only when :attr:`offset` is set).
+        xyz: Translation of the tool frame in the tip frame (m).
+        rpy: Roll, pitch, yaw of the tool frame in the tip frame (rad, URDF convention).
+        approach_axis: Unit vector, in the tool frame, that ``position+axis`` IK points
+            along the wanted approach direction (default z).
+        offset: Whether an offset was given (then :attr:`name` is the arm's tool frame).
+    """
+
+    name: str = "tcp"
+    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    approach_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    offset: bool = False
+
+    @property
+    def transform(self) -> np.ndarray:
+        """4x4 pose of the tool frame in the tip frame (m)."""
+        r, p, y = self.rpy
+        cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+        T = np.eye(4)
+        T[:3, :3] = np.array(
+            [
+                [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                [-sp, cp * sr, cp * cr],
+            ]
+        )
+        T[:3, 3] = self.xyz
+        return T
 
 
 @dataclass(frozen=True)
@@ -137,12 +252,23 @@ class ControllerSpec:
 
 @dataclass(frozen=True)
 class ArmParams:
-    """A serial chain of revolute DH joints with limits and servo calibration (SI units)."""
+    """A serial arm: DH rows or a URDF chain, limits, tool, servo calibration (SI units).
+
+    Attributes:
+        name: The arm's name.
+        joints: One :class:`JointSpec` per joint, base to tip.
+        controller: Settings of the servo firmware.
+        source: The file the description came from.
+        urdf: The URDF chain when the geometry comes from a URDF (else ``None``).
+        tool: The tool centre point and approach axis.
+    """
 
     name: str
     joints: tuple[JointSpec, ...]
     controller: ControllerSpec = ControllerSpec()
     source: str | None = None
+    urdf: UrdfChain | None = None
+    tool: ToolSpec = ToolSpec()
 
     # -- construction ------------------------------------------------------------------
     @classmethod
@@ -153,13 +279,17 @@ class ArmParams:
 
     @classmethod
     def load(cls, path: str | Path) -> ArmParams:
-        """Read a description file.
+        """Read a description file: TOML (DH rows or ``[urdf]``), or a ``.urdf`` itself.
+
+        A URDF file is read as ``[urdf] file = path`` with every default (tip: its only leaf).
 
         Raises:
             ParamsError: The file is missing, is not TOML, or a field is invalid (the error
                 names the field).
         """
         path = Path(path)
+        if path.suffix.lower() in (".urdf", ".xml"):
+            return cls.from_urdf(path)
         try:
             text = path.read_text("utf-8")
         except OSError as exc:
@@ -168,7 +298,7 @@ class ArmParams:
 
     @classmethod
     def from_toml(cls, text: str, source: str | None = None) -> ArmParams:
-        """Parse a description from TOML text."""
+        """Parse a description from TOML text (relative paths are relative to ``source``'s folder)."""
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -179,6 +309,27 @@ class ArmParams:
     def from_dict(cls, data: dict[str, Any], source: str | None = None) -> ArmParams:
         """Build from the parsed TOML structure (same keys and units as the file)."""
         return _parse(data, source)
+
+    @classmethod
+    def from_urdf(
+        cls,
+        source: str | Path,
+        *,
+        tip: str | None = None,
+        base: str | None = None,
+        locked: Mapping[str, float | None] | Iterable[str] | None = None,
+        package_dirs: Sequence[str | Path] | None = None,
+        tool: ToolSpec | None = None,
+        name: str | None = None,
+    ) -> ArmParams:
+        """A description of the chain of a URDF (a path or the text), see :func:`load_urdf`.
+
+        Names and limits come from the URDF; the acceleration limits are
+        :data:`~arm5_pin.description.urdf_source.ACCELERATION_PER_VELOCITY` times the velocity
+        limits; no servo calibration.
+        """
+        chain = load_urdf(source, tip=tip, base=base, locked=locked, package_dirs=package_dirs)
+        return _from_chain(chain, name or chain.name, chain.path, tool or ToolSpec(), {}, {})
 
     def with_dh(self, change: Callable[[int, DHRow], DHRow]) -> ArmParams:
         """A copy whose DH row i is ``change(i, row)`` (limits, servos and the rest unchanged).
@@ -203,8 +354,43 @@ class ArmParams:
         return [j.name for j in self.joints]
 
     @property
+    def has_dh(self) -> bool:
+        """Whether the geometry is a DH table (not a URDF)."""
+        return self.urdf is None and all(isinstance(j.dh, DHRow) for j in self.joints)
+
+    @property
+    def has_servos(self) -> bool:
+        """Whether every joint has a servo calibration (what the bridge and firmware need)."""
+        return all(isinstance(j.servo, ServoCalibration) for j in self.joints)
+
+    def require_servos(self) -> None:
+        """Raise :class:`ParamsError` naming the first joint without a servo calibration."""
+        for j in self.joints:
+            if isinstance(j.servo, Missing):
+                raise ParamsError(j.servo.field, j.servo.message, self.source)
+
+    @property
+    def base_frame(self) -> str:
+        """Name of the arm's base frame (``base_link`` for a URDF generated from DH rows)."""
+        return self.urdf.base if self.urdf is not None else GENERATED_BASE
+
+    @property
+    def tip_frame(self) -> str:
+        """Name of the chain's last frame (``tool0`` for DH rows, the URDF's tip otherwise)."""
+        return self.urdf.tip if self.urdf is not None else GENERATED_TIP
+
+    @property
+    def tool_frame(self) -> str:
+        """The frame FK and IK are about: :attr:`ToolSpec.name` with a tool offset, else the tip."""
+        return self.tool.name if self.tool.offset else self.tip_frame
+
+    @property
     def dh_table(self) -> np.ndarray:
-        """DH table as an ``(n, 4)`` array of rows ``(a [m], alpha [rad], d [m], theta_offset [rad])``."""
+        """DH table as an ``(n, 4)`` array of rows ``(a [m], alpha [rad], d [m], theta_offset [rad])``.
+
+        Raises:
+            ParamsError: The arm is described by a URDF.
+        """
         return np.array([[j.dh.a, j.dh.alpha, j.dh.d, j.dh.theta_offset] for j in self.joints])
 
     @property
@@ -230,14 +416,17 @@ class ArmParams:
     @property
     def reach(self) -> float:
         """Upper bound of the distance from the base origin to the tool (m)."""
-        return float(sum(math.hypot(j.dh.a, j.dh.d) for j in self.joints))
+        tool = math.hypot(*self.tool.xyz) if self.tool.offset else 0.0
+        if self.urdf is not None:
+            return self.urdf.reach + tool
+        return float(sum(math.hypot(j.dh.a, j.dh.d) for j in self.joints)) + tool
 
 
 # ------------------------------------------------------------------------------------------
 # Parsing and validation
 # ------------------------------------------------------------------------------------------
 
-_TOP_KEYS = {"arm", "controller", "joints"}
+_TOP_KEYS = {"arm", "controller", "joints", "urdf", "tool", "limits", "servos"}
 _ARM_KEYS = {"name"}
 _CONTROLLER_KEYS = {"baud", "watchdog_ms", "watchdog_action"}
 _JOINT_REQUIRED = {
@@ -248,9 +437,12 @@ _JOINT_REQUIRED = {
     "lower_deg",
     "upper_deg",
     "velocity_rad_s",
-    "servo",
 }
-_JOINT_OPTIONAL = {"theta_offset_deg": 0.0, "acceleration_rad_s2": 20.0, "effort_nm": 1.0}
+_JOINT_OPTIONAL = {"theta_offset_deg": 0.0, "acceleration_rad_s2": 20.0, "effort_nm": 1.0, "servo": None}
+_URDF_KEYS = {"file", "tip", "base", "locked", "package_dirs"}
+_TOOL_KEYS = {"name", "xyz_m", "rpy_deg", "approach_axis"}
+_LIMIT_KEYS_REVOLUTE = {"lower_deg", "upper_deg", "velocity_rad_s", "acceleration_rad_s2", "effort_nm"}
+_LIMIT_KEYS_PRISMATIC = {"lower_m", "upper_m", "velocity_m_s", "acceleration_m_s2", "effort_n"}
 _SERVO_KEYS = {"pin", "angle_deg", "pulse_us"}
 
 
@@ -351,12 +543,145 @@ def _parse_joint(table: Any, field: str, source: str | None) -> JointSpec:
         acceleration=_positive(get["acceleration_rad_s2"], f"{field}.acceleration_rad_s2", source),
         effort=_positive(get["effort_nm"], f"{field}.effort_nm", source),
     )
-    servo = _parse_servo(table["servo"], f"{field}.servo", limits, source)
-    return JointSpec(name=name, dh=dh, limits=limits, servo=servo)
+    servo = None if get["servo"] is None else _parse_servo(get["servo"], f"{field}.servo", limits, source)
+    return JointSpec(name=name, dh=dh, limits=limits, servo=servo if servo is not None else missing_servo(name))
+
+
+def _vector3(value: Any, field: str, source: str | None) -> tuple[float, float, float]:
+    if not isinstance(value, list) or len(value) != 3:
+        raise ParamsError(field, f"expected a list of three numbers, got {value!r}", source)
+    x, y, z = (_number(v, f"{field}[{k}]", source) for k, v in enumerate(value))
+    return (x, y, z)
+
+
+def _parse_tool(table: Any, source: str | None) -> ToolSpec:
+    if table is None:
+        return ToolSpec()
+    _check_keys(table, "tool", set(), _TOOL_KEYS, source)
+    name = _string(table.get("name", ToolSpec.name), "tool.name", source)
+    xyz = _vector3(table.get("xyz_m", [0.0, 0.0, 0.0]), "tool.xyz_m", source)
+    rpy = tuple(math.radians(v) for v in _vector3(table.get("rpy_deg", [0.0, 0.0, 0.0]), "tool.rpy_deg", source))
+    axis = np.array(_vector3(table.get("approach_axis", [0.0, 0.0, 1.0]), "tool.approach_axis", source))
+    norm = float(np.linalg.norm(axis))
+    if norm < 1e-9:
+        raise ParamsError("tool.approach_axis", f"must be a nonzero vector, got {axis.tolist()}", source)
+    axis = axis / norm
+    offset = "xyz_m" in table or "rpy_deg" in table or "name" in table
+    return ToolSpec(
+        name=name,
+        xyz=xyz,
+        rpy=(rpy[0], rpy[1], rpy[2]),
+        approach_axis=(float(axis[0]), float(axis[1]), float(axis[2])),
+        offset=offset,
+    )
+
+
+def _apply_limits(joints: list[JointSpec], table: Any, source: str | None) -> list[JointSpec]:
+    """``[limits.<joint>]`` overrides."""
+    if table is None:
+        return joints
+    if not isinstance(table, dict):
+        raise ParamsError("limits", f"expected tables [limits.<joint>], got {table!r}", source)
+    index = {j.name: i for i, j in enumerate(joints)}
+    for name, entry in table.items():
+        field = f"limits.{name}"
+        if name not in index:
+            raise ParamsError(field, f"no joint named {name!r} (joints: {', '.join(index)})", source)
+        i = index[name]
+        prismatic = joints[i].type == "prismatic"
+        keys = _LIMIT_KEYS_PRISMATIC if prismatic else _LIMIT_KEYS_REVOLUTE
+        _check_keys(entry, field, set(), keys, source)
+        lim = joints[i].limits
+        conv = (lambda x: x) if prismatic else math.radians
+        lo_key, hi_key = ("lower_m", "upper_m") if prismatic else ("lower_deg", "upper_deg")
+        lower = conv(_number(entry[lo_key], f"{field}.{lo_key}", source)) if lo_key in entry else lim.lower
+        upper = conv(_number(entry[hi_key], f"{field}.{hi_key}", source)) if hi_key in entry else lim.upper
+        if lower > upper:
+            raise ParamsError(f"{field}.{lo_key}", f"lower limit {lower:g} is above the upper limit {upper:g}", source)
+        v_key, a_key, e_key = (
+            ("velocity_m_s", "acceleration_m_s2", "effort_n")
+            if prismatic
+            else ("velocity_rad_s", "acceleration_rad_s2", "effort_nm")
+        )
+        lim = JointLimits(
+            lower=lower,
+            upper=upper,
+            velocity=_positive(entry[v_key], f"{field}.{v_key}", source) if v_key in entry else lim.velocity,
+            acceleration=_positive(entry[a_key], f"{field}.{a_key}", source) if a_key in entry else lim.acceleration,
+            effort=_positive(entry[e_key], f"{field}.{e_key}", source) if e_key in entry else lim.effort,
+        )
+        joints[i] = replace(joints[i], limits=lim)
+    return joints
+
+
+def _apply_servos(joints: list[JointSpec], table: Any, source: str | None) -> list[JointSpec]:
+    """``[servos.<joint>]`` calibrations."""
+    if table is None:
+        return joints
+    if not isinstance(table, dict):
+        raise ParamsError("servos", f"expected tables [servos.<joint>], got {table!r}", source)
+    index = {j.name: i for i, j in enumerate(joints)}
+    for name, entry in table.items():
+        field = f"servos.{name}"
+        if name not in index:
+            raise ParamsError(field, f"no joint named {name!r} (joints: {', '.join(index)})", source)
+        i = index[name]
+        if isinstance(joints[i].servo, ServoCalibration):
+            raise ParamsError(field, f"joint {name!r} has a [joints.servo] calibration already", source)
+        joints[i] = replace(joints[i], servo=_parse_servo(entry, field, joints[i].limits, source))
+    return joints
+
+
+def _from_chain(chain: UrdfChain, name: str, source: str | None, tool: ToolSpec, limits: Any, servos: Any) -> ArmParams:
+    joints = [
+        JointSpec(
+            name=j.name,
+            dh=missing_dh(j.name),
+            servo=missing_servo(j.name),
+            limits=JointLimits(
+                lower=j.lower,
+                upper=j.upper,
+                velocity=j.velocity,
+                acceleration=ACCELERATION_PER_VELOCITY * j.velocity,
+                effort=j.effort if j.effort > 0.0 else 1.0,
+            ),
+            type=j.type,
+        )
+        for j in chain.joints
+    ]
+    joints = _apply_servos(_apply_limits(joints, limits, source), servos, source)
+    return ArmParams(name=name, joints=tuple(joints), source=source, urdf=chain, tool=tool)
+
+
+def _parse_urdf_section(table: Any, source: str | None) -> UrdfChain:
+    _check_keys(table, "urdf", {"file"}, _URDF_KEYS - {"file"}, source)
+    folder = Path(source).parent if source else Path.cwd()
+    file = folder / _string(table["file"], "urdf.file", source)
+    tip = _string(table["tip"], "urdf.tip", source) if "tip" in table else None
+    base = _string(table["base"], "urdf.base", source) if "base" in table else None
+    locked_raw = table.get("locked")
+    locked: dict[str, float | None] | None = None
+    if isinstance(locked_raw, dict):
+        locked = {k: _number(v, f"urdf.locked.{k}", source) for k, v in locked_raw.items()}
+    elif isinstance(locked_raw, list):
+        locked = {_string(v, f"urdf.locked[{k}]", source): None for k, v in enumerate(locked_raw)}
+    elif locked_raw is not None:
+        raise ParamsError("urdf.locked", f"expected a table joint = value or a list of joint names, got {locked_raw!r}")
+    dirs_raw = table.get("package_dirs", [])
+    if not isinstance(dirs_raw, list):
+        raise ParamsError("urdf.package_dirs", f"expected a list of folders, got {dirs_raw!r}", source)
+    dirs = [folder / _string(d, f"urdf.package_dirs[{k}]", source) for k, d in enumerate(dirs_raw)]
+    if not file.is_file():
+        raise ParamsError("urdf.file", f"no such file: {str(file)!r}", source)
+    return load_urdf(file, tip=tip, base=base, locked=locked, package_dirs=dirs)
 
 
 def _parse(data: dict[str, Any], source: str | None) -> ArmParams:
-    _check_keys(data, "", {"arm", "joints"}, _TOP_KEYS - {"arm", "joints"}, source)
+    if "urdf" in data and "joints" in data:
+        raise ParamsError("urdf", "give either [[joints]] DH rows or a [urdf] section, not both", source)
+    if "urdf" not in data and "joints" not in data:
+        raise ParamsError("joints", "missing: give [[joints]] DH rows or a [urdf] section", source)
+    _check_keys(data, "", {"arm"}, _TOP_KEYS - {"arm"}, source)
     arm = _check_keys(data["arm"], "arm", _ARM_KEYS, set(), source)
     name = _string(arm["name"], "arm.name", source)
 
@@ -372,10 +697,18 @@ def _parse(data: dict[str, Any], source: str | None) -> ArmParams:
         )
     controller = ControllerSpec(baud=baud, watchdog=watchdog, watchdog_action=action)
 
-    rows = data["joints"]
-    if not isinstance(rows, list) or not rows:
-        raise ParamsError("joints", "expected at least one [[joints]] table", source)
-    joints = tuple(_parse_joint(row, f"joints[{i}]", source) for i, row in enumerate(rows))
+    tool = _parse_tool(data.get("tool"), source)
+    if "urdf" in data:
+        chain = _parse_urdf_section(data["urdf"], source)
+        params = _from_chain(chain, name, source, tool, data.get("limits"), data.get("servos"))
+        joints = params.joints
+    else:
+        rows = data["joints"]
+        if not isinstance(rows, list) or not rows:
+            raise ParamsError("joints", "expected at least one [[joints]] table", source)
+        parsed = [_parse_joint(row, f"joints[{i}]", source) for i, row in enumerate(rows)]
+        joints = tuple(_apply_servos(_apply_limits(parsed, data.get("limits"), source), data.get("servos"), source))
+        params = ArmParams(name=name, joints=joints, source=source, tool=tool)
 
     seen: dict[str, int] = {}
     pins: dict[int, int] = {}
@@ -383,9 +716,14 @@ def _parse(data: dict[str, Any], source: str | None) -> ArmParams:
         if j.name in seen:
             raise ParamsError(f"joints[{i}].name", f"{j.name!r} is also the name of joints[{seen[j.name]}]", source)
         seen[j.name] = i
+        if not isinstance(j.servo, ServoCalibration):
+            continue
         if j.servo.pin in pins:
             raise ParamsError(
                 f"joints[{i}].servo.pin", f"pin {j.servo.pin} is also used by joints[{pins[j.servo.pin]}]", source
             )
         pins[j.servo.pin] = i
-    return ArmParams(name=name, joints=joints, controller=controller, source=source)
+    if pins and len(pins) != len(joints):
+        first = next(j.name for j in joints if isinstance(j.servo, Missing))
+        raise ParamsError(f"{first}.servo", "missing: give a servo calibration for every joint or for none", source)
+    return replace(params, controller=controller)

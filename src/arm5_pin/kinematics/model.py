@@ -1,16 +1,19 @@
 """`Arm`: the Pinocchio model of the arm, with forward kinematics, Jacobians and velocities.
 
-The model is built from the URDF generated from the arm's description, so the DH table is
-the only source of the geometry. Frames: ``base_link``, ``link1``..``link<n>`` (the frame of
-joint i, turned by q_i), ``tool0`` (DH frame n), plus operational frames ``dh0``..``dh<n>`` at
-the DH frames for cross-checks against the paper's o_i and z_i.
+The model comes from the arm's description: either the URDF generated from its DH table
+(frames ``base_link``, ``link1``..``link<n>`` (the frame of joint i, turned by q_i), ``tool0``
+(DH frame n), plus operational frames ``dh0``..``dh<n>`` at the DH frames for cross-checks
+against the paper's o_i and z_i), or the chain of a URDF made elsewhere
+(:meth:`Arm.from_urdf`; frames named as in the URDF). A ``[tool]`` offset in the description
+adds the tool frame (TCP) at the tip; :attr:`Arm.tool_frame` is the frame FK, the Jacobian
+and the IK are about, :attr:`Arm.base_frame` the frame they are expressed in.
 
 Jacobian references (rows are linear velocity, then angular velocity):
 
-* ``"world_aligned"`` — axes of ``base_link``, reference point at the frame origin: the
+* ``"world_aligned"`` — axes of the base frame, reference point at the frame origin: the
   paper's Eq. 14 (Pinocchio's ``LOCAL_WORLD_ALIGNED``);
 * ``"local"`` — axes and reference point of the frame itself (``LOCAL``);
-* ``"world"`` — the spatial Jacobian, axes of ``base_link`` and reference point at its
+* ``"world"`` — the spatial Jacobian, axes of the base frame and reference point at its
   origin (``WORLD``).
 
 Example:
@@ -25,7 +28,8 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Literal, NamedTuple
 
@@ -34,7 +38,7 @@ import pinocchio as pin
 
 from ..description.params import ArmParams
 from ..description.urdf import urdf_from_params
-from ..exceptions import ConfigurationError, FrameNotFoundError
+from ..exceptions import ConfigurationError, FrameNotFoundError, ParamsError
 
 Reference = Literal["world_aligned", "local", "world"]
 
@@ -57,6 +61,78 @@ class Twist(NamedTuple):
     angular: np.ndarray
 
 
+def _link_frame_id(model: pin.Model, name: str) -> int:
+    """Index of the frame ``name``, preferring a link (BODY) frame over a joint frame of the same name."""
+    for kind in (pin.FrameType.BODY, pin.FrameType.FIXED_JOINT, pin.FrameType.OP_FRAME):
+        if model.existFrame(name, kind):
+            return model.getFrameId(name, kind)
+    return model.getFrameId(name)
+
+
+def _child_link(model: pin.Model, joint: int) -> str:
+    """Name of the link (BODY frame) that joint ``joint`` moves directly."""
+    for f in model.frames:
+        if f.parentJoint == joint and f.type == pin.FrameType.BODY:
+            return f.name
+    return model.names[joint]
+
+
+def _rename_clashing_locked_joints(text: str, locked: set[str]) -> tuple[str, dict[str, str]]:
+    """Rename locked joints that share their name with a link (``buildReducedModel`` cannot tell them apart)."""
+    root = ET.fromstring(text)
+    links = {el.get("name") for el in root.findall("link")}
+    clash = {n for n in locked if n in links}
+    if not clash:
+        return text, {}
+    renamed = {}
+    for n in clash:
+        new = f"{n}_joint"
+        while new in links or root.find(f"joint[@name='{new}']") is not None:
+            new += "_"
+        renamed[n] = new
+    for el in root.iter("joint"):
+        if el.get("name") in renamed:
+            el.set("name", renamed[el.get("name")])
+    for el in root.iter("mimic"):
+        if el.get("joint") in renamed:
+            el.set("joint", renamed[el.get("joint")])
+    return ET.tostring(root, encoding="unicode"), renamed
+
+
+def _chain_model(params: ArmParams) -> pin.Model:
+    """The reduced Pinocchio model of a URDF chain, with its universe at the chain's base link."""
+    chain = params.urdf
+    assert chain is not None
+    text, renamed = _rename_clashing_locked_joints(chain.text, set(chain.locked))
+    try:
+        full = pin.buildModelFromXML(text, mimic=bool(chain.mimic_joints))
+    except (RuntimeError, ValueError) as exc:
+        raise ParamsError("<urdf>", f"Pinocchio cannot read it: {exc}", chain.path) from exc
+    q_ref = pin.neutral(full)
+    lock_ids = []
+    for name, value in chain.locked.items():
+        jid = full.getJointId(renamed.get(name, name))
+        if full.joints[jid].nq == 0:  # a mimic joint follows its (locked) leader
+            continue
+        q_ref[full.joints[jid].idx_q] = value
+        lock_ids.append(jid)
+    model = pin.buildReducedModel(full, lock_ids, q_ref) if lock_ids else full
+    if chain.base != chain.root:
+        base = model.frames[_link_frame_id(model, chain.base)]
+        if base.parentJoint != 0:
+            raise ParamsError("base", f"link {chain.base!r} is moved by a joint of the chain", chain.path)
+        inv = base.placement.inverse()
+        for j in range(1, model.njoints):
+            if model.parents[j] == 0:
+                model.jointPlacements[j] = inv * model.jointPlacements[j]
+        for k in range(len(model.frames)):
+            f = model.frames[k]
+            if f.parentJoint == 0 and k > 0:
+                f.placement = inv * f.placement
+                model.frames[k] = f
+    return model
+
+
 def _dh_placement(a: float, alpha: float, d: float) -> pin.SE3:
     """Tz(d) Tx(a) Rx(alpha): DH frame i relative to the frame of joint i."""
     c, s = np.cos(alpha), np.sin(alpha)
@@ -65,38 +141,80 @@ def _dh_placement(a: float, alpha: float, d: float) -> pin.SE3:
 
 
 class Arm:
-    """A serial revolute arm as a Pinocchio model, built from an :class:`ArmParams`.
+    """A serial arm as a Pinocchio model, built from an :class:`ArmParams` (DH rows or a URDF).
 
     Attributes:
         params: The description the model was built from.
-        model: The ``pinocchio.Model``.
+        model: The ``pinocchio.Model`` (the chain's joints only: joints off the chain and
+            locked joints are fixed, Pinocchio's reduced model; its universe is the arm's
+            base frame, its position and velocity limits are the description's).
         data: The ``pinocchio.Data`` used by every call (an ``Arm`` is not thread-safe; give
             each thread its own).
-        urdf: The URDF text the model was built from.
+        urdf: The URDF text the model was built from (mesh paths absolute).
+        base_frame: Name of the base frame (poses are expressed in it).
+        tip_frame: Name of the chain's last frame (the URDF's tip, ``tool0`` for DH rows).
+        tool_frame: The frame that :meth:`fk`, :meth:`jacobian` and the IK are about: the
+            tool centre point when the description has a ``[tool]`` offset, else the tip.
+        approach_axis: Unit axis of the tool frame that ``position+axis`` IK points.
     """
 
     def __init__(self, params: ArmParams | None = None) -> None:
         self.params = params if params is not None else ArmParams.default()
-        self.urdf = urdf_from_params(self.params)
-        self.model: pin.Model = pin.buildModelFromXML(self.urdf)
-        n = self.params.n_joints
-        for i in range(n + 1):
-            if i == 0:
-                parent_joint, parent_frame, placement = 0, self.model.getFrameId("base_link"), pin.SE3.Identity()
-            else:
-                row = self.params.joints[i - 1].dh
-                parent_joint = self.model.getJointId(self.params.joints[i - 1].name)
-                parent_frame = self.model.getFrameId(f"link{i}")
-                placement = _dh_placement(row.a, row.alpha, row.d)
-            self.model.addFrame(pin.Frame(f"dh{i}", parent_joint, parent_frame, placement, pin.FrameType.OP_FRAME))
+        p = self.params
+        if p.urdf is None:
+            self.urdf = urdf_from_params(p)
+            model = pin.buildModelFromXML(self.urdf)
+        else:
+            self.urdf = p.urdf.text
+            model = _chain_model(p)
+        self.base_frame: str = p.base_frame
+        self.tip_frame: str = p.tip_frame
+        self.tool_frame: str = p.tool_frame
+        self.approach_axis: np.ndarray = np.array(p.tool.approach_axis, dtype=float)
+        names = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nq > 0]
+        if names != p.joint_names:
+            raise ParamsError(
+                "joints", f"the model's joints {names} differ from the description's {p.joint_names}", p.source
+            )
+        if p.tool.offset and not model.existFrame(p.tool.name):
+            tip = _link_frame_id(model, self.tip_frame)
+            parent = model.frames[tip]
+            placement = parent.placement * pin.SE3(p.tool.transform)
+            model.addFrame(pin.Frame(p.tool.name, parent.parentJoint, tip, placement, pin.FrameType.OP_FRAME))
+        self._chain_links = [_child_link(model, j) for j in range(1, model.njoints) if model.joints[j].nq > 0]
+        if p.has_dh:
+            for i in range(p.n_joints + 1):
+                if i == 0:
+                    parent_joint, parent_frame, placement = (
+                        0,
+                        _link_frame_id(model, self.base_frame),
+                        pin.SE3.Identity(),
+                    )
+                else:
+                    row = p.joints[i - 1].dh
+                    parent_joint = model.getJointId(p.joints[i - 1].name)
+                    parent_frame = _link_frame_id(model, self._chain_links[i - 1])
+                    placement = _dh_placement(row.a, row.alpha, row.d)
+                model.addFrame(pin.Frame(f"dh{i}", parent_joint, parent_frame, placement, pin.FrameType.OP_FRAME))
+        model.lowerPositionLimit = p.lower.copy()
+        model.upperPositionLimit = p.upper.copy()
+        model.velocityLimit = p.velocity_limit.copy()
+        self.model: pin.Model = model
         self.data: pin.Data = self.model.createData()
         self.nq: int = self.model.nq
-        self.lower: np.ndarray = self.params.lower
-        self.upper: np.ndarray = self.params.upper
-        self.velocity_limit: np.ndarray = self.params.velocity_limit
-        self.acceleration_limit: np.ndarray = self.params.acceleration_limit
-        self._tool_id = self.model.getFrameId("tool0")
-        self._frame_ids = {f.name: k for k, f in enumerate(self.model.frames) if f.name != "universe"}
+        self.lower: np.ndarray = p.lower
+        self.upper: np.ndarray = p.upper
+        self.velocity_limit: np.ndarray = p.velocity_limit
+        self.acceleration_limit: np.ndarray = p.acceleration_limit
+        self.joint_types: list[str] = [j.type for j in p.joints]
+        self._frame_ids: dict[str, int] = {}
+        for k, f in enumerate(self.model.frames):  # a link's frame wins over a joint frame of the same name
+            if f.name != "universe" and (f.name not in self._frame_ids or f.type != pin.FrameType.JOINT):
+                self._frame_ids[f.name] = k
+        for name in (self.base_frame, self.tip_frame, self.tool_frame):
+            if name not in self._frame_ids:
+                raise ParamsError("tip", f"the model has no frame {name!r}", p.source)
+        self._tool_id = self._frame_ids[self.tool_frame]
 
     # -- construction ------------------------------------------------------------------
     @classmethod
@@ -106,8 +224,34 @@ class Arm:
 
     @classmethod
     def from_file(cls, path: str | Path) -> Arm:
-        """An arm from a description file (TOML, see ``data/arm5.toml``)."""
+        """An arm from a description file: TOML (DH rows or ``[urdf]``, see ``data/arm5.toml``) or a URDF."""
         return cls(ArmParams.load(path))
+
+    @classmethod
+    def from_urdf(
+        cls,
+        source: str | Path,
+        *,
+        tip: str | None = None,
+        base: str | None = None,
+        locked: Mapping[str, float | None] | Iterable[str] | None = None,
+        package_dirs: Sequence[str | Path] | None = None,
+    ) -> Arm:
+        """The chain of a URDF from ``base`` to ``tip`` (``source``: a path or the URDF text).
+
+        ``tip`` defaults to the only leaf link after a movable joint (several: a
+        :class:`~arm5_pin.exceptions.ParamsError` lists them), ``base`` to the root link.
+        Joints off the chain and joints in ``locked`` (name -> value in rad or m, or a list of
+        names for their neutral values) are fixed. ``package://`` and relative mesh paths
+        are resolved against the file and ``package_dirs``. See
+        :mod:`arm5_pin.description.urdf_source` for the defaults of missing limits.
+
+        Example:
+            >>> arm = Arm.from_urdf(Arm.default().urdf)   # the generated URDF, read back
+            >>> arm.nq, arm.tool_frame, arm.base_frame
+            (5, 'tool0', 'base_link')
+        """
+        return cls(ArmParams.from_urdf(source, tip=tip, base=base, locked=locked, package_dirs=package_dirs))
 
     # -- names -------------------------------------------------------------------------
     @property
@@ -117,13 +261,20 @@ class Arm:
 
     @property
     def link_frames(self) -> list[str]:
-        """``base_link``, ``link1``..``link<n>``, ``tool0``."""
-        return ["base_link"] + [f"link{i}" for i in range(1, self.nq + 1)] + ["tool0"]
+        """The base frame, the link of every joint, the tip (and the tool frame, if it has an offset).
+
+        For DH rows: ``base_link``, ``link1``..``link<n>``, ``tool0``.
+        """
+        out = [self.base_frame, *self._chain_links]
+        for name in (self.tip_frame, self.tool_frame):
+            if name != out[-1]:
+                out.append(name)
+        return out
 
     @property
     def dh_frames(self) -> list[str]:
-        """``dh0``..``dh<n>``: the DH frames of the paper (``dh<n>`` coincides with ``tool0``)."""
-        return [f"dh{i}" for i in range(self.nq + 1)]
+        """``dh0``..``dh<n>``: the DH frames of the paper (``dh<n>`` coincides with ``tool0``); none for a URDF arm."""
+        return [f"dh{i}" for i in range(self.nq + 1)] if self.params.has_dh else []
 
     @property
     def frame_names(self) -> list[str]:
@@ -140,6 +291,31 @@ class Arm:
             return self._frame_ids[name]
         except KeyError:
             raise FrameNotFoundError(name, self.link_frames + self.dh_frames) from None
+
+    @property
+    def reach(self) -> float:
+        """Upper bound of the distance from the base origin to the tool frame (m).
+
+        The sum of the distances between consecutive joint origins, the tool frame's distance
+        from the last joint, and the prismatic joints' largest travel.
+        """
+        m = self.model
+        total = sum(float(np.linalg.norm(m.jointPlacements[j].translation)) for j in range(1, m.njoints))
+        total += float(np.linalg.norm(m.frames[self._tool_id].placement.translation))
+        total += sum(
+            max(abs(lo), abs(hi))
+            for lo, hi, kind in zip(self.lower, self.upper, self.joint_types, strict=True)
+            if kind == "prismatic"
+        )
+        return total
+
+    def geometry_model(self, kind: Literal["visual", "collision"] = "visual") -> pin.GeometryModel:
+        """The URDF's ``<visual>`` or ``<collision>`` geometry on this model (meshes from their resolved paths)."""
+        gtype = pin.GeometryType.VISUAL if kind == "visual" else pin.GeometryType.COLLISION
+        dirs = list(self.params.urdf.package_dirs) if self.params.urdf is not None else []
+        if dirs:
+            return pin.buildGeomFromUrdfString(self.model, self.urdf, gtype, dirs)
+        return pin.buildGeomFromUrdfString(self.model, self.urdf, gtype)
 
     # -- input checks ------------------------------------------------------------------
     def check_q(self, q: object, field: str = "q", batched: bool = False) -> np.ndarray:
@@ -190,7 +366,7 @@ class Arm:
 
     # -- forward kinematics ------------------------------------------------------------
     def fk(self, q: np.ndarray) -> np.ndarray:
-        """Pose of ``tool0`` in ``base_link``: ``(nq,)`` -> ``(4, 4)``, or ``(..., nq)`` -> ``(..., 4, 4)``.
+        """Pose of the tool frame in the base frame: ``(nq,)`` -> ``(4, 4)``, or ``(..., nq)`` -> ``(..., 4, 4)``.
 
         Out-of-limit configurations are allowed (see :meth:`within_limits`). Positions in m.
         """
@@ -200,11 +376,11 @@ class Arm:
                 return _update_frame_placement(self.model, self.data, self._tool_id).homogeneous
         except (AttributeError, TypeError, ValueError):
             pass  # not an array, not 1-D, or the wrong length: the checked path says what is wrong
-        return self.frame_pose(q, "tool0")
+        return self.frame_pose(q, self.tool_frame)
 
-    def frame_pose(self, q: np.ndarray, name: str) -> np.ndarray:
-        """Pose of frame ``name`` in ``base_link`` (4x4, m), batched like :meth:`fk`."""
-        fid = self._tool_id if name == "tool0" else self.frame_id(name)
+    def frame_pose(self, q: np.ndarray, name: str | None = None) -> np.ndarray:
+        """Pose of frame ``name`` (default: the tool frame) in the base frame (4x4, m), batched like :meth:`fk`."""
+        fid = self._tool_id if name is None or name == self.tool_frame else self.frame_id(name)
         q = self.check_q(q, batched=True)
         model, data = self.model, self.data
         if q.ndim == 1:
@@ -226,8 +402,8 @@ class Arm:
         return {n: self.data.oMf[i].homogeneous.copy() for n, i in zip(names, ids, strict=True)}
 
     # -- velocity kinematics -----------------------------------------------------------
-    def jacobian(self, q: np.ndarray, reference: Reference = "world_aligned", frame: str = "tool0") -> np.ndarray:
-        """Geometric Jacobian of ``frame``: ``(nq,)`` -> ``(6, nq)``, or ``(..., nq)`` -> ``(..., 6, nq)``.
+    def jacobian(self, q: np.ndarray, reference: Reference = "world_aligned", frame: str | None = None) -> np.ndarray:
+        """Geometric Jacobian of ``frame`` (default: the tool frame): ``(nq,)`` -> ``(6, nq)``, batched like :meth:`fk`.
 
         Rows are linear (m/s per rad/s) then angular (rad/s per rad/s). ``"world_aligned"``
         is the paper's Eq. 14; see the module docstring for the other references.
@@ -235,7 +411,7 @@ class Arm:
         rf = _REFERENCES.get(reference)
         if rf is None:
             raise ValueError(f"reference: expected one of {', '.join(_REFERENCES)}, got {reference!r}")
-        fid = self._tool_id if frame == "tool0" else self.frame_id(frame)
+        fid = self._tool_id if frame is None or frame == self.tool_frame else self.frame_id(frame)
         try:  # fast path, as in fk()
             if sum(q.tolist()) * 0.0 == 0.0:
                 return _compute_frame_jacobian(self.model, self.data, q, fid, rf)
@@ -251,7 +427,7 @@ class Arm:
         return out.reshape(q.shape[:-1] + (6, self.nq))
 
     def velocity(
-        self, q: np.ndarray, qd: np.ndarray, reference: Reference = "world_aligned", frame: str = "tool0"
+        self, q: np.ndarray, qd: np.ndarray, reference: Reference = "world_aligned", frame: str | None = None
     ) -> Twist:
         """Velocity of ``frame`` for joint rates ``qd`` (rad/s): v = J(q) qd (Eq. 11).
 
@@ -265,7 +441,7 @@ class Arm:
         return Twist(twist[..., :3], twist[..., 3:])
 
     def singular_values(self, q: np.ndarray) -> np.ndarray:
-        """Singular values of the paper's Jacobian (``world_aligned`` at ``tool0``), descending.
+        """Singular values of the paper's Jacobian (``world_aligned`` at the tool frame), descending.
 
         The Jacobian mixes units (m/rad in the linear rows, 1 in the angular rows), so these are
         too; the count of non-zero ones is the rank.

@@ -1,0 +1,434 @@
+"""A URDF made elsewhere: its kinematic chain, limits, locked joints and mesh paths.
+
+:func:`load_urdf` reads a URDF (a path or the text itself) with the standard library's XML
+parser (the model itself is built by Pinocchio in :mod:`arm5_pin.kinematics.model`) and
+returns a :class:`UrdfChain`:
+
+* the chain is the path of joints from ``base`` (default: the root link) to ``tip``
+  (default: the only leaf link reached through a movable joint; with several, the error
+  lists them);
+* every joint off that chain, and every chain joint named in ``locked``, is locked at its
+  given value or its neutral value (0, moved into the joint's range if 0 is outside);
+* ``package://pkg/...`` mesh paths are resolved against ``package_dirs`` (each either the
+  folder that holds ``pkg`` or ``pkg`` itself), the folders above the URDF file, and
+  ``ROS_PACKAGE_PATH``; relative paths against the URDF's folder; ``file://`` URIs are
+  opened as paths. The chain's :attr:`UrdfChain.text` has them replaced by absolute paths;
+  meshes that cannot be found are listed in :attr:`UrdfChain.missing_meshes` (and logged);
+* joint limits, velocity limits and names come from the URDF. What a URDF does not say
+  gets a stated default: a ``<limit>`` without ``velocity`` (or with 0) gets
+  :data:`DEFAULT_VELOCITY` (rad/s, or m/s for prismatic joints), a revolute joint without
+  ``lower``/``upper`` gets +-pi, a ``continuous`` joint becomes a revolute joint with limits
+  +-:data:`CONTINUOUS_LIMIT` (2 pi, so that it can turn through +-pi), and the acceleration
+  limit (which URDF has no field for) is :data:`ACCELERATION_PER_VELOCITY` times the
+  velocity limit (full speed in 0.25 s). Each default applied is listed in
+  :attr:`UrdfChain.defaults`.
+
+Mimic joints on the chain follow their leader (Pinocchio's mimic joints: they are not
+independent joints of the arm); off the chain they are locked like any other joint.
+
+Example:
+    >>> text = '''<robot name="two">
+    ...   <link name="base"/><link name="upper"/><link name="tip"/>
+    ...   <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/>
+    ...     <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1"/></joint>
+    ...   <joint name="tip_fixed" type="fixed"><parent link="upper"/><child link="tip"/>
+    ...     <origin xyz="0.2 0 0"/></joint>
+    ... </robot>'''
+    >>> chain = load_urdf(text)
+    >>> chain.base, chain.tip, [j.name for j in chain.joints]
+    ('base', 'tip', ['shoulder'])
+    >>> chain.joints[0].velocity, chain.defaults
+    (1.0, ('shoulder: no velocity limit, using 1 rad/s',))
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import ParamsError
+
+log = logging.getLogger(__name__)
+
+#: Velocity limit of a joint whose URDF ``<limit>`` has none (rad/s; m/s for prismatic joints).
+DEFAULT_VELOCITY = 1.0
+#: Acceleration limit = this factor (1/s) times the velocity limit (URDF has no such field).
+ACCELERATION_PER_VELOCITY = 4.0
+#: Range of a ``continuous`` joint, +- this (rad).
+CONTINUOUS_LIMIT = 2.0 * math.pi
+#: Joint types the chain may hold (``continuous`` becomes ``revolute``).
+CHAIN_TYPES = ("revolute", "continuous", "prismatic")
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    """One joint of the URDF, as read (SI units; limits after the defaults).
+
+    Attributes:
+        name, type, parent, child: As in the URDF (``type`` after ``continuous`` ->
+            ``revolute``; ``continuous`` tells that it was one).
+        lower, upper: Position limits (rad or m).
+        velocity: Velocity limit (rad/s or m/s).
+        effort: Effort limit (N m or N), 0 when the URDF has none.
+        mimic: Name of the joint this one mimics, or ``None``.
+        continuous: The URDF said ``continuous``.
+    """
+
+    name: str
+    type: str
+    parent: str
+    child: str
+    lower: float = 0.0
+    upper: float = 0.0
+    velocity: float = DEFAULT_VELOCITY
+    effort: float = 0.0
+    mimic: str | None = None
+    continuous: bool = False
+
+    @property
+    def movable(self) -> bool:
+        """Not ``fixed`` (and of a type with a position)."""
+        return self.type != "fixed"
+
+
+@dataclass(frozen=True)
+class UrdfChain:
+    """A URDF and the chain of it that forms the arm.
+
+    Attributes:
+        text: The URDF text with mesh paths made absolute and the defaults written in
+            (what Pinocchio and the viewer read).
+        name: The robot's name.
+        path: The file it came from, or ``None`` for text.
+        root: The root link.
+        base: First link of the chain (the arm's base frame).
+        tip: Last link (or frame) of the chain.
+        joints: The chain's independent joints in order, base to tip (mimic joints excluded).
+        mimic_joints: Mimic joints on the chain (they follow their leader).
+        locked: Locked joint -> value (rad or m): every movable joint not in :attr:`joints`
+            or :attr:`mimic_joints`.
+        leaves: The leaf links reached through a movable joint (the candidate tips).
+        package_dirs: Folders searched for ``package://`` paths.
+        missing_meshes: Mesh references that could not be resolved.
+        defaults: One line per default applied (see the module docstring).
+        reach: Upper bound of the distance from the base origin to the tip (m): the sum of
+            the joint origins' lengths along the chain plus the prismatic travel.
+    """
+
+    text: str
+    name: str
+    path: str | None
+    root: str
+    base: str
+    tip: str
+    joints: tuple[UrdfJoint, ...]
+    mimic_joints: tuple[UrdfJoint, ...]
+    locked: Mapping[str, float]
+    leaves: tuple[str, ...]
+    package_dirs: tuple[str, ...] = ()
+    missing_meshes: tuple[str, ...] = ()
+    defaults: tuple[str, ...] = field(default=())
+    reach: float = 0.0
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the chain's independent joints."""
+        return [j.name for j in self.joints]
+
+
+def _read(source: str | os.PathLike[str]) -> tuple[str, Path | None]:
+    """(text, file path or None) of a path or URDF text."""
+    if isinstance(source, os.PathLike):
+        path = Path(source)
+    elif isinstance(source, str) and "<" not in source:
+        path = Path(source)
+    else:
+        return str(source), None
+    try:
+        return path.read_text("utf-8"), path.resolve()
+    except OSError as exc:
+        raise ParamsError("<file>", f"cannot read: {exc.strerror}", str(path)) from exc
+
+
+def _float(el: ET.Element, key: str, default: float | None, where: str, source: str | None) -> float | None:
+    raw = el.get(key)
+    if raw is None:
+        return default
+    try:
+        x = float(raw)
+    except ValueError:
+        raise ParamsError(where, f"{key}={raw!r} is not a number", source) from None
+    if not math.isfinite(x):
+        raise ParamsError(where, f"{key}={raw!r} must be finite", source)
+    return x
+
+
+def _fmt(x: float) -> str:
+    return "0" if x == 0.0 else repr(float(x))
+
+
+def _neutral(lower: float, upper: float) -> float:
+    return float(min(max(0.0, lower), upper))
+
+
+def _package_roots(package_dirs: Sequence[Path], urdf_dir: Path | None) -> list[Path]:
+    roots = list(package_dirs)
+    if urdf_dir is not None:
+        roots += [urdf_dir, *urdf_dir.parents]
+    for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
+        if entry:
+            roots.append(Path(entry))
+    return roots
+
+
+def resolve_mesh(uri: str, urdf_dir: Path | None, package_dirs: Sequence[Path] = ()) -> Path | None:
+    """The file a URDF mesh reference names, or ``None`` if it cannot be found.
+
+    ``package://pkg/rel``: ``D/pkg/rel`` or, when ``D`` is named ``pkg``, ``D/rel``, for each
+    ``D`` of ``package_dirs``, the URDF's folder and its parents, then ``ROS_PACKAGE_PATH``.
+    ``file://p`` and plain paths: as they are when absolute, else against the URDF's folder
+    (and then each of ``package_dirs``).
+    """
+    if uri.startswith("package://"):
+        rest = uri[len("package://") :]
+        pkg, _, rel = rest.partition("/")
+        for root in _package_roots(package_dirs, urdf_dir):
+            for candidate in ((root / rel) if root.name == pkg else None, root / pkg / rel):
+                if candidate is not None and candidate.is_file():
+                    return candidate.resolve()
+        return None
+    if uri.startswith("file://"):
+        uri = uri[len("file://") :]
+    p = Path(uri)
+    if p.is_absolute():
+        return p if p.is_file() else None
+    for folder in ([urdf_dir] if urdf_dir is not None else []) + list(package_dirs):
+        if (folder / p).is_file():
+            return (folder / p).resolve()
+    return None
+
+
+def load_urdf(
+    source: str | os.PathLike[str],
+    *,
+    tip: str | None = None,
+    base: str | None = None,
+    locked: Mapping[str, float | None] | Iterable[str] | None = None,
+    package_dirs: Sequence[str | os.PathLike[str]] | None = None,
+) -> UrdfChain:
+    """Read a URDF and find the arm's chain in it (see the module docstring).
+
+    Args:
+        source: A path to a ``.urdf`` file, or the URDF text.
+        tip: Last link of the chain; default: the only leaf reached through a movable joint.
+        base: First link; default: the root link.
+        locked: Chain joints to lock: a mapping name -> value (rad or m; ``None``: neutral)
+            or a list of names (neutral values). Joints off the chain are always locked
+            (also at values given here).
+        package_dirs: Folders to search for ``package://`` meshes.
+
+    Raises:
+        ParamsError: Unreadable file or XML, no such link or joint, an ambiguous tip (the
+            candidates are listed), a base that is not on the way to the tip, or a chain joint
+            of an unsupported type (planar, floating).
+    """
+    text, path = _read(source)
+    label = str(path) if path is not None else None
+    try:
+        root_el = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise ParamsError("<urdf>", f"not valid XML: {exc}", label) from exc
+    if root_el.tag != "robot":
+        raise ParamsError("<urdf>", f"the root element is <{root_el.tag}>, expected <robot>", label)
+    name = root_el.get("name") or "robot"
+    links = [el.get("name", "") for el in root_el.findall("link")]
+    dirs = [Path(d).resolve() for d in (package_dirs or ())]
+    urdf_dir = path.parent if path is not None else None
+    defaults: list[str] = []
+
+    joints: dict[str, UrdfJoint] = {}
+    lengths: dict[str, float] = {}
+    for el in root_el.findall("joint"):
+        jname = el.get("name", "")
+        jtype = el.get("type", "")
+        where = f"joint {jname!r}"
+        parent_el, child_el = el.find("parent"), el.find("child")
+        if parent_el is None or child_el is None:
+            raise ParamsError(where, "needs <parent link=...> and <child link=...>", label)
+        parent, child = parent_el.get("link", ""), child_el.get("link", "")
+        origin = el.find("origin")
+        xyz = np.zeros(3)
+        if origin is not None and origin.get("xyz"):
+            xyz = np.array([float(v) for v in origin.get("xyz", "").split()])
+        lengths[child] = float(np.linalg.norm(xyz))
+        mimic_el = el.find("mimic")
+        mimic = mimic_el.get("joint") if mimic_el is not None else None
+        limit = el.find("limit")
+        continuous = jtype == "continuous"
+        lower = upper = 0.0
+        velocity = DEFAULT_VELOCITY
+        effort = 0.0
+        if jtype in CHAIN_TYPES:
+            if limit is None:
+                limit = ET.SubElement(el, "limit")
+            lo = _float(limit, "lower", None, where, label)
+            hi = _float(limit, "upper", None, where, label)
+            if continuous:
+                lo, hi = -CONTINUOUS_LIMIT, CONTINUOUS_LIMIT
+                el.set("type", "revolute")
+                jtype = "revolute"
+            elif lo is None or hi is None:
+                lo = -math.pi if lo is None else lo
+                hi = math.pi if hi is None else hi
+                if jtype == "revolute":
+                    defaults.append(f"{jname}: no lower/upper limit, using {lo:g} .. {hi:g} rad")
+                else:
+                    raise ParamsError(where, "a prismatic joint needs <limit lower=... upper=...>", label)
+            if lo > hi:
+                raise ParamsError(where, f"lower limit {lo:g} is above the upper limit {hi:g}", label)
+            v = _float(limit, "velocity", 0.0, where, label)
+            if not v or v <= 0.0:
+                unit = "m/s" if jtype == "prismatic" else "rad/s"
+                defaults.append(f"{jname}: no velocity limit, using {DEFAULT_VELOCITY:g} {unit}")
+                v = DEFAULT_VELOCITY
+            effort = _float(limit, "effort", 0.0, where, label) or 0.0
+            limit.set("lower", _fmt(lo))
+            limit.set("upper", _fmt(hi))
+            limit.set("velocity", _fmt(v))
+            limit.set("effort", _fmt(effort))
+            lower, upper, velocity = lo, hi, v
+        joints[jname] = UrdfJoint(
+            name=jname,
+            type=jtype,
+            parent=parent,
+            child=child,
+            lower=lower,
+            upper=upper,
+            velocity=velocity,
+            effort=effort,
+            mimic=mimic,
+            continuous=continuous,
+        )
+
+    by_child = {j.child: j for j in joints.values()}
+    children: dict[str, list[UrdfJoint]] = {}
+    for j in joints.values():
+        children.setdefault(j.parent, []).append(j)
+    roots = [lk for lk in links if lk not in by_child]
+    if len(roots) != 1:
+        raise ParamsError("<urdf>", f"expected one root link, found {roots}", label)
+    root = roots[0]
+
+    def path_to(link: str) -> list[UrdfJoint]:
+        out = []
+        while link in by_child:
+            j = by_child[link]
+            out.append(j)
+            link = j.parent
+        return out[::-1]
+
+    leaves = tuple(lk for lk in links if lk not in children and any(j.movable for j in path_to(lk)) and lk != root)
+    if tip is None:
+        if len(leaves) != 1:
+            raise ParamsError(
+                "tip",
+                f"the URDF has {len(leaves)} leaf links after movable joints ({', '.join(leaves) or 'none'}); "
+                "name the tool frame with tip=",
+                label,
+            )
+        tip = leaves[0]
+    if tip not in links:
+        raise ParamsError("tip", f"no link named {tip!r}; leaf links: {', '.join(leaves)}", label)
+    base = root if base is None else base
+    if base not in links:
+        raise ParamsError("base", f"no link named {base!r}; the root link is {root!r}", label)
+    full = path_to(tip)
+    above = path_to(base)
+    if full[: len(above)] != above:
+        raise ParamsError("base", f"link {base!r} is not on the way from {root!r} to the tip {tip!r}", label)
+    chain = full[len(above) :]
+
+    if locked is None:
+        wanted: dict[str, float | None] = {}
+    elif isinstance(locked, Mapping):
+        wanted = dict(locked)
+    else:
+        wanted = {str(n): None for n in locked}
+    for n in wanted:
+        if n not in joints:
+            raise ParamsError(f"locked.{n}", f"no joint named {n!r}", label)
+        if not joints[n].movable:
+            raise ParamsError(f"locked.{n}", f"joint {n!r} is fixed already", label)
+
+    kept: list[UrdfJoint] = []
+    mimics: list[UrdfJoint] = []
+    for j in chain:
+        if not j.movable or j.name in wanted:
+            continue
+        if j.type not in ("revolute", "prismatic"):
+            raise ParamsError(
+                f"joint {j.name!r}",
+                f"type {j.type!r} is not supported on the chain (revolute, continuous, prismatic, fixed)",
+                label,
+            )
+        (mimics if j.mimic else kept).append(j)
+    kept_names = {j.name for j in kept}
+    for m in mimics:
+        if m.mimic not in kept_names:
+            raise ParamsError(
+                f"joint {m.name!r}",
+                f"mimics {m.mimic!r}, which is not a free joint of the chain; lock {m.name!r} too",
+                label,
+            )
+    lock_values: dict[str, float] = {}
+    on_chain = kept_names | {m.name for m in mimics}
+    for j in joints.values():
+        if j.movable and j.name not in on_chain:
+            given = wanted.get(j.name)
+            value = _neutral(j.lower, j.upper) if given is None else float(given)
+            if not math.isfinite(value):
+                raise ParamsError(f"locked.{j.name}", f"must be finite, got {given!r}", label)
+            lock_values[j.name] = value
+
+    missing: list[str] = []
+    for mesh in root_el.iter("mesh"):
+        uri = mesh.get("filename", "")
+        found = resolve_mesh(uri, urdf_dir, dirs)
+        if found is None:
+            missing.append(uri)
+        else:
+            mesh.set("filename", str(found))
+    if missing:
+        log.warning(
+            "%s: %d mesh file(s) not found (first: %s); pass package_dirs", label or name, len(missing), missing[0]
+        )
+    for line in defaults:
+        log.info("%s: %s", label or name, line)
+
+    reach = sum(lengths.get(j.child, 0.0) for j in chain) + sum(
+        max(abs(j.lower), abs(j.upper)) for j in kept if j.type == "prismatic"
+    )
+    # fixed joints between the last movable joint and the tip are part of `chain` already
+    return UrdfChain(
+        text=ET.tostring(root_el, encoding="unicode"),
+        name=name,
+        path=label,
+        root=root,
+        base=base,
+        tip=tip,
+        joints=tuple(kept),
+        mimic_joints=tuple(mimics),
+        locked=lock_values,
+        leaves=leaves,
+        package_dirs=tuple(str(d) for d in dirs),
+        missing_meshes=tuple(missing),
+        defaults=tuple(defaults),
+        reach=float(reach),
+    )
