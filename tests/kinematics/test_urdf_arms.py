@@ -337,3 +337,23 @@ def test_dh_arms_of_any_length(n: int, rng: np.random.Generator) -> None:
     np.testing.assert_allclose(back.jacobian(Q, "local"), arm.jacobian(Q, "local"), atol=1e-12)
     np.testing.assert_allclose(back.lower, arm.lower)
     assert back.reach == pytest.approx(arm.reach) and arm.reach == pytest.approx(params.reach)
+
+
+def test_every_command_takes_arm_with_params_as_its_alias(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    import json
+
+    from arm5_pin.cli import main
+
+    q = ["0.1", "0.2", "-0.3", "0.4", "0.5"]
+    assert main(["fk", *q, "0.6", "--arm", str(SO100), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    whole = Arm.from_urdf(SO100)
+    np.testing.assert_allclose(out["position_m"], whole.fk(np.array([0.1, 0.2, -0.3, 0.4, 0.5, 0.6]))[:3, 3])
+    toml = tmp_path / "ur5.toml"
+    toml.write_text(f'[arm]\nname = "ur5"\n[urdf]\nfile = "{UR5}"\ntip = "tool0"\n')
+    for option in ("--arm", "--params"):
+        assert main(["jacobian", *q, "0.6", option, str(toml), "--json"]) == 0
+        J = np.array(json.loads(capsys.readouterr().out)["jacobian"])
+        np.testing.assert_allclose(J, Arm.from_file(toml).jacobian(np.array([0.1, 0.2, -0.3, 0.4, 0.5, 0.6])))
+    assert main(["fk", *q, "--arm", str(UR5)]) == 2  # two leaves: the error says how to name the tip
+    assert "tip = " in capsys.readouterr().err

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from ..exceptions import Arm5Error
 
 #: Modules of this package that add commands, in help order.
-COMMAND_MODULES = ("kinematics", "ik", "plan", "view", "hardware", "paper", "demo")
+COMMAND_MODULES = ("kinematics", "dh", "ik", "plan", "view", "hardware", "paper", "demo")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -15,8 +15,19 @@ from ..kinematics.model import Arm
 
 
 def add_params_argument(parser: argparse.ArgumentParser) -> None:
-    """``--params FILE``: an arm description other than the packaged default."""
-    parser.add_argument("--params", metavar="FILE", help="arm description (TOML); default: the paper's arm")
+    """``--arm FILE`` (alias ``--params FILE``): an arm description other than the packaged default.
+
+    The file is a TOML description (DH rows or a ``[urdf]`` section) or a URDF; the value lands
+    in ``args.params``.
+    """
+    parser.add_argument(
+        "--arm",
+        "--params",
+        dest="params",
+        metavar="FILE",
+        help="the arm: a description (TOML: DH rows or [urdf]) or a URDF file; default: the paper's arm "
+        "(--params is the same option)",
+    )
 
 
 def add_joint_arguments(parser: argparse.ArgumentParser, name: str = "q", optional: bool = False) -> None:
@@ -33,13 +44,13 @@ def add_joint_arguments(parser: argparse.ArgumentParser, name: str = "q", option
 
 
 def load_params(args: argparse.Namespace) -> ArmParams:
-    """The description named by ``--params``, or the default."""
+    """The description named by ``--arm`` (TOML or URDF), or the default."""
     path = getattr(args, "params", None)
     return ArmParams.load(path) if path else ArmParams.default()
 
 
 def load_arm(args: argparse.Namespace) -> Arm:
-    """The :class:`Arm` for ``--params``."""
+    """The :class:`Arm` for ``--arm``."""
     return Arm(load_params(args))
 
 

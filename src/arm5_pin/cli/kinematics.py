@@ -96,12 +96,13 @@ def cmd_check(args: argparse.Namespace) -> int:
 def cmd_fk(args: argparse.Namespace) -> int:
     arm = load_arm(args)
     q = joint_values(args.q, arm, args.deg)
-    names = arm.link_frames if args.frames else ["tool0"]
+    names = arm.link_frames if args.frames else [arm.tool_frame]
     poses = arm.frame_poses(q, names)
     if args.json:
         out = {"q_rad": q, "frames": {n: {"position_m": T[:3, 3], "rotation": T[:3, :3]} for n, T in poses.items()}}
         if not args.frames:
-            out = {"q_rad": q, "position_m": poses["tool0"][:3, 3], "rotation": poses["tool0"][:3, :3]}
+            tool = poses[arm.tool_frame]
+            out = {"q_rad": q, "position_m": tool[:3, 3], "rotation": tool[:3, :3]}
         print_json(out)
         return 0
     for name, T in poses.items():
@@ -127,7 +128,7 @@ def cmd_jacobian(args: argparse.Namespace) -> int:
             }
         )
         return 0
-    print(f"Jacobian of tool0, reference {args.reference} (rows vx vy vz [m/rad], wx wy wz [rad/rad]):")
+    print(f"Jacobian of {arm.tool_frame}, reference {args.reference} (rows vx vy vz [m/rad], wx wy wz [rad/rad]):")
     print(format_matrix(J))
     return 0
 

@@ -340,7 +340,7 @@ def load_urdf(
             raise ParamsError(
                 "tip",
                 f"the URDF has {len(leaves)} leaf links after movable joints ({', '.join(leaves) or 'none'}); "
-                "name the tool frame with tip=",
+                'name the tool frame (tip= in Python, tip = "..." in the [urdf] section of a description)',
                 label,
             )
         tip = leaves[0]
