@@ -1,7 +1,9 @@
 """`ArmViewer`: the arm in meshcat, in the browser, on 127.0.0.1 only.
 
-The viewer draws the arm from its URDF visuals (one colour per link) with Pinocchio's
-``MeshcatVisualizer`` and adds what a motion preview needs: the DH frames as axis triads,
+The viewer draws the arm from its URDF visuals with Pinocchio's ``MeshcatVisualizer``: the
+generated URDF's primitives (one colour per link), or a URDF's own meshes (STL, DAE, OBJ,
+with the URDF's material colours; DAE files keep their own materials), and adds what a
+motion preview needs: the DH frames (for a URDF arm, the link frames) as axis triads,
 a target marker (position and approach axis), the tool's path as a polyline, a translucent
 "planned" arm next to the commanded one, animations of trajectories that play in the
 browser, and a self-contained HTML export that opens from disk with no server.
@@ -10,17 +12,19 @@ Scene paths (meshcat, under ``/meshcat``):
 
 ==========================  ==============================================================
 ``arm5/visuals/<geometry>``  the commanded arm, one mesh per URDF visual (``link1_0`` ...)
-``arm5/tool0``               a small sphere at ``tool0``
+``arm5/tool0``               a small sphere at the tool frame (``arm.tool_frame``)
 ``arm5_planned/visuals/...`` the planned arm (ghost), hidden until :meth:`show_planned`
-``arm5_frames/dh0..dh5``     the DH frames as triads (x red, y green, z blue)
+``arm5_frames/<frame>``      ``dh0..dh<n>`` (or the link frames) as triads (x red, y green, z blue)
 ``target/point``             the target position; ``target/approach`` its approach axis
 ``tool_path``                the tool's path (polyline)
 ==========================  ==============================================================
 
-Units: positions in m, angles in rad, times in s, frame rates in Hz. The page draws
-``/meshcat`` (and the floor grid) lowered by 0.15 m so that meshcat's camera, which orbits
-about the page's origin, turns about the middle of the workspace; poses inside ``/meshcat``
-are in base_link coordinates.
+Units: positions in m, angles in rad, times in s, frame rates in Hz. The camera is framed to
+the arm's size (:attr:`~arm5_pin.kinematics.model.Arm.reach`): the page draws ``/meshcat``
+(and the floor grid) lowered by 0.33 reach (0.15 m for the paper's arm) so that meshcat's
+camera, which orbits about the page's origin, turns about the middle of the workspace, and
+the camera starts about 2.2 reach away; poses inside ``/meshcat`` are in base-frame
+coordinates.
 
 Example (starts a server on 127.0.0.1, stops it on exit):
     >>> import numpy as np
@@ -74,9 +78,11 @@ TARGET_COLOUR = 0xE0109A
 PATH_COLOUR = 0x00A0C0
 #: meshcat's camera orbits about the page's origin: the arm and the floor grid are lowered by
 #: CAMERA_TARGET_HEIGHT so that it orbits about a point of the workspace instead of the base.
-#: The camera starts at CAMERA_OFFSET from that point (m, base_link axes).
+#: The camera starts at CAMERA_OFFSET from that point (m, base_link axes). Both are for an arm
+#: of reach CAMERA_REACH (the paper's arm) and scale with :func:`view_scale` for others.
 CAMERA_TARGET_HEIGHT = 0.15
 CAMERA_OFFSET = (0.34, -0.42, 0.16)
+CAMERA_REACH = 0.46
 MAX_FPS = 240.0
 ZMQ_TIMEOUT_MS = 15000
 
@@ -151,12 +157,29 @@ def trajectory_samples(
     return t, Q
 
 
+def view_scale(arm: Arm) -> float:
+    """Size of ``arm`` relative to the paper's arm (reach / :data:`CAMERA_REACH`): camera distance, markers."""
+    return max(arm.reach, 1e-3) / CAMERA_REACH
+
+
 def _visual_model(arm: Arm, colour: tuple[float, float, float, float] | None = None) -> pin.GeometryModel:
-    """The URDF's visual geometry (primitives, no mesh files); ``colour`` overrides every RGBA."""
-    geom = pin.buildGeomFromUrdfString(arm.model, arm.urdf, pin.GeometryType.VISUAL)
+    """The URDF's visual geometry (primitives or mesh files); ``colour`` overrides every RGBA (and DAE materials).
+
+    Raises:
+        ViewerInputError: Mesh files of the URDF were not found (pass ``package_dirs``).
+    """
+    missing = arm.params.urdf.missing_meshes if arm.params.urdf is not None else ()
+    if missing:
+        raise ViewerInputError(
+            "arm",
+            f"{len(missing)} mesh file(s) of the URDF not found ({', '.join(missing[:3])}); "
+            "pass package_dirs= to Arm.from_urdf or [urdf] package_dirs",
+        )
+    geom = arm.geometry_model("visual")
     for obj in geom.geometryObjects:
         if colour is not None:
             obj.meshColor = np.array(colour, dtype=float)
+            obj.overrideMaterial = True
     return geom
 
 
@@ -232,15 +255,17 @@ class ArmViewer:
             self._planned_viz.initViewer(viewer=self._vis)
             self._planned_viz.loadViewerModel(rootNodeName=PLANNED_ROOT)
             self._vis[PLANNED_ROOT].set_property("visible", False)
-            self._vis[TOOL_NODE].set_object(mg.Sphere(0.008), mg.MeshPhongMaterial(color=TOOL_COLOUR))
-            self.frame_names = [f"dh{i}" for i in range(arm.nq + 1)]
+            scale = view_scale(arm)
+            self._vis[TOOL_NODE].set_object(mg.Sphere(0.008 * scale), mg.MeshPhongMaterial(color=TOOL_COLOUR))
+            self.frame_names = arm.dh_frames or arm.link_frames
             for name in self.frame_names:
-                self._vis[f"{FRAMES_ROOT}/{name}"].set_object(mg.triad(0.05))
+                self._vis[f"{FRAMES_ROOT}/{name}"].set_object(mg.triad(0.05 * scale))
             self._vis[FRAMES_ROOT].set_property("visible", bool(frames))
-            lowered = _translation(np.array([0.0, 0.0, -CAMERA_TARGET_HEIGHT]))
+            lowered = _translation(np.array([0.0, 0.0, -CAMERA_TARGET_HEIGHT * scale]))
             self._vis.set_transform(lowered)  # /meshcat: everything drawn here
             self._vis["/Grid"].set_transform(lowered)
-            self._vis["/Cameras/default/rotated/<object>"].set_property("position", _three_position(CAMERA_OFFSET))
+            camera = [c * scale for c in CAMERA_OFFSET]
+            self._vis["/Cameras/default/rotated/<object>"].set_property("position", _three_position(camera))
             self._vis["/Axes"].set_property("visible", False)  # dh0 is the base frame
         self._frames_visible = bool(frames)
         self.q: np.ndarray = arm.neutral()
@@ -315,7 +340,7 @@ class ArmViewer:
             self._vis[ROOT].set_property("visible", bool(visible))
 
     def show_frames(self, visible: bool = True) -> None:
-        """Draw (or hide) the DH frames ``dh0``..``dh5`` as triads: x red, y green, z blue, 5 cm."""
+        """Draw (or hide) the DH frames ``dh0``..``dh<n>`` (URDF arm: link frames) as x/y/z = red/green/blue triads."""
         self._frames_visible = bool(visible)
         with self._talking():
             if visible:
@@ -387,7 +412,7 @@ class ArmViewer:
             )
 
     def show_tool_path(self, q_path: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
-        """Draw the path of ``tool0`` through configurations ``(N, nq)`` (rad). Returns the points (m)."""
+        """Draw the path of the tool frame through configurations ``(N, nq)`` (rad). Returns the points (m)."""
         Q = self.arm.check_q(q_path, field="q_path", batched=True)
         points = self.arm.fk(Q)[..., :3, 3].reshape(-1, 3)
         self.show_path(points)
