@@ -147,3 +147,54 @@ pulse_us = [2500.0, 500.0]
     arm = Arm(p)
     assert arm.nq == 3
     assert arm.fk(np.zeros(3)).shape == (4, 4)
+
+
+def test_the_readmes_urdf_description_example_parses() -> None:
+    import sysconfig
+
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    block = re.search(r"```toml\n(.*?)```", readme, flags=re.S)
+    assert block is not None
+    so100 = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
+    so100 = so100 / "so_arm_description/urdf/so100.urdf"
+    text = block.group(1).replace('file = "so100.urdf"', f'file = "{so100.name}"')
+    p = ArmParams.from_toml(text, source=str(so100.with_name("my_so100.toml")))
+    assert p.name == "my_so100" and p.tip_frame == "gripper" and p.tool_frame == "tcp"
+    assert p.urdf is not None and p.urdf.locked == {"gripper": 0.0}
+    assert p.joints[0].limits.velocity == 2.5 and math.degrees(p.joints[0].limits.upper) == pytest.approx(90.0)
+    assert p.tool.approach_axis == (0.0, 0.0, 1.0) and not p.has_servos and not p.has_dh
+    servos = "".join(
+        f"[servos.{j.name}]\npin = {pin}\nangle_deg = [{math.degrees(j.limits.lower)}, {math.degrees(j.limits.upper)}]\n"
+        "pulse_us = [500.0, 2500.0]\n"
+        for j, pin in zip(p.joints, (2, 3, 5, 6, 7), strict=True)
+    )
+    q = ArmParams.from_toml(text + servos, source=str(so100.with_name("my_so100.toml")))
+    assert q.has_servos and q.joints[1].servo.pin == 3
+    q.require_servos()
+
+
+def test_dh_description_without_servos_is_pure_kinematics() -> None:
+    text = re.sub(r"\[joints\.servo\]\npin = \d+[^\n]*\nangle_deg = [^\n]*\npulse_us = [^\n]*\n", "", DEFAULT_TOML)
+    assert "[joints.servo]" not in text
+    p = ArmParams.from_toml(text)
+    assert not p.has_servos and p.has_dh
+    arm = Arm(p)
+    np.testing.assert_allclose(arm.fk(arm.neutral()), Arm.default().fk(arm.neutral()), atol=1e-15)
+    with pytest.raises(ParamsError, match=r"joint1.servo: missing: the bridge and the firmware need"):
+        p.require_servos()
+    with pytest.raises(ParamsError, match=r"joint2.servo: missing"):
+        _ = p.joints[1].servo.us_per_rad
+    one = DEFAULT_TOML.replace("[joints.servo]\npin = 3 ", "[joints.nothing]\npin = 3 ", 1)
+    with pytest.raises(ParamsError):
+        ArmParams.from_toml(one)
+    partial = re.sub(r"\[joints\.servo\]\npin = 7[^\n]*\nangle_deg = [^\n]*\npulse_us = [^\n]*\n", "", DEFAULT_TOML)
+    with pytest.raises(
+        ParamsError, match=r"joint5.servo: missing: give a servo calibration for every joint or for none"
+    ):
+        ArmParams.from_toml(partial)
+    with pytest.raises(ParamsError, match=r"give either \[\[joints\]\] DH rows or a \[urdf\] section, not both"):
+        ArmParams.from_toml(DEFAULT_TOML + '\n[urdf]\nfile = "x.urdf"\n')
+    with pytest.raises(ParamsError, match=r"limits.joint9: no joint named 'joint9'"):
+        ArmParams.from_toml(DEFAULT_TOML + "\n[limits.joint9]\nlower_deg = 0.0\n")
+    with pytest.raises(ParamsError, match=r"tool.approach_axis: must be a nonzero vector"):
+        ArmParams.from_toml(DEFAULT_TOML + "\n[tool]\napproach_axis = [0.0, 0.0, 0.0]\n")

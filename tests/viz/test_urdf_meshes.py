@@ -160,3 +160,50 @@ def test_the_browser_draws_the_urdfs_meshes(name: str, page) -> None:
         assert _hue_pixels(hidden, 38.0, 56.0) < 20
     if name == "obj":
         assert _hue_pixels(shown, 0.0, 12.0) + _hue_pixels(shown, 348.0, 360.0) > 300
+
+
+def test_dh_arms_of_3_4_6_7_joints_in_the_viewer() -> None:
+    from arm5_pin import ArmParams
+
+    rows = {
+        3: [(0.0, 90.0, 0.12), (0.15, 0.0, 0.0), (0.1, 0.0, 0.0)],
+        4: [(0.02, 90.0, 0.1), (0.12, 0.0, 0.0), (0.1, 0.0, 0.01), (0.05, -90.0, 0.0)],
+        6: [
+            (0.0, 90.0, 0.09),
+            (-0.425, 0.0, 0.0),
+            (-0.39, 0.0, 0.0),
+            (0.0, 90.0, 0.11),
+            (0.0, -90.0, 0.09),
+            (0, 0, 0.08),
+        ],
+        7: [(0.0, -90.0, 0.33), (0.0, 90.0, 0.0), (0.08, 90.0, 0.32), (-0.08, -90.0, 0.0), (0.0, 90.0, 0.38)]
+        + [(0.09, 90.0, 0.0), (0.0, 0.0, 0.11)],
+    }
+    first = None
+    try:
+        for n, table in rows.items():
+            joints = [
+                {"name": f"j{i}", "a_m": a, "alpha_deg": al, "d_m": d, "lower_deg": -120, "upper_deg": 120}
+                | {"velocity_rad_s": 2.0}
+                for i, (a, al, d) in enumerate(table)
+            ]
+            arm = Arm(ArmParams.from_dict({"arm": {"name": f"dh{n}"}, "joints": joints}))
+            viewer = ArmViewer(arm) if first is None else ArmViewer(arm, zmq_url=first.zmq_url)
+            first = first or viewer
+            q = arm.random_configuration(rng=n)
+            np.testing.assert_allclose(viewer.show(q), q)
+            assert viewer.frame_names == [f"dh{i}" for i in range(n + 1)]
+            viewer.show_frames(True)
+            t = np.linspace(0.0, 1.0, 5)
+            Q = arm.neutral() + t[:, None] * (q - arm.neutral())
+            assert viewer.animate((t, Q), fps=10) == pytest.approx(1.0)
+            points = viewer.show_tool_path(Q)
+            np.testing.assert_allclose(points[-1], arm.fk(q)[:3, 3])
+            assert "<html" in viewer.static_html()[:200].lower()
+            with pytest.raises(ValueError, match=f"expected shape \\({n},\\)"):
+                viewer.show(np.zeros(n + 1))
+            if viewer is not first:
+                viewer.close()
+    finally:
+        if first is not None:
+            first.close()
