@@ -6,7 +6,8 @@ The URDFs come from example-robot-data. "raw Pinocchio" is the shortest Pinocchi
 the same result on the same reduced model: ``forwardKinematics`` + ``updateFramePlacement``
 (``.homogeneous``) for FK, ``computeFrameJacobian`` (``LOCAL_WORLD_ALIGNED``) for the
 Jacobian. The functions take turns on blocks of 1,000 random configurations within the
-limits (see :func:`paired_us`), so that the ratio is meaningful on a busy machine. Goal: at most 1.5x raw Pinocchio. Prints a markdown table and writes it to ``--out``.
+limits (see :func:`paired_us`), so that the ratio is meaningful on a busy machine. Goal: at
+most 1.5x raw Pinocchio. Prints a markdown table and writes it to ``--out``.
 """
 
 from __future__ import annotations

@@ -164,7 +164,8 @@ def test_the_readmes_urdf_description_example_parses() -> None:
     assert p.joints[0].limits.velocity == 2.5 and math.degrees(p.joints[0].limits.upper) == pytest.approx(90.0)
     assert p.tool.approach_axis == (0.0, 0.0, 1.0) and not p.has_servos and not p.has_dh
     servos = "".join(
-        f"[servos.{j.name}]\npin = {pin}\nangle_deg = [{math.degrees(j.limits.lower)}, {math.degrees(j.limits.upper)}]\n"
+        f"[servos.{j.name}]\npin = {pin}\n"
+        f"angle_deg = [{math.degrees(j.limits.lower)}, {math.degrees(j.limits.upper)}]\n"
         "pulse_us = [500.0, 2500.0]\n"
         for j, pin in zip(p.joints, (2, 3, 5, 6, 7), strict=True)
     )
