@@ -146,3 +146,33 @@ def test_frames(arm: Arm) -> None:
     np.testing.assert_array_equal(poses["base_link"], np.eye(4))
     np.testing.assert_allclose(poses["tool0"], arm.frame_pose(arm.neutral(), "dh5"), atol=1e-15)
     assert "Arm('arm5', nq=5" in repr(arm)
+
+
+def test_tool_offset_of_a_dh_description(rng: np.random.Generator) -> None:
+    from pathlib import Path
+
+    from arm5_pin import ArmParams
+
+    text = (Path(__file__).parents[2] / "src/arm5_pin/data/arm5.toml").read_text()
+    text += (
+        '\n[tool]\nname = "pen_tip"\nxyz_m = [0.0, 0.01, 0.04]\nrpy_deg = [0.0, 0.0, 30.0]\napproach_axis = [0, 0, 2]\n'
+    )
+    arm = Arm(ArmParams.from_toml(text))
+    plain = Arm.default()
+    assert arm.tool_frame == "pen_tip" and arm.tip_frame == "tool0" and arm.link_frames[-2:] == ["tool0", "pen_tip"]
+    np.testing.assert_allclose(arm.approach_axis, [0, 0, 1])
+    c, s = np.cos(np.pi / 6), np.sin(np.pi / 6)
+    offset = np.array([[c, -s, 0, 0], [s, c, 0, 0.01], [0, 0, 1, 0.04], [0, 0, 0, 1.0]])
+    Q = arm.random_configuration(10, rng)
+    np.testing.assert_allclose(arm.fk(Q), plain.fk(Q) @ offset, atol=1e-14)
+    np.testing.assert_allclose(arm.frame_pose(Q[0]), arm.fk(Q[0]), atol=1e-15)
+    np.testing.assert_allclose(arm.frame_pose(Q, "tool0"), plain.fk(Q), atol=1e-14)
+    J = arm.jacobian(Q[0], "local")
+    np.testing.assert_allclose(
+        J, pin.computeFrameJacobian(arm.model, arm.data, Q[0], arm.frame_id("pen_tip"), pin.LOCAL)
+    )
+    # reach bounds: the model's (joint origins, then the tool frame from the last joint) is tighter
+    assert arm.reach == pytest.approx(0.105 + 0.105 + 0.1 + np.hypot(0.01, 0.15 + 0.04))
+    assert arm.params.reach == pytest.approx(plain.reach + np.hypot(0.01, 0.04)) and arm.reach <= arm.params.reach
+    reached = np.linalg.norm(arm.fk(arm.random_configuration(2000, rng))[:, :3, 3], axis=-1)
+    assert reached.max() <= arm.reach

@@ -357,3 +357,20 @@ def test_every_command_takes_arm_with_params_as_its_alias(capsys: pytest.Capture
         np.testing.assert_allclose(J, Arm.from_file(toml).jacobian(np.array([0.1, 0.2, -0.3, 0.4, 0.5, 0.6])))
     assert main(["fk", *q, "--arm", str(UR5)]) == 2  # two leaves: the error says how to name the tip
     assert "tip = " in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("key", ["ur5", "panda", "so100"])
+def test_planned_moves_respect_the_urdfs_limits(key: str) -> None:
+    from arm5_pin.trajectory import plan_move
+
+    path, kwargs, _, _ = ARMS[key]
+    arm = Arm.from_urdf(path, **kwargs)
+    goal = arm.random_configuration(rng=1)
+    for profile in ("cubic", "quintic", "trapezoid", "scurve"):
+        traj = plan_move(arm.neutral(), goal, profile=profile, arm=arm)
+        t, Q = traj.resample(500.0)
+        np.testing.assert_allclose(Q[0], arm.neutral(), atol=1e-12)
+        np.testing.assert_allclose(Q[-1], goal, atol=1e-9)
+        speed = np.abs(np.diff(Q, axis=0) / np.diff(t)[:, None]).max(axis=0)
+        assert np.all(speed <= arm.velocity_limit * 1.001), (profile, speed / arm.velocity_limit)
+        assert np.all(arm.within_limits(Q))
