@@ -374,3 +374,26 @@ def test_planned_moves_respect_the_urdfs_limits(key: str) -> None:
         speed = np.abs(np.diff(Q, axis=0) / np.diff(t)[:, None]).max(axis=0)
         assert np.all(speed <= arm.velocity_limit * 1.001), (profile, speed / arm.velocity_limit)
         assert np.all(arm.within_limits(Q))
+
+
+def test_locked_values_are_checked_and_mimic_fingers_follow(rng: np.random.Generator) -> None:
+    with pytest.raises(ParamsError, match=r"locked.panda_finger_joint1: 0.5 is outside the joint's range 0 .. 0.04"):
+        Arm.from_urdf(PANDA, tip="panda_link8", locked={"panda_finger_joint1": 0.5})
+    arm = Arm.from_urdf(PANDA, tip="panda_hand_tcp", locked={"panda_finger_joint1": 0.03})
+    assert arm.params.urdf.locked == {"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.03}
+    raw, data = _raw(PANDA)
+    q = arm.random_configuration(rng=rng)
+    qf = _full_q(raw, arm, q, {"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.03})
+    pin.framesForwardKinematics(raw, data, qf)
+    for finger in ("panda_leftfinger", "panda_rightfinger"):
+        np.testing.assert_allclose(arm.frame_pose(q, finger), data.oMf[raw.getFrameId(finger)].homogeneous, atol=1e-12)
+
+
+def test_arm5_urdf_exports_a_urdf_arm_as_read(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from arm5_pin.cli import main
+
+    out = tmp_path / "so100.urdf"
+    assert main(["urdf", "--arm", str(SO100), "-o", str(out)]) == 0
+    capsys.readouterr()
+    back = Arm.from_urdf(out)  # mesh paths are absolute in the export
+    assert back.params.urdf.missing_meshes == () and back.joint_names == Arm.from_urdf(SO100).joint_names

@@ -64,7 +64,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_urdf(args: argparse.Namespace) -> int:
-    text = urdf_from_params(load_params(args))
+    params = load_params(args)
+    text = urdf_from_params(params) if params.urdf is None else params.urdf.text
     if args.output:
         path = Path(args.output)
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -24,7 +24,9 @@ returns a :class:`UrdfChain`:
   :attr:`UrdfChain.defaults`.
 
 Mimic joints on the chain follow their leader (Pinocchio's mimic joints: they are not
-independent joints of the arm); off the chain they are locked like any other joint.
+independent joints of the arm); off the chain they are locked, at multiplier * (the leader's
+locked value) + offset unless ``locked`` gives their value. A value given in ``locked`` must lie
+within the joint's range.
 
 Example:
     >>> text = '''<robot name="two">
@@ -79,6 +81,7 @@ class UrdfJoint:
         effort: Effort limit (N m or N), 0 when the URDF has none.
         mimic: Name of the joint this one mimics, or ``None``.
         continuous: The URDF said ``continuous``.
+        multiplier, offset: The mimic relation, q = multiplier * q_leader + offset.
     """
 
     name: str
@@ -91,6 +94,8 @@ class UrdfJoint:
     effort: float = 0.0
     mimic: str | None = None
     continuous: bool = False
+    multiplier: float = 1.0
+    offset: float = 0.0
 
     @property
     def movable(self) -> bool:
@@ -270,6 +275,10 @@ def load_urdf(
         lengths[child] = float(np.linalg.norm(xyz))
         mimic_el = el.find("mimic")
         mimic = mimic_el.get("joint") if mimic_el is not None else None
+        multiplier = offset = None
+        if mimic_el is not None:
+            multiplier = _float(mimic_el, "multiplier", 1.0, where, label)
+            offset = _float(mimic_el, "offset", 0.0, where, label)
         limit = el.find("limit")
         continuous = jtype == "continuous"
         lower = upper = 0.0
@@ -315,6 +324,8 @@ def load_urdf(
             effort=effort,
             mimic=mimic,
             continuous=continuous,
+            multiplier=1.0 if multiplier is None else multiplier,
+            offset=0.0 if offset is None else offset,
         )
 
     by_child = {j.child: j for j in joints.values()}
@@ -389,13 +400,24 @@ def load_urdf(
             )
     lock_values: dict[str, float] = {}
     on_chain = kept_names | {m.name for m in mimics}
+    followers = []
     for j in joints.values():
         if j.movable and j.name not in on_chain:
             given = wanted.get(j.name)
+            if given is None and j.mimic in joints and j.mimic not in on_chain:
+                followers.append(j)  # a locked mimic joint follows its locked leader
+                continue
             value = _neutral(j.lower, j.upper) if given is None else float(given)
             if not math.isfinite(value):
                 raise ParamsError(f"locked.{j.name}", f"must be finite, got {given!r}", label)
+            if given is not None and not j.lower - 1e-12 <= value <= j.upper + 1e-12:
+                raise ParamsError(
+                    f"locked.{j.name}", f"{value:g} is outside the joint's range {j.lower:g} .. {j.upper:g}", label
+                )
             lock_values[j.name] = value
+    for j in followers:
+        lead = lock_values.get(j.mimic, 0.0) if j.mimic else 0.0
+        lock_values[j.name] = j.multiplier * lead + j.offset
 
     missing: list[str] = []
     for mesh in root_el.iter("mesh"):
