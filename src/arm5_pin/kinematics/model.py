@@ -312,10 +312,7 @@ class Arm:
     def geometry_model(self, kind: Literal["visual", "collision"] = "visual") -> pin.GeometryModel:
         """The URDF's ``<visual>`` or ``<collision>`` geometry on this model (meshes from their resolved paths)."""
         gtype = pin.GeometryType.VISUAL if kind == "visual" else pin.GeometryType.COLLISION
-        dirs = list(self.params.urdf.package_dirs) if self.params.urdf is not None else []
-        if dirs:
-            return pin.buildGeomFromUrdfString(self.model, self.urdf, gtype, dirs)
-        return pin.buildGeomFromUrdfString(self.model, self.urdf, gtype)
+        return pin.buildGeomFromUrdfString(self.model, self.urdf, gtype)  # mesh paths are absolute already
 
     # -- input checks ------------------------------------------------------------------
     def check_q(self, q: object, field: str = "q", batched: bool = False) -> np.ndarray:
