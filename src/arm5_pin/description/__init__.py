@@ -1,6 +1,21 @@
-"""The arm's description: the TOML file (DH rows, limits, servos, controller) and the URDF it generates."""
+"""The arm's description: the TOML file (DH rows or a URDF, limits, tool, servos, controller), the URDF it generates,
+and URDFs made elsewhere."""
 
-from .params import ArmParams, ControllerSpec, DHRow, JointLimits, JointSpec, ServoCalibration
+from .params import ArmParams, ControllerSpec, DHRow, JointLimits, JointSpec, Missing, ServoCalibration, ToolSpec
 from .urdf import urdf_from_params
+from .urdf_source import UrdfChain, UrdfJoint, load_urdf
 
-__all__ = ["ArmParams", "ControllerSpec", "DHRow", "JointLimits", "JointSpec", "ServoCalibration", "urdf_from_params"]
+__all__ = [
+    "ArmParams",
+    "ControllerSpec",
+    "DHRow",
+    "JointLimits",
+    "JointSpec",
+    "Missing",
+    "ServoCalibration",
+    "ToolSpec",
+    "UrdfChain",
+    "UrdfJoint",
+    "load_urdf",
+    "urdf_from_params",
+]
