@@ -37,7 +37,7 @@ PATH_ARGUMENTS = {
 EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
 
 #: Modules of this package that add commands, in help order.
-COMMAND_MODULES = ("kinematics", "ik", "plan", "view", "hardware", "hands_on", "panel", "paper", "demo")
+COMMAND_MODULES = ("kinematics", "dh", "ik", "plan", "view", "hardware", "hands_on", "panel", "paper", "demo")
 
 
 class _Parser(argparse.ArgumentParser):
