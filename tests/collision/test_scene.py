@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from arm5_pin.paper.reproduction import recovered_cases
 
 from arm5_pin.collision import CollisionChecker, CollisionDataError, CollisionInputError, Scene
 from arm5_pin.paper.pick_and_place import STATION
-from arm5_pin.paper.reproduction import recovered_cases
 
 
 def test_build_in_python(tmp_path: Path) -> None:
