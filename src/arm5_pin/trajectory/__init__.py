@@ -7,15 +7,17 @@ included, ``to_csv``, ``to_json``, ``metrics()`` and ``plot()``.
 
 Modules:
 
-* :mod:`.profiles` -- :class:`CubicProfile` (the paper's Eqs. 21-34), :class:`QuinticProfile`,
-  :class:`TrapezoidProfile` (LSPB), :class:`SCurveProfile` (seven segments, jerk-limited);
+* :mod:`.polynomial` -- :class:`CubicProfile` (the paper's Eqs. 21-34), :class:`QuinticProfile`;
+* :mod:`.seven_segment` -- :class:`TrapezoidProfile` (LSPB), :class:`SCurveProfile` (seven
+  segments, jerk-limited), their time-optimal shapes;
 * :mod:`.sync` -- :func:`plan_move`: synchronised moves within per-joint limits (from an
   :class:`~arm5_pin.kinematics.model.Arm` or explicit);
 * :mod:`.spline` -- :class:`CubicSpline`, :class:`QuinticSpline`, :func:`plan_via` through
   via points; :func:`from_samples` for recorded or Cartesian motions;
 * :mod:`.sequence` -- :func:`concatenate` moves (and :func:`hold` pauses) into one trajectory;
 * :mod:`.timescaling` -- :class:`TimeScaling`: s(t) from 0 to 1 for moving along a path;
-* :mod:`.sampling` -- resampling, CSV/JSON export, :class:`Metrics`;
+* :mod:`.io` -- resampling times, CSV/JSON export and import;
+* :mod:`.metrics` -- :class:`Metrics` (peaks, acceleration jumps) of any trajectory;
 * :mod:`.plot` -- :func:`plot_trajectory` (matplotlib, imported on first use).
 
 Example:
@@ -33,18 +35,13 @@ Example:
 
 from .base import Samples, Trajectory
 from .errors import TrajectoryError
+from .io import read_csv, resample_times, to_json, write_csv
+from .metrics import AccelerationJump, Metrics, compute_metrics
 from .piecewise import PiecewisePolynomial, hold
 from .plot import plot_trajectory
-from .profiles import (
-    CubicProfile,
-    QuinticProfile,
-    SCurveProfile,
-    TrapezoidProfile,
-    scurve_shape,
-    trapezoid_shape,
-)
-from .sampling import AccelerationJump, Metrics, compute_metrics, read_csv, resample_times, to_json, write_csv
+from .polynomial import CubicProfile, QuinticProfile
 from .sequence import TrajectorySequence, concatenate
+from .seven_segment import SCurveProfile, TrapezoidProfile, scurve_shape, trapezoid_shape
 from .spline import CubicSpline, QuinticSpline, SampledTrajectory, from_samples, plan_via
 from .sync import JointLimits, MovePlanner, joint_limits, minimum_duration, plan_move
 from .timescaling import JERK_PER_ACCELERATION, PROFILES, ScalarSamples, TimeScaling

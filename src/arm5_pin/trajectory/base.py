@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from . import sampling
+from . import io, metrics
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -81,7 +81,7 @@ class Trajectory(ABC):
 
     def times(self, rate_hz: float) -> np.ndarray:
         """Sample times at ``rate_hz`` (Hz): ``0, 1/rate, 2/rate, ...`` and ``duration`` exactly."""
-        return sampling.resample_times(self.duration, rate_hz)
+        return io.resample_times(self.duration, rate_hz)
 
     def resample(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
         """``(times (N,), q (N, n_joints))`` at ``rate_hz`` (Hz), the end point included exactly.
@@ -104,7 +104,7 @@ class Trajectory(ABC):
         With ``derivatives``, columns ``<joint>_qd`` (rad/s) and ``<joint>_qdd`` (rad/s^2) follow.
         Returns the path written.
         """
-        return sampling.write_csv(self, path, rate_hz, joint_names, derivatives)
+        return io.write_csv(self, path, rate_hz, joint_names, derivatives)
 
     def to_json(
         self, path: str | Path | None = None, rate_hz: float = 50.0, joint_names: Sequence[str] | None = None
@@ -114,11 +114,11 @@ class Trajectory(ABC):
         Keys: ``units`` ({"t": "s", "q": "rad"}), ``rate_hz``, ``duration_s``, ``joint_names``,
         ``t`` (list of N floats) and ``q`` (N lists of n_joints floats).
         """
-        return sampling.to_json(self, path, rate_hz, joint_names)
+        return io.to_json(self, path, rate_hz, joint_names)
 
-    def metrics(self, samples_per_segment: int = 256) -> sampling.Metrics:
+    def metrics(self, samples_per_segment: int = 256) -> metrics.Metrics:
         """Peak velocity, acceleration, jerk and acceleration jumps per joint (see :class:`Metrics`)."""
-        return sampling.compute_metrics(self, samples_per_segment)
+        return metrics.compute_metrics(self, samples_per_segment)
 
     def plot(
         self,

@@ -69,6 +69,23 @@ def check_positive(value: object, field: str, n: int) -> np.ndarray:
     return x
 
 
+def check_duration_at_least(duration: object, T_min: float, field: str = "duration") -> float:
+    """``duration`` (s) checked to be at least ``T_min`` (s); ``None`` gives ``T_min``."""
+    if duration is None:
+        return T_min
+    T = check_duration(duration, field)
+    if T < T_min * (1.0 - 1e-12):
+        raise TrajectoryError(field, f"{T:.6g} s is shorter than the {T_min:.6g} s the limits allow")
+    return max(T, T_min)
+
+
+def check_endpoints(q0: object, qf: object, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end configurations (rad) of a move: finite, of equal length (``n`` when given)."""
+    a = check_vector(q0, "q0", n)
+    b = check_vector(qf, "qf", a.shape[0])
+    return a, b
+
+
 def check_rate(rate_hz: object, field: str = "rate_hz") -> float:
     """A sample rate: finite and > 0 (Hz)."""
     return check_duration(rate_hz, field)

@@ -18,7 +18,7 @@ import numpy as np
 
 from .base import Samples, Trajectory
 from .errors import TrajectoryError, check_duration, check_vector
-from .sampling import AccelerationJump, jumps_from_one_sided
+from .metrics import AccelerationJump, jumps_from_one_sided
 
 
 class PiecewisePolynomial(Trajectory):

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .sampling import resample_times
+from .io import resample_times
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure

@@ -23,7 +23,7 @@ import numpy as np
 
 from .base import Samples, Trajectory
 from .errors import TrajectoryError
-from .sampling import AccelerationJump, jumps_from_one_sided
+from .metrics import AccelerationJump, jumps_from_one_sided
 
 
 class TrajectorySequence(Trajectory):

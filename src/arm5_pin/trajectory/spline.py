@@ -28,9 +28,9 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from .errors import TrajectoryError, check_optional_vector, check_within
+from .metrics import metric_times
 from .piecewise import PiecewisePolynomial
-from .profiles import trapezoid_shape
-from .sampling import metric_times
+from .seven_segment import trapezoid_shape
 from .sync import joint_limits
 
 if TYPE_CHECKING:  # pragma: no cover

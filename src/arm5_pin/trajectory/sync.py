@@ -29,17 +29,18 @@ from typing import TYPE_CHECKING, Literal, NamedTuple
 
 import numpy as np
 
-from .errors import TrajectoryError, check_duration, check_floats, check_positive, check_vector, check_within
-from .piecewise import PiecewisePolynomial
-from .profiles import (
-    CubicProfile,
-    QuinticProfile,
-    SCurveProfile,
-    Shape,
-    TrapezoidProfile,
-    _limits_duration,
-    trapezoid_shape,
+from .errors import (
+    TrajectoryError,
+    check_duration,
+    check_duration_at_least,
+    check_floats,
+    check_positive,
+    check_vector,
+    check_within,
 )
+from .piecewise import PiecewisePolynomial
+from .polynomial import CubicProfile, QuinticProfile
+from .seven_segment import SCurveProfile, Shape, TrapezoidProfile, trapezoid_shape
 from .timescaling import JERK_PER_ACCELERATION, PROFILES, ProfileName, TimeScaling, polynomial_min_duration
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -190,7 +191,7 @@ def plan_move(
     if profile in ("cubic", "quintic"):
         m = moving
         T_min = polynomial_min_duration(profile, lim.velocity[m] / D[m], lim.acceleration[m] / D[m], lim.jerk[m] / D[m])
-        T = _limits_duration(duration, T_min)
+        T = check_duration_at_least(duration, T_min)
         return CubicProfile(a, b, T) if profile == "cubic" else QuinticProfile(a, b, T)
     if sync == "phase":
         ts = TimeScaling.from_limits(D, lim.velocity, lim.acceleration, lim.jerk, profile=profile, duration=duration)
@@ -262,7 +263,7 @@ class MovePlanner:
         self._upper = (arm.upper + 1e-12).tolist() if arm is not None else None
         # per joint, what does not depend on the move: the S-curve that reaches v (its jerk
         # time, acceleration time and peak acceleration) and the distances below which v,
-        # and then a, are no longer reached (see profiles.scurve_shape)
+        # and then a, are no longer reached (see seven_segment.scurve_shape)
         self._scurve_consts = []
         for v, a, j in zip(self._v, self._a, self._j, strict=True):
             if v * j >= a * a:
@@ -278,7 +279,7 @@ class MovePlanner:
         check_within(np.array(b), self.arm.lower, self.arm.upper, "qf")
 
     def _scurve_shapes(self, a: list[float], b: list[float]) -> tuple[list[Shape], float]:
-        """:func:`~arm5_pin.trajectory.profiles.scurve_shape` per joint (constants cached), and
+        """:func:`~arm5_pin.trajectory.seven_segment.scurve_shape` per joint (constants cached), and
         the longest of their durations (s)."""
         shapes: list[Shape] = []
         T = 0.0
@@ -321,7 +322,7 @@ class MovePlanner:
                 T = max(2.0 * sh[1] + sh[2] for sh in shapes)
                 cls = TrapezoidProfile
             if duration is not None:
-                T = _limits_duration(duration, T)
+                T = check_duration_at_least(duration, T)
             elif T <= 0.0:
                 raise TrajectoryError("qf", "equals q0: a motion of zero length has no time-optimal duration")
             return cls._from_shapes(a, b, shapes, T, True)

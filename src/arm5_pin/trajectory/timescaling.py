@@ -28,19 +28,10 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
-from .errors import TrajectoryError, check_duration, check_positive, check_vector
+from .errors import TrajectoryError, check_duration, check_duration_at_least, check_positive, check_vector
 from .piecewise import PiecewisePolynomial
-from .profiles import (
-    CUBIC_PEAKS,
-    QUINTIC_PEAKS,
-    CubicProfile,
-    QuinticProfile,
-    SCurveProfile,
-    TrapezoidProfile,
-    _limits_duration,
-    scurve_shape,
-    trapezoid_shape,
-)
+from .polynomial import CUBIC_PEAKS, QUINTIC_PEAKS, CubicProfile, QuinticProfile
+from .seven_segment import SCurveProfile, TrapezoidProfile, scurve_shape, trapezoid_shape
 
 ProfileName = Literal["cubic", "quintic", "trapezoid", "scurve"]
 PROFILES: tuple[str, ...] = ("cubic", "quintic", "trapezoid", "scurve")
@@ -132,7 +123,7 @@ class TimeScaling:
 
     @classmethod
     def scurve(cls, duration: float, accel_fraction: float = 1.0 / 3.0, jerk_fraction: float = 0.25) -> TimeScaling:
-        """Seven-segment S-curve (see :class:`~arm5_pin.trajectory.profiles.SCurveProfile`)."""
+        """Seven-segment S-curve (see :class:`~arm5_pin.trajectory.seven_segment.SCurveProfile`)."""
         return cls(SCurveProfile([0.0], [1.0], duration, accel_fraction, jerk_fraction), "scurve")
 
     @classmethod
@@ -184,7 +175,8 @@ class TimeScaling:
         as_ = float(np.min(a[moving] / L[moving]))
         js = float(np.min(j[moving] / L[moving]))
         if profile in ("cubic", "quintic"):
-            T = _limits_duration(duration, polynomial_min_duration(profile, np.array(vs), np.array(as_), np.array(js)))
+            T_min = polynomial_min_duration(profile, np.array(vs), np.array(as_), np.array(js))
+            T = check_duration_at_least(duration, T_min)
             return cls.from_duration(profile, T)
         if profile == "trapezoid":
             prof = TrapezoidProfile._sync(np.zeros(1), np.ones(1), [trapezoid_shape(1.0, vs, as_)], duration)
