@@ -55,10 +55,38 @@ def trapezoid_shape(D: float, v: float, a: float) -> Shape:
     return (0.0, Ta, 0.0, a * Ta, a, 0.0)
 
 
-def scurve_shape(D: float, v: float, a: float, j: float) -> Shape:
-    """Time-optimal rest-to-rest seven-segment S-curve for ``D >= 0`` (rad) under v, a, j.
+#: What a joint's S-curve needs from its limits (see :func:`scurve_constants`): v, a, j, the
+#: distance 2 a^3/j^2 below which a is no longer reached, and the jerk time, acceleration time
+#: and peak acceleration of the profile that reaches v.
+SCurveConstants = tuple[float, float, float, float, float, float, float]
 
-    Cases (Biagiotti and Melchiorri, *Trajectory Planning for Automatic Machines*, 3.4):
+
+def scurve_constants(v: list[float], a: list[float], j: list[float]) -> list[SCurveConstants]:
+    """Per joint, the part of the S-curve that depends on its limits only (v, a, j > 0).
+
+    Computed once per set of limits (a :class:`~arm5_pin.trajectory.sync.MovePlanner` keeps
+    them); :func:`scurve_shapes` does the rest per move.
+    """
+    out: list[SCurveConstants] = []
+    add = out.append
+    for vi, ai, ji in zip(v, a, j, strict=True):
+        a2 = ai * ai
+        if vi * ji >= a2:
+            Tj = ai / ji
+            Ta = Tj + vi / ai
+        else:
+            Tj = math.sqrt(vi / ji)
+            Ta = Tj + Tj
+        add((vi, ai, ji, 2.0 * a2 * ai / (ji * ji), Tj, Ta, ji * Tj))
+    return out
+
+
+def scurve_shapes(q0: list[float], qf: list[float], constants: list[SCurveConstants]) -> tuple[list[Shape], float]:
+    """Per joint, the time-optimal rest-to-rest S-curve from ``q0`` to ``qf`` (rad), and the
+    longest of their durations (s); ``constants`` from :func:`scurve_constants`.
+
+    Cases (Biagiotti and Melchiorri, *Trajectory Planning for Automatic Machines*, 3.4), for
+    D = |qf - q0| under the limits v, a, j:
 
     * v reached: Tj = a/j, Ta = Tj + v/a if v j >= a^2, else Tj = sqrt(v/j), Ta = 2 Tj;
       Tv = D/v - Ta >= 0.
@@ -67,25 +95,36 @@ def scurve_shape(D: float, v: float, a: float, j: float) -> Shape:
 
     Duration 2 Ta + Tv; peak acceleration j Tj, peak velocity j Tj (Ta - Tj).
     """
-    if D <= 0.0:
-        return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    if v * j >= a * a:
-        Tj = a / j
-        Ta = Tj + v / a
-    else:
-        Tj = math.sqrt(v / j)
-        Ta = 2.0 * Tj
-    Tv = D / v - Ta
-    if Tv < 0.0:
-        Tv = 0.0
-        if D * j * j >= 2.0 * a**3:
-            Tj = a / j
-            Ta = 0.5 * (Tj + math.sqrt(Tj * Tj + 4.0 * D / a))
+    shapes: list[Shape] = []
+    T = 0.0
+    for x0, x1, (v, acc, j, D_a, Tj_v, Ta_v, A_v) in zip(q0, qf, constants, strict=True):
+        D = abs(x1 - x0)
+        Tv = D / v - Ta_v
+        if Tv >= 0.0:
+            sh = (Tj_v, Ta_v, Tv, v, A_v, j)
+        elif D <= 0.0:
+            sh = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        elif D >= D_a:
+            Tj = acc / j
+            Ta = 0.5 * (Tj + math.sqrt(Tj * Tj + 4.0 * D / acc))
+            sh = (Tj, Ta, 0.0, acc * (Ta - Tj), acc, j)
         else:
             Tj = (D / (2.0 * j)) ** (1.0 / 3.0)
-            Ta = 2.0 * Tj
-    A = j * Tj
-    return (Tj, Ta, Tv, A * (Ta - Tj), A, j)
+            A = j * Tj
+            sh = (Tj, 2.0 * Tj, 0.0, A * Tj, A, j)
+        Ti = 2.0 * sh[1] + sh[2]
+        if Ti > T:
+            T = Ti
+        shapes.append(sh)
+    return shapes, T
+
+
+def scurve_shape(D: float, v: float, a: float, j: float) -> Shape:
+    """Time-optimal rest-to-rest seven-segment S-curve for ``D >= 0`` (rad) under v, a, j.
+
+    See :func:`scurve_shapes` for the cases.
+    """
+    return scurve_shapes([0.0], [D], scurve_constants([v], [a], [j]))[0][0]
 
 
 def _stretch(shape: Shape, T: float) -> Shape:
@@ -214,35 +253,24 @@ class _SevenSegmentProfile(PiecewisePolynomial):
         return self._shape_column(5)
 
     @classmethod
-    def _from_shapes(
-        cls,
-        q0: np.ndarray | list[float],
-        qf: np.ndarray | list[float],
-        shapes: list[Shape],
-        T: float,
-        stretch: bool = False,
-    ) -> _SevenSegmentProfile:
-        obj = cls.__new__(cls)
-        obj._build(q0, qf, shapes, T, stretch)
-        return obj
-
-    @classmethod
     def _sync(
         cls,
         a: np.ndarray | list[float],
         b: np.ndarray | list[float],
         shapes: list[Shape],
         duration: float | None,
+        T_min: float | None = None,
     ) -> _SevenSegmentProfile:
-        T_min = 0.0
-        for sh in shapes:
-            Ti = 2.0 * sh[1] + sh[2]
-            if Ti > T_min:
-                T_min = Ti
+        """The profile of ``shapes`` stretched to ``duration`` or, for ``None``, to the slowest
+        joint's duration ``T_min`` (s; computed from the shapes when not given)."""
+        if T_min is None:
+            T_min = max(2.0 * sh[1] + sh[2] for sh in shapes)
         if T_min <= 0.0 and duration is None:
             raise TrajectoryError("qf", "equals q0: a motion of zero length has no time-optimal duration")
         T = T_min if duration is None else check_duration_at_least(duration, T_min)
-        return cls._from_shapes(a, b, shapes, T, stretch=True)
+        obj = cls.__new__(cls)
+        obj._build(a, b, shapes, T, stretch=True)
+        return obj
 
 
 class TrapezoidProfile(_SevenSegmentProfile):
@@ -375,5 +403,5 @@ class SCurveProfile(_SevenSegmentProfile):
         v = check_positive_floats(velocity_limit, "velocity_limit", n)
         acc = check_positive_floats(acceleration_limit, "acceleration_limit", n)
         jj = check_positive_floats(jerk_limit, "jerk_limit", n)
-        shapes = [scurve_shape(abs(b[i] - a[i]), v[i], acc[i], jj[i]) for i in range(n)]
-        return cls._sync(a, b, shapes, duration)  # type: ignore[return-value]
+        shapes, T_min = scurve_shapes(a, b, scurve_constants(v, acc, jj))
+        return cls._sync(a, b, shapes, duration, T_min)  # type: ignore[return-value]

@@ -24,7 +24,6 @@ must lie within its joint limits.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, Literal, NamedTuple
 
 import numpy as np
@@ -40,7 +39,7 @@ from .errors import (
 )
 from .piecewise import PiecewisePolynomial
 from .polynomial import CubicProfile, QuinticProfile
-from .seven_segment import SCurveProfile, Shape, TrapezoidProfile, trapezoid_shape
+from .seven_segment import SCurveProfile, TrapezoidProfile, scurve_constants, scurve_shapes, trapezoid_shape
 from .timescaling import JERK_PER_ACCELERATION, PROFILES, ProfileName, TimeScaling, polynomial_min_duration
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -258,50 +257,15 @@ class MovePlanner:
             raise TrajectoryError("velocity_limit", "is needed (or pass arm)")
         self.arm, self.limits, self.profile, self.sync, self.n_joints = arm, lim, profile, sync, n
         self._v, self._a, self._j = lim.velocity.tolist(), lim.acceleration.tolist(), lim.jerk.tolist()
+        self._scurve = scurve_constants(self._v, self._a, self._j)
         self._fast = sync == "time" and profile in ("scurve", "trapezoid")
         self._lower = (arm.lower - 1e-12).tolist() if arm is not None else None
         self._upper = (arm.upper + 1e-12).tolist() if arm is not None else None
-        # per joint, what does not depend on the move: the S-curve that reaches v (its jerk
-        # time, acceleration time and peak acceleration) and the distances below which v,
-        # and then a, are no longer reached (see seven_segment.scurve_shape)
-        self._scurve_consts = []
-        for v, a, j in zip(self._v, self._a, self._j, strict=True):
-            if v * j >= a * a:
-                Tj, Ta = a / j, a / j + v / a
-            else:
-                Tj = math.sqrt(v / j)
-                Ta = 2.0 * Tj
-            self._scurve_consts.append((v, a, j, v * Ta, 2.0 * a**3 / (j * j), Tj, Ta, j * Tj))
 
     def _range_error(self, a: list[float], b: list[float]) -> None:
         assert self.arm is not None
         check_within(np.array(a), self.arm.lower, self.arm.upper, "q0")
         check_within(np.array(b), self.arm.lower, self.arm.upper, "qf")
-
-    def _scurve_shapes(self, a: list[float], b: list[float]) -> tuple[list[Shape], float]:
-        """:func:`~arm5_pin.trajectory.seven_segment.scurve_shape` per joint (constants cached), and
-        the longest of their durations (s)."""
-        shapes: list[Shape] = []
-        T = 0.0
-        for x0, x1, (v, acc, j, D_v, D_a, Tj_v, Ta_v, A_v) in zip(a, b, self._scurve_consts, strict=True):
-            D = abs(x1 - x0)
-            if D >= D_v:
-                sh = (Tj_v, Ta_v, D / v - Ta_v, v, A_v, j)
-            elif D <= 0.0:
-                sh = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            elif D >= D_a:
-                Tj = acc / j
-                Ta = 0.5 * (Tj + math.sqrt(Tj * Tj + 4.0 * D / acc))
-                sh = (Tj, Ta, 0.0, acc * (Ta - Tj), acc, j)
-            else:
-                Tj = (D / (2.0 * j)) ** (1.0 / 3.0)
-                A = j * Tj
-                sh = (Tj, 2.0 * Tj, 0.0, A * Tj, A, j)
-            Ti = 2.0 * sh[1] + sh[2]
-            if Ti > T:
-                T = Ti
-            shapes.append(sh)
-        return shapes, T
 
     def plan(self, q0: object, qf: object, duration: float | None = None) -> PiecewisePolynomial:
         """The move from ``q0`` to ``qf`` (rad), in the shortest time or in ``duration`` (s)."""
@@ -314,18 +278,14 @@ class MovePlanner:
                     if not (lo <= x <= hi and lo <= y <= hi):
                         self._range_error(a, b)
             if self.profile == "scurve":
-                shapes, T = self._scurve_shapes(a, b)
+                shapes, T = scurve_shapes(a, b, self._scurve)
                 cls: type[SCurveProfile | TrapezoidProfile] = SCurveProfile
             else:
                 v, acc = self._v, self._a
                 shapes = [trapezoid_shape(abs(b[i] - a[i]), v[i], acc[i]) for i in range(n)]
                 T = max(2.0 * sh[1] + sh[2] for sh in shapes)
                 cls = TrapezoidProfile
-            if duration is not None:
-                T = check_duration_at_least(duration, T)
-            elif T <= 0.0:
-                raise TrajectoryError("qf", "equals q0: a motion of zero length has no time-optimal duration")
-            return cls._from_shapes(a, b, shapes, T, True)
+            return cls._sync(a, b, shapes, duration, T)
         lim = self.limits
         return plan_move(
             q0,
