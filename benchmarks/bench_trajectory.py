@@ -26,7 +26,7 @@ from arm5_pin.trajectory import (
     QuinticProfile,
     SCurveProfile,
     TrapezoidProfile,
-    joint_limits,
+    motion_limits,
     plan_move,
     plan_via,
 )
@@ -51,7 +51,7 @@ def main() -> None:
     args = ap.parse_args()
 
     arm = Arm.default()
-    lim = joint_limits(arm.nq, arm)
+    lim = motion_limits(arm.nq, arm)
     rng = np.random.default_rng(2026)
     Q0 = arm.random_configuration(args.moves, rng)
     QF = arm.random_configuration(args.moves, rng)

@@ -10,7 +10,7 @@ from arm5_pin.trajectory import (
     QuinticSpline,
     TrajectoryError,
     from_samples,
-    joint_limits,
+    motion_limits,
     plan_via,
 )
 
@@ -69,7 +69,7 @@ def test_spline_matches_an_independent_implementation():
 @pytest.mark.parametrize("kind", ["cubic", "quintic"])
 def test_plan_via_from_arm_limits(arm, kind):
     traj = plan_via(WAYPOINTS, kind=kind, arm=arm)
-    lim = joint_limits(arm.nq, arm)
+    lim = motion_limits(arm.nq, arm)
     s = traj.sample(np.linspace(0, traj.duration, 4001))
     tol = 1 + 1e-9
     assert (np.abs(s.qd) <= lim.velocity * tol).all()

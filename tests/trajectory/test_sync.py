@@ -17,8 +17,8 @@ from arm5_pin.trajectory import (
     TimeScaling,
     TrajectoryError,
     TrapezoidProfile,
-    joint_limits,
     minimum_duration,
+    motion_limits,
     plan_move,
 )
 
@@ -69,7 +69,7 @@ def test_synchronised_duration_matches_ruckig(rng):
 @pytest.mark.parametrize("profile", PROFILES)
 @pytest.mark.parametrize("sync", ["time", "phase"])
 def test_arm_limits_never_exceeded_and_joints_start_and_end_together(arm, profile, sync, rng):
-    lim = joint_limits(arm.nq, arm)
+    lim = motion_limits(arm.nq, arm)
     for _ in range(5):
         q0, qf = arm.random_configuration(rng=rng), arm.random_configuration(rng=rng)
         p = plan_move(q0, qf, profile=profile, arm=arm, sync=sync)
@@ -128,10 +128,10 @@ def test_explicit_limits_override_the_arm(arm):
 
 
 def test_joint_limits_default_jerk(arm):
-    lim = joint_limits(arm.nq, arm)
+    lim = motion_limits(arm.nq, arm)
     assert np.array_equal(lim.velocity, arm.velocity_limit)
     assert np.array_equal(lim.jerk, 10.0 * arm.acceleration_limit)
-    assert joint_limits(5) is None
+    assert motion_limits(5) is None
 
 
 def test_time_scaling_profiles():

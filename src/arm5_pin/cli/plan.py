@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..trajectory import PROFILES, joint_limits, plan_move
+from ..trajectory import PROFILES, motion_limits, plan_move
 from ._common import add_params_argument, joint_values, load_arm, print_json
 
 
@@ -85,7 +85,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     f = args.speed
     if not math.isfinite(f) or not 0.0 < f <= 1.0:
         raise ValueError(f"--speed: must be in (0, 1], got {f}")
-    jerk = joint_limits(arm.nq, arm).jerk
+    jerk = motion_limits(arm.nq, arm).jerk
     if args.jerk is not None:
         jerk = math.radians(args.jerk) if args.deg else args.jerk
     try:

@@ -28,7 +28,6 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 import serial
@@ -36,6 +35,7 @@ from numpy.typing import ArrayLike
 
 from ..description.params import ArmParams
 from ..exceptions import Arm5Error, InputError
+from ..trajectory import Resampleable
 from .emulator import EmulatedBoard
 from .protocol import (
     NAK,
@@ -120,12 +120,6 @@ class StreamError(BridgeError, InputError):
 
 #: Relative margin on the joint speed limit when checking a streamed trajectory.
 SPEED_MARGIN = 0.02
-
-
-class Resamplable(Protocol):
-    """A trajectory that can be sampled at a fixed rate."""
-
-    def resample(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 @dataclass(frozen=True)
@@ -322,7 +316,7 @@ class ServoBridge:
 
     def stream(
         self,
-        trajectory: Resamplable | tuple[ArrayLike, ArrayLike],
+        trajectory: Resampleable | tuple[ArrayLike, ArrayLike],
         rate_hz: float = 50.0,
         *,
         progress: Callable[[int, int], None] | None = None,
@@ -347,8 +341,8 @@ class ServoBridge:
         """
         if not (math.isfinite(rate_hz) and 1.0 <= rate_hz <= 1000.0):
             raise ValueError(f"rate_hz: must be 1..1000 Hz, got {rate_hz!r}")
-        if hasattr(trajectory, "resample"):
-            times, q = trajectory.resample(rate_hz)  # type: ignore[union-attr]
+        if isinstance(trajectory, Resampleable):
+            times, q = trajectory.resample(rate_hz)
         else:
             times, q = trajectory  # type: ignore[misc]
         times = np.asarray(times, dtype=float)

@@ -33,7 +33,7 @@ Example:
     (True, True)
 """
 
-from .base import Samples, Trajectory
+from .base import Resampleable, Samples, Trajectory
 from .errors import TrajectoryError
 from .io import read_csv, resample_times, to_json, write_csv
 from .metrics import AccelerationJump, Metrics, compute_metrics
@@ -43,7 +43,7 @@ from .polynomial import CubicProfile, QuinticProfile
 from .sequence import TrajectorySequence, concatenate
 from .seven_segment import SCurveProfile, TrapezoidProfile, scurve_shape, trapezoid_shape
 from .spline import CubicSpline, QuinticSpline, SampledTrajectory, from_samples, plan_via
-from .sync import JointLimits, MovePlanner, joint_limits, minimum_duration, plan_move
+from .sync import MotionLimits, MovePlanner, minimum_duration, motion_limits, plan_move
 from .timescaling import JERK_PER_ACCELERATION, PROFILES, ScalarSamples, TimeScaling
 
 __all__ = [
@@ -52,12 +52,13 @@ __all__ = [
     "AccelerationJump",
     "CubicProfile",
     "CubicSpline",
-    "JointLimits",
+    "MotionLimits",
     "Metrics",
     "MovePlanner",
     "PiecewisePolynomial",
     "QuinticProfile",
     "QuinticSpline",
+    "Resampleable",
     "SCurveProfile",
     "SampledTrajectory",
     "Samples",
@@ -71,7 +72,7 @@ __all__ = [
     "concatenate",
     "from_samples",
     "hold",
-    "joint_limits",
+    "motion_limits",
     "minimum_duration",
     "plan_move",
     "plan_via",

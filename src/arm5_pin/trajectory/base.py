@@ -16,6 +16,10 @@ answers:
   :meth:`Trajectory.plot`.
 
 A subclass implements ``duration``, ``n_joints`` and ``sample``; the rest comes from here.
+
+:class:`Resampleable` is the part of the protocol that the consumers of trajectories (the
+viewer's animations, the serial bridge's streams) use: ``duration`` and ``resample``. Every
+:class:`Trajectory` is one, and so is any object with these two members.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -45,6 +49,21 @@ class Samples(NamedTuple):
     qd: np.ndarray
     qdd: np.ndarray
     qddd: np.ndarray
+
+
+@runtime_checkable
+class Resampleable(Protocol):
+    """What the viewer and the serial bridge need from a trajectory: its length and its samples.
+
+    ``duration`` (s) and ``resample(rate_hz) -> (times (N,), q (N, n_joints))`` (s, rad), the
+    end point included. Every :class:`Trajectory` follows it; ``isinstance(x, Resampleable)``
+    also accepts any other object with these two members.
+    """
+
+    @property
+    def duration(self) -> float: ...
+
+    def resample(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 class Trajectory(ABC):

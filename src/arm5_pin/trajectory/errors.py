@@ -2,6 +2,10 @@
 
 Every check raises :class:`TrajectoryError`, a :class:`ValueError` (and an
 :class:`~arm5_pin.exceptions.Arm5Error`) whose message starts with the name of the bad field.
+The checks are those of :mod:`arm5_pin._validate` (complex numbers, strings, booleans, NaN and
+infinities refused) with ``error=TrajectoryError``; :func:`check_floats` and
+:func:`check_positive_floats` add a fast path for the short float vectors a planner in a
+loop receives (the benchmark's per-plan times depend on it) and fall back to them otherwise.
 """
 
 from __future__ import annotations
@@ -10,7 +14,15 @@ import math
 
 import numpy as np
 
+from .. import _validate
 from ..exceptions import InputError
+
+#: Longest duration (s) a trajectory may have: about 11.6 days. Longer ones are no servo
+#: motion, and their polynomial coefficients (D/T^5) underflow while T^5 overflows.
+MAX_DURATION = 1e6
+
+#: Most time points :func:`~arm5_pin.trajectory.io.resample_times` gives (an hour at 5 kHz).
+MAX_SAMPLES = 20_000_000
 
 
 class TrajectoryError(InputError):
@@ -22,61 +34,55 @@ class TrajectoryError(InputError):
 
 
 def check_duration(value: object, field: str = "duration") -> float:
-    """``value`` as a finite float > 0 (s)."""
-    try:
-        T = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise TrajectoryError(field, f"expected a number of seconds, got {value!r}") from exc
-    if not math.isfinite(T) or T <= 0.0:
-        raise TrajectoryError(field, f"must be finite and > 0 s, got {T}")
-    return T
-
-
-def check_vector(value: object, field: str, n: int | None = None) -> np.ndarray:
-    """``value`` as a finite 1-D float array (of length ``n`` when given)."""
-    try:
-        x = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TrajectoryError(field, f"expected numbers, got {value!r}") from exc
-    if x.ndim == 0:
-        x = x.reshape(1)
-    if x.ndim != 1:
-        raise TrajectoryError(field, f"expected a 1-D sequence, got shape {x.shape}")
-    if n is not None and x.shape[0] != n:
-        raise TrajectoryError(field, f"expected {n} values (one per joint), got {x.shape[0]}")
-    bad = ~np.isfinite(x)
-    if bad.any():
-        k = int(np.flatnonzero(bad)[0])
-        raise TrajectoryError(field, f"entry {k} is {x[k]}; values must be finite")
-    return x
-
-
-def check_optional_vector(value: object, field: str, n: int) -> np.ndarray:
-    """Like :func:`check_vector`, but ``None`` gives zeros and a scalar is broadcast to ``n``."""
-    if value is None:
-        return np.zeros(n)
-    if np.ndim(value) == 0:
-        return np.full(n, check_vector(value, field, 1)[0])
-    return check_vector(value, field, n)
-
-
-def check_positive(value: object, field: str, n: int) -> np.ndarray:
-    """A limit: a scalar (broadcast) or ``n`` values, each finite and > 0."""
-    x = np.full(n, check_vector(value, field, 1)[0]) if np.ndim(value) == 0 else check_vector(value, field, n)
-    if (x <= 0.0).any():
-        k = int(np.flatnonzero(x <= 0.0)[0])
-        raise TrajectoryError(field, f"entry {k} is {x[k]}; limits must be > 0")
-    return x
+    """``value`` as a finite float in (0, :data:`MAX_DURATION`] (s)."""
+    return _validate.positive(value, field, error=TrajectoryError, unit="s", maximum=MAX_DURATION)
 
 
 def check_duration_at_least(duration: object, T_min: float, field: str = "duration") -> float:
     """``duration`` (s) checked to be at least ``T_min`` (s); ``None`` gives ``T_min``."""
     if duration is None:
+        if T_min > MAX_DURATION:
+            raise TrajectoryError(field, f"the limits need {T_min:.6g} s, more than the {MAX_DURATION:g} s allowed")
         return T_min
     T = check_duration(duration, field)
     if T < T_min * (1.0 - 1e-12):
         raise TrajectoryError(field, f"{T:.6g} s is shorter than the {T_min:.6g} s the limits allow")
     return max(T, T_min)
+
+
+def check_real(value: object, field: str, unit: str = "") -> float:
+    """``value`` as a finite float."""
+    return _validate.real(value, field, error=TrajectoryError, unit=unit)
+
+
+def check_fraction(value: object, field: str, upper: float = 0.5) -> float:
+    """A fraction in (0, ``upper``]."""
+    f = _validate.real(value, field, error=TrajectoryError)
+    if not 0.0 < f <= upper:
+        raise TrajectoryError(field, f"must be in (0, {upper:g}], got {value!r}")
+    return f
+
+
+def check_count(value: object, field: str, minimum: int = 1, maximum: int | None = None) -> int:
+    """An integer in ``[minimum, maximum]``."""
+    return _validate.integer(value, field, error=TrajectoryError, minimum=minimum, maximum=maximum)
+
+
+def check_choice(value: object, field: str, choices: tuple[str, ...]) -> str:
+    """One of the strings ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise TrajectoryError(field, f"expected one of {', '.join(repr(c) for c in choices)}, got {value!r}")
+    return value
+
+
+def check_array(value: object, field: str) -> np.ndarray:
+    """``value`` as a float array with finite entries (any shape)."""
+    return _validate.array(value, field, error=TrajectoryError)
+
+
+def check_vector(value: object, field: str, n: int | None = None) -> np.ndarray:
+    """``value`` as a finite 1-D float array (of length ``n`` when given)."""
+    return _validate.vector(value, field, n, error=TrajectoryError)
 
 
 def check_endpoints(q0: object, qf: object, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -86,9 +92,29 @@ def check_endpoints(q0: object, qf: object, n: int | None = None) -> tuple[np.nd
     return a, b
 
 
+def check_optional_vector(value: object, field: str, n: int) -> np.ndarray:
+    """Like :func:`check_vector`, but ``None`` gives zeros and a scalar is broadcast to ``n``."""
+    if value is None:
+        return np.zeros(n)
+    if np.ndim(value) == 0:
+        return np.full(n, check_real(value, field))
+    return check_vector(value, field, n)
+
+
+def check_positive(value: object, field: str, n: int) -> np.ndarray:
+    """A limit: a scalar (broadcast) or ``n`` values, each finite and > 0."""
+    if np.ndim(value) == 0:
+        return np.full(n, _validate.positive(value, field, error=TrajectoryError))
+    x = check_vector(value, field, n)
+    if (x <= 0.0).any():
+        k = int(np.flatnonzero(x <= 0.0)[0])
+        raise TrajectoryError(field, f"entry {k} is {x[k]}; limits must be > 0")
+    return x
+
+
 def check_rate(rate_hz: object, field: str = "rate_hz") -> float:
     """A sample rate: finite and > 0 (Hz)."""
-    return check_duration(rate_hz, field)
+    return _validate.positive(rate_hz, field, error=TrajectoryError, unit="Hz")
 
 
 def check_within(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, field: str, tol: float = 1e-12) -> None:
@@ -109,11 +135,8 @@ def check_floats(value: object, field: str, n: int | None = None) -> list[float]
     """Like :func:`check_vector` but returns a list of floats (fast for short vectors)."""
     if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1:
         xs = value.tolist()
-    elif type(value) in (list, tuple):
-        try:
-            xs = [float(v) for v in value]  # type: ignore[union-attr]
-        except (TypeError, ValueError):
-            return check_vector(value, field, n).tolist()
+    elif type(value) in (list, tuple) and all(type(v) is float for v in value):  # type: ignore[union-attr]
+        xs = list(value)  # type: ignore[arg-type]
     else:
         return check_vector(value, field, n).tolist()
     # the sum of finite numbers times 0 is 0; NaN or inf (or an overflowing sum) make it NaN
@@ -124,12 +147,11 @@ def check_floats(value: object, field: str, n: int | None = None) -> list[float]
 
 def check_positive_floats(value: object, field: str, n: int) -> list[float]:
     """Like :func:`check_positive` but returns a list of floats (fast for short vectors)."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        x = float(value)
-        if math.isfinite(x) and x > 0.0:
-            return [x] * n
-        return check_positive(value, field, n).tolist()
-    xs = check_floats(value, field, n) if np.ndim(value) == 1 else check_positive(value, field, n).tolist()
-    if min(xs) <= 0.0:
-        return check_positive(value, field, n).tolist()  # raises
-    return xs
+    if type(value) is float:
+        if 0.0 < value < math.inf:
+            return [value] * n
+    elif type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
+        xs = value.tolist()
+        if min(xs) > 0.0 and sum(xs) * 0.0 == 0.0:  # all > 0, none NaN or inf
+            return xs
+    return check_positive(value, field, n).tolist()  # the general path (raises with the details)

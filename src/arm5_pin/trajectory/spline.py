@@ -31,7 +31,7 @@ from .errors import TrajectoryError, check_optional_vector, check_within
 from .metrics import metric_times
 from .piecewise import PiecewisePolynomial
 from .seven_segment import trapezoid_shape
-from .sync import joint_limits
+from .sync import motion_limits
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import Arm
@@ -256,7 +256,7 @@ def plan_via(
     if arm is not None:
         check_within(W, arm.lower, arm.upper, "waypoints")
     n = W.shape[1]
-    lim = joint_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
+    lim = motion_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
     if times is not None:
         traj = _spline(kind, check_times(times, W.shape[0]), W)
         if lim is not None:

@@ -48,7 +48,7 @@ if TYPE_CHECKING:  # pragma: no cover
 Sync = Literal["time", "phase"]
 
 
-class JointLimits(NamedTuple):
+class MotionLimits(NamedTuple):
     """Per-joint limits: velocity (rad/s), acceleration (rad/s^2), jerk (rad/s^3), each ``(n,)``."""
 
     velocity: np.ndarray
@@ -56,13 +56,13 @@ class JointLimits(NamedTuple):
     jerk: np.ndarray
 
 
-def joint_limits(
+def motion_limits(
     n: int,
     arm: Arm | None = None,
     velocity_limit: object = None,
     acceleration_limit: object = None,
     jerk_limit: object = None,
-) -> JointLimits | None:
+) -> MotionLimits | None:
     """The limits to plan with: explicit values override the arm's; ``None`` if none are known.
 
     Raises:
@@ -82,7 +82,7 @@ def joint_limits(
     vv = check_positive(v, "velocity_limit", n)
     aa = check_positive(a, "acceleration_limit", n)
     jj = aa * JERK_PER_ACCELERATION if jerk_limit is None else check_positive(jerk_limit, "jerk_limit", n)
-    return JointLimits(vv, aa, jj)
+    return MotionLimits(vv, aa, jj)
 
 
 def _endpoints(q0: object, qf: object, arm: Arm | None) -> tuple[np.ndarray, np.ndarray]:
@@ -166,7 +166,7 @@ def plan_move(
         >>> from arm5_pin import Arm
         >>> arm = Arm.default()
         >>> traj = plan_move(arm.neutral(), arm.neutral() + 0.5, arm=arm)
-        >>> lim = joint_limits(arm.nq, arm)
+        >>> lim = motion_limits(arm.nq, arm)
         >>> bool(traj.metrics().within(lim.velocity, lim.acceleration, lim.jerk))
         True
     """
@@ -176,7 +176,7 @@ def plan_move(
         raise TrajectoryError("sync", f"expected 'time' or 'phase', got {sync!r}")
     a, b = _endpoints(q0, qf, arm)
     n = a.shape[0]
-    lim = joint_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
+    lim = motion_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
     if lim is None:
         if duration is None:
             raise TrajectoryError("duration", "is needed when no limits are given (pass arm or the limits)")
@@ -252,7 +252,7 @@ class MovePlanner:
                 ),
                 5,
             )
-        lim = joint_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
+        lim = motion_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
         if lim is None:
             raise TrajectoryError("velocity_limit", "is needed (or pass arm)")
         self.arm, self.limits, self.profile, self.sync, self.n_joints = arm, lim, profile, sync, n

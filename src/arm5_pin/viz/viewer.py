@@ -40,13 +40,14 @@ import math
 import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 import zmq
 
 from ..kinematics.model import Arm
+from ..trajectory import Resampleable
 from .errors import ExportError, ServerError, ViewerInputError
 from .process import MeshcatServer, check_loopback_url
 
@@ -79,16 +80,6 @@ CAMERA_TARGET_HEIGHT = 0.15
 CAMERA_OFFSET = (0.34, -0.42, 0.16)
 MAX_FPS = 240.0
 ZMQ_TIMEOUT_MS = 15000
-
-
-@runtime_checkable
-class Resampleable(Protocol):
-    """What :meth:`ArmViewer.animate` needs from a trajectory: its length and samples."""
-
-    @property
-    def duration(self) -> float: ...
-
-    def resample(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 TrajectoryLike = Resampleable | tuple[Sequence[float] | np.ndarray, Sequence[Sequence[float]] | np.ndarray]
