@@ -127,3 +127,62 @@ def test_from_samples_round_trip():
     assert np.abs(rec.sample(mid).q - sp.sample(mid).q).max() < 1e-5
     with_qd = from_samples(t, q, sp.sample(t).qd)
     assert np.abs(with_qd.sample(mid).qd - sp.sample(mid).qd).max() < 1e-3
+
+
+# -- the range check uses the polynomials' extrema (issue: a waypoint exactly on a limit) ----
+
+
+def _on_limit_waypoints(arm, rng, k: int = 4) -> np.ndarray:
+    """Random in-range waypoints whose interior waypoint has one joint exactly on a limit."""
+    W = arm.random_configuration(k, rng)
+    i, j = int(rng.integers(1, k - 1)), int(rng.integers(arm.nq))
+    W[i, j] = arm.lower[j] if rng.random() < 0.5 else arm.upper[j]
+    return W
+
+
+@pytest.mark.parametrize("kind", ["cubic", "quintic"])
+def test_plan_via_never_accepts_a_spline_that_leaves_the_range(arm, kind):
+    rng = np.random.default_rng(7)
+    accepted = refused = 0
+    for _ in range(150):
+        W = _on_limit_waypoints(arm, rng)
+        try:
+            traj = plan_via(W, kind=kind, arm=arm)
+        except TrajectoryError as exc:
+            assert exc.field == "waypoints" and "leaves joint" in str(exc)
+            refused += 1
+            continue
+        accepted += 1
+        q = traj.sample(np.linspace(0.0, traj.duration, 100_001)).q
+        assert (q >= arm.lower - 1e-12).all() and (q <= arm.upper + 1e-12).all()
+    assert refused > 0  # the case the old 64-samples-per-segment check let through
+    # a waypoint on a limit with the spline turning there is accepted (rest at that waypoint)
+    W = np.array([arm.neutral(), arm.neutral(), arm.neutral()])
+    W[1, 1] = arm.upper[1]
+    traj = plan_via(W, kind=kind, arm=arm)
+    e = traj.extrema(0)
+    assert e.high[1] == pytest.approx(arm.upper[1], abs=1e-12)
+    assert e.t_high[1] == pytest.approx(traj.breaks[1], abs=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["cubic", "quintic"])
+def test_extrema_are_exact(arm, kind):
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        W = arm.random_configuration(5, rng)
+        traj = plan_via(W, times=np.cumsum(rng.uniform(0.5, 1.5, 5)), kind=kind)
+        t = np.linspace(0.0, traj.duration, 200_001)
+        s = traj.sample(t)
+        for d, x in enumerate((s.q, s.qd, s.qdd, s.qddd)):
+            e = traj.extrema(d)
+            span = np.ptp(x, axis=0) + 1e-12
+            # never below what samples see, and sampling gets close to it
+            assert (e.high >= x.max(axis=0) - 1e-12 * span).all() and (e.low <= x.min(axis=0) + 1e-12 * span).all()
+            assert (e.high - x.max(axis=0) <= 1e-3 * span).all() and (x.min(axis=0) - e.low <= 1e-3 * span).all()
+        e = traj.extrema(0)
+        at = traj.sample(e.t_high).q
+        assert np.abs(at[np.arange(traj.n_joints), np.arange(traj.n_joints)] - e.high).max() < 1e-12
+    m = traj.metrics()
+    assert np.array_equal(m.peak_velocity, traj.extrema(1).peak())
+    with pytest.raises(TrajectoryError, match="^derivative"):
+        traj.extrema(4)

@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .errors import check_positive
+from .errors import check_count, check_positive
 
 
 class AccelerationJump(NamedTuple):
@@ -127,25 +127,33 @@ def metric_times(traj: Any, samples_per_segment: int = 256) -> np.ndarray:
 def compute_metrics(traj: Any, samples_per_segment: int = 256) -> Metrics:
     """:class:`Metrics` of ``traj``.
 
-    Peaks come from dense samples (``samples_per_segment`` per interval between breakpoints,
-    both one-sided limits at every breakpoint when the trajectory offers them). The jumps are
-    exact for piecewise polynomials (their one-sided limits at the breakpoints); for other
-    trajectories only the start and end steps are reported.
+    Peaks of a piecewise polynomial are exact (its ``extrema_of``: every segment at its ends
+    and at the roots of its derivative). For other trajectories they come from dense samples
+    (``samples_per_segment`` per interval between breakpoints, both one-sided limits at every
+    breakpoint when the trajectory offers them). The jumps are exact for piecewise polynomials
+    and sequences of them (their one-sided limits at the breakpoints); for other trajectories
+    only the start and end steps are reported.
     """
-    t = metric_times(traj, samples_per_segment)
-    s = traj.sample(t)
-    qd, qdd, qddd = np.abs(s.qd), np.abs(s.qdd), np.abs(s.qddd)
+    per = check_count(samples_per_segment, "samples_per_segment", minimum=1)
     n = traj.n_joints
+    if hasattr(traj, "extrema_of"):
+        peak_v, peak_a, peak_j = (e.peak() for e in traj.extrema_of((1, 2, 3)))
+    else:
+        s = traj.sample(metric_times(traj, per))
+        qd, qdd, qddd = np.abs(s.qd), np.abs(s.qdd), np.abs(s.qddd)
+        if hasattr(traj, "sample_one_sided"):
+            tb = traj.breakpoints()
+            left = traj.sample_one_sided(tb, "left")
+            right = traj.sample_one_sided(tb, "right")
+            qd = np.vstack([qd, np.abs(left.qd), np.abs(right.qd)])
+            qdd = np.vstack([qdd, np.abs(left.qdd), np.abs(right.qdd)])
+            qddd = np.vstack([qddd, np.abs(left.qddd), np.abs(right.qddd)])
+        peak_v, peak_a, peak_j = qd.max(axis=0), qdd.max(axis=0), qddd.max(axis=0)
     if hasattr(traj, "acceleration_jumps"):
         tb = traj.breakpoints()
-        left = traj.sample_one_sided(tb, "left")
-        right = traj.sample_one_sided(tb, "right")
-        qd = np.vstack([qd, np.abs(left.qd), np.abs(right.qd)])
-        qdd = np.vstack([qdd, np.abs(left.qdd), np.abs(right.qdd)])
-        qddd = np.vstack([qddd, np.abs(left.qddd), np.abs(right.qddd)])
         jumps = traj.acceleration_jumps()
-        start = right.qdd[0].copy()
-        end = -left.qdd[-1]
+        start = traj.sample_one_sided(tb[:1], "right").qdd[0].copy()
+        end = -traj.sample_one_sided(tb[-1:], "left").qdd[0]
         biggest = np.zeros(n)
         for j in jumps:
             biggest[j.joint] = max(biggest[j.joint], abs(j.size))
@@ -157,9 +165,9 @@ def compute_metrics(traj: Any, samples_per_segment: int = 256) -> Metrics:
         biggest = np.maximum(np.abs(start), np.abs(end))
     return Metrics(
         duration=float(traj.duration),
-        peak_velocity=qd.max(axis=0),
-        peak_acceleration=qdd.max(axis=0),
-        peak_jerk=qddd.max(axis=0),
+        peak_velocity=peak_v,
+        peak_acceleration=peak_a,
+        peak_jerk=peak_j,
         start_acceleration_jump=start,
         end_acceleration_jump=end,
         max_acceleration_jump=biggest,

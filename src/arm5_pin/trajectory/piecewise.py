@@ -14,11 +14,64 @@ the polynomial and its first three derivatives at once).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .base import Samples, Trajectory
-from .errors import TrajectoryError, check_duration, check_vector
+from .errors import TrajectoryError, check_count, check_duration, check_vector
 from .metrics import AccelerationJump, jumps_from_one_sided
+
+
+class Extrema(NamedTuple):
+    """Smallest and largest value per joint of q or one of its derivatives, and when (s).
+
+    Each field is ``(n_joints,)``: ``low`` at ``t_low`` and ``high`` at ``t_high``.
+    """
+
+    low: np.ndarray
+    t_low: np.ndarray
+    high: np.ndarray
+    t_high: np.ndarray
+
+    def peak(self) -> np.ndarray:
+        """Largest absolute value per joint: ``max(|low|, |high|)``."""
+        return np.maximum(np.abs(self.low), np.abs(self.high))
+
+
+def _real_roots_in_unit_interval(c: np.ndarray) -> np.ndarray:
+    """For polynomials ``c`` ``(N, r+1)`` (ascending powers of u), candidate roots in [0, 1].
+
+    Returns ``(N, r)``: the real parts of the (nearly) real roots, clipped to [0, 1], and 0
+    where there is none. Leading coefficients below 1e-12 of a row's largest are dropped
+    (the degree is lowered); every degree is solved at once as the eigenvalues of the
+    companion matrices. A candidate that is not exactly a root only adds a point where the
+    polynomial is evaluated, so it can never hide an extremum.
+    """
+    N, r1 = c.shape
+    r = r1 - 1
+    out = np.zeros((N, max(r, 1)))
+    if r < 1 or N == 0:
+        return out
+    scale = np.abs(c).max(axis=1)
+    big = np.abs(c) > 1e-12 * scale[:, None]
+    degree = np.where(big.any(axis=1), r - np.argmax(big[:, ::-1], axis=1), 0)
+    for g in range(1, r + 1):
+        rows = np.flatnonzero(degree == g)
+        if rows.size == 0:
+            continue
+        a = c[rows, :g] / c[rows, g : g + 1]  # monic
+        if g == 1:
+            roots = -a
+        else:
+            comp = np.zeros((rows.size, g, g))
+            comp[:, np.arange(1, g), np.arange(g - 1)] = 1.0
+            comp[:, :, -1] = -a
+            roots = np.linalg.eigvals(comp)
+        re, im = roots.real, np.abs(roots.imag)
+        ok = np.isfinite(re) & (im <= 1e-6 * (1.0 + np.abs(re)))
+        out[rows, :g] = np.where(ok, np.clip(re, 0.0, 1.0), 0.0)
+    return out
 
 
 class PiecewisePolynomial(Trajectory):
@@ -203,6 +256,59 @@ class PiecewisePolynomial(Trajectory):
         d3 *= 6.0
 
     # -- analysis -------------------------------------------------------------------------
+    def extrema(self, derivative: int = 0) -> Extrema:
+        """Exact smallest and largest q (``derivative`` 0, rad), qd (1), qdd (2) or qddd (3) per joint.
+
+        Every segment's polynomial is evaluated at its two ends and at the real roots of its
+        derivative inside it (no sampling), so a peak between samples cannot be missed. At a
+        breakpoint where the value jumps both one-sided limits count.
+
+        Example:
+            >>> p = PiecewisePolynomial(np.array([0.0, 2.0]), np.array([[[0.0, 2.0, 0.0, -1.0]]]))
+            >>> e = p.extrema()            # q = 2 t - t^3 peaks at t = sqrt(2/3)
+            >>> round(float(e.high[0]), 6), round(float(e.t_high[0]), 6), float(e.low[0])
+            (1.088662, 0.816497, -4.0)
+        """
+        return self.extrema_of((check_count(derivative, "derivative", minimum=0, maximum=3),))[0]
+
+    def extrema_of(self, derivatives: tuple[int, ...]) -> list[Extrema]:
+        """:meth:`extrema` of several derivatives (each 0..3) in one pass."""
+        self._ensure()
+        c = self._coeffs
+        n, m, K = c.shape
+        D = len(derivatives)
+        b = np.broadcast_to(self._breaks, (n, m + 1))
+        h = np.diff(b, axis=1)  # (n, m)
+        hp = h[..., None] ** np.arange(K)  # (n, m, K)
+        # the derivatives in u = tau / h (u in [0, 1]), ascending powers, zero-padded to K
+        pu = np.zeros((D, n, m, K))
+        for i, d in enumerate(derivatives):
+            k = np.arange(K - d)
+            falling = np.ones(K - d)
+            for s in range(d):
+                falling *= k + d - s
+            pu[i, ..., : K - d] = c[..., d:] * falling * hp[..., : K - d]
+        flat = pu.reshape(-1, K)
+        N = flat.shape[0]
+        u = np.concatenate(
+            [np.zeros((N, 1)), np.ones((N, 1)), _real_roots_in_unit_interval(flat[:, 1:] * np.arange(1, K))],
+            axis=1,
+        )
+        val = np.zeros_like(u)
+        for k in range(K - 1, -1, -1):  # Horner
+            val *= u
+            val += flat[:, k : k + 1]
+        val = val.reshape(D, n, m, -1)
+        live = (h > 0.0)[None, ..., None]
+        lo_v = np.where(live, val, np.inf).reshape(D, n, -1)
+        hi_v = np.where(live, val, -np.inf).reshape(D, n, -1)
+        times = np.broadcast_to((b[:, :-1, None] + h[..., None] * u.reshape(D, n, m, -1)), val.shape).reshape(D, n, -1)
+        i_lo, i_hi = lo_v.argmin(axis=2), hi_v.argmax(axis=2)
+        take = np.take_along_axis
+        lo, hi = take(lo_v, i_lo[..., None], 2)[..., 0], take(hi_v, i_hi[..., None], 2)[..., 0]
+        t_lo, t_hi = take(times, i_lo[..., None], 2)[..., 0], take(times, i_hi[..., None], 2)[..., 0]
+        return [Extrema(lo[i], t_lo[i], hi[i], t_hi[i]) for i in range(D)]
+
     def acceleration_jumps(self, tol: float = 1e-9) -> list[AccelerationJump]:
         """Every step in a joint's acceleration larger than ``tol`` (rad/s^2), in time order.
 

@@ -28,7 +28,6 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from .errors import TrajectoryError, check_optional_vector, check_within
-from .metrics import metric_times
 from .piecewise import PiecewisePolynomial
 from .seven_segment import trapezoid_shape
 from .sync import motion_limits
@@ -259,13 +258,10 @@ def plan_via(
     lim = motion_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
     if times is not None:
         traj = _spline(kind, check_times(times, W.shape[0]), W)
+        q_range, *peaks = traj.extrema_of((0, 1, 2, 3))
         if lim is not None:
-            m = traj.metrics()
-            for peak, limit, name in (
-                (m.peak_velocity, lim.velocity, "velocity"),
-                (m.peak_acceleration, lim.acceleration, "acceleration"),
-                (m.peak_jerk, lim.jerk, "jerk"),
-            ):
+            for e, limit, name in zip(peaks, lim, ("velocity", "acceleration", "jerk"), strict=True):
+                peak = e.peak()
                 bad = peak > limit * (1.0 + 1e-9)
                 if bad.any():
                     j = int(np.flatnonzero(bad)[0])
@@ -294,25 +290,32 @@ def plan_via(
             i = int(np.flatnonzero(h <= 0.0)[0])
             raise TrajectoryError("waypoints", f"rows {i} and {i + 1} are identical; give times to pause there")
         t = np.concatenate([[0.0], np.cumsum(h)])
-        m = _spline(kind, t, W).metrics()
-        k = max(
-            float(np.max(m.peak_velocity / lim.velocity)),
-            float(np.max(m.peak_acceleration / lim.acceleration)) ** 0.5,
-            float(np.max(m.peak_jerk / lim.jerk)) ** (1.0 / 3.0),
+        q_range, v_e, a_e, j_e = _spline(kind, t, W).extrema_of((0, 1, 2, 3))
+        # exact peaks: the factor k brings the largest ratio to its limit (the margin only
+        # absorbs rounding)
+        k = (1.0 + 1e-9) * max(
+            float(np.max(v_e.peak() / lim.velocity)),
+            float(np.max(a_e.peak() / lim.acceleration)) ** 0.5,
+            float(np.max(j_e.peak() / lim.jerk)) ** (1.0 / 3.0),
         )
-        traj = _spline(kind, t * k * (1.0 + 1e-3), W)
+        traj = _spline(kind, t * k, W)
+        # a rest-to-rest spline stretched in time by k follows the same path (its knot
+        # velocities scale by 1/k): the range of q is that of the first spline, at k times
+        q_range = q_range._replace(t_low=q_range.t_low * k, t_high=q_range.t_high * k)
     if arm is not None:
-        ts = metric_times(traj, 64)
-        q = traj.sample(ts).q
-        bad = (q < arm.lower - 1e-9) | (q > arm.upper + 1e-9)
-        if bad.any():
-            r, j = (int(x) for x in np.argwhere(bad)[0])
-            seg = int(np.searchsorted(traj.breaks, ts[r], "right")) - 1
-            raise TrajectoryError(
-                "waypoints",
-                f"the spline leaves joint {j + 1}'s range [{arm.lower[j]:.6g}, "
-                f"{arm.upper[j]:.6g}] rad at t = {ts[r]:.4g} s ({q[r, j]:.6g} rad, "
-                f"after waypoint {seg}); move that waypoint away from the limit "
-                "or add one",
-            )
+        for side, values, when, limit in (
+            ("below", q_range.low, q_range.t_low, arm.lower),
+            ("above", q_range.high, q_range.t_high, arm.upper),
+        ):
+            out = values < limit - 1e-12 if side == "below" else values > limit + 1e-12
+            if out.any():
+                j = int(np.flatnonzero(out)[0])
+                seg = int(np.searchsorted(traj.breaks, when[j], "right")) - 1
+                raise TrajectoryError(
+                    "waypoints",
+                    f"the spline leaves joint {j + 1}'s range [{arm.lower[j]:.6g}, "
+                    f"{arm.upper[j]:.6g}] rad at t = {when[j]:.4g} s ({values[j]:.9g} rad, "
+                    f"after waypoint {min(seg, W.shape[0] - 2)}); move that waypoint away from the limit "
+                    "or add one",
+                )
     return traj
