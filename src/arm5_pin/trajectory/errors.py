@@ -11,6 +11,9 @@ loop receives (the benchmark's per-plan times depend on it) and fall back to the
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -20,6 +23,10 @@ from ..exceptions import InputError
 #: Longest duration (s) a trajectory may have: about 11.6 days. Longer ones are no servo
 #: motion, and their polynomial coefficients (D/T^5) underflow while T^5 overflows.
 MAX_DURATION = 1e6
+
+#: Largest magnitude of a joint position (rad) a planner accepts: far beyond any joint, small
+#: enough that differences of positions cannot overflow.
+MAX_POSITION = 1e6
 
 #: Most time points :func:`~arm5_pin.trajectory.io.resample_times` gives (an hour at 5 kHz).
 MAX_SAMPLES = 20_000_000
@@ -85,25 +92,91 @@ def check_vector(value: object, field: str, n: int | None = None) -> np.ndarray:
     return _validate.vector(value, field, n, error=TrajectoryError)
 
 
+def check_positions(x: np.ndarray, field: str) -> np.ndarray:
+    """Raise unless every entry of ``x`` (rad) is at most :data:`MAX_POSITION` in magnitude."""
+    big = np.abs(x) > MAX_POSITION
+    if big.any():
+        k = tuple(int(i) for i in np.argwhere(big)[0])
+        raise TrajectoryError(
+            field,
+            f"entry {k[0] if len(k) == 1 else k} is {x[k]:g} rad; positions must be within +-{MAX_POSITION:g} rad",
+        )
+    return x
+
+
 def check_endpoints(q0: object, qf: object, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Start and end configurations (rad) of a move: finite, of equal length (``n`` when given)."""
-    a = check_vector(q0, "q0", n)
-    b = check_vector(qf, "qf", a.shape[0])
+    a = check_positions(check_vector(q0, "q0", n), "q0")
+    b = check_positions(check_vector(qf, "qf", a.shape[0]), "qf")
     return a, b
+
+
+def check_sample_times(t: object, field: str = "t") -> np.ndarray:
+    """Times (s) to sample a trajectory at: finite real numbers, a scalar or an array."""
+    if type(t) is np.ndarray and t.dtype == np.float64:
+        if np.isfinite(t).all():
+            return t
+    elif type(t) is float and math.isfinite(t):
+        return np.asarray(t)
+    if is_scalar(t):
+        return np.asarray(check_real(t, field))
+    return check_array(t, field)
+
+
+def check_flag(value: object, field: str) -> bool:
+    """A ``True``/``False`` switch (numbers and strings are refused)."""
+    if not isinstance(value, bool | np.bool_):
+        raise TrajectoryError(field, f"expected True or False, got {value!r}")
+    return bool(value)
+
+
+def check_nonnegative(value: object, field: str, unit: str = "") -> float:
+    """A finite float >= 0 (a tolerance)."""
+    return _validate.nonnegative(value, field, error=TrajectoryError, unit=unit)
+
+
+def check_path(value: object, field: str = "path") -> Path:
+    """A file path (``str`` or ``os.PathLike``)."""
+    if not isinstance(value, str | os.PathLike) or (isinstance(value, str) and not value):
+        raise TrajectoryError(field, f"expected a file path, got {value!r}")
+    return Path(value)
+
+
+def check_trajectory(value: object, field: str = "traj") -> None:
+    """Raise unless ``value`` follows the trajectory protocol (``duration``, ``n_joints``, ``sample``)."""
+    if not all(hasattr(value, a) for a in ("duration", "n_joints", "sample")):
+        raise TrajectoryError(field, f"expected a trajectory (duration, n_joints, sample), got {type(value).__name__}")
+
+
+def check_names(names: object, n: int, field: str = "joint_names") -> list[str]:
+    """``n`` names (strings), one per joint."""
+    if isinstance(names, str) or not isinstance(names, Sequence | np.ndarray):
+        raise TrajectoryError(field, f"expected a sequence of {n} names, got {names!r}")
+    out = list(names)
+    if len(out) != n:
+        raise TrajectoryError(field, f"expected {n} names, got {len(out)}")
+    if not all(isinstance(x, str) and x for x in out):
+        raise TrajectoryError(field, f"expected non-empty strings, got {out!r}")
+    return out
+
+
+def is_scalar(value: object) -> bool:
+    """Whether ``value`` is one value (not a list, tuple or array of them) -- checked or not."""
+    return not isinstance(value, list | tuple | np.ndarray) or (isinstance(value, np.ndarray) and value.ndim == 0)
 
 
 def check_optional_vector(value: object, field: str, n: int) -> np.ndarray:
     """Like :func:`check_vector`, but ``None`` gives zeros and a scalar is broadcast to ``n``."""
     if value is None:
         return np.zeros(n)
-    if np.ndim(value) == 0:
+    if is_scalar(value):
         return np.full(n, check_real(value, field))
     return check_vector(value, field, n)
 
 
 def check_positive(value: object, field: str, n: int) -> np.ndarray:
     """A limit: a scalar (broadcast) or ``n`` values, each finite and > 0."""
-    if np.ndim(value) == 0:
+    if is_scalar(value):
         return np.full(n, _validate.positive(value, field, error=TrajectoryError))
     x = check_vector(value, field, n)
     if (x <= 0.0).any():

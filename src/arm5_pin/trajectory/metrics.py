@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .errors import check_count, check_positive
+from .errors import check_count, check_nonnegative, check_positive, check_trajectory
 
 
 class AccelerationJump(NamedTuple):
@@ -64,6 +64,7 @@ class Metrics:
     ) -> bool:
         """Whether every peak is within its limit (rad/s, rad/s^2, rad/s^3; ``None``: not checked)."""
         n = self.peak_velocity.shape[0]
+        rtol = check_nonnegative(rtol, "rtol")
         ok = True
         for peak, lim, name in (
             (self.peak_velocity, velocity_limit, "velocity_limit"),
@@ -134,6 +135,7 @@ def compute_metrics(traj: Any, samples_per_segment: int = 256) -> Metrics:
     and sequences of them (their one-sided limits at the breakpoints); for other trajectories
     only the start and end steps are reported.
     """
+    check_trajectory(traj)
     per = check_count(samples_per_segment, "samples_per_segment", minimum=1)
     n = traj.n_joints
     if hasattr(traj, "extrema_of"):

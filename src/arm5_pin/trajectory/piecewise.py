@@ -19,7 +19,17 @@ from typing import NamedTuple
 import numpy as np
 
 from .base import Samples, Trajectory
-from .errors import TrajectoryError, check_count, check_duration, check_vector
+from .errors import (
+    TrajectoryError,
+    check_array,
+    check_choice,
+    check_count,
+    check_duration,
+    check_nonnegative,
+    check_positions,
+    check_sample_times,
+    check_vector,
+)
 from .metrics import AccelerationJump, jumps_from_one_sided
 
 
@@ -98,15 +108,13 @@ class PiecewisePolynomial(Trajectory):
             self._set_pieces(*self._make_pieces())
 
     def _set_pieces(self, breaks: np.ndarray, coeffs: np.ndarray) -> None:
-        breaks = np.asarray(breaks, dtype=np.float64)
-        coeffs = np.asarray(coeffs, dtype=np.float64)
+        breaks = check_array(breaks, "breaks")
+        coeffs = check_array(coeffs, "coeffs")
         if coeffs.ndim != 3:
             raise TrajectoryError("coeffs", f"expected shape (n_joints, segments, degree+1), got {coeffs.shape}")
         n, m, k1 = coeffs.shape
         if breaks.shape not in ((m + 1,), (n, m + 1)):
             raise TrajectoryError("breaks", f"expected shape ({m + 1},) or ({n}, {m + 1}), got {breaks.shape}")
-        if not np.isfinite(breaks).all() or not np.isfinite(coeffs).all():
-            raise TrajectoryError("coeffs", "breaks and coefficients must be finite")
         if (np.diff(breaks, axis=-1) < 0).any():
             raise TrajectoryError("breaks", "must be non-decreasing")
         if k1 < 4:  # pad so that the jerk is always defined
@@ -165,7 +173,7 @@ class PiecewisePolynomial(Trajectory):
 
     def sample(self, t: float | np.ndarray) -> Samples:
         self._ensure()
-        t_arr = np.asarray(t, dtype=np.float64)
+        t_arr = check_sample_times(t)
         scalar = t_arr.ndim == 0
         tt = np.clip(t_arr.reshape(-1), 0.0, self._duration)
         q, qd, qdd, qddd = self._evaluate(tt, right=True)
@@ -177,9 +185,8 @@ class PiecewisePolynomial(Trajectory):
     def sample_one_sided(self, t: float | np.ndarray, side: str) -> Samples:
         """Like :meth:`sample`, but the limit from the ``"left"`` or the ``"right"`` at every time."""
         self._ensure()
-        if side not in ("left", "right"):
-            raise TrajectoryError("side", f"expected 'left' or 'right', got {side!r}")
-        t_arr = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        check_choice(side, "side", ("left", "right"))
+        t_arr = np.atleast_1d(check_sample_times(t))
         tt = np.clip(t_arr, 0.0, self._duration)
         q, qd, qdd, qddd = self._evaluate(tt, right=side == "right")
         return Samples(t_arr, q, qd, qdd, qddd)
@@ -314,12 +321,12 @@ class PiecewisePolynomial(Trajectory):
 
         Includes the start (from rest: 0 -> a(0+)) and the end (a(T-) -> 0).
         """
-        return jumps_from_one_sided(self, tol)
+        return jumps_from_one_sided(self, check_nonnegative(tol, "tol", "rad/s^2"))
 
 
 def hold(q: object, duration: float) -> PiecewisePolynomial:
     """Standing still at ``q`` (rad) for ``duration`` (s): a pause between moves."""
-    x = check_vector(q, "q")
+    x = check_positions(check_vector(q, "q"), "q")
     T = check_duration(duration)
     c = np.zeros((x.shape[0], 1, 4))
     c[:, 0, 0] = x

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from .base import Samples, Trajectory
-from .errors import TrajectoryError
+from .errors import TrajectoryError, check_choice, check_nonnegative, check_sample_times
 from .metrics import AccelerationJump, jumps_from_one_sided
 
 
@@ -35,6 +35,10 @@ class TrajectorySequence(Trajectory):
     def __init__(self, parts: list[Any], tol: float = 1e-9) -> None:
         if not parts:
             raise TrajectoryError("parts", "need at least one trajectory")
+        for i, p in enumerate(parts):
+            if not isinstance(p, Trajectory):
+                raise TrajectoryError("parts", f"part {i} is a {type(p).__name__}, not a trajectory")
+        tol = check_nonnegative(tol, "tol")
         n = parts[0].n_joints
         for i, p in enumerate(parts):
             if p.n_joints != n:
@@ -87,20 +91,19 @@ class TrajectorySequence(Trajectory):
         return Samples(t, *out)
 
     def sample(self, t: float | np.ndarray) -> Samples:
-        t_arr = np.asarray(t, dtype=np.float64)
+        t_arr = check_sample_times(t)
         s = self._gather(t_arr, "right", one_sided=False)
         shape = t_arr.shape + (self.n_joints,)
         return Samples(t_arr, *(x.reshape(shape) for x in s[1:]))
 
     def sample_one_sided(self, t: float | np.ndarray, side: str) -> Samples:
         """The limit from the ``"left"`` or ``"right"`` at every time (a junction included)."""
-        if side not in ("left", "right"):
-            raise TrajectoryError("side", f"expected 'left' or 'right', got {side!r}")
-        return self._gather(np.atleast_1d(np.asarray(t, dtype=np.float64)), side, one_sided=True)
+        check_choice(side, "side", ("left", "right"))
+        return self._gather(np.atleast_1d(check_sample_times(t)), side, one_sided=True)
 
     def acceleration_jumps(self, tol: float = 1e-9) -> list[AccelerationJump]:
         """Every step in a joint's acceleration larger than ``tol`` (rad/s^2), junctions included."""
-        return jumps_from_one_sided(self, tol)
+        return jumps_from_one_sided(self, check_nonnegative(tol, "tol", "rad/s^2"))
 
 
 def concatenate(*parts: Any, tol: float = 1e-9) -> TrajectorySequence:

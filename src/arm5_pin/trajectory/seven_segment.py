@@ -26,11 +26,14 @@ import math
 import numpy as np
 
 from .errors import (
+    MAX_DURATION,
     TrajectoryError,
     check_duration,
     check_duration_at_least,
     check_endpoints,
     check_floats,
+    check_fraction,
+    check_positions,
     check_positive_floats,
 )
 from .piecewise import PiecewisePolynomial
@@ -265,6 +268,9 @@ class _SevenSegmentProfile(PiecewisePolynomial):
         joint's duration ``T_min`` (s; computed from the shapes when not given)."""
         if T_min is None:
             T_min = max(2.0 * sh[1] + sh[2] for sh in shapes)
+        if T_min > MAX_DURATION:  # a huge distance: name the position, not the duration
+            check_positions(np.asarray(a), "q0")
+            check_positions(np.asarray(b), "qf")
         if T_min <= 0.0 and duration is None:
             raise TrajectoryError("qf", "equals q0: a motion of zero length has no time-optimal duration")
         T = T_min if duration is None else check_duration_at_least(duration, T_min)
@@ -293,9 +299,7 @@ class TrapezoidProfile(_SevenSegmentProfile):
     def __init__(self, q0: object, qf: object, duration: float, accel_fraction: float = 1.0 / 3.0) -> None:
         a, b = check_endpoints(q0, qf)
         T = check_duration(duration)
-        f = float(accel_fraction)
-        if not 0.0 < f <= 0.5:
-            raise TrajectoryError("accel_fraction", f"must be in (0, 0.5], got {accel_fraction}")
+        f = check_fraction(accel_fraction, "accel_fraction")
         Ta = f * T
         shapes: list[Shape] = []
         for D in np.abs(b - a).tolist():
@@ -359,11 +363,8 @@ class SCurveProfile(_SevenSegmentProfile):
     ) -> None:
         a, b = check_endpoints(q0, qf)
         T = check_duration(duration)
-        f, g = float(accel_fraction), float(jerk_fraction)
-        if not 0.0 < f <= 0.5:
-            raise TrajectoryError("accel_fraction", f"must be in (0, 0.5], got {accel_fraction}")
-        if not 0.0 < g <= 0.5:
-            raise TrajectoryError("jerk_fraction", f"must be in (0, 0.5], got {jerk_fraction}")
+        f = check_fraction(accel_fraction, "accel_fraction")
+        g = check_fraction(jerk_fraction, "jerk_fraction")
         Ta = f * T
         Tj = g * Ta
         shapes: list[Shape] = []

@@ -27,7 +27,15 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from .errors import TrajectoryError, check_optional_vector, check_within
+from .errors import (
+    MAX_DURATION,
+    TrajectoryError,
+    check_array,
+    check_choice,
+    check_optional_vector,
+    check_positions,
+    check_within,
+)
 from .piecewise import PiecewisePolynomial
 from .seven_segment import trapezoid_shape
 from .sync import motion_limits
@@ -37,39 +45,40 @@ if TYPE_CHECKING:  # pragma: no cover
 
 SplineKind = Literal["cubic", "quintic"]
 
+#: Shortest interval (s) between two knots (or samples): shorter ones make D/h^5 overflow.
+MIN_INTERVAL = 1e-9
+
 
 def check_waypoints(waypoints: object, field: str = "waypoints", n: int | None = None, min_rows: int = 2) -> np.ndarray:
-    """``(K, n)`` finite float array with K >= ``min_rows``."""
-    try:
-        W = np.array(waypoints, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TrajectoryError(field, f"expected a (K, n_joints) array of numbers: {exc}") from exc
+    """``(K, n)`` finite float array with K >= ``min_rows`` (positions within +-1e6 rad)."""
+    W = check_array(waypoints, field)
     if W.ndim != 2:
         raise TrajectoryError(field, f"expected shape (K, n_joints), got {W.shape}")
     if W.shape[0] < min_rows:
         raise TrajectoryError(field, f"need at least {min_rows} rows, got {W.shape[0]}")
     if n is not None and W.shape[1] != n:
         raise TrajectoryError(field, f"expected {n} joints per row, got {W.shape[1]}")
-    if not np.isfinite(W).all():
-        r, c = (int(x) for x in np.argwhere(~np.isfinite(W))[0])
-        raise TrajectoryError(field, f"row {r}, joint {c + 1} is {W[r, c]}; values must be finite")
-    return W
+    if W.shape[1] == 0:
+        raise TrajectoryError(field, "expected at least one joint per row, got 0")
+    return check_positions(W, field)
 
 
 def check_times(times: object, k: int, field: str = "times") -> np.ndarray:
     """``(k,)`` finite, strictly increasing times (s), shifted to start at 0."""
-    try:
-        t = np.array(times, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TrajectoryError(field, f"expected numbers: {exc}") from exc
+    t = check_array(times, field)
     if t.ndim != 1 or t.shape[0] != k:
         raise TrajectoryError(field, f"expected {k} times (one per waypoint), got shape {t.shape}")
-    if not np.isfinite(t).all():
-        raise TrajectoryError(field, "times must be finite")
+    if np.abs(t).max() > MAX_DURATION:
+        raise TrajectoryError(field, f"times must be within +-{MAX_DURATION:g} s")
     dt = np.diff(t)
     if (dt <= 0.0).any():
         i = int(np.flatnonzero(dt <= 0.0)[0])
         raise TrajectoryError(field, f"must increase strictly; times[{i}] = {t[i]} >= times[{i + 1}] = {t[i + 1]}")
+    if (dt < MIN_INTERVAL).any():
+        i = int(np.flatnonzero(dt < MIN_INTERVAL)[0])
+        raise TrajectoryError(
+            field, f"times[{i}] and times[{i + 1}] are {dt[i]:g} s apart, less than {MIN_INTERVAL:g} s"
+        )
     return t - t[0]
 
 
@@ -199,12 +208,12 @@ class SampledTrajectory(PiecewisePolynomial):
 
     def __init__(self, times: object, q: object, qd: object = None) -> None:
         Q = check_waypoints(q, "q")
-        t_raw = np.asarray(times, dtype=np.float64)
-        t = check_times(times, Q.shape[0])
+        t_raw = check_array(times, "times")
+        t = check_times(t_raw, Q.shape[0])
         if qd is None:
             V = np.gradient(Q, t, axis=0, edge_order=2 if Q.shape[0] > 2 else 1)
         else:
-            V = check_waypoints(qd, "qd", Q.shape[1])
+            V = check_waypoints(qd, "qd", Q.shape[1], min_rows=1)
             if V.shape[0] != Q.shape[0]:
                 raise TrajectoryError("qd", f"expected {Q.shape[0]} rows (one per sample), got {V.shape[0]}")
         super().__init__(t, _hermite3(t, Q, V))
@@ -249,8 +258,7 @@ def plan_via(
             exceeds; a spline that leaves the arm's joint range; identical consecutive
             waypoints without times.
     """
-    if kind not in ("cubic", "quintic"):
-        raise TrajectoryError("kind", f"expected 'cubic' or 'quintic', got {kind!r}")
+    check_choice(kind, "kind", ("cubic", "quintic"))
     W = check_waypoints(waypoints, n=arm.nq if arm is not None else None)
     if arm is not None:
         check_within(W, arm.lower, arm.upper, "waypoints")

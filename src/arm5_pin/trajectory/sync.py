@@ -30,12 +30,15 @@ import numpy as np
 
 from .errors import (
     TrajectoryError,
+    check_choice,
+    check_count,
     check_duration,
     check_duration_at_least,
+    check_endpoints,
     check_floats,
     check_positive,
-    check_vector,
     check_within,
+    is_scalar,
 )
 from .piecewise import PiecewisePolynomial
 from .polynomial import CubicProfile, QuinticProfile
@@ -69,6 +72,7 @@ def motion_limits(
         TrajectoryError: A limit is not positive/finite or has the wrong length, or only some of
             velocity and acceleration are known.
     """
+    n = check_count(n, "n")
     v = velocity_limit if velocity_limit is not None else (arm.velocity_limit if arm is not None else None)
     a = acceleration_limit if acceleration_limit is not None else (arm.acceleration_limit if arm is not None else None)
     if v is None and a is None:
@@ -86,9 +90,7 @@ def motion_limits(
 
 
 def _endpoints(q0: object, qf: object, arm: Arm | None) -> tuple[np.ndarray, np.ndarray]:
-    n = arm.nq if arm is not None else None
-    a = check_vector(q0, "q0", n)
-    b = check_vector(qf, "qf", a.shape[0])
+    a, b = check_endpoints(q0, qf, arm.nq if arm is not None else None)
     if arm is not None:
         check_within(a, arm.lower, arm.upper, "q0")
         check_within(b, arm.lower, arm.upper, "qf")
@@ -170,10 +172,8 @@ def plan_move(
         >>> bool(traj.metrics().within(lim.velocity, lim.acceleration, lim.jerk))
         True
     """
-    if profile not in PROFILES:
-        raise TrajectoryError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
-    if sync not in ("time", "phase"):
-        raise TrajectoryError("sync", f"expected 'time' or 'phase', got {sync!r}")
+    check_choice(profile, "profile", PROFILES)
+    check_choice(sync, "sync", ("time", "phase"))
     a, b = _endpoints(q0, qf, arm)
     n = a.shape[0]
     lim = motion_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
@@ -213,8 +213,8 @@ class MovePlanner:
             rad/s^3; scalar or ``(n,)``) overriding the arm's; jerk default 10 x acceleration.
         profile: ``"scurve"`` (default), ``"trapezoid"``, ``"quintic"`` or ``"cubic"``.
         sync: ``"time"`` (default) or ``"phase"``, see :func:`plan_move`.
-        n_joints: Number of joints when no arm is given (default: the length of the limits,
-            or 5 for scalar limits).
+        n_joints: Number of joints when no arm is given (default: the length of the limits;
+            needed when every limit is a scalar).
 
     Example:
         >>> from arm5_pin import Arm
@@ -235,23 +235,17 @@ class MovePlanner:
         sync: Sync = "time",
         n_joints: int | None = None,
     ) -> None:
-        if profile not in PROFILES:
-            raise TrajectoryError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
-        if sync not in ("time", "phase"):
-            raise TrajectoryError("sync", f"expected 'time' or 'phase', got {sync!r}")
+        check_choice(profile, "profile", PROFILES)
+        check_choice(sync, "sync", ("time", "phase"))
         if arm is not None:
             n = arm.nq
         elif n_joints is not None:
-            n = int(n_joints)
+            n = check_count(n_joints, "n_joints")
         else:
-            n = next(
-                (
-                    len(x)
-                    for x in (velocity_limit, acceleration_limit, jerk_limit)  # type: ignore[arg-type]
-                    if x is not None and np.ndim(x) == 1
-                ),
-                5,
-            )
+            sizes = [len(x) for x in (velocity_limit, acceleration_limit, jerk_limit) if not is_scalar(x)]
+            if not sizes:
+                raise TrajectoryError("n_joints", "is needed with scalar limits and no arm")
+            n = sizes[0]
         lim = motion_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
         if lim is None:
             raise TrajectoryError("velocity_limit", "is needed (or pass arm)")

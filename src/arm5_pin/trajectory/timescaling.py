@@ -28,7 +28,16 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
-from .errors import TrajectoryError, check_duration, check_duration_at_least, check_positive, check_vector
+from .errors import (
+    MAX_POSITION,
+    TrajectoryError,
+    check_choice,
+    check_duration,
+    check_duration_at_least,
+    check_endpoints,
+    check_positive,
+    check_vector,
+)
 from .piecewise import PiecewisePolynomial
 from .polynomial import CUBIC_PEAKS, QUINTIC_PEAKS, CubicProfile, QuinticProfile
 from .seven_segment import SCurveProfile, TrapezoidProfile, scurve_shape, trapezoid_shape
@@ -75,6 +84,9 @@ class TimeScaling:
     """
 
     def __init__(self, profile: PiecewisePolynomial, name: str) -> None:
+        if not isinstance(profile, PiecewisePolynomial):
+            raise TrajectoryError("profile", f"expected a PiecewisePolynomial, got {type(profile).__name__}")
+        check_choice(name, "name", PROFILES)
         if profile.n_joints != 1:
             raise TrajectoryError("profile", f"a time scaling has one coordinate, got {profile.n_joints}")
         self.profile = profile
@@ -96,8 +108,7 @@ class TimeScaling:
 
     def along(self, q0: object, qf: object) -> PiecewisePolynomial:
         """The straight line ``q0 + (qf - q0) s(t)`` in joint space (rad), as a trajectory."""
-        a = check_vector(q0, "q0")
-        b = check_vector(qf, "qf", a.shape[0])
+        a, b = check_endpoints(q0, qf)
         D = b - a
         c = self.profile.coeffs[0]  # (m, K)
         coeffs = D[:, None, None] * c[None, :, :]
@@ -130,8 +141,7 @@ class TimeScaling:
     def from_duration(cls, profile: ProfileName, duration: float) -> TimeScaling:
         """The named profile with its default shape, lasting ``duration`` (s)."""
         check_duration(duration)
-        if profile not in PROFILES:
-            raise TrajectoryError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
+        check_choice(profile, "profile", PROFILES)
         return getattr(cls, profile)(duration)
 
     # -- from limits -------------------------------------------------------------------------
@@ -161,9 +171,10 @@ class TimeScaling:
             TrajectoryError: Bad input (field named), a zero length, or a ``duration`` shorter
                 than the limits allow.
         """
-        if profile not in PROFILES:
-            raise TrajectoryError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
+        check_choice(profile, "profile", PROFILES)
         L = np.abs(check_vector(length, "length"))
+        if L.max() > MAX_POSITION:
+            raise TrajectoryError("length", f"must be at most {MAX_POSITION:g} (m or rad), got {L.max():g}")
         n = L.shape[0]
         v = check_positive(max_speed, "max_speed", n)
         a = check_positive(max_acceleration, "max_acceleration", n)
