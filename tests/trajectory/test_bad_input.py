@@ -370,3 +370,34 @@ def test_good_values_next_to_the_bad_ones_are_accepted():
     assert len(TRAJ.resample(np.int64(50))[0]) > 2
     assert MovePlanner(velocity_limit=1.0, acceleration_limit=1.0, n_joints=np.int64(3)).n_joints == 3
     assert TRAJ.metrics(np.int32(16)).duration == TRAJ.duration
+
+
+def test_the_messages_quoted_in_the_docs(arm):
+    """docs/trajectory.md quotes these messages word for word."""
+    cases = [
+        (lambda: CubicProfile(Q0, QF, 0.0), "duration: must be finite and > 0 s, got 0.0"),
+        (lambda: CubicProfile(Q0, QF[:4], 1.0), "qf: expected 5 values (one per joint), got 4"),
+        (
+            lambda: TrapezoidProfile.from_limits(Q0, QF, [1.0, 1.0, -1.0, 1.0, 1.0], 1.0),
+            "velocity_limit: entry 2 is -1.0; limits must be > 0",
+        ),
+        (lambda: TRAJ.resample(0), "rate_hz: must be finite and > 0 Hz, got 0"),
+        (lambda: TRAJ.sample(math.nan), "t: must be finite, got nan"),
+    ]
+    for call, message in cases:
+        with pytest.raises(TrajectoryError) as info:
+            call()
+        assert str(info.value) == message
+    W2 = np.radians([[90.0, 60.0, 0.0, 0.0, 90.0], [90.0, 200.0, 0.0, 0.0, 90.0]])
+    with pytest.raises(
+        TrajectoryError,
+        match=r"^waypoints: row 1, joint 2 = 3.49066 rad is outside the joint limits \[0, 3.14159\] rad$",
+    ):
+        plan_via(W2, arm=arm)
+    with pytest.raises(TrajectoryError, match=r"^duration: 0.1 s is shorter than the 0.727672 s the limits allow$"):
+        plan_move(
+            np.radians([10.0, 30.0, 0.0, 20.0, 90.0]),
+            np.radians([120.0, 90.0, -45.0, 60.0, 90.0]),
+            arm=arm,
+            duration=0.1,
+        )
