@@ -88,14 +88,22 @@ def check_array(value: object, field: str) -> np.ndarray:
 
 
 def check_vector(value: object, field: str, n: int | None = None) -> np.ndarray:
-    """``value`` as a finite 1-D float array (of length ``n`` when given)."""
+    """``value`` as a finite 1-D float array (of length ``n`` when given), a copy."""
+    if (
+        type(value) is np.ndarray
+        and value.dtype == np.float64
+        and value.ndim == 1
+        and value.shape[0] == (n if n is not None else value.shape[0])
+        and np.isfinite(value).all()
+    ):  # the common case, fast (planners in a loop); anything else gets the full check
+        return value.copy()
     return _validate.vector(value, field, n, error=TrajectoryError)
 
 
 def check_positions(x: np.ndarray, field: str) -> np.ndarray:
     """Raise unless every entry of ``x`` (rad) is at most :data:`MAX_POSITION` in magnitude."""
-    big = np.abs(x) > MAX_POSITION
-    if big.any():
+    if x.size and np.abs(x).max() > MAX_POSITION:
+        big = np.abs(x) > MAX_POSITION
         k = tuple(int(i) for i in np.argwhere(big)[0])
         raise TrajectoryError(
             field,

@@ -37,6 +37,7 @@ from .errors import (
     check_endpoints,
     check_floats,
     check_positive,
+    check_vector,
     check_within,
     is_scalar,
 )
@@ -90,8 +91,12 @@ def motion_limits(
 
 
 def _endpoints(q0: object, qf: object, arm: Arm | None) -> tuple[np.ndarray, np.ndarray]:
-    a, b = check_endpoints(q0, qf, arm.nq if arm is not None else None)
-    if arm is not None:
+    if arm is None:
+        return check_endpoints(q0, qf)
+    a = check_vector(q0, "q0", arm.nq)
+    b = check_vector(qf, "qf", arm.nq)
+    lo, hi = arm.lower - 1e-12, arm.upper + 1e-12
+    if not ((a >= lo) & (a <= hi) & (b >= lo) & (b <= hi)).all():  # within the range (so not huge)
         check_within(a, arm.lower, arm.upper, "q0")
         check_within(b, arm.lower, arm.upper, "qf")
     return a, b
