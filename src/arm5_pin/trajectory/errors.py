@@ -3,9 +3,10 @@
 Every check raises :class:`TrajectoryError`, a :class:`ValueError` (and an
 :class:`~arm5_pin.exceptions.Arm5Error`) whose message starts with the name of the bad field.
 The checks are those of :mod:`arm5_pin._validate` (complex numbers, strings, booleans, NaN and
-infinities refused) with ``error=TrajectoryError``; :func:`check_floats` and
-:func:`check_positive_floats` add a fast path for the short float vectors a planner in a
-loop receives (the benchmark's per-plan times depend on it) and fall back to them otherwise.
+infinities refused) with ``error=TrajectoryError``; :func:`check_vector`, :func:`check_floats`
+and :func:`check_positive_floats` add a fast path for the finite float vectors a planner in a
+loop receives (``benchmarks/bench_trajectory.py``'s per-plan times depend on it) and fall back
+to them for anything else.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ MAX_DURATION = 1e6
 #: Largest magnitude of a joint position (rad) a planner accepts: far beyond any joint, small
 #: enough that differences of positions cannot overflow.
 MAX_POSITION = 1e6
+
+_F64 = np.dtype(np.float64)
 
 #: Most time points :func:`~arm5_pin.trajectory.io.resample_times` gives (an hour at 5 kHz).
 MAX_SAMPLES = 20_000_000
@@ -83,7 +86,9 @@ def check_choice(value: object, field: str, choices: tuple[str, ...]) -> str:
 
 
 def check_array(value: object, field: str) -> np.ndarray:
-    """``value`` as a float array with finite entries (any shape)."""
+    """``value`` as a float array with finite entries (any shape; a float64 array is not copied)."""
+    if type(value) is np.ndarray and value.dtype is _F64 and np.isfinite(value).all():
+        return value
     return _validate.array(value, field, error=TrajectoryError)
 
 
@@ -91,7 +96,7 @@ def check_vector(value: object, field: str, n: int | None = None) -> np.ndarray:
     """``value`` as a finite 1-D float array (of length ``n`` when given), a copy."""
     if (
         type(value) is np.ndarray
-        and value.dtype == np.float64
+        and value.dtype is _F64
         and value.ndim == 1
         and value.shape[0] == (n if n is not None else value.shape[0])
         and np.isfinite(value).all()
@@ -113,15 +118,27 @@ def check_positions(x: np.ndarray, field: str) -> np.ndarray:
 
 
 def check_endpoints(q0: object, qf: object, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Start and end configurations (rad) of a move: finite, of equal length (``n`` when given)."""
-    a = check_positions(check_vector(q0, "q0", n), "q0")
-    b = check_positions(check_vector(qf, "qf", a.shape[0]), "qf")
-    return a, b
+    """Start and end configurations (rad) of a move: finite, within +-:data:`MAX_POSITION`, of
+    equal length (``n`` when given); copies."""
+    a = _position_vector(q0, "q0", n)
+    return a, _position_vector(qf, "qf", a.shape[0])
+
+
+def _position_vector(value: object, field: str, n: int | None) -> np.ndarray:
+    if (
+        type(value) is np.ndarray
+        and value.dtype is _F64
+        and value.ndim == 1
+        and value.shape[0] == (n if n is not None else value.shape[0]) > 0
+        and np.abs(value).max() <= MAX_POSITION  # also False for NaN
+    ):  # the common case, fast
+        return value.copy()
+    return check_positions(check_vector(value, field, n), field)
 
 
 def check_sample_times(t: object, field: str = "t") -> np.ndarray:
     """Times (s) to sample a trajectory at: finite real numbers, a scalar or an array."""
-    if type(t) is np.ndarray and t.dtype == np.float64:
+    if type(t) is np.ndarray and t.dtype is _F64:
         if np.isfinite(t).all():
             return t
     elif type(t) is float and math.isfinite(t):
@@ -214,7 +231,7 @@ def check_within(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, field: str
 
 def check_floats(value: object, field: str, n: int | None = None) -> list[float]:
     """Like :func:`check_vector` but returns a list of floats (fast for short vectors)."""
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1:
+    if type(value) is np.ndarray and value.dtype is _F64 and value.ndim == 1:
         xs = value.tolist()
     elif type(value) in (list, tuple) and all(type(v) is float for v in value):  # type: ignore[union-attr]
         xs = list(value)  # type: ignore[arg-type]
@@ -231,7 +248,7 @@ def check_positive_floats(value: object, field: str, n: int) -> list[float]:
     if type(value) is float:
         if 0.0 < value < math.inf:
             return [value] * n
-    elif type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
+    elif type(value) is np.ndarray and value.dtype is _F64 and value.shape == (n,):
         xs = value.tolist()
         if min(xs) > 0.0 and sum(xs) * 0.0 == 0.0:  # all > 0, none NaN or inf
             return xs

@@ -66,11 +66,20 @@ class CubicProfile(PiecewisePolynomial):
         a, b = check_endpoints(q0, qf)
         n = a.shape[0]
         T = check_duration(duration)
-        v_0 = check_optional_vector(v0, "v0", n)
-        v_f = check_optional_vector(vf, "vf", n)
+        self._setup(a, b, T, check_optional_vector(v0, "v0", n), check_optional_vector(vf, "vf", n))
+
+    @classmethod
+    def _rest_to_rest(cls, a: np.ndarray, b: np.ndarray, T: float) -> CubicProfile:
+        """From configurations and a duration that the caller has already checked."""
+        obj = cls.__new__(cls)
+        z = np.zeros_like(a)
+        obj._setup(a, b, T, z, z)
+        return obj
+
+    def _setup(self, a: np.ndarray, b: np.ndarray, T: float, v_0: np.ndarray, v_f: np.ndarray) -> None:
         D = b - a
         c = np.stack([a, v_0, (3.0 * D - (2.0 * v_0 + v_f) * T) / T**2, (-2.0 * D + (v_0 + v_f) * T) / T**3], axis=1)
-        super().__init__(np.array([0.0, T]), c[:, None, :])
+        PiecewisePolynomial.__init__(self, np.array([0.0, T]), c[:, None, :])
         self.q0, self.qf, self.v0, self.vf = a, b, v_0, v_f
 
 
@@ -110,6 +119,26 @@ class QuinticProfile(PiecewisePolynomial):
         T = check_duration(duration)
         v_0, v_f = check_optional_vector(v0, "v0", n), check_optional_vector(vf, "vf", n)
         a_0, a_f = check_optional_vector(a0, "a0", n), check_optional_vector(af, "af", n)
+        self._setup(a, b, T, v_0, v_f, a_0, a_f)
+
+    @classmethod
+    def _rest_to_rest(cls, a: np.ndarray, b: np.ndarray, T: float) -> QuinticProfile:
+        """From configurations and a duration that the caller has already checked."""
+        obj = cls.__new__(cls)
+        z = np.zeros_like(a)
+        obj._setup(a, b, T, z, z, z, z)
+        return obj
+
+    def _setup(
+        self,
+        a: np.ndarray,
+        b: np.ndarray,
+        T: float,
+        v_0: np.ndarray,
+        v_f: np.ndarray,
+        a_0: np.ndarray,
+        a_f: np.ndarray,
+    ) -> None:
         D = b - a
         c = np.stack(
             [
@@ -122,5 +151,5 @@ class QuinticProfile(PiecewisePolynomial):
             ],
             axis=1,
         )
-        super().__init__(np.array([0.0, T]), c[:, None, :])
+        PiecewisePolynomial.__init__(self, np.array([0.0, T]), c[:, None, :])
         self.q0, self.qf, self.v0, self.vf, self.a0, self.af = a, b, v_0, v_f, a_0, a_f

@@ -73,7 +73,8 @@ def motion_limits(
         TrajectoryError: A limit is not positive/finite or has the wrong length, or only some of
             velocity and acceleration are known.
     """
-    n = check_count(n, "n")
+    if type(n) is not int or n < 1:  # a plain positive int passes without building a message
+        n = check_count(n, "n")
     v = velocity_limit if velocity_limit is not None else (arm.velocity_limit if arm is not None else None)
     a = acceleration_limit if acceleration_limit is not None else (arm.acceleration_limit if arm is not None else None)
     if v is None and a is None:
@@ -196,10 +197,10 @@ def plan_move(
         m = moving
         T_min = polynomial_min_duration(profile, lim.velocity[m] / D[m], lim.acceleration[m] / D[m], lim.jerk[m] / D[m])
         T = check_duration_at_least(duration, T_min)
-        return CubicProfile(a, b, T) if profile == "cubic" else QuinticProfile(a, b, T)
+        return (CubicProfile if profile == "cubic" else QuinticProfile)._rest_to_rest(a, b, T)
     if sync == "phase":
         ts = TimeScaling.from_limits(D, lim.velocity, lim.acceleration, lim.jerk, profile=profile, duration=duration)
-        return ts.along(a, b)
+        return ts._along(a, b)
     if profile == "trapezoid":
         return TrapezoidProfile.from_limits(a, b, lim.velocity, lim.acceleration, duration)
     return SCurveProfile.from_limits(a, b, lim.velocity, lim.acceleration, lim.jerk, duration)

@@ -109,6 +109,10 @@ class TimeScaling:
     def along(self, q0: object, qf: object) -> PiecewisePolynomial:
         """The straight line ``q0 + (qf - q0) s(t)`` in joint space (rad), as a trajectory."""
         a, b = check_endpoints(q0, qf)
+        return self._along(a, b)
+
+    def _along(self, a: np.ndarray, b: np.ndarray) -> PiecewisePolynomial:
+        """:meth:`along` for configurations the caller has already checked."""
         D = b - a
         c = self.profile.coeffs[0]  # (m, K)
         coeffs = D[:, None, None] * c[None, :, :]
