@@ -2,7 +2,9 @@
 
 Every profile plans the same seeded rest-to-rest 5-joint moves within the paper's arm's limits
 (jerk limit 10 x acceleration); ruckig (time-optimal, time-synchronised, same limits) plans them
-in the same run. Times are the best of several repeats of a loop over all moves (per plan);
+in the same run. Times are the best of several repeats of a loop over all moves (per plan),
+in CPU time of this process (``time.process_time``: other programs on a shared machine do not
+count, descheduling does not inflate the numbers);
 sampling throughput is time points per second for all 5 joints at once (``sample(t)`` with
 1 M times). Prints a markdown table.
 
@@ -36,10 +38,10 @@ def best_per_call(fn: Callable[[], object], calls: int, repeats: int) -> float:
     """Best over ``repeats`` of the mean time (s) of one call of ``fn`` in a loop of ``calls``."""
     best = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(calls):
             fn()
-        best = min(best, (time.perf_counter() - t0) / calls)
+        best = min(best, (time.process_time() - t0) / calls)
     return best
 
 
@@ -205,7 +207,7 @@ def main() -> None:
     # -- table -------------------------------------------------------------------------------------
     print(f"## Trajectory planning ({args.moves} random rest-to-rest moves of the paper's arm, 5 joints)")
     print()
-    print(f"Python {platform.python_version()}, numpy {np.__version__}, ruckig 0.19; best of {reps} runs.")
+    print(f"Python {platform.python_version()}, numpy {np.__version__}, ruckig 0.19; best of {reps} runs, CPU time.")
     print(
         f"Durations vs ruckig: S-curve max relative deviation {dev_sc:.1e}, trapezoid (ruckig with "
         f"infinite jerk) {dev_tr:.1e}."
