@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from arm5_pin.paper.reproduction import recovered_cases
 
 from arm5_pin.collision import CollisionChecker, CollisionDataError, CollisionInputError, Scene
+from arm5_pin.paper import recovered_cases
 from arm5_pin.paper.pick_and_place import STATION
 
 

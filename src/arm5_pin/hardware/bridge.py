@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike
 from .._validate import integer, nonnegative, positive
 from ..description.params import ArmParams
 from ..exceptions import Arm5Error, InputError
-from ..trajectory import Trajectory
+from ..trajectory import Resampleable
 from .emulator import EmulatedBoard
 from .firmware_config import check_joint_count
 from .protocol import (
@@ -338,7 +338,7 @@ class ServoBridge:
 
     def stream(
         self,
-        trajectory: Trajectory | tuple[ArrayLike, ArrayLike],
+        trajectory: Resampleable | tuple[ArrayLike, ArrayLike],
         rate_hz: float = 50.0,
         *,
         progress: Callable[[int, int], None] | None = None,
@@ -373,7 +373,7 @@ class ServoBridge:
                 f"{rate_hz:g} Hz sends a setpoint every {dt_ms} ms, longer than the board's watchdog "
                 f"({watchdog_ms} ms): stream at >= {1000 / watchdog_ms:g} Hz",
             )
-        if isinstance(trajectory, Trajectory):
+        if isinstance(trajectory, Resampleable):
             times, q = trajectory.resample(rate_hz)
         elif isinstance(trajectory, tuple | list) and len(trajectory) == 2:
             times, q = trajectory

@@ -27,50 +27,58 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from .errors import TrajectoryError, check_optional_vector, check_within
+from .errors import (
+    MAX_DURATION,
+    TrajectoryError,
+    check_array,
+    check_choice,
+    check_optional_vector,
+    check_positions,
+    check_within,
+)
 from .piecewise import PiecewisePolynomial
-from .profiles import trapezoid_shape
-from .sampling import metric_times
-from .sync import joint_limits
+from .seven_segment import trapezoid_shape
+from .sync import motion_limits
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import Arm
 
 SplineKind = Literal["cubic", "quintic"]
 
+#: Shortest interval (s) between two knots (or samples): shorter ones make D/h^5 overflow.
+MIN_INTERVAL = 1e-9
+
 
 def check_waypoints(waypoints: object, field: str = "waypoints", n: int | None = None, min_rows: int = 2) -> np.ndarray:
-    """``(K, n)`` finite float array with K >= ``min_rows``."""
-    try:
-        W = np.array(waypoints, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TrajectoryError(field, f"expected a (K, n_joints) array of numbers: {exc}") from exc
+    """``(K, n)`` finite float array with K >= ``min_rows`` (positions within +-1e6 rad)."""
+    W = check_array(waypoints, field)
     if W.ndim != 2:
         raise TrajectoryError(field, f"expected shape (K, n_joints), got {W.shape}")
     if W.shape[0] < min_rows:
         raise TrajectoryError(field, f"need at least {min_rows} rows, got {W.shape[0]}")
     if n is not None and W.shape[1] != n:
         raise TrajectoryError(field, f"expected {n} joints per row, got {W.shape[1]}")
-    if not np.isfinite(W).all():
-        r, c = (int(x) for x in np.argwhere(~np.isfinite(W))[0])
-        raise TrajectoryError(field, f"row {r}, joint {c + 1} is {W[r, c]}; values must be finite")
-    return W
+    if W.shape[1] == 0:
+        raise TrajectoryError(field, "expected at least one joint per row, got 0")
+    return check_positions(W, field)
 
 
 def check_times(times: object, k: int, field: str = "times") -> np.ndarray:
     """``(k,)`` finite, strictly increasing times (s), shifted to start at 0."""
-    try:
-        t = np.array(times, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TrajectoryError(field, f"expected numbers: {exc}") from exc
+    t = check_array(times, field)
     if t.ndim != 1 or t.shape[0] != k:
         raise TrajectoryError(field, f"expected {k} times (one per waypoint), got shape {t.shape}")
-    if not np.isfinite(t).all():
-        raise TrajectoryError(field, "times must be finite")
+    if np.abs(t).max() > MAX_DURATION:
+        raise TrajectoryError(field, f"times must be within +-{MAX_DURATION:g} s")
     dt = np.diff(t)
     if (dt <= 0.0).any():
         i = int(np.flatnonzero(dt <= 0.0)[0])
         raise TrajectoryError(field, f"must increase strictly; times[{i}] = {t[i]} >= times[{i + 1}] = {t[i + 1]}")
+    if (dt < MIN_INTERVAL).any():
+        i = int(np.flatnonzero(dt < MIN_INTERVAL)[0])
+        raise TrajectoryError(
+            field, f"times[{i}] and times[{i + 1}] are {dt[i]:g} s apart, less than {MIN_INTERVAL:g} s"
+        )
     return t - t[0]
 
 
@@ -200,12 +208,12 @@ class SampledTrajectory(PiecewisePolynomial):
 
     def __init__(self, times: object, q: object, qd: object = None) -> None:
         Q = check_waypoints(q, "q")
-        t_raw = np.asarray(times, dtype=np.float64)
-        t = check_times(times, Q.shape[0])
+        t_raw = check_array(times, "times")
+        t = check_times(t_raw, Q.shape[0])
         if qd is None:
             V = np.gradient(Q, t, axis=0, edge_order=2 if Q.shape[0] > 2 else 1)
         else:
-            V = check_waypoints(qd, "qd", Q.shape[1])
+            V = check_waypoints(qd, "qd", Q.shape[1], min_rows=1)
             if V.shape[0] != Q.shape[0]:
                 raise TrajectoryError("qd", f"expected {Q.shape[0]} rows (one per sample), got {V.shape[0]}")
         super().__init__(t, _hermite3(t, Q, V))
@@ -250,22 +258,18 @@ def plan_via(
             exceeds; a spline that leaves the arm's joint range; identical consecutive
             waypoints without times.
     """
-    if kind not in ("cubic", "quintic"):
-        raise TrajectoryError("kind", f"expected 'cubic' or 'quintic', got {kind!r}")
+    check_choice(kind, "kind", ("cubic", "quintic"))
     W = check_waypoints(waypoints, n=arm.nq if arm is not None else None)
     if arm is not None:
         check_within(W, arm.lower, arm.upper, "waypoints")
     n = W.shape[1]
-    lim = joint_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
+    lim = motion_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
     if times is not None:
         traj = _spline(kind, check_times(times, W.shape[0]), W)
+        q_range, *peaks = traj.extrema_of((0, 1, 2, 3))
         if lim is not None:
-            m = traj.metrics()
-            for peak, limit, name in (
-                (m.peak_velocity, lim.velocity, "velocity"),
-                (m.peak_acceleration, lim.acceleration, "acceleration"),
-                (m.peak_jerk, lim.jerk, "jerk"),
-            ):
+            for e, limit, name in zip(peaks, lim, ("velocity", "acceleration", "jerk"), strict=True):
+                peak = e.peak()
                 bad = peak > limit * (1.0 + 1e-9)
                 if bad.any():
                     j = int(np.flatnonzero(bad)[0])
@@ -294,25 +298,32 @@ def plan_via(
             i = int(np.flatnonzero(h <= 0.0)[0])
             raise TrajectoryError("waypoints", f"rows {i} and {i + 1} are identical; give times to pause there")
         t = np.concatenate([[0.0], np.cumsum(h)])
-        m = _spline(kind, t, W).metrics()
-        k = max(
-            float(np.max(m.peak_velocity / lim.velocity)),
-            float(np.max(m.peak_acceleration / lim.acceleration)) ** 0.5,
-            float(np.max(m.peak_jerk / lim.jerk)) ** (1.0 / 3.0),
+        q_range, v_e, a_e, j_e = _spline(kind, t, W).extrema_of((0, 1, 2, 3))
+        # exact peaks: the factor k brings the largest ratio to its limit (the margin only
+        # absorbs rounding)
+        k = (1.0 + 1e-9) * max(
+            float(np.max(v_e.peak() / lim.velocity)),
+            float(np.max(a_e.peak() / lim.acceleration)) ** 0.5,
+            float(np.max(j_e.peak() / lim.jerk)) ** (1.0 / 3.0),
         )
-        traj = _spline(kind, t * k * (1.0 + 1e-3), W)
+        traj = _spline(kind, t * k, W)
+        # a rest-to-rest spline stretched in time by k follows the same path (its knot
+        # velocities scale by 1/k): the range of q is that of the first spline, at k times
+        q_range = q_range._replace(t_low=q_range.t_low * k, t_high=q_range.t_high * k)
     if arm is not None:
-        ts = metric_times(traj, 64)
-        q = traj.sample(ts).q
-        bad = (q < arm.lower - 1e-9) | (q > arm.upper + 1e-9)
-        if bad.any():
-            r, j = (int(x) for x in np.argwhere(bad)[0])
-            seg = int(np.searchsorted(traj.breaks, ts[r], "right")) - 1
-            raise TrajectoryError(
-                "waypoints",
-                f"the spline leaves joint {j + 1}'s range [{arm.lower[j]:.6g}, "
-                f"{arm.upper[j]:.6g}] rad at t = {ts[r]:.4g} s ({q[r, j]:.6g} rad, "
-                f"after waypoint {seg}); move that waypoint away from the limit "
-                "or add one",
-            )
+        for side, values, when, limit in (
+            ("below", q_range.low, q_range.t_low, arm.lower),
+            ("above", q_range.high, q_range.t_high, arm.upper),
+        ):
+            out = values < limit - 1e-12 if side == "below" else values > limit + 1e-12
+            if out.any():
+                j = int(np.flatnonzero(out)[0])
+                seg = int(np.searchsorted(traj.breaks, when[j], "right")) - 1
+                raise TrajectoryError(
+                    "waypoints",
+                    f"the spline leaves joint {j + 1}'s range [{arm.lower[j]:.6g}, "
+                    f"{arm.upper[j]:.6g}] rad at t = {when[j]:.4g} s ({values[j]:.9g} rad, "
+                    f"after waypoint {min(seg, W.shape[0] - 2)}); move that waypoint away from the limit "
+                    "or add one",
+                )
     return traj

@@ -24,22 +24,26 @@ must lie within its joint limits.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, Literal, NamedTuple
 
 import numpy as np
 
-from .errors import TrajectoryError, check_duration, check_floats, check_positive, check_vector, check_within
-from .piecewise import PiecewisePolynomial
-from .profiles import (
-    CubicProfile,
-    QuinticProfile,
-    SCurveProfile,
-    Shape,
-    TrapezoidProfile,
-    _limits_duration,
-    trapezoid_shape,
+from .errors import (
+    TrajectoryError,
+    check_choice,
+    check_count,
+    check_duration,
+    check_duration_at_least,
+    check_endpoints,
+    check_floats,
+    check_positive,
+    check_vector,
+    check_within,
+    is_scalar,
 )
+from .piecewise import PiecewisePolynomial
+from .polynomial import CubicProfile, QuinticProfile
+from .seven_segment import SCurveProfile, TrapezoidProfile, scurve_constants, scurve_shapes, trapezoid_shape
 from .timescaling import JERK_PER_ACCELERATION, PROFILES, ProfileName, TimeScaling, polynomial_min_duration
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -48,7 +52,7 @@ if TYPE_CHECKING:  # pragma: no cover
 Sync = Literal["time", "phase"]
 
 
-class JointLimits(NamedTuple):
+class MotionLimits(NamedTuple):
     """Per-joint limits: velocity (rad/s), acceleration (rad/s^2), jerk (rad/s^3), each ``(n,)``."""
 
     velocity: np.ndarray
@@ -56,19 +60,21 @@ class JointLimits(NamedTuple):
     jerk: np.ndarray
 
 
-def joint_limits(
+def motion_limits(
     n: int,
     arm: Arm | None = None,
     velocity_limit: object = None,
     acceleration_limit: object = None,
     jerk_limit: object = None,
-) -> JointLimits | None:
+) -> MotionLimits | None:
     """The limits to plan with: explicit values override the arm's; ``None`` if none are known.
 
     Raises:
         TrajectoryError: A limit is not positive/finite or has the wrong length, or only some of
             velocity and acceleration are known.
     """
+    if type(n) is not int or n < 1:  # a plain positive int passes without building a message
+        n = check_count(n, "n")
     v = velocity_limit if velocity_limit is not None else (arm.velocity_limit if arm is not None else None)
     a = acceleration_limit if acceleration_limit is not None else (arm.acceleration_limit if arm is not None else None)
     if v is None and a is None:
@@ -82,14 +88,16 @@ def joint_limits(
     vv = check_positive(v, "velocity_limit", n)
     aa = check_positive(a, "acceleration_limit", n)
     jj = aa * JERK_PER_ACCELERATION if jerk_limit is None else check_positive(jerk_limit, "jerk_limit", n)
-    return JointLimits(vv, aa, jj)
+    return MotionLimits(vv, aa, jj)
 
 
 def _endpoints(q0: object, qf: object, arm: Arm | None) -> tuple[np.ndarray, np.ndarray]:
-    n = arm.nq if arm is not None else None
-    a = check_vector(q0, "q0", n)
-    b = check_vector(qf, "qf", a.shape[0])
-    if arm is not None:
+    if arm is None:
+        return check_endpoints(q0, qf)
+    a = check_vector(q0, "q0", arm.nq)
+    b = check_vector(qf, "qf", arm.nq)
+    lo, hi = arm.lower - 1e-12, arm.upper + 1e-12
+    if not ((a >= lo) & (a <= hi) & (b >= lo) & (b <= hi)).all():  # within the range (so not huge)
         check_within(a, arm.lower, arm.upper, "q0")
         check_within(b, arm.lower, arm.upper, "qf")
     return a, b
@@ -166,17 +174,15 @@ def plan_move(
         >>> from arm5_pin import Arm
         >>> arm = Arm.default()
         >>> traj = plan_move(arm.neutral(), arm.neutral() + 0.5, arm=arm)
-        >>> lim = joint_limits(arm.nq, arm)
+        >>> lim = motion_limits(arm.nq, arm)
         >>> bool(traj.metrics().within(lim.velocity, lim.acceleration, lim.jerk))
         True
     """
-    if profile not in PROFILES:
-        raise TrajectoryError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
-    if sync not in ("time", "phase"):
-        raise TrajectoryError("sync", f"expected 'time' or 'phase', got {sync!r}")
+    check_choice(profile, "profile", PROFILES)
+    check_choice(sync, "sync", ("time", "phase"))
     a, b = _endpoints(q0, qf, arm)
     n = a.shape[0]
-    lim = joint_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
+    lim = motion_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
     if lim is None:
         if duration is None:
             raise TrajectoryError("duration", "is needed when no limits are given (pass arm or the limits)")
@@ -190,11 +196,11 @@ def plan_move(
     if profile in ("cubic", "quintic"):
         m = moving
         T_min = polynomial_min_duration(profile, lim.velocity[m] / D[m], lim.acceleration[m] / D[m], lim.jerk[m] / D[m])
-        T = _limits_duration(duration, T_min)
-        return CubicProfile(a, b, T) if profile == "cubic" else QuinticProfile(a, b, T)
+        T = check_duration_at_least(duration, T_min)
+        return (CubicProfile if profile == "cubic" else QuinticProfile)._rest_to_rest(a, b, T)
     if sync == "phase":
         ts = TimeScaling.from_limits(D, lim.velocity, lim.acceleration, lim.jerk, profile=profile, duration=duration)
-        return ts.along(a, b)
+        return ts._along(a, b)
     if profile == "trapezoid":
         return TrapezoidProfile.from_limits(a, b, lim.velocity, lim.acceleration, duration)
     return SCurveProfile.from_limits(a, b, lim.velocity, lim.acceleration, lim.jerk, duration)
@@ -213,8 +219,8 @@ class MovePlanner:
             rad/s^3; scalar or ``(n,)``) overriding the arm's; jerk default 10 x acceleration.
         profile: ``"scurve"`` (default), ``"trapezoid"``, ``"quintic"`` or ``"cubic"``.
         sync: ``"time"`` (default) or ``"phase"``, see :func:`plan_move`.
-        n_joints: Number of joints when no arm is given (default: the length of the limits,
-            or 5 for scalar limits).
+        n_joints: Number of joints when no arm is given (default: the length of the limits;
+            needed when every limit is a scalar).
 
     Example:
         >>> from arm5_pin import Arm
@@ -235,72 +241,31 @@ class MovePlanner:
         sync: Sync = "time",
         n_joints: int | None = None,
     ) -> None:
-        if profile not in PROFILES:
-            raise TrajectoryError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
-        if sync not in ("time", "phase"):
-            raise TrajectoryError("sync", f"expected 'time' or 'phase', got {sync!r}")
+        check_choice(profile, "profile", PROFILES)
+        check_choice(sync, "sync", ("time", "phase"))
         if arm is not None:
             n = arm.nq
         elif n_joints is not None:
-            n = int(n_joints)
+            n = check_count(n_joints, "n_joints")
         else:
-            n = next(
-                (
-                    len(x)
-                    for x in (velocity_limit, acceleration_limit, jerk_limit)  # type: ignore[arg-type]
-                    if x is not None and np.ndim(x) == 1
-                ),
-                5,
-            )
-        lim = joint_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
+            sizes = [len(x) for x in (velocity_limit, acceleration_limit, jerk_limit) if not is_scalar(x)]
+            if not sizes:
+                raise TrajectoryError("n_joints", "is needed with scalar limits and no arm")
+            n = sizes[0]
+        lim = motion_limits(n, arm, velocity_limit, acceleration_limit, jerk_limit)
         if lim is None:
             raise TrajectoryError("velocity_limit", "is needed (or pass arm)")
         self.arm, self.limits, self.profile, self.sync, self.n_joints = arm, lim, profile, sync, n
         self._v, self._a, self._j = lim.velocity.tolist(), lim.acceleration.tolist(), lim.jerk.tolist()
+        self._scurve = scurve_constants(self._v, self._a, self._j)
         self._fast = sync == "time" and profile in ("scurve", "trapezoid")
         self._lower = (arm.lower - 1e-12).tolist() if arm is not None else None
         self._upper = (arm.upper + 1e-12).tolist() if arm is not None else None
-        # per joint, what does not depend on the move: the S-curve that reaches v (its jerk
-        # time, acceleration time and peak acceleration) and the distances below which v,
-        # and then a, are no longer reached (see profiles.scurve_shape)
-        self._scurve_consts = []
-        for v, a, j in zip(self._v, self._a, self._j, strict=True):
-            if v * j >= a * a:
-                Tj, Ta = a / j, a / j + v / a
-            else:
-                Tj = math.sqrt(v / j)
-                Ta = 2.0 * Tj
-            self._scurve_consts.append((v, a, j, v * Ta, 2.0 * a**3 / (j * j), Tj, Ta, j * Tj))
 
     def _range_error(self, a: list[float], b: list[float]) -> None:
         assert self.arm is not None
         check_within(np.array(a), self.arm.lower, self.arm.upper, "q0")
         check_within(np.array(b), self.arm.lower, self.arm.upper, "qf")
-
-    def _scurve_shapes(self, a: list[float], b: list[float]) -> tuple[list[Shape], float]:
-        """:func:`~arm5_pin.trajectory.profiles.scurve_shape` per joint (constants cached), and
-        the longest of their durations (s)."""
-        shapes: list[Shape] = []
-        T = 0.0
-        for x0, x1, (v, acc, j, D_v, D_a, Tj_v, Ta_v, A_v) in zip(a, b, self._scurve_consts, strict=True):
-            D = abs(x1 - x0)
-            if D >= D_v:
-                sh = (Tj_v, Ta_v, D / v - Ta_v, v, A_v, j)
-            elif D <= 0.0:
-                sh = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            elif D >= D_a:
-                Tj = acc / j
-                Ta = 0.5 * (Tj + math.sqrt(Tj * Tj + 4.0 * D / acc))
-                sh = (Tj, Ta, 0.0, acc * (Ta - Tj), acc, j)
-            else:
-                Tj = (D / (2.0 * j)) ** (1.0 / 3.0)
-                A = j * Tj
-                sh = (Tj, 2.0 * Tj, 0.0, A * Tj, A, j)
-            Ti = 2.0 * sh[1] + sh[2]
-            if Ti > T:
-                T = Ti
-            shapes.append(sh)
-        return shapes, T
 
     def plan(self, q0: object, qf: object, duration: float | None = None) -> PiecewisePolynomial:
         """The move from ``q0`` to ``qf`` (rad), in the shortest time or in ``duration`` (s)."""
@@ -313,18 +278,14 @@ class MovePlanner:
                     if not (lo <= x <= hi and lo <= y <= hi):
                         self._range_error(a, b)
             if self.profile == "scurve":
-                shapes, T = self._scurve_shapes(a, b)
+                shapes, T = scurve_shapes(a, b, self._scurve)
                 cls: type[SCurveProfile | TrapezoidProfile] = SCurveProfile
             else:
                 v, acc = self._v, self._a
                 shapes = [trapezoid_shape(abs(b[i] - a[i]), v[i], acc[i]) for i in range(n)]
                 T = max(2.0 * sh[1] + sh[2] for sh in shapes)
                 cls = TrapezoidProfile
-            if duration is not None:
-                T = _limits_duration(duration, T)
-            elif T <= 0.0:
-                raise TrajectoryError("qf", "equals q0: a motion of zero length has no time-optimal duration")
-            return cls._from_shapes(a, b, shapes, T, True)
+            return cls._sync(a, b, shapes, duration, T)
         lim = self.limits
         return plan_move(
             q0,

@@ -28,19 +28,19 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
-from .errors import TrajectoryError, check_duration, check_positive, check_vector
-from .piecewise import PiecewisePolynomial
-from .profiles import (
-    CUBIC_PEAKS,
-    QUINTIC_PEAKS,
-    CubicProfile,
-    QuinticProfile,
-    SCurveProfile,
-    TrapezoidProfile,
-    _limits_duration,
-    scurve_shape,
-    trapezoid_shape,
+from .errors import (
+    MAX_POSITION,
+    TrajectoryError,
+    check_choice,
+    check_duration,
+    check_duration_at_least,
+    check_endpoints,
+    check_positive,
+    check_vector,
 )
+from .piecewise import PiecewisePolynomial
+from .polynomial import CUBIC_PEAKS, QUINTIC_PEAKS, CubicProfile, QuinticProfile
+from .seven_segment import SCurveProfile, TrapezoidProfile, scurve_shape, trapezoid_shape
 
 ProfileName = Literal["cubic", "quintic", "trapezoid", "scurve"]
 PROFILES: tuple[str, ...] = ("cubic", "quintic", "trapezoid", "scurve")
@@ -84,6 +84,9 @@ class TimeScaling:
     """
 
     def __init__(self, profile: PiecewisePolynomial, name: str) -> None:
+        if not isinstance(profile, PiecewisePolynomial):
+            raise TrajectoryError("profile", f"expected a PiecewisePolynomial, got {type(profile).__name__}")
+        check_choice(name, "name", PROFILES)
         if profile.n_joints != 1:
             raise TrajectoryError("profile", f"a time scaling has one coordinate, got {profile.n_joints}")
         self.profile = profile
@@ -105,8 +108,11 @@ class TimeScaling:
 
     def along(self, q0: object, qf: object) -> PiecewisePolynomial:
         """The straight line ``q0 + (qf - q0) s(t)`` in joint space (rad), as a trajectory."""
-        a = check_vector(q0, "q0")
-        b = check_vector(qf, "qf", a.shape[0])
+        a, b = check_endpoints(q0, qf)
+        return self._along(a, b)
+
+    def _along(self, a: np.ndarray, b: np.ndarray) -> PiecewisePolynomial:
+        """:meth:`along` for configurations the caller has already checked."""
         D = b - a
         c = self.profile.coeffs[0]  # (m, K)
         coeffs = D[:, None, None] * c[None, :, :]
@@ -132,15 +138,14 @@ class TimeScaling:
 
     @classmethod
     def scurve(cls, duration: float, accel_fraction: float = 1.0 / 3.0, jerk_fraction: float = 0.25) -> TimeScaling:
-        """Seven-segment S-curve (see :class:`~arm5_pin.trajectory.profiles.SCurveProfile`)."""
+        """Seven-segment S-curve (see :class:`~arm5_pin.trajectory.seven_segment.SCurveProfile`)."""
         return cls(SCurveProfile([0.0], [1.0], duration, accel_fraction, jerk_fraction), "scurve")
 
     @classmethod
     def from_duration(cls, profile: ProfileName, duration: float) -> TimeScaling:
         """The named profile with its default shape, lasting ``duration`` (s)."""
         check_duration(duration)
-        if profile not in PROFILES:
-            raise TrajectoryError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
+        check_choice(profile, "profile", PROFILES)
         return getattr(cls, profile)(duration)
 
     # -- from limits -------------------------------------------------------------------------
@@ -170,9 +175,10 @@ class TimeScaling:
             TrajectoryError: Bad input (field named), a zero length, or a ``duration`` shorter
                 than the limits allow.
         """
-        if profile not in PROFILES:
-            raise TrajectoryError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
+        check_choice(profile, "profile", PROFILES)
         L = np.abs(check_vector(length, "length"))
+        if L.max() > MAX_POSITION:
+            raise TrajectoryError("length", f"must be at most {MAX_POSITION:g} (m or rad), got {L.max():g}")
         n = L.shape[0]
         v = check_positive(max_speed, "max_speed", n)
         a = check_positive(max_acceleration, "max_acceleration", n)
@@ -184,7 +190,8 @@ class TimeScaling:
         as_ = float(np.min(a[moving] / L[moving]))
         js = float(np.min(j[moving] / L[moving]))
         if profile in ("cubic", "quintic"):
-            T = _limits_duration(duration, polynomial_min_duration(profile, np.array(vs), np.array(as_), np.array(js)))
+            T_min = polynomial_min_duration(profile, np.array(vs), np.array(as_), np.array(js))
+            T = check_duration_at_least(duration, T_min)
             return cls.from_duration(profile, T)
         if profile == "trapezoid":
             prof = TrapezoidProfile._sync(np.zeros(1), np.ones(1), [trapezoid_shape(1.0, vs, as_)], duration)

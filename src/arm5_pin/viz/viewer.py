@@ -44,13 +44,14 @@ import math
 import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 import zmq
 
 from ..kinematics.model import Arm
+from ..trajectory import Resampleable
 from .browser import screenshot_html
 from .errors import ExportError, ServerError, ViewerInputError
 from .process import MeshcatServer, check_loopback_url
@@ -86,16 +87,6 @@ CAMERA_OFFSET = (0.34, -0.42, 0.16)
 CAMERA_REACH = 0.46
 MAX_FPS = 240.0
 ZMQ_TIMEOUT_MS = 15000
-
-
-@runtime_checkable
-class Resampleable(Protocol):
-    """What :meth:`ArmViewer.animate` needs from a trajectory: its length and samples."""
-
-    @property
-    def duration(self) -> float: ...
-
-    def resample(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 TrajectoryLike = Resampleable | tuple[Sequence[float] | np.ndarray, Sequence[Sequence[float]] | np.ndarray]
