@@ -169,7 +169,7 @@ def test_the_cross_validation_numbers() -> None:
 
 def test_the_default_limits() -> None:
     said = re.search(
-        r"Default limits \(180-degree hobby servos\): (.*?); ([\d.]+) rad/s; ([\d.]+) rad/s\^2", README, re.S
+        r"Default limits \(180-degree\s+hobby servos\):\s+(.*?);\s+([\d.]+) rad/s;\s+([\d.]+) rad/s\^2", README, re.S
     )
     assert said
     ranges = [tuple(map(float, m)) for m in re.findall(r"\[(-?\d+), (-?\d+)\]", said[1])]

@@ -84,7 +84,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
     f = args.speed
     if not math.isfinite(f) or not 0.0 < f <= 1.0:
         raise ValueError(f"--speed: must be in (0, 1], got {f}")
-    out = ensure_folder(args.out, "--out")
     jerk = motion_limits(arm.nq, arm).jerk
     if args.jerk is not None:
         jerk = math.radians(args.jerk) if args.deg else args.jerk
@@ -112,6 +111,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             if msg.startswith(lib):
                 msg = flag + msg[len(lib) :]
         raise ValueError(msg) from None
+    out = ensure_folder(args.out, "--out")  # after the input checks: a refused plan leaves no folder behind
     print(f"[1/3] planned a {args.profile} move of {traj.duration:.4f} s", file=sys.stderr)
     csv_path = traj.to_csv(out / "trajectory.csv", rate_hz=args.rate, joint_names=arm.joint_names)
     print(f"[2/3] wrote {csv_path} ({len(traj.times(args.rate))} samples at {args.rate:g} Hz)", file=sys.stderr)
