@@ -37,9 +37,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from arm5_pin import Arm
-from arm5_pin.ik import analytic as ik_analytic
-from arm5_pin.ik.solve import DEFAULT_SEED_FRACTIONS, closed_form_solver, solve_ik
+from arm5_pin import Arm, _numba
+from arm5_pin.ik import closed_form_solver, default_seed, solve_ik
 
 warnings.filterwarnings("ignore")
 
@@ -152,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     arm = Arm.default()
     Q = arm.random_configuration(args.targets, rng=args.seed)
     targets = arm.fk(Q)
-    q_seed = arm.lower + (arm.upper - arm.lower) * np.asarray(DEFAULT_SEED_FRACTIONS)
+    q_seed = default_seed(arm)
     cf = closed_form_solver(arm)
     assert cf is not None
     rows: list[dict] = []
@@ -263,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
         "orientation <= 1e-6 rad and within the limits, judged by this script)",
         "",
         f"Python {platform.python_version()}, Pinocchio {pin.__version__}, numpy {np.__version__}, "
-        f"closed form compiled: {ik_analytic.ACCELERATED}",
+        f"kernels compiled (numba): {_numba.ENABLED}",
         "",
         "| solver | success | within limits | reached (limits ignored) | median per solve (us) | p95 (us) "
         "| solves/s | median vs rtb ik_LM |",

@@ -25,8 +25,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from arm5_pin import Arm
-from arm5_pin.kinematics import batch as batch_fk
+from arm5_pin import Arm, _numba
 from arm5_pin.kinematics.dh import paper_fk
 
 warnings.filterwarnings("ignore")
@@ -129,14 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"measuring batches of {args.batch} configurations ...", file=sys.stderr)
     n = args.batch
     batches: list[tuple[str, float | None]] = []
-    batches.append(
-        (
-            "arm5_pin fk_batch (numba)",
-            wall_s(lambda: batch_fk.fk_batch(Q, backend="numba")) if batch_fk.HAVE_NUMBA else None,
-        )
-    )
-    batches.append(("arm5_pin fk_batch (numpy)", wall_s(lambda: batch_fk.fk_batch(Q, backend="numpy"))))
-    batches.append(("arm5_pin dh.paper_fk (the paper's m11..m34, plain numpy)", wall_s(lambda: paper_fk(Q))))
+    compiled = "compiled, numba" if _numba.ENABLED else "plain Python, no numba"
+    batches.append((f"arm5_pin dh.paper_fk (the paper's m11..m34, {compiled})", wall_s(lambda: paper_fk(Q))))
     m = min(n, 200_000)  # the loop is linear in n: time a slice, scale up
     Qm = Q[:m]
 
@@ -183,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
 
     fk_ratio = single[1][2] / raw_fk_us
     j_ratio = single[5][2] / raw_j_us
-    best = min(s for _, s in batches[:2] if s is not None)
+    best = batches[0][1]
     lines += [
         "",
         "Goals:",

@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 
 from arm5_pin import Arm, ArmParams, ParamsError
 from arm5_pin.ik import analytic as ika
+from arm5_pin.ik import solve_ik
 from arm5_pin.ik.analytic import AnalyticIK, roll_of, tool_x_from_roll
-from arm5_pin.ik.solve import solve_ik
 
 
 @pytest.fixture(scope="module")
@@ -50,19 +50,12 @@ def test_batched_equals_single(cf: AnalyticIK, bulk) -> None:
         assert np.isnan(qb[k, len(s) :]).all()
 
 
-def test_numpy_batch_agrees_with_compiled(cf: AnalyticIK, bulk) -> None:
-    Q, T = bulk
-    qa, va = cf.solve_pose_batch(T, q_ref=Q)
-    qn, vn = cf._solve_batch_numpy(T[:, :3, 3], T[:, :3, 2], T[:, :3, 0], Q)
-    assert np.array_equal(va, vn)
-    assert np.nanmax(np.abs(qa - qn)) < 1e-9
-
-
 def test_plain_python_kernel_agrees(cf: AnalyticIK, bulk) -> None:
     Q, T = bulk
+    single_py = getattr(ika._single, "py_func", ika._single)  # the source numba compiles
     for k in range(0, 300, 7):
         out = np.empty((4, 5))
-        n = ika._single_py(cf._garr, cf.lower, cf.upper, T[k, :3, 3], T[k, :3, 2], T[k, :3, 0], True, Q[k], True, out)
+        n = single_py(cf._garr, cf.lower, cf.upper, T[k, :3, 3], T[k, :3, 2], T[k, :3, 0], True, Q[k], True, out)
         assert np.allclose(out[:n], cf.solve_pose(T[k], q_ref=Q[k]), atol=1e-12)
 
 

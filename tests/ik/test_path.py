@@ -9,8 +9,8 @@ import pinocchio as pin
 import pytest
 
 from arm5_pin import Arm
+from arm5_pin.ik import IKInputError, IKStatus
 from arm5_pin.ik.path import arc_poses, cartesian_path, line_poses, solve_path
-from arm5_pin.ik.solve import IKInputError, IKStatus
 
 
 def test_joint_space_sweep_is_followed_without_jumps(arm: Arm) -> None:
@@ -23,7 +23,7 @@ def test_joint_space_sweep_is_followed_without_jumps(arm: Arm) -> None:
 
 
 def test_each_branch_is_kept(arm: Arm) -> None:
-    from arm5_pin.ik.solve import closed_form_solver
+    from arm5_pin.ik import closed_form_solver
 
     q = np.radians([60.0, 70.0, 40.0, -30.0, 90.0])
     T = arm.fk(q)
@@ -128,7 +128,7 @@ def test_bad_path_input(arm: Arm) -> None:
 
 
 def test_arm_relative_orientation_stays_reachable(arm: Arm) -> None:
-    from arm5_pin.ik.solve import closed_form_solver
+    from arm5_pin.ik import closed_form_solver
 
     cf = closed_form_solver(arm)
     rng = np.random.default_rng(11)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from arm5_pin import Arm
+from arm5_pin.ik import IKInputError
 from arm5_pin.ik.rate import jog_step, resolved_rate
-from arm5_pin.ik.solve import IKInputError
 
 
 def test_position_rate_is_exact_and_inverse_of_velocity(arm: Arm) -> None:

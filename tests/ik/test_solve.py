@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from arm5_pin import Arm, ArmParams, ConfigurationError
-from arm5_pin.ik.solve import IKInputError, IKStatus, closed_form_solver, solve_ik
+from arm5_pin.ik import IKInputError, IKStatus, closed_form_solver, solve_ik
 
 N_BULK = 3000
 
@@ -240,33 +240,9 @@ def test_bad_inputs(arm: Arm) -> None:
         solve_ik(arm, T, mode="pose", roll=0.3)
 
 
-def test_compiled_and_numpy_loops_agree(arm: Arm, bulk) -> None:
-    """The compiled per-iteration kernel and the numpy/Pinocchio loop take the same steps."""
-    from arm5_pin.ik import solve as ikmod
-
-    assert ikmod._lm_iteration is not None, "numba (the 'fast' extra, part of 'dev') is not installed"
-    ctx = ikmod._context(arm)
-    Q, T = bulk
-    for k in range(0, 200, 5):
-        for kind in (0, 1, 2):
-            task = ikmod._Task(
-                kind,
-                T[k, :3, 3].copy(),
-                T[k, :3, :3].copy() if kind == 2 else None,
-                T[k, :3, 2].copy() if kind == 1 else None,
-                0.1,
-                1e-9,
-                1e-9,
-            )
-            a = ikmod._run_compiled(ctx, ctx.default_seed.copy(), task, 60)
-            b = ikmod._run_numpy(ctx, ctx.default_seed.copy(), task, 60)
-            assert a[2] == b[2] and abs(a[1] - b[1]) <= 1
-            if a[2]:
-                assert np.allclose(a[0], b[0], atol=1e-6)
-
-
 def test_log3_kernel_matches_pinocchio() -> None:
-    from arm5_pin.ik import solve as ikmod
+    """The kernel's log3/Jlog3 (compiled code cannot call Pinocchio) are Pinocchio's maps."""
+    from arm5_pin.ik import _kernel as ikmod
 
     rng = np.random.default_rng(1)
     w, J = np.empty(3), np.empty((3, 3))
@@ -275,15 +251,17 @@ def test_log3_kernel_matches_pinocchio() -> None:
         axis /= np.linalg.norm(axis)
         th = [rng.uniform(0.0, np.pi), 1e-7, np.pi - 1e-6, np.pi - 1e-3, 1e-4, 0.0][k % 6]
         R = pin.exp3(th * axis)
-        ikmod._log3_jlog3(R, w, J)
+        ikmod.log3_jlog3(R, w, J)
         assert np.allclose(w, pin.log3(R), atol=1e-6)
         if th < np.pi - 1e-3:
             assert np.allclose(J, pin.Jlog3(R), atol=1e-5)
 
 
-def test_plain_python_step_matches_compiled_and_numpy() -> None:
-    """The projected LM step (the code numba compiles) against numpy's solve, with and without blocking."""
-    from arm5_pin.ik import solve as ikmod
+def test_projected_step_matches_numpy() -> None:
+    """The projected LM step (compiled, and its plain-Python source) against numpy's solve."""
+    from arm5_pin.ik import _kernel as ikmod
+
+    step_py = getattr(ikmod.lm_step, "py_func", ikmod.lm_step)
 
     rng = np.random.default_rng(4)
     lo, hi = np.zeros(5), np.ones(5)
@@ -292,16 +270,16 @@ def test_plain_python_step_matches_compiled_and_numpy() -> None:
         e = rng.normal(size=6)
         lam = 10.0 ** rng.uniform(-6, 0)
         q = rng.uniform(0.2, 0.8, size=5)
-        out_py, out_c, out_np = np.empty(5), np.empty(5), np.empty(5)
-        ikmod._lm_step_py(J, e, lam, q, lo, hi, out_py)
-        ikmod._lm_step(J, e, lam, q, lo, hi, out_c)
+        out_py, out_c = np.empty(5), np.empty(5)
+        step_py(J, e, lam, q, lo, hi, out_py)
+        ikmod.lm_step(J, e, lam, q, lo, hi, out_c)
         ref = np.clip(q + np.linalg.solve(J.T @ J + lam * np.eye(5), J.T @ e), lo, hi)
         assert np.allclose(out_py, ref, atol=1e-9) and np.allclose(out_c, ref, atol=1e-9)
         # a joint at its lower limit that the step pushes down is frozen; the others re-solved
         q[0] = 0.0
-        ikmod._lm_step_py(J, e, lam, q, lo, hi, out_py)
-        ikmod._lm_step_np(J, e, lam, q, lo, hi, out_np)
-        assert np.allclose(out_py, out_np, atol=1e-9)
+        step_py(J, e, lam, q, lo, hi, out_py)
+        ikmod.lm_step(J, e, lam, q, lo, hi, out_c)
+        assert np.allclose(out_py, out_c, atol=1e-9)
         dq = np.linalg.solve(J.T @ J + lam * np.eye(5), J.T @ e)
         if dq[0] < 0.0:
             assert out_py[0] == 0.0

@@ -11,16 +11,16 @@ from pathlib import Path
 import numpy as np
 
 from arm5_pin import Arm
-from arm5_pin.ik.solve import closed_form_solver, solve_ik
+from arm5_pin.ik import closed_form_solver, solve_ik
 
 _SCRIPT = """
 import json, sys
 sys.modules["numba"] = None          # makes `import numba` fail
 import numpy as np
 from arm5_pin import Arm
-from arm5_pin.ik import analytic as ik_analytic
-from arm5_pin.ik.solve import solve_ik, closed_form_solver
-assert not ik_analytic.ACCELERATED
+from arm5_pin import _numba
+from arm5_pin.ik import solve_ik, closed_form_solver
+assert not _numba.ENABLED
 arm = Arm.default()
 Q = arm.random_configuration(40, rng=99)
 T = arm.fk(Q)

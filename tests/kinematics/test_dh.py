@@ -97,7 +97,6 @@ def test_wrong_shape_is_refused() -> None:
         "arm5_pin.description.urdf",
         "arm5_pin.kinematics.model",
         "arm5_pin.kinematics.crosscheck",
-        "arm5_pin.kinematics.batch",
         "arm5_pin.paper.figure4",
         "arm5_pin.motion.cartesian",
         "arm5_pin.paper.pick_and_place",

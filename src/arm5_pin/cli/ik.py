@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..ik.solve import MODES, closed_form_solver, solve_ik
+from ..ik import MODES, closed_form_solver, solve_ik
 from ._common import add_params_argument, load_arm, print_json
 
 

@@ -1,10 +1,16 @@
 """Inverse kinematics: damped least squares on Pinocchio (:func:`solve_ik`), the paper's closed
-form (:class:`AnalyticIK`), IK along tool paths and resolved-rate control."""
+form (:class:`AnalyticIK`), IK along tool paths and resolved-rate control.
+
+Modules: :mod:`.result` (modes, statuses, results), :mod:`.targets` (parsing and checks of
+targets), :mod:`.solve` (:func:`solve_ik`: seeds, restarts, diagnosis), :mod:`._kernel` (the
+Levenberg-Marquardt iteration), :mod:`.analytic`, :mod:`.path`, :mod:`.rate`.
+"""
 
 from .analytic import AnalyticIK, roll_of, tool_x_from_roll
 from .path import Jump, PathResult, SpeedViolation, arc_poses, cartesian_path, line_poses, solve_path
 from .rate import RateResult, jog_step, resolved_rate
-from .solve import MODES, IKInputError, IKResult, IKStatus, closed_form_solver, ik, solve_ik
+from .result import MODES, IKInputError, IKResult, IKStatus, Mode
+from .solve import closed_form_solver, default_seed, ik, solve_ik
 
 __all__ = [
     "MODES",
@@ -13,12 +19,14 @@ __all__ = [
     "IKResult",
     "IKStatus",
     "Jump",
+    "Mode",
     "PathResult",
     "RateResult",
     "SpeedViolation",
     "arc_poses",
     "cartesian_path",
     "closed_form_solver",
+    "default_seed",
     "ik",
     "jog_step",
     "line_poses",

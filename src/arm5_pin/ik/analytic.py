@@ -48,6 +48,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._numba import jit
 from ..kinematics.dh import PaperGeometry
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -89,6 +90,7 @@ def roll_of(rotation: np.ndarray) -> float:
     return math.atan2(float(np.cross(ref, x).dot(a)), float(ref.dot(x)))
 
 
+@jit
 def _wrap_k(t: float, lo: float, hi: float) -> float:
     """``t`` moved by a multiple of 2 pi into [lo, hi] (clipped within LIMIT_TOL), or NaN."""
     t = t - _TWO_PI * math.floor((t - lo + LIMIT_TOL) / _TWO_PI)
@@ -97,7 +99,8 @@ def _wrap_k(t: float, lo: float, hi: float) -> float:
     return math.nan
 
 
-def _single_py(
+@jit
+def _single(
     g: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
@@ -111,7 +114,7 @@ def _single_py(
 ) -> int:
     """The closed form for one target; writes up to 4 rows into ``out``, returns how many.
 
-    Plain Python on scalars so that numba can compile it unchanged (see :data:`ACCELERATED`).
+    Plain Python on scalars: compiled when numba is installed (see :mod:`arm5_pin._numba`).
     """
     d1, a2, a3, d5 = g[0], g[1], g[2], g[3]
     px, py, pz = p[0], p[1], p[2]
@@ -203,7 +206,8 @@ def _single_py(
     return k
 
 
-def _batch_py(
+@jit
+def _batch(
     g: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
@@ -215,7 +219,7 @@ def _batch_py(
     out: np.ndarray,
     valid: np.ndarray,
 ) -> None:
-    """:func:`_single_py` over ``(N, 3)`` targets into ``out`` ``(N, 4, 5)`` and ``valid`` ``(N, 4)``."""
+    """:func:`_single` over ``(N, 3)`` targets into ``out`` ``(N, 4, 5)`` and ``valid`` ``(N, 4)``."""
     for i in range(P.shape[0]):
         k = _single(g, lo, hi, P[i], A[i], X[i], has_x, R[i], True, out[i])
         for j in range(4):
@@ -223,20 +227,6 @@ def _batch_py(
         for j in range(k, 4):
             for m in range(5):
                 out[i, j, m] = math.nan
-
-
-try:  # compiled kernels when numba is installed (the ``fast`` extra); same code otherwise
-    import numba as _numba
-
-    _wrap_k = _numba.njit(cache=True, nogil=True)(_wrap_k)
-    _single = _numba.njit(cache=True, nogil=True)(_single_py)
-    _batch = _numba.njit(cache=True, nogil=True)(_batch_py)
-    #: Whether the closed form runs compiled (numba) or as plain Python/numpy.
-    ACCELERATED = True
-except ImportError:  # pragma: no cover - exercised only without numba
-    _single = _single_py
-    _batch = None
-    ACCELERATED = False
 
 
 class AnalyticIK:
@@ -254,9 +244,7 @@ class AnalyticIK:
         g = self.geometry
         self.lower = np.asarray(arm.lower, dtype=float).copy()
         self.upper = np.asarray(arm.upper, dtype=float).copy()
-        self._mid = (0.5 * (self.lower + self.upper)).tolist()
-        self._g = (g.d1, g.a2, g.a3, g.d5)
-        self._garr = np.array(self._g)
+        self._garr = np.array((g.d1, g.a2, g.a3, g.d5))
         self._mid_arr = 0.5 * (self.lower + self.upper)
 
     # -- reach ---------------------------------------------------------------------------
@@ -333,7 +321,7 @@ class AnalyticIK:
         x_axes: np.ndarray | None = None,
         q_ref: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`solve` over many targets at once (numpy, no Python loop over targets).
+        """:meth:`solve` over many targets at once (one compiled loop over the targets with numba).
 
         Args:
             positions: ``(..., 3)`` tool positions (m).
@@ -349,8 +337,6 @@ class AnalyticIK:
         """
         P = np.asarray(positions, dtype=float)
         A = np.asarray(approaches, dtype=float)
-        if _batch is None:
-            return self._solve_batch_numpy(P, A, x_axes, q_ref)
         shape = np.broadcast_shapes(P.shape[:-1], A.shape[:-1])
         N = int(np.prod(shape))
         P = np.ascontiguousarray(np.broadcast_to(P, shape + (3,)).reshape(N, 3))
@@ -366,83 +352,6 @@ class AnalyticIK:
         valid = np.empty((N, 4), dtype=np.bool_)
         _batch(self._garr, self.lower, self.upper, P, A, X, x_axes is not None, R, out, valid)
         return out.reshape(shape + (4, 5)), valid.reshape(shape + (4,))
-
-    def _solve_batch_numpy(
-        self, P: np.ndarray, A: np.ndarray, x_axes: np.ndarray | None, q_ref: np.ndarray | None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`solve_batch` in plain numpy (used without numba; the same results)."""
-        d1, a2, a3, d5 = self._g
-        shape = np.broadcast_shapes(P.shape[:-1], A.shape[:-1])
-        P = np.broadcast_to(P, shape + (3,)).reshape(-1, 3)
-        A = np.broadcast_to(A, shape + (3,)).reshape(-1, 3)
-        N = P.shape[0]
-        if q_ref is None:
-            ref = np.broadcast_to(np.asarray(self._mid), (N, 5))
-        else:
-            ref = np.broadcast_to(np.asarray(q_ref, dtype=float), shape + (5,)).reshape(-1, 5)
-        lo, hi = self.lower, self.upper
-        px, py, pz = P[:, 0], P[:, 1], P[:, 2]
-        ax, ay, az = A[:, 0], A[:, 1], A[:, 2]
-        rh = np.hypot(px, py)
-        on_axis = rh <= AXIS_EPS
-        phi = np.where(
-            on_axis, np.where(np.hypot(ax, ay) > AXIS_EPS, np.arctan2(ay, ax), ref[:, 0]), np.arctan2(py, px)
-        )
-        # branches: (front, back) x (elbow +, elbow -) -> index 2 * b + e
-        t1 = np.stack([phi, phi + np.pi], axis=-1)  # (N, 2)
-        t1 = t1 - 2 * np.pi * np.floor((t1 - lo[0] + LIMIT_TOL) / (2 * np.pi))
-        ok1 = t1 <= hi[0] + LIMIT_TOL
-        t1 = np.clip(t1, lo[0], hi[0])
-        c1, s1 = np.cos(t1), np.sin(t1)
-        a_r = c1 * ax[:, None] + s1 * ay[:, None]
-        n = np.hypot(a_r, az[:, None])
-        t234_ref = (ref[:, 1] + ref[:, 2] + ref[:, 3])[:, None]
-        good_n = n > 1e-12
-        n_safe = np.where(good_n, n, 1.0)
-        s234 = np.where(good_n, a_r / n_safe, np.sin(t234_ref))
-        c234 = np.where(good_n, -az[:, None] / n_safe, np.cos(t234_ref))
-        r = c1 * px[:, None] + s1 * py[:, None] - d5 * s234
-        h = pz[:, None] - d1 + d5 * c234
-        D = (r * r + h * h - a2 * a2 - a3 * a3) / (2 * a2 * a3)
-        okD = np.abs(D) <= 1.0 + 1e-12
-        t3a = np.arccos(np.clip(D, -1.0, 1.0))
-        t234 = np.arctan2(s234, c234)
-        if x_axes is None:
-            t5 = np.broadcast_to(ref[:, 4:5], (N, 2))
-        else:
-            X = np.broadcast_to(np.asarray(x_axes, dtype=float), shape + (3,)).reshape(-1, 3)
-            xx, xy, xz = X[:, 0:1], X[:, 1:2], X[:, 2:3]
-            t5 = np.arctan2(xx * s1 - xy * c1, xx * c1 * c234 + xy * s1 * c234 + xz * s234)
-        t5 = t5 - 2 * np.pi * np.floor((t5 - lo[4] + LIMIT_TOL) / (2 * np.pi))
-        ok5 = t5 <= hi[4] + LIMIT_TOL
-        t5 = np.clip(t5, lo[4], hi[4])
-        base = np.arctan2(h, r)
-        t3 = np.stack([t3a, -t3a], axis=-1)  # (N, 2, 2)
-        t2 = base[..., None] - np.arctan2(a3 * np.sin(t3), a2 + a3 * np.cos(t3))
-        t4 = t234[..., None] - t2 - t3
-        q = np.empty((N, 2, 2, 5))
-        q[..., 0] = t1[..., None]
-        q[..., 1] = t2
-        q[..., 2] = t3
-        q[..., 3] = t4
-        q[..., 4] = t5[..., None]
-        # wrap joints 2..4 into their ranges
-        lo3, hi3 = lo[1:4], hi[1:4]
-        w = q[..., 1:4]
-        w = w - 2 * np.pi * np.floor((w - lo3 + LIMIT_TOL) / (2 * np.pi))
-        okw = np.all(w <= hi3 + LIMIT_TOL, axis=-1)
-        q[..., 1:4] = np.clip(w, lo3, hi3)
-        valid = okw & (ok1 & ok5 & okD)[..., None]
-        valid[..., 1] &= t3a > 1e-12  # stretched elbow: one solution
-        q = q.reshape(N, 4, 5)
-        valid = valid.reshape(N, 4)
-        dist = np.sum((q - ref[:, None, :]) ** 2, axis=-1)
-        dist = np.where(valid, dist, np.inf)
-        order = np.argsort(dist, axis=-1, kind="stable")
-        q = np.take_along_axis(q, order[..., None], axis=1)
-        valid = np.take_along_axis(valid, order, axis=1)
-        q[~valid] = np.nan
-        return q.reshape(shape + (4, 5)), valid.reshape(shape + (4,))
 
     def solve_pose_batch(self, T: np.ndarray, q_ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`solve_batch` for ``(..., 4, 4)`` poses (position, approach = z, x axis = x)."""

@@ -51,7 +51,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..kinematics.model import Arm
-from .solve import IKInputError, IKResult, IKStatus, Mode, _parse_pose, solve_ik
+from .result import IKInputError, IKResult, IKStatus, Mode
+from .solve import solve_ik
+from .targets import parse_pose
 
 
 @dataclass(frozen=True)
@@ -165,7 +167,7 @@ def _check_times(times: object, n: int) -> np.ndarray:
 def solve_path(
     arm: Arm,
     targets: object,
-    mode: Mode = "pose",
+    mode: Mode | str = "pose",
     q0: Sequence[float] | np.ndarray | None = None,
     *,
     jump_threshold: float = 0.35,
@@ -307,8 +309,8 @@ def line_poses(
     with ``orientation="arm"``, with elevation and roll interpolated relative to the arm's
     vertical plane (reachable by a 5-DOF arm all along, see :func:`cartesian_path`).
     """
-    p0, R0 = _parse_pose(T_start, "T_start")
-    p1, R1 = _parse_pose(T_end, "T_end")
+    p0, R0 = parse_pose(T_start, "T_start")
+    p1, R1 = parse_pose(T_end, "T_end")
     s = _check_s(s)
     out = np.zeros((s.size, 4, 4))
     out[:, :3, 3] = p0 + s[:, None] * (p1 - p0)
@@ -333,8 +335,8 @@ def arc_poses(
     Raises:
         IKInputError: ``via`` is not finite, or the three points are (nearly) collinear or coincide.
     """
-    p0, R0 = _parse_pose(T_start, "T_start")
-    p1, R1 = _parse_pose(T_end, "T_end")
+    p0, R0 = parse_pose(T_start, "T_start")
+    p1, R1 = parse_pose(T_end, "T_end")
     pv = np.asarray(via, dtype=float)
     if pv.shape != (3,) or not np.isfinite(pv).all():
         raise IKInputError("via", f"expected a finite 3-D point (m), got {via!r}")
@@ -374,7 +376,7 @@ def cartesian_path(
     kind: Literal["line", "arc"] = "line",
     orientation: Orientation = "slerp",
     via: Sequence[float] | np.ndarray | None = None,
-    mode: Mode = "pose",
+    mode: Mode | str = "pose",
     q0: Sequence[float] | np.ndarray | None = None,
     times: Sequence[float] | np.ndarray | None = None,
     jump_threshold: float = 0.35,

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kinematics.model import Arm
-from .solve import MODES, IKInputError, Mode
+from .result import IKInputError, Mode
 
 
 @dataclass
@@ -85,7 +85,7 @@ def resolved_rate(
     q: Sequence[float] | np.ndarray,
     linear: Sequence[float] | np.ndarray,
     angular: Sequence[float] | np.ndarray | None = None,
-    mode: Mode = "pose",
+    mode: Mode | str = "pose",
     *,
     dt: float | None = None,
     eps: float = 0.005,
@@ -112,8 +112,7 @@ def resolved_rate(
     Raises:
         IKInputError, ConfigurationError: Bad mode, twist or ``q`` (the field is named).
     """
-    if mode not in MODES:
-        raise IKInputError("mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
+    mode = Mode.parse(mode)
     q = arm.check_q(q)
     v = _vec(linear, 3, "linear")
     w = np.zeros(3) if angular is None else _vec(angular, 3, "angular")
@@ -180,7 +179,7 @@ def jog_step(
     linear: Sequence[float] | np.ndarray,
     angular: Sequence[float] | np.ndarray | None = None,
     dt: float = 0.02,
-    mode: Mode = "position",
+    mode: Mode | str = "position",
     **kwargs: object,
 ) -> tuple[np.ndarray, RateResult]:
     """One jogging step: ``q + qd dt`` (rad), clipped to the limits, and the rates used.

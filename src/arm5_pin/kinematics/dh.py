@@ -22,12 +22,19 @@ Example:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from .._numba import jit, prange
+from .._validate import batch
 from ..description.params import ArmParams
-from ..exceptions import ParamsError
+from ..exceptions import InputError, ParamsError
+
+
+class DHInputError(InputError):
+    """Bad joint angles given to the paper's closed forms (the field is named)."""
 
 
 def dh_transform(
@@ -82,7 +89,7 @@ def dh_frames(table: np.ndarray, q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     n = table.shape[0]
     if q.shape[-1:] != (n,):
-        raise ValueError(f"q: expected shape (..., {n}), got {q.shape}")
+        raise DHInputError("q", f"expected shape (..., {n}), got {q.shape}")
     frames = np.empty(q.shape[:-1] + (n + 1, 4, 4))
     frames[..., 0, :, :] = np.eye(4)
     for i in range(n):
@@ -166,7 +173,7 @@ class _Trig:
     def __init__(self, q: np.ndarray) -> None:
         q = np.asarray(q, dtype=float)
         if q.shape[-1:] != (5,):
-            raise ValueError(f"q: expected shape (..., 5), got {q.shape}")
+            raise DHInputError("q", f"expected shape (..., 5), got {q.shape}")
         t1, t2, t3, t4, t5 = (q[..., k] for k in range(5))
         t23 = t2 + t3
         t234 = t23 + t4
@@ -178,29 +185,55 @@ class _Trig:
         self.c5, self.s5 = np.cos(t5), np.sin(t5)
 
 
-def paper_fk(q: np.ndarray, g: PaperGeometry = PAPER) -> np.ndarray:
-    """A_5^0 from the paper's entries m11..m34, ``(..., 5)`` -> ``(..., 4, 4)``.
+@jit(parallel=True)
+def _paper_poses(Q: np.ndarray, d1: float, a2: float, a3: float, d5: float, out: np.ndarray) -> None:
+    """The entries m11..m34 of A_5^0 for each row of ``Q`` ``(N, 5)`` into ``out`` ``(N, 4, 4)``.
 
-    The paper's shorthand c_12345 stands for c1 c234 c5, s_15 for s1 s5, and so on.
+    One configuration at a time, as the paper writes them; a compiled parallel loop with numba
+    (:mod:`arm5_pin._numba`), a plain Python loop without it.
     """
-    t = _Trig(q)
-    c1, s1, c2, s2, c23, s23, c234, s234, c5, s5 = (t.c1, t.s1, t.c2, t.s2, t.c23, t.s23, t.c234, t.s234, t.c5, t.s5)
-    reach = g.d5 * s234 + g.a3 * c23 + g.a2 * c2
-    out = np.zeros(t.shape + (4, 4))
-    out[..., 0, 0] = c1 * c234 * c5 + s1 * s5  # m11
-    out[..., 0, 1] = -s5 * c1 * c234 + s1 * c5  # m12
-    out[..., 0, 2] = c1 * s234  # m13
-    out[..., 0, 3] = c1 * reach  # m14
-    out[..., 1, 0] = s1 * c234 * c5 - c1 * s5  # m21
-    out[..., 1, 1] = -s1 * s5 * c234 - c1 * c5  # m22
-    out[..., 1, 2] = s1 * s234  # m23
-    out[..., 1, 3] = s1 * reach  # m24
-    out[..., 2, 0] = c5 * s234  # m31
-    out[..., 2, 1] = -s5 * s234  # m32
-    out[..., 2, 2] = -c234  # m33
-    out[..., 2, 3] = -g.d5 * c234 + g.a3 * s23 + g.a2 * s2 + g.d1  # m34
-    out[..., 3, 3] = 1.0
-    return out
+    for k in prange(Q.shape[0]):
+        s1, c1 = math.sin(Q[k, 0]), math.cos(Q[k, 0])
+        s2, c2 = math.sin(Q[k, 1]), math.cos(Q[k, 1])
+        t23 = Q[k, 1] + Q[k, 2]
+        t234 = t23 + Q[k, 3]
+        s23, c23 = math.sin(t23), math.cos(t23)
+        s234, c234 = math.sin(t234), math.cos(t234)
+        s5, c5 = math.sin(Q[k, 4]), math.cos(Q[k, 4])
+        reach = d5 * s234 + a3 * c23 + a2 * c2
+        o = out[k]
+        o[0, 0] = c1 * c234 * c5 + s1 * s5  # m11
+        o[0, 1] = -s5 * c1 * c234 + s1 * c5  # m12
+        o[0, 2] = c1 * s234  # m13
+        o[0, 3] = c1 * reach  # m14
+        o[1, 0] = s1 * c234 * c5 - c1 * s5  # m21
+        o[1, 1] = -s1 * s5 * c234 - c1 * c5  # m22
+        o[1, 2] = s1 * s234  # m23
+        o[1, 3] = s1 * reach  # m24
+        o[2, 0] = c5 * s234  # m31
+        o[2, 1] = -s5 * s234  # m32
+        o[2, 2] = -c234  # m33
+        o[2, 3] = -d5 * c234 + a3 * s23 + a2 * s2 + d1  # m34
+        o[3, 0] = 0.0
+        o[3, 1] = 0.0
+        o[3, 2] = 0.0
+        o[3, 3] = 1.0
+
+
+def paper_fk(q: np.ndarray, g: PaperGeometry = PAPER) -> np.ndarray:
+    """A_5^0 from the paper's entries m11..m34, ``(..., 5)`` -> C-contiguous ``(..., 4, 4)`` (m).
+
+    The paper's shorthand c_12345 stands for c1 c234 c5, s_15 for s1 s5, and so on. Any number
+    of configurations at once (workspace maps: a compiled parallel loop when numba is installed).
+
+    Raises:
+        DHInputError: ``q`` is not a finite ``(..., 5)`` array of real numbers.
+    """
+    q = batch(q, "q", 5, error=DHInputError)
+    flat = np.ascontiguousarray(q.reshape(-1, 5))
+    out = np.empty((flat.shape[0], 4, 4))
+    _paper_poses(flat, g.d1, g.a2, g.a3, g.d5, out)
+    return out.reshape(q.shape[:-1] + (4, 4))
 
 
 def paper_origins(q: np.ndarray, g: PaperGeometry = PAPER) -> np.ndarray:
