@@ -92,7 +92,7 @@ class PathResult:
     """IK along a path.
 
     Attributes:
-        q: ``(N, 5)`` joint angles (rad), within limits.
+        q: ``(N, n)`` joint angles (rad), within limits.
         results: The :class:`~arm5_pin.ik.solve.IKResult` of every sample.
         jumps: Steps larger than the threshold (empty: continuous at that resolution).
         speed_violations: Steps too fast for the joints (only with ``times``).

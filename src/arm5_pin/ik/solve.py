@@ -67,9 +67,10 @@ from .targets import Task, parse_task, reference
 log = logging.getLogger(__name__)
 
 #: Fractions of a joint's range that make the default seed, by position in the chain: the first
-#: and the last joint (a yaw, a roll) at mid-range, the joints between them cycling through
-#: these (generic angles, far from the stretched q = 0, which is singular).
-SEED_FRACTIONS_INNER = (0.6, 0.7, 0.35)
+#: joint (a yaw) at mid-range, the others cycling through these (generic angles, far from the
+#: stretched q = 0, which is singular); a last joint that cannot move the tool's position (a roll)
+#: at mid-range again.
+SEED_FRACTIONS = (0.6, 0.7, 0.35)
 #: Largest budgets accepted (a run state and the random restarts are allocated up front).
 MAX_ITERATIONS = 100_000
 MAX_RESTARTS = 10_000
@@ -77,15 +78,17 @@ MAX_RESTARTS = 10_000
 _ELEVATION_STEPS = (0.0,) + tuple(s * 0.15 * k for k in range(1, 22) for s in (1.0, -1.0))
 
 
-def seed_fractions(n: int) -> np.ndarray:
+def seed_fractions(n: int, roll_last: bool = False) -> np.ndarray:
     """The fractions of each joint range that make the default seed of an ``n``-joint arm.
 
     Example:
-        >>> seed_fractions(5).tolist(), seed_fractions(3).tolist()
-        ([0.5, 0.6, 0.7, 0.35, 0.5], [0.5, 0.6, 0.5])
+        >>> seed_fractions(5, roll_last=True).tolist(), seed_fractions(3).tolist()
+        ([0.5, 0.6, 0.7, 0.35, 0.5], [0.5, 0.6, 0.7])
     """
-    inner = [SEED_FRACTIONS_INNER[k % len(SEED_FRACTIONS_INNER)] for k in range(max(n - 2, 0))]
-    return np.array(([0.5] + inner + [0.5])[:n] if n > 1 else [0.5] * n, dtype=float)
+    out = np.array([0.5] + [SEED_FRACTIONS[k % len(SEED_FRACTIONS)] for k in range(n - 1)])[:n]
+    if roll_last and n > 1:
+        out[-1] = 0.5
+    return out
 
 
 def default_seed(arm: Arm) -> np.ndarray:
@@ -109,7 +112,7 @@ class _Context:
         self.n = arm.nq
         self.lower = np.asarray(arm.lower, dtype=float).copy()
         self.upper = np.asarray(arm.upper, dtype=float).copy()
-        self.default_seed = self.lower + (self.upper - self.lower) * seed_fractions(self.n)
+        self.default_seed = self._seed(seed_fractions(self.n))
         self.spec_template = spec_template(self.lower, self.upper)
         # without limits: to tell "out of reach" from "reachable only outside the limits"
         self.free_template = spec_template(np.full(self.n, -1e9), np.full(self.n, 1e9))
@@ -130,6 +133,14 @@ class _Context:
             self.centre = np.zeros(3)
             self.reach = arm.params.reach
         self.centre_xyz = tuple(self.centre.tolist())  # the same, as floats for math.dist
+
+    def _seed(self, fractions: np.ndarray) -> np.ndarray:
+        """The default seed: ``fractions`` of the ranges, the last joint mid-range if it is a roll."""
+        q = self.lower + (self.upper - self.lower) * fractions
+        Jv = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+        if float(np.linalg.norm(Jv[:, -1])) < 1e-9:  # the last joint turns the tool about itself
+            q = self.lower + (self.upper - self.lower) * seed_fractions(self.n, roll_last=True)
+        return q
 
     def none(self) -> np.ndarray:
         """No configuration: ``(0, n)``."""
