@@ -40,13 +40,17 @@ class Mode(StrEnum):
     def parse(cls, mode: object, field: str = "mode") -> Mode:
         """``mode`` (a :class:`Mode` or its string) as a :class:`Mode`; :class:`IKInputError` otherwise."""
         try:
-            return cls(mode)
-        except ValueError:
-            raise IKInputError(field, f"expected one of {', '.join(MODES)}, got {mode!r}") from None
+            m = _BY_NAME.get(mode)  # a dict look-up: Mode(...) costs a microsecond
+        except TypeError:  # unhashable
+            m = None
+        if m is None:
+            raise IKInputError(field, f"expected one of {', '.join(MODES)}, got {mode!r}")
+        return m
 
 
 #: The mode names, in order of growing task size.
 MODES: tuple[str, ...] = tuple(m.value for m in Mode)
+_BY_NAME: dict[str, Mode] = {m.value: m for m in Mode}
 
 
 class IKStatus(StrEnum):

@@ -227,6 +227,7 @@ def solve_ik(
         ConfigurationError: ``q0`` of the wrong length or not finite.
     """
     ctx = _CONTEXTS.get(arm) or _context(arm)
+    mode = Mode.parse(mode)
     task = parse_task(
         mode,
         target,
@@ -241,7 +242,6 @@ def solve_ik(
     seed = _count(seed, "seed", 0, None)
     use_cf = _use_closed_form(ctx, closed_form)
     ref = ctx.default_seed if q0 is None else reference(arm, q0)
-    mode = Mode(mode)
 
     beyond = _beyond_reach(ctx, task, ref, mode)
     if beyond is not None:
