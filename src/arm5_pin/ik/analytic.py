@@ -60,6 +60,9 @@ _TWO_PI = 2.0 * math.pi
 LIMIT_TOL = 1e-7
 #: Below this (m), a position is treated as lying on the base axis.
 AXIS_EPS = 1e-12
+#: Below this (m) from the base axis, the arm's plane is taken from the approach axis where it
+#: has a horizontal part (the position's direction is then dominated by rounding).
+NEAR_AXIS = 1e-8
 
 
 def roll_reference(approach: np.ndarray) -> np.ndarray:
@@ -100,6 +103,42 @@ def _wrap_k(t: float, lo: float, hi: float) -> float:
 
 
 @jit
+def _free_yaw(x: np.ndarray, c234: float, lo: np.ndarray, hi: np.ndarray, ref: np.ndarray) -> float:
+    """theta1 for a position and a vertical approach on the base axis, given the tool x axis.
+
+    Any yaw reaches the position; the roll then follows it: theta5 = theta1 - psi (approach down,
+    c234 = 1) or pi + psi - theta1 (up), psi the direction of x. Returns the yaw within joint 1's
+    range whose roll is within joint 5's, nearest to ``ref`` (candidates: ``ref``'s own yaw, the
+    yaws that put the roll at ``ref``'s, at its limits or at the unconstrained optimum, joint 1's
+    limits); ``ref[0]`` if none is.
+    """
+    psi = math.atan2(x[1], x[0])
+    sg = 1.0 if c234 > 0.0 else -1.0
+    off = psi if sg > 0.0 else math.pi + psi  # theta1 = off + sg * theta5
+    best = ref[0]
+    best_d = math.inf
+    cands = np.empty(7)
+    cands[0] = ref[0]
+    cands[1] = off + sg * ref[4]
+    cands[2] = off + sg * lo[4]
+    cands[3] = off + sg * hi[4]
+    cands[4] = lo[0]
+    cands[5] = hi[0]
+    cands[6] = 0.5 * (ref[0] + off + sg * ref[4])
+    for i in range(7):
+        t1 = _wrap_k(cands[i], lo[0], hi[0])
+        if math.isnan(t1):
+            continue
+        t5 = _wrap_k(sg * (t1 - off), lo[4], hi[4])
+        if math.isnan(t5):
+            continue
+        d = (t1 - ref[0]) ** 2 + (t5 - ref[4]) ** 2
+        if d < best_d:
+            best, best_d = t1, d
+    return best
+
+
+@jit
 def _single(
     g: np.ndarray,
     lo: np.ndarray,
@@ -120,10 +159,17 @@ def _single(
     px, py, pz = p[0], p[1], p[2]
     ax, ay, az = a[0], a[1], a[2]
     rh = math.hypot(px, py)
-    if rh > AXIS_EPS:
+    ah = math.hypot(ax, ay)
+    if rh > NEAR_AXIS or (rh > AXIS_EPS and ah <= AXIS_EPS):
         phi = math.atan2(py, px)
-    elif math.hypot(ax, ay) > AXIS_EPS:
+    elif ah > AXIS_EPS:
+        # on or near the base axis the position's direction is rounding noise: the arm's plane
+        # is the approach's (on the side of the position, when it has one)
         phi = math.atan2(ay, ax)
+        if rh > AXIS_EPS and ax * px + ay * py < 0.0:
+            phi += math.pi
+    elif has_x:  # position and approach on the base axis: the yaw is free, the roll follows it
+        phi = _free_yaw(x, -az, lo, hi, ref)
     else:
         phi = ref[0]
     aa = 2.0 * a2 * a3
@@ -258,13 +304,14 @@ class AnalyticIK:
         """Angle (rad) between ``approach`` and the nearest approach the arm can have at ``position``.
 
         That nearest approach lies in the vertical plane through the base axis and the position
-        (any approach is possible for a position on the base axis). 0 means the axis is reachable
-        as far as its direction is concerned (the position must still be reachable).
+        (any approach is possible for a position on the base axis, or within :data:`NEAR_AXIS`
+        of it, where the plane is the approach's and the position moves by less than that). 0 means
+        the axis is reachable as far as its direction is concerned (the position must still be).
         """
         px, py = position.tolist()[:2] if hasattr(position, "tolist") else (position[0], position[1])
         ax, ay, az = approach.tolist() if hasattr(approach, "tolist") else approach
         rh = math.hypot(px, py)
-        if rh <= AXIS_EPS:
+        if rh <= NEAR_AXIS:  # on (or within rounding of) the base axis: the approach picks the plane
             return 0.0
         c1, s1 = px / rh, py / rh
         a_n = -s1 * ax + c1 * ay

@@ -320,18 +320,68 @@ def _closed_form_seeds(ctx: _Context, task: Task, ref: np.ndarray, within: bool 
         return an.solve(task.p, task.R[:, 2], task.R[:, 0], q_ref=ref, within_limits=within)
     if task.mode is Mode.AXIS:
         return an.solve(task.p, task.z, None, q_ref=ref, within_limits=within)
-    # position: choose the approach elevation theta_234, starting from the reference's
+    # position: choose the approach elevation theta_234, starting from the reference's. The
+    # approach is written in the vertical plane of the reference's yaw: in front of the base axis
+    # (yaw = atan2(py, px)) or behind it (that + pi), whichever the reference faces, so that the
+    # reference's own theta_234 reproduces its approach (and a reference that solves is returned).
     px, py = task.p[0], task.p[1]
-    yaw = math.atan2(py, px) if math.hypot(px, py) > 1e-12 else ref[0]
+    if math.hypot(px, py) > 1e-12:
+        yaw = math.atan2(py, px)
+        if math.cos(ref[0] - yaw) < 0.0:
+            yaw += math.pi
+    else:
+        yaw = ref[0]
     t0 = float(ref[1] + ref[2] + ref[3])
     c1, s1 = math.cos(yaw), math.sin(yaw)
-    for dt in _ELEVATION_STEPS:
-        t = t0 + dt
+
+    def solve_at(t: float, within: bool) -> np.ndarray:
         a = np.array([c1 * math.sin(t), s1 * math.sin(t), -math.cos(t)])
-        sols = an.solve(task.p, a, None, q_ref=ref, within_limits=within)
+        return an.solve(task.p, a, None, q_ref=ref, within_limits=within)
+
+    for dt in _ELEVATION_STEPS:
+        sols = solve_at(t0 + dt, within)
         if len(sols):
             return sols
+    if within:  # the in-limit elevations may be a sliver between two limits: minimise the excess
+        t = _least_excess_elevation(ctx, lambda t: solve_at(t, False), t0)
+        if t is not None:
+            return solve_at(t, True)
     return ctx.none()
+
+
+def _least_excess_elevation(ctx: _Context, raw: object, t0: float) -> float | None:
+    """The approach elevation (rad) whose closed-form solutions exceed the joint limits least.
+
+    A grid over the whole turn, then golden-section search around its best point. ``raw(t)``
+    gives the solutions at elevation t regardless of the limits. None if no elevation reaches.
+    """
+
+    def excess(t: float) -> float:
+        sols = raw(t)  # type: ignore[operator]
+        if not len(sols):
+            return math.inf
+        over = np.maximum(ctx.lower - sols, 0.0) + np.maximum(sols - ctx.upper, 0.0)
+        return float(over.sum(axis=1).min())
+
+    grid = t0 + np.linspace(-math.pi, math.pi, 721)
+    values = [excess(t) for t in grid]
+    k = int(np.argmin(values))
+    if not math.isfinite(values[k]):
+        return None
+    a, b = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    g = 0.5 * (math.sqrt(5.0) - 1.0)
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = excess(c), excess(d)
+    for _ in range(60):
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = excess(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = excess(d)
+    return c if fc <= fd else d
 
 
 def _search(
