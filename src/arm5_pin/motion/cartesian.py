@@ -4,8 +4,12 @@ The geometry and the IK along it come from :func:`arm5_pin.ik.path.cartesian_pat
 seeded by the previous answer, so the arm stays on one branch; jumps, failures and joint-speed
 violations reported with their sample and time); the timing from
 :class:`arm5_pin.trajectory.TimeScaling` (s(t) from 0 to 1 with a cubic, quintic, trapezoid or
-S-curve profile). The joint trajectory interpolates the IK samples with their exact velocities
-qd = (dq/ds) s'(t), so it starts and ends at rest whenever the profile does.
+S-curve profile). The joint trajectory interpolates the IK samples with their velocities
+qd = (dq/ds) s'(t) (limited as in monotone cubic interpolation, so that it never overshoots a
+sample: it stays within the joint range and at rest wherever the profile is). The timed
+trajectory itself is then checked at :data:`CHECK_HZ` (or ten times the IK rate): every joint
+within its range, speed and acceleration limit, and the start at ``q0``; ``ok`` says that all of
+this holds (:class:`LimitViolation` lists what does not).
 
 Example:
     >>> import numpy as np
@@ -20,12 +24,14 @@ Example:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 
+from .. import _validate
 from ..exceptions import InputError
 from ..ik.path import PathResult, arc_poses, cartesian_path, line_poses
 from ..kinematics.model import Arm
@@ -33,6 +39,40 @@ from ..trajectory import PROFILES, SampledTrajectory, TimeScaling, from_samples
 
 #: Samples along the path used to measure its length and rotation.
 _LENGTH_SAMPLES = 201
+#: Rate (Hz) at which the timed trajectory is checked against the joint limits (at least ten
+#: samples per IK sample).
+CHECK_HZ = 1000.0
+#: Most IK samples one motion may take (about 17 minutes at 100 Hz).
+MAX_SAMPLES = 100_000
+#: Slack of the limit checks (relative, and rad for the range).
+_SLACK = 1e-6
+
+
+class MotionInputError(InputError):
+    """A bad argument to :func:`plan_cartesian` (the field is named)."""
+
+
+@dataclass(frozen=True)
+class LimitViolation:
+    """Where the timed joint trajectory breaks a limit (the worst instant of that joint and kind).
+
+    Attributes:
+        kind: ``"range"`` (rad), ``"speed"`` (rad/s), ``"acceleration"`` (rad/s^2) or ``"start"``
+            (the motion does not start at ``q0``; value = distance in rad).
+        joint: Joint (0-based).
+        time: Time of the worst sample (s).
+        value: The value there (for ``range``: the distance outside, rad).
+        limit: The limit it breaks.
+    """
+
+    kind: str
+    joint: int
+    time: float
+    value: float
+    limit: float
+
+    def __str__(self) -> str:
+        return f"joint{self.joint + 1} {self.kind} {self.value:.4g} > {self.limit:.4g} at t = {self.time:.4g} s"
 
 
 @dataclass
@@ -46,6 +86,7 @@ class CartesianMotion:
         times: Sample times (s), ``(N,)``.
         length: Length of the tool's path (m).
         rotation: Total rotation of the tool along it (rad).
+        violations: Limits the timed trajectory breaks (empty when none), see :class:`LimitViolation`.
     """
 
     trajectory: SampledTrajectory
@@ -54,18 +95,23 @@ class CartesianMotion:
     times: np.ndarray
     length: float
     rotation: float
+    violations: list[LimitViolation] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
-        """Every sample solved within limits and tolerance, no jump, no joint too fast."""
-        return self.path.ok
+        """Every sample solved within tolerance, no jump, and the timed trajectory within every
+        joint's range, speed and acceleration limit, starting at ``q0``."""
+        return self.path.ok and not self.violations
 
     def summary(self) -> str:
         """One line for a person: length, duration and what the IK along the path found."""
-        return (
+        text = (
             f"{self.length:.4g} m, {np.degrees(self.rotation):.3g} deg in {self.trajectory.duration:.4g} s "
             f"({self.scaling.name}): {self.path.summary()}"
         )
+        if self.violations:
+            text += "; limits broken: " + "; ".join(str(v) for v in self.violations[:4])
+        return text
 
 
 def _path_size(poses: np.ndarray) -> tuple[float, float]:
@@ -77,10 +123,54 @@ def _path_size(poses: np.ndarray) -> tuple[float, float]:
     return float(np.linalg.norm(dp, axis=1).sum()), float(np.arccos(cos).sum())
 
 
-def _positive(value: float, field: str) -> float:
-    if not (np.isfinite(value) and value > 0):
-        raise InputError(field, f"must be a positive number, got {value!r}")
-    return float(value)
+def _positive(value: object, name: str, unit: str) -> float:
+    return _validate.positive(value, name, error=MotionInputError, unit=unit)
+
+
+def _limited_slopes(t: np.ndarray, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """``V`` (N, n) limited so that the cubic Hermite through ``(t, Q)`` never overshoots a sample.
+
+    As in monotone (Fritsch-Carlson) interpolation: 0 where a joint turns (the secants on both
+    sides differ in sign, or one is 0), otherwise the sign of the secants and at most three times
+    the smaller one. Each piece then stays between its two samples, so within the joint range.
+    """
+    d = np.diff(Q, axis=0) / np.diff(t)[:, None]  # secants (N - 1, n)
+    out = V.copy()
+    for k in range(Q.shape[0]):
+        left = d[k - 1] if k > 0 else d[0]
+        right = d[k] if k < d.shape[0] else d[-1]
+        same = (left * right > 0.0) & (V[k] * right > 0.0)
+        bound = 3.0 * np.minimum(np.abs(left), np.abs(right))
+        out[k] = np.where(same, np.sign(right) * np.minimum(np.abs(V[k]), bound), 0.0)
+    return out
+
+
+def _violations(
+    arm: Arm, trajectory: SampledTrajectory, rate_hz: float, q_start: np.ndarray | None, jump: float
+) -> list[LimitViolation]:
+    """The limits the timed trajectory breaks, checked at ``max(CHECK_HZ, 10 rate_hz)``."""
+    T = trajectory.duration
+    n = int(min(max(math.ceil(T * max(CHECK_HZ, 10.0 * rate_hz)), 2), 20 * MAX_SAMPLES)) + 1
+    t = np.linspace(0.0, T, n)
+    S = trajectory.sample(t)
+    out: list[LimitViolation] = []
+    outside = np.maximum(arm.lower - S.q, 0.0) + np.maximum(S.q - arm.upper, 0.0)
+    for kind, value, limit in (
+        ("range", outside, np.full(arm.nq, 1e-9)),
+        ("speed", np.abs(S.qd), arm.velocity_limit * (1.0 + _SLACK)),
+        ("acceleration", np.abs(S.qdd), arm.acceleration_limit * (1.0 + _SLACK)),
+    ):
+        worst = np.argmax(value, axis=0)
+        for j in np.flatnonzero(value[worst, np.arange(arm.nq)] > limit):
+            k = int(worst[j])
+            bound = 0.0 if kind == "range" else float(limit[j] / (1.0 + _SLACK))
+            out.append(LimitViolation(kind, int(j), float(t[k]), float(value[k, j]), bound))
+    if q_start is not None:
+        gap = np.abs(S.q[0] - q_start)
+        j = int(np.argmax(gap))
+        if gap[j] > jump:
+            out.append(LimitViolation("start", j, 0.0, float(gap[j]), jump))
+    return out
 
 
 def plan_cartesian(
@@ -121,27 +211,30 @@ def plan_cartesian(
         The motion; check ``ok`` (and ``path.summary()``) before sending it anywhere.
 
     Raises:
-        InputError: A bad profile, limit or rate (the field is named); see also
+        MotionInputError: A bad profile, limit or rate, a ``q0`` outside the joint limits, or a
+            motion that would need more than :data:`MAX_SAMPLES` IK samples (the field is named);
+            a path that leaves the arm's reach is not an error (``ok`` is False). See also
             :func:`~arm5_pin.ik.path.cartesian_path` and :class:`~arm5_pin.trajectory.TimeScaling`.
     """
     if profile not in PROFILES:
-        raise InputError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
-    rate_hz = _positive(rate_hz, "rate_hz")
+        raise MotionInputError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
+    rate_hz = _positive(rate_hz, "rate_hz", "Hz")
+    speeds = [_positive(max_speed, "max_speed", "m/s"), _positive(max_angular_speed, "max_angular_speed", "rad/s")]
+    accels = [
+        _positive(max_acceleration, "max_acceleration", "m/s^2"),
+        _positive(max_angular_acceleration, "max_angular_acceleration", "rad/s^2"),
+    ]
+    q_start = None if q0 is None else _start(arm, q0)
     s_dense = np.linspace(0.0, 1.0, _LENGTH_SAMPLES)
     if kind == "line":
         poses = line_poses(T_start, T_end, s_dense, orientation)  # type: ignore[arg-type]
     elif kind == "arc":
         if via is None:
-            raise InputError("via", "an arc needs a via point (m)")
+            raise MotionInputError("via", "an arc needs a via point (m)")
         poses = arc_poses(T_start, T_end, via, s_dense, orientation)  # type: ignore[arg-type]
     else:
-        raise InputError("kind", f"expected 'line' or 'arc', got {kind!r}")
+        raise MotionInputError("kind", f"expected 'line' or 'arc', got {kind!r}")
     length, rotation = _path_size(poses)
-    speeds = [_positive(max_speed, "max_speed"), _positive(max_angular_speed, "max_angular_speed")]
-    accels = [
-        _positive(max_acceleration, "max_acceleration"),
-        _positive(max_angular_acceleration, "max_angular_acceleration"),
-    ]
     scaling = TimeScaling.from_limits(
         [length, rotation],
         speeds,
@@ -150,8 +243,20 @@ def plan_cartesian(
         duration=duration,
     )
     T = scaling.duration
-    times = np.linspace(0.0, T, max(3, int(np.ceil(T * rate_hz)) + 1))
-    ss = scaling.sample(times)
+    beyond = np.linalg.norm(poses[:, :3, 3], axis=1) > arm.params.reach + 1e-9
+    if beyond.any():  # out of reach: the IK of the path's geometry says where, no timing needed
+        times = s_dense * T
+        ss = scaling.sample(times)
+    else:
+        count = int(math.ceil(T * rate_hz)) + 1
+        if count > MAX_SAMPLES:
+            raise MotionInputError(
+                "rate_hz",
+                f"the motion takes {T:.4g} s: {count} IK samples at {rate_hz:g} Hz, more than {MAX_SAMPLES}; "
+                "lower the rate or shorten the path",
+            )
+        times = np.linspace(0.0, T, max(3, count))
+        ss = scaling.sample(times)
     path = cartesian_path(
         arm,
         T_start,
@@ -161,11 +266,31 @@ def plan_cartesian(
         via=via,
         mode=mode,  # type: ignore[arg-type]
         orientation=orientation,
-        q0=q0,
+        q0=q_start,
         times=times,
     )  # type: ignore[arg-type]
     dq_ds = np.gradient(path.q, ss.s, axis=0, edge_order=2)
-    trajectory = from_samples(times, path.q, dq_ds * ss.sd[:, None])
+    qd = _limited_slopes(times, path.q, dq_ds * ss.sd[:, None])
+    trajectory = from_samples(times, path.q, qd)
+    violations = [] if beyond.any() else _violations(arm, trajectory, rate_hz, q_start, 0.35)
     return CartesianMotion(
-        trajectory=trajectory, path=path, scaling=scaling, times=times, length=length, rotation=rotation
+        trajectory=trajectory,
+        path=path,
+        scaling=scaling,
+        times=times,
+        length=length,
+        rotation=rotation,
+        violations=violations,
     )
+
+
+def _start(arm: Arm, q0: object) -> np.ndarray:
+    """``q0`` checked: one finite angle per joint (rad), within the joint limits."""
+    q = arm.check_q(q0, field="q0")
+    outside = np.maximum(arm.lower - q, 0.0) + np.maximum(q - arm.upper, 0.0)
+    j = int(np.argmax(outside))
+    if outside[j] > 1e-9:
+        raise MotionInputError(
+            "q0", f"joint{j + 1} = {q[j]:.6g} rad is outside its limits [{arm.lower[j]:.6g}, {arm.upper[j]:.6g}]"
+        )
+    return q
