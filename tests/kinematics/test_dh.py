@@ -108,3 +108,24 @@ def test_docstring_examples(module: str) -> None:
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0
     assert result.failed == 0
+
+
+def test_paper_fk_refuses_nan_and_complex() -> None:
+    """The batched closed form answers NaN input with a typed error, not NaN poses (issue 15, #8)."""
+    Q = np.zeros((3, 5))
+    Q[1, 2] = np.nan
+    with pytest.raises(dh.DHInputError, match=r"^q: entry \(1, 2\) is nan"):
+        dh.paper_fk(Q)
+    with pytest.raises(dh.DHInputError, match="^q: expected real numbers"):
+        dh.paper_fk(np.zeros(5, dtype=complex))
+
+
+def test_paper_fk_runs_compiled_when_numba_is_there() -> None:
+    """One source of m11..m34: numba compiles it (part of the dev extra); the batch equals each row."""
+    from arm5_pin import _numba
+
+    assert _numba.ENABLED and hasattr(dh._paper_poses, "py_func")
+    Q = np.random.default_rng(0).uniform(-7, 7, size=(2000, 5))
+    out = np.empty((2000, 4, 4))
+    dh._paper_poses.py_func(Q, 0.105, 0.105, 0.1, 0.15, out)  # the plain-Python source
+    np.testing.assert_allclose(dh.paper_fk(Q), out, atol=1e-15)

@@ -48,8 +48,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import _validate
 from .._numba import jit
 from ..kinematics.dh import PaperGeometry
+from .result import IKInputError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import Arm
@@ -158,6 +160,11 @@ def _single(
     d1, a2, a3, d5 = g[0], g[1], g[2], g[3]
     px, py, pz = p[0], p[1], p[2]
     ax, ay, az = a[0], a[1], a[2]
+    probe = px + py + pz + ax + ay + az + x[0] + x[1] + x[2]
+    for m in range(5):
+        probe += ref[m]
+    if not math.isfinite(probe):
+        return -1  # a NaN or an infinity among the inputs
     rh = math.hypot(px, py)
     ah = math.hypot(ax, ay)
     if rh > NEAR_AXIS or (rh > AXIS_EPS and ah <= AXIS_EPS):
@@ -267,12 +274,25 @@ def _batch(
 ) -> None:
     """:func:`_single` over ``(N, 3)`` targets into ``out`` ``(N, 4, 5)`` and ``valid`` ``(N, 4)``."""
     for i in range(P.shape[0]):
-        k = _single(g, lo, hi, P[i], A[i], X[i], has_x, R[i], True, out[i])
+        k = max(_single(g, lo, hi, P[i], A[i], X[i], has_x, R[i], True, out[i]), 0)
         for j in range(4):
             valid[i, j] = j < k
         for j in range(k, 4):
             for m in range(5):
                 out[i, j, m] = math.nan
+
+
+def _arg(value: object, field: str, n: int) -> np.ndarray:
+    """``value`` as ``(n,)`` floats (a quick pass for such an array; the kernel checks finiteness)."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
+        return value
+    return _validate.vector(value, field, n, error=IKInputError)
+
+
+def _pose_arg(value: object, field: str) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value
+    return _validate.array(value, field, error=IKInputError)
 
 
 class AnalyticIK:
@@ -343,21 +363,28 @@ class AnalyticIK:
 
         Returns:
             ``(k, 5)`` array (rad), k in 0..4, nearest to ``q_ref`` first; k = 0 when the target
-            is out of reach (or only reachable outside the limits). Inputs are not validated
-            here (see :func:`arm5_pin.ik.solve.solve_ik`).
+            is out of reach (or only reachable outside the limits).
+
+        Raises:
+            IKInputError: An argument of the wrong length, with complex, NaN or infinite entries.
         """
         out = np.empty((4, 5))
-        p = np.asarray(position, dtype=float)
-        a = np.asarray(approach, dtype=float)
+        p = _arg(position, "position", 3)
+        a = _arg(approach, "approach", 3)
         has_x = x_axis is not None
-        x = np.asarray(x_axis, dtype=float) if has_x else a
-        ref = self._mid_arr if q_ref is None else np.asarray(q_ref, dtype=float)
-        k = _single(self._garr, self.lower, self.upper, p, a, x, has_x, ref, within_limits, out)
+        x = _arg(x_axis, "x_axis", 3) if has_x else a
+        ref = self._mid_arr if q_ref is None else _arg(q_ref, "q_ref", 5)
+        k = _single(self._garr, self.lower, self.upper, p, a, x, has_x, ref, bool(within_limits), out)
+        if k < 0:  # the kernel found a NaN or infinity: name it
+            for value, name in ((p, "position"), (a, "approach"), (x, "x_axis"), (ref, "q_ref")):
+                _validate.vector(value, name, error=IKInputError)
         return out[:k]
 
     def solve_pose(self, T: np.ndarray, q_ref: np.ndarray | None = None, within_limits: bool = True) -> np.ndarray:
         """:meth:`solve` for a 4x4 pose: position ``T[:3, 3]``, approach ``T[:3, 2]``, x axis ``T[:3, 0]``."""
-        T = np.asarray(T, dtype=float)
+        T = _pose_arg(T, "T")
+        if T.shape != (4, 4):
+            raise IKInputError("T", f"expected a 4x4 pose, got shape {T.shape}")
         return self.solve(T[:3, 3], T[:3, 2], T[:3, 0], q_ref=q_ref, within_limits=within_limits)
 
     # -- batched -------------------------------------------------------------------------
@@ -382,9 +409,14 @@ class AnalyticIK:
             by distance to ``q_ref`` with the valid ones first; ``valid`` is ``(..., 4)`` bool,
             True where the branch exists and lies within the joint limits. Invalid rows hold NaN.
         """
-        P = np.asarray(positions, dtype=float)
-        A = np.asarray(approaches, dtype=float)
-        shape = np.broadcast_shapes(P.shape[:-1], A.shape[:-1])
+        P = _validate.batch(positions, "positions", 3, error=IKInputError)
+        A = _validate.batch(approaches, "approaches", 3, error=IKInputError)
+        if x_axes is not None:
+            x_axes = _validate.batch(x_axes, "x_axes", 3, error=IKInputError)
+        try:
+            shape = np.broadcast_shapes(P.shape[:-1], A.shape[:-1])
+        except ValueError:
+            raise IKInputError("approaches", f"shape {A.shape} does not match positions {P.shape}") from None
         N = int(np.prod(shape))
         P = np.ascontiguousarray(np.broadcast_to(P, shape + (3,)).reshape(N, 3))
         A = np.ascontiguousarray(np.broadcast_to(A, shape + (3,)).reshape(N, 3))
@@ -393,7 +425,7 @@ class AnalyticIK:
             if x_axes is None
             else np.ascontiguousarray(np.broadcast_to(np.asarray(x_axes, dtype=float), shape + (3,)).reshape(N, 3))
         )
-        ref = self._mid_arr if q_ref is None else np.asarray(q_ref, dtype=float)
+        ref = self._mid_arr if q_ref is None else _validate.batch(q_ref, "q_ref", 5, error=IKInputError)
         R = np.ascontiguousarray(np.broadcast_to(ref, shape + (5,)).reshape(N, 5))
         out = np.empty((N, 4, 5))
         valid = np.empty((N, 4), dtype=np.bool_)
@@ -402,5 +434,7 @@ class AnalyticIK:
 
     def solve_pose_batch(self, T: np.ndarray, q_ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`solve_batch` for ``(..., 4, 4)`` poses (position, approach = z, x axis = x)."""
-        T = np.asarray(T, dtype=float)
+        T = _validate.array(T, "T", error=IKInputError)
+        if T.ndim < 2 or T.shape[-2:] != (4, 4):
+            raise IKInputError("T", f"expected (..., 4, 4) poses, got shape {T.shape}")
         return self.solve_batch(T[..., :3, 3], T[..., :3, 2], T[..., :3, 0], q_ref=q_ref)

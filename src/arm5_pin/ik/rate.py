@@ -35,14 +35,15 @@ Example:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _validate
 from ..kinematics.model import Arm
 from .result import IKInputError, Mode
+from .targets import MAX_WEIGHT, reference
 
 
 @dataclass
@@ -69,15 +70,7 @@ class RateResult:
 
 
 def _vec(x: object, n: int, name: str) -> np.ndarray:
-    try:
-        v = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise IKInputError(name, f"expected {n} numbers, got {x!r}") from exc
-    if v.shape != (n,):
-        raise IKInputError(name, f"expected {n} numbers, got shape {v.shape}")
-    if not np.isfinite(v).all():
-        raise IKInputError(name, f"must be finite, got {v.tolist()}")
-    return v
+    return _validate.vector(x, name, n, error=IKInputError)
 
 
 def resolved_rate(
@@ -113,14 +106,19 @@ def resolved_rate(
         IKInputError, ConfigurationError: Bad mode, twist or ``q`` (the field is named).
     """
     mode = Mode.parse(mode)
-    q = arm.check_q(q)
+    q = reference(arm, q, "q")
     v = _vec(linear, 3, "linear")
     w = np.zeros(3) if angular is None else _vec(angular, 3, "angular")
     vmax = arm.velocity_limit if velocity_limit is None else _vec(velocity_limit, arm.nq, "velocity_limit")
     if np.any(vmax <= 0.0):
         raise IKInputError("velocity_limit", f"must be positive, got {vmax.tolist()}")
-    if dt is not None and not (dt > 0.0 and math.isfinite(dt)):
-        raise IKInputError("dt", f"must be a positive number of seconds, got {dt!r}")
+    if dt is not None:
+        dt = _validate.positive(dt, "dt", error=IKInputError, unit="s")
+    eps = _validate.positive(eps, "eps", error=IKInputError, unit="m/rad")
+    lambda_max = _validate.positive(lambda_max, "lambda_max", error=IKInputError, unit="m/rad")
+    orientation_weight = _validate.positive(
+        orientation_weight, "orientation_weight", error=IKInputError, unit="m/rad", maximum=MAX_WEIGHT
+    )
     J = arm.jacobian(q)
     Jv, Jw = J[:3], J[3:]
     if mode == "position":
@@ -187,6 +185,7 @@ def jog_step(
     ``mode`` defaults to ``position`` (the tool moves, its orientation follows). Keyword
     arguments go to :func:`resolved_rate`.
     """
+    dt = _validate.positive(dt, "dt", error=IKInputError, unit="s")
     r = resolved_rate(arm, q, linear, angular, mode, dt=dt, **kwargs)  # type: ignore[arg-type]
-    q_next = np.clip(arm.check_q(q) + r.qd * dt, arm.lower, arm.upper)
+    q_next = np.clip(reference(arm, q, "q") + r.qd * dt, arm.lower, arm.upper)
     return q_next, r

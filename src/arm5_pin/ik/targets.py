@@ -140,11 +140,15 @@ def parse_axis(approach: object, name: str = "approach") -> np.ndarray:
     return a
 
 
-def reference(arm: Arm, q0: object) -> np.ndarray:
-    """``q0`` checked as by :meth:`Arm.check_q` (field ``q0``), with a quick pass for a finite float array."""
+def reference(arm: Arm, q0: object, field: str = "q0") -> np.ndarray:
+    """``q0`` checked as by :meth:`Arm.check_q`, complex numbers refused, with a quick pass for a
+    finite float array."""
     if type(q0) is np.ndarray and q0.dtype == np.float64 and q0.shape == (arm.nq,) and math.isfinite(q0.dot(q0)):
         return q0
-    return arm.check_q(q0, field="q0")
+    kind = np.asarray(q0).dtype.kind if isinstance(q0, np.ndarray | list | tuple) else ""
+    if kind == "c":
+        raise IKInputError(field, f"expected real joint angles (rad), got {q0!r}")
+    return arm.check_q(q0, field=field)
 
 
 def _positive(value: object, field: str, unit: str, maximum: float = math.inf) -> float:
