@@ -119,3 +119,11 @@ def test_complex_joint_angles_to_the_rates_are_refused(arm: Arm) -> None:
         resolved_rate(arm, Q.astype(complex), [0.01, 0.0, 0.0])
     with pytest.raises(IKInputError, match="^q: "):
         jog_step(arm, Q.astype(complex), [0.01, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("value", ["a", float("nan"), 0.0, -1.0, 1j])
+def test_solve_path_refuses_bad_jump_threshold(arm: Arm, value: object) -> None:
+    from arm5_pin.ik import solve_path
+
+    with pytest.raises(IKInputError, match="^jump_threshold: "):
+        solve_path(arm, [arm.fk(Q)], jump_threshold=value)

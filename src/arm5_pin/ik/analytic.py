@@ -408,11 +408,19 @@ class AnalyticIK:
             ``(q, valid)``: ``q`` is ``(..., 4, 5)`` (rad), the four branches of each target ordered
             by distance to ``q_ref`` with the valid ones first; ``valid`` is ``(..., 4)`` bool,
             True where the branch exists and lies within the joint limits. Invalid rows hold NaN.
+
+        Raises:
+            IKInputError: Wrong shapes, complex, NaN or infinite entries (the field is named).
         """
         P = _validate.batch(positions, "positions", 3, error=IKInputError)
         A = _validate.batch(approaches, "approaches", 3, error=IKInputError)
-        if x_axes is not None:
-            x_axes = _validate.batch(x_axes, "x_axes", 3, error=IKInputError)
+        X = None if x_axes is None else _validate.batch(x_axes, "x_axes", 3, error=IKInputError)
+        return self._solve_batch(P, A, X, q_ref)
+
+    def _solve_batch(
+        self, P: np.ndarray, A: np.ndarray, x_axes: np.ndarray | None, q_ref: object
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve_batch` of checked (finite, real) ``(..., 3)`` arrays."""
         try:
             shape = np.broadcast_shapes(P.shape[:-1], A.shape[:-1])
         except ValueError:
@@ -420,11 +428,7 @@ class AnalyticIK:
         N = int(np.prod(shape))
         P = np.ascontiguousarray(np.broadcast_to(P, shape + (3,)).reshape(N, 3))
         A = np.ascontiguousarray(np.broadcast_to(A, shape + (3,)).reshape(N, 3))
-        X = (
-            A
-            if x_axes is None
-            else np.ascontiguousarray(np.broadcast_to(np.asarray(x_axes, dtype=float), shape + (3,)).reshape(N, 3))
-        )
+        X = A if x_axes is None else np.ascontiguousarray(np.broadcast_to(x_axes, shape + (3,)).reshape(N, 3))
         ref = self._mid_arr if q_ref is None else _validate.batch(q_ref, "q_ref", 5, error=IKInputError)
         R = np.ascontiguousarray(np.broadcast_to(ref, shape + (5,)).reshape(N, 5))
         out = np.empty((N, 4, 5))
@@ -437,4 +441,4 @@ class AnalyticIK:
         T = _validate.array(T, "T", error=IKInputError)
         if T.ndim < 2 or T.shape[-2:] != (4, 4):
             raise IKInputError("T", f"expected (..., 4, 4) poses, got shape {T.shape}")
-        return self.solve_batch(T[..., :3, 3], T[..., :3, 2], T[..., :3, 0], q_ref=q_ref)
+        return self._solve_batch(T[..., :3, 3], T[..., :3, 2], T[..., :3, 0], q_ref)

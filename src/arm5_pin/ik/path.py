@@ -50,6 +50,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from .. import _validate
 from ..kinematics.model import Arm
 from .result import IKInputError, IKResult, IKStatus, Mode
 from .solve import solve_ik
@@ -194,8 +195,7 @@ def solve_path(
     items = _targets(targets, mode)
     if not items:
         raise IKInputError("targets", "is empty")
-    if not (jump_threshold > 0.0):
-        raise IKInputError("jump_threshold", f"must be positive (rad), got {jump_threshold!r}")
+    jump_threshold = _validate.positive(jump_threshold, "jump_threshold", error=IKInputError, unit="rad")
     t = None if times is None else _check_times(times, len(items))
     q_prev = None if q0 is None else arm.check_q(q0, field="q0")
     results: list[IKResult] = []
