@@ -34,6 +34,7 @@ from .._numba import jit
 from .result import Mode
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_fk = pin.forwardKinematics
 _update = pin.updateFramePlacement
 _jac = pin.computeFrameJacobian
 #: A run ends after this many iterations without progress.
@@ -147,16 +148,19 @@ def start_kinematics(chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # 
     return chain.start_kinematics
 
 
-def errors(chain, q: np.ndarray, spec: np.ndarray) -> tuple[float, float, float]:  # noqa: ANN001
-    """(position error m, orientation error rad, weighted cost 0.5 |e_w|^2) of ``q`` for ``spec``.
+def errors(chain, q: np.ndarray, task, buffers: tuple[np.ndarray, np.ndarray]) -> tuple[float, float, float]:  # noqa: ANN001
+    """(position error m, orientation error rad, weighted cost 0.5 |e_w|^2) of ``q`` for ``task``.
 
-    The same residual as a run's; ``q`` is not changed.
+    The same residual as a run's (one :func:`lm_iteration` with infinite tolerances, so it only
+    evaluates); ``q`` is not changed. ``buffers``: a zero ``(6, n)`` Jacobian (not needed for the
+    errors) and a state vector, kept by the caller.
     """
-    J6, M = _jac(chain.model, chain.data, q, chain.fid, _LWA), _update(chain.model, chain.data, chain.fid).homogeneous
-    st = run_state(q.shape[0])
-    probe = spec.copy()
-    probe[_T_TOLP] = probe[_T_TOLO] = math.inf  # "converged": evaluate only, no step
-    lm_iteration(J6, M, probe, q.copy(), st)
+    _fk(chain.model, chain.data, q)
+    M = _update(chain.model, chain.data, chain.fid).homogeneous
+    spec = task_spec(chain.spec_template, task, 1)
+    spec[_T_TOLP] = spec[_T_TOLO] = math.inf
+    J0, st = buffers
+    lm_iteration(J0, M, spec, q, st)
     return st[_S_PE], st[_S_OE], st[_S_COST]
 
 

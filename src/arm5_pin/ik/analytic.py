@@ -368,16 +368,23 @@ class AnalyticIK:
         Raises:
             IKInputError: An argument of the wrong length, with complex, NaN or infinite entries.
         """
-        out = np.empty((4, 5))
         p = _arg(position, "position", 3)
         a = _arg(approach, "approach", 3)
-        has_x = x_axis is not None
-        x = _arg(x_axis, "x_axis", 3) if has_x else a
+        x = None if x_axis is None else _arg(x_axis, "x_axis", 3)
         ref = self._mid_arr if q_ref is None else _arg(q_ref, "q_ref", 5)
-        k = _single(self._garr, self.lower, self.upper, p, a, x, has_x, ref, bool(within_limits), out)
+        return self.solve_checked(p, a, x, ref, bool(within_limits))
+
+    def solve_checked(
+        self, p: np.ndarray, a: np.ndarray, x: np.ndarray | None, ref: np.ndarray, within: bool
+    ) -> np.ndarray:
+        """:meth:`solve` of float64 arrays of the right shapes (``(3,)``, ``ref`` ``(5,)``), as the
+        IK solver passes them; finiteness is still checked (in the kernel)."""
+        out = np.empty((4, 5))
+        k = _single(self._garr, self.lower, self.upper, p, a, a if x is None else x, x is not None, ref, within, out)
         if k < 0:  # the kernel found a NaN or infinity: name it
             for value, name in ((p, "position"), (a, "approach"), (x, "x_axis"), (ref, "q_ref")):
-                _validate.vector(value, name, error=IKInputError)
+                if value is not None:
+                    _validate.vector(value, name, error=IKInputError)
         return out[:k]
 
     def solve_pose(self, T: np.ndarray, q_ref: np.ndarray | None = None, within_limits: bool = True) -> np.ndarray:
@@ -385,7 +392,8 @@ class AnalyticIK:
         T = _pose_arg(T, "T")
         if T.shape != (4, 4):
             raise IKInputError("T", f"expected a 4x4 pose, got shape {T.shape}")
-        return self.solve(T[:3, 3], T[:3, 2], T[:3, 0], q_ref=q_ref, within_limits=within_limits)
+        ref = self._mid_arr if q_ref is None else _arg(q_ref, "q_ref", 5)
+        return self.solve_checked(T[:3, 3], T[:3, 2], T[:3, 0], ref, within_limits is not False)
 
     # -- batched -------------------------------------------------------------------------
     def solve_batch(

@@ -59,7 +59,7 @@ import pinocchio as pin
 from .._validate import integer
 from ..exceptions import ParamsError
 from ..kinematics.model import Arm
-from ._kernel import RunResult, errors, run, spec_template, task_spec
+from ._kernel import RunResult, errors, run, run_state, spec_template, task_spec
 from .analytic import AnalyticIK
 from .result import IKInputError, IKResult, IKStatus, Mode
 from .targets import Task, parse_task, reference
@@ -116,6 +116,8 @@ class _Context:
         self.spec_template = spec_template(self.lower, self.upper)
         # without limits: to tell "out of reach" from "reachable only outside the limits"
         self.free_template = spec_template(np.full(self.n, -1e9), np.full(self.n, 1e9))
+        self.error_buffers = (np.zeros((6, self.n)), run_state(self.n))  # see _kernel.errors
+        self.empty = np.empty((0, self.n))  # no configuration (never written into)
         self.restart_units: dict[int, np.ndarray] = {}  # seed -> draws, see _restart_units
         self.start_key = b""  # q.tobytes() of the last run's start, see _kernel.start_kinematics
         self.start_kinematics: tuple[np.ndarray, np.ndarray] = (np.empty((6, 0)), np.empty((4, 4)))
@@ -157,7 +159,7 @@ class _Context:
 
     def errors(self, q: np.ndarray, task: Task) -> tuple[float, float, float]:
         """(position error m, orientation error rad, cost) of ``q``."""
-        return errors(self, q, task_spec(self.spec_template, task, 1))
+        return errors(self, q, task, self.error_buffers)
 
 
 _CONTEXTS: weakref.WeakKeyDictionary[Arm, _Context] = weakref.WeakKeyDictionary()
@@ -237,16 +239,18 @@ def solve_ik(
         tol_position=tol_position,
         tol_orientation=tol_orientation,
     )
-    max_iterations = _count(max_iterations, "max_iterations", 1, MAX_ITERATIONS)
-    max_restarts = _count(max_restarts, "max_restarts", 0, MAX_RESTARTS)
-    seed = _count(seed, "seed", 0, None)
-    use_cf = _use_closed_form(ctx, closed_form)
+    if not (type(max_iterations) is int and 1 <= max_iterations <= MAX_ITERATIONS):  # (the quick pass)
+        max_iterations = _count(max_iterations, "max_iterations", 1, MAX_ITERATIONS)
+    if not (type(max_restarts) is int and 0 <= max_restarts <= MAX_RESTARTS):
+        max_restarts = _count(max_restarts, "max_restarts", 0, MAX_RESTARTS)
+    if not (type(seed) is int and seed >= 0):
+        seed = _count(seed, "seed", 0, None)
+    use_cf = ctx.analytic is not None if closed_form is None else _use_closed_form(ctx, closed_form)
     ref = ctx.default_seed if q0 is None else reference(arm, q0)
 
-    beyond = _beyond_reach(ctx, task, ref, mode)
-    if beyond is not None:
-        return beyond
-    axis_err, cf = _closed_form(ctx, task, ref) if use_cf else (math.nan, ctx.none())
+    if math.dist(task.p.tolist(), ctx.centre_xyz) > ctx.reach + task.tol_p:
+        return _beyond_reach(ctx, task, ref, mode)
+    axis_err, cf = _closed_form(ctx, task, ref) if use_cf else (math.nan, ctx.empty)
     if len(cf):
         pe, oe, _ = ctx.errors(cf[0], task)
         if pe <= task.tol_p and oe <= task.tol_o:
@@ -272,11 +276,9 @@ def _use_closed_form(ctx: _Context, closed_form: object) -> bool:
     return ctx.analytic is not None and closed_form is not False
 
 
-def _beyond_reach(ctx: _Context, task: Task, ref: np.ndarray, mode: Mode) -> IKResult | None:
-    """The answer for a target outside the reachable sphere (the closest configuration), or None."""
+def _beyond_reach(ctx: _Context, task: Task, ref: np.ndarray, mode: Mode) -> IKResult:
+    """The answer for a target outside the reachable sphere: the closest configuration."""
     dist = math.dist(task.p.tolist(), ctx.centre_xyz)
-    if dist <= ctx.reach + task.tol_p:
-        return None
     qb = None
     if ctx.analytic is not None and dist > 0.0:  # stretched towards the target: the closest point
         u = (task.p - ctx.centre) / dist
@@ -317,9 +319,9 @@ def _closed_form_seeds(ctx: _Context, task: Task, ref: np.ndarray, within: bool 
     if an is None:
         return ctx.none()
     if task.mode is Mode.POSE:
-        return an.solve(task.p, task.R[:, 2], task.R[:, 0], q_ref=ref, within_limits=within)
+        return an.solve_checked(task.p, task.R[:, 2], task.R[:, 0], ref, within)
     if task.mode is Mode.AXIS:
-        return an.solve(task.p, task.z, None, q_ref=ref, within_limits=within)
+        return an.solve_checked(task.p, task.z, None, ref, within)
     # position: choose the approach elevation theta_234, starting from the reference's. The
     # approach is written in the vertical plane of the reference's yaw: in front of the base axis
     # (yaw = atan2(py, px)) or behind it (that + pi), whichever the reference faces, so that the
@@ -336,7 +338,7 @@ def _closed_form_seeds(ctx: _Context, task: Task, ref: np.ndarray, within: bool 
 
     def solve_at(t: float, within: bool) -> np.ndarray:
         a = np.array([c1 * math.sin(t), s1 * math.sin(t), -math.cos(t)])
-        return an.solve(task.p, a, None, q_ref=ref, within_limits=within)
+        return an.solve_checked(task.p, a, None, ref, within)
 
     for dt in _ELEVATION_STEPS:
         sols = solve_at(t0 + dt, within)
@@ -400,8 +402,9 @@ def _search(
     best: RunResult | None = None
     total_it = 0
     runs = 0
+    spec = task_spec(ctx.spec_template, task, max_iterations)
     for qs in _seeds(ctx, cf, ref, seed, max_restarts, axis_err, task):
-        r = ctx.run(qs, task, max_iterations)
+        r = run(ctx, qs.copy(), spec)  # (spec is read-only in a run)
         total_it += r.iterations
         runs += 1
         if r.converged:

@@ -26,7 +26,7 @@ from .result import IKInputError, Mode
 MAX_WEIGHT = 1e6
 
 
-@dataclass
+@dataclass(slots=True)
 class Task:
     """What an IK run matches: the mode and its target, weight and tolerances.
 
@@ -174,7 +174,7 @@ def parse_task(
         IKInputError: Unknown mode, malformed or non-finite target, zero or non-unit approach,
             a roll or approach outside ``position+axis``, bad weight or tolerances.
     """
-    m = Mode.parse(mode)
+    m = mode if type(mode) is Mode else Mode.parse(mode)
     tol_p = _positive(tol_position, "tol_position", "m", 1e3)
     tol_o = _positive(tol_orientation, "tol_orientation", "rad", 1e3)
     w = _positive(orientation_weight, "orientation_weight", "m/rad", MAX_WEIGHT)
