@@ -48,7 +48,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import _validate
+from .._numba import jit
 from ..kinematics.dh import PaperGeometry
+from .result import IKInputError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import Arm
@@ -59,6 +62,9 @@ _TWO_PI = 2.0 * math.pi
 LIMIT_TOL = 1e-7
 #: Below this (m), a position is treated as lying on the base axis.
 AXIS_EPS = 1e-12
+#: Below this (m) from the base axis, the arm's plane is taken from the approach axis where it
+#: has a horizontal part (the position's direction is then dominated by rounding).
+NEAR_AXIS = 1e-8
 
 
 def roll_reference(approach: np.ndarray) -> np.ndarray:
@@ -89,6 +95,7 @@ def roll_of(rotation: np.ndarray) -> float:
     return math.atan2(float(np.cross(ref, x).dot(a)), float(ref.dot(x)))
 
 
+@jit
 def _wrap_k(t: float, lo: float, hi: float) -> float:
     """``t`` moved by a multiple of 2 pi into [lo, hi] (clipped within LIMIT_TOL), or NaN."""
     t = t - _TWO_PI * math.floor((t - lo + LIMIT_TOL) / _TWO_PI)
@@ -97,7 +104,44 @@ def _wrap_k(t: float, lo: float, hi: float) -> float:
     return math.nan
 
 
-def _single_py(
+@jit
+def _free_yaw(x: np.ndarray, c234: float, lo: np.ndarray, hi: np.ndarray, ref: np.ndarray) -> float:
+    """theta1 for a position and a vertical approach on the base axis, given the tool x axis.
+
+    Any yaw reaches the position; the roll then follows it: theta5 = theta1 - psi (approach down,
+    c234 = 1) or pi + psi - theta1 (up), psi the direction of x. Returns the yaw within joint 1's
+    range whose roll is within joint 5's, nearest to ``ref`` (candidates: ``ref``'s own yaw, the
+    yaws that put the roll at ``ref``'s, at its limits or at the unconstrained optimum, joint 1's
+    limits); ``ref[0]`` if none is.
+    """
+    psi = math.atan2(x[1], x[0])
+    sg = 1.0 if c234 > 0.0 else -1.0
+    off = psi if sg > 0.0 else math.pi + psi  # theta1 = off + sg * theta5
+    best = ref[0]
+    best_d = math.inf
+    cands = np.empty(7)
+    cands[0] = ref[0]
+    cands[1] = off + sg * ref[4]
+    cands[2] = off + sg * lo[4]
+    cands[3] = off + sg * hi[4]
+    cands[4] = lo[0]
+    cands[5] = hi[0]
+    cands[6] = 0.5 * (ref[0] + off + sg * ref[4])
+    for i in range(7):
+        t1 = _wrap_k(cands[i], lo[0], hi[0])
+        if math.isnan(t1):
+            continue
+        t5 = _wrap_k(sg * (t1 - off), lo[4], hi[4])
+        if math.isnan(t5):
+            continue
+        d = (t1 - ref[0]) ** 2 + (t5 - ref[4]) ** 2
+        if d < best_d:
+            best, best_d = t1, d
+    return best
+
+
+@jit
+def _single(
     g: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
@@ -111,16 +155,28 @@ def _single_py(
 ) -> int:
     """The closed form for one target; writes up to 4 rows into ``out``, returns how many.
 
-    Plain Python on scalars so that numba can compile it unchanged (see :data:`ACCELERATED`).
+    Plain Python on scalars: compiled when numba is installed (see :mod:`arm5_pin._numba`).
     """
     d1, a2, a3, d5 = g[0], g[1], g[2], g[3]
     px, py, pz = p[0], p[1], p[2]
     ax, ay, az = a[0], a[1], a[2]
+    probe = px + py + pz + ax + ay + az + x[0] + x[1] + x[2]
+    for m in range(5):
+        probe += ref[m]
+    if not math.isfinite(probe):
+        return -1  # a NaN or an infinity among the inputs
     rh = math.hypot(px, py)
-    if rh > AXIS_EPS:
+    ah = math.hypot(ax, ay)
+    if rh > NEAR_AXIS or (rh > AXIS_EPS and ah <= AXIS_EPS):
         phi = math.atan2(py, px)
-    elif math.hypot(ax, ay) > AXIS_EPS:
+    elif ah > AXIS_EPS:
+        # on or near the base axis the position's direction is rounding noise: the arm's plane
+        # is the approach's (on the side of the position, when it has one)
         phi = math.atan2(ay, ax)
+        if rh > AXIS_EPS and ax * px + ay * py < 0.0:
+            phi += math.pi
+    elif has_x:  # position and approach on the base axis: the yaw is free, the roll follows it
+        phi = _free_yaw(x, -az, lo, hi, ref)
     else:
         phi = ref[0]
     aa = 2.0 * a2 * a3
@@ -203,7 +259,8 @@ def _single_py(
     return k
 
 
-def _batch_py(
+@jit
+def _batch(
     g: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
@@ -215,9 +272,9 @@ def _batch_py(
     out: np.ndarray,
     valid: np.ndarray,
 ) -> None:
-    """:func:`_single_py` over ``(N, 3)`` targets into ``out`` ``(N, 4, 5)`` and ``valid`` ``(N, 4)``."""
+    """:func:`_single` over ``(N, 3)`` targets into ``out`` ``(N, 4, 5)`` and ``valid`` ``(N, 4)``."""
     for i in range(P.shape[0]):
-        k = _single(g, lo, hi, P[i], A[i], X[i], has_x, R[i], True, out[i])
+        k = max(_single(g, lo, hi, P[i], A[i], X[i], has_x, R[i], True, out[i]), 0)
         for j in range(4):
             valid[i, j] = j < k
         for j in range(k, 4):
@@ -225,18 +282,17 @@ def _batch_py(
                 out[i, j, m] = math.nan
 
 
-try:  # compiled kernels when numba is installed (the ``fast`` extra); same code otherwise
-    import numba as _numba
+def _arg(value: object, field: str, n: int) -> np.ndarray:
+    """``value`` as ``(n,)`` floats (a quick pass for such an array; the kernel checks finiteness)."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
+        return value
+    return _validate.vector(value, field, n, error=IKInputError)
 
-    _wrap_k = _numba.njit(cache=True, nogil=True)(_wrap_k)
-    _single = _numba.njit(cache=True, nogil=True)(_single_py)
-    _batch = _numba.njit(cache=True, nogil=True)(_batch_py)
-    #: Whether the closed form runs compiled (numba) or as plain Python/numpy.
-    ACCELERATED = True
-except ImportError:  # pragma: no cover - exercised only without numba
-    _single = _single_py
-    _batch = None
-    ACCELERATED = False
+
+def _pose_arg(value: object, field: str) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value
+    return _validate.array(value, field, error=IKInputError)
 
 
 class AnalyticIK:
@@ -254,9 +310,7 @@ class AnalyticIK:
         g = self.geometry
         self.lower = np.asarray(arm.lower, dtype=float).copy()
         self.upper = np.asarray(arm.upper, dtype=float).copy()
-        self._mid = (0.5 * (self.lower + self.upper)).tolist()
-        self._g = (g.d1, g.a2, g.a3, g.d5)
-        self._garr = np.array(self._g)
+        self._garr = np.array((g.d1, g.a2, g.a3, g.d5))
         self._mid_arr = 0.5 * (self.lower + self.upper)
 
     # -- reach ---------------------------------------------------------------------------
@@ -270,13 +324,14 @@ class AnalyticIK:
         """Angle (rad) between ``approach`` and the nearest approach the arm can have at ``position``.
 
         That nearest approach lies in the vertical plane through the base axis and the position
-        (any approach is possible for a position on the base axis). 0 means the axis is reachable
-        as far as its direction is concerned (the position must still be reachable).
+        (any approach is possible for a position on the base axis, or within :data:`NEAR_AXIS`
+        of it, where the plane is the approach's and the position moves by less than that). 0 means
+        the axis is reachable as far as its direction is concerned (the position must still be).
         """
         px, py = position.tolist()[:2] if hasattr(position, "tolist") else (position[0], position[1])
         ax, ay, az = approach.tolist() if hasattr(approach, "tolist") else approach
         rh = math.hypot(px, py)
-        if rh <= AXIS_EPS:
+        if rh <= NEAR_AXIS:  # on (or within rounding of) the base axis: the approach picks the plane
             return 0.0
         c1, s1 = px / rh, py / rh
         a_n = -s1 * ax + c1 * ay
@@ -308,22 +363,37 @@ class AnalyticIK:
 
         Returns:
             ``(k, 5)`` array (rad), k in 0..4, nearest to ``q_ref`` first; k = 0 when the target
-            is out of reach (or only reachable outside the limits). Inputs are not validated
-            here (see :func:`arm5_pin.ik.solve.solve_ik`).
+            is out of reach (or only reachable outside the limits).
+
+        Raises:
+            IKInputError: An argument of the wrong length, with complex, NaN or infinite entries.
         """
+        p = _arg(position, "position", 3)
+        a = _arg(approach, "approach", 3)
+        x = None if x_axis is None else _arg(x_axis, "x_axis", 3)
+        ref = self._mid_arr if q_ref is None else _arg(q_ref, "q_ref", 5)
+        return self.solve_checked(p, a, x, ref, bool(within_limits))
+
+    def solve_checked(
+        self, p: np.ndarray, a: np.ndarray, x: np.ndarray | None, ref: np.ndarray, within: bool
+    ) -> np.ndarray:
+        """:meth:`solve` of float64 arrays of the right shapes (``(3,)``, ``ref`` ``(5,)``), as the
+        IK solver passes them; finiteness is still checked (in the kernel)."""
         out = np.empty((4, 5))
-        p = np.asarray(position, dtype=float)
-        a = np.asarray(approach, dtype=float)
-        has_x = x_axis is not None
-        x = np.asarray(x_axis, dtype=float) if has_x else a
-        ref = self._mid_arr if q_ref is None else np.asarray(q_ref, dtype=float)
-        k = _single(self._garr, self.lower, self.upper, p, a, x, has_x, ref, within_limits, out)
+        k = _single(self._garr, self.lower, self.upper, p, a, a if x is None else x, x is not None, ref, within, out)
+        if k < 0:  # the kernel found a NaN or infinity: name it
+            for value, name in ((p, "position"), (a, "approach"), (x, "x_axis"), (ref, "q_ref")):
+                if value is not None:
+                    _validate.vector(value, name, error=IKInputError)
         return out[:k]
 
     def solve_pose(self, T: np.ndarray, q_ref: np.ndarray | None = None, within_limits: bool = True) -> np.ndarray:
         """:meth:`solve` for a 4x4 pose: position ``T[:3, 3]``, approach ``T[:3, 2]``, x axis ``T[:3, 0]``."""
-        T = np.asarray(T, dtype=float)
-        return self.solve(T[:3, 3], T[:3, 2], T[:3, 0], q_ref=q_ref, within_limits=within_limits)
+        T = _pose_arg(T, "T")
+        if T.shape != (4, 4):
+            raise IKInputError("T", f"expected a 4x4 pose, got shape {T.shape}")
+        ref = self._mid_arr if q_ref is None else _arg(q_ref, "q_ref", 5)
+        return self.solve_checked(T[:3, 3], T[:3, 2], T[:3, 0], ref, within_limits is not False)
 
     # -- batched -------------------------------------------------------------------------
     def solve_batch(
@@ -333,7 +403,7 @@ class AnalyticIK:
         x_axes: np.ndarray | None = None,
         q_ref: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`solve` over many targets at once (numpy, no Python loop over targets).
+        """:meth:`solve` over many targets at once (one compiled loop over the targets with numba).
 
         Args:
             positions: ``(..., 3)`` tool positions (m).
@@ -346,105 +416,37 @@ class AnalyticIK:
             ``(q, valid)``: ``q`` is ``(..., 4, 5)`` (rad), the four branches of each target ordered
             by distance to ``q_ref`` with the valid ones first; ``valid`` is ``(..., 4)`` bool,
             True where the branch exists and lies within the joint limits. Invalid rows hold NaN.
+
+        Raises:
+            IKInputError: Wrong shapes, complex, NaN or infinite entries (the field is named).
         """
-        P = np.asarray(positions, dtype=float)
-        A = np.asarray(approaches, dtype=float)
-        if _batch is None:
-            return self._solve_batch_numpy(P, A, x_axes, q_ref)
-        shape = np.broadcast_shapes(P.shape[:-1], A.shape[:-1])
+        P = _validate.batch(positions, "positions", 3, error=IKInputError)
+        A = _validate.batch(approaches, "approaches", 3, error=IKInputError)
+        X = None if x_axes is None else _validate.batch(x_axes, "x_axes", 3, error=IKInputError)
+        return self._solve_batch(P, A, X, q_ref)
+
+    def _solve_batch(
+        self, P: np.ndarray, A: np.ndarray, x_axes: np.ndarray | None, q_ref: object
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve_batch` of checked (finite, real) ``(..., 3)`` arrays."""
+        try:
+            shape = np.broadcast_shapes(P.shape[:-1], A.shape[:-1])
+        except ValueError:
+            raise IKInputError("approaches", f"shape {A.shape} does not match positions {P.shape}") from None
         N = int(np.prod(shape))
         P = np.ascontiguousarray(np.broadcast_to(P, shape + (3,)).reshape(N, 3))
         A = np.ascontiguousarray(np.broadcast_to(A, shape + (3,)).reshape(N, 3))
-        X = (
-            A
-            if x_axes is None
-            else np.ascontiguousarray(np.broadcast_to(np.asarray(x_axes, dtype=float), shape + (3,)).reshape(N, 3))
-        )
-        ref = self._mid_arr if q_ref is None else np.asarray(q_ref, dtype=float)
+        X = A if x_axes is None else np.ascontiguousarray(np.broadcast_to(x_axes, shape + (3,)).reshape(N, 3))
+        ref = self._mid_arr if q_ref is None else _validate.batch(q_ref, "q_ref", 5, error=IKInputError)
         R = np.ascontiguousarray(np.broadcast_to(ref, shape + (5,)).reshape(N, 5))
         out = np.empty((N, 4, 5))
         valid = np.empty((N, 4), dtype=np.bool_)
         _batch(self._garr, self.lower, self.upper, P, A, X, x_axes is not None, R, out, valid)
         return out.reshape(shape + (4, 5)), valid.reshape(shape + (4,))
 
-    def _solve_batch_numpy(
-        self, P: np.ndarray, A: np.ndarray, x_axes: np.ndarray | None, q_ref: np.ndarray | None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`solve_batch` in plain numpy (used without numba; the same results)."""
-        d1, a2, a3, d5 = self._g
-        shape = np.broadcast_shapes(P.shape[:-1], A.shape[:-1])
-        P = np.broadcast_to(P, shape + (3,)).reshape(-1, 3)
-        A = np.broadcast_to(A, shape + (3,)).reshape(-1, 3)
-        N = P.shape[0]
-        if q_ref is None:
-            ref = np.broadcast_to(np.asarray(self._mid), (N, 5))
-        else:
-            ref = np.broadcast_to(np.asarray(q_ref, dtype=float), shape + (5,)).reshape(-1, 5)
-        lo, hi = self.lower, self.upper
-        px, py, pz = P[:, 0], P[:, 1], P[:, 2]
-        ax, ay, az = A[:, 0], A[:, 1], A[:, 2]
-        rh = np.hypot(px, py)
-        on_axis = rh <= AXIS_EPS
-        phi = np.where(
-            on_axis, np.where(np.hypot(ax, ay) > AXIS_EPS, np.arctan2(ay, ax), ref[:, 0]), np.arctan2(py, px)
-        )
-        # branches: (front, back) x (elbow +, elbow -) -> index 2 * b + e
-        t1 = np.stack([phi, phi + np.pi], axis=-1)  # (N, 2)
-        t1 = t1 - 2 * np.pi * np.floor((t1 - lo[0] + LIMIT_TOL) / (2 * np.pi))
-        ok1 = t1 <= hi[0] + LIMIT_TOL
-        t1 = np.clip(t1, lo[0], hi[0])
-        c1, s1 = np.cos(t1), np.sin(t1)
-        a_r = c1 * ax[:, None] + s1 * ay[:, None]
-        n = np.hypot(a_r, az[:, None])
-        t234_ref = (ref[:, 1] + ref[:, 2] + ref[:, 3])[:, None]
-        good_n = n > 1e-12
-        n_safe = np.where(good_n, n, 1.0)
-        s234 = np.where(good_n, a_r / n_safe, np.sin(t234_ref))
-        c234 = np.where(good_n, -az[:, None] / n_safe, np.cos(t234_ref))
-        r = c1 * px[:, None] + s1 * py[:, None] - d5 * s234
-        h = pz[:, None] - d1 + d5 * c234
-        D = (r * r + h * h - a2 * a2 - a3 * a3) / (2 * a2 * a3)
-        okD = np.abs(D) <= 1.0 + 1e-12
-        t3a = np.arccos(np.clip(D, -1.0, 1.0))
-        t234 = np.arctan2(s234, c234)
-        if x_axes is None:
-            t5 = np.broadcast_to(ref[:, 4:5], (N, 2))
-        else:
-            X = np.broadcast_to(np.asarray(x_axes, dtype=float), shape + (3,)).reshape(-1, 3)
-            xx, xy, xz = X[:, 0:1], X[:, 1:2], X[:, 2:3]
-            t5 = np.arctan2(xx * s1 - xy * c1, xx * c1 * c234 + xy * s1 * c234 + xz * s234)
-        t5 = t5 - 2 * np.pi * np.floor((t5 - lo[4] + LIMIT_TOL) / (2 * np.pi))
-        ok5 = t5 <= hi[4] + LIMIT_TOL
-        t5 = np.clip(t5, lo[4], hi[4])
-        base = np.arctan2(h, r)
-        t3 = np.stack([t3a, -t3a], axis=-1)  # (N, 2, 2)
-        t2 = base[..., None] - np.arctan2(a3 * np.sin(t3), a2 + a3 * np.cos(t3))
-        t4 = t234[..., None] - t2 - t3
-        q = np.empty((N, 2, 2, 5))
-        q[..., 0] = t1[..., None]
-        q[..., 1] = t2
-        q[..., 2] = t3
-        q[..., 3] = t4
-        q[..., 4] = t5[..., None]
-        # wrap joints 2..4 into their ranges
-        lo3, hi3 = lo[1:4], hi[1:4]
-        w = q[..., 1:4]
-        w = w - 2 * np.pi * np.floor((w - lo3 + LIMIT_TOL) / (2 * np.pi))
-        okw = np.all(w <= hi3 + LIMIT_TOL, axis=-1)
-        q[..., 1:4] = np.clip(w, lo3, hi3)
-        valid = okw & (ok1 & ok5 & okD)[..., None]
-        valid[..., 1] &= t3a > 1e-12  # stretched elbow: one solution
-        q = q.reshape(N, 4, 5)
-        valid = valid.reshape(N, 4)
-        dist = np.sum((q - ref[:, None, :]) ** 2, axis=-1)
-        dist = np.where(valid, dist, np.inf)
-        order = np.argsort(dist, axis=-1, kind="stable")
-        q = np.take_along_axis(q, order[..., None], axis=1)
-        valid = np.take_along_axis(valid, order, axis=1)
-        q[~valid] = np.nan
-        return q.reshape(shape + (4, 5)), valid.reshape(shape + (4,))
-
     def solve_pose_batch(self, T: np.ndarray, q_ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`solve_batch` for ``(..., 4, 4)`` poses (position, approach = z, x axis = x)."""
-        T = np.asarray(T, dtype=float)
-        return self.solve_batch(T[..., :3, 3], T[..., :3, 2], T[..., :3, 0], q_ref=q_ref)
+        T = _validate.array(T, "T", error=IKInputError)
+        if T.ndim < 2 or T.shape[-2:] != (4, 4):
+            raise IKInputError("T", f"expected (..., 4, 4) poses, got shape {T.shape}")
+        return self._solve_batch(T[..., :3, 3], T[..., :3, 2], T[..., :3, 0], q_ref)
