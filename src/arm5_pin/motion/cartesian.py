@@ -35,7 +35,7 @@ from .. import _validate
 from ..exceptions import InputError
 from ..ik.path import PathResult, arc_poses, cartesian_path, line_poses
 from ..kinematics.model import Arm
-from ..trajectory import PROFILES, SampledTrajectory, TimeScaling, from_samples
+from ..trajectory import PROFILES, SampledTrajectory, ScalarSamples, TimeScaling, from_samples
 
 #: Samples along the path used to measure its length and rotation.
 _LENGTH_SAMPLES = 201
@@ -82,7 +82,8 @@ class CartesianMotion:
     Attributes:
         trajectory: Joint trajectory through the IK samples (the trajectory protocol).
         path: IK along the path: ``q``, per-sample results, ``jumps``, ``speed_violations``.
-        scaling: The time scaling s(t).
+        scaling: The time scaling s(t); ``None`` when the path leaves the arm's reach (such a
+            path is not timed: its samples are spread over a nominal second).
         times: Sample times (s), ``(N,)``.
         length: Length of the tool's path (m).
         rotation: Total rotation of the tool along it (rad).
@@ -91,7 +92,7 @@ class CartesianMotion:
 
     trajectory: SampledTrajectory
     path: PathResult
-    scaling: TimeScaling
+    scaling: TimeScaling | None
     times: np.ndarray
     length: float
     rotation: float
@@ -107,7 +108,7 @@ class CartesianMotion:
         """One line for a person: length, duration and what the IK along the path found."""
         text = (
             f"{self.length:.4g} m, {np.degrees(self.rotation):.3g} deg in {self.trajectory.duration:.4g} s "
-            f"({self.scaling.name}): {self.path.summary()}"
+            f"({self.scaling.name if self.scaling else 'not timed'}): {self.path.summary()}"
         )
         if self.violations:
             text += "; limits broken: " + "; ".join(str(v) for v in self.violations[:4])
@@ -235,19 +236,20 @@ def plan_cartesian(
     else:
         raise MotionInputError("kind", f"expected 'line' or 'arc', got {kind!r}")
     length, rotation = _path_size(poses)
-    scaling = TimeScaling.from_limits(
-        [length, rotation],
-        speeds,
-        accels,
-        profile=profile,  # type: ignore[arg-type]
-        duration=duration,
-    )
-    T = scaling.duration
     beyond = np.linalg.norm(poses[:, :3, 3], axis=1) > arm.params.reach + 1e-9
     if beyond.any():  # out of reach: the IK of the path's geometry says where, no timing needed
-        times = s_dense * T
-        ss = scaling.sample(times)
+        scaling = None
+        times = s_dense.copy()
+        ss = ScalarSamples(times, s_dense, np.ones_like(s_dense), np.zeros_like(s_dense), np.zeros_like(s_dense))
     else:
+        scaling = TimeScaling.from_limits(
+            [length, rotation],
+            speeds,
+            accels,
+            profile=profile,  # type: ignore[arg-type]
+            duration=duration,
+        )
+        T = scaling.duration
         count = int(math.ceil(T * rate_hz)) + 1
         if count > MAX_SAMPLES:
             raise MotionInputError(
