@@ -57,27 +57,23 @@ def positive(
     value: object, field: str, *, error: ErrorType = InputError, unit: str = "", maximum: float | None = None
 ) -> float:
     """``value`` as a finite float > 0 (and <= ``maximum`` when given), in ``unit``."""
-    try:
-        x = real(value, field, error=error, unit=unit)
-    except InputError:
-        x = math.nan
-    if not x > 0.0:
-        raise error(field, f"must be finite and > 0{_suffix(unit)}, got {value!r}")
-    if maximum is not None and x > maximum:
-        raise error(field, f"must be <= {maximum:g}{_suffix(unit)}, got {x:g}")
-    return x
+    return _above_zero(value, field, error, unit, maximum, strict=True)
 
 
 def nonnegative(
     value: object, field: str, *, error: ErrorType = InputError, unit: str = "", maximum: float | None = None
 ) -> float:
     """``value`` as a finite float >= 0 (and <= ``maximum`` when given), in ``unit``."""
+    return _above_zero(value, field, error, unit, maximum, strict=False)
+
+
+def _above_zero(value: object, field: str, error: ErrorType, unit: str, maximum: float | None, strict: bool) -> float:
     try:
         x = real(value, field, error=error, unit=unit)
     except InputError:
         x = math.nan
-    if not x >= 0.0:
-        raise error(field, f"must be finite and >= 0{_suffix(unit)}, got {value!r}")
+    if not (x > 0.0 if strict else x >= 0.0):
+        raise error(field, f"must be finite and {'>' if strict else '>='} 0{_suffix(unit)}, got {value!r}")
     if maximum is not None and x > maximum:
         raise error(field, f"must be <= {maximum:g}{_suffix(unit)}, got {x:g}")
     return x
