@@ -117,22 +117,46 @@ static uint8_t check_pose(const Arm5Controller *c, const uint8_t *ticks, uint8_t
   return ARM5_ERR_NONE;
 }
 
+// One ramp step: pos moves from where it is by at most step towards target, and the pulses
+// are written (they reach the outputs at the start of the next period).
+static void advance_ramps(Arm5Controller *c) {
+  if (!(c->flags & ARM5_FLAG_MOVING)) return;
+  bool moving = false;
+  for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) {
+    int32_t d = c->target[j] - c->pos[j];
+    if (d > c->step[j]) d = c->step[j];
+    else if (d < -c->step[j]) d = -c->step[j];
+    c->pos[j] += d;
+    if (c->pos[j] != c->target[j]) moving = true;
+  }
+  if (!moving) c->flags &= (uint8_t)~ARM5_FLAG_MOVING;
+  if (c->flags & ARM5_FLAG_OUTPUTS_ON) write_pulses(c);
+}
+
 // Starts a ramp to the pose in ticks, reaching it after duration_ms (or later, if that
 // would exceed a joint's speed limit). The first pose after enabling is applied at once:
 // the servos report no position, so there is nothing to ramp from.
+//
+// While the pulses run, the ramp takes its first step at once when the hardware allows it
+// (hal.can_update): the step from the pulse of the current period towards the new target
+// replaces the one the last tick wrote, so the compare registers hold it for the next period
+// and no period moves a joint more than one step. Otherwise the next tick takes the step (one
+// period later).
 static void start_move(Arm5Controller *c, const uint8_t *ticks, uint16_t duration_ms) {
   uint32_t periods = ((uint32_t)duration_ms + ARM5_PERIOD_MS - 1) / ARM5_PERIOD_MS;
   if (periods == 0) periods = 1;
   if (!(c->flags & ARM5_FLAG_POSE_KNOWN)) {
     for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) {
-      c->pos[j] = c->target[j] = (int32_t)get16(ticks + 2 * j) << 8;
+      c->cur[j] = c->pos[j] = c->target[j] = (int32_t)get16(ticks + 2 * j) << 8;
       c->step[j] = 0;
     }
     c->flags |= ARM5_FLAG_POSE_KNOWN;
   } else {
+    bool now = (c->flags & ARM5_FLAG_OUTPUTS_ON) && (c->hal.can_update == NULL || c->hal.can_update());
     for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) {
       c->target[j] = (int32_t)get16(ticks + 2 * j) << 8;
-      int32_t dist = c->target[j] - c->pos[j];
+      int32_t from = now ? c->cur[j] : c->pos[j];
+      int32_t dist = c->target[j] - from;
       if (dist < 0) dist = -dist;
       int32_t step = (int32_t)(((uint32_t)dist + periods - 1) / periods);
       if (step > (int32_t)arm5_joints[j].max_step_q8) step = (int32_t)arm5_joints[j].max_step_q8;
@@ -140,6 +164,10 @@ static void start_move(Arm5Controller *c, const uint8_t *ticks, uint16_t duratio
       c->step[j] = step;
     }
     c->flags |= ARM5_FLAG_MOVING;
+    if (now && (c->hal.can_update == NULL || c->hal.can_update())) {  // still in time after the divisions
+      for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) c->pos[j] = c->cur[j];
+      advance_ramps(c);
+    }
   }
   if (!(c->flags & ARM5_FLAG_OUTPUTS_ON)) {
     write_pulses(c);
@@ -419,21 +447,9 @@ static void check_watchdog(Arm5Controller *c) {
   }
 }
 
-static void advance_ramps(Arm5Controller *c) {
-  if (!(c->flags & ARM5_FLAG_MOVING)) return;
-  bool moving = false;
-  for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) {
-    int32_t d = c->target[j] - c->pos[j];
-    if (d > c->step[j]) d = c->step[j];
-    else if (d < -c->step[j]) d = -c->step[j];
-    c->pos[j] += d;
-    if (c->pos[j] != c->target[j]) moving = true;
-  }
-  if (!moving) c->flags &= (uint8_t)~ARM5_FLAG_MOVING;
-  if (c->flags & ARM5_FLAG_OUTPUTS_ON) write_pulses(c);
-}
-
 void arm5_tick(Arm5Controller *c) {
+  // the pulses written before the boundary are the ones sent in this period now
+  for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) c->cur[j] = c->pos[j];
   check_watchdog(c);
   advance_ramps(c);
 }

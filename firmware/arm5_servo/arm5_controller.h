@@ -55,6 +55,11 @@ typedef struct {
   uint32_t (*millis)(void);
   uint32_t (*micros)(void);
   void (*send)(const uint8_t *bytes, size_t len);  // write bytes to the serial port
+  // True when pulses written now reach the hardware at the start of the next PWM period
+  // (not in the last moments of a period, and no period boundary waiting for arm5_tick).
+  // NULL: always true. A new ramp then takes its first step at once instead of at the next
+  // tick; otherwise arm5_tick takes it.
+  bool (*can_update)(void);
 } Arm5Hal;
 
 typedef struct {
@@ -79,7 +84,8 @@ typedef struct {
   uint8_t last_error;
   bool watchdog_release;           // true: the watchdog stops the pulses; false: it holds the pose
   uint16_t watchdog_ms;            // stream pause that trips the watchdog (ms)
-  int32_t pos[ARM5_N_JOINTS];      // commanded position (Q8 ticks)
+  int32_t cur[ARM5_N_JOINTS];      // position sent in the current PWM period (Q8 ticks)
+  int32_t pos[ARM5_N_JOINTS];      // position in the compare registers: the next period's (Q8 ticks)
   int32_t target[ARM5_N_JOINTS];   // where the ramp goes (Q8 ticks)
   int32_t step[ARM5_N_JOINTS];     // ramp step per period (Q8 ticks)
   uint16_t stream_index;
@@ -111,7 +117,8 @@ extern const Arm5JointConfig arm5_joints[ARM5_N_JOINTS];
 void arm5_init(Arm5Controller *c, const Arm5Hal *hal);
 // Feeds one received byte; replies go out through hal.send.
 void arm5_feed(Arm5Controller *c, uint8_t byte);
-// Advances ramps and the watchdog by one PWM period (call once per 20 ms period).
+// Advances ramps and the watchdog by one PWM period (call once per 20 ms period, right after
+// the period boundary at which the hardware took the last pulses written).
 void arm5_tick(Arm5Controller *c);
 // Pulse of a joint as sent to the hardware now (ticks; 0 when outputs are off).
 uint16_t arm5_pulse_ticks(const Arm5Controller *c, uint8_t joint);

@@ -112,13 +112,43 @@ static void apply_pending(void) {
   pending = SWITCH_NONE;
 }
 
+// New pulses go into the compare registers only in the quiet part of the period, after every
+// pulse of this period has ended: the double-buffered registers take them at the next BOTTOM,
+// so a new value always starts with the next period, whether it was computed at the start of
+// the period (the tick) or during a pulse (a frame), and no pulse is changed while it runs.
+// (The emulator, simavr, applies a write before the compare match to the running pulse; this
+// keeps the board and the emulator alike.)
+static uint16_t shadow[ARM5_N_JOINTS];
+static volatile bool shadow_dirty;
+
 static void hw_pulse(uint8_t joint, uint16_t ticks) {
   // fast PWM keeps the pin high for OCR + 1 timer clocks
-  volatile uint16_t *ocr = ocr_of(arm5_joints[joint].timer, arm5_joints[joint].channel);
+  shadow[joint] = ticks > 0 ? (uint16_t)(ticks - 1) : 0;
+  shadow_dirty = true;
+}
+
+static void flush_pulses(void) {
+  if (!shadow_dirty) return;
   uint8_t sreg = SREG;
   cli();
-  *ocr = ticks > 0 ? (uint16_t)(ticks - 1) : 0;
+  uint16_t t3 = TCNT3, t4 = TCNT4;
+  if (t3 >= quiet_start && t4 >= quiet_start && !(TIFR3 & _BV(TOV3))) {
+    for (uint8_t j = 0; j < ARM5_N_JOINTS; ++j) *ocr_of(arm5_joints[j].timer, arm5_joints[j].channel) = shadow[j];
+    shadow_dirty = false;
+  }
   SREG = sreg;
+}
+
+// Pulses written now reach the outputs at the start of the next period when no period
+// boundary is waiting for its tick and both timers are before the last 0.5 ms of the period
+// (flush_pulses writes them in the quiet part; the controller asks within about 0.1 ms of
+// writing every joint).
+static bool hw_can_update(void) {
+  uint8_t sreg = SREG;
+  cli();
+  bool ok = !(TIFR3 & _BV(TOV3)) && TCNT3 < QUIET_END && TCNT4 < QUIET_END;
+  SREG = sreg;
+  return ok;
 }
 
 static uint32_t hw_millis(void) { return millis(); }
@@ -156,16 +186,27 @@ static void setup_timers(void) {
 
 void setup() {
   setup_timers();
-  Arm5Hal hal = {hw_outputs, hw_pulse, hw_millis, hw_micros, hw_send};
+  Arm5Hal hal = {hw_outputs, hw_pulse, hw_millis, hw_micros, hw_send, hw_can_update};
   arm5_init(&controller, &hal);
   Serial.begin(ARM5_BAUD);
 }
 
-void loop() {
-  while (Serial.available() > 0) arm5_feed(&controller, (uint8_t)Serial.read());
-  apply_pending();
+// A period boundary (Timer3 overflow) is served before anything else, so the controller
+// always knows which pulses the current period sends.
+static void tick_if_due(void) {
   if (TIFR3 & _BV(TOV3)) {  // one PWM period has passed
     TIFR3 = _BV(TOV3);
     arm5_tick(&controller);
   }
+}
+
+void loop() {
+  tick_if_due();
+  while (Serial.available() > 0) {
+    arm5_feed(&controller, (uint8_t)Serial.read());
+    tick_if_due();
+    flush_pulses();
+  }
+  flush_pulses();
+  apply_pending();
 }

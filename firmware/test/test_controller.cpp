@@ -44,7 +44,9 @@ static void f_pulse(uint8_t j, uint16_t t) { hw_ticks[j] = t; }
 static uint32_t f_millis(void) { return now_ms; }
 static uint32_t f_micros(void) { return now_ms * 1000u; }
 static void f_send(const uint8_t *b, size_t n) { sent.insert(sent.end(), b, b + n); }
-static const Arm5Hal HAL = {f_outputs, f_pulse, f_millis, f_micros, f_send};
+static bool hw_can_update = true;  // false: a frame in the last moments of a period
+static bool f_can_update(void) { return hw_can_update; }
+static const Arm5Hal HAL = {f_outputs, f_pulse, f_millis, f_micros, f_send, f_can_update};
 
 static void reset(Arm5Controller *c) {
   now_ms = 0;
@@ -199,24 +201,79 @@ static void test_ramp_and_speed_limit() {
   Arm5Controller c;
   enable_at(&c, MID);
   uint16_t target[ARM5_N_JOINTS] = {4000, 3000, 2000, 3100, 3000};
+  // the first step goes into the compare registers at once (the next period's pulse), then
+  // one step per period: 50 steps in 1000 ms, the last one written 980 ms after the frame
   feed(&c, frame(3, ARM5_CMD_MOVE, move_data(1000, target)));
-  run_ms(&c, 500);
+  CHECK(hw_ticks[0] == 3020 && hw_ticks[2] == 2980, "first step at once: %u %u", hw_ticks[0], hw_ticks[2]);
+  run_ms(&c, 480);
   CHECK(std::abs((int)hw_ticks[0] - 3500) <= 1, "half-way after 500 ms: %u", hw_ticks[0]);
   CHECK(std::abs((int)hw_ticks[2] - 2500) <= 1, "half-way after 500 ms: %u", hw_ticks[2]);
-  run_ms(&c, 520);
+  run_ms(&c, 480);
+  CHECK(hw_ticks[0] != 4000 && (c.flags & ARM5_FLAG_MOVING), "target reached early: %u", hw_ticks[0]);
+  run_ms(&c, 20);
   CHECK(hw_ticks[0] == 4000 && hw_ticks[2] == 2000 && hw_ticks[3] == 3100, "target reached");
   CHECK(!(c.flags & ARM5_FLAG_MOVING), "still moving");
   // a zero-time move is limited by the joint speed
   uint16_t far[ARM5_N_JOINTS] = {1000, 3000, 2000, 3100, 3000};
-  feed(&c, frame(4, ARM5_CMD_MOVE, move_data(0, far)));
   run_ms(&c, 20);
+  feed(&c, frame(4, ARM5_CMD_MOVE, move_data(0, far)));
   uint32_t per_period = arm5_joints[0].max_step_q8 >> 8;
   CHECK(std::abs((int)(4000 - hw_ticks[0]) - (int)per_period) <= 1, "one period moves %u ticks, limit %u",
         4000 - hw_ticks[0], per_period);
-  uint32_t ms = 20;
+  uint32_t ms = 0;
   while (hw_ticks[0] != 1000 && ms < 5000) { run_ms(&c, 20); ms += 20; }
   double expected = 3000.0 / arm5_joints[0].max_speed * 1000.0;
   CHECK(ms >= expected - 20 && ms <= expected + 40, "3000 ticks took %u ms at the speed limit (%.0f ms)", ms, expected);
+}
+
+// The pulses of consecutive periods: the value in the compare registers at each boundary.
+static std::vector<uint16_t> periods_of(Arm5Controller *c, uint32_t ms, std::vector<uint16_t> *out) {
+  for (uint32_t t = 0; t < ms; t += ARM5_PERIOD_MS) {
+    out->push_back(hw_ticks[0]);  // taken by the hardware at this boundary
+    now_ms += ARM5_PERIOD_MS;
+    arm5_tick(c);
+  }
+  return *out;
+}
+
+// A setpoint reaches the compare registers at once (the next period's pulse), yet no period
+// moves a joint more than one speed-limited step from the period before, even when every
+// setpoint reverses the direction halfway through a period.
+static void test_setpoint_reaches_next_period() {
+  Arm5Controller c;
+  enable_at(&c, MID);
+  uint32_t limit = (arm5_joints[0].max_step_q8 + 255) >> 8;
+  uint16_t t[ARM5_N_JOINTS];
+  std::memcpy(t, MID, sizeof t);
+  std::vector<uint16_t> sent_pulses;
+  periods_of(&c, 40, &sent_pulses);
+  t[0] = 3010;
+  feed(&c, frame(3, ARM5_CMD_STREAM, stream_data(1, 20, t)));
+  CHECK(hw_ticks[0] == 3010, "a 20 ms setpoint is the next period's pulse (%u)", hw_ticks[0]);
+  for (int k = 2; k < 40; ++k) {
+    t[0] = (uint16_t)(k % 2 ? 1000 : 5000);
+    now_ms += 7;  // inside the period
+    feed(&c, frame((uint8_t)(k + 2), ARM5_CMD_STREAM, stream_data((uint16_t)k, 0, t)));
+    now_ms -= 7;
+    periods_of(&c, 20, &sent_pulses);
+  }
+  periods_of(&c, 40, &sent_pulses);
+  uint32_t worst = 0;
+  for (size_t k = 1; k < sent_pulses.size(); ++k) {
+    uint32_t d = (uint32_t)std::abs((int)sent_pulses[k] - (int)sent_pulses[k - 1]);
+    if (d > worst) worst = d;
+  }
+  CHECK(worst <= limit, "a period moved %u ticks, limit %u", worst, limit);
+  CHECK(worst >= limit - 1, "the reversals never used the full step (%u of %u)", worst, limit);
+  // a frame in the last moments of a period: the next tick takes the step instead
+  enable_at(&c, MID);
+  hw_can_update = false;
+  t[0] = 3010;
+  feed(&c, frame(3, ARM5_CMD_STREAM, stream_data(1, 20, t)));
+  CHECK(hw_ticks[0] == 3000, "written although the period was ending (%u)", hw_ticks[0]);
+  run_ms(&c, 20);
+  CHECK(hw_ticks[0] == 3010, "the tick after it did not take the step (%u)", hw_ticks[0]);
+  hw_can_update = true;
 }
 
 static void test_limits_rechecked() {
@@ -400,6 +457,7 @@ int main(int argc, char **argv) {
   run_vectors(argv[1]);
   test_safe_at_reset();
   test_ramp_and_speed_limit();
+  test_setpoint_reaches_next_period();
   test_limits_rechecked();
   test_stream_counters_and_watchdog_hold();
   test_watchdog_release();

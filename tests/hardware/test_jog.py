@@ -144,10 +144,11 @@ def test_jog_session_against_the_emulated_board(bridge, arm):
         t, w = trace.on(pin)
         # never past a limit
         assert w.min() >= servo.min_us[j] - 0.5 and w.max() <= servo.max_us[j] + 0.5
-        # stopped: from two periods after the STOP on (the next tick, then the compare
-        # register's double buffer), not one pulse changes
-        after = w[t > t_stop + 0.041]
-        assert after.size >= 5 and np.ptp(after) < 0.5  # less than a tick (the trace jitters by 1/16 us)
+        # stopped: from the next period after the STOP on (the compare registers hold the last
+        # step already), not one pulse changes. The emulated edges jitter by a few cycles of
+        # 1/16 us each; a change is at least one tick (0.5 us) away from the others
+        after = w[t > t_stop + 0.021]
+        assert after.size >= 5 and np.abs(after - np.median(after)).max() < 0.4
 
 
 def _settled_trace(board, past=0.3, timeout=60.0):

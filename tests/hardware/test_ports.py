@@ -75,6 +75,27 @@ def test_cli_auto_port_error_exit_code(capsys):
     assert "no Arduino Mega 2560" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["status", "--port", "auto"],
+        ["status", "--port", "auto", "--json"],
+        ["send", "--port", "auto", "90", "90", "0", "0", "90", "--deg"],
+        ["stream", "--port", "auto", "WAVE"],
+        ["calibrate", "--port", "auto", "--joint", "joint1", "--keys", "/dev/null"],
+    ],
+)
+def test_every_port_command_resolves_auto(argv, tmp_path, capsys):
+    # this machine has no USB board: every command that takes a port goes through
+    # resolve_port and says so, instead of trying to open a device called "auto"
+    wave = tmp_path / "wave.csv"
+    wave.write_text("t,joint1,joint2,joint3,joint4,joint5\n0,1.5,1.5,0,0,1.5\n0.02,1.5,1.5,0,0,1.5\n")
+    argv = [str(wave) if a == "WAVE" else a for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--port auto: no Arduino Mega 2560" in err, err
+
+
 @pytest.mark.firmware
 def test_open_bridge_sim_has_the_servo_model():
     br = open_bridge("sim")

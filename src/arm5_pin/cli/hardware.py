@@ -9,9 +9,9 @@ import time
 
 import numpy as np
 
-from ..hardware.bridge import ServoBridge
 from ..hardware.emulator import EmulatedBoard
 from ..hardware.firmware_config import firmware_config_header
+from ..hardware.ports import SIM, open_bridge, resolve_port
 from ..hardware.protocol import Flag
 from ..hardware.servo import ServoMap
 from ..trajectory import read_csv
@@ -64,7 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _port(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--port", required=True, help="serial port (e.g. /dev/ttyACM0), or 'sim'")
+    p.add_argument("--port", required=True, help="serial port (e.g. /dev/ttyACM0), 'auto' (the one arm board) or 'sim'")
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
@@ -98,10 +98,11 @@ def cmd_send(args: argparse.Namespace) -> int:
     if args.deg:
         q = np.radians(q)
     pulses = servo.pulse_us(q)  # checks the limits before the port is opened
-    with ServoBridge(args.port, params) as arm:
+    port = resolve_port(args.port)
+    with open_bridge(port, params) as arm:
         arm.enable()
         arm.move_to(q, args.duration)
-        if args.port == "sim":  # the emulator stops with this command: let the ramp run
+        if port == SIM:  # the emulator stops with this command: let the ramp run
             time.sleep(args.duration)
         print("sent " + " ".join(f"{p:.1f}" for p in pulses) + " us")
     return 0
@@ -121,7 +122,7 @@ def cmd_stream(args: argparse.Namespace) -> int:
         if k == total or k % max(1, int(rate)) == 0:
             print(f"\r  {k}/{total} setpoints", end="", file=sys.stderr, flush=True)
 
-    with ServoBridge(args.port, params) as arm:
+    with open_bridge(args.port, params) as arm:
         arm.enable()
         arm.move_to(q[0], 2.0)
         time.sleep(2.0)
@@ -139,7 +140,7 @@ def cmd_stream(args: argparse.Namespace) -> int:
 
 def cmd_status(args: argparse.Namespace) -> int:
     params = load_params(args)
-    with ServoBridge(args.port, params) as arm:
+    with open_bridge(args.port, params) as arm:
         st = arm.status()
         info = arm.info
     if args.json:
