@@ -6,8 +6,8 @@ Two numbers, measured in one run:
   against the firmware on the emulated board. Three parts: the host's (the key's time to the
   first STREAM frame being written: the IK step and the limit checks) by the host clock; the
   line's (the frame's bytes x 10 bits / baud); the board's (the frame's delimiter reaching
-  USART0 to the rising edge of the first pulse whose width changed: waiting for the next PWM
-  period, the ramp step, the double-buffered compare register) by the emulated 16 MHz clock,
+  USART0 to the rising edge of the first pulse whose width changed: the frame handler writes
+  the first ramp step for the next PWM period, so at most one period) by the emulated 16 MHz clock,
   from the harness's log. Goal: within two PWM periods (40 ms).
 - **host step**: :meth:`JogController.step` (one resolved-rate step in Cartesian mode with its
   limit checks) and :func:`arm5_pin.ik.jog_step` alone, timed over many calls. Goal: < 1 ms.

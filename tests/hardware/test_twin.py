@@ -160,3 +160,26 @@ def test_cli_jog_with_the_twin(tmp_path, capsys):
     assert main(["jog", "--port", "sim", "--keys", str(keys), "--start", "90", "60", "-30", "45", "90", "--twin"]) == 0
     err = capsys.readouterr().err
     assert "live twin: http://127.0.0.1:" in err and "the emulated servos" in err
+
+
+@pytest.mark.slow
+@pytest.mark.firmware
+def test_cli_stream_with_the_twin(tmp_path, capsys):
+    import re
+
+    from arm5_pin.cli import main
+
+    t = np.arange(50) * 0.02
+    q = np.radians([90.0, 60.0, -30.0, 45.0, 90.0]) + np.outer(0.3 * np.sin(np.pi * t), [1, 0, 0, 0, 0])
+    csv = tmp_path / "wave.csv"
+    csv.write_text(
+        "t,joint1,joint2,joint3,joint4,joint5\n"
+        + "".join(",".join(f"{v:.6f}" for v in (a, *b)) + "\n" for a, b in zip(t, q, strict=True))
+    )
+    assert main(["stream", "--port", "sim", str(csv), "--twin"]) == 0
+    cap = capsys.readouterr()
+    assert "live twin: http://127.0.0.1:" in cap.err and "the emulated servos" in cap.err
+    m = re.search(r"twin: (\d+) samples at ([\d.]+) Hz, largest tracking error ([\d.]+) deg", cap.out)
+    assert m, cap.out
+    # one sample every other setpoint of the 50 Hz stream: 25 Hz, and the servo model lags
+    assert int(m.group(1)) >= 20 and float(m.group(2)) >= 20.0 and float(m.group(3)) > 0.0

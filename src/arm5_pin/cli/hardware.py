@@ -48,6 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--rate", type=float, default=None, metavar="HZ", help="setpoint rate (Hz; default: from the file's time step)"
     )
+    p.add_argument("--twin", action="store_true", help="show the live twin in a meshcat viewer")
     add_params_argument(p)
     p.set_defaults(func=cmd_stream)
 
@@ -118,17 +119,40 @@ def cmd_stream(args: argparse.Namespace) -> int:
     rate = args.rate or 1.0 / float(np.median(np.diff(t)))
     n = len(t)
 
+    twin = viewer = None
+    # the twin samples between two setpoints, at 20 Hz or more
+    every = max(1, int(rate // 25.0))
+
     def progress(k: int, total: int) -> None:
+        if twin is not None:
+            twin.command(q[k - 1])
+            if k % every == 0 or k == total:
+                twin.sample()
         if k == total or k % max(1, int(rate)) == 0:
             print(f"\r  {k}/{total} setpoints", end="", file=sys.stderr, flush=True)
 
     with open_bridge(args.port, params) as arm:
-        arm.enable()
-        arm.move_to(q[0], 2.0)
-        time.sleep(2.0)
-        report = arm.stream((t, q), rate, progress=progress)
-        print(file=sys.stderr)
-        st = arm.status()
+        try:
+            if args.twin:
+                from ..kinematics import Arm
+                from .hands_on import _twin
+
+                twin, viewer = _twin(args, arm, Arm(params))
+            arm.enable()
+            arm.move_to(q[0], 2.0)
+            time.sleep(2.0)
+            report = arm.stream((t, q), rate, progress=progress)
+            print(file=sys.stderr)
+            st = arm.status()
+        finally:
+            if viewer is not None:
+                viewer.close()
+    if twin is not None:
+        errs = [s.max_error_deg for s in twin.samples if s.error is not None]
+        print(
+            f"twin: {len(twin.samples)} samples at {twin.rate():.1f} Hz, "
+            f"largest tracking error {max(errs, default=float('nan')):.1f} deg"
+        )
     print(
         f"streamed {report.setpoints} of {n} setpoints at {report.rate_hz:.1f} Hz "
         f"(requested {rate:.1f} Hz), {report.retries} retries, longest round trip "
