@@ -39,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plan-only", action="store_true", help="plan and check, stream nothing")
     p.add_argument("--start", nargs="+", type=float, metavar="Q", help="the pose the arm is in (deg)")
     p.add_argument("--twin", action="store_true", help="show the live twin in a meshcat viewer")
+    _scene_argument(p)
     add_params_argument(p)
     p.set_defaults(func=cmd_run)
 
@@ -64,6 +65,21 @@ def _port_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", required=True, help="serial port, 'auto' (the one arm board) or 'sim'")
 
 
+def _scene_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scene", metavar="FILE.toml", help="obstacles (a collision scene file): avoid them")
+
+
+def _checker(args: argparse.Namespace, arm):
+    """The :class:`~arm5_pin.collision.CollisionChecker` of ``--scene`` (None without one)."""
+    if not getattr(args, "scene", None):
+        return None
+    from ..collision import CollisionChecker, Scene
+
+    scene = Scene.from_file(args.scene)
+    print(f"scene {args.scene}: {', '.join(o.name for o in scene) or 'no objects'}", file=sys.stderr)
+    return CollisionChecker(arm, scene)
+
+
 def _jog_arguments(p: argparse.ArgumentParser) -> None:
     _port_argument(p)
     p.add_argument(
@@ -82,6 +98,7 @@ def _jog_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joint-speed", type=float, default=30.0, metavar="DEG_S", help="joint speed (deg/s)")
     p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="setpoint rate (Hz, >= 50)")
     p.add_argument("--twin", action="store_true", help="show the live twin in a meshcat viewer")
+    _scene_argument(p)
     p.add_argument("--json", action="store_true", help="print a JSON report")
     add_params_argument(p)
 
@@ -136,10 +153,11 @@ def _twin(args: argparse.Namespace, bridge, arm):
 
 
 def _jog(args: argparse.Namespace, names: list[str] = ()):
-    from ..hardware.jog import JogController, JogSession, load_keymap, start_pose
+    from ..hardware.jog import CheckerScene, JogController, JogSession, load_keymap, start_pose
 
     params = load_params(args)
     arm = load_arm(args)
+    checker = _checker(args, arm)  # read the scene before the port opens
     keymap = load_keymap(args.keymap)
     keys = _key_source(args)  # read the script before the port opens
     q_start = _start(args, arm)
@@ -158,6 +176,7 @@ def _jog(args: argparse.Namespace, names: list[str] = ()):
             mode=args.mode,
             task=args.task,
             keymap=keymap,
+            scene=CheckerScene(checker) if checker is not None else None,
         )
         print(
             f"jogging at {args.rate:g} Hz in {c.mode} mode ({c.frame} frame); q quits, space = ESTOP", file=sys.stderr
@@ -213,9 +232,16 @@ def cmd_teach(args: argparse.Namespace) -> int:
     return 0
 
 
+def _plan(arm, prog, q_start, speed, loops, checker):
+    """Plan the program; with a scene, every move is checked against it (nothing sent yet)."""
+    from ..hardware.program import plan_program
+
+    return plan_program(arm, prog, q_start=q_start, speed=speed, loops=loops, checker=checker)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from ..hardware.jog import start_pose
-    from ..hardware.program import Program, plan_program, run_plan
+    from ..hardware.program import Program, run_plan
 
     params = load_params(args)
     arm = load_arm(args)
@@ -223,7 +249,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     speed = prog.speed if args.speed is None else args.speed
     q_start = _start(args, arm) if args.start is not None else None
     # plan from the first waypoint (or --start) before anything is opened: a refusal moves nothing
-    plan = plan_program(arm, prog, q_start=q_start, speed=speed, loops=args.loop)
+    checker = _checker(args, arm)
+    plan = _plan(arm, prog, q_start, speed, args.loop, checker)
     print(f"planned {len(plan.segments)} moves, {plan.duration:.2f} s at speed {speed:g}: {plan.summary()}")
     if args.preview:
         from ..viz import ArmViewer
@@ -240,7 +267,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         twin, viewer = _twin(args, bridge, arm)
         q0 = start_pose(bridge, plan.q_start)
         if np.max(np.abs(q0 - plan.q_start)) > 1e-3:
-            plan = plan_program(arm, prog, q_start=q0, speed=speed, loops=args.loop)
+            plan = _plan(arm, prog, q0, speed, args.loop, checker)
         rep = run_plan(bridge, plan, twin=twin)
         st = bridge.status()
     finally:

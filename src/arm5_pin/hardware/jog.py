@@ -216,6 +216,22 @@ class JogStep:
     reason: str = ""
 
 
+class CheckerScene:
+    """A collision checker (``in_collision(q)``, ``distance(q).distance``, e.g.
+    :class:`arm5_pin.collision.CollisionChecker`) as the jog loop's scene: ``is_free(q)`` and
+    ``distance(q)`` (m), so that a step towards an obstacle slows down and stops before contact.
+    """
+
+    def __init__(self, checker: object) -> None:
+        self.checker = checker
+
+    def is_free(self, q: np.ndarray) -> bool:
+        return not bool(self.checker.in_collision(q))  # type: ignore[attr-defined]
+
+    def distance(self, q: np.ndarray) -> float:
+        return float(self.checker.distance(q).distance)  # type: ignore[attr-defined]
+
+
 class JogController:
     """The jog logic: keys in, setpoints out, no I/O.
 

@@ -305,6 +305,7 @@ def plan_program(
     loops: int = 1,
     is_free: Callable[[np.ndarray], bool] | None = None,
     check_rate_hz: float = 50.0,
+    checker: object | None = None,
 ) -> Plan:
     """Plan every step of ``program`` (``loops`` times) from ``q_start`` (default: the first
     waypoint), before anything moves.
@@ -312,6 +313,9 @@ def plan_program(
     Args:
         speed: Speed scaling in (0, 1] (default: the program's).
         is_free: Scene hook ``is_free(q) -> bool``; every sample is checked at ``check_rate_hz``.
+        checker: A :class:`arm5_pin.collision.CollisionChecker` (arm and scene): every move is
+            checked continuously with :func:`arm5_pin.collision.check_motion` (between the
+            samples too), and a move that touches anything is refused naming the pair.
 
     Raises:
         ProgramError: The step that cannot be run and why.
@@ -384,11 +388,23 @@ def plan_program(
                 for k, qk in enumerate(qs):
                     if not is_free(qk):
                         raise ProgramError(label, f"collision at t = {k / check_rate_hz:.2f} s of the move")
+            if checker is not None:
+                _check_segment(checker, label, traj)
             plan.segments.append(Segment(step.move, label, traj))
             q = target
     if not plan.segments:
         raise ProgramError("steps", "nothing to do: every waypoint is where the arm already is")
     return plan
+
+
+def _check_segment(checker: object, label: str, traj: object) -> None:
+    from ..collision import check_motion
+
+    report = check_motion(traj, checker)  # type: ignore[arg-type]
+    if not report.free:
+        c = report.contact
+        what = f"{c.a} touches {c.b}" if c is not None else "a collision"
+        raise ProgramError(label, f"the move collides: {what} at t = {report.time:.2f} s of the move")
 
 
 @dataclass
