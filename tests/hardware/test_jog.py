@@ -255,3 +255,97 @@ def test_board_watchdog_holds_when_the_host_dies_mid_motion(tmp_path):
             assert not st.flags & Flag.STREAMING and not st.flags & Flag.MOVING
             time.sleep(0.3)
             assert br.status().pulse_us == st.pulse_us  # holds the pose
+
+
+def _turned(arm, q0, q1):
+    """Rotation of the tool from q0 to q1 as a rotation vector in the tool frame at q0 (rad)."""
+    import pinocchio as pin
+
+    return pin.log3(arm.fk(q0)[:3, :3].T @ arm.fk(q1)[:3, :3])
+
+
+def test_rotation_keys_turn_the_tool_with_the_point_held(arm):
+    p0 = arm.fk(START)[:3, 3]
+    # tool frame: i = about +x of tool0 (the pitch of this arm), u = about +z (the wrist roll)
+    # (k, the other way, straightens the elbow: see the singularity below)
+    for key, axis, sign in (("i", 0, 1.0), ("u", 2, 1.0), ("o", 2, -1.0)):
+        c = JogController(arm, START, frame="tool", angular_speed=0.5)
+        steps = _run(c, f"0 {key} down\n0.2 {key} up\n", 20)
+        assert all(s.moving for s in steps[:10]) and not any(s.moving for s in steps[11:])
+        r = _turned(arm, START, c.q)
+        assert r[axis] == pytest.approx(sign * 0.5 * 0.2, rel=0.1), (key, r)
+        assert np.linalg.norm(np.delete(r, axis)) < 1e-3, (key, r)
+        assert np.linalg.norm(arm.fk(c.q)[:3, 3] - p0) < 2e-4, key
+    # the roll is the wrist roll alone
+    c = JogController(arm, START, frame="tool", angular_speed=0.5)
+    _run(c, "0 u down\n0.2 u up\n", 20)
+    assert np.allclose(c.q[:-1], START[:-1], atol=1e-6) and c.q[-1] - START[-1] == pytest.approx(0.1, rel=0.05)
+    # about tool0 y this arm cannot turn with the point held: nothing moves, and it says why
+    c = JogController(arm, START, frame="tool", angular_speed=0.5)
+    steps = _run(c, "0 y down\n0.2 y up\n", 12)
+    assert np.linalg.norm(_turned(arm, START, c.q)) < 1e-3
+    assert np.linalg.norm(arm.fk(c.q)[:3, 3] - p0) < 1e-4
+    assert steps[0].reason == "turn"
+
+
+def test_rotation_keys_in_the_base_frame_and_limits(arm):
+    p0 = arm.fk(START)[:3, 3]
+    # base x is tool0 x at START (joint1 at 90 deg): the same pitch as in the tool frame
+    c = JogController(arm, START, frame="base", angular_speed=0.5)
+    _run(c, "0 i down\n0.2 i up\n", 12)
+    import pinocchio as pin
+
+    r_base = pin.log3(arm.fk(c.q)[:3, :3] @ arm.fk(START)[:3, :3].T)
+    assert r_base[0] == pytest.approx(0.1, rel=0.1) and np.linalg.norm(r_base[1:]) < 1e-3
+    assert np.linalg.norm(arm.fk(c.q)[:3, 3] - p0) < 2e-4
+    # far too fast a turn: every joint stays within its speed limit, the point stays
+    c = JogController(arm, START, frame="tool", angular_speed=50.0)
+    q = START.copy()
+    for s in _run(c, "0 i down\n", 20):
+        assert np.all(np.abs(s.q - q) <= arm.velocity_limit * c.dt + 1e-9)
+        q = s.q
+    assert np.linalg.norm(arm.fk(c.q)[:3, 3] - p0) < 1e-3
+    assert arm.within_limits(c.q, tol=1e-9)
+    # turning towards the stretched elbow (a singularity) stops there instead of oscillating
+    c = JogController(arm, START, frame="tool", angular_speed=0.5)
+    steps = _run(c, "0 k down\n", 100)
+    assert not steps[-1].moving and np.linalg.norm(arm.fk(c.q)[:3, 3] - p0) < 1e-3
+
+
+def test_rotation_keys_are_remappable(tmp_path, arm):
+    f = tmp_path / "keys.toml"
+    f.write_text('[keys]\nj = "+rz"\n')
+    keys = load_keymap(f)
+    assert keys["j"] == "+rz" and "u" not in keys and keys["i"] == "+rx"
+    c = JogController(arm, START, frame="tool", keymap=keys)
+    _run(c, "0 j down\n0.2 j up\n", 12)
+    assert c.q[-1] > START[-1] + 0.05
+
+
+@pytest.mark.firmware
+def test_rotation_keys_against_the_emulated_board(bridge, arm):
+    servo = ServoMap(bridge.params)
+    q0 = start_pose(bridge, START)
+    c = JogController(arm, q0, frame="tool", angular_speed=0.5)
+    rep = JogSession(bridge, c, ScriptedKeys(parse_key_script("0.1 i down\n0.5 i up\n")), tail=0.5).run()
+    assert rep.setpoints >= 3 and rep.stops == 1
+    q_board = servo.angle(np.array(bridge.status().pulse_us))
+    # the board's pose: the tool pitched about tool0 x, its point where it was (within the
+    # 0.5 us pulse resolution)
+    r = _turned(arm, START, q_board)
+    assert r[0] > 0.5 * 0.5 * 0.02 * rep.setpoints and abs(r[1]) < 0.01 and abs(r[2]) < 0.01
+    assert np.linalg.norm(arm.fk(q_board)[:3, 3] - arm.fk(START)[:3, 3]) < 2e-3
+
+
+@pytest.mark.firmware
+def test_cli_jog_rotation_keys_and_turn_speed(tmp_path, capsys):
+    keys = tmp_path / "keys.txt"
+    keys.write_text("0 u down\n0.3 u up\n")  # roll about the approach axis, tool frame
+    argv = ["jog", "--port", "sim", "--keys", str(keys), "--start", "90", "60", "-30", "45", "90"]
+    assert main([*argv, "--frame", "tool", "--tool-turn-speed", "20", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    q = np.array(out["q_deg"])
+    # only the wrist roll turned, at 20 deg/s for the periods the keys were down
+    assert np.allclose(q[:-1], [90, 60, -30, 45], atol=1e-4)
+    assert q[-1] - 90.0 == pytest.approx(20.0 * 0.02 * out["setpoints"], rel=0.05)
+    assert 0.5 * 20.0 * 0.3 < q[-1] - 90.0 <= 20.0 * 0.3 + 0.5

@@ -95,6 +95,14 @@ def _jog_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--tool-speed", dest="linear_speed", type=float, default=0.03, metavar="M_S", help="tool speed (m/s)"
     )
+    p.add_argument(
+        "--tool-turn-speed",
+        dest="angular_speed",
+        type=float,
+        default=30.0,
+        metavar="DEG_S",
+        help="tool turning speed of the rotation keys (deg/s)",
+    )
     p.add_argument("--joint-speed", type=float, default=30.0, metavar="DEG_S", help="joint speed (deg/s)")
     p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="setpoint rate (Hz, >= 50)")
     p.add_argument("--twin", action="store_true", help="show the live twin in a meshcat viewer")
@@ -171,6 +179,7 @@ def _jog(args: argparse.Namespace, names: list[str] = ()):
             q0,
             rate_hz=args.rate,
             linear_speed=args.linear_speed,
+            angular_speed=np.radians(args.angular_speed),
             joint_speed=np.radians(args.joint_speed),
             frame=args.frame,
             mode=args.mode,

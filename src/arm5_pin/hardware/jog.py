@@ -8,7 +8,9 @@ the mode (Cartesian or joint), the frame (base or tool) and the selected joint, 
   at ``linear_speed`` through :func:`arm5_pin.ik.jog_step` (damped least squares, damping
   switched on near singularities, joints at a limit frozen, every joint within its speed
   limit), in one of the IK's task modes (``position``: the orientation follows;
-  ``position+axis``: the approach axis is held too);
+  ``position+axis``: the approach axis is held too); the rotation keys turn the tool about
+  the x, y or z axis of the chosen frame at ``angular_speed`` with the tool point held (see
+  *Rotation keys* below);
 * joint mode: ``+``/``-`` turn the selected joint at ``joint_speed`` (capped at its speed
   limit), never past its range;
 * with a scene (``is_free(q) -> bool``, optionally ``distance(q) -> m``), a step that comes
@@ -31,6 +33,9 @@ key        action
 w / s      +x / -x of the chosen frame (Cartesian mode)
 a / d      +y / -y
 r / f      +z / -z
+i / k      turn about +x / -x of the chosen frame (Cartesian mode)
+y / h      turn about +y / -y
+u / o      turn about +z / -z
 t          toggle the frame: base_link / tool0
 m          toggle joint mode
 1 .. 9     select joint 1 .. 9 (joint mode)
@@ -41,6 +46,16 @@ g          record a gripper / I/O step (a placeholder command)
 space      emergency stop (ESTOP)
 q          quit (the arm holds)
 =========  ==============================================================
+
+Rotation keys: the tool turns about the chosen frame's axis at ``angular_speed`` with the tool
+point held: damped least squares on the Jacobian's angular rows and its linear rows, the
+linear ones weighted heavily (the point does not move) and a drift of the point pulled back
+(:meth:`JogController.turn_rates`); the damping stops the turn at a singularity. An arm
+with fewer than six joints cannot turn the tool about every axis with the point held: the part
+it cannot make is left out (the step's ``reason`` is ``"turn"``), never made by moving the
+point. For a yaw / three pitch / roll arm (the paper's), two turns remain: about the pitch
+axis (tool0 x) and about the approach axis (tool0 z, the wrist roll); a turn about tool0 y
+does nothing. Translation keys held at the same time move the point as usual.
 
 Scripted keys: lines ``SECONDS KEY down|up`` (seconds since the start; ``space``, ``plus``
 and ``minus`` name those keys; ``#`` starts a comment).
@@ -83,6 +98,12 @@ ACTIONS = (
     "-y",
     "+z",
     "-z",
+    "+rx",
+    "-rx",
+    "+ry",
+    "-ry",
+    "+rz",
+    "-rz",
     "frame",
     "mode",
     "joint+",
@@ -102,6 +123,12 @@ DEFAULT_KEYS: dict[str, str] = {
     "d": "-y",
     "r": "+z",
     "f": "-z",
+    "i": "+rx",
+    "k": "-rx",
+    "y": "+ry",
+    "h": "-ry",
+    "u": "+rz",
+    "o": "-rz",
     "t": "frame",
     "m": "mode",
     "+": "joint+",
@@ -116,6 +143,7 @@ DEFAULT_KEYS: dict[str, str] = {
 
 _KEY_NAMES = {"space": " ", "plus": "+", "minus": "-"}
 _AXES = {"+x": (0, 1.0), "-x": (0, -1.0), "+y": (1, 1.0), "-y": (1, -1.0), "+z": (2, 1.0), "-z": (2, -1.0)}
+_TURNS = {f"{k[0]}r{k[1]}": v for k, v in _AXES.items()}
 _DISCRETE = {"frame", "mode", "record", "record-line", "io", "estop", "quit"} | {f"select{k}" for k in range(1, 10)}
 
 
@@ -240,6 +268,7 @@ class JogController:
         q0: The pose to start from (rad).
         rate_hz: Control rate (Hz): one setpoint per period.
         linear_speed: Tool speed in Cartesian mode (m/s).
+        angular_speed: Tool turning speed of the rotation keys (rad/s).
         joint_speed: Joint speed in joint mode (rad/s), capped at each joint's limit.
         frame: ``"base"`` or ``"tool"``: the axes of the Cartesian keys.
         mode: ``"cartesian"`` or ``"joint"``.
@@ -258,6 +287,7 @@ class JogController:
         *,
         rate_hz: float = 50.0,
         linear_speed: float = 0.03,
+        angular_speed: float = 0.5,
         joint_speed: float = 0.5,
         frame: str = "base",
         mode: str = "cartesian",
@@ -276,6 +306,7 @@ class JogController:
             raise JogError("rate_hz", f"jogging streams at 50 Hz or more, got {rate_hz:g}")
         self.dt = 1.0 / self.rate_hz
         self.linear_speed = positive(linear_speed, "linear_speed", error=JogError, unit="m/s")
+        self.angular_speed = positive(angular_speed, "angular_speed", error=JogError, unit="rad/s")
         self.joint_speed = positive(joint_speed, "joint_speed", error=JogError, unit="rad/s")
         if frame not in ("base", "tool"):
             raise JogError("frame", f"expected 'base' or 'tool', got {frame!r}")
@@ -294,6 +325,7 @@ class JogController:
         else:
             self._is_free = scene  # type: ignore[assignment]
         self._distance = getattr(scene, "distance", None)
+        self._hold_point: np.ndarray | None = None  # where the tool point stays while turning
         self.slow_distance = positive(slow_distance, "slow_distance", error=JogError, unit="m")
         self.stop_distance = positive(stop_distance, "stop_distance", error=JogError, unit="m")
 
@@ -347,15 +379,95 @@ class JogController:
             v = self.arm.fk(self.q)[:3, :3] @ v
         return v
 
-    def _candidate(self) -> tuple[np.ndarray, float, str] | None:
-        if self.mode == "cartesian":
-            v = self.direction()
-            if not v.any():
-                return None
-            angular = np.zeros(3) if self.task == "position+axis" else None
+    def turn(self) -> np.ndarray:
+        """Unit axis of the held rotation keys in ``base_link`` axes (zero: none)."""
+        w = np.zeros(3)
+        for a in self.held:
+            if a in _TURNS:
+                axis, sign = _TURNS[a]
+                w[axis] += sign
+        n = float(np.linalg.norm(w))
+        if n == 0.0:
+            return w
+        w /= n
+        if self.frame == "tool":
+            w = self.arm.fk(self.q)[:3, :3] @ w
+        return w
+
+    def turn_rates(self, omega: np.ndarray, hold: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Joint rates (rad/s) that turn the tool as near to ``omega`` (rad/s, ``base_link``
+        axes) as the arm can with the tool point held, and the angular velocity they give.
+
+        Damped least squares on the angular rows and the linear rows, the linear rows weighted
+        by :attr:`POINT_WEIGHT` (1/m) so that the tool point stays (``hold``: a linear velocity
+        (m/s) the point should have instead, e.g. to undo drift). The damping
+        (:attr:`TURN_DAMPING`) keeps the rates small near a singularity, where turning with the
+        point held would need fast joints. Joints that would cross a limit within one period
+        are frozen first.
+        """
+        J = self.arm.jacobian(self.q)
+        A = np.vstack((self.POINT_WEIGHT * J[:3], J[3:]))
+        b = np.concatenate((self.POINT_WEIGHT * (np.zeros(3) if hold is None else hold), omega))
+        free = np.ones(self.arm.nq, bool)
+        qd = np.zeros(self.arm.nq)
+        for _ in range(self.arm.nq):
+            qd = np.zeros(self.arm.nq)
+            if not free.any():
+                break
+            Af = A[:, free]
+            qd[free] = np.linalg.solve(Af.T @ Af + self.TURN_DAMPING**2 * np.eye(int(free.sum())), Af.T @ b)
+            nxt = self.q + qd * self.dt
+            out = free & ((nxt < self.arm.lower) | (nxt > self.arm.upper))
+            if not out.any():
+                break
+            free &= ~out
+        return qd, J[3:] @ qd
+
+    #: Weight of the tool point against the turn in :meth:`turn_rates` (1/m: 1 mm weighs as 0.1 rad).
+    POINT_WEIGHT = 100.0
+    #: Damping of :meth:`turn_rates` (rad/s per unit of task error).
+    TURN_DAMPING = 0.05
+
+    def _cartesian(self, v: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, float, str]:
+        angular = np.zeros(3) if self.task == "position+axis" and not w.any() else None
+        reason = ""
+        scale = 1.0
+        if v.any():
             q_next, r = jog_step(self.arm, self.q, self.linear_speed * v, angular, dt=self.dt, mode=self.task)
             reason = "limit" if r.blocked else ("speed" if r.scale < 1.0 else ("singular" if r.damped else ""))
-            return q_next, r.scale, reason
+            scale = r.scale
+        else:
+            q_next = self.q.copy()
+        if not w.any():
+            self._hold_point = None
+            return q_next, scale, reason
+        omega = self.angular_speed * w
+        hold = None
+        if v.any():
+            self._hold_point = None
+        else:  # only turning: pull the point back where the turn started (second-order drift)
+            p = self.arm.fk(self.q)[:3, 3]
+            if self._hold_point is None:
+                self._hold_point = p
+            hold = 0.5 * (self._hold_point - p) / self.dt
+        qd, achieved = self.turn_rates(omega, hold)
+        if np.linalg.norm(achieved - omega) > 0.05 * self.angular_speed:
+            reason = "turn"  # part of the turn needs the tool point to move: left out
+        delta = (q_next - self.q) + qd * self.dt
+        vmax = self.arm.velocity_limit * self.dt
+        f = float(min(1.0, np.min(vmax / np.maximum(np.abs(delta), 1e-15))))
+        if f < 1.0:  # every joint within its speed limit, the motion's direction kept
+            delta *= f
+            scale *= f
+            reason = reason or "speed"
+        return np.clip(self.q + delta, self.arm.lower, self.arm.upper), scale, reason
+
+    def _candidate(self) -> tuple[np.ndarray, float, str] | None:
+        if self.mode == "cartesian":
+            v, w = self.direction(), self.turn()
+            if not v.any() and not w.any():
+                return None
+            return self._cartesian(v, w)
         sign = ("joint+" in self.held) - ("joint-" in self.held)
         if sign == 0:
             return None
