@@ -99,19 +99,6 @@ static void hw_outputs(bool on, bool immediate) {
   }
 }
 
-// Applies a pending switch when both timers are in the quiet part of the period.
-static void apply_pending(void) {
-  if (pending == SWITCH_NONE) return;
-  uint8_t sreg = SREG;
-  cli();
-  uint16_t t3 = TCNT3, t4 = TCNT4;
-  SREG = sreg;
-  if (t3 < quiet_start || t3 > QUIET_END || t4 < quiet_start || t4 > QUIET_END) return;
-  if (pending == SWITCH_CONNECT) connect_now();
-  else disconnect_now();
-  pending = SWITCH_NONE;
-}
-
 // New pulses go into the compare registers only in the quiet part of the period, after every
 // pulse of this period has ended: the double-buffered registers take them at the next BOTTOM,
 // so a new value always starts with the next period, whether it was computed at the start of
@@ -120,12 +107,6 @@ static void apply_pending(void) {
 // keeps the board and the emulator alike.)
 static uint16_t shadow[ARM5_N_JOINTS];
 static volatile bool shadow_dirty;
-
-static void hw_pulse(uint8_t joint, uint16_t ticks) {
-  // fast PWM keeps the pin high for OCR + 1 timer clocks
-  shadow[joint] = ticks > 0 ? (uint16_t)(ticks - 1) : 0;
-  shadow_dirty = true;
-}
 
 static void flush_pulses(void) {
   if (!shadow_dirty) return;
@@ -138,6 +119,31 @@ static void flush_pulses(void) {
   }
   SREG = sreg;
 }
+
+// Applies a pending switch when both timers are in the quiet part of the period.
+static void apply_pending(void) {
+  if (pending == SWITCH_NONE) return;
+  uint8_t sreg = SREG;
+  cli();
+  uint16_t t3 = TCNT3, t4 = TCNT4;
+  SREG = sreg;
+  if (t3 < quiet_start || t3 > QUIET_END || t4 < quiet_start || t4 > QUIET_END) return;
+  if (pending == SWITCH_CONNECT) {
+    flush_pulses();  // the first pulses go into the compare registers before the outputs connect
+    if (shadow_dirty) return;
+    connect_now();
+  } else {
+    disconnect_now();
+  }
+  pending = SWITCH_NONE;
+}
+
+static void hw_pulse(uint8_t joint, uint16_t ticks) {
+  // fast PWM keeps the pin high for OCR + 1 timer clocks
+  shadow[joint] = ticks > 0 ? (uint16_t)(ticks - 1) : 0;
+  shadow_dirty = true;
+}
+
 
 // Pulses written now reach the outputs at the start of the next period when no period
 // boundary is waiting for its tick and both timers are before the last 0.5 ms of the period

@@ -123,6 +123,35 @@ def test_commanded_angle_gives_calibrated_pulse(bridge, board) -> None:
         assert np.median(np.diff(rise[rise > t])) == pytest.approx(0.020, abs=2e-6)
 
 
+def test_first_pulses_after_enabling_are_the_pose_at_any_phase(bridge, board) -> None:
+    # the first pose goes into the compare registers before the outputs connect, whatever
+    # the phase of the period the frame arrives in: the first pulse is the pose, never a
+    # stale or zero-width one
+    rng = np.random.default_rng(3)
+    servo = ServoMap.default()
+    starts = []
+    for k in range(20):
+        q = np.radians([20.0 + 7 * k, 90.0, 0.0, 0.0, 90.0])
+        bridge.disable()
+        off = bridge.status().uptime  # the outputs go off at the end of the period: let them
+        while bridge.status().uptime < off + 2 * PERIOD:
+            time.sleep(0.01)
+        bridge.enable()
+        time.sleep(float(rng.uniform(0.0, 0.03)))
+        t = bridge.status().uptime
+        bridge.move_to(q, 0.0)
+        starts.append((t, servo.pulse_us(q)[0]))
+        time.sleep(0.1)
+    tr = _wait_pulses(board, starts[-1][0], count=3)
+    rise, width = tr.on(PINS[0])
+    sel = rise > starts[0][0]
+    assert width[sel].min() >= 500.0 - 2.0 and width[sel].max() <= 2500.0 + 2.0
+    for t, want in starts:
+        first = width[rise > t][0]
+        near = (rise > t - 0.1) & (rise < t + 0.1)
+        assert abs(first - want) <= 2.0, (t, first, want, np.c_[rise[near], width[near]].round(4), starts)
+
+
 def test_move_is_ramped_within_the_speed_limit(bridge, board) -> None:
     bridge.enable()
     bridge.move_to(np.radians([10, 90, 0, 0, 90]), 0.0)
