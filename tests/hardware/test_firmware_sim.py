@@ -123,33 +123,37 @@ def test_commanded_angle_gives_calibrated_pulse(bridge, board) -> None:
         assert np.median(np.diff(rise[rise > t])) == pytest.approx(0.020, abs=2e-6)
 
 
+@pytest.mark.slow
 def test_first_pulses_after_enabling_are_the_pose_at_any_phase(bridge, board) -> None:
     # the first pose goes into the compare registers before the outputs connect, whatever
     # the phase of the period the frame arrives in: the first pulse is the pose, never a
-    # stale or zero-width one
+    # stale or zero-width one. Each cycle's pulses form one run (the outputs are off between
+    # cycles), so the trace is read by its own clock alone.
     rng = np.random.default_rng(3)
     servo = ServoMap.default()
-    starts = []
+    wants = []
+    t0 = bridge.status().uptime
     for k in range(20):
         q = np.radians([20.0 + 7 * k, 90.0, 0.0, 0.0, 90.0])
         bridge.disable()
         off = bridge.status().uptime  # the outputs go off at the end of the period: let them
-        while bridge.status().uptime < off + 2 * PERIOD:
+        while bridge.status().uptime < off + 3 * PERIOD:
             time.sleep(0.01)
         bridge.enable()
         time.sleep(float(rng.uniform(0.0, 0.03)))
-        t = bridge.status().uptime
         bridge.move_to(q, 0.0)
-        starts.append((t, servo.pulse_us(q)[0]))
-        time.sleep(0.1)
-    tr = _wait_pulses(board, starts[-1][0], count=3)
+        wants.append(servo.pulse_us(q)[0])
+        t = bridge.status().uptime
+        while bridge.status().uptime < t + 3 * PERIOD:
+            time.sleep(0.01)
+    bridge.disable()
+    tr = _wait_pulses(board, bridge.status().uptime - 2 * PERIOD, count=0)
     rise, width = tr.on(PINS[0])
-    sel = rise > starts[0][0]
-    assert width[sel].min() >= 500.0 - 2.0 and width[sel].max() <= 2500.0 + 2.0
-    for t, want in starts:
-        first = width[rise > t][0]
-        near = (rise > t - 0.1) & (rise < t + 0.1)
-        assert abs(first - want) <= 2.0, (t, first, want, np.c_[rise[near], width[near]].round(4), starts)
+    rise, width = rise[rise > t0], width[rise > t0]
+    runs = np.split(width, np.flatnonzero(np.diff(rise) > 1.5 * PERIOD) + 1)
+    assert len(runs) == len(wants), [len(r) for r in runs]
+    for run, want in zip(runs, wants, strict=True):
+        assert len(run) >= 2 and np.abs(run - want).max() <= 2.0, (want, run.round(1))
 
 
 def test_move_is_ramped_within_the_speed_limit(bridge, board) -> None:
