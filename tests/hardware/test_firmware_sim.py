@@ -44,6 +44,8 @@ from arm5_pin.hardware.protocol import (
 from arm5_pin.hardware.servo import ServoMap, ServoRangeError
 
 ROOT = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.firmware
+
 PINS = [2, 3, 5, 6, 7]  # joint1..joint5
 PERIOD = 0.020
 
