@@ -44,6 +44,8 @@ from arm5_pin.hardware.protocol import (
 from arm5_pin.hardware.servo import ServoMap, ServoRangeError
 
 ROOT = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.firmware
+
 PINS = [2, 3, 5, 6, 7]  # joint1..joint5
 PERIOD = 0.020
 
@@ -121,6 +123,39 @@ def test_commanded_angle_gives_calibrated_pulse(bridge, board) -> None:
         assert abs(np.median(w) - want) <= 1.0, (p, w[:5], want)
         assert np.abs(w - want).max() <= 2.0, (p, w[:5], want)
         assert np.median(np.diff(rise[rise > t])) == pytest.approx(0.020, abs=2e-6)
+
+
+@pytest.mark.slow
+def test_first_pulses_after_enabling_are_the_pose_at_any_phase(bridge, board) -> None:
+    # the first pose goes into the compare registers before the outputs connect, whatever
+    # the phase of the period the frame arrives in: the first pulse is the pose, never a
+    # stale or zero-width one. Each cycle's pulses form one run (the outputs are off between
+    # cycles), so the trace is read by its own clock alone.
+    rng = np.random.default_rng(3)
+    servo = ServoMap.default()
+    wants = []
+    t0 = bridge.status().uptime
+    for k in range(20):
+        q = np.radians([20.0 + 7 * k, 90.0, 0.0, 0.0, 90.0])
+        bridge.disable()
+        off = bridge.status().uptime  # the outputs go off at the end of the period: let them
+        while bridge.status().uptime < off + 3 * PERIOD:
+            time.sleep(0.01)
+        bridge.enable()
+        time.sleep(float(rng.uniform(0.0, 0.03)))
+        bridge.move_to(q, 0.0)
+        wants.append(servo.pulse_us(q)[0])
+        t = bridge.status().uptime
+        while bridge.status().uptime < t + 3 * PERIOD:
+            time.sleep(0.01)
+    bridge.disable()
+    tr = _wait_pulses(board, bridge.status().uptime - 2 * PERIOD, count=0)
+    rise, width = tr.on(PINS[0])
+    rise, width = rise[rise > t0], width[rise > t0]
+    runs = np.split(width, np.flatnonzero(np.diff(rise) > 1.5 * PERIOD) + 1)
+    assert len(runs) == len(wants), [len(r) for r in runs]
+    for run, want in zip(runs, wants, strict=True):
+        assert len(run) >= 2 and np.abs(run - want).max() <= 2.0, (want, run.round(1))
 
 
 def test_move_is_ramped_within_the_speed_limit(bridge, board) -> None:

@@ -9,9 +9,9 @@ import time
 
 import numpy as np
 
-from ..hardware.bridge import ServoBridge
 from ..hardware.emulator import EmulatedBoard
 from ..hardware.firmware_config import firmware_config_header
+from ..hardware.ports import SIM, open_bridge, resolve_port
 from ..hardware.protocol import Flag
 from ..hardware.servo import ServoMap
 from ..trajectory import read_csv
@@ -48,6 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--rate", type=float, default=None, metavar="HZ", help="setpoint rate (Hz; default: from the file's time step)"
     )
+    p.add_argument("--twin", action="store_true", help="show the live twin in a meshcat viewer")
     add_params_argument(p)
     p.set_defaults(func=cmd_stream)
 
@@ -64,7 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _port(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--port", required=True, help="serial port (e.g. /dev/ttyACM0), or 'sim'")
+    p.add_argument("--port", required=True, help="serial port (e.g. /dev/ttyACM0), 'auto' (the one arm board) or 'sim'")
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
@@ -98,10 +99,11 @@ def cmd_send(args: argparse.Namespace) -> int:
     if args.deg:
         q = np.radians(q)
     pulses = servo.pulse_us(q)  # checks the limits before the port is opened
-    with ServoBridge(args.port, params) as arm:
+    port = resolve_port(args.port)
+    with open_bridge(port, params) as arm:
         arm.enable()
         arm.move_to(q, args.duration)
-        if args.port == "sim":  # the emulator stops with this command: let the ramp run
+        if port == SIM:  # the emulator stops with this command: let the ramp run
             time.sleep(args.duration)
         print("sent " + " ".join(f"{p:.1f}" for p in pulses) + " us")
     return 0
@@ -117,17 +119,40 @@ def cmd_stream(args: argparse.Namespace) -> int:
     rate = args.rate or 1.0 / float(np.median(np.diff(t)))
     n = len(t)
 
+    twin = viewer = None
+    # the twin samples between two setpoints, at 20 Hz or more
+    every = max(1, int(rate // 25.0))
+
     def progress(k: int, total: int) -> None:
+        if twin is not None:
+            twin.command(q[k - 1])
+            if k % every == 0 or k == total:
+                twin.sample()
         if k == total or k % max(1, int(rate)) == 0:
             print(f"\r  {k}/{total} setpoints", end="", file=sys.stderr, flush=True)
 
-    with ServoBridge(args.port, params) as arm:
-        arm.enable()
-        arm.move_to(q[0], 2.0)
-        time.sleep(2.0)
-        report = arm.stream((t, q), rate, progress=progress)
-        print(file=sys.stderr)
-        st = arm.status()
+    with open_bridge(args.port, params) as arm:
+        try:
+            if args.twin:
+                from ..kinematics import Arm
+                from .hands_on import _twin
+
+                twin, viewer = _twin(args, arm, Arm(params))
+            arm.enable()
+            arm.move_to(q[0], 2.0)
+            time.sleep(2.0)
+            report = arm.stream((t, q), rate, progress=progress)
+            print(file=sys.stderr)
+            st = arm.status()
+        finally:
+            if viewer is not None:
+                viewer.close()
+    if twin is not None:
+        errs = [s.max_error_deg for s in twin.samples if s.error is not None]
+        print(
+            f"twin: {len(twin.samples)} samples at {twin.rate():.1f} Hz, "
+            f"largest tracking error {max(errs, default=float('nan')):.1f} deg"
+        )
     print(
         f"streamed {report.setpoints} of {n} setpoints at {report.rate_hz:.1f} Hz "
         f"(requested {rate:.1f} Hz), {report.retries} retries, longest round trip "
@@ -139,7 +164,7 @@ def cmd_stream(args: argparse.Namespace) -> int:
 
 def cmd_status(args: argparse.Namespace) -> int:
     params = load_params(args)
-    with ServoBridge(args.port, params) as arm:
+    with open_bridge(args.port, params) as arm:
         st = arm.status()
         info = arm.info
     if args.json:
