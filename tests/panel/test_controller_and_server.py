@@ -43,11 +43,13 @@ def bridge():
 @pytest.fixture
 def controller(bridge):
     c = PanelController(bridge, is_free=is_free, heartbeat_timeout=5.0)
-    c.start()
-    c.estop()
-    c.enable()
-    yield c
-    c.close()
+    try:
+        c.start()
+        c.estop()
+        c.enable()
+        yield c
+    finally:
+        c.close()  # also when the set-up failed: no control thread may outlive its test
 
 
 def settle(c: PanelController, timeout: float = 20.0) -> None:
@@ -146,13 +148,25 @@ def test_estop_needs_an_explicit_enable(controller) -> None:
     c = controller
     c.move_joints(np.radians([100, 90, 0, 0, 90]))
     time.sleep(0.2)
-    c.estop()
+    c.estop()  # written while the control thread streams: the frame takes the bridge's next seq
     st = c._poll_status()
     assert st.state == State.ESTOP and not st.outputs_on and c._motion is None
     with pytest.raises(PanelError, match="enable"):
         c.set_joint(0, 1.0)
-    c.enable()
+    c.enable()  # protocol 2 refuses a frame behind the newest: nothing here may be stale
     assert c.status.state == State.ARMED
+
+
+def test_estop_during_a_stream_leaves_nothing_stale(controller) -> None:
+    c = controller
+    for k in range(5):
+        c.move_joints(np.radians([60 + 20 * (k % 2), 90, 0, 0, 90]))
+        time.sleep(0.05 + 0.03 * k)  # E-STOP at varying points of the stream
+        c.estop()
+        c.enable()
+    st = c._poll_status()
+    assert st.state == State.ARMED
+    assert not [e for _, e in c.events if "refused ENABLE" in e or "refused STATUS" in e]
 
 
 @pytest.fixture

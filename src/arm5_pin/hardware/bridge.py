@@ -25,6 +25,7 @@ from __future__ import annotations
 import errno
 import logging
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -204,6 +205,7 @@ class ServoBridge:
         self._serial: serial.Serial | None = None
         self._reader = FrameReader()
         self._seq = 0
+        self._write_lock = threading.Lock()  # a seq and its frame's bytes, one writer at a time
         self._stream_index = 0
         if connect:
             self.connect()
@@ -304,6 +306,23 @@ class ServoBridge:
     def estop(self) -> None:
         """Emergency stop: the pulses stop within one PWM period; :meth:`enable` re-arms."""
         self._transact(Command.ESTOP)
+
+    def estop_now(self) -> None:
+        """Write an ESTOP frame at once without waiting for its answer; safe from any thread.
+
+        The frame takes the next ``seq`` of this bridge, so the frames sent after it are not
+        stale; a frame of another thread that waits for its answer keeps waiting (the ESTOP's
+        reply is dropped as a reply to another seq), and a frame with an older seq that reaches
+        the board after it (written late, or retried) is refused as STALE, as it should be after
+        an emergency stop. Follow it with :meth:`estop` to confirm the state.
+        """
+        s = self._port()
+        with self._write_lock:
+            self._seq = (self._seq + 1) & 0xFF
+            try:
+                s.write(encode_frame(self._seq, Command.ESTOP))
+            except (serial.SerialException, OSError) as exc:
+                raise PortClosedError(f"port {self.port_name!r} failed: {exc}") from exc
 
     def stop(self, halt: bool = True) -> None:
         """End a stream or a move and hold the pose.
@@ -455,8 +474,9 @@ class ServoBridge:
 
     def _transact(self, cmd: int, data: bytes = b"") -> Frame:
         s = self._port()
-        self._seq = (self._seq + 1) & 0xFF
-        seq = self._seq
+        with self._write_lock:
+            self._seq = (self._seq + 1) & 0xFF
+            seq = self._seq
         wire = encode_frame(seq, int(cmd), data)
         for attempt in range(self.retries + 1):
             if attempt:
@@ -464,7 +484,8 @@ class ServoBridge:
                 level = logging.INFO if cmd == Command.HELLO else logging.WARNING
                 log.log(level, "no valid answer to %s (seq %d), retry %d", _name(cmd), seq, attempt)
             try:
-                s.write(wire)
+                with self._write_lock:
+                    s.write(wire)
                 reply = self._wait_reply(s, seq)
             except (serial.SerialException, OSError) as exc:
                 raise PortClosedError(f"port {self.port_name!r} failed: {exc}") from exc

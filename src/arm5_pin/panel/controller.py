@@ -43,7 +43,7 @@ import numpy as np
 
 from .. import _validate
 from ..hardware.bridge import BridgeError, NakError
-from ..hardware.protocol import Command, State, Status, encode_frame, stream_data
+from ..hardware.protocol import Command, State, Status, stream_data
 from ..hardware.servo import ServoMap, ServoRangeError
 from ..ik import jog_step, solve_ik
 from ..kinematics.model import Arm
@@ -151,7 +151,6 @@ class PanelController:
         self._streaming = False
         self._stop_pending: bool | None = None  # None: nothing; True: STOP(halt); False: STOP(finish)
         self._index = 0
-        self._estop_seq = 0x80
         self._wake = threading.Event()
         self._last_beat = time.monotonic()
         self.status: Status | None = None
@@ -226,12 +225,11 @@ class PanelController:
             self._motion = None
             self._stop_pending = None
             self.preview = None
-            self._estop_seq = (self._estop_seq + 1) & 0xFF
-            frame = encode_frame(self._estop_seq, Command.ESTOP)
-        # The frame goes out now, even while another frame waits for its answer (the bridge
-        # ignores the extra reply); then the bridge's own ESTOP confirms the state.
+        # The frame goes out now, even while the control thread waits for the answer to a
+        # setpoint (ServoBridge.estop_now takes the bridge's next seq, so that protocol 2's
+        # stale-frame rule refuses nothing after it); then the bridge's own ESTOP confirms.
         try:
-            self.bridge.send_raw(frame)
+            self.bridge.estop_now()
         except (BridgeError, OSError) as exc:
             self._event(f"E-STOP: the immediate frame failed: {exc}")
         t1 = time.perf_counter()
