@@ -19,6 +19,8 @@ from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from arm5_pin.hardware.bridge import ServoBridge
+from arm5_pin.hardware.jog import Waypoint
+from arm5_pin.hardware.program import Program
 from arm5_pin.hardware.protocol import State
 from arm5_pin.hardware.servo import ServoRangeError
 from arm5_pin.kinematics.model import Arm
@@ -95,9 +97,12 @@ def test_motion_stops_before_a_configuration_in_collision(controller) -> None:
     # a program through a colliding waypoint is refused before anything moves
     c.programs.clear()
     c.add_program("ok", [np.radians([120, 90, 0, 0, 90])])
-    c.programs["bad"] = type(c.programs["ok"])("bad", [np.radians([170, 90, 0, 0, 90])])
+    with pytest.raises(PanelError, match="collision"):
+        c.add_program("bad", [np.radians([170, 90, 0, 0, 90])])  # its waypoint is refused at once
+    arm = Arm(c.params)
+    c.programs["bad"] = Program.from_waypoints(arm, [Waypoint("w", np.radians([170, 90, 0, 0, 90]))], name="bad")
     q = c.q_cmd.copy()
-    with pytest.raises(PanelError, match="collides"):
+    with pytest.raises(PanelError, match="program bad: .*collision"):
         c.run_program("bad")
     assert c._motion is None and np.array_equal(c.q_cmd, q)
 
@@ -260,3 +265,41 @@ def test_jog_in_the_tool_frame_moves_along_the_tool_axis(controller) -> None:
     settle(c)
     d = arm.fk(c.board_q())[:3, 3] - T0[:3, 3]
     np.testing.assert_allclose(d, 0.01 * T0[:3, 2], atol=1.5e-3)
+
+
+def test_programs_are_hardware_program_files_with_line_moves(controller, tmp_path) -> None:
+    c = controller
+    arm = Arm(c.params)
+    c.move_joints(np.radians([90, 60, -30, -30, 90]))
+    settle(c)
+    c.programs.clear()
+    assert c.teach("pp") == 1
+    c.move_joints(np.radians([60, 70, -20, -40, 90]))
+    settle(c)
+    assert c.teach("pp", move="line") == 2
+    with pytest.raises(PanelInputError, match="move"):
+        c.teach("pp", move="circle")
+    path = c.save_program("pp", tmp_path / "pp.toml")
+    c.programs.clear()
+    prog = c.load_program(path)
+    assert [s.move for s in prog.steps] == ["joint", "line"]
+    # run from the first waypoint: the line move keeps the tool on the straight line
+    c.move_joints(np.radians([90, 60, -30, -30, 90]))
+    settle(c)
+    p0 = arm.fk(c.q_cmd)[:3, 3]
+    p1 = arm.fk(np.radians([60, 70, -20, -40, 90]))[:3, 3]
+    c.run_program("pp")
+    off = 0.0
+    end = time.monotonic() + 30
+    while c._motion is not None and time.monotonic() < end:
+        c.heartbeat()
+        p = arm.fk(c.q_cmd)[:3, 3]
+        t = np.clip(np.dot(p - p0, p1 - p0) / np.dot(p1 - p0, p1 - p0), 0, 1)
+        off = max(off, float(np.linalg.norm(p - (p0 + t * (p1 - p0)))))
+        time.sleep(0.02)
+    settle(c)
+    assert off < 1e-3, f"the tool left the line by {off * 1e3:.2f} mm"
+    np.testing.assert_allclose(arm.fk(c.board_q())[:3, 3], p1, atol=1e-3)
+    tw = c.snapshot()["twin"]
+    # the emulated board models its servos: the twin compares the command with the servo model
+    assert tw is not None and tw["source"] == "servo model" and tw["max_error"] < np.radians(0.5)

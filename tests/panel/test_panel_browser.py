@@ -201,22 +201,25 @@ def test_jog_pad_moves_the_tool_the_way_it_says(rig, page) -> None:
 
 def test_program_runs_and_shows_progress(rig, page) -> None:
     c = rig.controller
-    c.move_joints(np.radians([90, 90, 0, 0, 90]))
+    c.move_joints(np.radians([90, 60, -30, -30, 90]))  # away from the stretched-arm singularity
     wait_for(lambda: c._motion is None, what="the move")
     page.fill("#program-name", "pick")
     page.click("#teach")
-    c.move_joints(np.radians([60, 80, -20, -10, 90]))
+    page.select_option("#teach-move", "line")
+    c.move_joints(np.radians([60, 70, -20, -40, 90]))
     wait_for(lambda: c._motion is None, what="the move")
     page.click("#teach")
     page.wait_for_selector("button.run-program[data-name=pick]")
     page.click("button.run-program[data-name=pick]")
-    page.wait_for_function("document.getElementById('progress').value > 0.05")
+    page.wait_for_function("document.getElementById('progress').value > 0.05 || window.panel.errors.length > 0")
+    assert not page.evaluate("window.panel.errors"), page.evaluate("window.panel.errors")
     page.wait_for_function("document.getElementById('motion').textContent.includes('program pick')")
+    page.wait_for_function("document.getElementById('motion').textContent.includes('line to wp2')")
     wait_for(lambda: c._motion is None, timeout=30, what="the program to end")
     time.sleep(0.3)
     status(rig)
     assert not any("heartbeat" in e for _, e in c.events[-3:]), c.events[-3:]
-    np.testing.assert_allclose(c.board_q(), np.radians([60, 80, -20, -10, 90]), atol=np.radians(0.2))
+    np.testing.assert_allclose(c.board_q(), np.radians([60, 70, -20, -40, 90]), atol=np.radians(0.2))
 
 
 @pytest.mark.parametrize("start", ["DISABLED", "ARMED", "ACTIVE", "ESTOP", "MOVING"])
@@ -335,3 +338,53 @@ def test_ik_target_is_previewed_before_it_runs(rig, page) -> None:
     page.wait_for_function("window.viewer.scene.getObjectByName('preview').visible === false")
     ARTEFACTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(ARTEFACTS / "panel.png"))
+
+
+@pytest.fixture(scope="module")
+def scene_rig():
+    """A panel with a scene: a box where the tool is with joint1 at 30 deg (pose below)."""
+    from arm5_pin.collision import CollisionChecker, Scene
+
+    bridge = ServoBridge("sim", timeout=1.0)
+    arm = Arm(bridge.params)
+    scene = Scene()
+    scene.add_box("box", (0.06, 0.06, 0.06), arm.fk(np.radians([30, 60, -30, -30, 90]))[:3, 3])
+    controller = PanelController(bridge, checker=CollisionChecker(arm, scene), heartbeat_timeout=1.0)
+    server = PanelServer(controller, scene=scene)
+    server.start()
+    try:
+        yield server
+    finally:
+        server.stop()
+        bridge.close()
+
+
+def test_slider_into_a_box_of_the_scene_is_refused(scene_rig, browser) -> None:
+    rig = scene_rig
+    c = rig.controller
+    c.estop()
+    c.enable()
+    page = open_page(browser, rig)
+    try:
+        page.wait_for_function("window.panel.role === 'control'")
+        page.wait_for_function("window.viewer.scene.getObjectByName('box') !== undefined")
+        c.move_joints(np.radians([90, 60, -30, -30, 90]))
+        wait_for(lambda: c._motion is None, what="the move")
+        time.sleep(0.4)
+        before = status(rig).pulse_us
+        t = status(rig).uptime
+        slide(page, 0, 30)  # joint1 to 30 deg: link5 into the box
+        page.wait_for_function("window.panel.errors.some(e => e.includes('collision'))")
+        page.wait_for_function("document.getElementById('collision').textContent.includes('link5 / box')")
+        page.wait_for_function("window.viewer.scene.getObjectByName('collision').visible === true")
+        assert c._motion is None
+        time.sleep(0.5)
+        after = status(rig).pulse_us
+        assert after == before, "the board's pulses changed"
+        widths = pin_widths_after(rig, 0, t)
+        assert widths.size > 3 and np.allclose(widths, before[0], atol=0.6), "joint1 pulsed another width"
+        # a move that stays clear of the box still runs
+        slide(page, 0, 75)
+        wait_for(lambda: abs(np.degrees(c.servo.angle(status(rig).pulse_us)[0]) - 75) < 0.3, what="joint1 at 75 deg")
+    finally:
+        page.close()

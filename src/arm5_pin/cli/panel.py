@@ -14,22 +14,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--arm", "--params", dest="params", metavar="FILE", help="arm description (TOML); default: the paper's arm"
     )
-    p.add_argument("--scene", metavar="FILE", help="scene file (TOML) for collision checks and drawing")
+    p.add_argument("--scene", metavar="FILE", help="scene file (TOML): drawn, and every motion is checked against it")
+    p.add_argument(
+        "--programs", metavar="DIR", help="folder of program files (TOML): loaded at the start, the page saves there"
+    )
     p.add_argument("--http-port", type=int, default=0, metavar="N", help="web port on 127.0.0.1 (default: a free one)")
     p.add_argument(
         "--timeout", type=float, default=0.0, metavar="S", help="stop after S seconds (default: until Ctrl-C)"
     )
     p.set_defaults(func=cmd_panel)
-
-
-def _scene_checker(path: str, arm):  # pragma: no cover - needs the collision package
-    try:
-        from ..collision import CollisionChecker, Scene
-    except ImportError as exc:
-        raise ValueError(f"--scene: this installation has no collision package ({exc})") from exc
-    scene = Scene.from_file(path)
-    checker = CollisionChecker(arm, scene=scene)
-    return scene, (lambda q: not checker.in_collision(q))
 
 
 def cmd_panel(args: argparse.Namespace) -> int:
@@ -41,15 +34,18 @@ def cmd_panel(args: argparse.Namespace) -> int:
     if args.timeout < 0:
         raise ValueError(f"--timeout: must be >= 0 s, got {args.timeout}")
     arm = Arm(params)
-    scene, is_free = (None, None)
+    scene = checker = None
     if args.scene:
-        scene, is_free = _scene_checker(args.scene, arm)
+        from ..collision import CollisionChecker, Scene
+
+        scene = Scene.from_file(args.scene)
+        checker = CollisionChecker(arm, scene)
     if args.port == "sim":
         print("starting the emulated board ...", file=sys.stderr, flush=True)
     bridge = ServoBridge(args.port, params)
     try:
-        controller = PanelController(bridge, arm, is_free=is_free)
-        server = PanelServer(controller, port=args.http_port, scene=scene)
+        controller = PanelController(bridge, arm, checker=checker)
+        server = PanelServer(controller, port=args.http_port, scene=scene, programs_dir=args.programs)
         url = server.start()
         print(url, flush=True)
         print(

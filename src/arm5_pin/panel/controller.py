@@ -11,16 +11,23 @@ live twin. A motion is one of:
   IK (:func:`arm5_pin.ik.jog_step`), either while the page holds the button (it repeats the
   request; without a repeat within ``jog_hold`` s the jog ends: a deadman) or for one step of a
   given length;
-* ``trajectory``: a planned move (:func:`arm5_pin.trajectory.plan_move`) to an IK target, or
-  the moves of a program, streamed sample by sample.
+* ``trajectory``: a planned move (:func:`arm5_pin.trajectory.plan_move`) to an IK target, or a
+  program of :mod:`arm5_pin.hardware.program` (joint S-curves and straight tool lines, planned
+  as a whole by :func:`~arm5_pin.hardware.program.plan_program`), streamed sample by sample.
 
 Every value is checked as the library checks it before anything moves: joint angles by the
 servo map's range check (:meth:`~arm5_pin.hardware.servo.ServoMap.check_angles`, the same check
-that :meth:`ServoBridge.move_to` applies), every setpoint again before it is sent, and every
-setpoint by the optional collision callable ``is_free(q) -> bool`` (a configuration it calls
-not free is never sent; a motion that reaches one stops there). Streaming keeps the board's
-stream watchdog armed, so a host that dies mid-motion leaves the board holding (or releasing,
-as the description says) within the watchdog time.
+that :meth:`ServoBridge.move_to` applies), every setpoint again before it is sent, and, with a
+:class:`~arm5_pin.collision.CollisionChecker` (or any collision callable ``is_free(q) -> bool``),
+every target, every planned sample and every setpoint (a configuration in collision is never
+sent; a motion that reaches one stops before it, and the colliding links are kept in
+:attr:`PanelController.collision` for the page). Streaming keeps the board's stream watchdog
+armed, so a host that dies mid-motion leaves the board holding (or releasing, as the
+description says) within the watchdog time.
+
+The live twin (:class:`~arm5_pin.hardware.twin.LiveTwin`, fed with every setpoint) gives the
+tracking error: commanded minus actual, where actual is the emulated servo model when the
+board has one, else the pose the board reports.
 
 E-STOP (:meth:`PanelController.estop`) runs in the caller's thread: it cancels the motion and
 sends ESTOP at once (waiting at most for the frame in flight); the board stays in ESTOP until an
@@ -37,14 +44,18 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .. import _validate
 from ..hardware.bridge import BridgeError, NakError
+from ..hardware.jog import Waypoint
+from ..hardware.program import Program, ProgramError, plan_program
 from ..hardware.protocol import Command, State, Status, stream_data
 from ..hardware.servo import ServoMap, ServoRangeError
+from ..hardware.twin import LiveTwin, TwinSample
 from ..ik import jog_step, solve_ik
 from ..kinematics.model import Arm
 from ..trajectory import plan_move
@@ -74,7 +85,10 @@ class _Motion:
     Q: np.ndarray | None = None
     k: int = 0
     program: str | None = None
-    segment: int = 0  # program: index of the waypoint the current move goes to
+    segment: int = 0  # program: index of the plan segment the current sample belongs to
+    starts: list[int] = field(default_factory=list)  # program: first sample of each segment
+    labels: list[str] = field(default_factory=list)  # program: each segment's description
+    loop_plan: tuple[np.ndarray, list[int], list[str]] | None = None  # program: the next pass
     loop: bool = False
     loops_done: int = 0
     paused: bool = False
@@ -82,12 +96,8 @@ class _Motion:
     first_sent: float | None = None
 
 
-@dataclass
-class Program:
-    """A named list of joint-space waypoints (rad), run as rest-to-rest moves in order."""
-
-    name: str
-    waypoints: list[np.ndarray] = field(default_factory=list)
+#: What a taught waypoint is reached by (the moves of :mod:`arm5_pin.hardware.program`).
+TEACH_MOVES = ("joint", "line")
 
 
 def _direction(value: object, field_name: str) -> np.ndarray:
@@ -104,8 +114,11 @@ class PanelController:
     Args:
         bridge: A connected :class:`~arm5_pin.hardware.bridge.ServoBridge`.
         arm: The arm model (default: built from ``bridge.params``).
-        is_free: Optional collision callable ``is_free(q) -> bool`` (rad); every setpoint and
-            every planned move is checked with it.
+        is_free: Optional collision callable ``is_free(q) -> bool`` (rad); every target, every
+            setpoint and every sample of a planned move is checked with it.
+        checker: Optional :class:`~arm5_pin.collision.CollisionChecker` (the arm in its scene):
+            ``is_free`` becomes ``not checker.in_collision(q)`` (unless given), and a refusal
+            names the colliding links (``checker.check``).
         rate_hz: Setpoint rate of the control thread (Hz).
         speed: Fraction (0..1] of each joint's speed and acceleration limit used by the panel's
             motions (the page can change it).
@@ -121,6 +134,7 @@ class PanelController:
         arm: Arm | None = None,
         *,
         is_free: Callable[[np.ndarray], bool] | None = None,
+        checker: Any = None,
         rate_hz: float = 50.0,
         speed: float = 0.3,
         jog_speed: float = 0.03,
@@ -133,7 +147,21 @@ class PanelController:
         self.servo: ServoMap = bridge.servo
         self._loop_arm = arm if arm is not None else Arm(self.params)
         self.arm = Arm(self.params)  # for planning, under self._plan_lock (an Arm is not thread-safe)
-        self.is_free = is_free
+        self.checker = checker
+        self._check_lock = threading.Lock()  # a checker's data is not thread-safe
+        if is_free is None and checker is not None:
+            is_free = lambda q: not checker.in_collision(q)  # noqa: E731
+        self.is_free: Callable[[np.ndarray], bool] | None = None
+        if is_free is not None:
+            free = is_free
+
+            def checked(q: np.ndarray) -> bool:
+                with self._check_lock:
+                    return bool(free(q))
+
+            self.is_free = checked
+        #: The last configuration refused for a collision: ``{"q", "links", "what"}`` (or None).
+        self.collision: dict[str, Any] | None = None
         self.rate_hz = _validate.positive(rate_hz, "rate_hz", error=PanelInputError, unit="Hz")
         self.dt = 1.0 / self.rate_hz
         self.speed = self._check_speed(speed)
@@ -160,6 +188,7 @@ class PanelController:
         self.errors = 0
         self.events: list[tuple[float, str]] = []
         self.preview: dict[str, Any] | None = None
+        #: Programs (:class:`arm5_pin.hardware.program.Program`) by name.
         self.programs: dict[str, Program] = {}
         self.trace: list[list[float]] = []
         #: perf_counter times of the last E-STOP: entered, frame written, answered.
@@ -168,6 +197,10 @@ class PanelController:
         self.last_motion_start: dict[str, float] = {}
         self._thread: threading.Thread | None = None
         self._running = threading.Event()
+        #: The live twin: told every setpoint; its samples pair it with the board's pose.
+        self.twin = LiveTwin(bridge, use_status=False)
+        self.twin_sample: TwinSample | None = None
+        self.error_history: list[float] = []  # largest joint tracking error of recent samples (rad)
         st = self._poll_status()
         q0 = self._loop_arm.neutral()
         if st is not None and st.outputs_on and all(p > 0 for p in st.pulse_us):
@@ -302,8 +335,35 @@ class PanelController:
         if a.shape != (self.n,):
             raise PanelInputError(field_name, f"expected {self.n} joint angles, got shape {a.shape}")
         if self.is_free is not None and not self.is_free(a):
-            raise PanelError(f"{field_name}: the configuration is in collision")
+            self._refuse(a, f"{field_name}: the configuration is in collision")
         return a
+
+    def _collision_links(self, q: np.ndarray) -> list[list[str]]:
+        if self.checker is None:
+            return []
+        with self._check_lock:
+            report = self.checker.check(q)
+        return [list(pair) for pair in report.links]
+
+    def _refuse(self, q: np.ndarray, what: str) -> None:
+        """Keep ``q`` as the refused configuration (with its colliding links) and raise ``what``."""
+        links = self._collision_links(q)
+        with self._lock:
+            self.collision = {"q": np.asarray(q, dtype=float).tolist(), "links": links, "what": what}
+        pairs = ", ".join(f"{a} / {b}" for a, b in links)
+        self._event(what + (f" ({pairs})" if pairs else ""))
+        raise PanelError(what + (f" ({pairs})" if pairs else ""))
+
+    def _target_path(self, q0: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """The setpoints a ``target`` motion will send from ``q0`` (each joint at its speed)."""
+        step = self._loop_arm.velocity_limit * self.speed * self.dt
+        n = int(np.ceil(np.max(np.abs(target - q0) / step))) if np.any(target != q0) else 0
+        out = [q0]
+        q = q0.copy()
+        for _ in range(n):
+            q = q + np.clip(target - q, -step, step)
+            out.append(q.copy())
+        return np.array(out)
 
     def _require_enabled(self) -> None:
         st = self.status
@@ -335,8 +395,15 @@ class PanelController:
         """Go to the joint angles ``q`` (rad) at the panel's speed. Returns the checked target."""
         target = self.check_q(q, "q")
         self._require_enabled()
+        if self.is_free is not None:  # the whole way there, setpoint by setpoint, before it starts
+            with self._lock:
+                q0 = self.q_cmd.copy()
+            for k, qk in enumerate(self._target_path(q0, target)):
+                if not self.is_free(qk):
+                    self._refuse(qk, f"{label}: the move collides {k * self.dt:.2f} s after its start")
         with self._lock:
             self.preview = None
+            self.collision = None
             self._motion = _Motion("target", label=label, target=target)
         self._wake.set()
         return target
@@ -375,6 +442,7 @@ class PanelController:
                 m.deadline = now + self.jog_hold  # a repeat: keep going
                 return
             self.preview = None
+            self.collision = None
             self._motion = _Motion(
                 "jog",
                 label=f"jog {frame} {np.round(d, 3).tolist()}",
@@ -410,7 +478,7 @@ class PanelController:
         if self.is_free is not None:
             for k, q in enumerate(Q):
                 if not self.is_free(q):
-                    raise PanelError(f"the move collides at t = {times[k]:.2f} s")
+                    self._refuse(q, f"the move collides at t = {times[k]:.2f} s")
         return times, Q
 
     def preview_target(self, position: object, approach: object | None = None) -> dict[str, Any]:
@@ -459,29 +527,74 @@ class PanelController:
             if not np.allclose(prev["q_start"], self.q_cmd, atol=1e-6):
                 self.preview = None
                 raise PanelError("the arm moved since the preview: preview again")
+            self.collision = None
             self._motion = _Motion("trajectory", label="IK move", times=prev["times"], Q=prev["Q"])
             self.preview = None
 
-    def teach(self, program: object) -> int:
-        """Append the commanded pose to ``program`` (created if new). Returns its waypoint count."""
+    def teach(self, program: object, move: str = "joint") -> int:
+        """Append the commanded pose to ``program`` (created if new) as a waypoint reached by a
+        ``joint`` move (an S-curve) or a ``line`` move (the tool on a straight line). Returns the
+        program's step count."""
         name = self._program_name(program)
+        if move not in TEACH_MOVES:
+            raise PanelInputError("move", f"expected one of {', '.join(TEACH_MOVES)}, got {move!r}")
         with self._lock:
-            prog = self.programs.setdefault(name, Program(name))
-            prog.waypoints.append(self.q_cmd.copy())
-            count = len(prog.waypoints)
-        self._event(f"{name}: waypoint {count} recorded")
+            q = self.q_cmd.copy()
+            prog = self.programs.get(name)
+            if prog is None:
+                prog = Program(name, self.speed, {}, [])
+                self.programs[name] = prog
+            k = len(prog.waypoints) + 1
+            while f"wp{k}" in prog.waypoints:
+                k += 1
+            with self._plan_lock:
+                taught = Program.from_waypoints(self.arm, [Waypoint(f"wp{k}", q, move)])
+            prog.waypoints.update(taught.waypoints)
+            prog.steps += taught.steps
+            count = len(prog.steps)
+        self._event(f"{name}: waypoint wp{k} recorded ({move} move)")
         return count
 
-    def add_program(self, name: object, waypoints: Sequence[object]) -> Program:
-        """Add (or replace) a program of joint-space waypoints (rad); each is checked."""
+    def add_program(self, name: object, waypoints: Sequence[object], moves: Sequence[str] | None = None) -> Program:
+        """Add (or replace) a program through joint-space waypoints (rad, each checked), reached
+        by joint moves (or ``moves[k]``: ``joint`` / ``line``)."""
         n = self._program_name(name)
         wps = [self.check_q(w, f"{n}.waypoints[{k}]") for k, w in enumerate(waypoints)]
         if not wps:
             raise PanelInputError("waypoints", "a program needs at least one waypoint")
-        prog = Program(n, wps)
+        moves = list(moves) if moves is not None else ["joint"] * len(wps)
+        if len(moves) != len(wps) or any(m not in TEACH_MOVES for m in moves):
+            raise PanelInputError("moves", f"expected {len(wps)} of {', '.join(TEACH_MOVES)}, got {moves!r}")
+        with self._plan_lock:
+            taught = [Waypoint(f"wp{k + 1}", q, m) for k, (q, m) in enumerate(zip(wps, moves, strict=True))]
+            prog = Program.from_waypoints(self.arm, taught, speed=self.speed, name=n)
         with self._lock:
             self.programs[n] = prog
         return prog
+
+    def load_program(self, path: str | Path) -> Program:
+        """Read a program file (:meth:`arm5_pin.hardware.program.Program.load`) and keep it by its name.
+
+        Raises:
+            ProgramError: The file cannot be read (the field is named).
+        """
+        prog = Program.load(path)
+        prog.name = self._program_name(prog.name)
+        with self._lock:
+            self.programs[prog.name] = prog
+        self._event(f"program {prog.name} loaded from {path}")
+        return prog
+
+    def save_program(self, name: object, path: str | Path) -> Path:
+        """Write a program to ``path`` (TOML, :meth:`arm5_pin.hardware.program.Program.save`)."""
+        n = self._program_name(name)
+        with self._lock:
+            prog = self.programs.get(n)
+        if prog is None:
+            raise PanelError(f"program: no program {n!r}")
+        out = prog.save(path)
+        self._event(f"program {n} saved to {out}")
+        return out
 
     @staticmethod
     def _program_name(name: object) -> str:
@@ -489,29 +602,55 @@ class PanelController:
             raise PanelInputError("program", f"expected a name of 1..40 characters, got {name!r}")
         return name.strip()
 
+    def _plan_program(self, prog: Program, q_start: np.ndarray) -> tuple[np.ndarray, list[int], list[str]]:
+        """A program planned from ``q_start`` (every sample checked): its setpoints at the
+        control rate, the first sample of each segment and the segments' labels."""
+        with self._plan_lock:
+            try:
+                plan = plan_program(self.arm, prog, q_start, is_free=self.is_free, check_rate_hz=self.rate_hz)
+            except ProgramError as exc:
+                raise PanelError(f"program {prog.name}: {exc}") from exc
+            _, Q, _ = plan.samples(self.rate_hz)
+            starts, labels, n = [], [], 0
+            for k, seg in enumerate(plan.segments):
+                _, qs = seg.trajectory.resample(self.rate_hz)  # type: ignore[attr-defined]
+                starts.append(n)
+                labels.append(seg.label if not seg.command else f"{seg.label}: {seg.command} (placeholder)")
+                n += len(qs) - (1 if k else 0)
+        Q = self.servo.check_angles(Q, field="program")
+        return Q, starts, labels
+
     def run_program(self, name: object, loop: bool = False) -> None:
-        """Run a program from the commanded pose through its waypoints (``loop``: again and again)."""
+        """Run a program from the commanded pose through its steps (``loop``: again and again).
+
+        The whole program (and, with ``loop``, the pass from its last waypoint back to its
+        first) is planned and checked before anything moves.
+        """
         n = self._program_name(name)
         self._require_enabled()
         with self._lock:
             prog = self.programs.get(n)
-            if prog is None or not prog.waypoints:
-                raise PanelError(f"program: no program {n!r} with waypoints")
+            if prog is None or not prog.steps:
+                raise PanelError(f"program: no program {n!r} with steps")
             q0 = self.q_cmd.copy()
-        # the whole program is planned and checked before anything moves
-        q = q0
-        for wp in prog.waypoints:
-            self._plan(q, wp)
-            q = wp
-        if loop and len(prog.waypoints) > 1:
-            self._plan(q, prog.waypoints[0])
-        times, Q = self._plan(q0, prog.waypoints[0])
+        Q, starts, labels = self._plan_program(prog, q0)
+        again = self._plan_program(prog, Q[-1]) if loop else None
         with self._lock:
             self.preview = None
+            self.collision = None
             self._motion = _Motion(
-                "trajectory", label=f"program {n}", times=times, Q=Q, program=n, segment=0, loop=bool(loop)
+                "trajectory",
+                label=f"program {n}",
+                times=np.arange(len(Q)) * self.dt,
+                Q=Q,
+                program=n,
+                starts=starts,
+                labels=labels,
+                loop_plan=again,
+                loop=bool(loop),
             )
-        self._event(f"program {n} started ({len(prog.waypoints)} waypoints{', loop' if loop else ''})")
+        self._wake.set()
+        self._event(f"program {n} started ({len(prog.steps)} steps{', loop' if loop else ''})")
 
     def pause(self) -> None:
         """Pause a running program or move (stops where it is; :meth:`resume` goes on)."""
@@ -524,18 +663,18 @@ class PanelController:
                 self._stop_pending = True
 
     def resume(self) -> None:
-        """Resume a paused move: re-planned from where it stopped to the waypoint it went to."""
+        """Resume a paused program or move from the sample where it stopped (a program's line
+        moves stay on their lines)."""
         self._require_enabled()
         with self._lock:
             m = self._motion
             if m is None or not m.paused or m.Q is None:
                 raise PanelError("nothing paused")
-            goal = m.Q[-1].copy()
-            q0 = self.q_cmd.copy()
-        times, Q = self._plan(q0, goal)
-        with self._lock:
-            if self._motion is m:
-                m.times, m.Q, m.k, m.paused = times, Q, 0, False
+            q_next = m.Q[min(m.k + 1, len(m.Q) - 1)]
+            if np.max(np.abs(q_next - self.q_cmd)) > 2 * float(np.max(self._loop_arm.velocity_limit)) * self.dt:
+                raise PanelError("the arm moved since the pause: run the program again")
+            m.paused = False
+        self._wake.set()
 
     # -- the control thread ----------------------------------------------------------------
     def _try(self, fn: Callable[[], Any], raise_: bool = False) -> Any:
@@ -571,6 +710,16 @@ class PanelController:
                         p = self.arm.fk(q)[:3, 3]
                     self.trace.append(p.tolist())
                     del self.trace[:-300]
+                # the twin: the servo model of an emulated board (no serial traffic), the
+                # board's reported pose from this STATUS, the commanded pose
+                s = self.twin.sample()
+                actual = s.servo if s.servo is not None else q
+                cmd = s.commanded
+                error = cmd - actual if cmd is not None and actual is not None else None
+                self.twin_sample = TwinSample(s.t, cmd, q, s.servo, error)
+                if error is not None:
+                    self.error_history.append(float(np.max(np.abs(error))))
+                    del self.error_history[:-100]
         return st
 
     def board_q(self) -> np.ndarray | None:
@@ -611,23 +760,22 @@ class PanelController:
         if m.paused:
             return None
         m.k += 1
+        if m.k >= len(m.Q) and m.loop and m.loop_plan is not None:
+            # the next pass, planned and checked when the program started (from its last waypoint)
+            m.Q, m.starts, m.labels = m.loop_plan
+            m.times = np.arange(len(m.Q)) * self.dt
+            m.k = 1 if len(m.Q) > 1 else 0
+            m.loops_done += 1
+            if m.program is not None:
+                self._event(f"program {m.program}: pass {m.loops_done + 1}")
         if m.k < len(m.Q):
+            if m.starts:
+                seg = max(i for i, s0 in enumerate(m.starts) if s0 <= m.k)
+                if seg != m.segment:
+                    m.segment = seg
+                    if "placeholder" in m.labels[seg]:
+                        self._event(f"program {m.program}: {m.labels[seg]}")
             return m.Q[m.k]
-        if m.program is not None:
-            prog = self.programs.get(m.program)
-            if prog is not None:
-                nxt = m.segment + 1
-                if nxt >= len(prog.waypoints) and m.loop:
-                    nxt = 0
-                    m.loops_done += 1
-                if nxt < len(prog.waypoints):
-                    try:
-                        times, Q = self._plan(q, prog.waypoints[nxt])
-                    except Exception as exc:  # noqa: BLE001 - reported, the motion ends
-                        self._event(f"program {m.program}: {exc}")
-                        return None
-                    m.times, m.Q, m.k, m.segment = times, Q, 0, nxt
-                    return m.Q[0] if len(m.Q) == 1 else m.Q[1]
         return None
 
     def _tick(self, tick: int) -> None:
@@ -651,7 +799,7 @@ class PanelController:
                 try:
                     q_next = self.servo.check_angles(q_next, field="setpoint")
                     if self.is_free is not None and not self.is_free(q_next):
-                        raise PanelError("the next setpoint is in collision")
+                        self._refuse(q_next, "the next setpoint is in collision")
                 except (ServoRangeError, PanelError) as exc:
                     self._motion = None
                     self._stop_pending = True if self._streaming else None
@@ -675,6 +823,7 @@ class PanelController:
                         if reply is not None:
                             self._streaming = True
                             self.q_cmd = q_next
+                            self.twin.command(q_next)
                         elif self._motion is m:
                             self._motion = None
         elif stop is not None:
@@ -715,15 +864,13 @@ class PanelController:
                 if m.kind == "trajectory" and m.Q is not None:
                     motion["progress"] = min(1.0, m.k / max(1, len(m.Q) - 1))
                     if m.program is not None:
-                        prog = self.programs.get(m.program)
-                        total = len(prog.waypoints) if prog else 1
                         motion.update(
                             program=m.program,
                             segment=m.segment,
-                            waypoints=total,
+                            segments=len(m.starts),
+                            step=m.labels[m.segment] if m.labels else "",
                             loops=m.loops_done,
                             loop=m.loop,
-                            progress=min(1.0, (m.segment + min(1.0, m.k / max(1, len(m.Q) - 1))) / total),
                         )
             q_board = self.board_q()
             prev = self.preview
@@ -732,7 +879,9 @@ class PanelController:
                 "q_board": None if q_board is None else q_board.tolist(),
                 "motion": motion,
                 "speed": self.speed,
-                "programs": {k: len(p.waypoints) for k, p in self.programs.items()},
+                "programs": {k: len(p.steps) for k, p in self.programs.items()},
+                "collision": None if self.collision is None else dict(self.collision),
+                "twin": self._twin_view(),
                 "preview": None
                 if prev is None
                 else {k: prev[k] for k in ("position", "approach", "q", "duration", "position_error")},
@@ -773,6 +922,17 @@ class PanelController:
                 out["board"] = None
         return out
 
+    def _twin_view(self) -> dict[str, Any] | None:
+        s = self.twin_sample
+        if s is None:
+            return None
+        return {
+            "source": "servo model" if s.servo is not None else "reported",
+            "error": None if s.error is None else s.error.tolist(),
+            "max_error": None if s.error is None else float(np.max(np.abs(s.error))),
+            "recent_max_error": max(self.error_history) if self.error_history else None,
+        }
+
     def joints_info(self) -> list[dict[str, Any]]:
         """Name and limits (rad) of each joint."""
         return [
@@ -790,4 +950,5 @@ class PanelController:
                 "q_board": None if q_board is None else q_board.tolist(),
                 "trace": list(self.trace),
                 "preview_full": None if prev is None else {k: prev[k] for k in ("q", "position", "path")},
+                "collision": None if self.collision is None else dict(self.collision),
             }

@@ -17,7 +17,9 @@ scene at once.
 ``preview_path``                  the previewed move's tool path
 ``trace``                         the board's tool trace (the last positions)
 ``target``                        the IK target position
-``scene/<name>``                  the scene's objects, when a scene is given
+``collision/visuals/...``         the links in collision of the last refused configuration,
+                                  red, at that configuration; hidden without
+``scene/<name>``                  the scene's objects (:class:`arm5_pin.collision.Scene`)
 ================================  ========================================================
 """
 
@@ -41,9 +43,11 @@ with warnings.catch_warnings():
     import meshcat.geometry as mg
     from pinocchio.visualize import MeshcatVisualizer
 
-BOARD, COMMAND, PREVIEW = "board", "command", "preview"
+BOARD, COMMAND, PREVIEW, COLLISION = "board", "command", "preview", "collision"
 GHOST_RGBA = (0.55, 0.75, 1.0, 0.35)
 PREVIEW_RGBA = (1.0, 0.6, 0.1, 0.35)
+COLLISION_RGBA = (0.9, 0.05, 0.05, 0.8)
+SCENE_COLOUR = 0x8A8A8A
 TRACE_COLOUR = 0x00A0C0
 PREVIEW_PATH_COLOUR = 0xFF8000
 TARGET_COLOUR = 0xE0109A
@@ -113,7 +117,7 @@ class PanelScene:
         self.recorder = SceneRecorder()
         self.vis = meshcat.Visualizer(window=self.recorder)
         self._viz: dict[str, MeshcatVisualizer] = {}
-        for root, rgba in ((BOARD, None), (COMMAND, GHOST_RGBA), (PREVIEW, PREVIEW_RGBA)):
+        for root, rgba in ((BOARD, None), (COMMAND, GHOST_RGBA), (PREVIEW, PREVIEW_RGBA), (COLLISION, COLLISION_RGBA)):
             viz = MeshcatVisualizer(self.arm.model, None, _visual_model(self.arm, rgba))
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -121,6 +125,13 @@ class PanelScene:
             viz.loadViewerModel(rootNodeName=root)
             self._viz[root] = viz
         self.vis[PREVIEW].set_property("visible", False)
+        self.vis[COLLISION].set_property("visible", False)
+        viz = self._viz[COLLISION]
+        #: viewer node of each visual geometry of the arm, by the link it belongs to
+        self.link_nodes: dict[str, list[str]] = {}
+        for obj in viz.visual_model.geometryObjects:
+            link = self.arm.model.frames[obj.parentFrame].name
+            self.link_nodes.setdefault(link, []).append(viz.getViewerNodeName(obj, pin.GeometryType.VISUAL))
         self.vis[BOARD].set_property("visible", False)
         lowered = _translation([0.0, 0.0, -CAMERA_TARGET_HEIGHT])
         self.vis.set_transform(lowered)
@@ -134,6 +145,7 @@ class PanelScene:
         self._trace_len = 0
         self._trace_time = 0.0
         self._preview_key: Any = None
+        self._collision_key: Any = None
 
     def _pose(self, root: str, q: np.ndarray) -> None:
         viz = self._viz[root]
@@ -190,38 +202,57 @@ class PanelScene:
                     )
                 self.vis["target"].set_object(mg.Sphere(0.01), mg.MeshPhongMaterial(color=TARGET_COLOUR))
                 self.vis["target"].set_transform(_translation(prev["position"]))
+        col = snapshot.get("collision")
+        key = None if col is None else (tuple(col["q"]), tuple(tuple(p) for p in col["links"]))
+        if key != self._collision_key:
+            self._collision_key = key
+            if col is None:
+                self.vis[COLLISION].set_property("visible", False)
+            else:
+                self._pose(COLLISION, np.asarray(col["q"], dtype=float))
+                hit = {name for pair in col["links"] for name in pair}
+                for link, nodes in self.link_nodes.items():
+                    for node in nodes:
+                        self.vis[node].set_property("visible", link in hit)
+                self.vis[COLLISION].set_property("visible", True)
         return self.recorder.take()
 
 
 def draw_scene(vis: Any, scene: Any) -> None:
-    """Draw a scene's objects below ``vis`` (duck-typed: ``scene.objects`` with ``name``, ``kind``
-    (``box``, ``sphere``, ``cylinder``, ``plane``), sizes in m and a 4x4 ``pose``)."""
-    objects = getattr(scene, "objects", None)
-    if objects is None:
-        return
-    if isinstance(objects, dict):
-        objects = list(objects.values())
-    material = mg.MeshPhongMaterial(color=0x8A8A8A, opacity=0.6, transparent=True)
-    for k, obj in enumerate(objects):
-        name = str(getattr(obj, "name", f"object{k}"))
-        kind = str(getattr(obj, "kind", getattr(obj, "type", "")))
-        pose = np.asarray(getattr(obj, "pose", np.eye(4)), dtype=float)
-        if pose.shape == (3,):
-            pose = _translation(pose)
-        if kind == "box":
-            geom = mg.Box(list(np.asarray(obj.size, dtype=float)))
-        elif kind == "sphere":
-            geom = mg.Sphere(float(obj.radius))
-        elif kind == "cylinder":
-            geom = mg.Cylinder(float(obj.length), float(obj.radius))
+    """Draw the objects of an :class:`arm5_pin.collision.Scene` below ``vis`` (m, ``base_link``).
+
+    Boxes, cylinders and spheres as they are; a plane as a 1 m square slab just under it (its
+    solid side is below); a mesh as the box around its hull (what the fast check uses).
+    """
+    material = mg.MeshPhongMaterial(color=SCENE_COLOUR, opacity=0.6, transparent=True)
+    for obj in scene:
+        pose = np.asarray(obj.pose, dtype=float)
+        if obj.kind == "box":
+            geom = mg.Box(list(obj.params))
+        elif obj.kind == "mesh":
+            geom = mg.Box(list(obj.params))
+            pose = obj.box_pose()
+        elif obj.kind == "sphere":
+            geom = mg.Sphere(float(obj.params[0]))
+        elif obj.kind == "cylinder":
+            geom = mg.Cylinder(float(obj.params[1]), float(obj.params[0]))
             R = np.eye(4)  # meshcat's cylinder runs along y; the scene's along z
             R[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
             pose = pose @ R
-        elif kind == "plane":
+        elif obj.kind == "plane":
+            n, d = np.asarray(obj.params[:3], dtype=float), float(obj.params[3])
             geom = mg.Box([1.0, 1.0, 0.002])
-            z = float(getattr(obj, "z", pose[2, 3]))
-            pose = _translation([0.0, 0.0, z - 0.001])
+            pose = np.eye(4)
+            axis = np.cross([0.0, 0.0, 1.0], n)
+            sin, cos = float(np.linalg.norm(axis)), float(n[2])
+            if sin > 1e-9:  # turn the slab's z onto the normal (Rodrigues)
+                k = axis / sin
+                K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+                pose[:3, :3] = np.eye(3) + sin * K + (1 - cos) * K @ K
+            elif cos < 0:
+                pose[:3, :3] = np.diag([1.0, -1.0, -1.0])
+            pose[:3, 3] = n * (d - 0.001)
         else:
             continue
-        vis[name].set_object(geom, material)
-        vis[name].set_transform(pose)
+        vis[obj.name].set_object(geom, material)
+        vis[obj.name].set_transform(pose)

@@ -33,6 +33,7 @@ import itertools
 import json
 import logging
 import math
+import re
 import secrets
 import socket
 import threading
@@ -58,6 +59,8 @@ from .scene import PanelScene
 log = logging.getLogger(__name__)
 
 HOST = "127.0.0.1"
+#: Names of programs the page may save (a file name in the program folder, nothing else).
+PROGRAM_FILE = re.compile(r"[A-Za-z0-9_-]{1,40}")
 #: Files of the page (package data of arm5_pin.panel) and their content types.
 ASSETS = {"panel.js": "text/javascript", "panel.css": "text/css"}
 SECURITY_HEADERS = {
@@ -132,7 +135,11 @@ class PanelServer:
     Args:
         controller: The :class:`PanelController` to drive (started by :meth:`start`).
         port: TCP port on 127.0.0.1 (0: a free one).
-        scene: Optional scene whose objects are drawn (duck-typed, see :func:`~arm5_pin.panel.scene.draw_scene`).
+        scene: Optional :class:`arm5_pin.collision.Scene` whose objects are drawn (the
+            controller's checker is what checks the motions against it).
+        programs_dir: Optional folder of program files (``*.toml``,
+            :mod:`arm5_pin.hardware.program`): they are loaded at the start, and the page's
+            *Save* writes ``<name>.toml`` there (the page never names a path).
         token: The access token (default: 32 random bytes, URL-safe).
         state_rate_hz: How often the pages get the state and the scene.
 
@@ -146,6 +153,7 @@ class PanelServer:
         *,
         port: int = 0,
         scene: Any = None,
+        programs_dir: str | Path | None = None,
         token: str | None = None,
         state_rate_hz: float = 20.0,
     ) -> None:
@@ -157,6 +165,12 @@ class PanelServer:
         self.port: int = self._sock.getsockname()[1]
         self.url = f"http://{HOST}:{self.port}/?token={self.token}"
         self.scene = PanelScene(Arm(controller.params), scene)
+        self.programs_dir = None if programs_dir is None else Path(programs_dir)
+        if self.programs_dir is not None:
+            if not self.programs_dir.is_dir():
+                raise PanelInputError("programs_dir", f"no folder at {str(self.programs_dir)!r}")
+            for path in sorted(self.programs_dir.glob("*.toml")):
+                controller.load_program(path)
         self.period = 1.0 / state_rate_hz
         self.clients: dict[int, _Client] = {}
         self.controlling: int | None = None
@@ -293,8 +307,16 @@ class PanelServer:
         elif kind == "run_preview":
             c.run_preview()
         elif kind == "teach":
-            n = c.teach(msg["program"])
-            return {"type": "taught", "program": msg["program"], "waypoints": n}
+            n = c.teach(msg["program"], msg.get("move", "joint"))
+            return {"type": "taught", "program": msg["program"], "steps": n}
+        elif kind == "save_program":
+            if self.programs_dir is None:
+                raise PanelError("no program folder: start the panel with --programs DIR")
+            name = c._program_name(msg["name"])
+            if not PROGRAM_FILE.fullmatch(name):
+                raise PanelInputError("name", f"a file name is letters, digits, '-' and '_', got {name!r}")
+            path = await asyncio.to_thread(c.save_program, name, self.programs_dir / f"{name}.toml")
+            return {"type": "saved", "program": name, "file": path.name}
         elif kind == "run_program":
             await asyncio.to_thread(c.run_program, msg["name"], bool(msg.get("loop", False)))
         elif kind == "pause":

@@ -67,6 +67,7 @@
     if (msg.type === "hello") setup(msg);
     else if (msg.type === "state") update(msg);
     else if (msg.type === "error") showError(msg.message);
+    else if (msg.type === "saved") $("error").textContent = `saved ${msg.program} as ${msg.file}`;
     else if (msg.type === "preview") {
       $("preview-info").textContent = `move of ${msg.duration.toFixed(2)} s to q = [${msg.q
         .map((x) => deg(x).toFixed(1))
@@ -150,7 +151,8 @@
     $("run-preview").disabled = true;
     send({ type: "run_preview" });
   };
-  $("teach").onclick = () => send({ type: "teach", program: $("program-name").value });
+  $("teach").onclick = () => send({ type: "teach", program: $("program-name").value, move: $("teach-move").value });
+  $("save-program").onclick = () => send({ type: "save_program", name: $("program-name").value });
   $("pause").onclick = () => send({ type: "pause" });
   $("resume").onclick = () => send({ type: "resume" });
 
@@ -179,7 +181,17 @@
     const l = s.link;
     $("link").textContent = `round trip ${l.rtt_ms.toFixed(1)} ms | retries ${l.retries} | NAKs ${l.naks} | errors ${l.errors}`;
     const m = s.motion;
-    $("motion").textContent = m ? `${m.label}${m.paused ? " (paused)" : ""}` : "idle";
+    $("motion").textContent = m
+      ? `${m.label}${m.step ? `: ${m.step}` : ""}${m.loops ? ` (pass ${m.loops + 1})` : ""}${m.paused ? " (paused)" : ""}`
+      : "idle";
+    const t = s.twin;
+    $("twin").textContent = t && t.max_error !== null
+      ? `tracking error (${t.source}): ${deg(t.max_error).toFixed(2)} deg now, ${deg(t.recent_max_error).toFixed(2)} deg max lately`
+      : "tracking error: -";
+    const col = s.collision;
+    $("collision").textContent = col
+      ? `refused, in collision: ${col.links.map((p) => p.join(" / ")).join(", ") || "(no details)"} (red in the view)`
+      : "";
     $("progress").value = m && m.progress !== undefined ? m.progress : 0;
     const list = $("programs");
     const names = Object.keys(s.programs);
@@ -188,7 +200,7 @@
       list.innerHTML = "";
       names.forEach((n) => {
         const li = document.createElement("li");
-        li.textContent = `${n} (${s.programs[n]} waypoints)`;
+        li.textContent = `${n} (${s.programs[n]} steps)`;
         const b = document.createElement("button");
         b.textContent = "Run";
         b.className = "run-program";
