@@ -14,12 +14,17 @@ Origin. Each latency is split where the clocks change:
   these board times).
 
 STATUS polling is off during the trials so that the frames on the trace are the panel's own.
+The panel runs with a scene (default: the paper's, ``Scene.paper()``; ``--scene FILE`` or
+``--scene none``), so every target and setpoint goes through the collision check as it does
+with ``arm5 panel --scene``.
 Goals (from the issue): E-STOP within one PWM period (20 ms) after the click reaches the
 server, slider to pulse within three periods (60 ms).
 
-    PYTHONPATH=src python benchmarks/bench_panel.py [--trials 20] [--screenshot docs/images/panel.png]
+    PYTHONPATH=src python benchmarks/bench_panel.py [--trials 20] [--scene paper|none|FILE]
+        [--screenshot docs/images/panel.png]
 
-``--screenshot`` also saves a picture of the page (headless chromium) with a move previewed.
+``--screenshot`` also saves a picture of the page (headless chromium) with a move previewed
+and a refused move's colliding links in red.
 """
 
 from __future__ import annotations
@@ -31,9 +36,11 @@ import time
 import numpy as np
 from websockets.sync.client import connect
 
+from arm5_pin.collision import CollisionChecker, Scene
 from arm5_pin.hardware.bridge import ServoBridge
 from arm5_pin.hardware.protocol import Command, encode_frame, stream_data
-from arm5_pin.panel import PanelController, PanelServer
+from arm5_pin.kinematics.model import Arm
+from arm5_pin.panel import PanelController, PanelError, PanelServer
 
 
 def wait_idle(seconds: float = 0.3) -> None:
@@ -62,6 +69,11 @@ def screenshot(server: PanelServer, path: str) -> None:
             time.sleep(0.05)
         page.fill("#program-name", "pick")
         page.click("#teach")
+        if c.checker is not None:
+            try:  # leaning down onto the table: refused, the colliding links shown in red
+                c.move_joints(np.radians([90, 0, -30, 0, 90]))
+            except PanelError as exc:
+                print(f"refused as expected: {exc}")
         for axis, v in zip("xyz", (60.0, 160.0, 60.0), strict=True):
             page.fill(f"#t{axis}", str(v))
         page.click("#preview")
@@ -76,12 +88,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=20, help="trials per latency (default 20)")
     ap.add_argument("--screenshot", metavar="PNG", help="also save a screenshot of the page here")
+    ap.add_argument("--scene", default="paper", help="'paper' (default), 'none' or a scene file (TOML)")
     args = ap.parse_args()
 
     bridge = ServoBridge("sim", timeout=1.0)
     board = bridge.board
-    controller = PanelController(bridge, status_every=10**9, heartbeat_timeout=5.0)
-    server = PanelServer(controller)
+    scene = None if args.scene == "none" else Scene.paper() if args.scene == "paper" else Scene.from_file(args.scene)
+    checker = None if scene is None else CollisionChecker(Arm(bridge.params), scene)
+    controller = PanelController(bridge, checker=checker, status_every=10**9, heartbeat_timeout=5.0)
+    server = PanelServer(controller, scene=scene)
     server.start()
     baud = bridge.info.baud
     pin0 = bridge.params.joints[0].servo.pin
@@ -183,7 +198,7 @@ def main() -> None:
         )
 
     inflight = sum(1 for r in rows_e if r[2] > 0)
-    print(f"## Control panel latencies on the emulated board ({baud} baud)\n")
+    print(f"## Control panel latencies on the emulated board ({baud} baud, scene: {args.scene})\n")
     table("E-STOP: message at the server -> pulses cut", rows_e, 20.0)
     print(
         f"A pulse was in flight (and was cut short) at {inflight} of {len(rows_e)} E-STOPs; otherwise the pins\n"

@@ -200,7 +200,7 @@
       list.innerHTML = "";
       names.forEach((n) => {
         const li = document.createElement("li");
-        li.textContent = `${n} (${s.programs[n]} steps)`;
+        li.textContent = `${n} (${s.programs[n]} step${s.programs[n] === 1 ? "" : "s"})`;
         const b = document.createElement("button");
         b.textContent = "Run";
         b.className = "run-program";
