@@ -303,3 +303,65 @@ def test_programs_are_hardware_program_files_with_line_moves(controller, tmp_pat
     tw = c.snapshot()["twin"]
     # the emulated board models its servos: the twin compares the command with the servo model
     assert tw is not None and tw["source"] == "servo model" and tw["max_error"] < np.radians(0.5)
+
+
+def test_program_folder_is_loaded_and_the_page_saves_into_it(bridge, tmp_path) -> None:
+    arm = Arm(bridge.params)
+    Program.from_waypoints(arm, [Waypoint("a", np.radians([90, 60, -30, -30, 90]))], name="home").save(
+        tmp_path / "home.toml"
+    )
+    c = PanelController(bridge)
+    s = PanelServer(c, programs_dir=tmp_path)
+    assert list(c.programs) == ["home"]
+    with pytest.raises(PanelInputError, match="programs_dir"):
+        PanelServer(c, programs_dir=tmp_path / "missing")
+    s.start()
+    try:
+        url = s.url.replace("http://", "ws://").replace("/?", "/ws?")
+        with connect(url, origin=f"http://127.0.0.1:{s.port}", open_timeout=5) as ws:
+
+            def reply(msg: dict) -> dict:
+                ws.send(json.dumps(msg))
+                while True:
+                    m = ws.recv(timeout=5)
+                    if isinstance(m, str) and json.loads(m)["type"] in ("saved", "error", "taught"):
+                        return json.loads(m)
+
+            assert reply({"type": "teach", "program": "new", "move": "joint"})["steps"] == 1
+            assert reply({"type": "save_program", "name": "new"})["file"] == "new.toml"
+            assert [st.move for st in Program.load(tmp_path / "new.toml").steps] == ["joint"]
+            assert "file name" in reply({"type": "save_program", "name": "../x"})["message"]
+            assert "no program" in reply({"type": "save_program", "name": "nothing"})["message"]
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["home.toml", "new.toml"]
+    finally:
+        s.stop()
+
+
+def test_cli_with_a_scene_and_a_program_folder(tmp_path) -> None:
+    scene = tmp_path / "scene.toml"
+    programs = tmp_path / "programs"
+    programs.mkdir()
+    scene.write_text('[[object]]\nname = "box"\ntype = "box"\nsize_m = [0.05, 0.05, 0.05]\nxyz_m = [0.2, 0.0, 0.05]\n')
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "arm5_pin", "panel", "--port", "sim", "--timeout", "6"]
+        + ["--scene", str(scene), "--programs", str(programs)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        url = proc.stdout.readline().strip()
+        assert url.startswith("http://127.0.0.1:") and "?token=" in url, proc.stderr.read()
+        ws = url.replace("http://", "ws://").replace("/?", "/ws?")
+        with connect(ws, origin=url.split("/?")[0], open_timeout=5) as c:
+            c.recv(timeout=5)  # hello
+            drawn = b""
+            end = time.monotonic() + 5
+            while time.monotonic() < end and b"/meshcat/scene/box" not in drawn:
+                m = c.recv(timeout=5)
+                drawn += m if isinstance(m, bytes) else b""
+            assert b"/meshcat/scene/box" in drawn, "the scene's box is not drawn"
+        assert proc.wait(timeout=60) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
