@@ -74,6 +74,8 @@ def test_values_are_checked_as_the_library_checks_them(controller) -> None:
         c.set_joint(7, 0.0)
     with pytest.raises(PanelInputError, match="direction"):
         c.jog([0, 0, 0])
+    with pytest.raises(PanelInputError, match="axes"):
+        c.jog([1, 2, 0])  # the keys of a jog: an axis or a sum of axes
     with pytest.raises(PanelInputError, match="frame"):
         c.jog([1, 0, 0], frame="world")
     with pytest.raises(PanelInputError, match="step"):
@@ -365,3 +367,29 @@ def test_cli_with_a_scene_and_a_program_folder(tmp_path) -> None:
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_jog_towards_a_box_slows_and_stops_before_contact(bridge) -> None:
+    from arm5_pin.collision import CollisionChecker, Scene
+
+    arm = Arm(bridge.params)
+    q0 = np.radians([90, 60, -30, -30, 90])
+    tool = arm.fk(q0)[:3, 3]
+    scene = Scene()
+    scene.add_box("wall", (0.06, 0.01, 0.04), tool + [0.0, 0.05, -0.01])  # 2.5 cm beyond link5 along +y
+    checker = CollisionChecker(arm, scene)
+    assert checker.clearance(q0) > 0.02
+    c = PanelController(bridge, checker=checker, heartbeat_timeout=5.0)
+    try:
+        c.start()
+        c.estop()
+        c.enable()
+        c.move_joints(q0)
+        settle(c)
+        c.jog([0, 1, 0], mode="step", step=0.05)  # 5 cm along +y: into the wall
+        settle(c)
+        assert not checker.in_collision(c.q_cmd)
+        assert checker.clearance(c.q_cmd) < 0.01, "the jog stopped far from the wall"
+        assert any("obstacle" in e or "collision" in e for _, e in c.events[-5:]), c.events[-5:]
+    finally:
+        c.close()

@@ -7,10 +7,12 @@ live twin. A motion is one of:
 
 * ``target``: the joints go to a target (the page's sliders) at ``speed`` times each joint's
   speed limit;
-* ``jog``: the tool moves along a direction of the base or tool frame through the resolved-rate
-  IK (:func:`arm5_pin.ik.jog_step`), either while the page holds the button (it repeats the
-  request; without a repeat within ``jog_hold`` s the jog ends: a deadman) or for one step of a
-  given length;
+* ``jog``: the tool moves along axes of the base or tool frame, one setpoint per period from
+  :class:`arm5_pin.hardware.jog.JogController` (the logic of ``arm5 jog``: the resolved-rate IK
+  :func:`arm5_pin.ik.jog_step`, joints at a limit frozen, with a scene slowed near obstacles and
+  stopped before contact), either while the page holds the button (it repeats the request;
+  without a repeat within ``jog_hold`` s the jog ends: a deadman) or for one step of a given
+  length;
 * ``trajectory``: a planned move (:func:`arm5_pin.trajectory.plan_move`) to an IK target, or a
   program of :mod:`arm5_pin.hardware.program` (joint S-curves and straight tool lines, planned
   as a whole by :func:`~arm5_pin.hardware.program.plan_program`), streamed sample by sample.
@@ -51,12 +53,12 @@ import numpy as np
 
 from .. import _validate
 from ..hardware.bridge import BridgeError, NakError
-from ..hardware.jog import Waypoint
+from ..hardware.jog import JogController, Waypoint
 from ..hardware.program import Program, ProgramError, plan_program
 from ..hardware.protocol import Command, State, Status, stream_data
 from ..hardware.servo import ServoMap, ServoRangeError
 from ..hardware.twin import LiveTwin, TwinSample
-from ..ik import jog_step, solve_ik
+from ..ik import solve_ik
 from ..kinematics.model import Arm
 from ..trajectory import plan_move
 from .errors import PanelError, PanelInputError
@@ -78,7 +80,10 @@ class _Motion:
     kind: str  # "target", "jog", "trajectory"
     label: str = ""
     target: np.ndarray | None = None
-    direction: np.ndarray | None = None  # unit vector, base frame (jog)
+    direction: np.ndarray | None = None  # jog: unit vector in the jog's frame
+    frame: str = "base"  # jog: base or tool
+    jog_speed: float = 0.0  # jog: tool speed (m/s)
+    jogger: JogController | None = None  # jog: the key-jog logic of arm5_pin.hardware.jog
     deadline: float = math.inf  # hold-to-move: end of the jog without a repeat (monotonic s)
     remaining: float = math.inf  # step jog: distance left (m)
     times: np.ndarray | None = None
@@ -98,6 +103,14 @@ class _Motion:
 
 #: What a taught waypoint is reached by (the moves of :mod:`arm5_pin.hardware.program`).
 TEACH_MOVES = ("joint", "line")
+
+
+@dataclass
+class _JogScene:
+    """The scene as :class:`~arm5_pin.hardware.jog.JogController` asks for it."""
+
+    is_free: Callable[[np.ndarray], bool]
+    distance: Callable[[np.ndarray], float]
 
 
 def _direction(value: object, field_name: str) -> np.ndarray:
@@ -160,6 +173,11 @@ class PanelController:
                     return bool(free(q))
 
             self.is_free = checked
+        #: What the jog asks of the scene: is_free, and with a checker the clearance (it slows
+        #: down an approach, hardware.jog.JogController).
+        self._jog_scene: Any = self.is_free
+        if checker is not None and self.is_free is not None:
+            self._jog_scene = _JogScene(self.is_free, self._clearance)
         #: The last configuration refused for a collision: ``{"q", "links", "what"}`` (or None).
         self.collision: dict[str, Any] | None = None
         self.rate_hz = _validate.positive(rate_hz, "rate_hz", error=PanelInputError, unit="Hz")
@@ -338,6 +356,10 @@ class PanelController:
             self._refuse(a, f"{field_name}: the configuration is in collision")
         return a
 
+    def _clearance(self, q: np.ndarray) -> float:
+        with self._check_lock:
+            return float(self.checker.clearance(q))
+
     def _collision_links(self, q: np.ndarray) -> list[list[str]]:
         if self.checker is None:
             return []
@@ -418,10 +440,19 @@ class PanelController:
     ) -> None:
         """Move the tool along ``direction`` of the ``base`` or ``tool`` frame (position task).
 
-        ``mode="hold"``: until no repeat of the same request arrives within ``jog_hold`` s (the
-        page repeats it while the button is held). ``mode="step"``: ``step`` m, then stop.
+        ``direction`` is an axis or a sum of axes of the frame (``[0, 0, 1]``, ``[1, -1, 0]``:
+        the keys of a jog held together). ``mode="hold"``: until no repeat of the same request
+        arrives within ``jog_hold`` s (the page repeats it while the button is held).
+        ``mode="step"``: ``step`` m, then stop.
         """
         d = _direction(direction, "direction")
+        nonzero = np.abs(d) > 1e-9
+        if not np.allclose(np.abs(d[nonzero]), np.abs(d[nonzero]).max(), atol=1e-6):
+            raise PanelInputError(
+                "direction",
+                f"a jog moves along the frame's axes (e.g. [0, 0, 1] or [1, -1, 0]), got {d.round(3).tolist()}",
+            )
+        keys = {("+" if x > 0 else "-") + axis for x, axis in zip(d, "xyz", strict=True) if abs(x) > 1e-9}
         if frame not in FRAMES:
             raise PanelInputError("frame", f"expected one of {', '.join(FRAMES)}, got {frame!r}")
         if mode not in JOG_MODES:
@@ -432,21 +463,35 @@ class PanelController:
         v = self.jog_speed if speed is None else self._check_jog_speed(speed)
         self._require_enabled()
         with self._lock:
-            if frame == "tool":
-                with self._plan_lock:
-                    R = self.arm.fk(self.q_cmd)[:3, :3]
-                d = R @ d
             m = self._motion
             now = time.monotonic()
-            if mode == "hold" and m is not None and m.kind == "jog" and np.allclose(m.direction, d, atol=1e-6):
+            if (
+                mode == "hold"
+                and m is not None
+                and m.kind == "jog"
+                and m.frame == frame
+                and np.allclose(m.direction, d, atol=1e-6)
+            ):
                 m.deadline = now + self.jog_hold  # a repeat: keep going
                 return
+            jogger = JogController(
+                self._loop_arm,
+                self.q_cmd,
+                rate_hz=self.rate_hz,
+                linear_speed=v,
+                frame=frame,
+                scene=self._jog_scene,
+            )
+            jogger.held = keys
             self.preview = None
             self.collision = None
             self._motion = _Motion(
                 "jog",
                 label=f"jog {frame} {np.round(d, 3).tolist()}",
-                direction=d * v,
+                direction=d,
+                frame=frame,
+                jogger=jogger,
+                jog_speed=v,
                 deadline=now + self.jog_hold if mode == "hold" else math.inf,
                 remaining=math.inf if mode == "hold" else length,
             )
@@ -744,15 +789,17 @@ class PanelController:
         if m.kind == "jog":
             if now > m.deadline or m.remaining <= 1e-6:
                 return None
-            v = m.direction
-            speed = float(np.linalg.norm(v))
-            if m.remaining * 1.0 < speed * self.dt:
-                v = v * (m.remaining / (speed * self.dt))
-            q_next, r = jog_step(self._loop_arm, q, v, dt=self.dt)
-            moved = float(np.linalg.norm(self._loop_arm.fk(q_next)[:3, 3] - self._loop_arm.fk(q)[:3, 3]))
-            if moved < 1e-7:
-                self._event("jog: the tool cannot move further that way (joint limit or singularity)")
+            jogger = m.jogger
+            jogger.q = q.copy()  # from the pose actually commanded
+            jogger.linear_speed = max(1e-6, min(m.jog_speed, m.remaining / self.dt))
+            s = jogger.step()
+            moved = float(np.linalg.norm(self._loop_arm.fk(s.q)[:3, 3] - self._loop_arm.fk(q)[:3, 3]))
+            if not s.moving or moved < 1e-7:
+                why = {"collision": "a collision", "obstacle": "an obstacle"}
+                why = why.get(s.reason, "a joint limit or singularity")
+                self._event(f"jog: the tool cannot move further that way ({why})")
                 return None
+            q_next = s.q
             if math.isfinite(m.remaining):
                 m.remaining -= moved
             return q_next
