@@ -123,13 +123,41 @@ def test_roll_helpers_round_trip(arm: Arm) -> None:
         assert np.allclose(x, R[:, 0], atol=1e-12)
 
 
-def test_other_geometry_is_refused() -> None:
-    params = ArmParams.default()
-    text = ArmParams.default().source or ""
-    assert params.n_joints == 5 and text
+def _bent(row: int, field: str, old: str, new: str) -> ArmParams:
     from importlib import resources
 
     toml = resources.files("arm5_pin").joinpath("data/arm5.toml").read_text()
-    bent = ArmParams.from_toml(toml.replace("alpha_deg = 0.0\nd_m = 0.150", "alpha_deg = 10.0\nd_m = 0.150"))
-    with pytest.raises(ParamsError, match=r"joints\[4\]\.alpha_deg"):
+    parts = toml.split("[[joints]]")
+    assert len(parts) == 6 and f"{field} = {old}" in parts[row + 1]
+    parts[row + 1] = parts[row + 1].replace(f"{field} = {old}", f"{field} = {new}", 1)
+    return ArmParams.from_toml("[[joints]]".join(parts))
+
+
+def test_other_structures_are_refused_with_the_reason() -> None:
+    bent = _bent(1, "alpha_deg", "0.0", "10.0")  # the elbow axis is no longer parallel to the shoulder's
+    with pytest.raises(ParamsError, match=r"structure: the axes of 'joint2' and 'joint3' should be parallel"):
         AnalyticIK(Arm(bent))
+
+
+def test_a_turned_tool_and_offsets_are_solved_exactly(rng: np.random.Generator) -> None:
+    """alpha5 = 10 deg only turns the tool (a tool transform); d4 and a4 are offsets of the structure."""
+    for params in (
+        _bent(4, "alpha_deg", "0.0", "10.0"),
+        _bent(3, "a_m", "0.0", "0.02"),
+        _bent(3, "d_m", "0.0", "0.015"),
+        _bent(0, "a_m", "0.0", "-0.03"),
+    ):
+        arm = Arm(params)
+        cf = AnalyticIK(arm)
+        assert not cf.identity
+        Q = arm.random_configuration(100, rng)
+        for q in Q:
+            T = arm.fk(q)
+            sols = cf.solve_pose(T, q_ref=q)
+            assert len(sols) >= 1 and np.abs(sols[0] - q).max() < 1e-7
+            for s in sols:  # every answer is exact and within the limits
+                assert np.abs(arm.fk(s) - T).max() < 1e-9
+                assert np.all(s >= arm.lower - 1e-12) and np.all(s <= arm.upper + 1e-12)
+        qb, valid = cf.solve_pose_batch(arm.fk(Q), q_ref=Q)
+        np.testing.assert_allclose(qb[:, 0], Q, atol=1e-7)
+        assert valid[:, 0].all()

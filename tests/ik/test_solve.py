@@ -170,7 +170,7 @@ def test_orientation_unreachable_generic_geometry() -> None:
                 },
             }
         )
-    data["joints"][3]["a_m"] = 0.01  # not the paper's structure
+    data["joints"][1]["alpha_deg"] = 5.0  # not the paper's structure (the elbow axis is tilted)
     arm = Arm(ArmParams.from_dict(data))
     assert closed_form_solver(arm) is None
     q = np.radians([30.0, 60.0, 40.0, -20.0, 90.0])

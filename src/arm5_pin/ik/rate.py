@@ -13,7 +13,8 @@ mode               rows of the task Jacobian A (twist rows b)          rows
 ``pose``           Jv (v); w_o Jw (w_o w), least squares               6
 =================  ==================================================  ======
 
-(x, y: axes of ``tool0``; w_o: ``orientation_weight``, m/rad). The rates are damped least
+(x, y: the axes perpendicular to the tool frame's approach axis, x and y of ``tool0`` for the
+paper's arm; w_o: ``orientation_weight``, m/rad). The rates are damped least
 squares with the damping switched on near singularities only (Nakamura and Hanafusa)::
 
     qd = A^T (A A^T + lambda^2 I)^-1 b,   lambda^2 = (1 - (sigma_min / eps)^2) lambda_max^2 if sigma_min < eps
@@ -42,6 +43,7 @@ import numpy as np
 
 from .. import _validate
 from ..kinematics.model import Arm
+from .analytic import approach_frame
 from .result import IKInputError, Mode
 from .targets import MAX_WEIGHT, reference
 
@@ -124,7 +126,7 @@ def resolved_rate(
     if mode == "position":
         A, b = Jv, v
     elif mode == "position+axis":
-        R = arm.fk(q)[:3, :3]
+        R = arm.fk(q)[:3, :3] @ approach_frame(arm.approach_axis)  # the approach frame: z = approach
         x, y = R[:, 0], R[:, 1]
         A = np.vstack((Jv, x @ Jw, y @ Jw))
         b = np.concatenate((v, [x @ w, y @ w]))

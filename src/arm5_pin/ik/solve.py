@@ -6,8 +6,9 @@ A 5-DOF arm cannot meet an arbitrary 6-D pose, so the task is chosen explicitly:
 mode               what is matched                              residual (rows)
 =================  ==========================================  ===================================
 ``position``       tool position (m)                            p* - p (3)
-``position+axis``  position and the approach axis (z of         p* - p (3), w (z* - z) (3);
-                   ``tool0``); with ``roll`` the full pose      with ``roll``: as ``pose``
+``position+axis``  position and the approach axis (the tool     p* - p (3), w (z* - z) (3);
+                   frame's ``approach_axis``, default z);       with ``roll``: as ``pose``
+                   with ``roll`` the full pose
 ``pose``           position and orientation (6-D)               p* - p (3), w log3(R* R^T) (3)
 =================  ==========================================  ===================================
 
@@ -17,7 +18,8 @@ cannot be met. The solver minimises the weighted residual by Levenberg-Marquardt
 
     dq = (J^T J + lambda I)^-1 J^T e,   J = [Jv; w Jlog3(R* R^T) Jw] (pose),  [Jv; -w [z]x Jw] (axis)
 
-with Jv, Jw the rows of Pinocchio's ``LOCAL_WORLD_ALIGNED`` frame Jacobian of ``tool0``. A step
+with Jv, Jw the rows of Pinocchio's ``LOCAL_WORLD_ALIGNED`` frame Jacobian of the arm's tool frame
+(``tool0`` for the paper's arm). A step
 that raises the cost is undone and retried from the best iterate (whose residual and Jacobian are
 kept) with ten times the damping (Levenberg-Marquardt's acceptance test); an accepted one lowers
 the damping again. Joints
@@ -60,7 +62,7 @@ from .._validate import integer
 from ..exceptions import ParamsError
 from ..kinematics.model import Arm
 from ._kernel import RunResult, errors, run, run_state, spec_template, task_spec
-from .analytic import AnalyticIK
+from .analytic import AnalyticIK, approach_frame
 from .result import IKInputError, IKResult, IKStatus, Mode
 from .targets import Task, parse_task, reference
 
@@ -104,11 +106,24 @@ def default_seed(arm: Arm) -> np.ndarray:
 class _Context:
     """What the solver needs of an arm, computed once per :class:`Arm` (also the kernel's ``chain``)."""
 
-    def __init__(self, arm: Arm) -> None:
+    def __init__(self, arm: Arm, approach: _Context | None = None) -> None:
         self.arm = arm
-        self.model = arm.model
-        self.data = arm.model.createData()  # the solver's own Data: arm.data stays untouched
-        self.fid = arm.frame_id("tool0")
+        #: The context whose frame is the approach frame (z = the tool's approach axis), for
+        #: ``position+axis`` tasks; ``self`` when that axis is the tool's z.
+        self.axis_context: _Context = self
+        self.approach_rotation = approach_frame(arm.approach_axis)
+        if approach is None:
+            self.model = arm.model
+            self.fid = arm.frame_id(arm.tool_frame)
+        else:  # a copy of the model with the approach frame added at the tool frame
+            self.model = pin.Model(arm.model)
+            tool = self.model.frames[arm.frame_id(arm.tool_frame)]
+            placement = tool.placement * pin.SE3(self.approach_rotation, np.zeros(3))
+            tool_id = arm.frame_id(arm.tool_frame)
+            name = f"{arm.tool_frame}_approach"
+            frame = pin.Frame(name, tool.parentJoint, tool_id, placement, pin.FrameType.OP_FRAME)
+            self.fid = self.model.addFrame(frame)
+        self.data = self.model.createData()  # the solver's own Data: arm.data stays untouched
         self.n = arm.nq
         self.lower = np.asarray(arm.lower, dtype=float).copy()
         self.upper = np.asarray(arm.upper, dtype=float).copy()
@@ -121,20 +136,32 @@ class _Context:
         self.restart_units: dict[int, np.ndarray] = {}  # seed -> draws, see _restart_units
         self.start_key = b""  # q.tobytes() of the last run's start, see _kernel.start_kinematics
         self.start_kinematics: tuple[np.ndarray, np.ndarray] = (np.empty((6, 0)), np.empty((4, 4)))
-        try:
-            self.analytic: AnalyticIK | None = AnalyticIK(arm)
-            self.why_no_closed_form = ""
-        except ParamsError as exc:
-            self.analytic = None
-            self.why_no_closed_form = str(exc)
-        if self.analytic is not None:
-            g = self.analytic.geometry
+        if approach is not None:
+            self.analytic, self.why_no_closed_form = approach.analytic, approach.why_no_closed_form
+        else:
+            try:
+                self.analytic: AnalyticIK | None = AnalyticIK(arm)
+                self.why_no_closed_form = ""
+            except ParamsError as exc:
+                self.analytic = None
+                self.why_no_closed_form = str(exc)
+        #: The closed form solves positions and approach axes too (not only poses).
+        self.axis_closed_form = self.analytic is not None and self.analytic.axis_closed_form
+        #: The arm is the paper's own form: a target beyond reach is answered by the stretched arm.
+        self.stretch = self.analytic is not None and self.analytic.identity
+        if self.stretch:
+            g = self.analytic.geometry  # type: ignore[union-attr]
             self.centre = np.array([0.0, 0.0, g.d1])
             self.reach = g.a2 + g.a3 + g.d5
+        elif self.analytic is not None:
+            self.centre = self.analytic.centre.copy()
+            self.reach = min(self.analytic.max_reach_bound, arm.reach + float(np.linalg.norm(self.centre)))
         else:
             self.centre = np.zeros(3)
-            self.reach = arm.params.reach
+            self.reach = arm.reach
         self.centre_xyz = tuple(self.centre.tolist())  # the same, as floats for math.dist
+        if approach is None and not np.allclose(self.approach_rotation, np.eye(3), atol=1e-15):
+            self.axis_context = _Context(arm, approach=self)
 
     def _seed(self, fractions: np.ndarray) -> np.ndarray:
         """The default seed: ``fractions`` of the ranges, the last joint mid-range if it is a roll."""
@@ -173,7 +200,7 @@ def _context(arm: Arm) -> _Context:
 
 
 def closed_form_solver(arm: Arm) -> AnalyticIK | None:
-    """The (cached) :class:`AnalyticIK` of ``arm``, or None if its DH table is not the paper's."""
+    """The (cached) :class:`AnalyticIK` of ``arm``, or None if its chain lacks the paper's structure."""
     return _context(arm).analytic
 
 
@@ -198,13 +225,15 @@ def solve_ik(
     seed: int = 0,
     closed_form: bool | None = None,
 ) -> IKResult:
-    """Inverse kinematics of ``tool0``.
+    """Inverse kinematics of the arm's tool frame (:attr:`~arm5_pin.Arm.tool_frame`).
 
     Args:
-        arm: The arm (any DH table; the closed form is used only for the paper's structure).
-        target: ``pose``: a 4x4 homogeneous matrix or ``pin.SE3`` in ``base_link`` (m).
-            ``position+axis``: the same (its z column is the approach), or a position with
-            ``approach``. ``position``: 3 numbers (m), or a pose whose position is used.
+        arm: Any arm (DH rows or a URDF); the closed form seeds the search when the chain has the
+            paper's structure (:class:`~arm5_pin.ik.analytic.AnalyticIK`).
+        target: ``pose``: a 4x4 homogeneous matrix or ``pin.SE3`` of the tool frame in the base
+            frame (m). ``position+axis``: the same (the tool's approach axis,
+            :attr:`~arm5_pin.Arm.approach_axis`, turned by it is the approach), or a position
+            with ``approach``. ``position``: 3 numbers (m), or a pose whose position is used.
         mode: ``"position"``, ``"position+axis"`` or ``"pose"`` (or a :class:`Mode`).
         q0: Starting/reference configuration (rad), one value per joint. Solutions nearest to it
             are preferred. Default: a fixed generic configuration (:func:`default_seed`).
@@ -238,7 +267,10 @@ def solve_ik(
         orientation_weight=orientation_weight,
         tol_position=tol_position,
         tol_orientation=tol_orientation,
+        approach_frame=None if ctx.axis_context is ctx else ctx.approach_rotation,
     )
+    if task.mode is Mode.AXIS:
+        ctx = ctx.axis_context
     if not (type(max_iterations) is int and 1 <= max_iterations <= MAX_ITERATIONS):  # (the quick pass)
         max_iterations = _count(max_iterations, "max_iterations", 1, MAX_ITERATIONS)
     if not (type(max_restarts) is int and 0 <= max_restarts <= MAX_RESTARTS):
@@ -246,6 +278,8 @@ def solve_ik(
     if not (type(seed) is int and seed >= 0):
         seed = _count(seed, "seed", 0, None)
     use_cf = ctx.analytic is not None if closed_form is None else _use_closed_form(ctx, closed_form)
+    if use_cf and task.mode is not Mode.POSE and not ctx.axis_closed_form:
+        use_cf = False  # (the roll moves the tool or turns its approach: only poses have a closed form)
     ref = ctx.default_seed if q0 is None else reference(arm, q0)
 
     if math.dist(task.p.tolist(), ctx.centre_xyz) > ctx.reach + task.tol_p:
@@ -280,7 +314,7 @@ def _beyond_reach(ctx: _Context, task: Task, ref: np.ndarray, mode: Mode) -> IKR
     """The answer for a target outside the reachable sphere: the closest configuration."""
     dist = math.dist(task.p.tolist(), ctx.centre_xyz)
     qb = None
-    if ctx.analytic is not None and dist > 0.0:  # stretched towards the target: the closest point
+    if ctx.stretch and dist > 0.0:  # stretched towards the target: the closest point
         u = (task.p - ctx.centre) / dist
         sols = ctx.analytic.solve(ctx.centre + ctx.reach * u, u, None, q_ref=ref)
         if len(sols):
@@ -305,7 +339,7 @@ def _closed_form(ctx: _Context, task: Task, ref: np.ndarray) -> tuple[float, np.
     an = ctx.analytic
     assert an is not None
     if task.mode is Mode.POSE:
-        axis_err = an.axis_error(task.p, task.R[:, 2])
+        axis_err = an.axis_error_pose(task.p, task.R)
     elif task.mode is Mode.AXIS:
         axis_err = an.axis_error(task.p, task.z)
     else:
@@ -319,26 +353,19 @@ def _closed_form_seeds(ctx: _Context, task: Task, ref: np.ndarray, within: bool 
     if an is None:
         return ctx.none()
     if task.mode is Mode.POSE:
-        return an.solve_checked(task.p, task.R[:, 2], task.R[:, 0], ref, within)
+        return an.solve_rotation_checked(task.p, task.R, ref, within)
+    if not ctx.axis_closed_form:
+        return ctx.none()
     if task.mode is Mode.AXIS:
         return an.solve_checked(task.p, task.z, None, ref, within)
     # position: choose the approach elevation theta_234, starting from the reference's. The
     # approach is written in the vertical plane of the reference's yaw: in front of the base axis
     # (yaw = atan2(py, px)) or behind it (that + pi), whichever the reference faces, so that the
     # reference's own theta_234 reproduces its approach (and a reference that solves is returned).
-    px, py = task.p[0], task.p[1]
-    if math.hypot(px, py) > 1e-12:
-        yaw = math.atan2(py, px)
-        if math.cos(ref[0] - yaw) < 0.0:
-            yaw += math.pi
-    else:
-        yaw = ref[0]
-    t0 = float(ref[1] + ref[2] + ref[3])
-    c1, s1 = math.cos(yaw), math.sin(yaw)
+    c1, s1, t0 = an.elevation_plane(task.p, ref)
 
     def solve_at(t: float, within: bool) -> np.ndarray:
-        a = np.array([c1 * math.sin(t), s1 * math.sin(t), -math.cos(t)])
-        return an.solve_checked(task.p, a, None, ref, within)
+        return an.solve_checked(task.p, an.approach_at(c1, s1, t), None, ref, within)
 
     for dt in _ELEVATION_STEPS:
         sols = solve_at(t0 + dt, within)

@@ -167,8 +167,13 @@ def parse_task(
     orientation_weight: object = 0.1,
     tol_position: object = 1e-6,
     tol_orientation: object = 1e-6,
+    approach_frame: np.ndarray | None = None,
 ) -> Task:
     """The :class:`Task` of an IK call, every argument checked (see :func:`~arm5_pin.ik.solve_ik`).
+
+    ``approach_frame``: rotation of the approach frame in the tool frame (its z is the tool's
+    approach axis, :func:`~arm5_pin.ik.analytic.approach_frame`); None for the tool's z. A pose
+    target's approach is then ``R @ approach_frame[:, 2]``, and a ``roll`` turns that frame.
 
     Raises:
         IKInputError: Unknown mode, malformed or non-finite target, zero or non-unit approach,
@@ -193,13 +198,14 @@ def parse_task(
         p, a = parse_position(target), parse_axis(approach)
     elif is_pose(target):
         p, R = parse_pose(target)
-        a = R[:, 2].copy()
+        a = R[:, 2].copy() if approach_frame is None else R @ approach_frame[:, 2]
     else:
         raise IKInputError("approach", "is required for 'position+axis' when the target is a position")
     if roll is None:
         return Task(m, p, None, a, w, tol_p, tol_o)
     x = tool_x_from_roll(a, roll)
-    return Task(Mode.POSE, p, np.column_stack((x, np.cross(a, x), a)), None, w, tol_p, tol_o)
+    R = np.column_stack((x, np.cross(a, x), a))
+    return Task(Mode.POSE, p, R if approach_frame is None else R @ approach_frame.T, None, w, tol_p, tol_o)
 
 
 __all__ = ["Task", "is_pose", "parse_axis", "parse_pose", "parse_position", "parse_task", "reference"]

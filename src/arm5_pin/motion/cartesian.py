@@ -243,7 +243,7 @@ def plan_cartesian(
         duration=duration,
     )
     T = scaling.duration
-    beyond = np.linalg.norm(poses[:, :3, 3], axis=1) > arm.params.reach + 1e-9
+    beyond = np.linalg.norm(poses[:, :3, 3], axis=1) > arm.reach + 1e-9
     if beyond.any():  # out of reach: the IK of the path's geometry says where, no timing needed
         times = s_dense * T
         ss = scaling.sample(times)
