@@ -70,6 +70,9 @@ _TWO_PI = 2.0 * math.pi
 LIMIT_TOL = 1e-7
 #: Below this (m), a position is treated as lying on the base axis.
 AXIS_EPS = 1e-12
+#: A lateral offset of the pitch axes below this (m) is taken as zero (a CAD export's rounding; the
+#: damped least squares of :func:`~arm5_pin.ik.solve_ik` removes the error it leaves).
+LATERAL_EPS = 1e-5
 #: Below this (m) from the base axis, the arm's plane is taken from the approach axis where it
 #: has a horizontal part (the position's direction is then dominated by rounding).
 NEAR_AXIS = 1e-8
@@ -176,7 +179,7 @@ def _single(
     rh = math.hypot(px, py)
     ah = math.hypot(ax, ay)
     rho = 0.0
-    lateral = abs(lat) > AXIS_EPS
+    lateral = abs(lat) > LATERAL_EPS
     if lateral:
         # the arm's plane runs at the distance lat from the base axis: p_xy = rho u1 + lat z1 with
         # u1 = (c1, s1), z1 = (s1, -c1), so theta1 = atan2(py, px) + atan2(lat, +-rho)
@@ -509,7 +512,7 @@ class AnalyticIK:
         px, py = float(p[0]), float(p[1])
         rh = math.hypot(px, py)
         lat = float(self.structure.d4) if not self.identity else 0.0
-        if abs(lat) > AXIS_EPS and rh >= abs(lat):
+        if abs(lat) > LATERAL_EPS and rh >= abs(lat):
             rho = math.sqrt(rh * rh - lat * lat)
             phi = math.atan2(py, px)
             cands = [phi + math.atan2(lat, rho), phi + math.atan2(lat, -rho)]
@@ -710,7 +713,7 @@ def _plane_error(position: np.ndarray, approach: np.ndarray, lat: float) -> floa
     px, py = position.tolist()[:2] if hasattr(position, "tolist") else (position[0], position[1])
     ax, ay, az = approach.tolist() if hasattr(approach, "tolist") else approach
     rh = math.hypot(px, py)
-    if abs(lat) <= AXIS_EPS:
+    if abs(lat) <= LATERAL_EPS:
         if rh <= NEAR_AXIS:  # on (or within rounding of) the base axis: the approach picks the plane
             return 0.0
         yaws = [math.atan2(py, px)]
