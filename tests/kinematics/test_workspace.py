@@ -123,3 +123,35 @@ def test_cli_workspace(tmp_path, capsys) -> None:
     assert out["reach_m"] <= out["reach_bound_m"] + 1e-12
     assert all((tmp_path / name).is_file() for name in ("workspace_side.png", "workspace_top.png"))
     assert json.loads((tmp_path / "paper_workspace.json").read_text())["samples"] == 20000
+
+
+@pytest.mark.parametrize("key", ["ur5", "so100"])
+def test_workspace_of_urdf_arms(key: str, tmp_path) -> None:
+    """URDF arms go through Pinocchio: the points and manipulability are the tool frame's."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("urdf_arms", Path(__file__).with_name("test_urdf_arms.py"))
+    urdf_arms = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(urdf_arms)
+    arm = (
+        Arm.from_urdf(urdf_arms.UR5, tip="tool0")
+        if key == "ur5"
+        else Arm.from_urdf(urdf_arms.SO100, tip="gripper", locked=["gripper"])
+    )
+    ws = sample_workspace(arm, samples=3000, seed=2)
+    assert ws.route == "Pinocchio" and ws.q.shape == (3000, arm.nq)
+    assert np.all(arm.within_limits(ws.q))
+    idx = np.arange(0, ws.samples, 97)
+    np.testing.assert_allclose(ws.points[idx], arm.fk(ws.q[idx])[:, :3, 3], atol=1e-12)
+    np.testing.assert_allclose(
+        ws.manipulability[idx], arm.manipulability(ws.q[idx], kind="translational"), rtol=1e-9, atol=1e-15
+    )
+    assert 0.5 * arm.reach < ws.reach <= ws.reach_bound == arm.reach
+    # SO-100: yaw, then pitches in one vertical plane (the shoulder offset lies in it)
+    assert ws.planar == (key == "so100")
+    assert (ws.revolution_volume is not None) == (key == "so100")
+    assert ws.volume > 0.0
+    paths = plot_workspace(ws, tmp_path, max_points=2000, prefix=key)
+    assert [p.name for p in paths] == [f"{key}_side.png", f"{key}_top.png"]
+    assert all(p.stat().st_size > 10_000 for p in paths)

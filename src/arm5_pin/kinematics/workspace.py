@@ -6,7 +6,9 @@ w = sqrt(det(J_v J_v^T)) (m^3) of the 3 x n linear part of the paper's Jacobian 
 Pinocchio's ``world_aligned``). For the paper's geometry the closed forms
 :func:`dh.paper_fk` / :func:`dh.paper_jacobian` are used; for any other DH table the generic
 product :func:`dh.dh_frames` with the geometric Jacobian J_v,i = z_{i-1} x (o_n - o_{i-1}).
-Everything is numpy, batched in chunks: 200 000 configurations take well under a second.
+Both are numpy, batched in chunks: 200 000 configurations take well under a second. Any other
+arm (a URDF, or DH rows with a ``[tool]`` offset) goes through Pinocchio's FK and frame
+Jacobian of its tool frame, configuration by configuration (a few microseconds each).
 
 Numbers reported (SI): the largest distance of the tool from the base origin (bounded by
 :attr:`ArmParams.reach`), the largest horizontal radius, the z range, a volume estimate (the
@@ -83,9 +85,13 @@ class Workspace:
         voxel: Edge of the voxels of :attr:`voxel_volume` (m).
         cell: Edge of the (r, z) cells of :attr:`revolution_volume` (m).
         q_span: Range of joint 1, upper - lower (rad).
-        theta1_offset: DH theta offset of joint 1 (rad).
+        theta1_offset: DH theta offset of joint 1 (rad): the arm's plane is at yaw
+            ``theta1_sign * q1 + theta1_offset``.
         reach_bound: The description's bound on the distance from the base origin (m).
-        route: ``"closed form"`` (the paper's equations) or ``"DH product"``.
+        route: ``"closed form"`` (the paper's equations), ``"DH product"`` or ``"Pinocchio"``.
+        theta1_sign: +1, or -1 when joint 1 turns about -z of the base (a URDF arm).
+        axis_xy: Where joint 1's axis crosses the base's xy plane (m); the plane coordinates
+            are measured from it.
     """
 
     q: np.ndarray
@@ -97,6 +103,8 @@ class Workspace:
     theta1_offset: float
     reach_bound: float
     route: str
+    theta1_sign: float = 1.0
+    axis_xy: tuple[float, float] = (0.0, 0.0)
 
     @property
     def samples(self) -> int:
@@ -136,17 +144,20 @@ class Workspace:
         """Each sample in the vertical plane of joint 1: (r, out-of-plane offset) (m).
 
         r = x cos(theta1) + y sin(theta1) (signed: negative when the arm reaches back over its
-        base), offset = -x sin(theta1) + y cos(theta1), with theta1 = q1 + theta_offset1.
+        base), offset = -x sin(theta1) + y cos(theta1), with theta1 = q1 + theta_offset1 (or, for
+        a URDF arm, the yaw of the arm's plane, :attr:`theta1_sign` q1 + :attr:`theta1_offset`).
         """
-        t1 = self.q[:, 0] + self.theta1_offset
+        t1 = self.theta1_sign * self.q[:, 0] + self.theta1_offset
         c, s = np.cos(t1), np.sin(t1)
-        x, y = self.points[:, 0], self.points[:, 1]
+        x, y = self.points[:, 0] - self.axis_xy[0], self.points[:, 1] - self.axis_xy[1]
         return x * c + y * s, -x * s + y * c
 
     @cached_property
     def planar(self) -> bool:
-        """Whether the chain after joint 1 stays in joint 1's vertical plane (offset < 1e-9 m)."""
-        return bool(np.max(np.abs(self.plane_coordinates()[1])) < 1e-9)
+        """Whether the chain after joint 1 stays in joint 1's vertical plane (offset < 1e-9 m; 1e-5 m
+        for a URDF arm, whose CAD origins are rounded)."""
+        tol = 1e-9 if self.route != "Pinocchio" else 1e-5
+        return bool(np.max(np.abs(self.plane_coordinates()[1])) < tol)
 
     @cached_property
     def revolution_volume(self) -> float | None:
@@ -215,7 +226,8 @@ def sample_workspace(
     """Sample the reachable workspace within the joint limits.
 
     Args:
-        arm: The arm (an :class:`Arm` or its :class:`ArmParams`; default the paper's arm).
+        arm: Any arm (an :class:`Arm` or its :class:`ArmParams`, DH rows or a URDF; default the
+            paper's arm).
         samples: Number of configurations, drawn uniformly within the limits.
         seed: Seed of the configurations.
         voxel: Voxel edge of the 3-D volume estimate (m).
@@ -233,23 +245,38 @@ def sample_workspace(
     params = arm.params if isinstance(arm, Arm) else (arm if arm is not None else ArmParams.default())
     rng = np.random.default_rng(seed)
     q = rng.uniform(params.lower, params.upper, size=(samples, params.n_joints))
-    try:
-        geometry: dh.PaperGeometry | None = dh.PaperGeometry.from_params(params)
-    except ParamsError:
-        geometry = None
-    route = "closed form" if geometry is not None else "DH product"
+    geometry: dh.PaperGeometry | None = None
+    model: Arm | None = None
+    sign, offset = 1.0, 0.0
+    if params.has_dh and not params.tool.offset:
+        try:
+            geometry = dh.PaperGeometry.from_params(params)
+        except ParamsError:
+            geometry = None
+        route = "closed form" if geometry is not None else "DH product"
+        table = params.dh_table
+        offset = float(params.joints[0].dh.theta_offset)
+        reach_bound = params.reach
+    else:
+        route = "Pinocchio"
+        model = arm if isinstance(arm, Arm) else Arm(params)
+        reach_bound = model.reach
     points = np.empty((samples, 3))
     w = np.empty(samples)
-    table = params.dh_table
     for start in range(0, samples, CHUNK):
         qs = q[start : start + CHUNK]
-        if geometry is not None:
+        if model is not None:
+            T, J = model.fk(qs), model.jacobian(qs)
+        elif geometry is not None:
             T, J = dh.paper_fk(qs, geometry), dh.paper_jacobian(qs, geometry)
         else:
             T, J = dh.dh_jacobian(table, qs)
         points[start : start + CHUNK] = T[:, :3, 3]
         w[start : start + CHUNK] = translational_manipulability(J)
         log.debug("workspace: %d of %d configurations", min(start + CHUNK, samples), samples)
+    axis_xy = (0.0, 0.0)
+    if model is not None:
+        sign, offset, axis_xy = _yaw_offset(model, q, points)
     return Workspace(
         q=q,
         points=points,
@@ -257,10 +284,32 @@ def sample_workspace(
         voxel=float(voxel),
         cell=float(cell),
         q_span=float(params.upper[0] - params.lower[0]),
-        theta1_offset=float(params.joints[0].dh.theta_offset),
-        reach_bound=params.reach,
+        theta1_offset=offset,
+        reach_bound=reach_bound,
         route=route,
+        theta1_sign=sign,
+        axis_xy=axis_xy,
     )
+
+
+def _yaw_offset(arm: Arm, q: np.ndarray, points: np.ndarray) -> tuple[float, float, tuple[float, float]]:
+    """(sign, offset, axis point) with which the yaw of the tool's horizontal direction follows joint 1.
+
+    The sign is that of joint 1's axis along the base z, the axis point where that axis crosses
+    z = 0 (m); the offset the circular mean of atan2(y, x) - sign q1 over the samples (measured
+    from the axis point), weighted by their horizontal radius.
+    """
+    from .structure import joint_axes
+
+    pts, dirs, _ = joint_axes(arm)
+    sign = 1.0 if dirs[0][2] >= 0.0 else -1.0
+    u, c = dirs[0], pts[0]
+    c = c - (c[2] / u[2]) * u if abs(u[2]) > 1e-9 else c
+    x, y = points[:, 0] - c[0], points[:, 1] - c[1]
+    rh = np.hypot(x, y)
+    d = np.arctan2(y, x) - sign * q[:, 0]
+    offset = float(np.arctan2(np.sum(rh * np.sin(d)), np.sum(rh * np.cos(d))))
+    return sign, offset, (float(c[0]), float(c[1]))
 
 
 def workspace_figures(ws: Workspace, max_points: int = 60_000) -> dict[str, Figure]:
