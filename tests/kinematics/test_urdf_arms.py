@@ -359,6 +359,39 @@ def test_every_command_takes_arm_with_params_as_its_alias(capsys: pytest.Capture
     assert "tip = " in capsys.readouterr().err
 
 
+def test_tip_and_lock_on_every_command_that_loads_an_arm(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    import json
+
+    from arm5_pin.cli import main
+
+    assert main(["fk", "--arm", str(UR5), "--tip", "tool0", "0", "0", "0", "0", "0", "0", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ur5 = Arm.from_urdf(UR5, tip="tool0")
+    np.testing.assert_allclose(out["position_m"], ur5.fk(np.zeros(6))[:3, 3], atol=1e-12)
+    q = ["0.1", "1.0", "-1.0", "0.3", "0.2"]
+    assert main(["fk", *q, "--arm", str(SO100), "--tip", "gripper", "--lock", "gripper=0.3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    so = Arm.from_urdf(SO100, tip="gripper", locked={"gripper": 0.3})
+    np.testing.assert_allclose(out["position_m"], so.fk(np.array([0.1, 1.0, -1.0, 0.3, 0.2]))[:3, 3], atol=1e-12)
+    assert main(["jacobian", *q, "--arm", str(SO100), "--tip", "gripper", "--lock=gripper", "--json"]) == 0
+    J = np.array(json.loads(capsys.readouterr().out)["jacobian"])
+    so0 = Arm.from_urdf(SO100, tip="gripper", locked=["gripper"])
+    np.testing.assert_allclose(J, so0.jacobian(np.array([0.1, 1.0, -1.0, 0.3, 0.2])), atol=1e-12)
+    assert main(["ik", "0.3", "0.2", "0.3", "--approach", "0", "0", "-1", "--mode", "position+axis",
+                 "--arm", str(UR5), "--tip", "tool0", "--json"]) == 0  # fmt: skip
+    r = json.loads(capsys.readouterr().out)
+    T = ur5.fk(np.array(r["q_rad"]))
+    np.testing.assert_allclose(T[:3, 3], [0.3, 0.2, 0.3], atol=1e-6)
+    np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, -1.0], atol=1e-6)
+    # the errors name the option
+    assert main(["fk", "0", "0", "0", "0", "0", "--tip", "tool0"]) == 2
+    assert "--tip: only with a URDF file as --arm" in capsys.readouterr().err
+    assert main(["fk", *q, "--arm", str(SO100), "--tip", "gripper", "--lock", "gripper=wide"]) == 2
+    assert "--lock: gripper: expected a value in rad, got 'wide'" in capsys.readouterr().err
+    assert main(["fk", *q, "--arm", str(SO100), "--tip", "nowhere"]) == 2
+    assert "nowhere" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("key", ["ur5", "panda", "so100"])
 def test_planned_moves_respect_the_urdfs_limits(key: str) -> None:
     from arm5_pin.trajectory import plan_move

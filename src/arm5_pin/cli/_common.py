@@ -23,7 +23,8 @@ def add_params_argument(parser: argparse.ArgumentParser) -> None:
     """``--arm FILE`` (alias ``--params FILE``): an arm description other than the packaged default.
 
     The file is a TOML description (DH rows or a ``[urdf]`` section) or a URDF; the value lands
-    in ``args.params``.
+    in ``args.params``. ``--tip LINK`` and ``--lock JOINT[=RAD] ...`` choose the chain of a URDF
+    file (a TOML description names them in its ``[urdf]`` section).
     """
     parser.add_argument(
         "--arm",
@@ -32,6 +33,17 @@ def add_params_argument(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="the arm: a description (TOML: DH rows or [urdf]) or a URDF file; default: the paper's arm "
         "(--params is the same option)",
+    )
+    parser.add_argument(
+        "--tip", metavar="LINK", help="with a URDF --arm: the chain's last link (default: the only leaf)"
+    )
+    parser.add_argument(
+        "--lock",
+        nargs="+",
+        default=[],
+        metavar="JOINT[=RAD]",
+        help="with a URDF --arm: joints to lock, at a value in rad or at their neutral value "
+        "(after the joint values, or as --lock=JOINT)",
     )
 
 
@@ -49,9 +61,37 @@ def add_joint_arguments(parser: argparse.ArgumentParser, name: str = "q", option
 
 
 def load_params(args: argparse.Namespace) -> ArmParams:
-    """The description named by ``--arm`` (TOML or URDF), or the default."""
+    """The description named by ``--arm`` (TOML or URDF, with ``--tip`` / ``--lock``), or the default."""
     path = getattr(args, "params", None)
-    return ArmParams.load(path) if path else ArmParams.default()
+    tip, lock = getattr(args, "tip", None), getattr(args, "lock", None) or []
+    if tip is None and not lock:
+        return ArmParams.load(path) if path else ArmParams.default()
+    if not path or Path(path).suffix.lower() not in (".urdf", ".xml"):
+        raise InputError(
+            "--tip" if tip is not None else "--lock",
+            "only with a URDF file as --arm (a TOML description names its tip and locked joints in [urdf])",
+        )
+    return ArmParams.from_urdf(path, tip=tip, locked=_locked(lock) or None)
+
+
+def _locked(values: list[str]) -> dict[str, float | None]:
+    """``JOINT`` or ``JOINT=RAD`` items of ``--lock`` -> {joint: value or None (neutral)}."""
+    out: dict[str, float | None] = {}
+    for item in values:
+        name, sep, value = item.partition("=")
+        if not name:
+            raise InputError("--lock", f"expected JOINT or JOINT=RAD, got {item!r}")
+        if not sep:
+            out[name] = None
+            continue
+        try:
+            x = float(value)
+        except ValueError:
+            raise InputError("--lock", f"{name}: expected a value in rad, got {value!r}") from None
+        if not math.isfinite(x):
+            raise InputError("--lock", f"{name}: expected a finite value in rad, got {value!r}")
+        out[name] = x
+    return out
 
 
 def load_arm(args: argparse.Namespace) -> Arm:
