@@ -430,3 +430,28 @@ def test_arm5_urdf_exports_a_urdf_arm_as_read(tmp_path: Path, capsys: pytest.Cap
     capsys.readouterr()
     back = Arm.from_urdf(out)  # mesh paths are absolute in the export
     assert back.params.urdf.missing_meshes == () and back.joint_names == Arm.from_urdf(SO100).joint_names
+
+
+def test_a_tool_offset_of_a_dh_description_is_a_link_of_the_exported_urdf(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], rng: np.random.Generator
+) -> None:
+    from importlib import resources
+
+    from arm5_pin.cli import main
+
+    toml = resources.files("arm5_pin").joinpath("data/arm5.toml").read_text()
+    desc = tmp_path / "arm5_tcp.toml"
+    tcp = '\n[tool]\nname = "gripper_tcp"\nxyz_m = [0.01, -0.02, 0.045]\nrpy_deg = [10.0, -20.0, 30.0]\n'
+    desc.write_text(toml + tcp)
+    dh_arm = Arm.from_file(desc)
+    assert dh_arm.tool_frame == "gripper_tcp"
+    out = tmp_path / "arm5_tcp.urdf"
+    assert main(["urdf", "--arm", str(desc), "-o", str(out)]) == 0
+    text = out.read_text()
+    assert '<link name="gripper_tcp"/>' in text and '<joint name="gripper_tcp_fixed" type="fixed">' in text
+    back = Arm.from_urdf(out)  # the TCP is the only leaf: the tip by default
+    assert back.tip_frame == "gripper_tcp" and back.joint_names == dh_arm.joint_names
+    Q = dh_arm.random_configuration(50, rng)
+    np.testing.assert_allclose(back.fk(Q), dh_arm.fk(Q), atol=1e-12)
+    # without a [tool] offset the export is the committed URDF's text
+    assert urdf_from_params(ArmParams.default()) == (Path(__file__).parents[2] / "urdf/arm5.urdf").read_text()

@@ -151,6 +151,9 @@ def _link_shapes(a: float, d: float, material: str) -> str:
 def urdf_from_params(params: ArmParams) -> str:
     """URDF text of the arm: ``base_link``, ``link1``..``link<n>``, ``tool0``; lengths in metres.
 
+    With a ``[tool]`` offset the tool centre point is a link of its own (``[tool] name``, fixed
+    to ``tool0`` at the offset), so that other tools loading the URDF find the TCP.
+
     The output is deterministic (same description, same bytes), so a committed URDF can be
     compared with a freshly generated one.
     """
@@ -221,5 +224,14 @@ def urdf_from_params(params: ArmParams) -> str:
     lines.append('    <child link="tool0"/>')
     lines.append(f"    {_origin(fixed_xyz, fixed_R)}")
     lines.append("  </joint>")
+    if params.tool.offset:  # the tool centre point of the description's [tool] section
+        T = params.tool.transform
+        name = params.tool.name
+        lines.append(f"  <link name={quoteattr(name)}/>")
+        lines.append(f'  <joint name={quoteattr(name + "_fixed")} type="fixed">')
+        lines.append('    <parent link="tool0"/>')
+        lines.append(f"    <child link={quoteattr(name)}/>")
+        lines.append(f"    {_origin(tuple(float(x) for x in T[:3, 3]), T[:3, :3])}")
+        lines.append("  </joint>")
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
