@@ -1,0 +1,201 @@
+"""IK on URDF arms (UR5, Panda): arm5_pin's DLS against roboticstoolbox's ik_LM and pink.
+
+Run: ``make bench`` or ``python benchmarks/bench_ik_urdf.py [--targets N] [--out FILE]``.
+
+N targets per arm (default 1,000) are made by forward kinematics of random configurations within
+the joint limits (example-robot-data's UR5 to ``tool0``, Panda to ``panda_hand_tcp`` with the
+fingers locked). Every solver starts from the same seed (arm5_pin's default seed, mid-range
+fractions of the limits); success is judged by this script, never by a solver's flag:
+position <= 1e-6 m, orientation <= 1e-6 rad, every joint within its limits. Times are per
+solve (median and 95th percentile of single calls, wall clock).
+
+* arm5_pin ``solve_ik(arm, T, "pose")`` (damped least squares on Pinocchio; these arms have
+  no closed form, so its restarts are its own random seeds);
+* roboticstoolbox-python ``ETS.ik_LM`` (C++) on the same URDF (``rtb.Robot.URDF``, its
+  ``ets(end=tip)``), ``tol = 5e-13`` on 0.5 e^T W e and joint limits on as in ``bench_ik.py``,
+  ``slimit = 1`` (the fixed seed only) and ``slimit = 100`` (its own random restarts);
+* pink (``pin-pink``), its documented loop: a ``FrameTask`` on the tool frame, ``solve_ik``
+  with the model's configuration limits (QP solver daqp), ``integrate_inplace``, up to 200
+  steps of dt = 1 s (one full Newton step each) until the script's tolerances are met.
+
+Prints a markdown table (and writes it to ``--out``). Goal: 100 % success within the limits
+and a median at most rtb's (slimit = 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import sys
+import sysconfig
+import tempfile
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from arm5_pin import Arm
+from arm5_pin.ik import default_seed, solve_ik
+
+warnings.filterwarnings("ignore")
+
+ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
+ARMS = {
+    "UR5 (6 joints, tool0)": (ROBOTS / "ur_description/urdf/ur5_robot.urdf", "tool0"),
+    "Panda (7 joints, panda_hand_tcp, fingers locked)": (
+        ROBOTS / "panda_description/urdf/panda.urdf",
+        "panda_hand_tcp",
+    ),
+}
+TOL_P = 1e-6
+TOL_O = 1e-6
+
+
+def judge(arm: Arm, q: np.ndarray | None, T: np.ndarray) -> tuple[bool, bool, bool]:
+    """(success, within limits, within tolerance whatever the limits) of an answer, measured here."""
+    if q is None or not np.all(np.isfinite(q)):
+        return False, False, False
+    q = np.asarray(q, dtype=float)
+    within = bool(np.all((q >= arm.lower - 1e-9) & (q <= arm.upper + 1e-9)))
+    Tq = arm.fk(q)
+    pe = float(np.linalg.norm(Tq[:3, 3] - T[:3, 3]))
+    oe = float(np.linalg.norm(pin.log3(T[:3, :3] @ Tq[:3, :3].T)))
+    reached = pe <= TOL_P and oe <= TOL_O
+    return (reached and within), within, reached
+
+
+def run(arm: Arm, name: str, solve: Callable[[np.ndarray], np.ndarray | None], targets: np.ndarray) -> dict:
+    solve(targets[0])  # warm-up (imports, compiled kernels)
+    times, ok, within, reached = [], 0, 0, 0
+    for T in targets:
+        t = time.perf_counter()
+        q = solve(T)
+        times.append(time.perf_counter() - t)
+        s, w, r = judge(arm, q, T)
+        ok += s
+        within += w
+        reached += r
+    n = len(targets)
+    print(f"  {name}: done", file=sys.stderr)
+    return {
+        "name": name,
+        "success": ok / n,
+        "within": within / n,
+        "reached": reached / n,
+        "median_us": statistics.median(times) * 1e6,
+        "p95_us": float(np.percentile(times, 95)) * 1e6,
+    }
+
+
+def rtb_ets(arm: Arm, path: Path, tip: str):  # noqa: ANN201 - an rtb ETS
+    """roboticstoolbox's ETS of the same URDF (the text arm5_pin read, mesh paths made absolute)."""
+    import roboticstoolbox as rtb
+
+    folder = Path(tempfile.mkdtemp(prefix="arm5-bench-"))
+    file = folder / path.name
+    file.write_text(arm.urdf, encoding="utf-8")
+    ets = rtb.Robot.URDF(str(file)).ets(end=tip)
+    for q in arm.random_configuration(20, rng=1):  # the same kinematics
+        assert np.allclose(ets.eval(q), arm.fk(q), atol=1e-12)
+    return ets
+
+
+def pink_solver(arm: Arm, q_seed: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """pink's documented IK loop on the arm's own model and tool frame."""
+    import pink
+    from pink.exceptions import PinkError
+    from pink.tasks import FrameTask
+
+    model = arm.model
+    data = model.createData()
+
+    def solve(T: np.ndarray) -> np.ndarray:
+        configuration = pink.Configuration(model, data, q_seed.copy())
+        task = FrameTask(arm.tool_frame, position_cost=1.0, orientation_cost=1.0)
+        task.set_target(pin.SE3(T[:3, :3].copy(), T[:3, 3].copy()))
+        dt = 1.0
+        for _ in range(200):
+            M = configuration.get_transform_frame_to_world(arm.tool_frame)
+            if (
+                np.linalg.norm(M.translation - T[:3, 3]) <= TOL_P
+                and np.linalg.norm(pin.log3(T[:3, :3] @ M.rotation.T)) <= TOL_O
+            ):
+                break
+            try:
+                velocity = pink.solve_ik(configuration, [task], dt, solver="daqp")
+            except PinkError:  # the QP found no step: the answer so far (judged as it is)
+                break
+            configuration.integrate_inplace(velocity, dt)
+        return configuration.q.copy()
+
+    return solve
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--targets", type=int, default=1000, help="FK-made targets per arm")
+    parser.add_argument("--out", type=Path, help="also write the table to this file")
+    args = parser.parse_args(argv)
+
+    lines = [
+        f"IK of {args.targets} FK-made targets within the limits per arm (pose mode; success = position <= "
+        "1e-6 m, orientation <= 1e-6 rad and within the limits, judged by this script); "
+        f"Python {platform.python_version()}, pin {pin.__version__}",
+        "",
+        "| arm | solver | success | within limits | reached (limits ignored) | median (us) | p95 (us) "
+        "| median vs rtb ik_LM |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    goal = True
+    for label, (path, tip) in ARMS.items():
+        arm = Arm.from_urdf(path, tip=tip)
+        targets = arm.fk(arm.random_configuration(args.targets, rng=0))
+        q_seed = default_seed(arm)
+        rows = [run(arm, "arm5_pin solve_ik (DLS)", lambda T, arm=arm: solve_ik(arm, T, "pose").q, targets)]
+        try:
+            ets = rtb_ets(arm, path, tip)
+        except Exception as exc:  # noqa: BLE001 - report any import failure
+            print(f"  roboticstoolbox not available: {exc}", file=sys.stderr)
+            ets = None
+        if ets is not None:
+            for slimit in (1, 100):
+                rows.append(
+                    run(
+                        arm,
+                        f"roboticstoolbox ETS.ik_LM (C++), slimit={slimit}",
+                        lambda T, ets=ets, s=slimit, q0=q_seed: (
+                            ets.ik_LM(T, q0=q0, ilimit=30, slimit=s, tol=5e-13, joint_limits=True).q
+                        ),
+                        targets,
+                    )
+                )
+        try:
+            rows.append(run(arm, "pink solve_ik loop (daqp)", pink_solver(arm, q_seed), targets))
+        except ImportError as exc:
+            print(f"  pink not available: {exc}", file=sys.stderr)
+        ref = next((r for r in rows if r["name"].endswith("slimit=1")), None)
+        ours = rows[0]
+        goal &= ours["success"] == 1.0 and (ref is None or ours["median_us"] <= ref["median_us"])
+        for r in rows:
+            ratio = "-"
+            if ref is not None:
+                x = r["median_us"] / ref["median_us"]
+                ratio = f"{1 / x:.2f}x faster" if x <= 1.0 else f"{x:.2f}x slower"
+            lines.append(
+                f"| {label} | {r['name']} | {100 * r['success']:.1f}% | {100 * r['within']:.1f}% | "
+                f"{100 * r['reached']:.1f}% | {r['median_us']:.1f} | {r['p95_us']:.1f} | {ratio} |"
+            )
+    text = "\n".join(lines)
+    print(text)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + "\n", encoding="utf-8")
+    return 0 if goal else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
