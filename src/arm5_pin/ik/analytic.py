@@ -578,41 +578,30 @@ class AnalyticIK:
         """:meth:`solve` of float64 arrays of the right shapes (``(3,)``, ``ref`` ``(5,)``), as the
         IK solver passes them; finiteness is still checked (in the kernel)."""
         if self.identity:
-            return self._kernel(p, a, x, ref, within, p, a, x, ref)
+            return self._kernel(p, a, x, ref, within)
         if x is not None:
             if not (np.all(np.isfinite(a)) and np.all(np.isfinite(x))):
-                return self._kernel(p, a, x, ref, within, p, a, x, ref)  # names the bad input
+                return self._kernel(p, a, x, ref, within)  # names the bad input
             return self.solve_rotation_checked(p, self._tool_rotation(a, x), ref, within)
         self._need_axis()
         pc, zc = self._canonical_axis(p, a)
-        return self._to_q_rows(self._kernel(pc, zc, None, self._to_theta(ref), within, p, a, x, ref))
+        return self._to_q_rows(self._kernel(pc, zc, None, self._to_theta(ref), within))
 
     def solve_rotation_checked(self, p: np.ndarray, R: np.ndarray, ref: np.ndarray, within: bool) -> np.ndarray:
         """The solutions for a full tool pose (position ``p`` (3,), rotation ``R`` (3, 3)), checked arrays."""
         if self.identity:
-            return self._kernel(p, R[:, 2], R[:, 0], ref, within, p, R[:, 2], R[:, 0], ref)
+            return self._kernel(p, R[:, 2], R[:, 0], ref, within)
         pc, zc, xc = self._canonical_pose(p, R)
-        return self._to_q_rows(self._kernel(pc, zc, xc, self._to_theta(ref), within, p, R[:, 2], R[:, 0], ref))
+        return self._to_q_rows(self._kernel(pc, zc, xc, self._to_theta(ref), within))
 
     def _to_q_rows(self, theta: np.ndarray) -> np.ndarray:
         return self._signs * (theta - self._off) if len(theta) else theta
 
-    def _kernel(
-        self,
-        p: np.ndarray,
-        a: np.ndarray,
-        x: np.ndarray | None,
-        ref: np.ndarray,
-        within: bool,
-        p0: np.ndarray,
-        a0: np.ndarray,
-        x0: np.ndarray | None,
-        ref0: np.ndarray,
-    ) -> np.ndarray:
+    def _kernel(self, p: np.ndarray, a: np.ndarray, x: np.ndarray | None, ref: np.ndarray, within: bool) -> np.ndarray:
         out = np.empty((4, 5))
         k = _single(self._garr, self._tlo, self._thi, p, a, a if x is None else x, x is not None, ref, within, out)
-        if k < 0:  # the kernel found a NaN or infinity: name it
-            for value, name in ((p0, "position"), (a0, "approach"), (x0, "x_axis"), (ref0, "q_ref")):
+        if k < 0:  # the kernel found a NaN or infinity: name it (a NaN stays one through the frames)
+            for value, name in ((p, "position"), (a, "approach"), (x, "x_axis"), (ref, "q_ref")):
                 if value is not None:
                     _validate.vector(value, name, error=IKInputError)
         return out[:k]
@@ -623,6 +612,8 @@ class AnalyticIK:
         if T.shape != (4, 4):
             raise IKInputError("T", f"expected a 4x4 pose, got shape {T.shape}")
         ref = self._mid_arr if q_ref is None else _arg(q_ref, "q_ref", 5)
+        if self.identity:
+            return self._kernel(T[:3, 3], T[:3, 2], T[:3, 0], ref, within_limits is not False)
         return self.solve_rotation_checked(
             np.ascontiguousarray(T[:3, 3]), np.ascontiguousarray(T[:3, :3]), ref, within_limits is not False
         )
@@ -716,7 +707,8 @@ def _plane_error(position: np.ndarray, approach: np.ndarray, lat: float) -> floa
     if abs(lat) <= LATERAL_EPS:
         if rh <= NEAR_AXIS:  # on (or within rounding of) the base axis: the approach picks the plane
             return 0.0
-        yaws = [math.atan2(py, px)]
+        c1, s1 = px / rh, py / rh
+        return math.atan2(abs(-s1 * ax + c1 * ay), math.hypot(c1 * ax + s1 * ay, az))
     else:
         rho = math.sqrt(max(rh * rh - lat * lat, 0.0))
         phi = math.atan2(py, px)
