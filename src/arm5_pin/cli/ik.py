@@ -84,8 +84,12 @@ def cmd_ik(args: argparse.Namespace) -> int:
     cf = closed_form_solver(arm)
     if args.all and r.success and cf is not None and mode != "position":
         T = arm.fk(r.q)
-        x = T[:3, 0] if roll is not None else None
-        sols = cf.solve(T[:3, 3], T[:3, 2], x, q_ref=r.q)
+        if mode == "pose" or roll is not None:
+            sols = cf.solve_pose(T, q_ref=r.q)
+        elif cf.axis_closed_form:  # (else the roll moves the tool: no closed form for this mode)
+            sols = cf.solve(T[:3, 3], T[:3, :3] @ arm.approach_axis, q_ref=r.q)
+        else:
+            sols = []
         if len(sols):
             solutions = list(sols)
     out_q = [np.degrees(s) if args.deg else s for s in solutions]

@@ -209,8 +209,10 @@ def ik_candidates(arm, target: object, mode: str = "pose", q_ref: object = None,
     found: list[np.ndarray] = []
     T = np.asarray(target, dtype=float)
     solver = closed_form_solver(arm)
-    if solver is not None and T.shape == (4, 4) and mode in ("pose", "position+axis"):
-        sols = solver.solve_pose(T, q_ref=ref) if mode == "pose" else solver.solve(T[:3, 3], T[:3, 2], q_ref=ref)
+    closed = solver is not None and (mode == "pose" or (mode == "position+axis" and solver.axis_closed_form))
+    if solver is not None and closed and T.shape == (4, 4):
+        a = T[:3, :3] @ arm.approach_axis
+        sols = solver.solve_pose(T, q_ref=ref) if mode == "pose" else solver.solve(T[:3, 3], a, q_ref=ref)
         for q in sols:
             r = solve_ik(arm, T, mode=mode, q0=q, max_restarts=0)
             if r.success and np.allclose(r.q, q, atol=1e-6):
