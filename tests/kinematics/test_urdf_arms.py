@@ -363,6 +363,7 @@ def test_tip_and_lock_on_every_command_that_loads_an_arm(capsys: pytest.CaptureF
     import json
 
     from arm5_pin.cli import main
+    from arm5_pin.ik.analytic import roll_of
 
     assert main(["fk", "--arm", str(UR5), "--tip", "tool0", "0", "0", "0", "0", "0", "0", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -383,6 +384,22 @@ def test_tip_and_lock_on_every_command_that_loads_an_arm(capsys: pytest.CaptureF
     T = ur5.fk(np.array(r["q_rad"]))
     np.testing.assert_allclose(T[:3, 3], [0.3, 0.2, 0.3], atol=1e-6)
     np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, -1.0], atol=1e-6)
+    # --all on SO-100: every closed-form branch of a pose; position+axis of the gripper's z (off the
+    # roll axis) has no closed form, so the DLS answer alone
+    T = so0.fk(np.array([0.1, 1.0, -1.0, 0.3, 0.2]))
+    p, a = [f"{v:.9f}" for v in T[:3, 3]], [f"{v:.12f}" for v in T[:3, 2]]
+    arm_args = ["--arm", str(SO100), "--tip", "gripper", "--json", "--lock=gripper"]
+    assert main(["ik", *p, "--approach", *a, "--mode", "position+axis", "--all", *arm_args]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["success"] and len(r["solutions"]) == 1
+    roll = f"{roll_of(T[:3, :3]):.12f}"  # the pose itself (this roll about the gripper's z is no free angle)
+    assert main(["ik", *p, "--approach", *a, "--roll", roll, "--mode", "position+axis", "--all", *arm_args]) == 0
+    r = json.loads(capsys.readouterr().out)
+    sols = np.array(r["solutions"])
+    assert r["success"] and len(sols) >= 1
+    want = so0.fk(np.array(r["q_rad"]))
+    for sol in sols:
+        np.testing.assert_allclose(so0.fk(sol), want, atol=1e-9)
     # the errors name the option
     assert main(["fk", "0", "0", "0", "0", "0", "--tip", "tool0"]) == 2
     assert "--tip: only with a URDF file as --arm" in capsys.readouterr().err
