@@ -232,3 +232,20 @@ def test_resolved_rate_turns_the_approach_axis_of_the_tool_as_asked() -> None:
         np.testing.assert_allclose(rr.twist[:3], twist[:3], atol=1e-9)
         np.testing.assert_allclose(np.cross(rr.twist[3:], a), np.cross(twist[3:], a), atol=1e-9)
     assert checked >= 5
+
+
+def test_chains_without_the_structure_have_no_closed_form_and_say_why() -> None:
+    from arm5_pin.ik import IKInputError
+
+    ur5 = _arm("ur5")
+    with pytest.raises(ParamsError, match=r"structure: the paper's structure has 5 joints, this arm has 6"):
+        AnalyticIK(ur5)
+    assert closed_form_solver(ur5) is None
+    why = r"closed_form: no closed form for this arm: .*ur5_robot.urdf: structure: .* has 6"
+    with pytest.raises(IKInputError, match=why):
+        solve_ik(ur5, ur5.fk(ur5.neutral()), closed_form=True)
+    # a 5-joint chain (Panda joints 2 to 6) whose second and third axes are not parallel
+    panda5 = Arm.from_urdf(PANDA, tip="panda_link8", locked=["panda_joint1", "panda_joint7"])
+    why = r"structure: the axes of 'panda_joint3' and 'panda_joint4' should be parallel"
+    with pytest.raises(ParamsError, match=why):
+        AnalyticIK(panda5)
