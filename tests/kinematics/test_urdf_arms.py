@@ -359,6 +359,56 @@ def test_every_command_takes_arm_with_params_as_its_alias(capsys: pytest.Capture
     assert "tip = " in capsys.readouterr().err
 
 
+def test_tip_and_lock_on_every_command_that_loads_an_arm(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    import json
+
+    from arm5_pin.cli import main
+    from arm5_pin.ik.analytic import roll_of
+
+    assert main(["fk", "--arm", str(UR5), "--tip", "tool0", "0", "0", "0", "0", "0", "0", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ur5 = Arm.from_urdf(UR5, tip="tool0")
+    np.testing.assert_allclose(out["position_m"], ur5.fk(np.zeros(6))[:3, 3], atol=1e-12)
+    q = ["0.1", "1.0", "-1.0", "0.3", "0.2"]
+    assert main(["fk", *q, "--arm", str(SO100), "--tip", "gripper", "--lock", "gripper=0.3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    so = Arm.from_urdf(SO100, tip="gripper", locked={"gripper": 0.3})
+    np.testing.assert_allclose(out["position_m"], so.fk(np.array([0.1, 1.0, -1.0, 0.3, 0.2]))[:3, 3], atol=1e-12)
+    assert main(["jacobian", *q, "--arm", str(SO100), "--tip", "gripper", "--lock=gripper", "--json"]) == 0
+    J = np.array(json.loads(capsys.readouterr().out)["jacobian"])
+    so0 = Arm.from_urdf(SO100, tip="gripper", locked=["gripper"])
+    np.testing.assert_allclose(J, so0.jacobian(np.array([0.1, 1.0, -1.0, 0.3, 0.2])), atol=1e-12)
+    assert main(["ik", "0.3", "0.2", "0.3", "--approach", "0", "0", "-1", "--mode", "position+axis",
+                 "--arm", str(UR5), "--tip", "tool0", "--json"]) == 0  # fmt: skip
+    r = json.loads(capsys.readouterr().out)
+    T = ur5.fk(np.array(r["q_rad"]))
+    np.testing.assert_allclose(T[:3, 3], [0.3, 0.2, 0.3], atol=1e-6)
+    np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, -1.0], atol=1e-6)
+    # --all on SO-100: every closed-form branch of a pose; position+axis of the gripper's z (off the
+    # roll axis) has no closed form, so the DLS answer alone
+    T = so0.fk(np.array([0.1, 1.0, -1.0, 0.3, 0.2]))
+    p, a = [f"{v:.9f}" for v in T[:3, 3]], [f"{v:.12f}" for v in T[:3, 2]]
+    arm_args = ["--arm", str(SO100), "--tip", "gripper", "--json", "--lock=gripper"]
+    assert main(["ik", *p, "--approach", *a, "--mode", "position+axis", "--all", *arm_args]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["success"] and len(r["solutions"]) == 1
+    roll = f"{roll_of(T[:3, :3]):.12f}"  # the pose itself (this roll about the gripper's z is no free angle)
+    assert main(["ik", *p, "--approach", *a, "--roll", roll, "--mode", "position+axis", "--all", *arm_args]) == 0
+    r = json.loads(capsys.readouterr().out)
+    sols = np.array(r["solutions"])
+    assert r["success"] and len(sols) >= 1
+    want = so0.fk(np.array(r["q_rad"]))
+    for sol in sols:
+        np.testing.assert_allclose(so0.fk(sol), want, atol=1e-9)
+    # the errors name the option
+    assert main(["fk", "0", "0", "0", "0", "0", "--tip", "tool0"]) == 2
+    assert "--tip: only with a URDF file as --arm" in capsys.readouterr().err
+    assert main(["fk", *q, "--arm", str(SO100), "--tip", "gripper", "--lock", "gripper=wide"]) == 2
+    assert "--lock: gripper: expected a value in rad, got 'wide'" in capsys.readouterr().err
+    assert main(["fk", *q, "--arm", str(SO100), "--tip", "nowhere"]) == 2
+    assert "nowhere" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("key", ["ur5", "panda", "so100"])
 def test_planned_moves_respect_the_urdfs_limits(key: str) -> None:
     from arm5_pin.trajectory import plan_move
@@ -397,3 +447,28 @@ def test_arm5_urdf_exports_a_urdf_arm_as_read(tmp_path: Path, capsys: pytest.Cap
     capsys.readouterr()
     back = Arm.from_urdf(out)  # mesh paths are absolute in the export
     assert back.params.urdf.missing_meshes == () and back.joint_names == Arm.from_urdf(SO100).joint_names
+
+
+def test_a_tool_offset_of_a_dh_description_is_a_link_of_the_exported_urdf(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], rng: np.random.Generator
+) -> None:
+    from importlib import resources
+
+    from arm5_pin.cli import main
+
+    toml = resources.files("arm5_pin").joinpath("data/arm5.toml").read_text()
+    desc = tmp_path / "arm5_tcp.toml"
+    tcp = '\n[tool]\nname = "gripper_tcp"\nxyz_m = [0.01, -0.02, 0.045]\nrpy_deg = [10.0, -20.0, 30.0]\n'
+    desc.write_text(toml + tcp)
+    dh_arm = Arm.from_file(desc)
+    assert dh_arm.tool_frame == "gripper_tcp"
+    out = tmp_path / "arm5_tcp.urdf"
+    assert main(["urdf", "--arm", str(desc), "-o", str(out)]) == 0
+    text = out.read_text()
+    assert '<link name="gripper_tcp"/>' in text and '<joint name="gripper_tcp_fixed" type="fixed">' in text
+    back = Arm.from_urdf(out)  # the TCP is the only leaf: the tip by default
+    assert back.tip_frame == "gripper_tcp" and back.joint_names == dh_arm.joint_names
+    Q = dh_arm.random_configuration(50, rng)
+    np.testing.assert_allclose(back.fk(Q), dh_arm.fk(Q), atol=1e-12)
+    # without a [tool] offset the export is the committed URDF's text
+    assert urdf_from_params(ArmParams.default()) == (Path(__file__).parents[2] / "urdf/arm5.urdf").read_text()

@@ -236,7 +236,7 @@ def plan_cartesian(
     else:
         raise MotionInputError("kind", f"expected 'line' or 'arc', got {kind!r}")
     length, rotation = _path_size(poses)
-    beyond = np.linalg.norm(poses[:, :3, 3], axis=1) > arm.params.reach + 1e-9
+    beyond = np.linalg.norm(poses[:, :3, 3], axis=1) > arm.reach + 1e-9
     if beyond.any():  # out of reach: the IK of the path's geometry says where, no timing needed
         scaling = None
         times = s_dense.copy()
