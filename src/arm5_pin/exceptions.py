@@ -56,3 +56,15 @@ class FrameNotFoundError(Arm5Error, KeyError):
 
     def __str__(self) -> str:  # KeyError would quote the whole message
         return str(self.args[0])
+
+
+class CollisionError(Arm5Error):
+    """A motion or configuration was refused because it collides (see :mod:`arm5_pin.collision`).
+
+    Attributes:
+        report: What the collision check found (a ``MotionReport``: ``time``, ``q``, ``contact``).
+    """
+
+    def __init__(self, message: str, report: object = None) -> None:
+        self.report = report
+        super().__init__(message)

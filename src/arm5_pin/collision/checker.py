@@ -29,6 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import _validate as v
+from ..exceptions import CollisionError
 from .errors import CollisionInputError
 from .geometry import arm_geometry, collision_data, link_of
 from .scene import Scene
@@ -291,6 +292,25 @@ class CollisionChecker:
             return float("inf")
         k = pin.computeDistances(self.model, self.data, self.geometry_model, self.geometry_data, q)
         return float(self.geometry_data.distanceResults[k].min_distance)
+
+    # -- motions -----------------------------------------------------------------------
+    def check_motion(self, motion: object, tolerance: float | None = None):
+        """:func:`~arm5_pin.collision.check_motion` of a trajectory or ``(K, n)`` path in this checker."""
+        from .motion import TOLERANCE, check_motion
+
+        return check_motion(motion, self, TOLERANCE if tolerance is None else tolerance)
+
+    def require_free(self, motion: object, what: str = "motion"):
+        """Check ``motion`` continuously; raise :class:`~arm5_pin.exceptions.CollisionError` if it collides.
+
+        Returns the :class:`~arm5_pin.collision.motion.MotionReport` of a free motion. The
+        error's message names the time (s, or the path parameter of a joint path) and the pair.
+        """
+        report = self.check_motion(motion)
+        if not report.free:
+            at = "at t = %.4f s" if hasattr(motion, "duration") else "at path parameter %.4f"
+            raise CollisionError(f"{what} collides: {report.contact} {at % report.time}", report)
+        return report
 
     def __repr__(self) -> str:
         pairs = f"{self.n_self_pairs} self + {self.n_scene_pairs} scene pairs"

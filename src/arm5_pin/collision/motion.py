@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _validate as v
+from ..ik.solve import ik_candidates  # re-exported: the candidates live with the IK
 from .checker import CollisionChecker, Contact
 from .errors import CollisionInputError
 
@@ -195,36 +196,6 @@ class IKFilterResult:
     @property
     def success(self) -> bool:
         return self.status == "ok"
-
-
-def ik_candidates(arm, target: object, mode: str = "pose", q_ref: object = None, seeds: int = 4) -> np.ndarray:
-    """Every IK answer for ``target``: all closed-form branches (when the arm has them) and DLS runs.
-
-    The DLS runs start from ``q_ref`` with ``seeds`` different restart seeds, so arms without a
-    closed form get several branches too. Answers are within the joint limits and deduplicated.
-    """
-    from ..ik.solve import closed_form_solver, solve_ik
-
-    ref = arm.neutral() if q_ref is None else arm.check_q(q_ref, field="q_ref")
-    found: list[np.ndarray] = []
-    T = np.asarray(target, dtype=float)
-    solver = closed_form_solver(arm)
-    if solver is not None and T.shape == (4, 4) and mode in ("pose", "position+axis"):
-        sols = solver.solve_pose(T, q_ref=ref) if mode == "pose" else solver.solve(T[:3, 3], T[:3, 2], q_ref=ref)
-        for q in sols:
-            r = solve_ik(arm, T, mode=mode, q0=q, max_restarts=0)
-            if r.success and np.allclose(r.q, q, atol=1e-6):
-                found.append(r.q)
-    for seed in range(seeds):
-        r = solve_ik(arm, target, mode=mode, q0=ref, seed=seed)
-        if r.success:
-            found.append(r.q)
-    out: list[np.ndarray] = []
-    for q in found:
-        if not any(np.allclose(q, p, atol=1e-6) for p in out):
-            out.append(q)
-    out.sort(key=lambda q: float(np.linalg.norm(q - ref)))
-    return np.array(out).reshape(-1, arm.nq)
 
 
 def filter_ik(

@@ -314,22 +314,33 @@ class ServoBridge:
         """
         self._transact(Command.STOP, bytes([1 if halt else 0]))
 
-    def move_to(self, q: ArrayLike, duration: float = 1.0) -> None:
+    def move_to(self, q: ArrayLike, duration: float = 1.0, *, checker: object = None) -> None:
         """Ramp to the joint angles ``q`` (rad) in ``duration`` seconds.
 
         The firmware ramps every joint linearly and slows down a joint that would exceed
         its speed limit. The first pose after :meth:`enable` is applied at once (the servos
         report no position to ramp from).
 
+        With ``checker`` (a :class:`~arm5_pin.collision.CollisionChecker`), the move is checked
+        before anything is sent: the straight joint-space line from the pose the board reports
+        (its pulse widths; the target alone when the outputs are off) to ``q``, continuously.
+        That line is the firmware's ramp unless a joint is slowed by its speed limit.
+
         Raises:
             ServoRangeError: ``q`` is outside the joint limits or not finite (nothing is sent).
             BridgeInputError: ``duration`` is negative, not finite or above 65.535 s.
+            CollisionError: With ``checker``, the move collides (nothing is sent).
             NakError: The board refused (e.g. ``NOT_ENABLED``).
         """
         ticks = self.servo.ticks(q)
         if ticks.shape != (self.servo.n_joints,):
             raise BridgeInputError("q", f"expected {self.servo.n_joints} joint angles, got shape {ticks.shape}")
         duration = nonnegative(duration, "duration", error=BridgeInputError, unit="s", maximum=MAX_DURATION)
+        if checker is not None:
+            target = np.asarray(q, dtype=float)
+            pulses = np.asarray(self.status().pulse_us, dtype=float)
+            path = np.stack([self.servo.angle(pulses), target]) if (pulses > 0).all() else target[None]
+            checker.require_free(path, "move_to")
         self._transact(Command.MOVE, move_data([int(t) for t in ticks], round(duration * 1000)))
 
     def status(self) -> Status:
@@ -343,6 +354,7 @@ class ServoBridge:
         *,
         progress: Callable[[int, int], None] | None = None,
         check_speed: bool = True,
+        checker: object = None,
     ) -> StreamReport:
         """Stream a trajectory as setpoints at ``rate_hz``, paced by the wall clock.
 
@@ -356,8 +368,15 @@ class ServoBridge:
         setpoint finish, then holds. The setpoint indices grow by one (the board refuses an
         index that does not grow during a stream, ``STALE_INDEX``).
 
+        With ``checker`` (a :class:`~arm5_pin.collision.CollisionChecker`), the motion is
+        checked continuously in the checker's scene before the first setpoint is sent: a
+        trajectory as itself, a ``(times, q)`` pair as the straight joint-space lines between
+        its setpoints (the board interpolates linearly).
+
         Raises:
             ServoRangeError: A setpoint is outside the joint limits or not finite (nothing sent).
+            CollisionError: With ``checker``, the motion collides (nothing sent; the error
+                names the time and the pair).
             StreamError: Bad shapes or times, too fast for a joint, or a rate outside
                 1..1000 Hz or slower than the board's watchdog allows (nothing sent).
             NakError: The board refused a setpoint.
@@ -402,6 +421,9 @@ class ServoBridge:
                     f"needs {speed[k, j]:.3g} rad/s at t = {times[k]:.3f} s, the "
                     f"limit is {self.params.velocity_limit[j]:.3g} rad/s",
                 )
+        if checker is not None:
+            motion = trajectory if hasattr(trajectory, "sample") and hasattr(trajectory, "duration") else q
+            checker.require_free(motion, "stream")
         period = 1.0 / rate_hz
         retries0 = self.retry_count
         max_rtt = 0.0

@@ -295,6 +295,19 @@ def _pose_arg(value: object, field: str) -> np.ndarray:
     return _validate.array(value, field, error=IKInputError)
 
 
+def free_branches(solutions: np.ndarray, checker: object) -> np.ndarray:
+    """The rows of ``solutions`` ``(k, n)`` that ``checker`` (``in_collision(Q)``, batched) calls free.
+
+    ``checker=None`` keeps them all. The order (nearest the reference first) is kept.
+    """
+    if checker is None or len(solutions) == 0:
+        return solutions
+    if not hasattr(checker, "in_collision"):
+        raise IKInputError("checker", f"expected a CollisionChecker, got {type(checker).__name__}")
+    hit = np.atleast_1d(np.asarray(checker.in_collision(solutions), dtype=bool))
+    return solutions[~hit]
+
+
 class AnalyticIK:
     """Closed-form IK of an arm with the paper's structure.
 
@@ -345,6 +358,7 @@ class AnalyticIK:
         x_axis: np.ndarray | None = None,
         q_ref: np.ndarray | None = None,
         within_limits: bool = True,
+        checker: object = None,
     ) -> np.ndarray:
         """All joint solutions for a tool position and approach axis (and optionally its x axis).
 
@@ -360,6 +374,8 @@ class AnalyticIK:
                 perpendicular to the arm's plane). Default: the middle of the joint ranges.
             within_limits: Drop solutions outside the joint limits (default). With False every
                 solution of the geometry is returned, wrapped into the ranges where possible.
+            checker: A collision checker (``in_collision(q)``): only the collision-free branches
+                are returned (see :func:`free_branches`).
 
         Returns:
             ``(k, 5)`` array (rad), k in 0..4, nearest to ``q_ref`` first; k = 0 when the target
@@ -372,7 +388,7 @@ class AnalyticIK:
         a = _arg(approach, "approach", 3)
         x = None if x_axis is None else _arg(x_axis, "x_axis", 3)
         ref = self._mid_arr if q_ref is None else _arg(q_ref, "q_ref", 5)
-        return self.solve_checked(p, a, x, ref, bool(within_limits))
+        return free_branches(self.solve_checked(p, a, x, ref, bool(within_limits)), checker)
 
     def solve_checked(
         self, p: np.ndarray, a: np.ndarray, x: np.ndarray | None, ref: np.ndarray, within: bool
@@ -387,13 +403,15 @@ class AnalyticIK:
                     _validate.vector(value, name, error=IKInputError)
         return out[:k]
 
-    def solve_pose(self, T: np.ndarray, q_ref: np.ndarray | None = None, within_limits: bool = True) -> np.ndarray:
+    def solve_pose(
+        self, T: np.ndarray, q_ref: np.ndarray | None = None, within_limits: bool = True, checker: object = None
+    ) -> np.ndarray:
         """:meth:`solve` for a 4x4 pose: position ``T[:3, 3]``, approach ``T[:3, 2]``, x axis ``T[:3, 0]``."""
         T = _pose_arg(T, "T")
         if T.shape != (4, 4):
             raise IKInputError("T", f"expected a 4x4 pose, got shape {T.shape}")
         ref = self._mid_arr if q_ref is None else _arg(q_ref, "q_ref", 5)
-        return self.solve_checked(T[:3, 3], T[:3, 2], T[:3, 0], ref, within_limits is not False)
+        return free_branches(self.solve_checked(T[:3, 3], T[:3, 2], T[:3, 0], ref, within_limits is not False), checker)
 
     # -- batched -------------------------------------------------------------------------
     def solve_batch(

@@ -98,6 +98,8 @@ class PathResult:
         jumps: Steps larger than the threshold (empty: continuous at that resolution).
         speed_violations: Steps too fast for the joints (only with ``times``).
         poses: ``(N, 4, 4)`` target poses (Cartesian paths) or None.
+        collision: With a collision checker, the continuous check of the joint path through the
+            samples (a ``MotionReport``: ``free``, ``time`` = path parameter, ``contact``), else None.
     """
 
     q: np.ndarray
@@ -105,6 +107,7 @@ class PathResult:
     jumps: list[Jump]
     speed_violations: list[SpeedViolation] = field(default_factory=list)
     poses: np.ndarray | None = None
+    collision: object = None
 
     @property
     def success(self) -> np.ndarray:
@@ -113,8 +116,9 @@ class PathResult:
 
     @property
     def ok(self) -> bool:
-        """Every sample solved, no jump, no speed violation."""
-        return bool(self.success.all()) and not self.jumps and not self.speed_violations
+        """Every sample solved, no jump, no speed violation (and, with a checker, no collision)."""
+        free = self.collision is None or self.collision.free
+        return bool(self.success.all()) and not self.jumps and not self.speed_violations and free
 
     @property
     def first_failure(self) -> int | None:
@@ -136,6 +140,9 @@ class PathResult:
                 f"joint{v.joint + 1} needs {v.speed:.3g} rad/s > {v.limit:.3g} rad/s "
                 f"at sample {v.index} (t = {v.time:.4g} s)"
             )
+        c = self.collision
+        if c is not None and not c.free:
+            parts.append(f"collision {c.contact} after sample {int(c.time)} (path parameter {c.time:.4g})")
         return "; ".join(parts)
 
 
@@ -173,6 +180,7 @@ def solve_path(
     *,
     jump_threshold: float = 0.35,
     times: Sequence[float] | np.ndarray | None = None,
+    checker: object = None,
     **ik_kwargs: object,
 ) -> PathResult:
     """IK of every target in order, each seeded by the previous answer.
@@ -187,6 +195,9 @@ def solve_path(
         jump_threshold: Largest joint change between consecutive samples (rad) not reported
             as a jump.
         times: Optional sample times (s), strictly increasing, for the joint-speed check.
+        checker: A :class:`~arm5_pin.collision.CollisionChecker`: the joint path through the
+            samples (straight joint-space segments) is checked continuously; a collision is
+            reported in ``collision`` (and ``ok`` is False).
         **ik_kwargs: Passed to :func:`~arm5_pin.ik.solve.solve_ik` (tolerances, weights, ...).
 
     Returns:
@@ -226,7 +237,8 @@ def solve_path(
             violations.append(
                 SpeedViolation(int(k) + 1, int(j), float(speed[k, j]), float(arm.velocity_limit[j]), float(t[k + 1]))
             )
-    return PathResult(qs, results, jumps, violations)
+    collision = None if checker is None else checker.check_motion(qs)
+    return PathResult(qs, results, jumps, violations, collision=collision)
 
 
 # ------------------------------------------------------------------------------------------
@@ -380,6 +392,7 @@ def cartesian_path(
     q0: Sequence[float] | np.ndarray | None = None,
     times: Sequence[float] | np.ndarray | None = None,
     jump_threshold: float = 0.35,
+    checker: object = None,
     **ik_kwargs: object,
 ) -> PathResult:
     """IK along a straight line or circular arc of the tool, sampled at ``s`` (and ``times``).
@@ -397,6 +410,7 @@ def cartesian_path(
         q0: Start configuration (rad); default: the first pose's solution nearest the default seed.
         times: Sample times (s) for the joint-speed check, same length as ``s``.
         jump_threshold: See :func:`solve_path` (rad).
+        checker: See :func:`solve_path`: the joint path is checked continuously for collisions.
 
     Returns:
         :class:`PathResult` with ``poses`` set: the first failing sample, jumps and speed
@@ -413,7 +427,7 @@ def cartesian_path(
     else:
         raise IKInputError("kind", f"expected 'line' or 'arc', got {kind!r}")
     targets = poses[:, :3, 3] if mode == "position" else poses
-    res = solve_path(arm, targets, mode, q0, jump_threshold=jump_threshold, times=times, **ik_kwargs)
+    res = solve_path(arm, targets, mode, q0, jump_threshold=jump_threshold, times=times, checker=checker, **ik_kwargs)
     res.poses = poses
     return res
 

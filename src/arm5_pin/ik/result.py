@@ -61,6 +61,7 @@ class IKStatus(StrEnum):
     ORIENTATION_UNREACHABLE = "orientation_unreachable"
     JOINT_LIMITS = "joint_limits"
     MAX_ITERATIONS = "max_iterations"
+    COLLISION = "collision"
 
 
 @dataclass
@@ -80,6 +81,8 @@ class IKResult:
         mode: The task that was solved (a :class:`Mode`, which is a ``str``).
         axis_error: For the paper's geometry, how far (rad) the wanted approach axis is from the
             nearest one the arm can have at that position (0 when reachable); NaN if unknown.
+        contact: With a collision checker: for status ``collision``, the colliding pair of the
+            nearest answer (a ``Contact``: ``a``, ``b`` names of links or scene objects); else None.
     """
 
     q: np.ndarray
@@ -92,6 +95,7 @@ class IKResult:
     message: str
     mode: str
     axis_error: float = math.nan
+    contact: object = None
 
     def as_dict(self) -> dict:
         """Plain data for JSON."""
@@ -106,6 +110,7 @@ class IKResult:
             "axis_error_rad": None if math.isnan(self.axis_error) else self.axis_error,
             "mode": str(self.mode),
             "message": self.message,
+            "contact": None if self.contact is None else [self.contact.a, self.contact.b],
         }
 
 

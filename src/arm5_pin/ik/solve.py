@@ -34,6 +34,12 @@ why: ``unreachable`` (the position is out of reach), ``orientation_unreachable``
 can be met but not the orientation; the answer is the weighted least-squares compromise),
 ``joint_limits`` (reachable only outside the limits), ``max_iterations``.
 
+With ``checker=`` (a :class:`~arm5_pin.collision.CollisionChecker`, or anything with its
+``in_collision(q)`` and ``check(q)``), only collision-free answers count: when the first answer
+collides, every closed-form branch and DLS runs from further seeds are tried
+(:func:`ik_candidates`) and the free one nearest ``q0`` is returned; a target reachable only in
+collision gets status ``collision`` with ``contact`` naming the pair.
+
 Example:
     >>> import numpy as np
     >>> from arm5_pin import Arm
@@ -197,6 +203,7 @@ def solve_ik(
     max_restarts: int = 20,
     seed: int = 0,
     closed_form: bool | None = None,
+    checker: object = None,
 ) -> IKResult:
     """Inverse kinematics of ``tool0``.
 
@@ -219,6 +226,8 @@ def solve_ik(
         seed: Seed of the random restart configurations (same seed, same answer).
         closed_form: Use the closed-form solutions as seeds (and the exact answer when they
             are): None = when the geometry allows, False = never (pure DLS from ``q0``).
+        checker: A collision checker of this arm (``in_collision(q)``, ``check(q)``): only
+            collision-free answers succeed; status ``collision`` when every answer collides.
 
     Returns:
         :class:`IKResult`; never raises for an unreachable target.
@@ -228,6 +237,19 @@ def solve_ik(
             bad tolerances, weight or budgets (the field is named).
         ConfigurationError: ``q0`` of the wrong length or not finite.
     """
+    if checker is not None:
+        kwargs = {
+            "approach": approach,
+            "roll": roll,
+            "tol_position": tol_position,
+            "tol_orientation": tol_orientation,
+            "orientation_weight": orientation_weight,
+            "max_iterations": max_iterations,
+            "max_restarts": max_restarts,
+            "seed": seed,
+            "closed_form": closed_form,
+        }
+        return _solve_free(arm, target, mode, q0, checker, kwargs)
     ctx = _CONTEXTS.get(arm) or _context(arm)
     mode = Mode.parse(mode)
     task = parse_task(
@@ -528,6 +550,95 @@ def _diagnose(
     )
 
 
+# ------------------------------------------------------------------------------------------
+# collision-free answers (the checker is duck-typed: ik does not import collision)
+# ------------------------------------------------------------------------------------------
+
+
+def _check_checker(arm: Arm, checker: object) -> None:
+    if not (hasattr(checker, "in_collision") and hasattr(checker, "check")):
+        raise IKInputError("checker", f"expected a CollisionChecker, got {type(checker).__name__}")
+    if getattr(checker, "arm", arm) is not arm:
+        raise IKInputError("checker", "was built for another arm")
+
+
+def ik_candidates(
+    arm: Arm, target: object, mode: Mode | str = "pose", q_ref: object = None, seeds: int = 4, **kwargs: object
+) -> np.ndarray:
+    """Every IK answer for ``target`` found by the closed form's branches and DLS runs from several seeds.
+
+    The closed-form branches (when the arm has the paper's structure, in ``pose`` and
+    ``position+axis`` modes) are each refined by DLS; then DLS runs start from ``q_ref`` and from
+    ``seeds`` further configurations drawn deterministically within the limits. Answers are
+    within the joint limits, deduplicated (1e-6 rad) and sorted by distance to ``q_ref``.
+
+    Returns:
+        ``(k, n)`` joint angles (rad), k >= 0.
+    """
+    mode = Mode.parse(mode)
+    ref = arm.neutral() if q_ref is None else arm.check_q(q_ref, field="q_ref")
+    kwargs = {k: v for k, v in kwargs.items() if k not in ("closed_form", "seed")}
+    found: list[np.ndarray] = []
+    solver = closed_form_solver(arm)
+    T = None if isinstance(target, pin.SE3) else np.asarray(target, dtype=float)
+    if isinstance(target, pin.SE3):
+        T = target.homogeneous
+    if solver is not None and T.shape == (4, 4) and mode is not Mode.POSITION and kwargs.get("roll") is None:
+        z = T[:3, 2] if kwargs.get("approach") is None else np.asarray(kwargs["approach"], dtype=float)
+        x = T[:3, 0] if mode is Mode.POSE else None
+        for q in solver.solve(T[:3, 3], z, x, q_ref=ref):
+            r = solve_ik(arm, target, mode, q, **{**kwargs, "max_restarts": 0})
+            if r.success and np.allclose(r.q, q, atol=1e-6):
+                found.append(r.q)
+    starts = [ref, *(arm.lower + (arm.upper - arm.lower) * np.random.default_rng(0).random((int(seeds), arm.nq)))]
+    for k, q0 in enumerate(starts):
+        r = solve_ik(arm, target, mode, q0, seed=k, **kwargs)
+        if r.success:
+            found.append(r.q)
+    out: list[np.ndarray] = []
+    for q in found:
+        if not any(np.allclose(q, p, atol=1e-6) for p in out):
+            out.append(q)
+    out.sort(key=lambda q: float(np.linalg.norm(q - ref)))
+    return np.array(out).reshape(-1, arm.nq)
+
+
+def _solve_free(arm: Arm, target: object, mode: Mode | str, q0: object, checker: object, kwargs: dict) -> IKResult:
+    """:func:`solve_ik` whose answer must also be collision-free in ``checker``."""
+    _check_checker(arm, checker)
+    r = solve_ik(arm, target, mode, q0, **kwargs)
+    if not r.success:
+        return r
+    if not checker.in_collision(r.q):
+        return r
+    ref = r.q if q0 is None else arm.check_q(q0, field="q0")
+    cands = ik_candidates(arm, target, mode, ref, **kwargs)
+    if len(cands) == 0:
+        cands = r.q[None]
+    hit = np.atleast_1d(np.asarray(checker.in_collision(cands), dtype=bool))
+    free = cands[~hit]
+    if len(free):
+        msg = f"{r.message}; collision-free answer ({int(hit.sum())} of {len(cands)} answers collide)"
+        pe, oe = r.position_error, r.orientation_error
+        return IKResult(free[0], True, IKStatus.CONVERGED, r.iterations, r.restarts, pe, oe, msg, r.mode, r.axis_error)
+    report = checker.check(cands[0])
+    contact = report.contacts[0] if report.contacts else None
+    msg = f"the target is reachable only in collision ({len(cands)} answers tried): {contact}"
+    return IKResult(
+        cands[0],
+        False,
+        IKStatus.COLLISION,
+        r.iterations,
+        r.restarts,
+        r.position_error,
+        r.orientation_error,
+        msg,
+        r.mode,
+        r.axis_error,
+        contact,
+    )
+
+
 def ik(
     arm: Arm,
     target: object,
@@ -539,4 +650,13 @@ def ik(
     return solve_ik(arm, target, mode, q0, **kwargs)  # type: ignore[arg-type]
 
 
-__all__ = ["MAX_ITERATIONS", "MAX_RESTARTS", "closed_form_solver", "default_seed", "ik", "seed_fractions", "solve_ik"]
+__all__ = [
+    "MAX_ITERATIONS",
+    "MAX_RESTARTS",
+    "closed_form_solver",
+    "default_seed",
+    "ik",
+    "ik_candidates",
+    "seed_fractions",
+    "solve_ik",
+]

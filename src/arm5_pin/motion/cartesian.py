@@ -87,6 +87,8 @@ class CartesianMotion:
         length: Length of the tool's path (m).
         rotation: Total rotation of the tool along it (rad).
         violations: Limits the timed trajectory breaks (empty when none), see :class:`LimitViolation`.
+        collision: With a collision checker, the continuous check of the timed trajectory (a
+            ``MotionReport``: ``free``, ``time`` in s, ``contact``, ``min_clearance``), else None.
     """
 
     trajectory: SampledTrajectory
@@ -96,12 +98,15 @@ class CartesianMotion:
     length: float
     rotation: float
     violations: list[LimitViolation] = field(default_factory=list)
+    collision: object = None
 
     @property
     def ok(self) -> bool:
         """Every sample solved within tolerance, no jump, and the timed trajectory within every
-        joint's range, speed and acceleration limit, starting at ``q0``."""
-        return self.path.ok and not self.violations
+        joint's range, speed and acceleration limit, starting at ``q0`` (with a checker: and free
+        of collisions)."""
+        free = self.collision is None or self.collision.free
+        return self.path.ok and not self.violations and free
 
     def summary(self) -> str:
         """One line for a person: length, duration and what the IK along the path found."""
@@ -111,6 +116,9 @@ class CartesianMotion:
         )
         if self.violations:
             text += "; limits broken: " + "; ".join(str(v) for v in self.violations[:4])
+        c = self.collision
+        if c is not None:
+            text += f"; collision {c.contact} at t = {c.time:.4g} s" if not c.free else f"; collision {c}"
         return text
 
 
@@ -190,6 +198,7 @@ def plan_cartesian(
     orientation: str = "slerp",
     q0: Sequence[float] | np.ndarray | None = None,
     rate_hz: float = 100.0,
+    checker: object = None,
 ) -> CartesianMotion:
     """A straight line (or an arc through ``via``) of the tool from ``T_start`` to ``T_end``, timed.
 
@@ -206,6 +215,8 @@ def plan_cartesian(
         max_angular_speed, max_angular_acceleration: Limits of the tool's rotation (rad/s, rad/s^2).
         mode, orientation, q0: As :func:`arm5_pin.ik.path.cartesian_path`.
         rate_hz: IK samples per second along the path (Hz).
+        checker: A :class:`~arm5_pin.collision.CollisionChecker`: the timed trajectory is checked
+            continuously in its scene; the result is in ``collision`` (``ok`` is False if it collides).
 
     Returns:
         The motion; check ``ok`` (and ``path.summary()``) before sending it anywhere.
@@ -273,6 +284,7 @@ def plan_cartesian(
     qd = _limited_slopes(times, path.q, dq_ds * ss.sd[:, None])
     trajectory = from_samples(times, path.q, qd)
     violations = [] if beyond.any() else _violations(arm, trajectory, rate_hz, q_start, 0.35)
+    collision = None if checker is None else checker.check_motion(trajectory)
     return CartesianMotion(
         trajectory=trajectory,
         path=path,
@@ -281,6 +293,7 @@ def plan_cartesian(
         length=length,
         rotation=rotation,
         violations=violations,
+        collision=collision,
     )
 
 

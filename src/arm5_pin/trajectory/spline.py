@@ -238,6 +238,7 @@ def plan_via(
     velocity_limit: object = None,
     acceleration_limit: object = None,
     jerk_limit: object = None,
+    checker: object = None,
 ) -> PiecewisePolynomial:
     """A rest-to-rest spline through ``waypoints`` (rad), at given times or as fast as the limits allow.
 
@@ -252,12 +253,31 @@ def plan_via(
             must stay within the joint range.
         velocity_limit, acceleration_limit, jerk_limit: Explicit limits (rad/s, rad/s^2,
             rad/s^3), overriding the arm's; jerk default 10 x acceleration.
+        checker: A :class:`~arm5_pin.collision.CollisionChecker`: the spline is checked
+            continuously in its scene and refused if it collides.
 
     Raises:
         TrajectoryError: Bad input (field named); ``times`` given with limits that the spline
             exceeds; a spline that leaves the arm's joint range; identical consecutive
             waypoints without times.
+        CollisionError: With ``checker``, the spline collides (time and pair named).
     """
+    traj = _plan_via(waypoints, times, kind, arm, velocity_limit, acceleration_limit, jerk_limit)
+    if checker is not None:
+        checker.require_free(traj, "plan_via")
+    return traj
+
+
+def _plan_via(
+    waypoints: object,
+    times: object,
+    kind: SplineKind,
+    arm: Arm | None,
+    velocity_limit: object,
+    acceleration_limit: object,
+    jerk_limit: object,
+) -> PiecewisePolynomial:
+    """:func:`plan_via` without the collision check."""
     check_choice(kind, "kind", ("cubic", "quintic"))
     W = check_waypoints(waypoints, n=arm.nq if arm is not None else None)
     if arm is not None:

@@ -149,6 +149,7 @@ def plan_move(
     acceleration_limit: object = None,
     jerk_limit: object = None,
     sync: Sync = "time",
+    checker: object = None,
 ) -> PiecewisePolynomial:
     """A synchronised rest-to-rest move of all joints from ``q0`` to ``qf`` (rad).
 
@@ -162,6 +163,8 @@ def plan_move(
         velocity_limit, acceleration_limit, jerk_limit: Explicit limits (rad/s, rad/s^2,
             rad/s^3; scalar or ``(n,)``), overriding the arm's. Jerk default: 10 x acceleration.
         sync: ``"time"`` or ``"phase"`` (see the module docstring; trapezoid and S-curve only).
+        checker: A :class:`~arm5_pin.collision.CollisionChecker`: the move is checked
+            continuously in its scene and refused if it collides.
 
     Returns:
         The profile (a :class:`~arm5_pin.trajectory.piecewise.PiecewisePolynomial`).
@@ -169,6 +172,7 @@ def plan_move(
     Raises:
         TrajectoryError: Bad input (field named), no limits and no duration, a duration
             shorter than the limits allow, or ``q0 == qf`` without a duration.
+        CollisionError: With ``checker``, the move collides (time and pair named).
 
     Example:
         >>> from arm5_pin import Arm
@@ -178,6 +182,24 @@ def plan_move(
         >>> bool(traj.metrics().within(lim.velocity, lim.acceleration, lim.jerk))
         True
     """
+    traj = _plan_move(q0, qf, profile, duration, arm, velocity_limit, acceleration_limit, jerk_limit, sync)
+    if checker is not None:
+        checker.require_free(traj, "plan_move")
+    return traj
+
+
+def _plan_move(
+    q0: object,
+    qf: object,
+    profile: ProfileName,
+    duration: float | None,
+    arm: Arm | None,
+    velocity_limit: object,
+    acceleration_limit: object,
+    jerk_limit: object,
+    sync: Sync,
+) -> PiecewisePolynomial:
+    """:func:`plan_move` without the collision check."""
     check_choice(profile, "profile", PROFILES)
     check_choice(sync, "sync", ("time", "phase"))
     a, b = _endpoints(q0, qf, arm)
