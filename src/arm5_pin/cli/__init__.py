@@ -31,13 +31,26 @@ PATH_ARGUMENTS = {
     "vcd": "--vcd",
     "csv": "CSV",
     "file": "FILE.csv",
+    "scene": "--scene",
 }
 
 #: Exit code of a process ended by SIGPIPE, as a shell reports it.
 EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
 
 #: Modules of this package that add commands, in help order.
-COMMAND_MODULES = ("kinematics", "dh", "ik", "plan", "view", "hardware", "hands_on", "panel", "paper", "demo")
+COMMAND_MODULES = (
+    "kinematics",
+    "dh",
+    "ik",
+    "plan",
+    "collision",
+    "view",
+    "hardware",
+    "hands_on",
+    "panel",
+    "paper",
+    "demo",
+)
 
 
 class _Parser(argparse.ArgumentParser):

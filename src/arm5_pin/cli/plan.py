@@ -10,6 +10,7 @@ import numpy as np
 
 from ..trajectory import PROFILES, motion_limits, plan_move
 from ._common import add_params_argument, ensure_folder, joint_values, load_arm, print_json
+from .collision import add_scene_argument, load_scene
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -71,6 +72,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="CSV sample rate (Hz, default 50)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder for trajectory.png and trajectory.csv")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    add_scene_argument(
+        p,
+        ": plan around it (OMPL, collision-free, timed within the limits; exit 1 with the reason "
+        "when no path exists); --profile, --duration and --sync do not apply then",
+    )
+    p.add_argument("--planner", default="rrtconnect", help="with --scene: the OMPL planner (default rrtconnect)")
+    p.add_argument("--seed", type=int, default=0, help="with --scene: the planner's seed (default 0)")
+    p.add_argument(
+        "--time-limit", type=float, default=1.0, metavar="S", help="with --scene: seconds to search (default 1)"
+    )
     add_params_argument(p)
     p.set_defaults(func=cmd_plan)
 
@@ -87,17 +98,44 @@ def cmd_plan(args: argparse.Namespace) -> int:
     jerk = motion_limits(arm.nq, arm).jerk
     if args.jerk is not None:
         jerk = math.radians(args.jerk) if args.deg else args.jerk
-    try:
-        traj = plan_move(
+    scene = load_scene(args.scene)
+    if scene is not None:
+        from ..collision import CollisionChecker
+        from ..planning import plan_path
+
+        result = plan_path(
+            arm,
             q0,
             qf,
-            profile=args.profile,
-            duration=args.duration,
-            arm=arm,
+            CollisionChecker(arm, scene),
+            planner=args.planner,
+            time_limit=args.time_limit,
+            seed=args.seed,
             velocity_limit=f * arm.velocity_limit,
             acceleration_limit=f**2 * arm.acceleration_limit,
             jerk_limit=f**3 * np.asarray(jerk, dtype=float),
-            sync=args.sync,
+        )
+        if not result.success:
+            print(f"arm5 plan: no collision-free motion ({result.status.value}): {result.message}", file=sys.stderr)
+            return 1
+        print(f"[0/3] {result.message}", file=sys.stderr)
+        traj = result.trajectory
+        args.profile = f"collision-free ({result.planner})"
+    try:
+        traj = (
+            traj
+            if scene is not None
+            else plan_move(
+                q0,
+                qf,
+                profile=args.profile,
+                duration=args.duration,
+                arm=arm,
+                velocity_limit=f * arm.velocity_limit,
+                acceleration_limit=f**2 * arm.acceleration_limit,
+                jerk_limit=f**3 * np.asarray(jerk, dtype=float),
+                sync=args.sync,
+            )
         )
     except ValueError as exc:
         # the library names its arguments; the command line names its flags
