@@ -67,3 +67,17 @@ def test_plan_without_a_path_exits_1_with_the_reason(tmp_path, capsys) -> None:
     assert not out.exists()
     with pytest.raises(SystemExit):
         main(["check-collision", "1", "--scene", ""])
+
+
+@pytest.mark.browser
+def test_view_and_animate_take_a_scene(tmp_path, capsys) -> None:
+    assert main(["view", "90", "0", "-30", "0", "90", "--deg", "--scene", "paper", "--exit-after", "0"]) == 0
+    assert "in collision: link5 / table (shown red)" in capsys.readouterr().err
+    out = tmp_path / "move.html"
+    args = ["animate", "--from", "30", "90", "0", "0", "90", "--to", "150", "90", "0", "0", "90", "--deg"]
+    assert main([*args, "--scene", "paper", "--out", str(out)]) == 0
+    assert "collision check: free (clearance >=" in capsys.readouterr().err
+    assert out.stat().st_size > 10_000
+    args = ["animate", "--from", "90", "90", "0", "0", "90", "--to", "90", "0", "-30", "0", "90", "--deg"]
+    assert main([*args, "--scene", "paper", "--out", str(out)]) == 0
+    assert "warning: the motion collides: link5 / table at" in capsys.readouterr().err

@@ -18,6 +18,7 @@ from ._common import (
     load_arm,
     warn_outside_limits,
 )
+from .collision import add_scene_argument, load_scene
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
     p.add_argument("--frames", action="store_true", help="draw the DH frames as axis triads")
     p.add_argument("--png", metavar="FILE", help="also write a screenshot (headless chromium)")
+    add_scene_argument(p, ": drawn, links in collision at Q shown red (the pairs on stderr)")
     p.add_argument(
         "--exit-after",
         type=float,
@@ -66,6 +68,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fps", type=float, default=30.0, help="animation frame rate (Hz, default 30)")
     p.add_argument("--out", metavar="FILE.html", help="write a self-contained HTML page (no server needed)")
     p.add_argument("--png", metavar="FILE", help="also write a screenshot of the final pose")
+    add_scene_argument(p, ": drawn in the page (also in --out); a motion that collides is reported on stderr")
     p.add_argument("--frames", action="store_true", help="draw the DH frames as axis triads")
     p.add_argument("--port", type=int, default=None, help="web port of the live viewer")
     p.add_argument(
@@ -99,9 +102,13 @@ def cmd_view(args: argparse.Namespace) -> int:
         raise ValueError(f"--exit-after: must be >= 0 s, got {args.exit_after}")
     if args.png:
         ensure_writable_file(args.png, "--png")
+    scene = load_scene(args.scene)
     from ..viz import ArmViewer  # imported here: meshcat and its dependencies load slowly
 
-    with ArmViewer(arm, q=q, port=args.port, frames=args.frames) as viewer:
+    with ArmViewer(arm, q=q, port=args.port, frames=args.frames, scene=scene) as viewer:
+        if viewer.contacts:
+            pairs = ", ".join(sorted({str(c) for c in viewer.contacts}))
+            print(f"warning: in collision: {pairs} (shown red)", file=sys.stderr)
         if args.png:
             print(f"wrote {viewer.save_png(args.png)}", file=sys.stderr)
         print(viewer.url, flush=True)
@@ -139,9 +146,16 @@ def cmd_animate(args: argparse.Namespace) -> int:
         source = "--from/--to"
     else:
         raise ValueError("give a CSV file (t,joint1..joint5) or both --from and --to")
+    scene = load_scene(args.scene)
     from ..viz import ArmViewer
 
-    with ArmViewer(arm, port=args.port, frames=args.frames) as viewer:
+    with ArmViewer(arm, port=args.port, frames=args.frames, scene=scene) as viewer:
+        if viewer.checker is not None:
+            report = viewer.checker.check_motion(trajectory if hasattr(trajectory, "sample") else trajectory[1])
+            if report.free:
+                print(f"collision check: {report}", file=sys.stderr)
+            else:
+                print(f"warning: the motion collides: {report.contact} at {report.time:.3f}", file=sys.stderr)
         duration = viewer.animate(trajectory, fps=args.fps)
         print(f"animation of {source}: {duration:.3f} s at {args.fps:g} Hz", file=sys.stderr)
         if args.png:

@@ -17,7 +17,13 @@ Scene paths (meshcat, under ``/meshcat``):
 ``arm5_frames/<frame>``      ``dh0..dh<n>`` (or the link frames) as triads (x red, y green, z blue)
 ``target/point``             the target position; ``target/approach`` its approach axis
 ``tool_path``                the tool's path (polyline)
+``scene/<object>``           the objects of a :class:`~arm5_pin.collision.Scene` (``scene=``)
 ==========================  ==============================================================
+
+With ``scene=`` the viewer draws the scene's objects (planes as a thin slab of 2.4 reach, boxes,
+cylinders, spheres, meshes as their convex hulls) in :data:`SCENE_COLOUR`, and :meth:`show` colours
+the links that collide at the shown pose in :data:`COLLISION_COLOUR` (exact check with coal;
+:attr:`contacts` holds the pairs). :meth:`show_plan` draws a planned motion's tool trace.
 
 Units: positions in m, angles in rad, times in s, frame rates in Hz. The camera is framed to
 the arm's size (:attr:`~arm5_pin.kinematics.model.Arm.reach`): the page draws ``/meshcat``
@@ -71,6 +77,7 @@ FRAMES_ROOT = "arm5_frames"
 TOOL_NODE = f"{ROOT}/tool0"
 TARGET_NODE = "target"
 PATH_NODE = "tool_path"
+SCENE_NODE = "scene"
 
 #: RGBA of the planned (ghost) arm.
 PLANNED_COLOUR = (0.55, 0.75, 1.0, 0.35)
@@ -78,6 +85,11 @@ PLANNED_COLOUR = (0.55, 0.75, 1.0, 0.35)
 TOOL_COLOUR = 0x202020
 TARGET_COLOUR = 0xE0109A
 PATH_COLOUR = 0x00A0C0
+#: Colour of the scene's objects (0xRRGGBB) and their opacity.
+SCENE_COLOUR = 0x9A8B70
+SCENE_OPACITY = 0.85
+#: RGBA of a link in collision.
+COLLISION_COLOUR = (1.0, 0.0, 0.0, 1.0)
 #: meshcat's camera orbits about the page's origin: the arm and the floor grid are lowered by
 #: CAMERA_TARGET_HEIGHT so that it orbits about a point of the workspace instead of the base.
 #: The camera starts at CAMERA_OFFSET from that point (m, base_link axes). Both are for an arm
@@ -192,6 +204,8 @@ class ArmViewer:
         q: Configuration shown first (rad); default: the arm's neutral configuration.
         frames: Draw the DH frames as triads from the start.
         timeout: Seconds to wait for the server.
+        scene: A :class:`~arm5_pin.collision.Scene`: drawn, and links colliding with it (or with
+            each other) at the shown pose are coloured red.
 
     Use as a context manager (or call :meth:`close`): the server it started stops then.
     """
@@ -205,8 +219,19 @@ class ArmViewer:
         q: np.ndarray | Sequence[float] | None = None,
         frames: bool = False,
         timeout: float = 20.0,
+        scene: object = None,
     ) -> None:
         self.arm = arm if arm is not None else Arm.default()
+        self.scene = scene
+        self.checker = None
+        self.contacts: list = []
+        self._red: set[str] = set()
+        if scene is not None:
+            from ..collision import CollisionChecker, Scene
+
+            if not isinstance(scene, Scene):
+                raise ViewerInputError("scene", f"expected a Scene, got {type(scene).__name__}")
+            self.checker = CollisionChecker(self.arm, scene)
         q0 = self.arm.neutral() if q is None else self.arm.check_q(q, field="q")
         self.server: MeshcatServer | None = None
         if zmq_url is None:
@@ -259,10 +284,61 @@ class ArmViewer:
             camera = [c * scale for c in CAMERA_OFFSET]
             self._vis["/Cameras/default/rotated/<object>"].set_property("position", _three_position(camera))
             self._vis["/Axes"].set_property("visible", False)  # dh0 is the base frame
+            if self.scene is not None:
+                self._draw_scene(self.scene)
         self._frames_visible = bool(frames)
         self.q: np.ndarray = arm.neutral()
         self.q_planned: np.ndarray | None = None
         self.target: tuple[np.ndarray, np.ndarray | None] | None = None
+
+    def _draw_scene(self, scene) -> None:
+        """Draw every object of ``scene`` under ``scene/<name>``."""
+        material = mg.MeshPhongMaterial(color=SCENE_COLOUR, opacity=SCENE_OPACITY, transparent=SCENE_OPACITY < 1)
+        size = 2.4 * max(self.arm.reach, 0.1)
+        for obj in scene:
+            node = self._vis[f"{SCENE_NODE}/{obj.name}"]
+            T = obj.pose.copy()
+            if obj.kind == "plane":  # the half space below: a slab under the plane
+                nrm, offset = np.asarray(obj.params[:3]), float(obj.params[3])
+                T = _frame_with_z_axis(nrm)
+                T[:3, 3] = nrm * (offset - 0.0025)
+                geometry = mg.Box((size, size, 0.005))
+            elif obj.kind == "box":
+                geometry = mg.Box(obj.params)
+            elif obj.kind == "cylinder":  # meshcat's cylinders run along y
+                geometry = mg.Cylinder(obj.params[1], obj.params[0])
+                T = T @ np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])
+            elif obj.kind == "sphere":
+                geometry = mg.Sphere(obj.params[0])
+            else:
+                geometry = _mesh_geometry(obj)
+                if geometry is None:  # a flat hull: its bounding box
+                    geometry, T = mg.Box(obj.params), obj.box_pose()
+            node.set_object(geometry, material)
+            node.set_transform(T)
+
+    def _colour_collisions(self, q: np.ndarray) -> None:
+        """Colour the links in collision at ``q`` red, the others back to their own colours."""
+        if self.checker is None:
+            return
+        report = self.checker.check(q)
+        self.contacts = report.contacts
+        red = {name for c in report.contacts for name in (c.a, c.b)}
+        viz = self._arm_viz
+        for obj in viz.visual_model.geometryObjects:
+            link = self.arm.model.frames[obj.parentFrame].name
+            node = viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)
+            if link in red and node not in self._red:
+                self._vis[node].set_property("color", list(COLLISION_COLOUR))
+                self._red.add(node)
+            elif link not in red and node in self._red:
+                self._vis[node].set_property("color", [float(c) for c in obj.meshColor])
+                self._red.discard(node)
+
+    @property
+    def red_links(self) -> list[str]:
+        """Visual nodes currently coloured as in collision."""
+        return sorted(self._red)
 
     @contextlib.contextmanager
     def _talking(self) -> Iterator[None]:
@@ -308,6 +384,7 @@ class ArmViewer:
         with self._talking():
             for path, T in poses.items():
                 self._vis[path].set_transform(T)
+            self._colour_collisions(q)
         self.q = q
         return q
 
@@ -409,6 +486,18 @@ class ArmViewer:
         points = self.arm.fk(Q)[..., :3, 3].reshape(-1, 3)
         self.show_path(points)
         return points
+
+    def show_plan(self, result: object) -> np.ndarray:
+        """Draw the tool trace of a planned motion: a :func:`~arm5_pin.planning.plan_path` result (its
+        timed trajectory, sampled at 100 Hz), a trajectory, or a ``(K, n)`` joint path. Returns the points (m)."""
+        traj = getattr(result, "trajectory", result)
+        if traj is None:
+            raise ViewerInputError("result", "the plan has no trajectory (it did not succeed)")
+        if isinstance(traj, Resampleable):
+            _, Q = traj.resample(100.0)
+        else:
+            Q = np.asarray(traj, dtype=float)
+        return self.show_tool_path(Q)
 
     # -- animation ---------------------------------------------------------------------------
     def animate(
@@ -561,6 +650,29 @@ def _finite_vector(v: Sequence[float] | np.ndarray, field: str, n: int) -> np.nd
 def _translation(p: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = p
+    return T
+
+
+def _mesh_geometry(obj) -> object | None:
+    """The convex hull of a scene mesh (what the collision checks use) as a triangle mesh; None if degenerate."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    pts = np.asarray(obj.geometry.points(), dtype=float).reshape(-1, 3)
+    try:
+        hull = ConvexHull(pts)
+    except (QhullError, ValueError):
+        return None
+    return mg.TriangularMeshGeometry(pts, hull.simplices)
+
+
+def _frame_with_z_axis(z: np.ndarray) -> np.ndarray:
+    """A pose whose z axis is the unit vector ``z`` (any x)."""
+    z = np.asarray(z, dtype=float) / float(np.linalg.norm(z))
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2] = x, np.cross(z, x), z
     return T
 
 
