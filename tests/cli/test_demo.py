@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -18,6 +19,14 @@ def test_demo_runs_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]
         assert f"[{k}/8]" in printed
     assert "every printed digit reproduced: True" in printed
     assert "within speed and acceleration limits: True" in printed
+    assert "in the scene (table, conveyor, conveyor_return, station)" in printed
+    found = re.search(
+        r"(\d+) joint moves by plan_path \((.*)\); independent continuous check \(coal\): collision free, "
+        r"clearance along the motion >= (\d+\.\d) mm \((\d+) distance queries\)",
+        printed,
+    )
+    assert found, printed
+    assert int(found[1]) == 3 and float(found[3]) > 1.0  # home -> case 1 -> station -> home
     assert "0 missing, 0 duplicates" in printed
     assert "setpoints: 100%" in printed
     for name in (
@@ -32,6 +41,27 @@ def test_demo_runs_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     ):
         assert (out / name).stat().st_size > 0, name
     assert "MeshCat" in (out / "pick_and_place.html").read_text()
+
+
+@pytest.mark.browser
+def test_demo_animation_holds_the_scene(tmp_path: Path) -> None:
+    from playwright.sync_api import sync_playwright
+
+    from arm5_pin.viz import browser_args, find_chromium
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--cases", "2", "--no-stream"]) == 0
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=find_chromium(), headless=True, args=browser_args())
+        try:
+            page = browser.new_page()
+            page.goto((out / "pick_and_place.html").as_uri())
+            page.wait_for_function(
+                "() => ['table', 'conveyor', 'conveyor_return', 'station'].every(n => viewer.scene.getObjectByName(n))",
+                timeout=30_000,
+            )
+        finally:
+            browser.close()
 
 
 @pytest.mark.parametrize(

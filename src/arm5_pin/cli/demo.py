@@ -1,9 +1,11 @@
 """``arm5 demo``: the main job, and the first thing a new user runs.
 
 From the DH table to moving servos in one go: the URDF and its cross-validation, the paper's
-Table 2 and Figure 4 reproduced, a pick and place of the paper's four cases planned (IK,
-trajectories, limit checks), plots, a self-contained HTML animation, and the motion streamed to
-the emulated board (``--port sim``, the default) or to a real arm (``--port /dev/ttyACM0``).
+Table 2 and Figure 4 reproduced, a pick and place of the paper's four cases planned collision free
+in the paper's scene (IK, trajectories, limit checks, the table, the conveyor and the discharge
+station), plots, a self-contained HTML animation with the scene, and the motion streamed to the
+emulated board (``--port sim``, the default) or to a real arm (``--port /dev/ttyACM0``), checked
+against the scene once more before the first setpoint is sent.
 """
 
 from __future__ import annotations
@@ -42,6 +44,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="which of the paper's four cases to pick and place (default: all)",
     )
     p.add_argument("--rate", type=float, default=50.0, help="streaming rate (Hz, default 50)")
+    p.add_argument(
+        "--scene",
+        default="paper",
+        metavar="FILE",
+        help="the obstacles: a scene TOML file, 'paper' (default: the paper's table, conveyor and "
+        "discharge station) or 'none'",
+    )
     p.set_defaults(func=cmd_demo)
 
 
@@ -89,6 +98,7 @@ class _Run:
     steps: _Steps
     files: list[Path] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
+    scene: object = None
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -114,8 +124,11 @@ def _check_arguments(args: argparse.Namespace) -> None:
 
 
 def _start(args: argparse.Namespace) -> _Run:
+    from .collision import load_scene
+
+    scene = None if args.scene == "none" else load_scene(args.scene)
     out = ensure_folder(args.out, "--out")
-    return _Run(args, Arm.default(), out, _Steps(STEPS if not args.no_stream else STEPS - 1))
+    return _Run(args, Arm.default(), out, _Steps(STEPS if not args.no_stream else STEPS - 1), scene=scene)
 
 
 def _model(run: _Run) -> None:
@@ -178,8 +191,9 @@ def _pick_and_place(run: _Run) -> PickAndPlacePlan:
     from ..trajectory import plot_trajectory
 
     arm, cases = run.arm, run.args.cases
-    run.steps.start(f"pick and place of cases {', '.join(map(str, cases))}: IK along the paths, S-curves")
-    plan = plan_pick_and_place(arm, cases=cases, progress=lambda m: print(f"      {m}", flush=True))
+    where = f" in the scene ({', '.join(o.name for o in run.scene)})" if run.scene is not None else ""
+    run.steps.start(f"pick and place of cases {', '.join(map(str, cases))}{where}: IK along the paths, S-curves")
+    plan = plan_pick_and_place(arm, cases=cases, progress=lambda m: print(f"      {m}", flush=True), scene=run.scene)
     csv_path = plan.trajectory.to_csv(run.out / "pick_and_place.csv", run.args.rate)
     plot_path = run.out / "pick_and_place.png"
     plot_trajectory(plan.trajectory, plot_path, deg=True, title="Pick and place of the paper's four cases")
@@ -190,7 +204,17 @@ def _pick_and_place(run: _Run) -> PickAndPlacePlan:
         f"{m.peak_velocity.max():.2f} rad/s (limit {arm.velocity_limit.min():.1f}), peak acceleration "
         f"{m.peak_acceleration.max():.1f} rad/s^2 (limit {arm.acceleration_limit.min():.1f})"
     )
-    if not plan.ok:
+    if plan.collision is not None:
+        c = plan.collision
+        moves = f"{len(plan.planned)} joint moves by plan_path ({_counts(plan.planned)})"
+        verdict = "collision free" if c.free else f"COLLISION {c.contact} at t = {c.time:.3f} s"
+        print(
+            f"      {moves}; independent continuous check (coal): {verdict}, clearance along the motion "
+            f">= {c.min_clearance * 1e3:.1f} mm ({c.checks} distance queries)"
+        )
+        if not c.free:
+            run.failures.append("pick and place collision")
+    if not (plan.within_limits and plan.within_speeds):
         run.failures.append("pick and place limits")
     run.steps.done(
         f"within the joint range: {plan.within_limits}; within speed and acceleration limits: {plan.within_speeds}"
@@ -214,7 +238,7 @@ def _preview(run: _Run, plan: PickAndPlacePlan) -> None:
     from ..viz import ArmViewer
 
     run.steps.start("preview: self-contained HTML animation and a screenshot (meshcat, headless chromium)")
-    with ArmViewer(run.arm) as viewer:
+    with ArmViewer(run.arm, scene=run.scene) as viewer:
         for T in plan.picks:
             viewer.set_target(T[:3, 3], approach=T[:3, 2])
         viewer.animate(plan.trajectory, fps=30)
@@ -231,10 +255,15 @@ def _stream(run: _Run, plan: PickAndPlacePlan) -> None:
 
     port, rate = run.args.port, run.args.rate
     run.steps.start(f"streaming the motion to {'the emulated board' if port == 'sim' else port} at {rate:g} Hz")
+    checker = None
+    if run.scene is not None:
+        from ..collision import CollisionChecker
+
+        checker = CollisionChecker(run.arm, run.scene)
     with ServoBridge(port, run.arm.params) as bridge:
         bridge.enable()
-        bridge.move_to(plan.trajectory.q_start, duration=0.0)
-        result = bridge.stream(plan.trajectory, rate_hz=rate, progress=_progress_bar("setpoints"))
+        bridge.move_to(plan.trajectory.q_start, duration=0.0, checker=checker)
+        result = bridge.stream(plan.trajectory, rate_hz=rate, progress=_progress_bar("setpoints"), checker=checker)
         status = bridge.status()
         bridge.disable()
     if status.stream_setpoints != result.setpoints or status.stream_gaps:
@@ -256,6 +285,14 @@ def _summary(run: _Run) -> int:
         return 1
     run.steps.done("everything checked; files above")
     return 0
+
+
+def _counts(names: list[str]) -> str:
+    """``["straight", "straight", "rrtconnect"]`` -> ``"2 straight, 1 rrtconnect"``."""
+    seen: dict[str, int] = {}
+    for n in names:
+        seen[n] = seen.get(n, 0) + 1
+    return ", ".join(f"{k} {n}" for n, k in seen.items())
 
 
 def _fmt(v: np.ndarray, width: int, precision: int) -> str:

@@ -16,11 +16,22 @@ speed and acceleration limits; every straight line is solved by
 motion starts and stops at rest with continuous acceleration. The plan reports whether the whole
 motion stays within the joint limits and speeds, checked on its samples.
 
+In a scene (``scene=``, e.g. :meth:`arm5_pin.collision.Scene.paper`, the table, the conveyor and
+the discharge station of Figure 3), the IK answers must be collision-free, the joint-space moves
+are planned around the obstacles by :func:`arm5_pin.planning.plan_path` (OMPL, then timed within
+the same limits), the straight lines are checked, and the whole motion is checked once more,
+independently and continuously (:func:`arm5_pin.collision.check_motion`): ``plan.collision``
+holds that report, with the smallest clearance along the motion.
+
 Example:
     >>> from arm5_pin import Arm
     >>> plan = plan_pick_and_place(Arm.default(), cases=[1])
     >>> plan.ok, [s.kind for s in plan.segments][:3]
     (True, ['joint', 'line', 'dwell'])
+    >>> from arm5_pin.collision import Scene
+    >>> plan = plan_pick_and_place(Arm.default(), cases=[1], scene=Scene.paper())
+    >>> plan.ok, plan.collision.free, bool(plan.collision.min_clearance > 0.001)
+    (True, True, True)
 """
 
 from __future__ import annotations
@@ -93,6 +104,11 @@ class PickAndPlacePlan:
         within_limits: Every sample within the joint range (checked at 200 Hz).
         within_speeds: Peak joint speeds and accelerations within the arm's limits.
         cases: The case numbers planned.
+        collision: With a scene, the independent continuous check of the whole motion (a
+            ``MotionReport``: ``free``, ``min_clearance`` in m, ``checks``), else None.
+        scene: The scene it was planned in, or None.
+        planned: With a scene, for each joint-space move the planner used (``"straight"`` when the
+            direct move was free, else the OMPL planner's name).
     """
 
     trajectory: object
@@ -103,11 +119,15 @@ class PickAndPlacePlan:
     within_limits: bool
     within_speeds: bool
     cases: list[int] = field(default_factory=list)
+    collision: object = None
+    scene: object = None
+    planned: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
-        """The motion is within the joint range, speeds and accelerations."""
-        return self.within_limits and self.within_speeds
+        """The motion is within the joint range, speeds and accelerations (and free in its scene)."""
+        free = self.collision is None or self.collision.free
+        return self.within_limits and self.within_speeds and free
 
     @property
     def duration(self) -> float:
@@ -136,14 +156,14 @@ def _backed_off(T: np.ndarray, distance: float) -> np.ndarray:
     return out
 
 
-def _solve(arm: Arm, T: np.ndarray, q_ref: np.ndarray, what: str) -> np.ndarray:
-    r = solve_ik(arm, T, mode="pose", q0=q_ref)
+def _solve(arm: Arm, T: np.ndarray, q_ref: np.ndarray, what: str, checker: object = None) -> np.ndarray:
+    r = solve_ik(arm, T, mode="pose", q0=q_ref, checker=checker)
     if not r.success:
         raise PickAndPlaceError(f"{what}: {r.message}")
     return r.q
 
 
-def _line(arm: Arm, T0: np.ndarray, T1: np.ndarray, q0: np.ndarray, what: str):
+def _line(arm: Arm, T0: np.ndarray, T1: np.ndarray, q0: np.ndarray, what: str, checker: object = None):
     """The straight line T0 -> T1 under a quintic time scaling: a joint trajectory at rest at both ends."""
     motion = plan_cartesian(
         arm,
@@ -154,9 +174,10 @@ def _line(arm: Arm, T0: np.ndarray, T1: np.ndarray, q0: np.ndarray, what: str):
         max_acceleration=LINE_ACCELERATION,
         q0=q0,
         rate_hz=LINE_RATE_HZ,
+        checker=checker,
     )
     if not motion.ok:
-        raise PickAndPlaceError(f"{what}: {motion.path.summary()}")
+        raise PickAndPlaceError(f"{what}: {motion.summary()}")
     return motion.trajectory
 
 
@@ -169,6 +190,8 @@ def plan_pick_and_place(
     clearance: float = CLEARANCE,
     speed_fraction: float = SPEED_FRACTION,
     progress: Callable[[str], None] | None = None,
+    scene: object = None,
+    seed: int = 0,
 ) -> PickAndPlacePlan:
     """Plan the pick and place of the paper's ``cases`` (1..4) into the discharge station.
 
@@ -182,6 +205,9 @@ def plan_pick_and_place(
         speed_fraction: Joint-space moves use this fraction (0, 1] of the speed and
             acceleration limits (the jerk limit scales with it too).
         progress: Called with a short message as each case is planned.
+        scene: A :class:`~arm5_pin.collision.Scene`: plan collision free in it (see the module
+            docstring).
+        seed: Seed of the planner (with a scene; same seed, same motion).
 
     Raises:
         ValueError: Bad ``cases``, ``clearance`` or ``speed_fraction``.
@@ -198,12 +224,18 @@ def plan_pick_and_place(
     home = np.radians(HOME_DEG) if home is None else arm.check_q(home, field="home")
     v_lim = arm.velocity_limit * speed_fraction
     a_lim = arm.acceleration_limit * speed_fraction
+    checker = None
+    planned: list[str] = []
+    if scene is not None:
+        from ..collision import CollisionChecker
+
+        checker = CollisionChecker(arm, scene)
 
     q_cases = recovered_cases()
     picks = np.stack([arm.fk(q_cases[c - 1]) for c in cases])
     T_station = _pose(station, station_approach)
     T_station_above = _backed_off(T_station, clearance)
-    q_station_above = _solve(arm, T_station_above, home, "above the discharge station")
+    q_station_above = _solve(arm, T_station_above, home, "above the discharge station", checker)
 
     parts: list[object] = []
     segments: list[Segment] = []
@@ -218,6 +250,15 @@ def plan_pick_and_place(
     def joint_move(q_from: np.ndarray, q_to: np.ndarray, label: str) -> None:
         if np.allclose(q_from, q_to, atol=1e-12):
             return
+        if checker is not None:
+            from ..planning import plan_path
+
+            result = plan_path(arm, q_from, q_to, checker, seed=seed, velocity_limit=v_lim, acceleration_limit=a_lim)
+            if not result.success:
+                raise PickAndPlaceError(f"{label}: {result.message}")
+            planned.append(result.planner)
+            add("joint", label, result.trajectory)
+            return
         add(
             "joint",
             label,
@@ -230,19 +271,21 @@ def plan_pick_and_place(
             progress(f"case {case}: IK and trajectories")
         log.info("planning case %d", case)
         T_above = _backed_off(T_pick, clearance)
-        q_above = _solve(arm, T_above, q_cases[case - 1], f"case {case}: above the object")
+        q_above = _solve(arm, T_above, q_cases[case - 1], f"case {case}: above the object", checker)
         joint_move(q, q_above, f"case {case}: to the object")
-        line_in = _line(arm, T_above, T_pick, q_above, f"case {case}: in to the object")
+        line_in = _line(arm, T_above, T_pick, q_above, f"case {case}: in to the object", checker)
         add("line", f"case {case}: in to the object", line_in)
         q_pick = line_in.q_end
         add("dwell", f"case {case}: take the object", hold(q_pick, DWELL))
-        line_out = _line(arm, T_pick, T_above, q_pick, f"case {case}: back out")
+        line_out = _line(arm, T_pick, T_above, q_pick, f"case {case}: back out", checker)
         add("line", f"case {case}: back out", line_out)
         joint_move(line_out.q_end, q_station_above, f"case {case}: to the station")
-        line_down = _line(arm, T_station_above, T_station, q_station_above, f"case {case}: down to the station")
+        line_down = _line(
+            arm, T_station_above, T_station, q_station_above, f"case {case}: down to the station", checker
+        )
         add("line", f"case {case}: down to the station", line_down)
         add("dwell", f"case {case}: release the object", hold(line_down.q_end, DWELL))
-        line_up = _line(arm, T_station, T_station_above, line_down.q_end, f"case {case}: up from the station")
+        line_up = _line(arm, T_station, T_station_above, line_down.q_end, f"case {case}: up from the station", checker)
         add("line", f"case {case}: up from the station", line_up)
         q = line_up.q_end
     joint_move(q, home, "back home")
@@ -252,6 +295,13 @@ def plan_pick_and_place(
     _, Q = trajectory.resample(200.0)
     within_limits = bool(np.all(arm.within_limits(Q, tol=1e-9)))
     within_speeds = metrics.within(arm.velocity_limit, arm.acceleration_limit)
+    collision = None
+    if checker is not None:
+        from ..collision import check_motion
+
+        if progress:
+            progress("continuous collision check of the whole motion")
+        collision = check_motion(trajectory, checker)
     return PickAndPlacePlan(
         trajectory=trajectory,
         segments=segments,
@@ -261,4 +311,7 @@ def plan_pick_and_place(
         within_limits=within_limits,
         within_speeds=within_speeds,
         cases=cases,
+        collision=collision,
+        scene=scene,
+        planned=planned,
     )
