@@ -42,6 +42,7 @@ def _kernels():  # pragma: no cover - compiled
         from . import _sphere_kernel
 
         _KERNELS["many"] = _sphere_kernel.many
+        _KERNELS["edge"] = _sphere_kernel.edge
     return _KERNELS
 
 
@@ -169,6 +170,7 @@ class SphereChecker:
         self._reach = self._joint_reach()
         self._cached: dict[float, tuple] = {}
         self._out1 = np.zeros(1, dtype=np.bool_)
+        self._counts = np.zeros(1, dtype=np.int64)
 
     # -- sizes ---------------------------------------------------------------------------
     def _joint_reach(self) -> np.ndarray:
@@ -264,6 +266,31 @@ class SphereChecker:
         if args is None:
             args = self._cached[infl] = self._args(infl)
         return _kernels()["many"](Q, np.zeros(k + 1, dtype=np.bool_), True, *args) < 0
+
+    def edge_free(self, q_a: np.ndarray, q_b: np.ndarray, inflate: float | None = None) -> tuple[bool, int]:
+        """:meth:`motion_free` by conservative advancement on the sphere model (numba backend).
+
+        Each sample's clearance (a lower bound from the spheres, bounding spheres first) sets the
+        step to the next: at least the ``2 * inflate`` of swept distance of :meth:`motion_free`,
+        longer where the arm is clear, from both ends until the covered parts meet. The same
+        guarantee: between samples no sphere comes closer than 0, at the samples not closer than
+        ``inflate``. Returns ``(free, samples checked)``; ``q_a``, ``q_b`` are float64 ``(n,)``.
+        """
+        infl = self.inflate if inflate is None else inflate
+        if infl <= 0:
+            raise CollisionInputError("inflate", f"a motion check needs inflate > 0 m, got {infl}")
+        if self.backend != "numba":
+            q_b = np.asarray(q_b, dtype=np.float64)
+            k = max(1, math.ceil(float(self.swept(q_a, q_b)) / (2.0 * infl)))
+            return self.motion_free(q_a, q_b, infl), k + 1
+        args = self._cached.get(infl)
+        if args is None:
+            args = self._cached[infl] = self._args(infl)
+        rate = float(np.abs(q_b - q_a) @ self._reach)
+        counts = self._counts
+        before = counts[0]
+        free = _kernels()["edge"](q_a, q_b, rate, *args, counts)
+        return bool(free), int(counts[0] - before)
 
     # -- numpy backend -------------------------------------------------------------------
     def _frames(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -10,8 +10,9 @@ How a plan is made:
 2. If the straight joint-space move is free, that is the path. Otherwise OMPL plans
    (RRT-Connect by default; ``planner=`` picks another) with the fast sphere model as its
    validity check: states are checked with spheres grown by ``inflate``, and a motion
-   validator checks each whole edge in one compiled call, sampled finely enough that nothing
-   can be tunnelled through (see :meth:`~arm5_pin.collision.spheres.SphereChecker.motion_free`).
+   validator checks each whole edge in one compiled call by conservative advancement on the
+   spheres, so that nothing can be tunnelled through (see
+   :meth:`~arm5_pin.collision.spheres.SphereChecker.edge_free`).
 3. The path is shortened by OMPL's simplifier (rope shortcuts and vertex reduction, the same
    checks), then verified exactly and continuously with coal: first sampled finely enough with
    coal's security margin (:func:`~arm5_pin.collision.motion.sweep_free`), and where that finds
@@ -180,7 +181,12 @@ def _ompl_path(
     si = ss.getSpaceInformation()
     idx = range(n)
     default = spheres.inflate
-    state_free, edge_free, swept = spheres.state_free, spheres.motion_free, spheres.swept
+    state_free, advance, swept = spheres.state_free, spheres.edge_free, spheres.swept
+
+    def edge_free(a: np.ndarray, b: np.ndarray, infl: float) -> bool:
+        free, samples = advance(a, b, infl)
+        counter.checks += samples
+        return free
 
     def valid(s) -> bool:
         t = tuple([s[i] for i in idx])
@@ -193,7 +199,6 @@ def _ompl_path(
             a, b = np.array(ta), np.array(tb)
             infl = min(special.get(ta, default), special.get(tb, default))
             if infl > 0:
-                counter.checks += max(1, math.ceil(float(swept(a, b)) / (2.0 * infl))) + 1
                 return edge_free(a, b, infl)
             return _edge_exact(a, b)
 
@@ -208,7 +213,6 @@ def _ompl_path(
         while s_ < 1.0:
             q = a + s_ * (b - a)
             if state_free(q, tiny):
-                counter.checks += max(1, math.ceil(rate * (1 - s_) / (2.0 * tiny))) + 1
                 return edge_free(q, b, tiny)
             d = checker.clearance(q)
             counter.checks += 1
@@ -255,7 +259,13 @@ def _ompl_path(
 
 
 def _touching(checker: CollisionChecker, q: np.ndarray) -> Contact | None:
-    """The colliding pair at ``q``, or the closest one if it is within the contact tolerance, else None."""
+    """The colliding pair at ``q``, or the closest one if it is within the contact tolerance, else None.
+
+    The sphere model grown by the tolerance answers first: spheres that cover every shape and are
+    free by the tolerance prove the shapes are (a few microseconds); otherwise coal decides.
+    """
+    if checker.spheres.state_free(q, TOLERANCE):
+        return None
     report = checker.check(q)
     if report.in_collision:
         return report.contacts[0]
@@ -413,9 +423,9 @@ def plan_path(
     checks = 0
     path, used = None, ""
     for g in goals:
-        k = max(1, math.ceil(float(spheres.swept(q_start, g)) / (2.0 * spheres.inflate)))
-        checks += k + 1
-        if spheres.motion_free(q_start, g):
+        free, k = spheres.edge_free(q_start, g)
+        checks += k
+        if free:
             path, used = np.stack([q_start, g]), "straight"
             break
     if path is None:
