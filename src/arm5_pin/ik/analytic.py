@@ -362,6 +362,19 @@ _ON_ROLL_ANGLE = 1e-4
 _ON_ROLL_LENGTH = 1e-6
 
 
+def free_branches(solutions: np.ndarray, checker: object) -> np.ndarray:
+    """The rows of ``solutions`` ``(k, n)`` that ``checker`` (``in_collision(Q)``, batched) calls free.
+
+    ``checker=None`` keeps them all. The order (nearest the reference first) is kept.
+    """
+    if checker is None or len(solutions) == 0:
+        return solutions
+    if not hasattr(checker, "in_collision"):
+        raise IKInputError("checker", f"expected a CollisionChecker, got {type(checker).__name__}")
+    hit = np.atleast_1d(np.asarray(checker.in_collision(solutions), dtype=bool))
+    return solutions[~hit]
+
+
 class AnalyticIK:
     """Closed-form IK of an arm with the paper's structure, from a DH table or a URDF.
 
@@ -540,6 +553,7 @@ class AnalyticIK:
         x_axis: np.ndarray | None = None,
         q_ref: np.ndarray | None = None,
         within_limits: bool = True,
+        checker: object = None,
     ) -> np.ndarray:
         """All joint solutions for a tool position and approach axis (and optionally its x axis).
 
@@ -557,6 +571,8 @@ class AnalyticIK:
                 perpendicular to the arm's plane). Default: the middle of the joint ranges.
             within_limits: Drop solutions outside the joint limits (default). With False every
                 solution of the geometry is returned, wrapped into the ranges where possible.
+            checker: A collision checker (``in_collision(q)``): only the collision-free branches
+                are returned (see :func:`free_branches`).
 
         Returns:
             ``(k, 5)`` array (rad), k in 0..4, nearest to ``q_ref`` first; k = 0 when the target
@@ -570,7 +586,7 @@ class AnalyticIK:
         a = _arg(approach, "approach", 3)
         x = None if x_axis is None else _arg(x_axis, "x_axis", 3)
         ref = self._mid_arr if q_ref is None else _arg(q_ref, "q_ref", 5)
-        return self.solve_checked(p, a, x, ref, bool(within_limits))
+        return free_branches(self.solve_checked(p, a, x, ref, bool(within_limits)), checker)
 
     def solve_checked(
         self, p: np.ndarray, a: np.ndarray, x: np.ndarray | None, ref: np.ndarray, within: bool
@@ -606,17 +622,19 @@ class AnalyticIK:
                     _validate.vector(value, name, error=IKInputError)
         return out[:k]
 
-    def solve_pose(self, T: np.ndarray, q_ref: np.ndarray | None = None, within_limits: bool = True) -> np.ndarray:
-        """:meth:`solve` for a 4x4 pose of the tool frame."""
+    def solve_pose(
+        self, T: np.ndarray, q_ref: np.ndarray | None = None, within_limits: bool = True, checker: object = None
+    ) -> np.ndarray:
+        """:meth:`solve` for a 4x4 pose of the tool frame; with ``checker`` only the collision-free branches."""
         T = _pose_arg(T, "T")
         if T.shape != (4, 4):
             raise IKInputError("T", f"expected a 4x4 pose, got shape {T.shape}")
         ref = self._mid_arr if q_ref is None else _arg(q_ref, "q_ref", 5)
+        within = within_limits is not False
         if self.identity:
-            return self._kernel(T[:3, 3], T[:3, 2], T[:3, 0], ref, within_limits is not False)
-        return self.solve_rotation_checked(
-            np.ascontiguousarray(T[:3, 3]), np.ascontiguousarray(T[:3, :3]), ref, within_limits is not False
-        )
+            return free_branches(self._kernel(T[:3, 3], T[:3, 2], T[:3, 0], ref, within), checker)
+        p, R = np.ascontiguousarray(T[:3, 3]), np.ascontiguousarray(T[:3, :3])
+        return free_branches(self.solve_rotation_checked(p, R, ref, within), checker)
 
     # -- batched -------------------------------------------------------------------------
     def solve_batch(
