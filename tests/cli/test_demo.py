@@ -27,7 +27,13 @@ def test_demo_runs_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     )
     assert found, printed
     assert int(found[1]) == 3 and float(found[3]) > 1.0  # home -> case 1 -> station -> home
-    assert "0 missing, 0 duplicates" in printed
+    # every acknowledged setpoint applied once, none missing (a retry under load is answered from the
+    # board's cache and counted in duplicates, never applied twice, so duplicates may be > 0)
+    streamed = re.search(
+        r"(\d+) setpoints acknowledged at [\d.]+ Hz, board counted (\d+) applied, (\d+) missing", printed
+    )
+    assert streamed, printed
+    assert int(streamed[1]) == int(streamed[2]) > 0 and int(streamed[3]) == 0
     assert "setpoints: 100%" in printed
     for name in (
         "arm5.urdf",
