@@ -72,10 +72,10 @@ BAD_FILES = [
         "outside the servo range",
     ),
     (
-        "calibration pair of one",
+        "calibration list of one",
         _edit("angle_deg = [0.0, 180.0] #", "angle_deg = [0.0] #"),
         "joints[0].servo.angle_deg",
-        "two numbers",
+        "two or more numbers",
     ),
     (
         "bad watchdog action",
@@ -199,3 +199,44 @@ def test_dh_description_without_servos_is_pure_kinematics() -> None:
         ArmParams.from_toml(DEFAULT_TOML + "\n[limits.joint9]\nlower_deg = 0.0\n")
     with pytest.raises(ParamsError, match=r"tool.approach_axis: must be a nonzero vector"):
         ArmParams.from_toml(DEFAULT_TOML + "\n[tool]\napproach_axis = [0.0, 0.0, 0.0]\n")
+
+
+THREE_POINTS = _edit(
+    "angle_deg = [0.0, 180.0] # two calibration points: these joint angles ...\npulse_us = [500.0, 2500.0]",
+    "angle_deg = [0.0, 90.0, 180.0] # calibration points: these joint angles ...\npulse_us = [500.0, 1400.0, 2500.0]",
+)
+
+
+def test_three_point_servo_calibration_is_piecewise_linear() -> None:
+    s = ArmParams.from_toml(THREE_POINTS).joints[0].servo
+    assert s.angle == pytest.approx(np.radians([0.0, 90.0, 180.0]), abs=0) and s.pulse_us == (500.0, 1400.0, 2500.0)
+    assert s.pulse_at(math.radians(45)) == pytest.approx(950.0)
+    assert s.pulse_at(math.radians(135)) == pytest.approx(1950.0)
+    assert s.angle_at(1400.0) == math.radians(90) and s.angle_at(1950.0) == pytest.approx(math.radians(135))
+    assert s.us_per_rad == pytest.approx(2000.0 / math.pi)  # the line through the outermost points
+    assert s.max_us_per_rad == pytest.approx(1100.0 / (math.pi / 2))
+
+
+def test_descending_calibration_angles_are_sorted() -> None:
+    text = _edit("angle_deg = [0.0, 180.0] #", "angle_deg = [180.0, 0.0] #")
+    s = ArmParams.from_toml(text).joints[0].servo
+    assert s.angle == (0.0, math.pi) and s.pulse_us == (2500.0, 500.0) and s.us_per_rad < 0
+
+
+@pytest.mark.parametrize(
+    ("angles", "pulses", "field", "words"),
+    [
+        ("[0.0, 90.0, 180.0]", "[500.0, 1600.0, 1500.0]", "joints[0].servo.pulse_us", "not monotonic"),
+        ("[0.0, 120.0, 90.0]", "[500.0, 1400.0, 2500.0]", "joints[0].servo.angle_deg", "strictly ascending"),
+        ("[0.0, 90.0, 180.0]", "[500.0, 2500.0]", "joints[0].servo.pulse_us", "one pulse per angle"),
+        ("[0.0, 90.0, 180.0]", "[500.0, 1400.0, 3000.0]", "joints[0].servo.pulse_us[2]", "outside the servo range"),
+    ],
+)
+def test_bad_calibration_point_lists_name_the_field(angles: str, pulses: str, field: str, words: str) -> None:
+    text = _edit(
+        "angle_deg = [0.0, 180.0] # two calibration points: these joint angles ...\npulse_us = [500.0, 2500.0]",
+        f"angle_deg = {angles}\npulse_us = {pulses}",
+    )
+    with pytest.raises(ParamsError) as info:
+        ArmParams.from_toml(text, source="my_arm.toml")
+    assert info.value.field == field and words in str(info.value)

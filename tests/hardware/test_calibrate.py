@@ -126,3 +126,37 @@ def test_session_refuses_a_bad_fit_and_writes_nothing(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "refused: joint1: implausible scale" in out and "nothing to write" in out and "nothing written" in out
     assert path.read_text() == before
+
+
+def test_three_point_calibration_round_trips_through_the_file(tmp_path):
+    from arm5_pin.hardware.servo import ServoMap
+
+    path, before = _description(tmp_path)
+    degs, pulses = [30.0, 90.0, 150.0], [2000.0, 1480.0, 1100.0]  # a reversed, non-linear servo
+    f = fit_servo("joint2", degs, pulses, (0.0, math.pi))
+    p, h = write_servo_calibration(path, [f], tmp_path / "arm5_config.h")
+    after = p.read_text()
+    assert "angle_deg = [30.0, 90.0, 150.0]" in after and "pulse_us = [2000.0, 1480.0, 1100.0]" in after
+    assert [ln for ln in before.splitlines() if "#" in ln and "servo" not in ln] == [
+        ln for ln in after.splitlines() if "#" in ln and "servo" not in ln
+    ]
+    assert "# D3 = OC3C (Timer3)" in after
+    params = ArmParams.load(p)
+    s = params.joints[1].servo
+    assert s.angle == tuple(math.radians(d) for d in degs) and s.pulse_us == tuple(pulses)
+    m = ServoMap(params)
+    q = np.tile(np.radians([90.0, 90.0, 0.0, 0.0, 90.0]), (3, 1))
+    q[:, 1] = np.radians(degs)
+    assert m.pulse_us(q)[:, 1].tolist() == pulses
+    assert m.angle(m.pulse_us(q))[:, 1].tolist() == q[:, 1].tolist()
+    # between the points the file's map is the fit's piecewise map, and comes back exactly
+    qs = np.radians(np.linspace(0.0, 180.0, 37))
+    q = np.tile(q[0], (37, 1))
+    q[:, 1] = qs
+    assert m.pulse_us(q)[:, 1] == pytest.approx(f.piecewise_pulse_at(qs), abs=1e-9)
+    assert m.angle(m.pulse_us(q)) == pytest.approx(q, abs=1e-12)
+    assert h.read_text() == firmware_config_header(params)
+    # written a second time (two points now) the file goes back to the line
+    f2 = fit_servo("joint2", [0.0, 180.0], [2500.0, 500.0])
+    write_servo_calibration(p, [f2])
+    assert ArmParams.load(p).joints[1].servo.pulse_us == (2500.0, 500.0)

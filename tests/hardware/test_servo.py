@@ -86,3 +86,50 @@ def test_header_follows_the_description() -> None:
     h = firmware_config_header(ArmParams.from_toml(text))
     assert "#define ARM5_WATCHDOG_RELEASE 1" in h and "#define ARM5_BAUD 57600UL" in h
     assert "{2, 3, 'B', 1000u, 5000u," in h
+
+
+def _three_point_map(pulses: str = "[500.0, 1400.0, 2500.0]") -> ServoMap:
+    text = TOML.replace(
+        "angle_deg = [0.0, 180.0] # two calibration points: these joint angles ...\npulse_us = [500.0, 2500.0]",
+        f"angle_deg = [0.0, 90.0, 180.0]\npulse_us = {pulses}",
+        1,
+    )
+    return ServoMap(ArmParams.from_toml(text))
+
+
+@pytest.mark.parametrize("pulses", ["[500.0, 1400.0, 2500.0]", "[2400.0, 1600.0, 600.0]"])
+def test_piecewise_map_is_exact_at_and_between_the_points(pulses: str) -> None:
+    m = _three_point_map(pulses)
+    p_pts = [float(x) for x in pulses.strip("[]").split(",")]
+    rest = np.radians([90.0, 0.0, 0.0, 90.0])
+    for deg, want in zip((0.0, 90.0, 180.0), p_pts, strict=True):
+        q = np.concatenate([[math.radians(deg)], rest])
+        assert m.pulse_us(q)[0] == want  # exact at the points
+        assert m.angle(m.pulse_us(q))[0] == math.radians(deg)
+    # between the points: on the segment's line, and the inverse brings the angle back
+    q = np.column_stack([np.radians(np.linspace(0.0, 180.0, 181)), np.tile(rest, (181, 1))])
+    p = m.pulse_us(q)[:, 0]
+    seg = np.where(q[:, 0] <= math.pi / 2, 0, 1)
+    lo, hi = np.array(p_pts)[seg], np.array(p_pts)[seg + 1]
+    t = (q[:, 0] - seg * math.pi / 2) / (math.pi / 2)
+    assert p == pytest.approx(lo + t * (hi - lo), abs=1e-9)
+    assert m.angle(m.pulse_us(q)) == pytest.approx(q, abs=1e-12)
+    assert np.all(np.diff(p) > 0) if p_pts[0] < p_pts[-1] else np.all(np.diff(p) < 0)
+    # the ranges are checked as before
+    assert (m.min_us[0], m.max_us[0]) == (min(p_pts), max(p_pts))
+    with pytest.raises(ServoRangeError, match="joint1"):
+        m.pulse_us(np.concatenate([[math.radians(181.0)], rest]))
+    with pytest.raises(ServoRangeError, match="outside the pulse range"):
+        m.angle([max(p_pts) + 1.0, 1500.0, 1500.0, 1500.0, 1500.0])
+
+
+def test_header_of_a_piecewise_calibration() -> None:
+    m = _three_point_map()
+    text = firmware_config_header(m.params)
+    cfg = joint_configs(m.params)[0]
+    assert (cfg.min_ticks, cfg.max_ticks) == (1000, 5000)
+    # the speed limit follows the steepest segment (1100 us over 90 deg), so no move within the
+    # joint's velocity limit is slowed by the board
+    assert cfg.max_speed == math.floor(6.0 * 1100.0 / (math.pi / 2) * 2)
+    assert "piecewise calibration (mapped on the host): 0 deg 500 us, 90 deg 1400 us, 180 deg 2500 us" in text
+    assert "piecewise" not in firmware_config_header(ArmParams.default())

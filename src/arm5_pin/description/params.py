@@ -33,6 +33,7 @@ Example:
 
 from __future__ import annotations
 
+import bisect
 import math
 import tomllib
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -104,33 +105,64 @@ class JointLimits:
 
 @dataclass(frozen=True)
 class ServoCalibration:
-    """Linear map between a joint angle and its servo's pulse width.
+    """Piecewise-linear map between a joint angle and its servo's pulse width.
 
-    Two calibration points: joint angle ``angle[k]`` (rad) gives pulse width ``pulse_us[k]``
-    (us). A reversed servo has ``pulse_us[1] < pulse_us[0]``.
+    Two or more calibration points: joint angle ``angle[k]`` (rad) gives pulse width
+    ``pulse_us[k]`` (us). The angles are sorted ascending and the pulses run strictly one way
+    with them (up, or down for a reversed servo), so the map is monotonic and has an exact
+    inverse. Between two points the map is the straight line through them; outside the
+    outermost points it extends the first or last segment. With two points it is the line
+    through them.
 
     Attributes:
         pin: Arduino Mega2560 pin number (one of :data:`SERVO_PINS`).
-        angle: The two calibration angles (rad).
+        angle: The calibration angles (rad), ascending.
         pulse_us: The pulse widths at those angles (us).
+
+    Example:
+        >>> import math
+        >>> c = ServoCalibration(2, (0.0, math.pi / 2, math.pi), (500.0, 1400.0, 2500.0))
+        >>> c.pulse_at(math.pi / 4), c.angle_at(1400.0) == math.pi / 2
+        (950.0, True)
     """
 
     pin: int
-    angle: tuple[float, float]
-    pulse_us: tuple[float, float]
+    angle: tuple[float, ...]
+    pulse_us: tuple[float, ...]
 
     @property
     def us_per_rad(self) -> float:
-        """Slope of the map (us/rad); negative for a reversed servo."""
-        return (self.pulse_us[1] - self.pulse_us[0]) / (self.angle[1] - self.angle[0])
+        """Slope of the line through the outermost points (us/rad); negative for a reversed servo."""
+        return (self.pulse_us[-1] - self.pulse_us[0]) / (self.angle[-1] - self.angle[0])
+
+    @property
+    def segment_slopes(self) -> tuple[float, ...]:
+        """Slope of each segment between neighbouring points (us/rad)."""
+        a, p = self.angle, self.pulse_us
+        return tuple((p[k + 1] - p[k]) / (a[k + 1] - a[k]) for k in range(len(a) - 1))
+
+    @property
+    def max_us_per_rad(self) -> float:
+        """The steepest segment's |slope| (us/rad)."""
+        return max(abs(s) for s in self.segment_slopes)
 
     def pulse_at(self, q: float) -> float:
         """Pulse width (us) for joint angle ``q`` (rad), without any range check."""
-        return self.pulse_us[0] + (q - self.angle[0]) * self.us_per_rad
+        a, p = self.angle, self.pulse_us
+        k = min(max(bisect.bisect_right(a, q) - 1, 0), len(a) - 2)
+        if q in (a[k], a[k + 1]):
+            return p[k] if q == a[k] else p[k + 1]
+        return p[k] + (q - a[k]) * (p[k + 1] - p[k]) / (a[k + 1] - a[k])
 
     def angle_at(self, pulse_us: float) -> float:
-        """Joint angle (rad) for a pulse width (us), without any range check."""
-        return self.angle[0] + (pulse_us - self.pulse_us[0]) / self.us_per_rad
+        """Joint angle (rad) for a pulse width (us), without any range check (the exact inverse)."""
+        a, p = self.angle, self.pulse_us
+        if p[-1] < p[0]:  # reversed: search the pulses ascending
+            a, p = a[::-1], p[::-1]
+        k = min(max(bisect.bisect_right(p, pulse_us) - 1, 0), len(p) - 2)
+        if pulse_us in (p[k], p[k + 1]):
+            return a[k] if pulse_us == p[k] else a[k + 1]
+        return a[k] + (pulse_us - p[k]) * (a[k + 1] - a[k]) / (p[k + 1] - p[k])
 
 
 class Missing:
@@ -474,10 +506,10 @@ def _positive(value: Any, field: str, source: str | None) -> float:
     return x
 
 
-def _pair(value: Any, field: str, source: str | None) -> tuple[float, float]:
-    if not isinstance(value, list) or len(value) != 2:
-        raise ParamsError(field, f"expected a list of two numbers, got {value!r}", source)
-    return (_number(value[0], f"{field}[0]", source), _number(value[1], f"{field}[1]", source))
+def _points(value: Any, field: str, source: str | None) -> tuple[float, ...]:
+    if not isinstance(value, list) or len(value) < 2:
+        raise ParamsError(field, f"expected a list of two or more numbers, got {value!r}", source)
+    return tuple(_number(v, f"{field}[{k}]", source) for k, v in enumerate(value))
 
 
 def _string(value: Any, field: str, source: str | None) -> str:
@@ -493,10 +525,23 @@ def _parse_servo(table: Any, field: str, limits: JointLimits, source: str | None
         raise ParamsError(
             f"{field}.pin", f"must be one of the timer PWM pins {sorted(SERVO_PINS)}, got {pin!r}", source
         )
-    angle_deg = _pair(table["angle_deg"], f"{field}.angle_deg", source)
-    pulse = _pair(table["pulse_us"], f"{field}.pulse_us", source)
-    if angle_deg[0] == angle_deg[1]:
+    angle_deg = _points(table["angle_deg"], f"{field}.angle_deg", source)
+    pulse = _points(table["pulse_us"], f"{field}.pulse_us", source)
+    if len(pulse) != len(angle_deg):
+        raise ParamsError(
+            f"{field}.pulse_us",
+            f"{len(pulse)} pulses for {len(angle_deg)} calibration angles: give one pulse per angle",
+            source,
+        )
+    if len(angle_deg) == 2 and angle_deg[0] == angle_deg[1]:
         raise ParamsError(f"{field}.angle_deg", "the two calibration angles must differ", source)
+    da = [y - x for x, y in zip(angle_deg, angle_deg[1:], strict=False)]
+    if not (all(d > 0 for d in da) or all(d < 0 for d in da)):
+        raise ParamsError(
+            f"{field}.angle_deg",
+            f"the calibration angles must be strictly ascending (or descending), got {list(angle_deg)}",
+            source,
+        )
     for k, p in enumerate(pulse):
         if not PULSE_RANGE_US[0] <= p <= PULSE_RANGE_US[1]:
             raise ParamsError(
@@ -504,9 +549,19 @@ def _parse_servo(table: Any, field: str, limits: JointLimits, source: str | None
                 f"{p} us is outside the servo range {PULSE_RANGE_US[0]:g}..{PULSE_RANGE_US[1]:g} us",
                 source,
             )
-    if pulse[0] == pulse[1]:
+    if len(pulse) == 2 and pulse[0] == pulse[1]:
         raise ParamsError(f"{field}.pulse_us", "the two calibration pulses must differ", source)
-    servo = ServoCalibration(pin=pin, angle=(math.radians(angle_deg[0]), math.radians(angle_deg[1])), pulse_us=pulse)
+    if da[0] < 0:
+        angle_deg, pulse = angle_deg[::-1], pulse[::-1]
+    dp = [y - x for x, y in zip(pulse, pulse[1:], strict=False)]
+    if not (all(d > 0 for d in dp) or all(d < 0 for d in dp)):
+        raise ParamsError(
+            f"{field}.pulse_us",
+            f"not monotonic: the pulses {list(pulse)} at {list(angle_deg)} deg must all grow (or all shrink) "
+            "with the angle",
+            source,
+        )
+    servo = ServoCalibration(pin=pin, angle=tuple(math.radians(a) for a in angle_deg), pulse_us=tuple(pulse))
     for name, q in (("lower_deg", limits.lower), ("upper_deg", limits.upper)):
         p = servo.pulse_at(q)
         if not PULSE_RANGE_US[0] - 1e-9 <= p <= PULSE_RANGE_US[1] + 1e-9:

@@ -12,9 +12,9 @@ the largest deviation of the line from it). A fit that is not plausible is refus
 reason: fewer than two distinct angles, pulses that do not grow (or shrink) monotonically
 with the angle, a scale outside what hobby servos have, or joint limits that map outside the
 pulse range a servo accepts. :func:`write_servo_calibration` writes the fit into the
-description file with ``tomlkit`` (comments and layout kept; the description stores two
-points per joint: the line at the outermost reference angles) and regenerates the firmware
-header.
+description file with ``tomlkit`` (comments and layout kept): every recorded point goes into
+``angle_deg`` / ``pulse_us``, and :class:`~arm5_pin.hardware.servo.ServoMap` maps through them
+piecewise linearly (two points: the line through them), then regenerates the firmware header.
 
 The session commands (one per line, from a file or typed):
 
@@ -100,15 +100,17 @@ class ServoFit:
         return self.offset + self.direction * self.scale * np.asarray(q, dtype=float)
 
     def piecewise_pulse_at(self, q: float | np.ndarray) -> np.ndarray:
-        """Pulse (us) of the piecewise-linear map through the points (the line outside them)."""
+        """Pulse (us) of the piecewise-linear map through the points, the map the description stores
+        (outside the outermost points the first or last segment extended)."""
         q = np.asarray(q, dtype=float)
-        inside = np.interp(q, self.angles, self.pulses)
-        return np.where((q < self.angles[0]) | (q > self.angles[-1]), self.pulse_at(q), inside)
+        a, p = self.angles, self.pulses
+        k = np.clip(np.searchsorted(a, q, side="right") - 1, 0, len(a) - 2)
+        line = p[k] + (q - a[k]) * (p[k + 1] - p[k]) / (a[k + 1] - a[k])
+        return np.where(q == a[k], p[k], np.where(q == a[k + 1], p[k + 1], line))
 
-    def two_points(self) -> tuple[list[float], list[float]]:
-        """``(angle_deg, pulse_us)`` for the description: the line at the outermost angles."""
-        a = [float(self.angles[0]), float(self.angles[-1])]
-        return [round(math.degrees(x), 4) for x in a], [round(float(self.pulse_at(x)), 1) for x in a]
+    def points(self) -> tuple[list[float], list[float]]:
+        """``(angle_deg, pulse_us)`` for the description: every recorded point, angles ascending."""
+        return [round(math.degrees(float(x)), 4) for x in self.angles], [round(float(x), 1) for x in self.pulses]
 
     def describe(self) -> str:
         """One line for a person."""
@@ -169,7 +171,7 @@ def fit_servo(
     )
     if limits_rad is not None:
         for name, q in zip(("lower", "upper"), limits_rad, strict=True):
-            pq = float(fit.pulse_at(q))
+            pq = float(fit.piecewise_pulse_at(q))
             if not PULSE_RANGE_US[0] <= pq <= PULSE_RANGE_US[1]:
                 raise CalibrationError(
                     joint,
@@ -200,7 +202,7 @@ def write_servo_calibration(
         if fit.joint not in by_name:
             raise CalibrationError(fit.joint, f"no such joint in {path}")
         servo = by_name[fit.joint]["servo"]
-        angles, pulses = fit.two_points()
+        angles, pulses = fit.points()
         for key, value in (("angle_deg", angles), ("pulse_us", pulses)):
             old = servo.get(key)
             comment = old.trivia.comment if old is not None and hasattr(old, "trivia") else ""

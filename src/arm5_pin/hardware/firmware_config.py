@@ -10,6 +10,14 @@ fails when it differs from freshly generated text.
 Units in the header: pulse widths in timer ticks of 0.5 us (Timer3/Timer4 at 16 MHz with
 prescaler 8); speeds in ticks per second and in Q8 ticks (ticks * 256) per 20 ms period.
 
+The board never maps angles: the host turns joint angles into pulse ticks with the
+calibration (:class:`~arm5_pin.hardware.servo.ServoMap`, piecewise linear through the
+description's calibration points) and the frames carry ticks, so the firmware needs only
+each joint's pulse range (where it clamps every setpoint) and its speed limit. With a
+piecewise calibration the speed limit uses the steepest segment, so the firmware never slows a
+move that keeps to the joint's velocity limit; the header lists the calibration points of such
+a joint in a comment.
+
 The firmware drives at most :data:`MAX_JOINTS` (6) joints: the six output-compare channels of
 Timer3 and Timer4 (:data:`~arm5_pin.description.params.SERVO_PINS`); the frames could carry
 seven (:data:`~arm5_pin.hardware.protocol.MAX_JOINTS_FRAME`, the HELLO reply being the longest
@@ -86,9 +94,10 @@ def joint_configs(params: ArmParams) -> list[JointFirmwareConfig]:
     """Per-joint firmware settings: the joint range mapped to pulse widths, rounded inward.
 
     The pulse range of joint i is ``[min(p(lower), p(upper)), max(...)]`` with ``p`` the
-    servo calibration; ticks are rounded inward (ceil at the bottom, floor at the top) so the
-    firmware never accepts a pulse outside the joint limits. The speed limit is
-    ``velocity * |dp/dq| * 2 ticks/us`` (ticks/s), floored.
+    servo calibration (monotonic, so the ends of the range are the limits' pulses); ticks are
+    rounded inward (ceil at the bottom, floor at the top) so the firmware never accepts a
+    pulse outside the joint limits. The speed limit is ``velocity * |dp/dq| * 2 ticks/us``
+    (ticks/s), floored, with ``|dp/dq|`` of the steepest calibration segment.
 
     Raises:
         ParamsError: More joints than :data:`MAX_JOINTS`.
@@ -100,7 +109,7 @@ def joint_configs(params: ArmParams) -> list[JointFirmwareConfig]:
         p_lo, p_hi = sorted((j.servo.pulse_at(j.limits.lower), j.servo.pulse_at(j.limits.upper)))
         min_ticks = math.ceil(round(p_lo * TICKS_PER_US, 6))
         max_ticks = math.floor(round(p_hi * TICKS_PER_US, 6))
-        speed = j.limits.velocity * abs(j.servo.us_per_rad) * TICKS_PER_US
+        speed = j.limits.velocity * j.servo.max_us_per_rad * TICKS_PER_US
         out.append(
             JointFirmwareConfig(
                 name=j.name,
@@ -143,6 +152,11 @@ def firmware_config_header(params: ArmParams) -> str:
             f"  /* {j.name}: D{j.pin} = OC{j.timer}{j.channel}, {lo:g}..{hi:g} deg, "
             f"{j.min_ticks / TICKS_PER_US:g}..{j.max_ticks / TICKS_PER_US:g} us */ \\"
         )
+        if len(spec.servo.angle) > 2:
+            pts = ", ".join(
+                f"{math.degrees(a):g} deg {p:g} us" for a, p in zip(spec.servo.angle, spec.servo.pulse_us, strict=True)
+            )
+            lines.append(f"  /*   piecewise calibration (mapped on the host): {pts} */ \\")
         lines.append(
             f"  {{{j.pin}, {j.timer}, '{j.channel}', {j.min_ticks}u, {j.max_ticks}u, "
             f"{j.max_step_q8}UL, {j.max_speed}u}}, \\"

@@ -1,12 +1,16 @@
 """Joint angle (rad) <-> servo pulse width (us), per joint, checked against the joint range.
 
-Each joint's servo is calibrated by two points (``[joints.servo]`` in the description file):
-joint angle ``angle[k]`` gives pulse width ``pulse_us[k]``, so
+Each joint's servo is calibrated by two or more points (``[joints.servo]`` in the description
+file): joint angle ``angle[k]`` gives pulse width ``pulse_us[k]``, and between neighbouring
+points ``k``, ``k + 1`` the map is the line through them,
 
-    p(q) = p0 + (q - q0) * (p1 - p0) / (q1 - q0)        (us, q in rad)
+    p(q) = p_k + (q - q_k) * (p_{k+1} - p_k) / (q_{k+1} - q_k)        (us, q in rad)
 
-with a negative slope for a reversed servo (sign), ``p0 - q0 * slope`` the offset, and the
-joint limits ``[lower, upper]`` the range. :class:`ServoMap` refuses every angle outside the
+(the first or last segment extended outside the outermost points; one line with two points),
+with negative slopes for a reversed servo. The pulses are strictly monotonic in the angle (the
+description refuses anything else), so :meth:`ServoMap.angle` is the exact inverse of
+:meth:`ServoMap.pulse_us`: both return the calibration points exactly. The joint limits
+``[lower, upper]`` are the range. :class:`ServoMap` refuses every angle outside the
 joint's range and every pulse outside the pulse range the firmware accepts, so nothing it
 produces can drive a servo beyond its limits. Batched over ``(..., n)``.
 
@@ -53,8 +57,11 @@ class ServoMap:
     Attributes:
         names: Joint names.
         lower, upper: Joint limits (rad), arrays ``(n,)``.
-        slope: Pulse-width change per radian (us/rad), negative for reversed servos.
-        offset: Pulse width at q = 0 (us).
+        slope: Pulse-width change per radian of the line through the outermost calibration
+            points (us/rad), negative for reversed servos.
+        offset: Pulse width at q = 0 (us) of that line.
+        points_rad, points_us: Per joint, the calibration angles (rad, ascending) and the pulses
+            at them (us) that the piecewise-linear map runs through.
         min_us, max_us: Pulse-width range the firmware accepts per joint (us), the joint range
             mapped through the calibration and rounded inward to 0.5 us.
         min_ticks, max_ticks: The same range in 0.5 us ticks (integers).
@@ -66,7 +73,9 @@ class ServoMap:
         self.lower = params.lower
         self.upper = params.upper
         self.slope = np.array([j.servo.us_per_rad for j in params.joints])
-        self.offset = np.array([j.servo.pulse_at(0.0) for j in params.joints])
+        self.offset = np.array([j.servo.pulse_us[0] - j.servo.angle[0] * j.servo.us_per_rad for j in params.joints])
+        self.points_rad = [np.array(j.servo.angle, dtype=float) for j in params.joints]
+        self.points_us = [np.array(j.servo.pulse_us, dtype=float) for j in params.joints]
         cfg = joint_configs(params)
         self.min_ticks = np.array([c.min_ticks for c in cfg], dtype=np.int64)
         self.max_ticks = np.array([c.max_ticks for c in cfg], dtype=np.int64)
@@ -124,7 +133,10 @@ class ServoMap:
             ServoRangeError: An angle is outside its joint range or not finite.
         """
         a = self.check_angles(q)
-        return np.clip(self.offset + self.slope * a, self.min_us, self.max_us)
+        out = np.empty_like(a)
+        for j in range(self.n_joints):
+            out[..., j] = _piecewise(a[..., j], self.points_rad[j], self.points_us[j])
+        return np.clip(out, self.min_us, self.max_us)
 
     def ticks(self, q: ArrayLike) -> np.ndarray:
         """Pulse widths in firmware ticks of 0.5 us (int64) for joint angles ``q`` (rad).
@@ -154,4 +166,26 @@ class ServoMap:
                 float(p[idx]),
                 f"{p[idx]:g} us is outside the pulse range {self.min_us[j]:g}..{self.max_us[j]:g} us",
             )
-        return (p - self.offset) / self.slope
+        return self.angle_unchecked(p)
+
+    def angle_unchecked(self, pulse_us: ArrayLike) -> np.ndarray:
+        """Joint angles (rad) for pulse widths (us) without range checks (a board's raw report)."""
+        p = np.asarray(pulse_us, dtype=float)
+        out = np.empty_like(p)
+        for j in range(self.n_joints):
+            x, y = self.points_us[j], self.points_rad[j]
+            if x[-1] < x[0]:  # reversed servo: the pulses ascending
+                x, y = x[::-1], y[::-1]
+            out[..., j] = _piecewise(p[..., j], x, y)
+        return out
+
+
+def _piecewise(x: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """The piecewise-linear map through ``(xs[k], ys[k])`` (``xs`` ascending) at ``x``.
+
+    Exact at the points; outside them the first or last segment is extended.
+    """
+    x = np.asarray(x, dtype=float)
+    k = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, len(xs) - 2)
+    x0, x1, y0, y1 = xs[k], xs[k + 1], ys[k], ys[k + 1]
+    return np.where(x == x0, y0, np.where(x == x1, y1, y0 + (x - x0) * (y1 - y0) / (x1 - x0)))

@@ -225,7 +225,7 @@ class LiveTwin:
     def _angles(self, pulse_us: np.ndarray) -> np.ndarray | None:
         if not np.all(np.isfinite(pulse_us)) or np.any(pulse_us <= 0):
             return None
-        return (pulse_us - self.servo_map.offset) / self.servo_map.slope
+        return self.servo_map.angle_unchecked(pulse_us)
 
     def sample(self) -> TwinSample:
         """Read the board (STATUS, the servo model) once and update the viewer."""
