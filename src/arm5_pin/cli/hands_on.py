@@ -87,6 +87,18 @@ def _jog_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--keymap", metavar="FILE.toml", help="remap keys: a [keys] table of key = action")
     p.add_argument(
+        "--gamepad",
+        nargs="?",
+        type=int,
+        const=0,
+        default=None,
+        metavar="N",
+        help="jog from gamepad N (default 0) instead of the keys; needs the extra 'gamepad' (pygame)",
+    )
+    p.add_argument(
+        "--gamepad-map", metavar="FILE.toml", help="remap the gamepad: dead_zone, joint_axis, [axes], [buttons]"
+    )
+    p.add_argument(
         "--start", nargs="+", type=float, metavar="Q", help="the pose the arm is in (deg); default: mid-range"
     )
     p.add_argument("--mode", choices=("cartesian", "joint"), default="cartesian")
@@ -167,7 +179,14 @@ def _jog(args: argparse.Namespace, names: list[str] = ()):
     arm = load_arm(args)
     checker = _checker(args, arm)  # read the scene before the port opens
     keymap = load_keymap(args.keymap)
-    keys = _key_source(args)  # read the script before the port opens
+    pad = None
+    if getattr(args, "gamepad", None) is not None:  # find the gamepad before the port opens
+        from ..hardware.gamepad import load_gamepad_map, open_gamepad
+
+        pad = (load_gamepad_map(args.gamepad_map), open_gamepad(args.gamepad))
+        keys = None
+    else:
+        keys = _key_source(args)  # read the script before the port opens
     q_start = _start(args, arm)
     bridge = open_bridge(args.port, params)
     viewer = None
@@ -187,13 +206,18 @@ def _jog(args: argparse.Namespace, names: list[str] = ()):
             keymap=keymap,
             scene=CheckerScene(checker) if checker is not None else None,
         )
-        print(
-            f"jogging at {args.rate:g} Hz in {c.mode} mode ({c.frame} frame); q quits, space = ESTOP", file=sys.stderr
-        )
+        if pad is not None:
+            from ..hardware.gamepad import GamepadInput
+
+            keys = GamepadInput(c, pad[0], pad[1])
+            how = "start quits, B = ESTOP (see docs/hardware.md for the mapping)"
+        else:
+            how = "q quits, space = ESTOP"
+        print(f"jogging at {args.rate:g} Hz in {c.mode} mode ({c.frame} frame); {how}", file=sys.stderr)
         rep = JogSession(bridge, c, keys, twin=twin, names=names).run()
         st = bridge.status()
     finally:
-        if hasattr(keys, "close"):
+        if keys is not None and hasattr(keys, "close"):
             keys.close()
         if viewer is not None:
             viewer.close()

@@ -153,11 +153,18 @@ class JogError(InputError):
 
 @dataclass(frozen=True)
 class KeyEvent:
-    """A key going down or up at ``t`` seconds after the start."""
+    """A key going down or up at ``t`` seconds after the start.
+
+    An input that is not a keyboard (a gamepad: :mod:`arm5_pin.hardware.gamepad`) names the
+    ``action`` itself (bypassing the key map) and, for an analog stick, the fraction of the
+    speed it asks for (``value``, 0..1; keys ask for all of it).
+    """
 
     t: float
     key: str
     down: bool
+    action: str | None = None
+    value: float = 1.0
 
 
 def key_name(token: str) -> str:
@@ -318,6 +325,8 @@ class JogController:
         self.keymap = dict(DEFAULT_KEYS if keymap is None else keymap)
         self.selected = 0
         self.held: set[str] = set()
+        #: Fraction of the speed each held action asks for (an analog stick; keys: 1).
+        self.gain: dict[str, float] = {}
         if scene is None:
             self._is_free: Callable[[np.ndarray], bool] | None = None
         elif hasattr(scene, "is_free"):
@@ -333,13 +342,18 @@ class JogController:
     def handle(self, event: KeyEvent) -> str | None:
         """Apply a key event; returns the discrete action it triggers (``estop``, ``quit``,
         ``record``, ``record-line``, ``io``), handled by the caller, else ``None``."""
-        action = self.keymap.get(event.key)
+        action = event.action or self.keymap.get(event.key)
         if action is None:
             if event.down:
                 log.info("key %r is not bound", event.key)
             return None
         if action not in _DISCRETE:
-            (self.held.add if event.down else self.held.discard)(action)
+            if event.down:
+                self.held.add(action)
+                self.gain[action] = float(np.clip(event.value, 0.0, 1.0))
+            else:
+                self.held.discard(action)
+                self.gain.pop(action, None)
             return None
         if not event.down:
             return None
@@ -348,7 +362,7 @@ class JogController:
             log.info("jog frame: %s", self.frame)
         elif action == "mode":
             self.mode = "joint" if self.mode == "cartesian" else "cartesian"
-            self.held.clear()
+            self.release_all()
             log.info("jog mode: %s", self.mode)
         elif action.startswith("select"):
             j = int(action[6:]) - 1
@@ -362,34 +376,41 @@ class JogController:
     def release_all(self) -> None:
         """Forget every held key (the deadman: nothing moves until a key goes down again)."""
         self.held.clear()
+        self.gain.clear()
 
     # -- motion ----------------------------------------------------------------------------
     def direction(self) -> np.ndarray:
-        """Unit direction of the held Cartesian keys in ``base_link`` axes (zero: none)."""
+        """Direction of the held Cartesian keys in ``base_link`` axes (zero: none).
+
+        A unit vector for keys; an analog stick's partial deflection (:attr:`gain`) gives a
+        shorter one (a slower motion), never a longer one."""
         v = np.zeros(3)
         for a in self.held:
             if a in _AXES:
                 axis, sign = _AXES[a]
-                v[axis] += sign
+                v[axis] += sign * self.gain.get(a, 1.0)
         n = float(np.linalg.norm(v))
         if n == 0.0:
             return v
-        v /= n
+        if n > 1.0:
+            v /= n
         if self.frame == "tool":
             v = self.arm.fk(self.q)[:3, :3] @ v
         return v
 
     def turn(self) -> np.ndarray:
-        """Unit axis of the held rotation keys in ``base_link`` axes (zero: none)."""
+        """Axis of the held rotation keys in ``base_link`` axes (zero: none), scaled like
+        :meth:`direction`."""
         w = np.zeros(3)
         for a in self.held:
             if a in _TURNS:
                 axis, sign = _TURNS[a]
-                w[axis] += sign
+                w[axis] += sign * self.gain.get(a, 1.0)
         n = float(np.linalg.norm(w))
         if n == 0.0:
             return w
-        w /= n
+        if n > 1.0:
+            w /= n
         if self.frame == "tool":
             w = self.arm.fk(self.q)[:3, :3] @ w
         return w
@@ -468,14 +489,16 @@ class JogController:
             if not v.any() and not w.any():
                 return None
             return self._cartesian(v, w)
-        sign = ("joint+" in self.held) - ("joint-" in self.held)
+        sign = ("joint+" in self.held) * self.gain.get("joint+", 1.0) - ("joint-" in self.held) * self.gain.get(
+            "joint-", 1.0
+        )
         if sign == 0:
             return None
         j = self.selected
         speed = min(self.joint_speed, float(self.arm.velocity_limit[j]))
         q_next = self.q.copy()
         q_next[j] = np.clip(self.q[j] + sign * speed * self.dt, self.arm.lower[j], self.arm.upper[j])
-        at_limit = abs(q_next[j] - self.q[j]) < 0.5 * speed * self.dt
+        at_limit = abs(q_next[j] - self.q[j]) < 0.5 * abs(sign) * speed * self.dt
         return q_next, 1.0, "limit" if at_limit else ""
 
     def step(self) -> JogStep:
