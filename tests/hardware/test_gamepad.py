@@ -213,3 +213,18 @@ def test_cli_gamepad_without_a_pad_or_without_pygame(capsys, monkeypatch):
     assert "pip install 'arm5-pin[gamepad]'" in err and "extra 'gamepad'" in err
     with pytest.raises(ValueError):
         json.loads(capsys.readouterr().out or "x")  # nothing was printed as a report
+
+
+def test_the_guides_mapping_file_loads(tmp_path):
+    import re
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[2] / "docs/hardware.md").read_text()
+    block = re.search(r"--gamepad-map pad.toml.*?```toml\n(.*?)```", doc, flags=re.S).group(1)
+    f = tmp_path / "pad.toml"
+    f.write_text(block)
+    m = load_gamepad_map(f)
+    assert m.dead_zone == 0.2 and m.buttons[1] == "estop" and m.buttons[9] == "quit" and 7 not in m.buttons
+    # the table of the guide is the default mapping
+    for row, action in [("button 1 (B)", "estop"), ("button 7 (start)", "quit"), ("button 3 (Y)", "mode")]:
+        assert f"| {row} |" in doc and DEFAULT_BUTTONS[int(row.split()[1])] == action
