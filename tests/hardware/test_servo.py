@@ -133,3 +133,19 @@ def test_header_of_a_piecewise_calibration() -> None:
     assert cfg.max_speed == math.floor(6.0 * 1100.0 / (math.pi / 2) * 2)
     assert "piecewise calibration (mapped on the host): 0 deg 500 us, 90 deg 1400 us, 180 deg 2500 us" in text
     assert "piecewise" not in firmware_config_header(ArmParams.default())
+
+
+@pytest.mark.firmware
+def test_firmware_builds_with_a_piecewise_calibration_header(tmp_path) -> None:
+    import subprocess
+
+    header = tmp_path / "arm5_config.h"
+    header.write_text(firmware_config_header(_three_point_map().params))
+    proc = subprocess.run(
+        ["make", "-s", "-C", str(ROOT / "firmware"), "firmware", f"CONFIG={header}", f"BUILD={tmp_path / 'build'}"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert (tmp_path / "build/arm5_servo.hex").read_text().startswith(":")
