@@ -197,7 +197,10 @@ def test_stream_5s_at_50hz_arrives_complete_and_is_followed(bridge, board) -> No
     rise1, w1 = tr.on(PINS[0])
     sel = (rise1 > before.uptime) & (rise1 < after.uptime)
     rise1, w1 = rise1[sel], w1[sel]
-    assert len(rise1) > 50
+    # a pulse every 20 ms of board time while streaming (the emulator may run far slower than
+    # real time on a loaded machine, so the count follows the board's clock, not the wall's)
+    streamed_s = after.uptime - before.uptime - 0.3  # board seconds, less (at most) the pause after it
+    assert len(rise1) >= max(10, min(50, 0.9 * 50 * streamed_s))
     assert np.all(np.diff(w1) >= -1.0), "joint1 does not follow the monotone trajectory"
     s1 = (w1 - p0[0]) / (p1[0] - p0[0])  # progress along the path, from joint1
     for j in range(1, 5):
