@@ -31,16 +31,19 @@ ENABLED: bool = _numba is not None
 prange = _numba.prange if _numba is not None else range
 
 
-def jit(fn: F | None = None, *, parallel: bool = False) -> Any:
+def jit(fn: F | None = None, *, parallel: bool = False, **options: Any) -> Any:
     """``numba.njit(cache=True, nogil=True)`` (with ``parallel`` loops over :data:`prange`), or no-op.
 
-    Use as ``@jit`` or ``@jit(parallel=True)``.
+    Use as ``@jit`` or ``@jit(parallel=True)``. Further keyword ``options`` go to ``numba.njit``
+    as they are (e.g. ``fastmath=True, error_model="numpy", inline="always"``) and override the
+    defaults (``nogil=False`` keeps the GIL); without numba they are ignored.
     """
+    flags = {"cache": True, "nogil": True, "parallel": parallel, **options}
 
     def wrap(f: F) -> F:
         if _numba is None:
             return f
-        return _numba.njit(cache=True, nogil=True, parallel=parallel)(f)
+        return _numba.njit(**flags)(f)
 
     return wrap(fn) if fn is not None else wrap
 

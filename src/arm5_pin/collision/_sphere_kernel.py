@@ -1,22 +1,26 @@
 """The compiled sphere-check kernel (numba); imported by :mod:`.spheres` on first use only.
 
-Module-level functions, so that numba caches their machine code between processes.
+Module-level functions, so that numba caches their machine code between processes. Compiled
+through :func:`arm5_pin._numba.jit`; :mod:`.spheres` uses them only when numba is installed.
 """
 
 from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
+
+from .._numba import jit
 
 PLANE, BOX, CYLINDER, SPHERE = 0, 1, 2, 3
 #: Largest clearance (m) an edge check asks for at one sample: beyond it the pair tests stop early
 #: (a smaller cap: cheaper samples, shorter steps; 2 cm was the quickest on the benchmark's scenes).
 CLEARANCE_CAP = 0.02
+#: numba options of every kernel: fast maths, numpy's error model (1 / 0 gives inf), GIL held.
+_FAST = {"fastmath": True, "error_model": "numpy", "nogil": False}
 
 
-@numba.njit(cache=True, fastmath=True, error_model="numpy", inline="always")
+@jit(**_FAST, inline="always")
 def sdist(ot, oR, otr, op, o, x, y, z):
     if ot[o] == PLANE:
         return op[o, 0] * x + op[o, 1] * y + op[o, 2] * z - op[o, 3]
@@ -36,35 +40,11 @@ def sdist(ot, oR, otr, op, o, x, y, z):
     return math.sqrt(orr * orr + oa * oa) + min(max(qr, qa), 0.0)
 
 
-@numba.njit(cache=True, fastmath=True, error_model="numpy", inline="always")
+@jit(**_FAST, inline="always")
 def one(
     q, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl, R, t, B, C
 ):
-    J = parent.shape[0]
-    for j in range(1, J):
-        p = parent[j]
-        # M = oM[p] * placement[j]
-        for a in range(3):
-            for b in range(3):
-                R[j, a, b] = R[p, a, 0] * Rp[j, 0, b] + R[p, a, 1] * Rp[j, 1, b] + R[p, a, 2] * Rp[j, 2, b]
-            t[j, a] = R[p, a, 0] * tp[j, 0] + R[p, a, 1] * tp[j, 1] + R[p, a, 2] * tp[j, 2] + t[p, a]
-        if kind[j] == 1:
-            th = q[qi[j]]
-            c, s = math.cos(th), math.sin(th)
-            ux, uy, uz = ax[j, 0], ax[j, 1], ax[j, 2]
-            k1 = 1.0 - c
-            r00, r01, r02 = c + ux * ux * k1, ux * uy * k1 - uz * s, ux * uz * k1 + uy * s
-            r10, r11, r12 = uy * ux * k1 + uz * s, c + uy * uy * k1, uy * uz * k1 - ux * s
-            r20, r21, r22 = uz * ux * k1 - uy * s, uz * uy * k1 + ux * s, c + uz * uz * k1
-            for a in range(3):
-                m0, m1, m2 = R[j, a, 0], R[j, a, 1], R[j, a, 2]
-                R[j, a, 0] = m0 * r00 + m1 * r10 + m2 * r20
-                R[j, a, 1] = m0 * r01 + m1 * r11 + m2 * r21
-                R[j, a, 2] = m0 * r02 + m1 * r12 + m2 * r22
-        elif kind[j] == 2:
-            d = q[qi[j]]
-            for a in range(3):
-                t[j, a] += d * (R[j, a, 0] * ax[j, 0] + R[j, a, 1] * ax[j, 1] + R[j, a, 2] * ax[j, 2])
+    _frames(q, parent, kind, qi, Rp, tp, ax, R, t)  # M = oM[parent] * placement[j] * joint motion
     for g in range(gj.shape[0]):
         j = gj[g]
         for a in range(3):
@@ -101,7 +81,7 @@ def one(
     return False
 
 
-@numba.njit(cache=True, fastmath=True, error_model="numpy")
+@jit(**_FAST)
 def many(
     Q, out, first, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl
 ):
@@ -150,7 +130,7 @@ def many(
     return -1
 
 
-@numba.njit(cache=True, fastmath=True, error_model="numpy", inline="always")
+@jit(**_FAST, inline="always")
 def _frames(q, parent, kind, qi, Rp, tp, ax, R, t):
     J = parent.shape[0]
     for j in range(1, J):
@@ -178,7 +158,7 @@ def _frames(q, parent, kind, qi, Rp, tp, ax, R, t):
                 t[j, a] += d * (R[j, a, 0] * ax[j, 0] + R[j, a, 1] * ax[j, 1] + R[j, a, 2] * ax[j, 2])
 
 
-@numba.njit(cache=True, fastmath=True, error_model="numpy", inline="always")
+@jit(**_FAST, inline="always")
 def _centres(g, gj, gs, ge, sc, R, t, C, done):
     if done[g]:
         return
@@ -189,7 +169,7 @@ def _centres(g, gj, gs, ge, sc, R, t, C, done):
     done[g] = True
 
 
-@numba.njit(cache=True, fastmath=True, error_model="numpy")
+@jit(**_FAST)
 def clearance(
     q, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl, cap,
     R, t, B, C, done,
@@ -242,7 +222,7 @@ def clearance(
     return low
 
 
-@numba.njit(cache=True, fastmath=True, error_model="numpy")
+@jit(**_FAST)
 def edge(
     qa, qb, rate, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl,
     counts,

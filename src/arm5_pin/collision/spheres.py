@@ -21,17 +21,16 @@ samples is within ``inflate`` of where it is at one of them.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from typing import Literal
 
 import numpy as np
 import pinocchio as pin
 
+from .._numba import ENABLED as HAVE_NUMBA
 from .errors import CollisionInputError
 
 Backend = Literal["auto", "numba", "numpy"]
-HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 
 PLANE, BOX, CYLINDER, SPHERE = 0, 1, 2, 3
 _KERNELS: dict[str, object] = {}
