@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
+import contextlib
+import importlib.util
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
 from arm5_pin import Arm
+
+# The arms with other joint counts of tests/ik/dh_arms.py (tests are no package: loaded by path).
+_spec = importlib.util.spec_from_file_location("dh_arms", Path(__file__).with_name("ik") / "dh_arms.py")
+dh_arms = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(dh_arms)
 
 # Deterministic runs: the same examples on every machine and every run.
 settings.register_profile(
@@ -25,3 +35,44 @@ def arm() -> Arm:
 def rng() -> np.random.Generator:
     """A seeded random generator, fresh for every test."""
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session", params=sorted(dh_arms.DH_ARMS), ids=lambda n: f"{n}dof")
+def other_arm(request: pytest.FixtureRequest) -> Arm:
+    """Each arm of ``dh_arms.DH_ARMS`` in turn (3, 4, 6 and 7 joints)."""
+    return dh_arms.dh_arm(request.param)
+
+
+@pytest.fixture(scope="session")
+def arms() -> dict[int, Arm]:
+    """The arms of ``dh_arms.DH_ARMS`` by joint count."""
+    return {n: dh_arms.dh_arm(n) for n in dh_arms.DH_ARMS}
+
+
+@pytest.fixture(scope="module")
+def chromium(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callable[..., object]]:
+    """Opens headless chromium contexts (Debian's chromium, driven by Playwright) for a module.
+
+    ``chromium(width, height)`` launches the system chromium with a fresh profile and a viewport
+    of that size (no size: Playwright's default) and returns its browser context; every context
+    is closed at the end of the module. A missing chromium is an error (``find_chromium``).
+    """
+    from playwright.sync_api import sync_playwright
+
+    from arm5_pin.viz import browser_args, find_chromium
+
+    with sync_playwright() as p, contextlib.ExitStack() as opened:
+
+        def launch(width: int | None = None, height: int | None = None):
+            size = {} if width is None else {"viewport": {"width": width, "height": height}}
+            context = p.chromium.launch_persistent_context(
+                str(tmp_path_factory.mktemp("chromium-profile")),
+                executable_path=find_chromium(),
+                headless=True,
+                args=browser_args(),
+                **size,
+            )
+            opened.callback(context.close)
+            return context
+
+        yield launch

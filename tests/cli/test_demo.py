@@ -50,24 +50,15 @@ def test_demo_runs_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]
 
 
 @pytest.mark.browser
-def test_demo_animation_holds_the_scene(tmp_path: Path) -> None:
-    from playwright.sync_api import sync_playwright
-
-    from arm5_pin.viz import browser_args, find_chromium
-
+def test_demo_animation_holds_the_scene(tmp_path: Path, chromium) -> None:
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--cases", "2", "--no-stream"]) == 0
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=find_chromium(), headless=True, args=browser_args())
-        try:
-            page = browser.new_page()
-            page.goto((out / "pick_and_place.html").as_uri())
-            page.wait_for_function(
-                "() => ['table', 'conveyor', 'conveyor_return', 'station'].every(n => viewer.scene.getObjectByName(n))",
-                timeout=30_000,
-            )
-        finally:
-            browser.close()
+    page = chromium().new_page()
+    page.goto((out / "pick_and_place.html").as_uri())
+    page.wait_for_function(
+        "() => ['table', 'conveyor', 'conveyor_return', 'station'].every(n => viewer.scene.getObjectByName(n))",
+        timeout=30_000,
+    )
 
 
 @pytest.mark.parametrize(

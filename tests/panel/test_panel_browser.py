@@ -14,13 +14,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from playwright.sync_api import sync_playwright
 
 from arm5_pin.hardware.bridge import ServoBridge
 from arm5_pin.hardware.protocol import State
 from arm5_pin.kinematics.model import Arm
 from arm5_pin.panel import PanelController, PanelServer
-from arm5_pin.viz import browser_args, find_chromium
 
 pytestmark = [pytest.mark.browser, pytest.mark.firmware, pytest.mark.slow]
 
@@ -41,19 +39,8 @@ def rig():
 
 
 @pytest.fixture(scope="module")
-def browser(tmp_path_factory):
-    with sync_playwright() as p:
-        context = p.chromium.launch_persistent_context(
-            str(tmp_path_factory.mktemp("chromium-profile")),
-            executable_path=find_chromium(),
-            headless=True,
-            args=browser_args(),
-            viewport={"width": 1100, "height": 720},
-        )
-        try:
-            yield context
-        finally:
-            context.close()
+def browser(chromium):
+    return chromium(1100, 720)
 
 
 def wait_for(cond, timeout=15.0, what="condition"):

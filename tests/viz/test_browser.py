@@ -17,9 +17,8 @@ import numpy as np
 import psutil
 import pytest
 from PIL import Image
-from playwright.sync_api import sync_playwright
 
-from arm5_pin.viz import ArmViewer, ExportError, browser_args, find_chromium, render_png
+from arm5_pin.viz import ArmViewer, ExportError, render_png
 
 ARTEFACTS = Path(__file__).resolve().parents[2] / "out" / "test-artifacts"
 Q0 = np.radians([30.0, 60.0, -30.0, -30.0, 45.0])
@@ -59,21 +58,10 @@ POSE_JS = """(name) => {
 
 
 @pytest.fixture(scope="module")
-def page(tmp_path_factory):
+def page(chromium):
     """One headless chromium for the module (fresh profile), one page of 800 x 600 px."""
     ARTEFACTS.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as p:
-        context = p.chromium.launch_persistent_context(
-            str(tmp_path_factory.mktemp("chromium-profile")),
-            executable_path=find_chromium(),
-            headless=True,
-            args=browser_args(),
-            viewport={"width": SIZE[0], "height": SIZE[1]},
-        )
-        try:
-            yield context.new_page()
-        finally:
-            context.close()
+    return chromium(*SIZE).new_page()
 
 
 def colour_pixels(png: bytes) -> dict[str, int]:

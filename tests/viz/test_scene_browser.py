@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from playwright.sync_api import sync_playwright
 
 from arm5_pin import Arm
 from arm5_pin.collision import Scene
-from arm5_pin.viz import ArmViewer, ViewerInputError, browser_args, find_chromium
+from arm5_pin.viz import ArmViewer, ViewerInputError
 
 pytestmark = pytest.mark.browser
 
@@ -45,19 +44,8 @@ COLOUR_JS = """(name) => {
 
 
 @pytest.fixture(scope="module")
-def page(tmp_path_factory):
-    with sync_playwright() as p:
-        context = p.chromium.launch_persistent_context(
-            str(tmp_path_factory.mktemp("chromium-profile")),
-            executable_path=find_chromium(),
-            headless=True,
-            args=browser_args(),
-            viewport={"width": 800, "height": 600},
-        )
-        try:
-            yield context.new_page()
-        finally:
-            context.close()
+def page(chromium):
+    return chromium(800, 600).new_page()
 
 
 def test_scene_objects_red_links_and_the_plan_trace_in_the_page(page, tmp_path) -> None:

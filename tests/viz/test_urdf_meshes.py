@@ -15,10 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from playwright.sync_api import sync_playwright
 
 from arm5_pin import Arm
-from arm5_pin.viz import ArmViewer, ViewerInputError, browser_args, find_chromium
+from arm5_pin.viz import ArmViewer, ViewerInputError
 from arm5_pin.viz.viewer import CAMERA_OFFSET, CAMERA_REACH, view_scale
 
 ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
@@ -99,20 +98,9 @@ MESHES_JS = """(root) => {
 
 
 @pytest.fixture(scope="module")
-def page(tmp_path_factory):
+def page(chromium):
     ARTEFACTS.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as p:
-        context = p.chromium.launch_persistent_context(
-            str(tmp_path_factory.mktemp("chromium-profile")),
-            executable_path=find_chromium(),
-            headless=True,
-            args=browser_args(),
-            viewport={"width": SIZE[0], "height": SIZE[1]},
-        )
-        try:
-            yield context.new_page()
-        finally:
-            context.close()
+    return chromium(*SIZE).new_page()
 
 
 def _rgb(png: bytes) -> np.ndarray:
