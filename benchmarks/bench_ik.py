@@ -36,58 +36,12 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from _common import judge, time_solves
 
 from arm5_pin import Arm, _numba
 from arm5_pin.ik import closed_form_solver, default_seed, solve_ik
 
 warnings.filterwarnings("ignore")
-
-TOL_P = 1e-6
-TOL_O = 1e-6
-
-
-def judge(arm: Arm, q: np.ndarray | None, T: np.ndarray) -> tuple[bool, bool, bool]:
-    """(success, within limits, within tolerance whatever the limits) of an answer, measured here."""
-    if q is None or not np.all(np.isfinite(q)):
-        return False, False, False
-    within = bool(np.all((q >= arm.lower - 1e-9) & (q <= arm.upper + 1e-9)))
-    Tq = arm.fk(np.asarray(q, dtype=float))
-    pe = float(np.linalg.norm(Tq[:3, 3] - T[:3, 3]))
-    oe = float(np.linalg.norm(pin.log3(T[:3, :3] @ Tq[:3, :3].T)))
-    reached = pe <= TOL_P and oe <= TOL_O
-    return (reached and within), within, reached
-
-
-def run_single(
-    arm: Arm,
-    name: str,
-    solve: Callable[[np.ndarray], np.ndarray | None],
-    targets: np.ndarray,
-    rows: list[dict],
-) -> None:
-    solve(targets[0])  # warm-up (imports, compiled kernels)
-    times, ok, within, reached = [], 0, 0, 0
-    for T in targets:
-        t = time.perf_counter()
-        q = solve(T)
-        times.append(time.perf_counter() - t)
-        s, w, r = judge(arm, q, T)
-        reached += r
-        ok += s
-        within += w
-    n = len(targets)
-    rows.append(
-        {
-            "name": name,
-            "success": ok / n,
-            "within": within / n,
-            "reached": reached / n,
-            "median_us": statistics.median(times) * 1e6,
-            "p95_us": float(np.percentile(times, 95)) * 1e6,
-            "rate": n / sum(times),
-        }
-    )
-    print(f"  {name}: done", file=sys.stderr)
 
 
 def rtb_ets(arm: Arm):
@@ -157,26 +111,28 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[dict] = []
     print(f"solving {args.targets} targets ...", file=sys.stderr)
 
-    run_single(
-        arm,
-        "arm5_pin solve_ik, DLS from the fixed seed",
-        lambda T: solve_ik(arm, T, "pose", q_seed, closed_form=False).q,
-        targets,
-        rows,
+    rows.append(
+        time_solves(
+            arm,
+            "arm5_pin solve_ik, DLS from the fixed seed",
+            lambda T: solve_ik(arm, T, "pose", q_seed, closed_form=False).q,
+            targets,
+        )
     )
-    run_single(
-        arm,
-        "arm5_pin solve_ik, seeded by the closed form",
-        lambda T: solve_ik(arm, T, "pose", q_seed).q,
-        targets,
-        rows,
+    rows.append(
+        time_solves(
+            arm,
+            "arm5_pin solve_ik, seeded by the closed form",
+            lambda T: solve_ik(arm, T, "pose", q_seed).q,
+            targets,
+        )
     )
 
     def cf_single(T: np.ndarray) -> np.ndarray | None:
         s = cf.solve_pose(T, q_ref=q_seed)
         return s[0] if len(s) else None
 
-    run_single(arm, "arm5_pin closed form, single call", cf_single, targets, rows)
+    rows.append(time_solves(arm, "arm5_pin closed form, single call", cf_single, targets))
 
     # batched closed form: one call for all targets
     qb, valid = cf.solve_pose_batch(targets, q_ref=q_seed)
@@ -219,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         }
     )
 
-    run_single(arm, "Pinocchio CLIK example loop", pinocchio_clik(arm, q_seed), targets, rows)
+    rows.append(time_solves(arm, "Pinocchio CLIK example loop", pinocchio_clik(arm, q_seed), targets))
 
     try:
         ets = rtb_ets(arm)
@@ -227,19 +183,21 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  roboticstoolbox not available: {exc}", file=sys.stderr)
         ets = None
     if ets is not None:
-        run_single(
-            arm,
-            "roboticstoolbox ETS.ik_LM (C++)",
-            lambda T: ets.ik_LM(T, q0=q_seed, ilimit=30, slimit=1, tol=5e-13, joint_limits=True).q,
-            targets,
-            rows,
+        rows.append(
+            time_solves(
+                arm,
+                "roboticstoolbox ETS.ik_LM (C++)",
+                lambda T: ets.ik_LM(T, q0=q_seed, ilimit=30, slimit=1, tol=5e-13, joint_limits=True).q,
+                targets,
+            )
         )
-        run_single(
-            arm,
-            "roboticstoolbox ETS.ik_LM (C++), slimit=100 (random restarts)",
-            lambda T: ets.ik_LM(T, q0=q_seed, ilimit=30, slimit=100, tol=5e-13, joint_limits=True).q,
-            targets,
-            rows,
+        rows.append(
+            time_solves(
+                arm,
+                "roboticstoolbox ETS.ik_LM (C++), slimit=100 (random restarts)",
+                lambda T: ets.ik_LM(T, q0=q_seed, ilimit=30, slimit=100, tol=5e-13, joint_limits=True).q,
+                targets,
+            )
         )
     if not args.skip_ikpy:
         try:
@@ -254,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
                 sol = chain.inverse_kinematics(T[:3, 3], T[:3, :3], orientation_mode="all", initial_position=init)
                 return np.asarray(sol[1:-1], dtype=float)
 
-            run_single(arm, "ikpy inverse_kinematics", ikpy_solve, targets, rows)
+            rows.append(time_solves(arm, "ikpy inverse_kinematics", ikpy_solve, targets))
 
     ref = next((r for r in rows if r["name"] == "roboticstoolbox ETS.ik_LM (C++)"), None)
     lines = [

@@ -26,69 +26,20 @@ from __future__ import annotations
 
 import argparse
 import platform
-import statistics
 import sys
-import sysconfig
 import tempfile
-import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from _common import TOL_O, TOL_P, URDF_ARMS, emit, time_solves
 
 from arm5_pin import Arm
 from arm5_pin.ik import default_seed, solve_ik
 
 warnings.filterwarnings("ignore")
-
-ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
-ARMS = {
-    "UR5 (6 joints, tool0)": (ROBOTS / "ur_description/urdf/ur5_robot.urdf", "tool0"),
-    "Panda (7 joints, panda_hand_tcp, fingers locked)": (
-        ROBOTS / "panda_description/urdf/panda.urdf",
-        "panda_hand_tcp",
-    ),
-}
-TOL_P = 1e-6
-TOL_O = 1e-6
-
-
-def judge(arm: Arm, q: np.ndarray | None, T: np.ndarray) -> tuple[bool, bool, bool]:
-    """(success, within limits, within tolerance whatever the limits) of an answer, measured here."""
-    if q is None or not np.all(np.isfinite(q)):
-        return False, False, False
-    q = np.asarray(q, dtype=float)
-    within = bool(np.all((q >= arm.lower - 1e-9) & (q <= arm.upper + 1e-9)))
-    Tq = arm.fk(q)
-    pe = float(np.linalg.norm(Tq[:3, 3] - T[:3, 3]))
-    oe = float(np.linalg.norm(pin.log3(T[:3, :3] @ Tq[:3, :3].T)))
-    reached = pe <= TOL_P and oe <= TOL_O
-    return (reached and within), within, reached
-
-
-def run(arm: Arm, name: str, solve: Callable[[np.ndarray], np.ndarray | None], targets: np.ndarray) -> dict:
-    solve(targets[0])  # warm-up (imports, compiled kernels)
-    times, ok, within, reached = [], 0, 0, 0
-    for T in targets:
-        t = time.perf_counter()
-        q = solve(T)
-        times.append(time.perf_counter() - t)
-        s, w, r = judge(arm, q, T)
-        ok += s
-        within += w
-        reached += r
-    n = len(targets)
-    print(f"  {name}: done", file=sys.stderr)
-    return {
-        "name": name,
-        "success": ok / n,
-        "within": within / n,
-        "reached": reached / n,
-        "median_us": statistics.median(times) * 1e6,
-        "p95_us": float(np.percentile(times, 95)) * 1e6,
-    }
 
 
 def rtb_ets(arm: Arm, path: Path, tip: str):  # noqa: ANN201 - an rtb ETS
@@ -151,11 +102,11 @@ def main(argv: list[str] | None = None) -> int:
         "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     goal = True
-    for label, (path, tip) in ARMS.items():
+    for label, (path, tip) in URDF_ARMS.items():
         arm = Arm.from_urdf(path, tip=tip)
         targets = arm.fk(arm.random_configuration(args.targets, rng=0))
         q_seed = default_seed(arm)
-        rows = [run(arm, "arm5_pin solve_ik (DLS)", lambda T, arm=arm: solve_ik(arm, T, "pose").q, targets)]
+        rows = [time_solves(arm, "arm5_pin solve_ik (DLS)", lambda T, arm=arm: solve_ik(arm, T, "pose").q, targets)]
         try:
             ets = rtb_ets(arm, path, tip)
         except Exception as exc:  # noqa: BLE001 - report any import failure
@@ -164,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         if ets is not None:
             for slimit in (1, 100):
                 rows.append(
-                    run(
+                    time_solves(
                         arm,
                         f"roboticstoolbox ETS.ik_LM (C++), slimit={slimit}",
                         lambda T, ets=ets, s=slimit, q0=q_seed: (
@@ -174,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
                     )
                 )
         try:
-            rows.append(run(arm, "pink solve_ik loop (daqp)", pink_solver(arm, q_seed), targets))
+            rows.append(time_solves(arm, "pink solve_ik loop (daqp)", pink_solver(arm, q_seed), targets))
         except ImportError as exc:
             print(f"  pink not available: {exc}", file=sys.stderr)
         ref = next((r for r in rows if r["name"].endswith("slimit=1")), None)
@@ -189,11 +140,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"| {label} | {r['name']} | {100 * r['success']:.1f}% | {100 * r['within']:.1f}% | "
                 f"{100 * r['reached']:.1f}% | {r['median_us']:.1f} | {r['p95_us']:.1f} | {ratio} |"
             )
-    text = "\n".join(lines)
-    print(text)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n", encoding="utf-8")
+    emit("\n".join(lines), args.out)
     return 0 if goal else 1
 
 

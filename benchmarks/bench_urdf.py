@@ -16,7 +16,6 @@ import argparse
 import platform
 import statistics
 import sys
-import sysconfig
 import time
 import warnings
 from collections.abc import Callable
@@ -24,19 +23,12 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from _common import URDF_ARMS, emit
 
 from arm5_pin import Arm
 
 warnings.filterwarnings("ignore")
 
-ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
-ARMS = {
-    "UR5 (6 joints, tool0)": (ROBOTS / "ur_description/urdf/ur5_robot.urdf", {"tip": "tool0"}),
-    "Panda (7 joints, panda_hand_tcp, fingers locked)": (
-        ROBOTS / "panda_description/urdf/panda.urdf",
-        {"tip": "panda_hand_tcp"},
-    ),
-}
 GOAL = 1.5
 
 
@@ -79,8 +71,8 @@ def main(argv: list[str] | None = None) -> int:
         "|---|---|---:|---:|---:|---|",
     ]
     ok = True
-    for label, (path, kwargs) in ARMS.items():
-        arm = Arm.from_urdf(path, **kwargs)
+    for label, (path, tip) in URDF_ARMS.items():
+        arm = Arm.from_urdf(path, tip=tip)
         model, data = arm.model, arm.model.createData()
         fid = arm.frame_id(arm.tool_frame)
         Q = arm.random_configuration(args.samples, rng=0)
@@ -107,11 +99,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"| {label} | {call} | {t['arm']:.2f} | {t['raw']:.2f} | {ratio:.2f}x | "
                 f"{'yes' if ratio <= GOAL else 'NO'} |"
             )
-    text = "\n".join(lines)
-    print(text)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n", encoding="utf-8")
+    emit("\n".join(lines), args.out)
     return 0 if ok else 1
 
 
