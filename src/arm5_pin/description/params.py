@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
@@ -576,18 +576,26 @@ def _parse_tool(table: Any, source: str | None) -> ToolSpec:
     )
 
 
+def _per_joint(
+    joints: list[JointSpec], table: Any, section: str, source: str | None
+) -> Iterator[tuple[int, str, Any, str]]:
+    """The ``[<section>.<joint>]`` tables: (joint index, joint name, entry, field name) each,
+    checked to be tables of named joints."""
+    if not isinstance(table, dict):
+        raise ParamsError(section, f"expected tables [{section}.<joint>], got {table!r}", source)
+    index = {j.name: i for i, j in enumerate(joints)}
+    for name, entry in table.items():
+        field = f"{section}.{name}"
+        if name not in index:
+            raise ParamsError(field, f"no joint named {name!r} (joints: {', '.join(index)})", source)
+        yield index[name], name, entry, field
+
+
 def _apply_limits(joints: list[JointSpec], table: Any, source: str | None) -> list[JointSpec]:
     """``[limits.<joint>]`` overrides."""
     if table is None:
         return joints
-    if not isinstance(table, dict):
-        raise ParamsError("limits", f"expected tables [limits.<joint>], got {table!r}", source)
-    index = {j.name: i for i, j in enumerate(joints)}
-    for name, entry in table.items():
-        field = f"limits.{name}"
-        if name not in index:
-            raise ParamsError(field, f"no joint named {name!r} (joints: {', '.join(index)})", source)
-        i = index[name]
+    for i, _name, entry, field in _per_joint(joints, table, "limits", source):
         prismatic = joints[i].type == "prismatic"
         keys = _LIMIT_KEYS_PRISMATIC if prismatic else _LIMIT_KEYS_REVOLUTE
         _check_keys(entry, field, set(), keys, source)
@@ -618,14 +626,7 @@ def _apply_servos(joints: list[JointSpec], table: Any, source: str | None) -> li
     """``[servos.<joint>]`` calibrations."""
     if table is None:
         return joints
-    if not isinstance(table, dict):
-        raise ParamsError("servos", f"expected tables [servos.<joint>], got {table!r}", source)
-    index = {j.name: i for i, j in enumerate(joints)}
-    for name, entry in table.items():
-        field = f"servos.{name}"
-        if name not in index:
-            raise ParamsError(field, f"no joint named {name!r} (joints: {', '.join(index)})", source)
-        i = index[name]
+    for i, name, entry, field in _per_joint(joints, table, "servos", source):
         if isinstance(joints[i].servo, ServoCalibration):
             raise ParamsError(field, f"joint {name!r} has a [joints.servo] calibration already", source)
         joints[i] = replace(joints[i], servo=_parse_servo(entry, field, joints[i].limits, source))

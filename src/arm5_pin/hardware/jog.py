@@ -366,10 +366,19 @@ class JogController:
     # -- motion ----------------------------------------------------------------------------
     def direction(self) -> np.ndarray:
         """Unit direction of the held Cartesian keys in ``base_link`` axes (zero: none)."""
+        return self._held_unit(_AXES)
+
+    def turn(self) -> np.ndarray:
+        """Unit axis of the held rotation keys in ``base_link`` axes (zero: none)."""
+        return self._held_unit(_TURNS)
+
+    def _held_unit(self, keys: dict[str, tuple[int, float]]) -> np.ndarray:
+        """Unit sum of the held keys' signed axes (``keys``: action -> (axis, sign)), in
+        ``base_link`` axes (turned by the tool's orientation in the tool frame); zero: none held."""
         v = np.zeros(3)
         for a in self.held:
-            if a in _AXES:
-                axis, sign = _AXES[a]
+            if a in keys:
+                axis, sign = keys[a]
                 v[axis] += sign
         n = float(np.linalg.norm(v))
         if n == 0.0:
@@ -378,21 +387,6 @@ class JogController:
         if self.frame == "tool":
             v = self.arm.fk(self.q)[:3, :3] @ v
         return v
-
-    def turn(self) -> np.ndarray:
-        """Unit axis of the held rotation keys in ``base_link`` axes (zero: none)."""
-        w = np.zeros(3)
-        for a in self.held:
-            if a in _TURNS:
-                axis, sign = _TURNS[a]
-                w[axis] += sign
-        n = float(np.linalg.norm(w))
-        if n == 0.0:
-            return w
-        w /= n
-        if self.frame == "tool":
-            w = self.arm.fk(self.q)[:3, :3] @ w
-        return w
 
     def turn_rates(self, omega: np.ndarray, hold: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Joint rates (rad/s) that turn the tool as near to ``omega`` (rad/s, ``base_link``
