@@ -81,18 +81,25 @@ def one(
     return False
 
 
-@jit(**_FAST)
-def many(
-    Q, out, first, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl
-):
-    J = parent.shape[0]
+@jit(**_FAST, inline="always")
+def _workspace(J, G, S):
+    """Scratch arrays of a check: the J joint frames (R, t; the root's R the identity), the G
+    bounding-sphere centres B and the S sphere centres C."""
     R = np.zeros((J, 3, 3))
     R[0, 0, 0] = 1.0
     R[0, 1, 1] = 1.0
     R[0, 2, 2] = 1.0
     t = np.zeros((J, 3))
-    B = np.empty((gj.shape[0], 3))
-    C = np.empty((sc.shape[0], 3))
+    B = np.empty((G, 3))
+    C = np.empty((S, 3))
+    return R, t, B, C
+
+
+@jit(**_FAST)
+def many(
+    Q, out, first, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl
+):
+    R, t, B, C = _workspace(parent.shape[0], gj.shape[0], sc.shape[0])
     for k in range(Q.shape[0]):
         hit = one(
             Q[k],
@@ -234,14 +241,7 @@ def edge(
     placed infl / rate beyond the part covered so far, so the steps are at least as long as the
     fixed 2 infl / rate of a sampled check, and longer where the arm is clear. The edge is free when
     the parts covered from both ends meet. ``counts[0]`` += samples checked."""
-    J = parent.shape[0]
-    R = np.zeros((J, 3, 3))
-    R[0, 0, 0] = 1.0
-    R[0, 1, 1] = 1.0
-    R[0, 2, 2] = 1.0
-    t = np.zeros((J, 3))
-    B = np.empty((gj.shape[0], 3))
-    C = np.empty((sc.shape[0], 3))
+    R, t, B, C = _workspace(parent.shape[0], gj.shape[0], sc.shape[0])
     done = np.zeros(gj.shape[0], dtype=np.bool_)
     n = qa.shape[0]
     q = np.empty(n)
