@@ -384,10 +384,21 @@ class JogController:
 
         A unit vector for keys; an analog stick's partial deflection (:attr:`gain`) gives a
         shorter one (a slower motion), never a longer one."""
+        return self._held_unit(_AXES)
+
+    def turn(self) -> np.ndarray:
+        """Axis of the held rotation keys in ``base_link`` axes (zero: none), scaled like
+        :meth:`direction`."""
+        return self._held_unit(_TURNS)
+
+    def _held_unit(self, keys: dict[str, tuple[int, float]]) -> np.ndarray:
+        """Sum of the held keys' signed axes (``keys``: action -> (axis, sign)), each weighted by its
+        :attr:`gain`, shortened to unit length when longer, in ``base_link`` axes (turned by the
+        tool's orientation in the tool frame); zero when none is held."""
         v = np.zeros(3)
         for a in self.held:
-            if a in _AXES:
-                axis, sign = _AXES[a]
+            if a in keys:
+                axis, sign = keys[a]
                 v[axis] += sign * self.gain.get(a, 1.0)
         n = float(np.linalg.norm(v))
         if n == 0.0:
@@ -397,23 +408,6 @@ class JogController:
         if self.frame == "tool":
             v = self.arm.fk(self.q)[:3, :3] @ v
         return v
-
-    def turn(self) -> np.ndarray:
-        """Axis of the held rotation keys in ``base_link`` axes (zero: none), scaled like
-        :meth:`direction`."""
-        w = np.zeros(3)
-        for a in self.held:
-            if a in _TURNS:
-                axis, sign = _TURNS[a]
-                w[axis] += sign * self.gain.get(a, 1.0)
-        n = float(np.linalg.norm(w))
-        if n == 0.0:
-            return w
-        if n > 1.0:
-            w /= n
-        if self.frame == "tool":
-            w = self.arm.fk(self.q)[:3, :3] @ w
-        return w
 
     def turn_rates(self, omega: np.ndarray, hold: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Joint rates (rad/s) that turn the tool as near to ``omega`` (rad/s, ``base_link``
