@@ -181,7 +181,7 @@ def _ompl_path(
     si = ss.getSpaceInformation()
     idx = range(n)
     default = spheres.inflate
-    state_free, advance, swept = spheres.state_free, spheres.edge_free, spheres.swept
+    state_free, advance = spheres.state_free, spheres.edge_free
 
     def edge_free(a: np.ndarray, b: np.ndarray, infl: float) -> bool:
         free, samples = advance(a, b, infl)
@@ -193,35 +193,25 @@ def _ompl_path(
         counter.checks += 1
         return t in special or state_free(np.array(t))
 
+    def motion(ta: tuple, tb: tuple) -> bool:
+        a, b = np.array(ta), np.array(tb)
+        infl = min(special.get(ta, default), special.get(tb, default))
+        if infl > 0:
+            return edge_free(a, b, infl)
+        return _edge_exact(a, b)
+
     class Edges(ob.MotionValidator):
         def checkMotion(self, s1, s2, *rest):  # noqa: N802 (OMPL's name)
-            ta, tb = tuple([s1[i] for i in idx]), tuple([s2[i] for i in idx])
-            a, b = np.array(ta), np.array(tb)
-            infl = min(special.get(ta, default), special.get(tb, default))
-            if infl > 0:
-                return edge_free(a, b, infl)
-            return _edge_exact(a, b)
+            return motion(tuple([s1[i] for i in idx]), tuple([s2[i] for i in idx]))
 
     def _edge_exact(a: np.ndarray, b: np.ndarray) -> bool:
-        # an edge out of a start or goal that even slightly grown spheres call blocked: walk out of
-        # the tight spot by exact conservative advancement until the spheres are free, the rest on spheres
+        # an edge out of a start or goal that even slightly grown spheres call blocked
         if tuple(b.tolist()) in special and special[tuple(b.tolist())] == 0.0:
             a, b = b, a
-        checker, tiny = _edge_exact.checker, default / 4
-        rate = float(swept(a, b))
-        s_ = 0.0
-        while s_ < 1.0:
-            q = a + s_ * (b - a)
-            if state_free(q, tiny):
-                return edge_free(q, b, tiny)
-            d = checker.clearance(q)
-            counter.checks += 1
-            if d <= 1e-4:
-                return False
-            s_ += d / rate if rate > 0 else 1.0
-        return not checker.in_collision(b)
+        free, c = _walk_out(spheres, spheres.exact_checker, a, b)
+        counter.checks += c
+        return free
 
-    _edge_exact.checker = spheres.exact_checker
     ss.setStateValidityChecker(valid)
     mv = Edges(si)
     si.setMotionValidator(mv)
@@ -246,16 +236,60 @@ def _ompl_path(
         if not ss.haveExactSolutionPath():
             return None, counter.checks
         path = ss.getSolutionPath()
-        if simplify:  # shortcut, drop needless vertices (the timing smooths the corners)
-            ps = og.PathSimplifier(si)
-            ps.ropeShortcutPath(path)
-            ps.reduceVertices(path)
-            ps.ropeShortcutPath(path)
         out = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
+        if simplify:  # shortcut, drop needless vertices (the timing smooths the corners)
+            out = _shortcut(out, motion)
     finally:
         ou.setLogLevel(level)
     log.debug("OMPL %s: %s, %d states", planner, status, len(out))
     return out, counter.checks
+
+
+def _walk_out(spheres, checker: CollisionChecker, a: np.ndarray, b: np.ndarray) -> tuple[bool, int]:
+    """Whether the straight move a -> b is free, for an ``a`` in a tight spot: exact conservative
+    advancement (coal's distance, no point moving farther than :meth:`swept` allows) until the spheres
+    grown by a quarter of the inflation are free, the rest of the edge on those spheres."""
+    tiny = spheres.inflate / 4
+    rate = float(spheres.swept(a, b))
+    s_, checks = 0.0, 0
+    while s_ < 1.0:
+        q = a + s_ * (b - a)
+        if spheres.state_free(q, tiny):
+            free, c = spheres.edge_free(q, b, tiny)
+            return free, checks + c
+        d = checker.clearance(q)
+        checks += 1
+        if d <= 1e-4:
+            return False, checks
+        s_ += d / rate if rate > 0 else 1.0
+    return not checker.in_collision(b), checks + 1
+
+
+def _shortcut(path: np.ndarray, motion) -> np.ndarray:
+    """Greedy shortcuts: from each kept waypoint, the farthest later one that the straight edge reaches
+    (``motion(a, b)`` on tuples, the planner's own edge check), then the same from the end backwards.
+
+    Deterministic, and each pass checks at most K^2 / 2 edges (K waypoints); the joints of the
+    shortened path are the planner's own waypoints, so every kept edge has been checked.
+    """
+
+    def one_pass(P: list[tuple]) -> list[tuple]:
+        out, i = [P[0]], 0
+        while i < len(P) - 1:
+            j = len(P) - 1
+            while j > i + 1 and not motion(P[i], P[j]):
+                j -= 1
+            out.append(P[j])
+            i = j
+        return out
+
+    P = [tuple(p.tolist()) for p in path]
+    if len(P) <= 2:
+        return path
+    P = one_pass(P)
+    if len(P) > 2:
+        P = one_pass(P[::-1])[::-1]
+    return np.array(P)
 
 
 def _touching(checker: CollisionChecker, q: np.ndarray) -> Contact | None:
@@ -281,21 +315,33 @@ def _escape(spheres, checker, p: np.ndarray, lower, upper, rng: np.random.Genera
     if spheres.state_free(p):
         return p, 1
     checks = 1
+    # the largest growth at which the spheres call p free: edges out of it are then checked on the
+    # spheres grown that much (the same guarantee, finer samples), coal only where that fails
+    infl = spheres.inflate / 2
+    while infl > spheres.inflate / 16 and not spheres.state_free(p, infl):
+        infl /= 2
+        checks += 1
+    if not spheres.state_free(p, infl):
+        infl = 0.0
+    candidates = []
     for radius in (0.03, 0.08, 0.2, 0.4):
         for _ in range(8):
             u = rng.normal(size=len(p))
             q = np.clip(p + radius * u / np.linalg.norm(u), lower, upper)
             checks += 1
-            if spheres.state_free(q):
-                edge = np.stack([p, q])
-                quick, c = sweep_free(edge, checker, TOLERANCE)
+            if not spheres.state_free(q):
+                continue
+            if infl > 0:  # the spheres first, for every candidate
+                free, c = spheres.edge_free(p, q, infl)
                 checks += c
-                if quick:
+                if free:
                     return q, checks
-                report = check_motion(edge, checker)
-                checks += report.checks
-                if report.free:
-                    return q, checks
+            candidates.append(q)
+    for q in candidates:  # then coal
+        free, c = _walk_out(spheres, checker, p, q)
+        checks += c
+        if free:
+            return q, checks
     return p, checks
 
 
