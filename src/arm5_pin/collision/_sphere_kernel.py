@@ -293,3 +293,118 @@ def edge(
         if lo_cov >= 0.0 and hi_cov <= 1.0 and lo_cov >= hi_cov:
             return True
         side = 1 - side
+
+
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
+def safe_time(
+    q, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl, cap,
+    rates, R, t, B, C, done,
+):  # fmt: skip
+    """A lower bound (in units of the edge parameter, capped at ``cap``) on how far the edge may go
+    from ``q`` before two un-grown spheres could touch, with each shape's own speed bound
+    (``rates[g]``: metres per unit of the edge parameter, see ``SphereChecker.swept``): min over
+    scene pairs of gap / rate_g and over self pairs of gap / (rate_g1 + rate_g2). Negative: the
+    spheres grown by ``infl`` collide at ``q``. Sphere centres are computed only where needed."""
+    _frames(q, parent, kind, qi, Rp, tp, ax, R, t)
+    for g in range(gj.shape[0]):
+        j = gj[g]
+        for a in range(3):
+            B[g, a] = R[j, a, 0] * bc[g, 0] + R[j, a, 1] * bc[g, 1] + R[j, a, 2] * bc[g, 2] + t[j, a]
+        done[g] = False
+    low = cap
+    for k in range(pg.shape[0]):
+        g, o = pg[k], po[k]
+        # a pair is settled when its un-grown gap is at least infl and at least low * rate
+        need = max(infl, low * rates[g])
+        if ot[o] != PLANE:  # bounding spheres: the gap is at least |B - centre| - br - obr
+            dx, dy, dz = B[g, 0] - otr[o, 0], B[g, 1] - otr[o, 1], B[g, 2] - otr[o, 2]
+            lim = br[g] + obr[o] + need
+            if dx * dx + dy * dy + dz * dz >= lim * lim:
+                continue
+        if sdist(ot, oR, otr, op, o, B[g, 0], B[g, 1], B[g, 2]) - br[g] >= need:
+            continue
+        _centres(g, gj, gs, ge, sc, R, t, C, done)
+        for s_ in range(gs[g], ge[g]):
+            gap = sdist(ot, oR, otr, op, o, C[s_, 0], C[s_, 1], C[s_, 2]) - sr[s_]
+            if gap < infl:
+                return -1.0
+            if gap < low * rates[g]:
+                low = gap / rates[g]
+    for k in range(pa.shape[0]):
+        g1, g2 = pa[k], pb[k]
+        rate = rates[g1] + rates[g2]
+        need = max(2.0 * infl, low * rate)
+        dx, dy, dz = B[g1, 0] - B[g2, 0], B[g1, 1] - B[g2, 1], B[g1, 2] - B[g2, 2]
+        lim = br[g1] + br[g2] + need
+        if dx * dx + dy * dy + dz * dz >= lim * lim:
+            continue
+        _centres(g1, gj, gs, ge, sc, R, t, C, done)
+        _centres(g2, gj, gs, ge, sc, R, t, C, done)
+        for s1 in range(gs[g1], ge[g1]):
+            for s2 in range(gs[g2], ge[g2]):
+                lim = sr[s1] + sr[s2] + need
+                ex, ey, ez = C[s1, 0] - C[s2, 0], C[s1, 1] - C[s2, 1], C[s1, 2] - C[s2, 2]
+                d2 = ex * ex + ey * ey + ez * ez
+                if d2 < lim * lim:
+                    gap = math.sqrt(d2) - sr[s1] - sr[s2]
+                    if gap < 2.0 * infl:
+                        return -1.0
+                    if gap < low * rate:
+                        low = gap / rate
+                        need = max(2.0 * infl, low * rate)
+    return low
+
+
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
+def edge_rates(
+    qa, qb, rates, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr,
+    infl, cap, counts,
+):  # fmt: skip
+    """:func:`edge` with a speed bound per shape (``rates[g]``, metres per unit of the edge
+    parameter): a sample at s whose grown spheres are free keeps the un-grown spheres free over
+    [s - tau, s + tau] with tau from :func:`safe_time`; the next sample is placed infl / max(rates)
+    beyond the part covered so far (every sample covers at least that much back), from both ends
+    until the covered parts meet. ``cap``: the largest step asked for (m of the fastest shape's
+    motion). ``counts[0]`` += samples checked."""
+    J = parent.shape[0]
+    R = np.zeros((J, 3, 3))
+    R[0, 0, 0] = 1.0
+    R[0, 1, 1] = 1.0
+    R[0, 2, 2] = 1.0
+    t = np.zeros((J, 3))
+    B = np.empty((gj.shape[0], 3))
+    C = np.empty((sc.shape[0], 3))
+    done = np.zeros(gj.shape[0], dtype=np.bool_)
+    n = qa.shape[0]
+    q = np.empty(n)
+    top = 0.0
+    for g in range(rates.shape[0]):
+        top = max(top, rates[g])
+    gap = infl / top if top > 0.0 else 1.0
+    lo_cov, hi_cov = -1.0, 2.0  # covered: [0, lo_cov] and [hi_cov, 1] (none yet)
+    side = 0
+    while True:
+        if side == 0:
+            s = 0.0 if lo_cov < 0.0 else min(lo_cov + gap, hi_cov)
+        else:
+            s = 1.0 if hi_cov > 1.0 else max(hi_cov - gap, lo_cov)
+        for i in range(n):
+            q[i] = qa[i] + s * (qb[i] - qa[i])
+        span = min(hi_cov, 1.0) - max(lo_cov, 0.0)
+        tau_cap = min(span + 2.0 * gap, cap / top) if top > 0.0 else 1.0
+        tau = safe_time(
+            q, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl,
+            tau_cap, rates, R, t, B, C, done,
+        )  # fmt: skip
+        counts[0] += 1
+        if tau < 0.0:
+            return False
+        if top <= 0.0:
+            return True
+        if side == 0:
+            lo_cov = s + tau
+        else:
+            hi_cov = s - tau
+        if lo_cov >= 0.0 and hi_cov <= 1.0 and lo_cov >= hi_cov:
+            return True
+        side = 1 - side

@@ -35,6 +35,9 @@ HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 
 PLANE, BOX, CYLINDER, SPHERE = 0, 1, 2, 3
 _KERNELS: dict[str, object] = {}
+#: Largest step (m of the fastest shape's motion) an edge check takes from one sample: beyond it the
+#: pair tests stop early (cheaper samples against more of them).
+EDGE_CAP = 0.03
 
 
 def _kernels():  # pragma: no cover - compiled
@@ -43,6 +46,7 @@ def _kernels():  # pragma: no cover - compiled
 
         _KERNELS["many"] = _sphere_kernel.many
         _KERNELS["edge"] = _sphere_kernel.edge
+        _KERNELS["edge_rates"] = _sphere_kernel.edge_rates
     return _KERNELS
 
 
@@ -174,10 +178,14 @@ class SphereChecker:
 
     # -- sizes ---------------------------------------------------------------------------
     def _joint_reach(self) -> np.ndarray:
-        """R_j (m, per rad or per m): no point of the arm moves more than sum_j R_j |dq_j|."""
+        """R_j (m, per rad or per m): no point of the arm moves more than sum_j R_j |dq_j|.
+
+        Also sets ``_group_reach`` ``(G, nq)``: the same per shape (no point of shape g moves more
+        than sum_j R_gj |dq_j|; zero for the joints that do not move it)."""
         parent, kind, qi, Rp, tp, ax = self._joints
         gj, gs, ge, _, _, sc, sr = self._groups
         reach = np.zeros(self.nq)
+        self._group_reach = np.zeros((len(gj), self.nq))
         for g in range(len(gj)):
             far = float(np.max(np.linalg.norm(sc[gs[g] : ge[g]], axis=1) + sr[gs[g] : ge[g]])) if ge[g] > gs[g] else 0
             j = int(gj[g])
@@ -187,8 +195,10 @@ class SphereChecker:
             while j > 0:  # walk up: joint j moves everything below it by (distance from its axis) x angle
                 if kind[j] == 1:
                     reach[qi[j]] = max(reach[qi[j]], off_axis)
+                    self._group_reach[g, qi[j]] = max(self._group_reach[g, qi[j]], off_axis)
                 elif kind[j] == 2:
                     reach[qi[j]] = max(reach[qi[j]], 1.0)
+                    self._group_reach[g, qi[j]] = 1.0
                 p = int(parent[j])
                 along = float(ax[p] @ tp[j]) if p > 0 else 0.0
                 off_axis = path + float(np.linalg.norm(tp[j] - along * ax[p]))  # from the parent's axis
@@ -270,9 +280,11 @@ class SphereChecker:
     def edge_free(self, q_a: np.ndarray, q_b: np.ndarray, inflate: float | None = None) -> tuple[bool, int]:
         """:meth:`motion_free` by conservative advancement on the sphere model (numba backend).
 
-        Each sample's clearance (a lower bound from the spheres, bounding spheres first) sets the
-        step to the next: at least the ``2 * inflate`` of swept distance of :meth:`motion_free`,
-        longer where the arm is clear, from both ends until the covered parts meet. The same
+        Each sample's clearance (a lower bound from the spheres, bounding spheres first), pair by
+        pair divided by how fast that pair's shapes can move on the edge (each shape's own bound
+        from the joints that move it), sets the step to the next: at least the ``2 * inflate`` of
+        swept distance of :meth:`motion_free`, longer where the arm is clear or the shapes near
+        something move slowly, from both ends until the covered parts meet. The same
         guarantee: between samples no sphere comes closer than 0, at the samples not closer than
         ``inflate``. Returns ``(free, samples checked)``; ``q_a``, ``q_b`` are float64 ``(n,)``.
         """
@@ -286,10 +298,10 @@ class SphereChecker:
         args = self._cached.get(infl)
         if args is None:
             args = self._cached[infl] = self._args(infl)
-        rate = float(np.abs(q_b - q_a) @ self._reach)
+        rates = self._group_reach @ np.abs(q_b - q_a)  # per shape: how far its points may move
         counts = self._counts
         before = counts[0]
-        free = _kernels()["edge"](q_a, q_b, rate, *args, counts)
+        free = _kernels()["edge_rates"](q_a, q_b, rates, *args, EDGE_CAP, counts)
         return bool(free), int(counts[0] - before)
 
     # -- numpy backend -------------------------------------------------------------------

@@ -168,9 +168,9 @@ def _ompl_path(
     special: dict[tuple[float, ...], float] = {}
     for p in [q_start, *goals]:
         infl = spheres.inflate
-        while infl > spheres.inflate / 4 and spheres.in_collision(p, infl):
+        while infl > spheres.inflate / 4 and not spheres.state_free(p, infl):
             infl /= 2
-        special[tuple(p.tolist())] = infl if not spheres.in_collision(p, infl) else 0.0
+        special[tuple(p.tolist())] = infl if spheres.state_free(p, infl) else 0.0
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
     for i in range(n):
