@@ -309,11 +309,14 @@ def _touching(checker: CollisionChecker, q: np.ndarray) -> Contact | None:
     return d.closest if d.distance <= TOLERANCE else None
 
 
-def _escape(spheres, checker, p: np.ndarray, lower, upper, rng: np.random.Generator) -> tuple[np.ndarray, int]:
+def _escape(spheres, checker, p: np.ndarray, lower, upper, rng: list) -> tuple[np.ndarray, int]:
     """``p`` itself if the grown spheres call it free, else a nearby configuration they call free that
-    the straight move from ``p`` reaches without collision (exact check); ``p`` if none is found."""
+    the straight move from ``p`` reaches without collision (exact check); ``p`` if none is found.
+    ``rng``: ``[seed]``, replaced by its generator when first needed (most ends need none)."""
     if spheres.state_free(p):
         return p, 1
+    if not isinstance(rng[0], np.random.Generator):
+        rng[0] = np.random.default_rng(rng[0])
     checks = 1
     # the largest growth at which the spheres call p free: edges out of it are then checked on the
     # spheres grown that much (the same guarantee, finer samples), coal only where that fails
@@ -326,7 +329,7 @@ def _escape(spheres, checker, p: np.ndarray, lower, upper, rng: np.random.Genera
     candidates = []
     for radius in (0.03, 0.08, 0.2, 0.4):
         for _ in range(8):
-            u = rng.normal(size=len(p))
+            u = rng[0].normal(size=len(p))
             q = np.clip(p + radius * u / np.linalg.norm(u), lower, upper)
             checks += 1
             if not spheres.state_free(q):
@@ -477,7 +480,7 @@ def plan_path(
     if path is None:
         # starts and goals that the grown spheres call blocked (free, but close to something) are
         # left along a short, exactly checked move first, so the planner never starts in a tight spot
-        rng = np.random.default_rng(seed)
+        rng = [seed]
         start_e, c = _escape(spheres, checker, q_start, arm.lower, arm.upper, rng)
         checks += c
         goals_e = []
