@@ -50,6 +50,34 @@ def test_deterministic_for_a_seed(arm, crate: CollisionChecker) -> None:
     assert a.checks == b.checks
 
 
+_TWICE = """
+import hashlib
+import numpy as np
+from arm5_pin import Arm
+from arm5_pin.collision import CollisionChecker, Scene
+from arm5_pin.planning import plan_path
+arm = Arm.default()
+scene = Scene.paper()
+scene.add_box("crate", (0.06, 0.06, 0.5), (0.0, 0.12, 0.25))
+checker = CollisionChecker(arm, scene)
+q0, q1 = np.radians([30, 90, 0, 0, 90]), np.radians([150, 90, 0, 0, 90])
+for seed in (0, 0, 5):
+    print(hashlib.sha1(plan_path(arm, q0, q1, checker, seed=seed).path.tobytes()).hexdigest())
+"""
+
+
+def test_deterministic_across_processes() -> None:
+    """The same seed gives the same path in a fresh process, whether or not OMPL planned before."""
+    import subprocess
+    import sys
+
+    runs = [subprocess.Popen([sys.executable, "-c", _TWICE], stdout=subprocess.PIPE, text=True) for _ in range(2)]
+    out = [r.communicate(timeout=120)[0].split() for r in runs]
+    assert all(r.returncode == 0 for r in runs)
+    assert out[0] == out[1] and len(out[0]) == 3
+    assert out[0][0] == out[0][1] != out[0][2]
+
+
 def test_free_straight_move(arm) -> None:
     checker = CollisionChecker(arm, Scene.paper())
     r = plan_path(arm, Q0, Q1, checker)

@@ -160,6 +160,12 @@ def _ompl_path(
     spheres, q_start: np.ndarray, goals: np.ndarray, lower, upper, planner: str, time_limit: float, seed: int, simplify
 ) -> tuple[np.ndarray | None, int]:
     ob, og, ou = _ompl()
+    # seeded before OMPL makes any generator of this plan (0 is not a seed; OMPL's note that
+    # generators of earlier plans exist is silenced: each plan's own are made after this)
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(int(seed) + 1)
+    ou.setLogLevel(level)
     n = len(q_start)
     counter = _Counter()
     # the start and the goals were checked exactly: always valid. One that the grown spheres call
@@ -230,7 +236,6 @@ def _ompl_path(
     level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_NONE)
     try:
-        ou.RNG.setSeed(int(seed))
         ss.setup()
         status = ss.solve(float(time_limit))
         if not ss.haveExactSolutionPath():
