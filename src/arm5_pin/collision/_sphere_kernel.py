@@ -11,9 +11,6 @@ import numba
 import numpy as np
 
 PLANE, BOX, CYLINDER, SPHERE = 0, 1, 2, 3
-#: Largest clearance (m) an edge check asks for at one sample: beyond it the pair tests stop early
-#: (a smaller cap: cheaper samples, shorter steps; 2 cm was the quickest on the benchmark's scenes).
-CLEARANCE_CAP = 0.02
 
 
 @numba.njit(cache=True, fastmath=True, error_model="numpy", inline="always")
@@ -190,112 +187,6 @@ def _centres(g, gj, gs, ge, sc, R, t, C, done):
 
 
 @numba.njit(cache=True, fastmath=True, error_model="numpy")
-def clearance(
-    q, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl, cap,
-    R, t, B, C, done,
-):  # fmt: skip
-    """A lower bound (m, capped at ``cap``) on how far any point of the arm may move before its grown
-    spheres could touch: min over scene pairs of (gap - infl) and over self pairs of (gap - 2 infl) / 2.
-    Negative: the grown spheres collide at ``q``. Sphere centres are computed only where needed."""
-    _frames(q, parent, kind, qi, Rp, tp, ax, R, t)
-    for g in range(gj.shape[0]):
-        j = gj[g]
-        for a in range(3):
-            B[g, a] = R[j, a, 0] * bc[g, 0] + R[j, a, 1] * bc[g, 1] + R[j, a, 2] * bc[g, 2] + t[j, a]
-        done[g] = False
-    low = cap
-    for k in range(pg.shape[0]):
-        g, o = pg[k], po[k]
-        if ot[o] != PLANE:  # bounding spheres: the gap is at least |B - centre| - br - obr
-            dx, dy, dz = B[g, 0] - otr[o, 0], B[g, 1] - otr[o, 1], B[g, 2] - otr[o, 2]
-            lim = br[g] + obr[o] + infl + low
-            if dx * dx + dy * dy + dz * dz >= lim * lim:
-                continue
-        if sdist(ot, oR, otr, op, o, B[g, 0], B[g, 1], B[g, 2]) - br[g] - infl >= low:
-            continue
-        _centres(g, gj, gs, ge, sc, R, t, C, done)
-        for s_ in range(gs[g], ge[g]):
-            c = sdist(ot, oR, otr, op, o, C[s_, 0], C[s_, 1], C[s_, 2]) - sr[s_] - infl
-            if c < low:
-                low = c
-                if low < 0.0:
-                    return low
-    for k in range(pa.shape[0]):
-        g1, g2 = pa[k], pb[k]
-        dx, dy, dz = B[g1, 0] - B[g2, 0], B[g1, 1] - B[g2, 1], B[g1, 2] - B[g2, 2]
-        lim = br[g1] + br[g2] + 2.0 * infl + 2.0 * low
-        if dx * dx + dy * dy + dz * dz >= lim * lim:
-            continue
-        _centres(g1, gj, gs, ge, sc, R, t, C, done)
-        _centres(g2, gj, gs, ge, sc, R, t, C, done)
-        for s1 in range(gs[g1], ge[g1]):
-            for s2 in range(gs[g2], ge[g2]):
-                lim = sr[s1] + sr[s2] + 2.0 * infl + 2.0 * low
-                ex, ey, ez = C[s1, 0] - C[s2, 0], C[s1, 1] - C[s2, 1], C[s1, 2] - C[s2, 2]
-                d2 = ex * ex + ey * ey + ez * ez
-                if d2 < lim * lim:
-                    c = 0.5 * (math.sqrt(d2) - sr[s1] - sr[s2] - 2.0 * infl)
-                    if c < low:
-                        low = c
-                        if low < 0.0:
-                            return low
-    return low
-
-
-@numba.njit(cache=True, fastmath=True, error_model="numpy")
-def edge(
-    qa, qb, rate, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl,
-    counts,
-):  # fmt: skip
-    """Whether the straight move qa -> qb is free for the spheres grown by ``infl``, by conservative
-    advancement from both ends (``rate``: swept metres per unit of the edge parameter, see
-    ``SphereChecker.swept``). A sample at s with clearance c (see :func:`clearance`) keeps the
-    un-grown spheres free over [s - (c + infl) / rate, s + (c + infl) / rate]; the next sample is
-    placed infl / rate beyond the part covered so far, so the steps are at least as long as the
-    fixed 2 infl / rate of a sampled check, and longer where the arm is clear. The edge is free when
-    the parts covered from both ends meet. ``counts[0]`` += samples checked."""
-    J = parent.shape[0]
-    R = np.zeros((J, 3, 3))
-    R[0, 0, 0] = 1.0
-    R[0, 1, 1] = 1.0
-    R[0, 2, 2] = 1.0
-    t = np.zeros((J, 3))
-    B = np.empty((gj.shape[0], 3))
-    C = np.empty((sc.shape[0], 3))
-    done = np.zeros(gj.shape[0], dtype=np.bool_)
-    n = qa.shape[0]
-    q = np.empty(n)
-    lo_cov, hi_cov = -1.0, 2.0  # covered: [0, lo_cov] and [hi_cov, 1] (none yet)
-    side = 0
-    while True:
-        if side == 0:
-            s = 0.0 if lo_cov < 0.0 else min(lo_cov + infl / rate, hi_cov)
-        else:
-            s = 1.0 if hi_cov > 1.0 else max(hi_cov - infl / rate, lo_cov)
-        for i in range(n):
-            q[i] = qa[i] + s * (qb[i] - qa[i])
-        span = min(hi_cov, 1.0) - max(lo_cov, 0.0)
-        cap = min(rate * span + 2.0 * infl, 0.005)
-        c = clearance(
-            q, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl,
-            cap, R, t, B, C, done,
-        )  # fmt: skip
-        counts[0] += 1
-        if c < 0.0:
-            return False
-        if rate <= 0.0:
-            return True
-        reach = (c + infl) / rate
-        if side == 0:
-            lo_cov = s + reach
-        else:
-            hi_cov = s - reach
-        if lo_cov >= 0.0 and hi_cov <= 1.0 and lo_cov >= hi_cov:
-            return True
-        side = 1 - side
-
-
-@numba.njit(cache=True, fastmath=True, error_model="numpy")
 def safe_time(
     q, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl, cap,
     rates, R, t, B, C, done,
@@ -360,7 +251,8 @@ def edge_rates(
     qa, qb, rates, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr,
     infl, cap, counts,
 ):  # fmt: skip
-    """:func:`edge` with a speed bound per shape (``rates[g]``, metres per unit of the edge
+    """Whether the straight move qa -> qb is free for the spheres grown by ``infl``, by conservative
+    advancement from both ends, with a speed bound per shape (``rates[g]``, metres per unit of the edge
     parameter): a sample at s whose grown spheres are free keeps the un-grown spheres free over
     [s - tau, s + tau] with tau from :func:`safe_time`; the next sample is placed infl / max(rates)
     beyond the part covered so far (every sample covers at least that much back), from both ends

@@ -45,7 +45,6 @@ def _kernels():  # pragma: no cover - compiled
         from . import _sphere_kernel
 
         _KERNELS["many"] = _sphere_kernel.many
-        _KERNELS["edge"] = _sphere_kernel.edge
         _KERNELS["edge_rates"] = _sphere_kernel.edge_rates
     return _KERNELS
 
