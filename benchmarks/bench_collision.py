@@ -13,7 +13,7 @@ Run: ``python benchmarks/bench_collision.py [--configs N] [--queries Q] [--seed 
 
     * ``arm5_pin.planning.plan_path`` (RRT-Connect on the sphere model, edges checked in one
       compiled call, shortened); its planning time (start and goal checks, straight-move test,
-      OMPL, simplification), and in a second row with the exact continuous coal verification of
+      OMPL, shortcuts), and in a second row with the exact continuous coal verification of
       the path added (which the other planners do not do; the timing of the trajectory is in
       neither);
     * "afternoon": OMPL RRT-Connect with a Python validity callback per state calling

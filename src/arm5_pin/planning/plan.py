@@ -13,10 +13,11 @@ How a plan is made:
    validator checks each whole edge in one compiled call by conservative advancement on the
    spheres, so that nothing can be tunnelled through (see
    :meth:`~arm5_pin.collision.spheres.SphereChecker.edge_free`).
-3. The path is shortened by OMPL's simplifier (rope shortcuts and vertex reduction, the same
-   checks), then verified exactly and continuously with coal: first sampled finely enough with
-   coal's security margin (:func:`~arm5_pin.collision.motion.sweep_free`), and where that finds
-   it closer than the margin, by :func:`~arm5_pin.collision.check_motion`.
+3. The path is shortened by greedy shortcuts on the same edge check (from each kept waypoint, the
+   farthest later one that a straight edge reaches; forwards, then backwards), then verified
+   exactly and continuously with coal: first sampled finely enough with coal's security margin
+   (:func:`~arm5_pin.collision.motion.sweep_free`), and where that finds it closer than the
+   margin, by :func:`~arm5_pin.collision.check_motion`.
 4. It is timed as a rest-to-rest spline through the waypoints within the speed, acceleration and
    jerk limits (:func:`~arm5_pin.trajectory.plan_via`); if that spline leaves the verified path
    into a collision, each segment becomes a synchronised S-curve move
@@ -84,7 +85,7 @@ class PlanResult:
         trajectory: The timed motion (trajectory protocol), or None unless solved.
         path: ``(K, n)`` waypoints (rad) joined by straight joint-space segments, or None.
         planning_time: Seconds spent finding and simplifying the path (start and goal checks, IK,
-            the straight-move test, OMPL and its simplifier).
+            the straight-move test, OMPL and the shortcuts).
         total_time: Seconds for everything: planning, the exact verification of the path, the
             timing and the continuous check of the timed trajectory.
         checks: Configurations checked by the sphere model (states and edge samples).
@@ -398,9 +399,9 @@ def plan_path(
             ``inflate`` (m) is the clearance the planner keeps on the sphere model.
         mode: IK mode for a tool target (``"pose"``, ``"position+axis"``, ``"position"``).
         planner: One of :data:`PLANNERS` (OMPL), default RRT-Connect.
-        time_limit: Seconds OMPL may search (and again simplify).
+        time_limit: Seconds OMPL may search.
         seed: Seed of the planner's random numbers (same seed, same answer).
-        simplify: Shorten and smooth the path (OMPL's simplifier).
+        simplify: Shorten the path (greedy shortcuts between its waypoints).
         velocity_limit, acceleration_limit, jerk_limit: Limits for the timing (default: the arm's).
 
     Returns:
