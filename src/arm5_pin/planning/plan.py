@@ -244,7 +244,7 @@ def _ompl_path(
         path = ss.getSolutionPath()
         out = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
         if simplify:  # shortcut, drop needless vertices (the timing smooths the corners)
-            out = _shortcut(out, motion)
+            out = _shortcut(out, motion, state_free)
     finally:
         ou.setLogLevel(level)
     log.debug("OMPL %s: %s, %d states", planner, status, len(out))
@@ -271,19 +271,24 @@ def _walk_out(spheres, checker: CollisionChecker, a: np.ndarray, b: np.ndarray) 
     return not checker.in_collision(b), checks + 1
 
 
-def _shortcut(path: np.ndarray, motion) -> np.ndarray:
+def _shortcut(path: np.ndarray, motion, state_free) -> np.ndarray:
     """Greedy shortcuts: from each kept waypoint, the farthest later one that the straight edge reaches
     (``motion(a, b)`` on tuples, the planner's own edge check), then the same from the end backwards.
 
     Deterministic, and each pass checks at most K^2 / 2 edges (K waypoints); the joints of the
-    shortened path are the planner's own waypoints, so every kept edge has been checked.
+    shortened path are the planner's own waypoints, so every kept edge has been checked. A
+    candidate whose middle the grown spheres call blocked (``state_free``) is refused at once
+    (most long shortcuts in clutter are blocked there).
     """
+
+    def mid(a: tuple, b: tuple) -> np.ndarray:
+        return (np.array(a) + np.array(b)) / 2.0
 
     def one_pass(P: list[tuple]) -> list[tuple]:
         out, i = [P[0]], 0
         while i < len(P) - 1:
             j = len(P) - 1
-            while j > i + 1 and not motion(P[i], P[j]):
+            while j > i + 1 and not (state_free(mid(P[i], P[j])) and motion(P[i], P[j])):
                 j -= 1
             out.append(P[j])
             i = j
