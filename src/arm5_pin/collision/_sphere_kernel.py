@@ -248,7 +248,7 @@ def safe_time(
 
 @numba.njit(cache=True, fastmath=True, error_model="numpy")
 def edge_rates(
-    qa, qb, rates, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr,
+    qa, qb, reach, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr,
     infl, cap, counts,
 ):  # fmt: skip
     """Whether the straight move qa -> qb is free for the spheres grown by ``infl``, by conservative
@@ -257,7 +257,13 @@ def edge_rates(
     [s - tau, s + tau] with tau from :func:`safe_time`; the next sample is placed infl / max(rates)
     beyond the part covered so far (every sample covers at least that much back), from both ends
     until the covered parts meet. ``cap``: the largest step asked for (m of the fastest shape's
-    motion). ``counts[0]`` += samples checked."""
+    motion). ``reach`` ``(G, n)``: per shape and joint, metres per rad (or m) of the joint's motion.
+    ``counts[0]`` += samples checked."""
+    G, n = reach.shape
+    rates = np.zeros(G)
+    for g in range(G):
+        for i in range(n):
+            rates[g] += reach[g, i] * abs(qb[i] - qa[i])
     J = parent.shape[0]
     R = np.zeros((J, 3, 3))
     R[0, 0, 0] = 1.0
@@ -267,7 +273,6 @@ def edge_rates(
     B = np.empty((gj.shape[0], 3))
     C = np.empty((sc.shape[0], 3))
     done = np.zeros(gj.shape[0], dtype=np.bool_)
-    n = qa.shape[0]
     q = np.empty(n)
     top = 0.0
     for g in range(rates.shape[0]):

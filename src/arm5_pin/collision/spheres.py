@@ -297,10 +297,9 @@ class SphereChecker:
         args = self._cached.get(infl)
         if args is None:
             args = self._cached[infl] = self._args(infl)
-        rates = self._group_reach @ np.abs(q_b - q_a)  # per shape: how far its points may move
         counts = self._counts
         before = counts[0]
-        free = _kernels()["edge_rates"](q_a, q_b, rates, *args, EDGE_CAP, counts)
+        free = _kernels()["edge_rates"](q_a, q_b, self._group_reach, *args, EDGE_CAP, counts)
         return bool(free), int(counts[0] - before)
 
     # -- numpy backend -------------------------------------------------------------------
