@@ -13,10 +13,11 @@ How a plan is made:
    validator checks each whole edge in one compiled call by conservative advancement on the
    spheres, so that nothing can be tunnelled through (see
    :meth:`~arm5_pin.collision.spheres.SphereChecker.edge_free`).
-3. The path is shortened by OMPL's simplifier (rope shortcuts and vertex reduction, the same
-   checks), then verified exactly and continuously with coal: first sampled finely enough with
-   coal's security margin (:func:`~arm5_pin.collision.motion.sweep_free`), and where that finds
-   it closer than the margin, by :func:`~arm5_pin.collision.check_motion`.
+3. The path is shortened by greedy shortcuts on the same edge check (from each kept waypoint, the
+   farthest later one that a straight edge reaches; forwards, then backwards), then verified
+   exactly and continuously with coal: first sampled finely enough with coal's security margin
+   (:func:`~arm5_pin.collision.motion.sweep_free`), and where that finds it closer than the
+   margin, by :func:`~arm5_pin.collision.check_motion`.
 4. It is timed as a rest-to-rest spline through the waypoints within the speed, acceleration and
    jerk limits (:func:`~arm5_pin.trajectory.plan_via`); if that spline leaves the verified path
    into a collision, each segment becomes a synchronised S-curve move
@@ -84,7 +85,7 @@ class PlanResult:
         trajectory: The timed motion (trajectory protocol), or None unless solved.
         path: ``(K, n)`` waypoints (rad) joined by straight joint-space segments, or None.
         planning_time: Seconds spent finding and simplifying the path (start and goal checks, IK,
-            the straight-move test, OMPL and its simplifier).
+            the straight-move test, OMPL and the shortcuts).
         total_time: Seconds for everything: planning, the exact verification of the path, the
             timing and the continuous check of the timed trajectory.
         checks: Configurations checked by the sphere model (states and edge samples).
@@ -160,6 +161,12 @@ def _ompl_path(
     spheres, q_start: np.ndarray, goals: np.ndarray, lower, upper, planner: str, time_limit: float, seed: int, simplify
 ) -> tuple[np.ndarray | None, int]:
     ob, og, ou = _ompl()
+    # seeded before OMPL makes any generator of this plan (0 is not a seed; OMPL's note that
+    # generators of earlier plans exist is silenced: each plan's own are made after this)
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(int(seed) + 1)
+    ou.setLogLevel(level)
     n = len(q_start)
     counter = _Counter()
     # the start and the goals were checked exactly: always valid. One that the grown spheres call
@@ -168,9 +175,9 @@ def _ompl_path(
     special: dict[tuple[float, ...], float] = {}
     for p in [q_start, *goals]:
         infl = spheres.inflate
-        while infl > spheres.inflate / 4 and spheres.in_collision(p, infl):
+        while infl > spheres.inflate / 4 and not spheres.state_free(p, infl):
             infl /= 2
-        special[tuple(p.tolist())] = infl if not spheres.in_collision(p, infl) else 0.0
+        special[tuple(p.tolist())] = infl if spheres.state_free(p, infl) else 0.0
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
     for i in range(n):
@@ -181,7 +188,7 @@ def _ompl_path(
     si = ss.getSpaceInformation()
     idx = range(n)
     default = spheres.inflate
-    state_free, advance, swept = spheres.state_free, spheres.edge_free, spheres.swept
+    state_free, advance = spheres.state_free, spheres.edge_free
 
     def edge_free(a: np.ndarray, b: np.ndarray, infl: float) -> bool:
         free, samples = advance(a, b, infl)
@@ -193,35 +200,25 @@ def _ompl_path(
         counter.checks += 1
         return t in special or state_free(np.array(t))
 
+    def motion(ta: tuple, tb: tuple) -> bool:
+        a, b = np.array(ta), np.array(tb)
+        infl = min(special.get(ta, default), special.get(tb, default))
+        if infl > 0:
+            return edge_free(a, b, infl)
+        return _edge_exact(a, b)
+
     class Edges(ob.MotionValidator):
         def checkMotion(self, s1, s2, *rest):  # noqa: N802 (OMPL's name)
-            ta, tb = tuple([s1[i] for i in idx]), tuple([s2[i] for i in idx])
-            a, b = np.array(ta), np.array(tb)
-            infl = min(special.get(ta, default), special.get(tb, default))
-            if infl > 0:
-                return edge_free(a, b, infl)
-            return _edge_exact(a, b)
+            return motion(tuple([s1[i] for i in idx]), tuple([s2[i] for i in idx]))
 
     def _edge_exact(a: np.ndarray, b: np.ndarray) -> bool:
-        # an edge out of a start or goal that even slightly grown spheres call blocked: walk out of
-        # the tight spot by exact conservative advancement until the spheres are free, the rest on spheres
+        # an edge out of a start or goal that even slightly grown spheres call blocked
         if tuple(b.tolist()) in special and special[tuple(b.tolist())] == 0.0:
             a, b = b, a
-        checker, tiny = _edge_exact.checker, default / 4
-        rate = float(swept(a, b))
-        s_ = 0.0
-        while s_ < 1.0:
-            q = a + s_ * (b - a)
-            if state_free(q, tiny):
-                return edge_free(q, b, tiny)
-            d = checker.clearance(q)
-            counter.checks += 1
-            if d <= 1e-4:
-                return False
-            s_ += d / rate if rate > 0 else 1.0
-        return not checker.in_collision(b)
+        free, c = _walk_out(spheres, spheres.exact_checker, a, b)
+        counter.checks += c
+        return free
 
-    _edge_exact.checker = spheres.exact_checker
     ss.setStateValidityChecker(valid)
     mv = Edges(si)
     si.setMotionValidator(mv)
@@ -240,22 +237,70 @@ def _ompl_path(
     level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_NONE)
     try:
-        ou.RNG.setSeed(int(seed))
         ss.setup()
         status = ss.solve(float(time_limit))
         if not ss.haveExactSolutionPath():
             return None, counter.checks
         path = ss.getSolutionPath()
-        if simplify:  # shortcut, drop needless vertices (the timing smooths the corners)
-            ps = og.PathSimplifier(si)
-            ps.ropeShortcutPath(path)
-            ps.reduceVertices(path)
-            ps.ropeShortcutPath(path)
         out = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
+        if simplify:  # shortcut, drop needless vertices (the timing smooths the corners)
+            out = _shortcut(out, motion, state_free)
     finally:
         ou.setLogLevel(level)
     log.debug("OMPL %s: %s, %d states", planner, status, len(out))
     return out, counter.checks
+
+
+def _walk_out(spheres, checker: CollisionChecker, a: np.ndarray, b: np.ndarray) -> tuple[bool, int]:
+    """Whether the straight move a -> b is free, for an ``a`` in a tight spot: exact conservative
+    advancement (coal's distance, no point moving farther than :meth:`swept` allows) until the spheres
+    grown by a quarter of the inflation are free, the rest of the edge on those spheres."""
+    tiny = spheres.inflate / 4
+    rate = float(spheres.swept(a, b))
+    s_, checks = 0.0, 0
+    while s_ < 1.0:
+        q = a + s_ * (b - a)
+        if spheres.state_free(q, tiny):
+            free, c = spheres.edge_free(q, b, tiny)
+            return free, checks + c
+        d = checker.clearance(q)
+        checks += 1
+        if d <= 1e-4:
+            return False, checks
+        s_ += d / rate if rate > 0 else 1.0
+    return not checker.in_collision(b), checks + 1
+
+
+def _shortcut(path: np.ndarray, motion, state_free) -> np.ndarray:
+    """Greedy shortcuts: from each kept waypoint, the farthest later one that the straight edge reaches
+    (``motion(a, b)`` on tuples, the planner's own edge check), then the same from the end backwards.
+
+    Deterministic, and each pass checks at most K^2 / 2 edges (K waypoints); the joints of the
+    shortened path are the planner's own waypoints, so every kept edge has been checked. A
+    candidate whose middle the grown spheres call blocked (``state_free``) is refused at once
+    (most long shortcuts in clutter are blocked there).
+    """
+
+    def mid(a: tuple, b: tuple) -> np.ndarray:
+        return (np.array(a) + np.array(b)) / 2.0
+
+    def one_pass(P: list[tuple]) -> list[tuple]:
+        out, i = [P[0]], 0
+        while i < len(P) - 1:
+            j = len(P) - 1
+            while j > i + 1 and not (state_free(mid(P[i], P[j])) and motion(P[i], P[j])):
+                j -= 1
+            out.append(P[j])
+            i = j
+        return out
+
+    P = [tuple(p.tolist()) for p in path]
+    if len(P) <= 2:
+        return path
+    P = one_pass(P)
+    if len(P) > 2:
+        P = one_pass(P[::-1])[::-1]
+    return np.array(P)
 
 
 def _touching(checker: CollisionChecker, q: np.ndarray) -> Contact | None:
@@ -275,27 +320,42 @@ def _touching(checker: CollisionChecker, q: np.ndarray) -> Contact | None:
     return d.closest if d.distance <= TOLERANCE else None
 
 
-def _escape(spheres, checker, p: np.ndarray, lower, upper, rng: np.random.Generator) -> tuple[np.ndarray, int]:
+def _escape(spheres, checker, p: np.ndarray, lower, upper, rng: list) -> tuple[np.ndarray, int]:
     """``p`` itself if the grown spheres call it free, else a nearby configuration they call free that
-    the straight move from ``p`` reaches without collision (exact check); ``p`` if none is found."""
+    the straight move from ``p`` reaches without collision (exact check); ``p`` if none is found.
+    ``rng``: ``[seed]``, replaced by its generator when first needed (most ends need none)."""
     if spheres.state_free(p):
         return p, 1
+    if not isinstance(rng[0], np.random.Generator):
+        rng[0] = np.random.default_rng(rng[0])
     checks = 1
+    # the largest growth at which the spheres call p free: edges out of it are then checked on the
+    # spheres grown that much (the same guarantee, finer samples), coal only where that fails
+    infl = spheres.inflate / 2
+    while infl > spheres.inflate / 16 and not spheres.state_free(p, infl):
+        infl /= 2
+        checks += 1
+    if not spheres.state_free(p, infl):
+        infl = 0.0
+    candidates = []
     for radius in (0.03, 0.08, 0.2, 0.4):
         for _ in range(8):
-            u = rng.normal(size=len(p))
+            u = rng[0].normal(size=len(p))
             q = np.clip(p + radius * u / np.linalg.norm(u), lower, upper)
             checks += 1
-            if spheres.state_free(q):
-                edge = np.stack([p, q])
-                quick, c = sweep_free(edge, checker, TOLERANCE)
+            if not spheres.state_free(q):
+                continue
+            if infl > 0:  # the spheres first, for every candidate
+                free, c = spheres.edge_free(p, q, infl)
                 checks += c
-                if quick:
+                if free:
                     return q, checks
-                report = check_motion(edge, checker)
-                checks += report.checks
-                if report.free:
-                    return q, checks
+            candidates.append(q)
+    for q in candidates:  # then coal
+        free, c = _walk_out(spheres, checker, p, q)
+        checks += c
+        if free:
+            return q, checks
     return p, checks
 
 
@@ -344,9 +404,9 @@ def plan_path(
             ``inflate`` (m) is the clearance the planner keeps on the sphere model.
         mode: IK mode for a tool target (``"pose"``, ``"position+axis"``, ``"position"``).
         planner: One of :data:`PLANNERS` (OMPL), default RRT-Connect.
-        time_limit: Seconds OMPL may search (and again simplify).
+        time_limit: Seconds OMPL may search.
         seed: Seed of the planner's random numbers (same seed, same answer).
-        simplify: Shorten and smooth the path (OMPL's simplifier).
+        simplify: Shorten the path (greedy shortcuts between its waypoints).
         velocity_limit, acceleration_limit, jerk_limit: Limits for the timing (default: the arm's).
 
     Returns:
@@ -431,7 +491,7 @@ def plan_path(
     if path is None:
         # starts and goals that the grown spheres call blocked (free, but close to something) are
         # left along a short, exactly checked move first, so the planner never starts in a tight spot
-        rng = np.random.default_rng(seed)
+        rng = [seed]
         start_e, c = _escape(spheres, checker, q_start, arm.lower, arm.upper, rng)
         checks += c
         goals_e = []
