@@ -136,20 +136,7 @@ def test_cli_plan_writes_png_and_csv_and_prints_metrics(tmp_path, capsys):
     out = tmp_path / "plan"
     rc = main(
         [
-            "plan",
-            "--from",
-            "10",
-            "30",
-            "0",
-            "20",
-            "90",
-            "--to",
-            "120",
-            "90",
-            "-45",
-            "60",
-            "90",
-            "--deg",
+            *"plan --from 10 30 0 20 90 --to 120 90 -45 60 90 --deg".split(),
             "--profile",
             "cubic",
             "--duration",
@@ -176,20 +163,7 @@ def test_cli_plan_writes_png_and_csv_and_prints_metrics(tmp_path, capsys):
 
     rc = main(
         [
-            "plan",
-            "--from",
-            "10",
-            "30",
-            "0",
-            "20",
-            "90",
-            "--to",
-            "120",
-            "90",
-            "-45",
-            "60",
-            "90",
-            "--deg",
+            *"plan --from 10 30 0 20 90 --to 120 90 -45 60 90 --deg".split(),
             "--json",
             "--out",
             str(out),

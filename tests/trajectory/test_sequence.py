@@ -64,20 +64,7 @@ def test_sequence_refuses_parts_that_do_not_meet():
 
 def test_cli_speed_fraction_slows_the_move(capsys, tmp_path):
     argv = [
-        "plan",
-        "--from",
-        "10",
-        "30",
-        "0",
-        "20",
-        "90",
-        "--to",
-        "120",
-        "90",
-        "-45",
-        "60",
-        "90",
-        "--deg",
+        *"plan --from 10 30 0 20 90 --to 120 90 -45 60 90 --deg".split(),
         "--json",
         "--out",
         str(tmp_path),
