@@ -1,6 +1,6 @@
 """Collision checks and planning: arm5_pin vs raw Pinocchio, an afternoon OMPL planner, pybullet-planning.
 
-Run: ``python benchmarks/bench_collision.py [--configs N] [--queries Q] [--seed S] [--out FILE]``.
+Run: ``python benchmarks/bench_collision.py [--configs N] [--queries Q] [--seed S] [--out FILE] [--part a|b|all]``.
 
 (a) One configuration, the arm against a scene of a table and 5 boxes, self pairs included:
     ``CollisionChecker.in_collision`` (exact, coal) against ``pinocchio.computeCollisions`` on the
@@ -353,6 +353,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", type=Path)
     ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu")
+    ap.add_argument("--part", choices=("a", "b", "all"), default="all", help="run only part (a) or (b)")
     args = ap.parse_args(argv)
     global CLOCK
     CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
@@ -367,9 +368,12 @@ def main(argv: list[str] | None = None) -> int:
         f"arm5_pin collision benchmark — Python {platform.python_version()}, pin {pin.__version__}, "
         f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}; {args.clock} time; {note}"
     )
-    text = "\n".join(
-        [head, bench_checks(arm, args.configs, args.seed), bench_planning(arm, args.queries, args.seed, pybullet_ok)]
-    )
+    parts = [head]
+    if args.part in ("a", "all"):
+        parts.append(bench_checks(arm, args.configs, args.seed))
+    if args.part in ("b", "all"):
+        parts.append(bench_planning(arm, args.queries, args.seed, pybullet_ok))
+    text = "\n".join(parts)
     print(text)
     if args.out:
         args.out.write_text(text + "\n")

@@ -49,6 +49,19 @@ def one(
         for s_ in range(gs[g], ge[g]):
             for a in range(3):
                 C[s_, a] = R[j, a, 0] * sc[s_, 0] + R[j, a, 1] * sc[s_, 1] + R[j, a, 2] * sc[s_, 2] + t[j, a]
+    # self pairs first: cheap (no obstacle geometry), and where the arm meets itself they end the check early
+    for k in range(pa.shape[0]):
+        g1, g2 = pa[k], pb[k]
+        dx, dy, dz = B[g1, 0] - B[g2, 0], B[g1, 1] - B[g2, 1], B[g1, 2] - B[g2, 2]
+        lim = br[g1] + br[g2] + 2.0 * infl
+        if dx * dx + dy * dy + dz * dz >= lim * lim:
+            continue
+        for s1 in range(gs[g1], ge[g1]):
+            for s2 in range(gs[g2], ge[g2]):
+                lim = sr[s1] + sr[s2] + 2.0 * infl
+                ex, ey, ez = C[s1, 0] - C[s2, 0], C[s1, 1] - C[s2, 1], C[s1, 2] - C[s2, 2]
+                if ex * ex + ey * ey + ez * ez < lim * lim:
+                    return True
     # obstacles
     for k in range(pg.shape[0]):
         g, o = pg[k], po[k]
@@ -62,19 +75,6 @@ def one(
         for s_ in range(gs[g], ge[g]):
             if sdist(ot, oR, otr, op, o, C[s_, 0], C[s_, 1], C[s_, 2]) < sr[s_] + infl:
                 return True
-    # self pairs
-    for k in range(pa.shape[0]):
-        g1, g2 = pa[k], pb[k]
-        dx, dy, dz = B[g1, 0] - B[g2, 0], B[g1, 1] - B[g2, 1], B[g1, 2] - B[g2, 2]
-        lim = br[g1] + br[g2] + 2.0 * infl
-        if dx * dx + dy * dy + dz * dz >= lim * lim:
-            continue
-        for s1 in range(gs[g1], ge[g1]):
-            for s2 in range(gs[g2], ge[g2]):
-                lim = sr[s1] + sr[s2] + 2.0 * infl
-                ex, ey, ez = C[s1, 0] - C[s2, 0], C[s1, 1] - C[s2, 1], C[s1, 2] - C[s2, 2]
-                if ex * ex + ey * ey + ez * ez < lim * lim:
-                    return True
     return False
 
 

@@ -151,6 +151,11 @@ class SphereChecker:
         )
         sp = np.array(self_pairs, dtype=np.int64).reshape(-1, 2)
         gp = np.array(scene_pairs, dtype=np.int64).reshape(-1, 2)
+        # shapes farther down the chain first (a joint's index is above its parent's): they sweep
+        # more space and collide more often, so a blocked configuration is found after fewer pairs
+        gjs = np.array([j for j, _, _ in groups], dtype=np.int64)
+        if len(gp):
+            gp = gp[np.lexsort((gp[:, 1], gp[:, 0], -gjs[gp[:, 0]]))]
         O = len(obstacles)
         ot = np.zeros(O, dtype=np.int64)
         oR = np.zeros((O, 3, 3))
