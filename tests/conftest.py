@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
+import os
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -76,3 +77,25 @@ def chromium(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callable[...,
             return context
 
         yield launch
+
+
+@pytest.fixture
+def execute_cells(tmp_path, monkeypatch) -> Callable[..., object]:
+    """``execute_cells(*sources)`` runs code cells in a real Jupyter kernel (in ``tmp_path``) that
+    imports this tree's ``arm5_pin``, and returns the executed notebook."""
+    import nbformat
+    from nbclient import NotebookClient
+
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    old = os.environ.get("PYTHONPATH")
+    monkeypatch.setenv("PYTHONPATH", src + (os.pathsep + old if old else ""))
+
+    def run(*sources: str) -> object:
+        nb = nbformat.v4.new_notebook()
+        nb.cells = [nbformat.v4.new_code_cell(s) for s in sources]
+        NotebookClient(
+            nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
+        ).execute()
+        return nb
+
+    return run

@@ -49,31 +49,14 @@ def test_plot_neither_imports_pyplot_nor_switches_the_backend():
 
 
 @pytest.mark.slow
-def test_plot_shows_inline_in_a_notebook(tmp_path):
+def test_plot_shows_inline_in_a_notebook(execute_cells):
     """In a real kernel, with and without pyplot loaded: one PNG per plot, not '<Figure size ...>'."""
-    import nbformat
-    from nbclient import NotebookClient
-
-    nb = nbformat.v4.new_notebook()
-    nb.cells = [
-        nbformat.v4.new_code_cell(
-            "import numpy as np\nfrom arm5_pin.trajectory import plan_move\n"
-            "traj = plan_move(np.zeros(5), np.ones(5), duration=1.0)\ntraj.plot()"
-        ),
-        nbformat.v4.new_code_cell("%matplotlib inline\nimport matplotlib.pyplot as plt\ntraj.plot(deg=True)"),
-        nbformat.v4.new_code_cell("import matplotlib\nprint(matplotlib.get_backend())"),
-    ]
-    old = os.environ.get("PYTHONPATH")
-    os.environ["PYTHONPATH"] = _env()["PYTHONPATH"]
-    try:
-        NotebookClient(
-            nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
-        ).execute()
-    finally:
-        if old is None:
-            os.environ.pop("PYTHONPATH")
-        else:
-            os.environ["PYTHONPATH"] = old
+    nb = execute_cells(
+        "import numpy as np\nfrom arm5_pin.trajectory import plan_move\n"
+        "traj = plan_move(np.zeros(5), np.ones(5), duration=1.0)\ntraj.plot()",
+        "%matplotlib inline\nimport matplotlib.pyplot as plt\ntraj.plot(deg=True)",
+        "import matplotlib\nprint(matplotlib.get_backend())",
+    )
     for cell in nb.cells[:2]:
         images = [o for o in cell.outputs if "image/png" in o.get("data", {})]
         assert len(images) == 1, cell.outputs

@@ -377,29 +377,12 @@ def test_jupyter_cell_points_at_the_local_server(viewer):
     assert "srcdoc=" in viewer.static_cell().data
 
 
-def test_viewer_shows_inline_in_a_notebook(tmp_path):
-    import nbformat
-    from nbclient import NotebookClient
-
-    nb = nbformat.v4.new_notebook()
-    nb.cells = [
-        nbformat.v4.new_code_cell(
-            "import numpy as np\nfrom arm5_pin.viz import ArmViewer\n"
-            "viewer = ArmViewer()\nviewer.show(np.radians([0, 45, 0, 0, 0]))\nviewer"
-        ),
-        nbformat.v4.new_code_cell("print(viewer.server.pid)\nviewer.close()"),
-    ]
-    old = os.environ.get("PYTHONPATH")
-    os.environ["PYTHONPATH"] = SRC + (os.pathsep + old if old else "")
-    try:
-        NotebookClient(
-            nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
-        ).execute()
-    finally:
-        if old is None:
-            os.environ.pop("PYTHONPATH")
-        else:
-            os.environ["PYTHONPATH"] = old
+def test_viewer_shows_inline_in_a_notebook(execute_cells):
+    nb = execute_cells(
+        "import numpy as np\nfrom arm5_pin.viz import ArmViewer\n"
+        "viewer = ArmViewer()\nviewer.show(np.radians([0, 45, 0, 0, 0]))\nviewer",
+        "print(viewer.server.pid)\nviewer.close()",
+    )
     html = nb.cells[0].outputs[0]["data"]["text/html"]
     assert '<iframe src="http://127.0.0.1:' in html
     assert gone(int(nb.cells[1].outputs[0]["text"]))
