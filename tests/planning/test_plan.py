@@ -48,6 +48,12 @@ def test_deterministic_for_a_seed(arm, crate: CollisionChecker) -> None:
     b = plan_path(arm, Q0, Q1, crate, seed=3)
     np.testing.assert_array_equal(a.path, b.path)
     assert a.checks == b.checks
+    # nor do the plans in between change it (other planners and seeds on the same checker)
+    plan_path(arm, Q0, Q1, crate, seed=4, planner="prm", time_limit=0.2)
+    plan_path(arm, Q1, Q0, crate, seed=5)
+    c = plan_path(arm, Q0, Q1, crate, seed=3)
+    np.testing.assert_array_equal(a.path, c.path)
+    assert a.checks == c.checks
 
 
 _TWICE = """

@@ -42,9 +42,12 @@ Example:
 
 from __future__ import annotations
 
+import atexit
 import logging
 import math
+import threading
 import time
+import weakref
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -127,11 +130,6 @@ class PlanResult:
         return float(np.sum(np.linalg.norm(np.diff(self.path, axis=0), axis=1)))
 
 
-class _Counter:
-    def __init__(self) -> None:
-        self.checks = 0
-
-
 def _ompl():
     from ompl import base as ob
     from ompl import geometric as og
@@ -157,98 +155,139 @@ def _planner(name: str, si, og):
     return cls(si)
 
 
+class _Space:
+    """The OMPL state space and space information of one sphere model within given joint bounds.
+
+    Kept between plans (making them costs more than a short plan takes); each plan makes its own
+    problem definition and planner after seeding OMPL, so the answers do not depend on earlier plans.
+    The validity and motion checks OMPL calls go to the current plan (:class:`_Edges`).
+    """
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        ob, _, _ = _ompl()
+        n = len(lower)
+        self.n = n
+        self.lock = threading.Lock()
+        self.current: _Edges | None = None
+        self.space = ob.RealVectorStateSpace(n)
+        bounds = ob.RealVectorBounds(n)
+        for i in range(n):
+            bounds.setLow(i, float(lower[i]))
+            bounds.setHigh(i, float(upper[i]))
+        self.space.setBounds(bounds)
+        self.si = ob.SpaceInformation(self.space)
+        this = weakref.ref(self)  # no reference cycle through OMPL's callbacks
+        idx = range(n)
+
+        def valid(s) -> bool:
+            return this().current.valid(tuple([s[i] for i in idx]))
+
+        class Motion(ob.MotionValidator):
+            def checkMotion(self, s1, s2, *rest):  # noqa: N802 (OMPL's name)
+                return this().current.motion(tuple([s1[i] for i in idx]), tuple([s2[i] for i in idx]))
+
+        self.si.setStateValidityChecker(valid)
+        self.si.setMotionValidator(Motion(self.si))
+        self.si.setup()
+
+    def state(self, q: np.ndarray):
+        s = self.space.allocState()
+        for i in range(self.n):
+            s[i] = float(q[i])
+        return s
+
+
+#: The spaces of the sphere models planned with, per joint bounds (dropped with the model).
+_SPACES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+atexit.register(_SPACES.clear)  # OMPL's objects go before the interpreter does
+
+
+def _space_for(spheres, lower: np.ndarray, upper: np.ndarray) -> _Space:
+    per_bounds = _SPACES.setdefault(spheres, {})
+    key = (tuple(lower.tolist()), tuple(upper.tolist()))
+    if key not in per_bounds:
+        per_bounds[key] = _Space(lower, upper)
+    return per_bounds[key]
+
+
+class _Edges:
+    """The validity and edge checks of one plan on the sphere model.
+
+    The start and the goals were checked exactly: always valid. One that the grown spheres call
+    blocked (free, but closer than the growth to something) gets its edges checked with less
+    growth (finer samples), exactly if even that fails. ``checks`` counts sphere-model samples.
+    """
+
+    def __init__(self, spheres, ends: list[np.ndarray]) -> None:
+        self.spheres = spheres
+        self.checks = 0
+        self.special: dict[tuple[float, ...], float] = {}
+        for p in ends:
+            infl = spheres.inflate
+            while infl > spheres.inflate / 4 and not spheres.state_free(p, infl):
+                infl /= 2
+            self.special[tuple(p.tolist())] = infl if spheres.state_free(p, infl) else 0.0
+
+    def valid(self, t: tuple) -> bool:
+        self.checks += 1
+        return t in self.special or self.spheres.state_free(np.array(t))
+
+    def state_free(self, q: np.ndarray) -> bool:
+        return self.spheres.state_free(q)
+
+    def motion(self, ta: tuple, tb: tuple) -> bool:
+        a, b = np.array(ta), np.array(tb)
+        default = self.spheres.inflate
+        infl = min(self.special.get(ta, default), self.special.get(tb, default))
+        if infl > 0:
+            free, samples = self.spheres.edge_free(a, b, infl)
+            self.checks += samples
+            return free
+        # an edge out of a start or goal that even slightly grown spheres call blocked
+        if self.special.get(tb) == 0.0:
+            a, b = b, a
+        free, c = _walk_out(self.spheres, self.spheres.exact_checker, a, b)
+        self.checks += c
+        return free
+
+
 def _ompl_path(
     spheres, q_start: np.ndarray, goals: np.ndarray, lower, upper, planner: str, time_limit: float, seed: int, simplify
 ) -> tuple[np.ndarray | None, int]:
     ob, og, ou = _ompl()
-    # seeded before OMPL makes any generator of this plan (0 is not a seed; OMPL's note that
-    # generators of earlier plans exist is silenced: each plan's own are made after this)
-    level = ou.getLogLevel()
-    ou.setLogLevel(ou.LOG_NONE)
-    ou.RNG.setSeed(int(seed) + 1)
-    ou.setLogLevel(level)
-    n = len(q_start)
-    counter = _Counter()
-    # the start and the goals were checked exactly: always valid. One that the grown spheres call
-    # blocked (free, but closer than the growth to something) gets its edges checked with less
-    # growth (finer samples), exactly if even that fails.
-    special: dict[tuple[float, ...], float] = {}
-    for p in [q_start, *goals]:
-        infl = spheres.inflate
-        while infl > spheres.inflate / 4 and not spheres.state_free(p, infl):
-            infl /= 2
-        special[tuple(p.tolist())] = infl if spheres.state_free(p, infl) else 0.0
-    space = ob.RealVectorStateSpace(n)
-    bounds = ob.RealVectorBounds(n)
-    for i in range(n):
-        bounds.setLow(i, float(lower[i]))
-        bounds.setHigh(i, float(upper[i]))
-    space.setBounds(bounds)
-    ss = og.SimpleSetup(space)
-    si = ss.getSpaceInformation()
-    idx = range(n)
-    default = spheres.inflate
-    state_free, advance = spheres.state_free, spheres.edge_free
-
-    def edge_free(a: np.ndarray, b: np.ndarray, infl: float) -> bool:
-        free, samples = advance(a, b, infl)
-        counter.checks += samples
-        return free
-
-    def valid(s) -> bool:
-        t = tuple([s[i] for i in idx])
-        counter.checks += 1
-        return t in special or state_free(np.array(t))
-
-    def motion(ta: tuple, tb: tuple) -> bool:
-        a, b = np.array(ta), np.array(tb)
-        infl = min(special.get(ta, default), special.get(tb, default))
-        if infl > 0:
-            return edge_free(a, b, infl)
-        return _edge_exact(a, b)
-
-    class Edges(ob.MotionValidator):
-        def checkMotion(self, s1, s2, *rest):  # noqa: N802 (OMPL's name)
-            return motion(tuple([s1[i] for i in idx]), tuple([s2[i] for i in idx]))
-
-    def _edge_exact(a: np.ndarray, b: np.ndarray) -> bool:
-        # an edge out of a start or goal that even slightly grown spheres call blocked
-        if tuple(b.tolist()) in special and special[tuple(b.tolist())] == 0.0:
-            a, b = b, a
-        free, c = _walk_out(spheres, spheres.exact_checker, a, b)
-        counter.checks += c
-        return free
-
-    ss.setStateValidityChecker(valid)
-    mv = Edges(si)
-    si.setMotionValidator(mv)
-    start = space.allocState()
-    for i in range(n):
-        start[i] = float(q_start[i])
-    ss.setStartState(start)
-    goal_states = ob.GoalStates(si)
-    for g in goals:
-        st = space.allocState()
-        for i in range(n):
-            st[i] = float(g[i])
-        goal_states.addState(st)
-    ss.setGoal(goal_states)
-    ss.setPlanner(_planner(planner, si, og))
-    level = ou.getLogLevel()
-    ou.setLogLevel(ou.LOG_NONE)
-    try:
-        ss.setup()
-        status = ss.solve(float(time_limit))
-        if not ss.haveExactSolutionPath():
-            return None, counter.checks
-        path = ss.getSolutionPath()
-        out = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
-        if simplify:  # shortcut, drop needless vertices (the timing smooths the corners)
-            out = _shortcut(out, motion, state_free)
-    finally:
-        ou.setLogLevel(level)
+    space = _space_for(spheres, np.asarray(lower, dtype=float), np.asarray(upper, dtype=float))
+    edges = _Edges(spheres, [q_start, *goals])
+    with space.lock:
+        level = ou.getLogLevel()
+        ou.setLogLevel(ou.LOG_NONE)
+        try:
+            # seeded before OMPL makes any generator of this plan (0 is not a seed; OMPL's note that
+            # generators of earlier plans exist is silenced: each plan's own are made after this)
+            ou.RNG.setSeed(int(seed) + 1)
+            space.current = edges
+            problem = ob.ProblemDefinition(space.si)
+            problem.addStartState(space.state(q_start))
+            goal_states = ob.GoalStates(space.si)
+            for g in goals:
+                goal_states.addState(space.state(g))
+            problem.setGoal(goal_states)
+            solver = _planner(planner, space.si, og)
+            solver.setProblemDefinition(problem)
+            solver.setup()
+            # a timed condition checked in the planner's loop (``solve(seconds)`` starts a thread)
+            status = solver.solve(ob.timedPlannerTerminationCondition(float(time_limit)))
+            if not problem.hasExactSolution():
+                return None, edges.checks
+            path = problem.getSolutionPath()
+            n = space.n
+            out = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
+            if simplify:  # shortcut, drop needless vertices (the timing smooths the corners)
+                out = _shortcut(out, edges.motion, edges.state_free)
+        finally:
+            space.current = None
+            ou.setLogLevel(level)
     log.debug("OMPL %s: %s, %d states", planner, status, len(out))
-    return out, counter.checks
+    return out, edges.checks
 
 
 def _walk_out(spheres, checker: CollisionChecker, a: np.ndarray, b: np.ndarray) -> tuple[bool, int]:
