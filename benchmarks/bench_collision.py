@@ -6,7 +6,8 @@ Run: ``python benchmarks/bench_collision.py [--configs N] [--queries Q] [--seed 
     ``CollisionChecker.in_collision`` (exact, coal) against ``pinocchio.computeCollisions`` on the
     same GeometryModel and pairs called directly; the sphere checker one configuration per call
     and batched (configurations per second, one core). Times are medians over N random
-    configurations within the joint limits (default 20,000), called one by one.
+    configurations within the joint limits (default 20,000), called one by one, the three checks in
+    turn for each configuration; the batched rate is the best of 5 calls of 200,000.
 
 (b) Planning: Q random start/goal pairs (default 100; both collision free by the exact check) in
     the paper's scene and in a cluttered scene (shelves and boxes from a fixed seed), for
@@ -53,6 +54,8 @@ from arm5_pin.planning import plan_path
 #: The clock: CPU time of this process (``--clock cpu``, the default: on a shared machine it is
 #: what one core spends, unaffected by waiting for the CPU) or wall time (``--clock wall``).
 CLOCK = time.process_time
+#: Configurations per batched call of the sphere checker, and how many such calls are timed.
+BATCH, BATCH_ROUNDS = 200_000, 5
 
 
 def pct(xs, q):
@@ -99,28 +102,29 @@ def bench_checks(arm: Arm, n: int, seed: int) -> str:
     model, data, gm, gd = checker.model, checker.data, checker.geometry_model, checker.geometry_data
     raw = pin.computeCollisions
 
-    def per_call(f):
-        ts = []
-        for q in Q:
-            t = CLOCK()
-            f(q)
-            ts.append(CLOCK() - t)
-        return statistics.median(ts) * 1e6
-
     ours = checker.in_collision
     spheres = checker.spheres.in_collision
     spheres(Q[:10])
     for q in Q[:200]:  # warm up
         ours(q), raw(model, data, gm, gd, q, True), spheres(q)
+    # one call of each per configuration, in turn, so that the machine's load falls on all three alike
+    calls = (lambda q: raw(model, data, gm, gd, q, True), ours, spheres)
+    times: list[list[float]] = [[], [], []]
+    for q in Q:
+        for f, ts in zip(calls, times, strict=True):
+            t = CLOCK()
+            f(q)
+            ts.append(CLOCK() - t)
+    t_raw, t_ours, t_sph = (statistics.median(ts) * 1e6 for ts in times)
     rows = []
-    t_raw = per_call(lambda q: raw(model, data, gm, gd, q, True))
-    t_ours = per_call(ours)
-    t_sph = per_call(spheres)
-    Qb = arm.random_configuration(max(n, 200_000), seed + 1)
+    Qb = arm.random_configuration(max(n, BATCH), seed + 1)
     spheres(Qb[:1000])
-    t = CLOCK()
-    spheres(Qb)
-    per_batch = (CLOCK() - t) / len(Qb)
+    rounds = []
+    for _ in range(BATCH_ROUNDS):
+        t = CLOCK()
+        spheres(Qb)
+        rounds.append((CLOCK() - t) / len(Qb))
+    per_batch = min(rounds)  # the load only ever adds time: the best round is the checker's own speed
     hit = ours(Q)
     rows.append(["raw pinocchio.computeCollisions (same pairs)", f"{t_raw:.1f}", "1.00", f"{1e6 / t_raw:,.0f}"])
     rows.append(
@@ -131,7 +135,7 @@ def bench_checks(arm: Arm, n: int, seed: int) -> str:
     )
     rows.append(
         [
-            f"sphere checker, batched ({len(Qb):,} per call)",
+            f"sphere checker, batched ({len(Qb):,} per call, best of {BATCH_ROUNDS})",
             f"{per_batch * 1e6:.3f}",
             f"{per_batch * 1e6 / t_raw:.4f}",
             f"{1 / per_batch:,.0f}",

@@ -46,9 +46,6 @@ def one(
         j = gj[g]
         for a in range(3):
             B[g, a] = R[j, a, 0] * bc[g, 0] + R[j, a, 1] * bc[g, 1] + R[j, a, 2] * bc[g, 2] + t[j, a]
-        for s_ in range(gs[g], ge[g]):
-            for a in range(3):
-                C[s_, a] = R[j, a, 0] * sc[s_, 0] + R[j, a, 1] * sc[s_, 1] + R[j, a, 2] * sc[s_, 2] + t[j, a]
     # self pairs first: cheap (no obstacle geometry), and where the arm meets itself they end the check early
     for k in range(pa.shape[0]):
         g1, g2 = pa[k], pb[k]
@@ -56,7 +53,14 @@ def one(
         lim = br[g1] + br[g2] + 2.0 * infl
         if dx * dx + dy * dy + dz * dz >= lim * lim:
             continue
+        _place(g1, gj, gs, ge, sc, R, t, C)
+        _place(g2, gj, gs, ge, sc, R, t, C)
         for s1 in range(gs[g1], ge[g1]):
+            # this sphere against the other shape's bounding sphere first
+            dx, dy, dz = C[s1, 0] - B[g2, 0], C[s1, 1] - B[g2, 1], C[s1, 2] - B[g2, 2]
+            lim = sr[s1] + br[g2] + 2.0 * infl
+            if dx * dx + dy * dy + dz * dz >= lim * lim:
+                continue
             for s2 in range(gs[g2], ge[g2]):
                 lim = sr[s1] + sr[s2] + 2.0 * infl
                 ex, ey, ez = C[s1, 0] - C[s2, 0], C[s1, 1] - C[s2, 1], C[s1, 2] - C[s2, 2]
@@ -72,6 +76,7 @@ def one(
                 continue
         if sdist(ot, oR, otr, op, o, B[g, 0], B[g, 1], B[g, 2]) >= br[g] + infl:
             continue
+        _place(g, gj, gs, ge, sc, R, t, C)
         for s_ in range(gs[g], ge[g]):
             if sdist(ot, oR, otr, op, o, C[s_, 0], C[s_, 1], C[s_, 2]) < sr[s_] + infl:
                 return True
@@ -136,40 +141,64 @@ def many(
 
 @jit(**_FAST, inline="always")
 def _frames(q, parent, kind, qi, Rp, tp, ax, R, t):
+    """The joint frames (R, t) of configuration q: M_j = M_parent * placement_j * motion_j(q).
+
+    ``kind[j]``: (0 fixed, 1 revolute, 2 prismatic; the frame axis 0, 1, 2 it turns about or -1 for
+    another axis; 1 if the placement's rotation is the identity)."""
     J = parent.shape[0]
     for j in range(1, J):
         p = parent[j]
+        if kind[j, 2]:  # the placement does not rotate
+            for a in range(3):
+                R[j, a, 0], R[j, a, 1], R[j, a, 2] = R[p, a, 0], R[p, a, 1], R[p, a, 2]
+        else:
+            for a in range(3):
+                for b in range(3):
+                    R[j, a, b] = R[p, a, 0] * Rp[j, 0, b] + R[p, a, 1] * Rp[j, 1, b] + R[p, a, 2] * Rp[j, 2, b]
         for a in range(3):
-            for b in range(3):
-                R[j, a, b] = R[p, a, 0] * Rp[j, 0, b] + R[p, a, 1] * Rp[j, 1, b] + R[p, a, 2] * Rp[j, 2, b]
             t[j, a] = R[p, a, 0] * tp[j, 0] + R[p, a, 1] * tp[j, 1] + R[p, a, 2] * tp[j, 2] + t[p, a]
-        if kind[j] == 1:
+        if kind[j, 0] == 1:
             th = q[qi[j]]
             c, s = math.cos(th), math.sin(th)
-            ux, uy, uz = ax[j, 0], ax[j, 1], ax[j, 2]
-            k1 = 1.0 - c
-            r00, r01, r02 = c + ux * ux * k1, ux * uy * k1 - uz * s, ux * uz * k1 + uy * s
-            r10, r11, r12 = uy * ux * k1 + uz * s, c + uy * uy * k1, uy * uz * k1 - ux * s
-            r20, r21, r22 = uz * ux * k1 - uy * s, uz * uy * k1 + ux * s, c + uz * uz * k1
-            for a in range(3):
-                m0, m1, m2 = R[j, a, 0], R[j, a, 1], R[j, a, 2]
-                R[j, a, 0] = m0 * r00 + m1 * r10 + m2 * r20
-                R[j, a, 1] = m0 * r01 + m1 * r11 + m2 * r21
-                R[j, a, 2] = m0 * r02 + m1 * r12 + m2 * r22
-        elif kind[j] == 2:
+            axis = kind[j, 1]
+            if axis >= 0:  # about a frame axis: two columns turn
+                u, w = (axis + 1) % 3, (axis + 2) % 3
+                for a in range(3):
+                    mu, mw = R[j, a, u], R[j, a, w]
+                    R[j, a, u] = mu * c + mw * s
+                    R[j, a, w] = mw * c - mu * s
+            else:
+                ux, uy, uz = ax[j, 0], ax[j, 1], ax[j, 2]
+                k1 = 1.0 - c
+                r00, r01, r02 = c + ux * ux * k1, ux * uy * k1 - uz * s, ux * uz * k1 + uy * s
+                r10, r11, r12 = uy * ux * k1 + uz * s, c + uy * uy * k1, uy * uz * k1 - ux * s
+                r20, r21, r22 = uz * ux * k1 - uy * s, uz * uy * k1 + ux * s, c + uz * uz * k1
+                for a in range(3):
+                    m0, m1, m2 = R[j, a, 0], R[j, a, 1], R[j, a, 2]
+                    R[j, a, 0] = m0 * r00 + m1 * r10 + m2 * r20
+                    R[j, a, 1] = m0 * r01 + m1 * r11 + m2 * r21
+                    R[j, a, 2] = m0 * r02 + m1 * r12 + m2 * r22
+        elif kind[j, 0] == 2:
             d = q[qi[j]]
             for a in range(3):
                 t[j, a] += d * (R[j, a, 0] * ax[j, 0] + R[j, a, 1] * ax[j, 1] + R[j, a, 2] * ax[j, 2])
 
 
 @jit(**_FAST, inline="always")
-def _centres(g, gj, gs, ge, sc, R, t, C, done):
-    if done[g]:
-        return
+def _place(g, gj, gs, ge, sc, R, t, C):
+    """The centres C of shape g's spheres from its joint's frame (R, t)."""
     j = gj[g]
     for s_ in range(gs[g], ge[g]):
         for a in range(3):
             C[s_, a] = R[j, a, 0] * sc[s_, 0] + R[j, a, 1] * sc[s_, 1] + R[j, a, 2] * sc[s_, 2] + t[j, a]
+
+
+@jit(**_FAST, inline="always")
+def _centres(g, gj, gs, ge, sc, R, t, C, done):
+    """:func:`_place` once per sample (``done[g]``)."""
+    if done[g]:
+        return
+    _place(g, gj, gs, ge, sc, R, t, C)
     done[g] = True
 
 
@@ -219,6 +248,10 @@ def safe_time(
         _centres(g1, gj, gs, ge, sc, R, t, C, done)
         _centres(g2, gj, gs, ge, sc, R, t, C, done)
         for s1 in range(gs[g1], ge[g1]):
+            dx, dy, dz = C[s1, 0] - B[g2, 0], C[s1, 1] - B[g2, 1], C[s1, 2] - B[g2, 2]
+            lim = sr[s1] + br[g2] + need  # this sphere against the other shape's bounding sphere first
+            if dx * dx + dy * dy + dz * dz >= lim * lim:
+                continue
             for s2 in range(gs[g2], ge[g2]):
                 lim = sr[s1] + sr[s2] + need
                 ex, ey, ez = C[s1, 0] - C[s2, 0], C[s1, 1] - C[s2, 1], C[s1, 2] - C[s2, 2]

@@ -96,6 +96,20 @@ def _segment_cover(radius: float, half_length: float, fraction: float) -> tuple[
     return centres, np.full(k, math.hypot(radius, s / 2.0))
 
 
+def _touching_hull(hull: coal.ConvexBase, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Which spheres meet the convex ``hull`` (coal's exact test, each grown by 0.1 mm for its tolerance).
+
+    Every point of the hull lies in one cell of the grid, inside that cell's sphere, so the spheres
+    that meet the hull still cover it."""
+    request, identity = coal.CollisionRequest(), coal.Transform3s()
+    keep = np.zeros(len(centres), dtype=bool)
+    for k, (c, r) in enumerate(zip(centres, radii, strict=True)):
+        result = coal.CollisionResult()
+        place = coal.Transform3s(np.eye(3), np.asarray(c, dtype=float))
+        keep[k] = coal.collide(coal.Sphere(float(r) + 1e-4), place, hull, identity, request, result) > 0
+    return keep
+
+
 def shape_spheres(geom: coal.CollisionGeometry) -> tuple[np.ndarray, np.ndarray]:
     """Centres ``(k, 3)`` (in the shape's frame, m) and radii ``(k,)`` of spheres that cover ``geom``."""
     if isinstance(geom, coal.Sphere):
@@ -111,6 +125,8 @@ def shape_spheres(geom: coal.CollisionGeometry) -> tuple[np.ndarray, np.ndarray]
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         c, r = _box_cover(np.maximum((hi - lo) / 2.0, 1e-9), BOX_CELL)
         c = c + (lo + hi) / 2.0
+        keep = _touching_hull(geom, c, r)  # the cells the hull passes through still cover it
+        c, r = c[keep], r[keep]
     else:
         raise CollisionDataError(f"no sphere cover for a {type(geom).__name__} shape")
     return c, r + SPHERE_PAD

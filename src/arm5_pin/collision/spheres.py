@@ -49,6 +49,8 @@ def _kernels():  # pragma: no cover - compiled
 
 
 _ORDERS: dict[int, np.ndarray] = {}
+#: The numpy backend checks configurations in blocks of at most this many sphere pairs in all.
+_NUMPY_PAIRS_PER_BLOCK = 2_000_000
 
 
 def _coarse_to_fine(k: int) -> np.ndarray:
@@ -69,9 +71,16 @@ def _coarse_to_fine(k: int) -> np.ndarray:
 
 
 def _joint_table(model: pin.Model) -> tuple[np.ndarray, ...]:
+    """The chain as the kernels read it: parent, kind, q index, placement (Rp, tp) and axis per joint.
+
+    ``kind[j]`` is ``(type, frame axis, identity placement)``: type 0 fixed (the root), 1 revolute,
+    2 prismatic; the index 0, 1, 2 of the frame axis a revolute joint turns about, or -1 for any
+    other axis; 1 when the placement does not rotate (the kernels then skip that product).
+    """
     J = model.njoints
     parent = np.array([model.parents[j] for j in range(J)], dtype=np.int64)
-    kind = np.zeros(J, dtype=np.int64)
+    kind = np.zeros((J, 3), dtype=np.int64)
+    kind[:, 1] = -1
     qi = np.zeros(J, dtype=np.int64)
     ax = np.zeros((J, 3))
     Rp = np.zeros((J, 3, 3))
@@ -82,17 +91,18 @@ def _joint_table(model: pin.Model) -> tuple[np.ndarray, ...]:
         name = jm.shortname()
         M = model.jointPlacements[j]
         Rp[j], tp[j] = M.rotation, M.translation
+        kind[j, 2] = int(np.array_equal(Rp[j], np.eye(3)))
         qi[j] = jm.idx_q
         if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
-            kind[j] = 1
-            ax[j, "XYZ".index(name[-1])] = 1.0
+            kind[j, 0], kind[j, 1] = 1, "XYZ".index(name[-1])
+            ax[j, kind[j, 1]] = 1.0
         elif name == "JointModelRevoluteUnaligned":
-            kind[j], ax[j] = 1, np.asarray(jm.axis, dtype=float)
+            kind[j, 0], ax[j] = 1, np.asarray(jm.extract().axis, dtype=float)
         elif name in ("JointModelPX", "JointModelPY", "JointModelPZ"):
-            kind[j] = 2
+            kind[j, 0] = 2
             ax[j, "XYZ".index(name[-1])] = 1.0
         elif name == "JointModelPrismaticUnaligned":
-            kind[j], ax[j] = 2, np.asarray(jm.axis, dtype=float)
+            kind[j, 0], ax[j] = 2, np.asarray(jm.extract().axis, dtype=float)
         else:
             raise CollisionInputError("arm", f"the sphere checker handles revolute and prismatic joints, not {name}")
     return parent, kind, qi, Rp, tp, ax
@@ -174,6 +184,8 @@ class SphereChecker:
         self._scene = (np.ascontiguousarray(gp[:, 0]), np.ascontiguousarray(gp[:, 1]), ot, oR, otr, op)
         self._obr = np.ascontiguousarray(obr)
         self.n_spheres = int(len(self._groups[6]))
+        size = self._groups[2] - self._groups[1]
+        self._sphere_pairs = int(np.sum(size[sp[:, 0]] * size[sp[:, 1]]) + np.sum(size[gp[:, 0]]))
         self._reach = self._joint_reach()
         self._cached: dict[float, tuple] = {}
         self._out1 = np.zeros(1, dtype=np.bool_)
@@ -196,10 +208,10 @@ class SphereChecker:
             perp = c - np.outer(c @ ax[j], ax[j])
             path, off_axis = far, float(np.max(np.linalg.norm(perp, axis=1) + r)) if len(r) else 0.0
             while j > 0:  # walk up: joint j moves everything below it by (distance from its axis) x angle
-                if kind[j] == 1:
+                if kind[j, 0] == 1:
                     reach[qi[j]] = max(reach[qi[j]], off_axis)
                     self._group_reach[g, qi[j]] = max(self._group_reach[g, qi[j]], off_axis)
-                elif kind[j] == 2:
+                elif kind[j, 0] == 2:
                     reach[qi[j]] = max(reach[qi[j]], 1.0)
                     self._group_reach[g, qi[j]] = 1.0
                 p = int(parent[j])
@@ -253,7 +265,8 @@ class SphereChecker:
             k = _kernels()["many"](flat, out, first, *self._args(inflate))
             return out, int(k)
         out = np.zeros(len(flat), dtype=bool)
-        step = 2048
+        # configurations per block: at most about 2 million sphere pairs (some 50 MB per temporary)
+        step = max(1, min(2048, _NUMPY_PAIRS_PER_BLOCK // max(1, self._sphere_pairs)))
         for s in range(0, len(flat), step):
             out[s : s + step] = self._numpy(flat[s : s + step], inflate)
             if first and out[s : s + step].any():
@@ -317,14 +330,14 @@ class SphereChecker:
             p = parent[j]
             Rm = R[:, p] @ Rp[j]
             tm = R[:, p] @ tp[j] + t[:, p]
-            if kind[j] == 1:
+            if kind[j, 0] == 1:
                 th = Q[:, qi[j]]
                 c, s = np.cos(th), np.sin(th)
                 u = ax[j]
                 K = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
                 Rot = c[:, None, None] * np.eye(3) + s[:, None, None] * K + (1 - c)[:, None, None] * np.outer(u, u)
                 Rm = Rm @ Rot
-            elif kind[j] == 2:
+            elif kind[j, 0] == 2:
                 tm = tm + Q[:, qi[j], None] * (Rm @ ax[j])
             R[:, j], t[:, j] = Rm, tm
         return R, t
