@@ -24,8 +24,9 @@ Run: ``python benchmarks/bench_collision.py [--configs N] [--queries Q] [--seed 
     * pybullet-planning ``plan_joint_motion`` (BiRRT, with self-collisions, adjacent links disabled).
 
     Success: a path was returned AND it passes arm5_pin's exact continuous check (coal) in the
-    scene; the rate is over all queries. Times are wall clock per plan; the path length is the
-    joint-space length (rad); checks are collision checks per plan (configurations).
+    scene; the rate is over all queries. Times are per plan; the path length is the joint-space
+    length (rad); checks are collision checks per plan (configurations). The planners take the
+    queries in turn (query 1 by each, then query 2, ...), so the machine's load falls on all alike.
 
 The machine is shared: times are CPU time of this process by default (``--clock wall`` for wall
 time), and ratios between rows of the same run are what to compare.
@@ -286,10 +287,12 @@ def bench_planning(arm: Arm, count: int, seed: int, pybullet_ok: bool) -> str:
         ]
         if pybullet_ok:
             planners.append(("pybullet-planning plan_joint_motion", PyBulletPlanning(arm, scene, checker)))
-        rows, medians = [], {}
-        for label, peer in planners:
-            times, lengths, checks, ok, straight, verified = [], [], [], 0, 0, []
-            for k, (q0, q1) in enumerate(qs):
+        stats = {label: {"times": [], "lengths": [], "checks": [], "ok": 0} for label, _ in planners}
+        straight, verified = 0, []
+        # query by query, every planner in turn: a change in the machine's load falls on all of them
+        for k, (q0, q1) in enumerate(qs):
+            for label, peer in planners:
+                st = stats[label]
                 if peer is None:
                     r = plan_path(arm, q0, q1, checker, seed=k, time_limit=2.0)
                     cpu = CLOCK is time.process_time
@@ -299,17 +302,21 @@ def bench_planning(arm: Arm, count: int, seed: int, pybullet_ok: bool) -> str:
                     verified.append(dt + ((r.verify_cpu if cpu else r.verify_time) or 0.0))
                 else:
                     path, dt, c = peer.plan(q0, q1, k)
-                times.append(dt)
+                st["times"].append(dt)
                 if path is not None and check_motion(path, checker).free:
-                    ok += 1
-                    lengths.append(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
+                    st["ok"] += 1
+                    st["lengths"].append(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
                 if c == c:
-                    checks.append(c)
+                    st["checks"].append(c)
+        rows, medians = [], {}
+        for label, peer in planners:
+            st = stats[label]
+            times, lengths, checks = st["times"], st["lengths"], st["checks"]
             medians[label] = statistics.median(times)
             rows.append(
                 [
                     label,
-                    f"{ok}/{len(qs)}",
+                    f"{st['ok']}/{len(qs)}",
                     f"{statistics.median(times) * 1e3:.2f}",
                     f"{pct(times, 95) * 1e3:.2f}",
                     f"{statistics.median(lengths):.2f}" if lengths else "-",

@@ -97,46 +97,102 @@ def _workspace(J, G, S):
     return R, t, B, C
 
 
-@jit(**_FAST)
-def many(
+def pack(parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr):  # noqa: N803
+    """The model's arrays as one float64 and one int64 array, for :func:`unpack` (a compiled call
+    costs about 80 ns per array argument: two instead of 22 make a one-configuration check and an
+    edge check cheaper).
+
+    The int array starts with the sizes: joints, shapes, spheres, self pairs, scene pairs, obstacles.
+    """
+    sizes = [len(parent), len(gj), len(sc), len(pa), len(pg), len(ot)]
+    ints = [sizes, parent, kind, qi, gj, gs, ge, pa, pb, pg, po, ot]
+    floats = [Rp, tp, ax, bc, br, sc, sr, oR, otr, op, obr]
+    ib = np.concatenate([np.asarray(a, dtype=np.int64).ravel() for a in ints])
+    fb = np.concatenate([np.asarray(a, dtype=np.float64).ravel() for a in floats])
+    return fb, ib
+
+
+@jit(**_FAST, inline="always")
+def unpack(fb, ib):
+    """The arrays of :func:`pack` back (views, no copies), in its order."""
+    J, G, S, P, K, O = ib[0], ib[1], ib[2], ib[3], ib[4], ib[5]
+    i = 6
+    parent = ib[i : i + J]
+    i += J
+    kind = ib[i : i + 3 * J].reshape((J, 3))
+    i += 3 * J
+    qi = ib[i : i + J]
+    i += J
+    gj, gs, ge = ib[i : i + G], ib[i + G : i + 2 * G], ib[i + 2 * G : i + 3 * G]
+    i += 3 * G
+    pa, pb = ib[i : i + P], ib[i + P : i + 2 * P]
+    i += 2 * P
+    pg, po = ib[i : i + K], ib[i + K : i + 2 * K]
+    i += 2 * K
+    ot = ib[i : i + O]
+    f = 0
+    Rp = fb[f : f + 9 * J].reshape((J, 3, 3))
+    f += 9 * J
+    tp = fb[f : f + 3 * J].reshape((J, 3))
+    f += 3 * J
+    ax = fb[f : f + 3 * J].reshape((J, 3))
+    f += 3 * J
+    bc = fb[f : f + 3 * G].reshape((G, 3))
+    f += 3 * G
+    br = fb[f : f + G]
+    f += G
+    sc = fb[f : f + 3 * S].reshape((S, 3))
+    f += 3 * S
+    sr = fb[f : f + S]
+    f += S
+    oR = fb[f : f + 9 * O].reshape((O, 3, 3))  # noqa: N806
+    f += 9 * O
+    otr = fb[f : f + 3 * O].reshape((O, 3))
+    f += 3 * O
+    op = fb[f : f + 4 * O].reshape((O, 4))
+    f += 4 * O
+    obr = fb[f : f + O]
+    return parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr
+
+
+@jit(**_FAST, inline="always")
+def _each(
     Q, out, first, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl
 ):
     R, t, B, C = _workspace(parent.shape[0], gj.shape[0], sc.shape[0])
     for k in range(Q.shape[0]):
         hit = one(
-            Q[k],
-            parent,
-            kind,
-            qi,
-            Rp,
-            tp,
-            ax,
-            gj,
-            gs,
-            ge,
-            bc,
-            br,
-            sc,
-            sr,
-            pa,
-            pb,
-            pg,
-            po,
-            ot,
-            oR,
-            otr,
-            op,
-            obr,
-            infl,
-            R,
-            t,
-            B,
-            C,
-        )
+            Q[k], parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl,
+            R, t, B, C,
+        )  # fmt: skip
         out[k] = hit
         if hit and first:
             return k
     return -1
+
+
+@jit(**_FAST)
+def many(
+    Q, out, first, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl
+):
+    """Check each row of ``Q``: ``out[k]`` True where the spheres grown by ``infl`` collide.
+    ``first``: stop at the first collision. Returns its row, or -1. The model's arrays one by one:
+    the entry for batches (in them, about 15 % faster than on the views of :func:`few`)."""
+    return _each(
+        Q, out, first, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr,
+        infl,
+    )  # fmt: skip
+
+
+@jit(**_FAST)
+def few(Q, out, first, fb, ib, infl):
+    """:func:`many` with the model packed by :func:`pack`: the entry for one or a few configurations,
+    where passing 22 arrays would cost more than checking them."""
+    parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr = unpack(fb, ib)  # noqa: N806
+    return _each(
+        Q, out, first, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr,
+        infl,
+    )  # fmt: skip
 
 
 @jit(**_FAST, inline="always")
@@ -267,10 +323,7 @@ def safe_time(
 
 
 @jit(**_FAST)
-def edge_rates(
-    qa, qb, reach, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr,
-    infl, cap, counts,
-):  # fmt: skip
+def edge_rates(qa, qb, reach, fb, ib, infl, cap, counts):
     """Whether the straight move qa -> qb is free for the spheres grown by ``infl``, by conservative
     advancement from both ends, with a speed bound per shape (``rates[g]``, metres per unit of the edge
     parameter): a sample at s whose grown spheres are free keeps the un-grown spheres free over
@@ -278,7 +331,8 @@ def edge_rates(
     beyond the part covered so far (every sample covers at least that much back), from both ends
     until the covered parts meet. ``cap``: the largest step asked for (m of the fastest shape's
     motion). ``reach`` ``(G, n)``: per shape and joint, metres per rad (or m) of the joint's motion.
-    ``counts[0]`` += samples checked."""
+    ``counts[0]`` += samples checked. The model: packed by :func:`pack`."""
+    parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr = unpack(fb, ib)  # noqa: N806
     G, n = reach.shape
     rates = np.zeros(G)
     for g in range(G):

@@ -44,11 +44,15 @@ def _kernels():  # pragma: no cover - compiled
         from . import _sphere_kernel
 
         _KERNELS["many"] = _sphere_kernel.many
+        _KERNELS["few"] = _sphere_kernel.few
         _KERNELS["edge_rates"] = _sphere_kernel.edge_rates
+        _KERNELS["pack"] = _sphere_kernel.pack
     return _KERNELS
 
 
 _ORDERS: dict[int, np.ndarray] = {}
+#: Up to this many configurations per call go to the packed kernel entry (cheaper to call).
+_FEW = 64
 #: The numpy backend checks configurations in blocks of at most this many sphere pairs in all.
 _NUMPY_PAIRS_PER_BLOCK = 2_000_000
 
@@ -187,7 +191,7 @@ class SphereChecker:
         size = self._groups[2] - self._groups[1]
         self._sphere_pairs = int(np.sum(size[sp[:, 0]] * size[sp[:, 1]]) + np.sum(size[gp[:, 0]]))
         self._reach = self._joint_reach()
-        self._cached: dict[float, tuple] = {}
+        self._pack: tuple[np.ndarray, np.ndarray] | None = None
         self._out1 = np.zeros(1, dtype=np.bool_)
         self._counts = np.zeros(1, dtype=np.int64)
 
@@ -231,9 +235,14 @@ class SphereChecker:
         return np.abs(np.asarray(q_b) - np.asarray(q_a)) @ self._reach
 
     # -- checks --------------------------------------------------------------------------
-    def _args(self, inflate: float) -> tuple:
-        parent, kind, qi, Rp, tp, ax = self._joints
-        return (parent, kind, qi, Rp, tp, ax, *self._groups, *self._pairs, *self._scene, self._obr, float(inflate))
+    def _packed(self) -> tuple[np.ndarray, np.ndarray]:
+        """The model for the compiled kernels: one float and one int array (made once)."""
+        if self._pack is None:
+            parent, kind, qi, Rp, tp, ax = self._joints
+            self._pack = _kernels()["pack"](
+                parent, kind, qi, Rp, tp, ax, *self._groups, *self._pairs, *self._scene, self._obr
+            )
+        return self._pack
 
     def in_collision(self, q: object, inflate: float | None = None) -> bool | np.ndarray:
         """Whether the sphere model collides at ``q`` ``(n,)`` -> bool, ``(..., n)`` -> bool array."""
@@ -249,10 +258,8 @@ class SphereChecker:
         infl = self.inflate if inflate is None else inflate
         if self.backend != "numba":
             return not self._numpy(q.reshape(1, -1), infl)[0]
-        args = self._cached.get(infl)
-        if args is None:
-            args = self._cached[infl] = self._args(infl)
-        return _kernels()["many"](q.reshape(1, -1), self._out1, True, *args) < 0
+        fb, ib = self._pack or self._packed()
+        return _kernels()["few"](q.reshape(1, -1), self._out1, True, fb, ib, float(infl)) < 0
 
     def first_collision(self, Q: np.ndarray, inflate: float | None = None) -> int:
         """Index of the first row of ``Q`` ``(k, n)`` whose spheres collide, or -1 (stops there)."""
@@ -262,7 +269,12 @@ class SphereChecker:
     def _run(self, flat: np.ndarray, inflate: float, first: bool) -> tuple[np.ndarray, int]:
         if self.backend == "numba":
             out = np.zeros(len(flat), dtype=np.bool_)
-            k = _kernels()["many"](flat, out, first, *self._args(inflate))
+            if len(flat) <= _FEW:
+                k = _kernels()["few"](flat, out, first, *self._packed(), float(inflate))
+            else:
+                parent, kind, qi, Rp, tp, ax = self._joints
+                args = (*self._groups, *self._pairs, *self._scene, self._obr)
+                k = _kernels()["many"](flat, out, first, parent, kind, qi, Rp, tp, ax, *args, float(inflate))
             return out, int(k)
         out = np.zeros(len(flat), dtype=bool)
         # configurations per block: at most about 2 million sphere pairs (some 50 MB per temporary)
@@ -288,10 +300,7 @@ class SphereChecker:
         Q = q_a + _coarse_to_fine(k)[:, None] * d  # midpoints first: a blocked edge is found early
         if self.backend != "numba":
             return self.first_collision(Q, infl) < 0
-        args = self._cached.get(infl)
-        if args is None:
-            args = self._cached[infl] = self._args(infl)
-        return _kernels()["many"](Q, np.zeros(k + 1, dtype=np.bool_), True, *args) < 0
+        return _kernels()["few"](Q, np.zeros(k + 1, dtype=np.bool_), True, *self._packed(), float(infl)) < 0
 
     def edge_free(self, q_a: np.ndarray, q_b: np.ndarray, inflate: float | None = None) -> tuple[bool, int]:
         """:meth:`motion_free` by conservative advancement on the sphere model (numba backend).
@@ -311,12 +320,10 @@ class SphereChecker:
             q_b = np.asarray(q_b, dtype=np.float64)
             k = max(1, math.ceil(float(self.swept(q_a, q_b)) / (2.0 * infl)))
             return self.motion_free(q_a, q_b, infl), k + 1
-        args = self._cached.get(infl)
-        if args is None:
-            args = self._cached[infl] = self._args(infl)
+        fb, ib = self._pack or self._packed()
         counts = self._counts
         before = counts[0]
-        free = _kernels()["edge_rates"](q_a, q_b, self._group_reach, *args, EDGE_CAP, counts)
+        free = _kernels()["edge_rates"](q_a, q_b, self._group_reach, fb, ib, float(infl), EDGE_CAP, counts)
         return bool(free), int(counts[0] - before)
 
     # -- numpy backend -------------------------------------------------------------------
