@@ -261,13 +261,15 @@ def _centres(g, gj, gs, ge, sc, R, t, C, done):
 @jit(**_FAST)
 def safe_time(
     q, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl, cap,
-    rates, R, t, B, C, done,
+    rates, prates, R, t, B, C, done,
 ):  # fmt: skip
     """A lower bound (in units of the edge parameter, capped at ``cap``) on how far the edge may go
     from ``q`` before two un-grown spheres could touch, with each shape's own speed bound
     (``rates[g]``: metres per unit of the edge parameter, see ``SphereChecker.swept``): min over
-    scene pairs of gap / rate_g and over self pairs of gap / (rate_g1 + rate_g2). Negative: the
-    spheres grown by ``infl`` collide at ``q``. Sphere centres are computed only where needed."""
+    scene pairs of gap / rate_g and over self pairs of gap / prate_k, ``prates[k]`` the bound on how
+    fast the two shapes of self pair k move relative to each other (the joints between them only).
+    Negative: the spheres grown by ``infl`` collide at ``q``. Sphere centres are computed only where
+    needed."""
     _frames(q, parent, kind, qi, Rp, tp, ax, R, t)
     for g in range(gj.shape[0]):
         j = gj[g]
@@ -295,7 +297,7 @@ def safe_time(
                 low = gap / rates[g]
     for k in range(pa.shape[0]):
         g1, g2 = pa[k], pb[k]
-        rate = rates[g1] + rates[g2]
+        rate = prates[k]
         need = max(2.0 * infl, low * rate)
         dx, dy, dz = B[g1, 0] - B[g2, 0], B[g1, 1] - B[g2, 1], B[g1, 2] - B[g2, 2]
         lim = br[g1] + br[g2] + need
@@ -323,14 +325,15 @@ def safe_time(
 
 
 @jit(**_FAST)
-def edge_rates(qa, qb, reach, fb, ib, infl, cap, counts):
+def edge_rates(qa, qb, reach, preach, fb, ib, infl, cap, counts):
     """Whether the straight move qa -> qb is free for the spheres grown by ``infl``, by conservative
     advancement from both ends, with a speed bound per shape (``rates[g]``, metres per unit of the edge
     parameter): a sample at s whose grown spheres are free keeps the un-grown spheres free over
     [s - tau, s + tau] with tau from :func:`safe_time`; the next sample is placed infl / max(rates)
     beyond the part covered so far (every sample covers at least that much back), from both ends
     until the covered parts meet. ``cap``: the largest step asked for (m of the fastest shape's
-    motion). ``reach`` ``(G, n)``: per shape and joint, metres per rad (or m) of the joint's motion.
+    motion). ``reach`` ``(G, n)``: per shape and joint, metres per rad (or m) of the joint's motion;
+    ``preach`` ``(P, n)``: the same per self pair, for the motion of its shapes relative to each other.
     ``counts[0]`` += samples checked. The model: packed by :func:`pack`."""
     parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr = unpack(fb, ib)  # noqa: N806
     G, n = reach.shape
@@ -338,6 +341,10 @@ def edge_rates(qa, qb, reach, fb, ib, infl, cap, counts):
     for g in range(G):
         for i in range(n):
             rates[g] += reach[g, i] * abs(qb[i] - qa[i])
+    prates = np.zeros(preach.shape[0])
+    for k in range(preach.shape[0]):
+        for i in range(n):
+            prates[k] += preach[k, i] * abs(qb[i] - qa[i])
     R, t, B, C = _workspace(parent.shape[0], gj.shape[0], sc.shape[0])
     done = np.zeros(gj.shape[0], dtype=np.bool_)
     q = np.empty(n)
@@ -358,7 +365,7 @@ def edge_rates(qa, qb, reach, fb, ib, infl, cap, counts):
         tau_cap = min(span + 2.0 * gap, cap / top) if top > 0.0 else 1.0
         tau = safe_time(
             q, parent, kind, qi, Rp, tp, ax, gj, gs, ge, bc, br, sc, sr, pa, pb, pg, po, ot, oR, otr, op, obr, infl,
-            tau_cap, rates, R, t, B, C, done,
+            tau_cap, rates, prates, R, t, B, C, done,
         )  # fmt: skip
         counts[0] += 1
         if tau < 0.0:

@@ -35,8 +35,9 @@ Backend = Literal["auto", "numba", "numpy"]
 PLANE, BOX, CYLINDER, SPHERE = 0, 1, 2, 3
 _KERNELS: dict[str, object] = {}
 #: Largest step (m of the fastest shape's motion) an edge check takes from one sample: beyond it the
-#: pair tests stop early (cheaper samples against more of them).
-EDGE_CAP = 0.03
+#: pair tests stop early (a smaller cap makes samples cheaper and more of them; 0.1 m took the
+#: fewest microseconds per plan in the cluttered scene of ``benchmarks/bench_collision.py``).
+EDGE_CAP = 0.1
 
 
 def _kernels():  # pragma: no cover - compiled
@@ -191,6 +192,7 @@ class SphereChecker:
         size = self._groups[2] - self._groups[1]
         self._sphere_pairs = int(np.sum(size[sp[:, 0]] * size[sp[:, 1]]) + np.sum(size[gp[:, 0]]))
         self._reach = self._joint_reach()
+        self._pair_reach = self._relative_reach()
         self._pack: tuple[np.ndarray, np.ndarray] | None = None
         self._out1 = np.zeros(1, dtype=np.bool_)
         self._counts = np.zeros(1, dtype=np.int64)
@@ -224,6 +226,36 @@ class SphereChecker:
                 path += float(np.linalg.norm(tp[j]))  # from the parent's origin
                 j = p
         return reach
+
+    def _relative_reach(self) -> np.ndarray:
+        """``(P, nq)``: per self pair and joint, a bound (m per rad, or per m) on how fast the pair's
+        two shapes move relative to each other through that joint.
+
+        A joint above both shapes moves them together (it does not change their distance); only the
+        joints on one shape's chain and not on the other's count, each with the bound of the shape
+        it moves (:attr:`_group_reach`), since in the frame of the lowest joint they share each
+        shape moves only by the joints between that joint and its own.
+        """
+        parent = self._joints[0]
+        gj = self._groups[0]
+
+        def chain(j: int) -> set[int]:
+            out = set()
+            while j > 0:
+                out.add(j)
+                j = int(parent[j])
+            return out
+
+        qi = self._joints[2]
+        pa, pb = self._pairs
+        out = np.zeros((len(pa), self.nq))
+        for k, (g1, g2) in enumerate(zip(pa, pb, strict=True)):
+            c1, c2 = chain(int(gj[g1])), chain(int(gj[g2]))
+            for j in c1 - c2:
+                out[k, qi[j]] = self._group_reach[g1, qi[j]]
+            for j in c2 - c1:
+                out[k, qi[j]] = self._group_reach[g2, qi[j]]
+        return out
 
     @property
     def reach(self) -> np.ndarray:
@@ -306,8 +338,10 @@ class SphereChecker:
         """:meth:`motion_free` by conservative advancement on the sphere model (numba backend).
 
         Each sample's clearance (a lower bound from the spheres, bounding spheres first), pair by
-        pair divided by how fast that pair's shapes can move on the edge (each shape's own bound
-        from the joints that move it), sets the step to the next: at least the ``2 * inflate`` of
+        pair divided by how fast that pair's shapes can move on the edge (a shape against an
+        object: its own bound from the joints that move it; two shapes of the arm: their bound
+        relative to each other, from the joints between them), sets the step to the next: at least
+        the ``2 * inflate`` of
         swept distance of :meth:`motion_free`, longer where the arm is clear or the shapes near
         something move slowly, from both ends until the covered parts meet. The same
         guarantee: between samples no sphere comes closer than 0, at the samples not closer than
@@ -323,7 +357,8 @@ class SphereChecker:
         fb, ib = self._pack or self._packed()
         counts = self._counts
         before = counts[0]
-        free = _kernels()["edge_rates"](q_a, q_b, self._group_reach, fb, ib, float(infl), EDGE_CAP, counts)
+        reach, preach = self._group_reach, self._pair_reach
+        free = _kernels()["edge_rates"](q_a, q_b, reach, preach, fb, ib, float(infl), EDGE_CAP, counts)
         return bool(free), int(counts[0] - before)
 
     # -- numpy backend -------------------------------------------------------------------
