@@ -1,4 +1,4 @@
-"""The sphere model on arms other than the paper's: joints about any axis, prismatic joints, mesh hulls.
+"""The sphere model on the paper's arm and others: joints about any axis, prismatic joints, mesh hulls.
 
 The compiled kernel turns frame-axis joints by two columns and skips placements that do not
 rotate; the numpy backend uses the general formula everywhere, so agreement between the two,
@@ -12,6 +12,7 @@ from pathlib import Path
 
 import coal
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from arm5_pin import Arm
@@ -23,7 +24,8 @@ ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-ro
 UR5 = ROBOTS / "ur_description/urdf/ur5_robot.urdf"
 SO100 = ROBOTS / "so_arm_description/urdf/so100.urdf"
 
-#: Joints about -z, a tilted axis, x and y, a prismatic joint along a tilted axis, rotated origins; every link has a shape.
+#: Joints about -z, a tilted axis, x and y, a prismatic joint along a tilted axis, rotated origins;
+#: every link has a shape.
 ODD_AXES = """<robot name="odd">
   <link name="base"><collision><geometry><box size="0.12 0.12 0.04"/></geometry></collision></link>
   <link name="l1"><collision><origin xyz="0 0 0.06"/><geometry><cylinder radius="0.025" length="0.12"/></geometry>
@@ -51,7 +53,8 @@ ODD_AXES = """<robot name="odd">
 
 def _scene() -> Scene:
     scene = Scene()
-    scene.add_plane("table", z=-0.01, allow=["base", "l1"])
+    # the first links of the arms tested here stand on the table
+    scene.add_plane("table", z=-0.01, allow=["base", "l1", "base_link", "link1"])
     scene.add_box("block", (0.08, 0.08, 0.2), (0.18, 0.05, 0.1))
     scene.add_cylinder("post", 0.02, 0.4, (-0.15, 0.12, 0.2))
     scene.add_sphere("ball", 0.05, (0.0, -0.2, 0.25))
@@ -60,13 +63,14 @@ def _scene() -> Scene:
 
 def _arms() -> dict[str, Arm]:
     return {
+        "paper": Arm.default(),
         "odd axes": Arm.from_urdf(ODD_AXES, tip="l5"),
         "ur5": Arm.from_urdf(UR5, tip="tool0"),
         "so100": Arm.from_urdf(SO100, tip="gripper", locked={"gripper": 0.4}),
     }
 
 
-@pytest.fixture(scope="module", params=["odd axes", "ur5", "so100"])
+@pytest.fixture(scope="module", params=["paper", "odd axes", "ur5", "so100"])
 def checker(request: pytest.FixtureRequest) -> CollisionChecker:
     return CollisionChecker(_arms()[request.param], _scene())
 
@@ -112,3 +116,26 @@ def test_a_hulls_spheres_cover_it_with_the_empty_cells_of_its_box_left_out() -> 
     inside = w @ pts
     d = np.linalg.norm(inside[:, None, :] - c[None], axis=-1) - r[None]
     assert np.all(d.min(axis=1) <= 0.0)
+
+
+def test_scene_pairs_left_out_can_never_come_that_close(checker: CollisionChecker) -> None:
+    """The bound on how close a shape can come to an obstacle holds in every sampled configuration,
+    and a check at 5 mm leaves out the pairs it proves farther (the results are those of all pairs:
+    the backends test above compares them with the numpy backend, which checks every pair)."""
+    sp = checker.spheres
+    gj, bc, br = sp._groups[0], sp._groups[3], sp._groups[4]
+    pg, po, ot, _, otr, op = sp._scene
+    model, data = checker.arm.model, checker.arm.model.createData()
+    Q = checker.arm.random_configuration(2000, np.random.default_rng(13))
+    B = np.empty((len(Q), len(gj), 3))
+    for i, q in enumerate(Q):
+        pin.forwardKinematics(model, data, q)
+        B[i] = [data.oMi[int(j)].act(c) for j, c in zip(gj, bc, strict=True)]
+    for k, (g, o) in enumerate(zip(pg, po, strict=True)):
+        if ot[o] == 0:  # a plane: the signed distance of the bounding sphere
+            gap = B[:, g] @ op[o, :3] - op[o, 3] - br[g]
+        else:
+            gap = np.linalg.norm(B[:, g] - otr[o], axis=1) - br[g] - sp._obr[o]
+        assert gap.min() >= sp._scene_bound[k], (k, gap.min(), sp._scene_bound[k])
+    kept = sp._scene_pairs(0.005)[0]
+    assert 0 < len(kept) < len(pg)  # some pairs are left out, not all

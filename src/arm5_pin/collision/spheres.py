@@ -28,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._numba import ENABLED as HAVE_NUMBA
+from ._loci import scene_pair_bounds
 from .errors import CollisionInputError
 
 Backend = Literal["auto", "numba", "numpy"]
@@ -193,7 +194,13 @@ class SphereChecker:
         self._sphere_pairs = int(np.sum(size[sp[:, 0]] * size[sp[:, 1]]) + np.sum(size[gp[:, 0]]))
         self._reach = self._joint_reach()
         self._pair_reach = self._relative_reach()
-        self._pack: tuple[np.ndarray, np.ndarray] | None = None
+        # how close each scene pair's shape can ever come to its obstacle: pairs that cannot come
+        # within the distance a check looks at are left out of it (_scene_pairs)
+        gj_, bc_, br_ = self._groups[0], self._groups[3], self._groups[4]
+        pg_, po_ = self._scene[0], self._scene[1]
+        self._scene_bound = scene_pair_bounds(self._joints, gj_, bc_, br_, pg_, po_, ot, otr, op, self._obr)
+        self._active: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._packs: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._out1 = np.zeros(1, dtype=np.bool_)
         self._counts = np.zeros(1, dtype=np.int64)
 
@@ -267,14 +274,39 @@ class SphereChecker:
         return np.abs(np.asarray(q_b) - np.asarray(q_a)) @ self._reach
 
     # -- checks --------------------------------------------------------------------------
-    def _packed(self) -> tuple[np.ndarray, np.ndarray]:
-        """The model for the compiled kernels: one float and one int array (made once)."""
-        if self._pack is None:
-            parent, kind, qi, Rp, tp, ax = self._joints
-            self._pack = _kernels()["pack"](
-                parent, kind, qi, Rp, tp, ax, *self._groups, *self._pairs, *self._scene, self._obr
-            )
-        return self._pack
+    def _scene_pairs(self, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """The scene pairs ``(groups, obstacles)`` a check needs whose pair tests look no farther
+        than ``reach`` (m): the others can never come that close (:mod:`._loci`), in any configuration."""
+        out = self._active.get(reach)
+        if out is None:
+            keep = self._scene_bound < reach
+            pg, po = self._scene[0], self._scene[1]
+            out = self._active[reach] = (np.ascontiguousarray(pg[keep]), np.ascontiguousarray(po[keep]))
+        return out
+
+    def _arrays(self, reach: float) -> tuple[np.ndarray, ...]:
+        """The model's arrays for the kernels, with the scene pairs for ``reach``."""
+        parent, kind, qi, Rp, tp, ax = self._joints
+        return (
+            parent,
+            kind,
+            qi,
+            Rp,
+            tp,
+            ax,
+            *self._groups,
+            *self._pairs,
+            *self._scene_pairs(reach),
+            *self._scene[2:],
+            self._obr,
+        )
+
+    def _packed(self, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_arrays` packed into one float and one int array for the compiled kernels (made once per reach)."""
+        out = self._packs.get(reach)
+        if out is None:
+            out = self._packs[reach] = _kernels()["pack"](*self._arrays(reach))
+        return out
 
     def in_collision(self, q: object, inflate: float | None = None) -> bool | np.ndarray:
         """Whether the sphere model collides at ``q`` ``(n,)`` -> bool, ``(..., n)`` -> bool array."""
@@ -290,7 +322,7 @@ class SphereChecker:
         infl = self.inflate if inflate is None else inflate
         if self.backend != "numba":
             return not self._numpy(q.reshape(1, -1), infl)[0]
-        fb, ib = self._pack or self._packed()
+        fb, ib = self._packs.get(infl) or self._packed(infl)
         return _kernels()["few"](q.reshape(1, -1), self._out1, True, fb, ib, float(infl)) < 0
 
     def first_collision(self, Q: np.ndarray, inflate: float | None = None) -> int:
@@ -302,11 +334,9 @@ class SphereChecker:
         if self.backend == "numba":
             out = np.zeros(len(flat), dtype=np.bool_)
             if len(flat) <= _FEW:
-                k = _kernels()["few"](flat, out, first, *self._packed(), float(inflate))
+                k = _kernels()["few"](flat, out, first, *self._packed(inflate), float(inflate))
             else:
-                parent, kind, qi, Rp, tp, ax = self._joints
-                args = (*self._groups, *self._pairs, *self._scene, self._obr)
-                k = _kernels()["many"](flat, out, first, parent, kind, qi, Rp, tp, ax, *args, float(inflate))
+                k = _kernels()["many"](flat, out, first, *self._arrays(inflate), float(inflate))
             return out, int(k)
         out = np.zeros(len(flat), dtype=bool)
         # configurations per block: at most about 2 million sphere pairs (some 50 MB per temporary)
@@ -332,7 +362,7 @@ class SphereChecker:
         Q = q_a + _coarse_to_fine(k)[:, None] * d  # midpoints first: a blocked edge is found early
         if self.backend != "numba":
             return self.first_collision(Q, infl) < 0
-        return _kernels()["few"](Q, np.zeros(k + 1, dtype=np.bool_), True, *self._packed(), float(infl)) < 0
+        return _kernels()["few"](Q, np.zeros(k + 1, dtype=np.bool_), True, *self._packed(infl), float(infl)) < 0
 
     def edge_free(self, q_a: np.ndarray, q_b: np.ndarray, inflate: float | None = None) -> tuple[bool, int]:
         """:meth:`motion_free` by conservative advancement on the sphere model (numba backend).
@@ -354,7 +384,8 @@ class SphereChecker:
             q_b = np.asarray(q_b, dtype=np.float64)
             k = max(1, math.ceil(float(self.swept(q_a, q_b)) / (2.0 * infl)))
             return self.motion_free(q_a, q_b, infl), k + 1
-        fb, ib = self._pack or self._packed()
+        # the pair tests of an edge look as far as the inflation or the step cap (see edge_rates)
+        fb, ib = self._packed(max(infl, EDGE_CAP))
         counts = self._counts
         before = counts[0]
         reach, preach = self._group_reach, self._pair_reach
