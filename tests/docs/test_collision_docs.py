@@ -75,3 +75,22 @@ def test_command_runs(line: str, tmp_path, monkeypatch, capsys) -> None:
     else:
         assert code == 0, out.err
         assert any(p.exists() for p in (tmp_path / "out" / "plan" / "trajectory.csv", tmp_path / "out" / "move.html"))
+
+
+def test_the_pairs_a_check_leaves_out_are_as_many_as_the_text_says() -> None:
+    """'next to 5 boxes, 33 of 55 pairs are left out of a check at 5 mm' (the benchmark's scene)."""
+    import importlib.util
+
+    from arm5_pin import Arm
+    from arm5_pin.collision import CollisionChecker
+
+    m = re.search(r"next to 5 boxes, (\d+) of (\d+) pairs are left out of a check at 5 mm", " ".join(TEXT.split()))
+    assert m, "the sentence moved"
+    path = DOC.parents[1] / "benchmarks" / "bench_collision.py"
+    spec = importlib.util.spec_from_file_location("bench_collision", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    spheres = CollisionChecker(Arm.default(), bench.five_boxes_scene(1)).spheres
+    total = len(spheres._scene[0])
+    kept = len(spheres._scene_pairs(0.005)[0])
+    assert (total - kept, total) == (int(m.group(1)), int(m.group(2)))
