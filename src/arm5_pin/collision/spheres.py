@@ -322,7 +322,7 @@ class SphereChecker:
         infl = self.inflate if inflate is None else inflate
         if self.backend != "numba":
             return not self._numpy(q.reshape(1, -1), infl)[0]
-        fb, ib = self._packs.get(infl) or self._packed(infl)
+        fb, ib = self._packed(infl)
         return _kernels()["few"](q.reshape(1, -1), self._out1, True, fb, ib, float(infl)) < 0
 
     def first_collision(self, Q: np.ndarray, inflate: float | None = None) -> int:

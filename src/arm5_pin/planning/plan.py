@@ -167,7 +167,6 @@ class _Space:
         ob, _, _ = _ompl()
         n = len(lower)
         self.n = n
-        self.lock = threading.Lock()
         self.current: _Edges | None = None
         self.space = ob.RealVectorStateSpace(n)
         bounds = ob.RealVectorBounds(n)
@@ -199,6 +198,8 @@ class _Space:
 
 #: The spaces of the sphere models planned with, per joint bounds (dropped with the model).
 _SPACES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: OMPL's random seed and log level are the process's: one plan at a time.
+_OMPL_LOCK = threading.Lock()
 atexit.register(_SPACES.clear)  # OMPL's objects go before the interpreter does
 
 
@@ -232,9 +233,6 @@ class _Edges:
         self.checks += 1
         return t in self.special or self.spheres.state_free(np.array(t))
 
-    def state_free(self, q: np.ndarray) -> bool:
-        return self.spheres.state_free(q)
-
     def motion(self, ta: tuple, tb: tuple) -> bool:
         a, b = np.array(ta), np.array(tb)
         default = self.spheres.inflate
@@ -255,9 +253,9 @@ def _ompl_path(
     spheres, q_start: np.ndarray, goals: np.ndarray, lower, upper, planner: str, time_limit: float, seed: int, simplify
 ) -> tuple[np.ndarray | None, int]:
     ob, og, ou = _ompl()
-    space = _space_for(spheres, np.asarray(lower, dtype=float), np.asarray(upper, dtype=float))
     edges = _Edges(spheres, [q_start, *goals])
-    with space.lock:
+    with _OMPL_LOCK:
+        space = _space_for(spheres, np.asarray(lower, dtype=float), np.asarray(upper, dtype=float))
         level = ou.getLogLevel()
         ou.setLogLevel(ou.LOG_NONE)
         try:
@@ -282,7 +280,7 @@ def _ompl_path(
             n = space.n
             out = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
             if simplify:  # shortcut, drop needless vertices (the timing smooths the corners)
-                out = _shortcut(out, edges.motion, edges.state_free)
+                out = _shortcut(out, edges.motion, spheres.state_free)
         finally:
             space.current = None
             ou.setLogLevel(level)
