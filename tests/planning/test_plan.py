@@ -197,3 +197,66 @@ def test_times_are_reported(arm, crate: CollisionChecker) -> None:
     r = plan_path(arm, Q0, Q1, crate, seed=1)
     assert 0 < r.planning_time and r.verify_time > 0 and r.planning_time + r.verify_time <= r.total_time
     assert 0 < r.planning_cpu and r.verify_cpu >= 0
+
+
+def _other_scene(arm) -> Scene:
+    """A table under the arm (its first two links stand on it), a post and a ball beside it, placed
+    by the arm's reach (the farthest its tool gets in random configurations)."""
+    reach = float(np.max(np.linalg.norm(arm.fk(arm.random_configuration(300, 0))[:, :3, 3], axis=1)))
+    scene = Scene()
+    scene.add_plane("table", z=-0.02, allow=list(arm.link_frames[:2]))
+    scene.add_box("post", (0.15 * reach, 0.15 * reach, 2 * reach), (0.6 * reach, 0.0, reach))
+    scene.add_sphere("ball", 0.2 * reach, (-0.45 * reach, 0.45 * reach, 0.5 * reach))
+    return scene
+
+
+def _plans_and_rechecks(arm, seed: int) -> int:
+    """Plans 6 queries in :func:`_other_scene`, re-checks every answer at 1 kHz; returns how many needed OMPL."""
+    checker = CollisionChecker(arm, _other_scene(arm))
+    rng = np.random.default_rng(seed)
+    Q = arm.random_configuration(600, rng)
+    free = Q[checker.distance(Q)[0] > 1e-3]
+    # goals up to 1.5 rad (or m) per joint from their starts: far random pairs of a long-range arm
+    # next to a table are often in parts of the free space that no motion joins
+    goals = np.clip(free + rng.uniform(-1.5, 1.5, free.shape), arm.lower, arm.upper)
+    ok = checker.distance(goals)[0] > 1e-3
+    starts, goals = free[ok][:120], goals[ok][:120]
+    # three whose straight move collides (OMPL must plan them) and three others
+    blocked = np.array([not check_motion(np.stack([a, b]), checker).free for a, b in zip(starts, goals, strict=True)])
+    pick = np.concatenate([np.flatnonzero(blocked)[:3], np.flatnonzero(~blocked)[:3]])
+    assert len(pick) == 6
+    starts, goals = starts[pick], goals[pick]
+    solved, planned = 0, 0
+    for k, (q0, q1) in enumerate(zip(starts, goals, strict=True)):
+        r = plan_path(arm, q0, q1, checker, seed=k, time_limit=2.0)
+        assert r.status in (PlanStatus.SOLVED, PlanStatus.NO_PATH), r.message
+        if r.success:
+            solved += 1
+            planned += r.planner != "straight"
+            assert _recheck_1khz(checker, r.trajectory) > 0
+            np.testing.assert_allclose(r.path[0], q0, atol=1e-12)
+            np.testing.assert_allclose(r.path[-1], q1, atol=1e-12)
+    assert solved >= 5 and planned >= 2
+    return planned
+
+
+def test_other_joint_counts_plan_around_the_scene(other_arm) -> None:
+    """DH arms of 3, 4, 6 and 7 joints: the sphere model, OMPL's space and the timing follow the arm."""
+    _plans_and_rechecks(other_arm, 21)
+
+
+@pytest.mark.parametrize("name", ["ur5", "so100"])
+def test_urdf_arms_made_elsewhere_plan_around_the_scene(name: str) -> None:
+    import sysconfig
+    from pathlib import Path
+
+    from arm5_pin import Arm
+
+    robots = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
+    arm = {
+        "ur5": lambda: Arm.from_urdf(robots / "ur_description/urdf/ur5_robot.urdf", tip="tool0"),
+        "so100": lambda: Arm.from_urdf(
+            robots / "so_arm_description/urdf/so100.urdf", tip="gripper", locked={"gripper": 0.4}
+        ),
+    }[name]()
+    _plans_and_rechecks(arm, 22)
