@@ -76,24 +76,31 @@ def scene_pair_bounds(
     on how far the shape's bounding sphere stays from the obstacle's (a plane's half space itself).
     -inf where nothing is known."""
     parent, kind = joints[0], joints[1]
+    # per shape, once: the simple loci of its walk up the chain, (point or circle, d)
+    loci: dict[int, list[tuple[np.ndarray | tuple, float]]] = {}
+    for g in set(pg.tolist()):
+        loci[g] = []
+        for m, x, d in _levels(joints, int(gj[g]), bc[g]):
+            if m == 0:  # fixed in the base frame
+                loci[g].append((x, d))
+            elif parent[m] == 0 and kind[m, 0] == 1:  # on a circle about the first joint's axis
+                loci[g].append((_circle(joints, m, x), d))
     out = np.full(len(pg), -np.inf)
     for k, (g, o) in enumerate(zip(pg, po, strict=True)):
         best = -np.inf
-        for m, x, d in _levels(joints, int(gj[g]), bc[g]):
-            if m == 0:  # fixed in the base frame
+        for locus, d in loci[int(g)]:
+            if isinstance(locus, np.ndarray):  # a point
                 if ot[o] == PLANE:
-                    gap = float(op[o, :3] @ x - op[o, 3])
+                    gap = float(op[o, :3] @ locus - op[o, 3])
                 else:
-                    gap = float(np.linalg.norm(otr[o] - x)) - obr[o]
-            elif parent[m] == 0 and kind[m, 0] == 1:  # on a circle about the first joint's axis
-                c, a, rho = _circle(joints, m, x)
+                    gap = float(np.linalg.norm(otr[o] - locus)) - obr[o]
+            else:
+                c, a, rho = locus
                 if ot[o] == PLANE:
                     n = op[o, :3]
                     gap = float(n @ c - rho * np.linalg.norm(n - (n @ a) * a) - op[o, 3])
                 else:
                     gap = _to_circle(otr[o], c, a, rho) - obr[o]
-            else:
-                continue
             best = max(best, gap - d)
         out[k] = best - br[g] - _ROUNDING
     return out
