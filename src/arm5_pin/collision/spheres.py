@@ -360,9 +360,7 @@ class SphereChecker:
         d = np.asarray(q_b, dtype=np.float64) - q_a
         k = max(1, math.ceil(float(np.abs(d) @ self._reach) / (2.0 * infl)))
         Q = q_a + _coarse_to_fine(k)[:, None] * d  # midpoints first: a blocked edge is found early
-        if self.backend != "numba":
-            return self.first_collision(Q, infl) < 0
-        return _kernels()["few"](Q, np.zeros(k + 1, dtype=np.bool_), True, *self._packed(infl), float(infl)) < 0
+        return self.first_collision(Q, infl) < 0
 
     def edge_free(self, q_a: np.ndarray, q_b: np.ndarray, inflate: float | None = None) -> tuple[bool, int]:
         """:meth:`motion_free` by conservative advancement on the sphere model (numba backend).
