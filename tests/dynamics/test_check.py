@@ -115,6 +115,23 @@ def test_planners_refuse_a_move_a_servo_cannot_carry() -> None:
     plan_move(UP, OUT, arm=Arm.default())
 
 
+def test_the_reusable_move_planner_checks_torque_as_plan_move_does() -> None:
+    from arm5_pin.trajectory import MovePlanner
+
+    heavy = servo_arm(payload=0.1)
+    for profile in ("scurve", "quintic"):  # the fast path and the general one
+        with pytest.raises(TorqueLimitError, match="MovePlanner.plan: joint2 .*would stall"):
+            MovePlanner(heavy, profile=profile).plan(UP, OUT)
+        assert MovePlanner(heavy, profile=profile, torque_check=False).plan(UP, OUT).duration > 0
+    light = MovePlanner(servo_arm())
+    assert light.plan(UP, np.radians([90.0, 80.0, 0.0, 80.0, 90.0])).duration > 0
+    MovePlanner(Arm.default()).plan(UP, OUT)  # without servo models nothing is checked
+    from arm5_pin.trajectory import TrajectoryError
+
+    with pytest.raises(TrajectoryError, match="torque_check"):
+        MovePlanner(heavy, torque_check="yes")
+
+
 def test_cartesian_motions_report_the_torque() -> None:
     q = np.radians([90.0, 80.0, 30.0, -40.0, 90.0])
     light = servo_arm(payload=0.1)

@@ -253,6 +253,9 @@ class MovePlanner:
         sync: ``"time"`` (default) or ``"phase"``, see :func:`plan_move`.
         n_joints: Number of joints when no arm is given (default: the length of the limits;
             needed when every limit is a scalar).
+        torque_check: When the arm's description has servo models, every planned move is
+            checked for torque as :func:`plan_move` checks it (a servo that would stall raises
+            :class:`~arm5_pin.exceptions.TorqueLimitError` naming the joint); ``False`` skips it.
 
     Example:
         >>> from arm5_pin import Arm
@@ -272,9 +275,12 @@ class MovePlanner:
         profile: ProfileName = "scurve",
         sync: Sync = "time",
         n_joints: int | None = None,
+        torque_check: bool = True,
     ) -> None:
         check_choice(profile, "profile", PROFILES)
         check_choice(sync, "sync", ("time", "phase"))
+        if not isinstance(torque_check, bool):
+            raise TrajectoryError("torque_check", f"expected True or False, got {torque_check!r}")
         if arm is not None:
             n = arm.nq
         elif n_joints is not None:
@@ -293,6 +299,7 @@ class MovePlanner:
         self._fast = sync == "time" and profile in ("scurve", "trapezoid")
         self._lower = (arm.lower - 1e-12).tolist() if arm is not None else None
         self._upper = (arm.upper + 1e-12).tolist() if arm is not None else None
+        self._torque = torque_check and arm is not None and arm.params.has_servo_models
 
     def _range_error(self, a: list[float], b: list[float]) -> None:
         assert self.arm is not None
@@ -300,7 +307,20 @@ class MovePlanner:
         check_within(np.array(b), self.arm.lower, self.arm.upper, "qf")
 
     def plan(self, q0: object, qf: object, duration: float | None = None) -> PiecewisePolynomial:
-        """The move from ``q0`` to ``qf`` (rad), in the shortest time or in ``duration`` (s)."""
+        """The move from ``q0`` to ``qf`` (rad), in the shortest time or in ``duration`` (s).
+
+        Raises:
+            TrajectoryError: ``q0`` or ``qf`` malformed or outside the joint range.
+            TorqueLimitError: With servo models (and ``torque_check``), a servo would stall.
+        """
+        traj = self._plan(q0, qf, duration)
+        if self._torque:
+            from ..dynamics.check import require_torque
+
+            require_torque(self.arm, traj, "MovePlanner.plan")
+        return traj
+
+    def _plan(self, q0: object, qf: object, duration: float | None) -> PiecewisePolynomial:
         if self._fast:
             n = self.n_joints
             a = check_floats(q0, "q0", n)
@@ -329,6 +349,7 @@ class MovePlanner:
             acceleration_limit=lim.acceleration,
             jerk_limit=lim.jerk,
             sync=self.sync,
+            torque_check=False,
         )
 
     def __repr__(self) -> str:
