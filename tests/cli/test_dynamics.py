@@ -82,6 +82,37 @@ def test_payload_reach_table_and_plot(servo_toml: Path, tmp_path: Path, capsys) 
     assert "servo models" in capsys.readouterr().err
 
 
+def test_the_workspace_coloured_by_the_holding_margin(servo_toml: Path, tmp_path: Path, capsys) -> None:
+    from arm5_pin.dynamics.capacity import holding_margin, margin_workspace
+
+    arm = Arm.from_file(servo_toml)
+    mw = margin_workspace(arm, samples=2000, seed=3)
+    # each sample's margin is the holding check's own, on its own configuration
+    for k in (0, 7, 1999):
+        assert mw.margin[k] == pytest.approx(check_pose(arm, mw.workspace.q[k]).margin, abs=1e-12)
+    assert 0.0 < mw.holdable <= 1.0
+    arm.set_payload(0.1)
+    heavy = margin_workspace(arm, samples=2000, seed=3)
+    assert heavy.holdable < mw.holdable and heavy.margin.min() < mw.margin.min()
+    assert holding_margin(arm, np.radians(OUT)) == pytest.approx(check_pose(arm, np.radians(OUT)).margin)
+    out = tmp_path / "ws"
+    args = ["payload", "--arm", str(servo_toml), "--samples", "2000", "--bins", "4", "--seed", "3"]
+    assert main([*args, "--workspace", str(out), "--payload", "0.1", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)["workspace"]
+    assert res["payload_kg"] == 0.1 and res["holdable_fraction"] == pytest.approx(heavy.holdable)
+    assert res["worst_margin"] == pytest.approx(float(heavy.margin.min()))
+    for name in ("margin_side.png", "margin_top.png"):
+        assert (out / name).stat().st_size > 5000
+    assert main([*args, "--workspace", str(out)]) == 0
+    assert "every servo holds in" in capsys.readouterr().out
+    assert main([*args, "--payload", "0.1"]) == 2  # a payload without the plot it applies to
+    assert "--workspace" in capsys.readouterr().err
+    from arm5_pin.exceptions import InputError
+
+    with pytest.raises(InputError, match="servo models"):
+        margin_workspace(Arm.default(), samples=10)
+
+
 def test_size_servos(capsys) -> None:
     assert main(["size-servos", "--payload", "0.1", "--samples", "3000", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from ..dynamics.capacity import payload_reach, size_servos
+from ..dynamics.capacity import margin_workspace, payload_reach, size_servos
 from ..dynamics.check import check_pose, check_torque
 from ..exceptions import InputError
 from ..trajectory import from_samples, read_csv
@@ -29,6 +29,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--samples", type=int, default=20000, help="configurations sampled (default 20000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the configurations (default 0)")
     p.add_argument("--png", metavar="FILE.png", help="write the payload-reach plot")
+    p.add_argument(
+        "--workspace",
+        metavar="DIR",
+        help="also write the workspace coloured by the worst servo's holding margin (margin_side.png, margin_top.png)",
+    )
+    p.add_argument(
+        "--payload", type=float, metavar="KG", help="payload of the --workspace plot (kg; default: the description's)"
+    )
     p.add_argument("--json", action="store_true", help="print JSON (SI units)")
     add_params_argument(p)
     p.set_defaults(func=cmd_payload)
@@ -121,18 +129,32 @@ def cmd_torque(args: argparse.Namespace) -> int:
 
 def cmd_payload(args: argparse.Namespace) -> int:
     arm = load_arm(args)
+    if args.payload is not None and not args.workspace:
+        raise InputError("payload", "applies to the --workspace plot (the payload-reach curve is the largest payload)")
     curve = payload_reach(arm, bins=args.bins, samples=args.samples, seed=args.seed)
+    margins = None
+    if args.workspace:
+        if args.payload is not None:
+            arm.set_payload(args.payload)
+        margins = margin_workspace(arm, samples=args.samples, seed=args.seed)
+        paths = margins.plot(args.workspace)
     if args.png:
         curve.plot(args.png)
     if args.json:
-        print_json(
-            {
-                "reach_m": curve.reach.tolist(),
-                "payload_kg": [None if np.isnan(x) else float(x) for x in curve.payload],
-                "q_rad": [None if np.isnan(r).any() else r.tolist() for r in curve.q],
-                "samples": curve.samples.tolist(),
+        out = {
+            "reach_m": curve.reach.tolist(),
+            "payload_kg": [None if np.isnan(x) else float(x) for x in curve.payload],
+            "q_rad": [None if np.isnan(r).any() else r.tolist() for r in curve.q],
+            "samples": curve.samples.tolist(),
+        }
+        if margins is not None:
+            out["workspace"] = {
+                "payload_kg": margins.payload_kg,
+                "holdable_fraction": margins.holdable,
+                "worst_margin": float(margins.margin.min()),
+                "files": [str(x) for x in paths],
             }
-        )
+        print_json(out)
         return 0
     print(f"{arm.params.name}: the largest payload held at each reach ({args.samples} configurations)")
     rows = [
@@ -142,6 +164,12 @@ def cmd_payload(args: argparse.Namespace) -> int:
     _table(["reach m", "payload g", "samples"], rows)
     if args.png:
         print(f"wrote {args.png}")
+    if margins is not None:
+        print(
+            f"with {1e3 * margins.payload_kg:.0f} g every servo holds in {100 * margins.holdable:.1f} % of the sampled "
+            f"workspace (worst margin {100 * float(margins.margin.min()):.0f} %); wrote "
+            + ", ".join(str(x) for x in paths)
+        )
     return 0
 
 

@@ -7,7 +7,9 @@ its usable stall torque (0 where the arm cannot hold even itself); :func:`payloa
 largest of it over configurations sampled within the joint limits, in bins of the tool's horizontal
 distance from the base axis (the classic payload-reach curve); :func:`size_servos` picks, per joint,
 the smallest catalogue servo whose stall torque covers the largest holding torque over the sampled
-workspace with a payload.
+workspace with a payload; :func:`holding_margin` is the worst joint's torque margin holding still,
+and :func:`margin_workspace` samples the reachable workspace coloured by it (where the arm can
+hold its payload, and where a servo stalls).
 
 Example:
     >>> import numpy as np
@@ -140,6 +142,82 @@ def payload_reach(
     return PayloadReach(reach=0.5 * (edges[:-1] + edges[1:]), payload=best, q=best_q, samples=count)
 
 
+def holding_margin(arm: Arm, q: object, usable_fraction: float = 1.0) -> np.ndarray | float:
+    """The worst modelled joint's margin holding still at ``q`` (rad, ``(n,)`` or ``(..., n)``).
+
+    The margin of a joint is ``(f stall - |g(q)|) / (f stall)``: the share of its usable stall
+    torque (``f = usable_fraction``) left over when it holds the arm and its payload
+    (:attr:`Arm.payload`) against gravity; < 0 where that servo stalls. The same number as
+    :func:`~arm5_pin.dynamics.check.check_pose`'s ``margin``.
+
+    Raises:
+        InputError: The arm has no servo models, or a bad ``usable_fraction``.
+        ConfigurationError: ``q`` is not finite numbers with last axis n.
+    """
+    limits = _limits(arm, usable_fraction)
+    qq = arm.check_q(q, batched=True)
+    tau = np.abs(gravity_torque(arm, qq.reshape(-1, arm.nq)))
+    modelled = np.isfinite(limits)
+    margin = np.min((limits[modelled] - tau[:, modelled]) / limits[modelled], axis=-1).reshape(qq.shape[:-1])
+    return float(margin) if margin.ndim == 0 else margin
+
+
+@dataclass
+class MarginWorkspace:
+    """The reachable workspace with the worst holding margin at each sample (:func:`margin_workspace`).
+
+    Attributes:
+        workspace: The sampled workspace (:class:`~arm5_pin.kinematics.workspace.Workspace`).
+        margin: Worst joint's holding margin per sample, ``(N,)`` (< 0: a servo stalls there).
+        payload_kg: The payload the margins hold (kg).
+    """
+
+    workspace: object
+    margin: np.ndarray
+    payload_kg: float
+
+    @property
+    def holdable(self) -> float:
+        """Share of the sampled configurations in which every servo holds (margin >= 0)."""
+        return float(np.mean(self.margin >= 0.0))
+
+    def figures(self, max_points: int = 60_000) -> dict[str, object]:
+        """Side and top views coloured by the margin (red: a servo stalls; green: torque to spare).
+
+        Where several samples fall on one spot the worst margin is the one seen.
+        """
+        from ..kinematics.workspace import workspace_figures
+
+        return workspace_figures(self.workspace, max_points, **self._colouring())  # type: ignore[arg-type]
+
+    def plot(self, out_dir: str, prefix: str = "margin") -> list[object]:
+        """Write the two views as ``<prefix>_side.png`` and ``<prefix>_top.png`` into ``out_dir``."""
+        from ..kinematics.workspace import plot_workspace
+
+        return plot_workspace(self.workspace, out_dir, prefix=prefix, **self._colouring())  # type: ignore[arg-type]
+
+    def _colouring(self) -> dict[str, object]:
+        label = f"worst servo's holding margin with {1e3 * self.payload_kg:.0f} g (< 0: stalls)"
+        return {"values": self.margin, "label": label, "cmap": "RdYlGn", "limits": (-1.0, 1.0), "best": "low"}
+
+
+def margin_workspace(arm: Arm, samples: int = 20000, seed: int = 0, usable_fraction: float = 1.0) -> MarginWorkspace:
+    """The reachable workspace (``samples`` configurations within the limits) with the worst holding
+    margin at each, for the arm's payload (:attr:`Arm.payload`; set it with ``arm.set_payload``).
+
+    Raises:
+        InputError: No servo models, or a bad ``samples`` or ``usable_fraction``.
+    """
+    from ..kinematics.workspace import sample_workspace
+
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise InputError("samples", f"expected a positive integer, got {samples!r}")
+    _limits(arm, usable_fraction)
+    ws = sample_workspace(arm, samples=samples, seed=seed)
+    margin = np.asarray(holding_margin(arm, ws.q, usable_fraction), dtype=float).reshape(-1)
+    return MarginWorkspace(workspace=ws, margin=margin, payload_kg=float(dynamics_of(arm).payload_mass))
+
+
 @dataclass
 class ServoChoice:
     """The servo :func:`size_servos` chose for one joint.
@@ -215,4 +293,13 @@ def size_servos(
     return out
 
 
-__all__ = ["PayloadReach", "ServoChoice", "payload_capacity", "payload_reach", "size_servos"]
+__all__ = [
+    "MarginWorkspace",
+    "PayloadReach",
+    "ServoChoice",
+    "holding_margin",
+    "margin_workspace",
+    "payload_capacity",
+    "payload_reach",
+    "size_servos",
+]

@@ -312,24 +312,49 @@ def _yaw_offset(arm: Arm, q: np.ndarray, points: np.ndarray) -> tuple[float, flo
     return sign, offset, (float(c[0]), float(c[1]))
 
 
-def workspace_figures(ws: Workspace, max_points: int = 60_000) -> dict[str, Figure]:
+def workspace_figures(
+    ws: Workspace,
+    max_points: int = 60_000,
+    *,
+    values: np.ndarray | None = None,
+    label: str | None = None,
+    cmap: str = "viridis",
+    limits: tuple[float, float] | None = None,
+    best: str = "high",
+) -> dict[str, Figure]:
     """The side view and the top view as matplotlib figures, ``{"side": ..., "top": ...}``.
 
     Side view: height z against the signed distance in the arm's vertical plane,
     r = x cos(theta1) + y sin(theta1) (negative when the arm reaches back over its base).
-    Top view: x against y. Points are coloured by translational manipulability (10^-3 m^3)
-    and drawn in increasing order, so the best value at a spot is the one seen.
+    Top view: x against y. Points are coloured by translational manipulability (10^-3 m^3), or by
+    ``values`` (one per sample, named ``label``, drawn with ``cmap`` between ``limits``), and
+    drawn so that the best value at a spot is the one seen (``best="high"``: drawn in increasing
+    order; ``"low"``: decreasing).
 
     The figures are made without pyplot (on an Agg canvas): the caller's backend is not
     switched and no global figure is left open. They carry a PNG representation, so Jupyter
     shows a returned figure inline whatever its matplotlib set-up.
+
+    Raises:
+        ValueError: ``values`` is not one finite number per sample, or ``best`` is not high/low.
     """
+    if values is None:
+        colour = ws.manipulability * 1e3
+        label = label or r"translational manipulability $\sqrt{\det J_v J_v^T}$ ($10^{-3}$ m$^3$)"
+    else:
+        colour = np.asarray(values, dtype=float)
+        if colour.shape != (ws.samples,) or not np.isfinite(colour).all():
+            raise ValueError(f"values: expected {ws.samples} finite numbers, got shape {colour.shape}")
+        label = label or "value"
+    if best not in ("high", "low"):
+        raise ValueError(f"best: expected 'high' or 'low', got {best!r}")
     rng = np.random.default_rng(0)
     idx = rng.choice(ws.samples, size=min(max_points, ws.samples), replace=False)
-    idx = idx[np.argsort(ws.manipulability[idx])]
-    p, w = ws.points[idx], ws.manipulability[idx] * 1e3
+    order = np.argsort(colour[idx])
+    idx = idx[order if best == "high" else order[::-1]]
+    p, w = ws.points[idx], colour[idx]
     r = ws.plane_coordinates()[0][idx]
-    label = r"translational manipulability $\sqrt{\det J_v J_v^T}$ ($10^{-3}$ m$^3$)"
+    vmin, vmax = limits if limits is not None else (None, None)
     views = (
         ("side", r, p[:, 2], "distance in the arm's plane r (m)", "z (m)"),
         ("top", p[:, 0], p[:, 1], "x (m)", "y (m)"),
@@ -338,7 +363,7 @@ def workspace_figures(ws: Workspace, max_points: int = 60_000) -> dict[str, Figu
     for name, x, y, xl, yl in views:
         fig = _inline_figure_class()(figsize=(7, 6), dpi=110)
         ax = fig.subplots()
-        sc = ax.scatter(x, y, c=w, s=1.5, cmap="viridis", linewidths=0, rasterized=True)
+        sc = ax.scatter(x, y, c=w, s=1.5, cmap=cmap, vmin=vmin, vmax=vmax, linewidths=0, rasterized=True)
         ax.set_aspect("equal")
         ax.set_xlabel(xl)
         ax.set_ylabel(yl)
@@ -370,16 +395,17 @@ def _inline_figure_class() -> type[Figure]:
 
 
 def plot_workspace(
-    ws: Workspace, out_dir: str | Path, max_points: int = 60_000, prefix: str = "workspace"
+    ws: Workspace, out_dir: str | Path, max_points: int = 60_000, prefix: str = "workspace", **colouring: object
 ) -> list[Path]:
     """Write :func:`workspace_figures` as ``<prefix>_side.png`` and ``<prefix>_top.png`` into
-    ``out_dir`` (created if missing); returns their paths. The caller's matplotlib backend is
-    left as it is.
+    ``out_dir`` (created if missing); returns their paths. ``colouring`` goes to
+    :func:`workspace_figures` (``values``, ``label``, ``cmap``, ``limits``, ``best``). The caller's
+    matplotlib backend is left as it is.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, fig in workspace_figures(ws, max_points).items():
+    for name, fig in workspace_figures(ws, max_points, **colouring).items():  # type: ignore[arg-type]
         path = out / f"{prefix}_{name}.png"
         fig.savefig(path, bbox_inches="tight")
         paths.append(path)
