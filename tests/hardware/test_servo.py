@@ -123,6 +123,18 @@ def test_piecewise_map_is_exact_at_and_between_the_points(pulses: str) -> None:
         m.angle([max(p_pts) + 1.0, 1500.0, 1500.0, 1500.0, 1500.0])
 
 
+@pytest.mark.parametrize("pulses", ["[500.0, 1400.0, 2500.0]", "[2400.0, 1600.0, 600.0]"])
+def test_the_description_and_the_bridge_map_angles_to_pulses_alike(pulses: str) -> None:
+    # one map: the description's scalar calibration and the bridge's batched map agree to the bit
+    m = _three_point_map(pulses)
+    cal = m.params.joints[0].servo
+    rng = np.random.default_rng(5)
+    q = np.column_stack([rng.uniform(m.lower[0], m.upper[0], 200), np.tile(np.radians([90.0, 0, 0, 90.0]), (200, 1))])
+    p = m.pulse_us(q)[:, 0]
+    assert [cal.pulse_at(float(x)) for x in q[:, 0]] == p.tolist()
+    assert [cal.angle_at(float(x)) for x in p] == m.angle(m.pulse_us(q))[:, 0].tolist()
+
+
 def test_header_of_a_piecewise_calibration() -> None:
     m = _three_point_map()
     text = firmware_config_header(m.params)

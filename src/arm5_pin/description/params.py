@@ -42,7 +42,6 @@ Example:
 
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import math
 import tomllib
@@ -56,6 +55,7 @@ import numpy as np
 
 from ..exceptions import ParamsError
 from .inertial import Inertial, check_mass, parse_inertial
+from .piecewise import piecewise_inverse, piecewise_linear
 from .servos import MODEL_KEYS, PowerSpec, ServoModel, parse_power, parse_servo_model
 from .srdf import Srdf, srdf_for
 from .urdf_source import ACCELERATION_PER_VELOCITY, UrdfChain, load_urdf
@@ -162,22 +162,13 @@ class ServoCalibration:
         return max(abs(s) for s in self.segment_slopes)
 
     def pulse_at(self, q: float) -> float:
-        """Pulse width (us) for joint angle ``q`` (rad), without any range check."""
-        a, p = self.angle, self.pulse_us
-        k = min(max(bisect.bisect_right(a, q) - 1, 0), len(a) - 2)
-        if q in (a[k], a[k + 1]):
-            return p[k] if q == a[k] else p[k + 1]
-        return p[k] + (q - a[k]) * (p[k + 1] - p[k]) / (a[k + 1] - a[k])
+        """Pulse width (us) for joint angle ``q`` (rad), without any range check
+        (:func:`~arm5_pin.description.piecewise.piecewise_linear`)."""
+        return float(piecewise_linear(q, np.array(self.angle), np.array(self.pulse_us)))
 
     def angle_at(self, pulse_us: float) -> float:
         """Joint angle (rad) for a pulse width (us), without any range check (the exact inverse)."""
-        a, p = self.angle, self.pulse_us
-        if p[-1] < p[0]:  # reversed: search the pulses ascending
-            a, p = a[::-1], p[::-1]
-        k = min(max(bisect.bisect_right(p, pulse_us) - 1, 0), len(p) - 2)
-        if pulse_us in (p[k], p[k + 1]):
-            return a[k] if pulse_us == p[k] else a[k + 1]
-        return a[k] + (pulse_us - p[k]) * (a[k + 1] - a[k]) / (p[k + 1] - p[k])
+        return float(piecewise_inverse(pulse_us, np.array(self.angle), np.array(self.pulse_us)))
 
 
 class Missing:

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..description.params import ArmParams
+from ..description.piecewise import piecewise_inverse, piecewise_linear
 from ..exceptions import InputError
 from .firmware_config import joint_configs
 from .protocol import TICKS_PER_US
@@ -135,7 +136,7 @@ class ServoMap:
         a = self.check_angles(q)
         out = np.empty_like(a)
         for j in range(self.n_joints):
-            out[..., j] = _piecewise(a[..., j], self.points_rad[j], self.points_us[j])
+            out[..., j] = piecewise_linear(a[..., j], self.points_rad[j], self.points_us[j])
         return np.clip(out, self.min_us, self.max_us)
 
     def ticks(self, q: ArrayLike) -> np.ndarray:
@@ -173,19 +174,5 @@ class ServoMap:
         p = np.asarray(pulse_us, dtype=float)
         out = np.empty_like(p)
         for j in range(self.n_joints):
-            x, y = self.points_us[j], self.points_rad[j]
-            if x[-1] < x[0]:  # reversed servo: the pulses ascending
-                x, y = x[::-1], y[::-1]
-            out[..., j] = _piecewise(p[..., j], x, y)
+            out[..., j] = piecewise_inverse(p[..., j], self.points_rad[j], self.points_us[j])
         return out
-
-
-def _piecewise(x: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-    """The piecewise-linear map through ``(xs[k], ys[k])`` (``xs`` ascending) at ``x``.
-
-    Exact at the points; outside them the first or last segment is extended.
-    """
-    x = np.asarray(x, dtype=float)
-    k = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, len(xs) - 2)
-    x0, x1, y0, y1 = xs[k], xs[k + 1], ys[k], ys[k + 1]
-    return np.where(x == x0, y0, np.where(x == x1, y1, y0 + (x - x0) * (y1 - y0) / (x1 - x0)))
