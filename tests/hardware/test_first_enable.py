@@ -63,7 +63,7 @@ def test_a_hello_of_another_version_changes_nothing_on_the_board(tmp_path):
         assert _exchange(br, old).cmd == Command.MOVE | 0x80
         newer = encode_frame(101, Command.MOVE, move_data([int(t) for t in SERVO.ticks(A)], 0))
         assert _exchange(br, newer).cmd == Command.MOVE | 0x80
-        st = br.wait_settled()
+        st = br.wait_settled_status()
         assert st.pulse_us == pytest.approx(SERVO.pulse_us(A), abs=0.5)
         # another host of protocol 2 says HELLO with seq 50: it gets the version and the joint
         # count, and the board's sequence window stays where it was
@@ -97,7 +97,7 @@ def test_the_pose_is_remembered_across_a_restart_and_the_first_move_ramps_from_i
         br.move_to(A, 0.0)
         br.wait_settled()
         br.disable()
-        st = br.wait_settled()  # flag SAVING: the record is written
+        st = br.wait_settled_status()  # flag SAVING: the record is written
         assert st.flags & Flag.REMEMBERED and st.state == State.DISABLED
         pose = br.pose()
         assert pose.source == PoseSource.REMEMBERED and pose.pulse_us == pytest.approx(SERVO.pulse_us(A), abs=0.5)
@@ -135,13 +135,13 @@ def test_a_held_pose_is_saved_and_an_emergency_stop_forgets_it(tmp_path):
     with EmulatedBoard(max_seconds=600) as board, ServoBridge(board.port, timeout=1.0) as br:
         br.enable()
         br.move_to(A, 0.0)
-        st = br.wait_settled()
+        st = br.wait_settled_status()
         assert not st.flags & Flag.REMEMBERED  # not held for a second yet
         st = br.wait_board_time(1.2)
-        st = br.wait_settled()
+        st = br.wait_settled_status()
         assert st.flags & Flag.REMEMBERED and br.pose().source == PoseSource.COMMANDED
         br.estop()
-        st = br.wait_settled()
+        st = br.wait_settled_status()
         assert not st.flags & Flag.REMEMBERED and br.pose().source == PoseSource.UNKNOWN
 
 

@@ -83,7 +83,7 @@ def test_firmware_for_n_joints_on_the_emulated_board(n: int) -> None:
         before = br.status()
         assert len(before.pulse_us) == n
         report = br.stream(plan_move(q0, q1, profile="quintic", duration=0.6), rate_hz=50.0)
-        st = br.wait_settled()  # the board's state: the last setpoint reached (the ramp ended)
+        st = br.wait_settled_status()  # the board's state: the last setpoint reached (the ramp ended)
         assert report.setpoints == st.stream_setpoints - before.stream_setpoints == 31
         assert st.stream_gaps == 0 and st.stale_frames == 0
         assert st.pulse_us == pytest.approx(tuple(br.servo.pulse_us(q1)), abs=0.5)

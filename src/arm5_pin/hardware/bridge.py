@@ -12,12 +12,17 @@ The port is a device path (``/dev/ttyACM0``) or ``"sim"``, which starts the emul
 (:class:`~arm5_pin.hardware.emulator.EmulatedBoard`), with firmware built for the bridge's arm
 description, and stops it on :meth:`ServoBridge.close`.
 
+The bridge is the Mega2560 firmware's :class:`~arm5_pin.hardware.driver.ServoDriver`: callers
+that move the arm use that interface (joint angles in, :class:`~arm5_pin.hardware.driver.JointState`
+out); :meth:`ServoBridge.status`, :meth:`ServoBridge.pose` and :meth:`ServoBridge.request` are
+the board's own raw replies, for tools and tests of this firmware.
+
 Example::
 
     with ServoBridge("sim") as arm:
         arm.enable()
         arm.move_to([1.57, 1.57, 0.0, 0.0, 1.57], duration=1.0)
-        print(arm.status().pulse_us)
+        print(arm.wait_settled().q_command)
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import serial
@@ -37,8 +42,9 @@ from numpy.typing import ArrayLike
 from .._query import CollisionQuery, as_query
 from .._validate import integer, nonnegative, positive
 from ..description.params import ArmParams
-from ..exceptions import Arm5Error, InputError
+from ..exceptions import InputError
 from ..trajectory import Resampleable
+from .driver import DriverCapabilities, DriverError, DriverLimits, DriverState, JointState, StreamReport
 from .emulator import EmulatedBoard
 from .firmware_config import check_joint_count
 from .protocol import (
@@ -53,6 +59,7 @@ from .protocol import (
     HelloInfo,
     PoseInfo,
     ProtocolError,
+    State,
     Status,
     encode_frame,
     hello_data,
@@ -64,6 +71,23 @@ from .protocol import (
     stream_data,
 )
 from .servo import ServoMap
+
+if TYPE_CHECKING:
+    from ..kinematics.model import Arm
+
+__all__ = [
+    "BridgeError",
+    "BridgeInputError",
+    "NakError",
+    "NoAnswerError",
+    "PortClosedError",
+    "PortNotFoundError",
+    "ServoBridge",
+    "StreamError",
+    "StreamReport",
+    "SupplyLimitError",
+    "VersionMismatchError",
+]
 
 log = logging.getLogger(__name__)
 
@@ -78,7 +102,7 @@ def _name(cmd: int) -> str:
         return f"command 0x{cmd:02X}"
 
 
-class BridgeError(Arm5Error):
+class BridgeError(DriverError):
     """Base class of the serial bridge's errors."""
 
 
@@ -157,34 +181,15 @@ SPEED_MARGIN = 0.02
 RATE_RANGE_HZ = (1.0, 1000.0)
 
 
-@dataclass(frozen=True)
-class StreamReport:
-    """Outcome of :meth:`ServoBridge.stream`.
-
-    Attributes:
-        setpoints: Setpoints sent (and acknowledged).
-        retries: Frames sent again after no or a damaged answer.
-        duration: Time from the first setpoint's frame to the last one's by the clock that
-            paced the stream (s).
-        rate_hz: Achieved setpoint rate by that clock (Hz): ``(setpoints - 1) / duration``.
-        max_rtt: Longest round trip of one setpoint (s, host clock).
-        clock: ``"board"`` (an emulated board's own clock) or ``"host"`` (the wall clock).
-    """
-
-    setpoints: int
-    retries: int
-    duration: float
-    rate_hz: float
-    max_rtt: float
-    clock: str = "host"
-
-
 class ServoBridge:
-    """The servo controller on a serial port.
+    """The servo controller on a serial port: the Mega2560 firmware's
+    :class:`~arm5_pin.hardware.driver.ServoDriver`.
 
     Args:
         port: Device path, or ``"sim"`` for the emulated board.
-        params: The arm description (default: the paper's arm); the board's limits must match.
+        arm: The arm (:class:`~arm5_pin.kinematics.model.Arm`) or its description
+            (:class:`~arm5_pin.description.params.ArmParams`; default: the paper's arm); the
+            board's limits must match.
         timeout: How long to wait for each answer (s).
         retries: How often a frame is sent again after no (or a damaged) answer.
         baud: Baud rate (default: the description's ``controller.baud``).
@@ -202,7 +207,7 @@ class ServoBridge:
     def __init__(
         self,
         port: str,
-        params: ArmParams | None = None,
+        arm: Arm | ArmParams | None = None,
         *,
         timeout: float = 0.5,
         retries: int = 3,
@@ -210,10 +215,21 @@ class ServoBridge:
         connect: bool = True,
         connect_timeout: float = 3.0,
     ) -> None:
-        self.params = params or ArmParams.default()
-        self._dynamics_arm = None  # the arm's model for the supply check, made when first needed
+        if arm is None:
+            arm = ArmParams.default()
+        if isinstance(arm, ArmParams):
+            self.params = arm
+            self._dynamics_arm: Arm | None = None  # the arm's model for the supply check, made when first needed
+        else:
+            from ..kinematics.model import Arm
+
+            if not isinstance(arm, Arm):
+                raise BridgeInputError("arm", f"expected an Arm or ArmParams, got {type(arm).__name__}")
+            self.params = arm.params
+            self._dynamics_arm = arm
         check_joint_count(self.params)
         self.servo = ServoMap(self.params)
+        self._limits = self.servo.limits()
         self.port_name = port
         self.timeout = positive(timeout, "timeout", error=BridgeInputError, unit="s")
         self.retries = integer(retries, "retries", error=BridgeInputError, minimum=0, maximum=100)
@@ -229,10 +245,50 @@ class ServoBridge:
         self._write_lock = threading.Lock()  # a seq and its frame's bytes, one writer at a time
         self._io_lock = threading.RLock()  # one exchange (frame and reply) at a time, for any thread
         self._stream_index = 0
+        self._partial_mask = False  # ENABLE_JOINTS left some joints' outputs off
+        self._clock_anchor: tuple[float, float] | None = None  # (board s, host monotonic s) at the last STATUS
         if connect:
             self.connect()
 
+    # -- the driver's description --------------------------------------------------------
+    @property
+    def capabilities(self) -> DriverCapabilities:
+        """Hobby servos on PWM: no feedback; the board remembers its last pose (EEPROM), enables
+        single joints and has its own clock; the setpoint rate the line carries at its baud rate."""
+        n = self.servo.n_joints
+        wire = len(encode_frame(0, Command.STREAM, stream_data(0, 0, [0] * n))) + len(
+            encode_frame(0, Command.STREAM | REPLY, b"\x00")
+        )
+        return DriverCapabilities(
+            remembers_pose=True,
+            per_joint_enable=True,
+            board_clock=True,
+            max_rate_hz=min(RATE_RANGE_HZ[1], self.baud / (10.0 * wire)),
+        )
+
+    @property
+    def limits(self) -> DriverLimits:
+        """The joint ranges of the servo map, the description's speed limits and the angle of
+        one pulse tick per joint (:attr:`ServoMap.resolution`)."""
+        return self._limits
+
+    @property
+    def arm(self) -> Arm:
+        """The arm's model (:class:`~arm5_pin.kinematics.model.Arm`): the one given, or built
+        from the description when first asked for."""
+        if self._dynamics_arm is None:
+            from ..kinematics.model import Arm
+
+            self._dynamics_arm = Arm(self.params)
+        return self._dynamics_arm
+
     # -- connection ----------------------------------------------------------------------
+    def open(self) -> HelloInfo:
+        """Connect (:meth:`connect`) unless connected; the board's HELLO answer."""
+        if self._serial is not None and self.info is not None:
+            return self.info
+        return self.connect()
+
     def connect(self) -> HelloInfo:
         """Open the port and run the handshake.
 
@@ -317,12 +373,26 @@ class ServoBridge:
         self.close()
 
     # -- commands -----------------------------------------------------------------------
-    def enable(self) -> None:
+    def enable(self, joints: int | list[int] | tuple[int, ...] | None = None) -> None:
         """Arm the outputs; the pulses start with the first pose sent (:meth:`move_to`).
 
-        Also the way out of an emergency stop.
+        Also the way out of an emergency stop. With ``joints`` (0-based indices), only those
+        joints' outputs run (:meth:`enable_joints`); without, every joint's.
+
+        Raises:
+            BridgeInputError: ``joints`` names no joint or one outside the arm (nothing is sent).
         """
-        self._transact(Command.ENABLE)
+        if joints is not None:
+            mask = self._joint_mask(joints)
+            self._transact(Command.ENABLE)
+            self._transact(Command.ENABLE_JOINTS, bytes([mask]))
+            self._partial_mask = mask != (1 << self.servo.n_joints) - 1
+            return
+        reply = self._transact(Command.ENABLE)
+        if self._partial_mask and reply.data[:1] in (bytes([State.ARMED]), bytes([State.ACTIVE])):
+            # ENABLE while enabled keeps the joints' selection: select every joint again
+            self._transact(Command.ENABLE_JOINTS, bytes([(1 << self.servo.n_joints) - 1]))
+        self._partial_mask = False
 
     def disable(self) -> None:
         """Stop the pulses (the servos go limp) and forget the pose."""
@@ -357,6 +427,11 @@ class ServoBridge:
             BridgeInputError: No joint, or an index outside the arm (nothing is sent).
             NakError: The board is not enabled.
         """
+        mask = self._joint_mask(joints)
+        self._transact(Command.ENABLE_JOINTS, bytes([mask]))
+        self._partial_mask = mask != (1 << self.servo.n_joints) - 1
+
+    def _joint_mask(self, joints: int | list[int] | tuple[int, ...]) -> int:
         idx = [joints] if isinstance(joints, int | np.integer) else list(joints)
         n = self.servo.n_joints
         if not idx:
@@ -365,12 +440,64 @@ class ServoBridge:
         for j in idx:
             j = integer(j, "joints", error=BridgeInputError, minimum=0, maximum=n - 1)
             mask |= 1 << j
-        self._transact(Command.ENABLE_JOINTS, bytes([mask]))
+        return mask
 
     def pose(self) -> PoseInfo:
         """What the board knows of the arm's pose: the pose it outputs, the one it remembers
         from before (its EEPROM: saved on DISABLE and while a pose is held), or nothing."""
         return parse_pose(self._transact(Command.POSE).data, self.servo.n_joints)
+
+    def last_pose(self) -> np.ndarray | None:
+        """The pose (rad) the board outputs or remembers from before (:meth:`pose`), or ``None``
+        when it knows none: the first move after :meth:`enable` ramps from it."""
+        info = self.pose()
+        return self.servo.angle_unchecked(np.array(info.pulse_us)) if info.known else None
+
+    def joint_state(self) -> JointState:
+        """The board's state (STATUS) in joint angles: ``q_command`` from the pulse widths
+        (``None`` while no pulses run; NaN for a joint whose output is off), ``state`` from the
+        controller's state and flags (ARMED and ACTIVE are ``HOLDING`` unless a ramp or stream
+        runs), ``time`` by the board's uptime (s). Hobby servos measure nothing else."""
+        return self.state_of(self.status())
+
+    def state_of(self, st: Status) -> JointState:
+        """A board's STATUS as a :class:`~arm5_pin.hardware.driver.JointState` (see
+        :meth:`joint_state`)."""
+        if st.state == State.ESTOP:
+            state = DriverState.ESTOP
+        elif st.state == State.DISABLED:
+            state = DriverState.DISABLED
+        elif st.flags & Flag.STREAMING:
+            state = DriverState.STREAMING
+        elif st.flags & Flag.MOVING:
+            state = DriverState.MOVING
+        else:
+            state = DriverState.HOLDING
+        q = None
+        if st.flags & Flag.OUTPUTS_ON:
+            pulses = np.array(st.pulse_us, dtype=float)
+            on = pulses > 0
+            if on.any():
+                q = self.servo.angle_unchecked(pulses)
+                q[~on] = np.nan
+        return JointState(state=state, time=_board_seconds(st), q_command=q)
+
+    def clock(self) -> float:
+        """The board's clock (s since its reset): an emulated board's own (without serial
+        traffic); a real board's uptime from its last STATUS, advanced by the host's clock since
+        (a STATUS is asked for when none was read yet)."""
+        board_time = getattr(self.board, "board_time", None)
+        if board_time is not None:
+            return board_time()
+        if self._clock_anchor is None:
+            self.status()
+        board, host = self._clock_anchor  # type: ignore[misc]
+        return board + (time.monotonic() - host)
+
+    def wait_time(self, seconds: float, *, timeout: float | None = None) -> JointState:
+        """Wait until the board's own clock has advanced by ``seconds`` (s); the state then
+        (:meth:`wait_board_time` gives the raw STATUS)."""
+        return self.state_of(self.wait_board_time(seconds, timeout=timeout))
 
     def wait_board_time(self, seconds: float, *, timeout: float | None = None) -> Status:
         """Wait until the board's own clock has advanced by ``seconds`` (s); the last STATUS.
@@ -403,7 +530,16 @@ class ServoBridge:
             st = self.status()
         return st
 
-    def wait_settled(self, *, timeout: float = 120.0) -> Status:
+    def wait_settled(self, *, timeout: float = 120.0) -> JointState:
+        """Wait until the board's ramp has ended and no pose is being saved; the state then
+        (:meth:`wait_settled_status` gives the raw STATUS).
+
+        Raises:
+            NoAnswerError: Still moving after ``timeout`` s of wall-clock time.
+        """
+        return self.state_of(self.wait_settled_status(timeout=timeout))
+
+    def wait_settled_status(self, *, timeout: float = 120.0) -> Status:
         """Wait until the board's ramp has ended (flag ``MOVING`` clear) and no pose is being
         saved (flag ``SAVING`` clear); the last STATUS.
 
@@ -460,8 +596,32 @@ class ServoBridge:
         self._transact(Command.MOVE, move_data([int(t) for t in ticks], round(duration * 1000)))
 
     def status(self) -> Status:
-        """The board's state, pulse widths, error counters and uptime."""
-        return parse_status(self._transact(Command.STATUS).data)
+        """The board's raw STATUS: its state, flags, pulse widths, error counters and uptime."""
+        st = parse_status(self._transact(Command.STATUS).data)
+        self._clock_anchor = (_board_seconds(st), time.monotonic())
+        return st
+
+    def send_setpoint(self, q: ArrayLike, dt: float) -> None:
+        """Send one STREAM setpoint ``q`` (rad) to be reached in ``dt`` (s), for live streams
+        (jog, the panel); the setpoint index grows by one per setpoint. The board interpolates
+        to it and, when no setpoint follows within its watchdog time, holds (or releases, as
+        configured). End such a stream with :meth:`stop`.
+
+        Raises:
+            ServoRangeError: ``q`` is outside the joint limits or not finite (nothing is sent).
+            BridgeInputError: ``q`` has the wrong shape, or ``dt`` is not positive or longer
+                than the board's watchdog time (nothing is sent).
+            NakError: The board refused (e.g. ``NOT_ENABLED``).
+        """
+        ticks = self.servo.ticks(q)
+        if ticks.shape != (self.servo.n_joints,):
+            raise BridgeInputError("q", f"expected {self.servo.n_joints} joint angles, got shape {ticks.shape}")
+        dt_ms = max(1, round(positive(dt, "dt", error=BridgeInputError, unit="s") * 1000))
+        watchdog_ms = round((self.info.watchdog if self.info else self.params.controller.watchdog) * 1000)
+        if dt_ms > watchdog_ms:
+            raise BridgeInputError("dt", f"{dt:g} s is longer than the board's watchdog ({watchdog_ms} ms)")
+        self._stream_index = (self._stream_index + 1) & 0xFFFF
+        self._transact(Command.STREAM, stream_data(self._stream_index, dt_ms, ticks.tolist()))
 
     def _check_supply(self, times: np.ndarray, q: np.ndarray) -> None:
         """Refuse setpoints whose predicted peak supply current exceeds ``[power] current_a``."""
@@ -692,3 +852,10 @@ class ServoBridge:
                     # a frame-level NAK: the board could not read our frame (seq unknown)
                     return item
                 log.debug("ignoring a stale reply (seq %d, waiting for %d)", item.seq, seq)
+
+
+def _board_seconds(st: Status) -> float:
+    """The board's uptime (s) at microsecond resolution: the microsecond clock (which wraps
+    after 71.6 minutes) unwrapped by the millisecond one."""
+    wraps = round((st.uptime * 1e6 - st.uptime_us) / 2**32)
+    return (st.uptime_us + wraps * 2**32) / 1e6

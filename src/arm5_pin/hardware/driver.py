@@ -13,24 +13,54 @@ what it commands), bus servos report their position, load, voltage and temperatu
 ``hasattr``.
 
 Every driver checks the angles it is given against the limits it enforces
-(:attr:`ServoDriver.limits`) before anything is sent, and raises a typed error naming the
-joint; the hardware checks them again where it can (the firmware's pulse limits, a bus servo's
-angle-limit registers).
+(:attr:`ServoDriver.limits`) before anything is sent, and raises :class:`ServoRangeError` naming
+the joint; the hardware checks them again where it can (the firmware's pulse limits, a bus
+servo's angle-limit registers). Failures of the link or refusals by the hardware are
+:class:`DriverError` exceptions.
+
+``tests/hardware/test_driver.py`` runs every driver through the same conformance test.
 """
 
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..exceptions import Arm5Error, InputError
+
 if TYPE_CHECKING:
     from .._query import CollisionQuery
     from ..trajectory import Resampleable
-    from .bridge import StreamReport
+
+
+class DriverError(Arm5Error):
+    """Base class of the errors of a driver's link and hardware: a port that cannot be opened or
+    went away, no answer, a refused command."""
+
+
+class ServoRangeError(InputError):
+    """A joint angle (or a servo's raw position) outside the joint's range, or not a finite number;
+    raised before anything is sent.
+
+    Attributes:
+        field: The argument, e.g. ``q`` or ``pulse_us``.
+        joint: Name of the joint (``"all"`` for a wrong shape).
+        value: The offending value (rad for angles, the hardware's unit for raw positions).
+    """
+
+    def __init__(self, field: str, joint: str, value: float, message: str) -> None:
+        self.joint = joint
+        self.value = value
+        super().__init__(field, f"{joint}: {message}")
+
+
+#: Angles this close outside a joint limit (rad) count as on the limit (rounding of inputs).
+ANGLE_TOLERANCE = 1e-9
 
 
 class DriverState(enum.Enum):
@@ -81,12 +111,51 @@ class DriverLimits:
         names: Joint names.
         lower, upper: Joint angle range (rad).
         velocity: Highest joint speed the hardware is asked for (rad/s).
+        resolution: Per joint, the largest angle step between two neighbouring positions the
+            hardware can be commanded to (rad), e.g. one timer tick of a pulse width at the
+            flattest part of the servo's calibration; ``None`` when unknown. A commanded angle
+            reads back within it.
     """
 
     names: tuple[str, ...]
     lower: np.ndarray
     upper: np.ndarray
     velocity: np.ndarray
+    resolution: np.ndarray | None = None
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints."""
+        return len(self.names)
+
+    def check(self, q: object, field: str = "q") -> np.ndarray:
+        """``q`` (rad, ``(..., n)``) as a float array after checking its shape, finiteness and
+        range; angles within 1e-9 rad outside a limit are put on it.
+
+        Raises:
+            ServoRangeError: Names the first offending joint and its value.
+        """
+        a = np.asarray(q, dtype=float)
+        n = self.n_joints
+        if a.ndim == 0 or a.shape[-1] != n:
+            raise ServoRangeError(field, "all", float("nan"), f"expected shape (..., {n}), got {a.shape}")
+        bad = ~np.isfinite(a)
+        if bad.any():
+            idx = tuple(np.argwhere(bad)[0])
+            raise ServoRangeError(field, self.names[idx[-1]], float(a[idx]), f"{a[idx]} is not a finite number")
+        out = (a < self.lower - ANGLE_TOLERANCE) | (a > self.upper + ANGLE_TOLERANCE)
+        if out.any():
+            idx = tuple(np.argwhere(out)[0])
+            j = idx[-1]
+            v = float(a[idx])
+            lo, hi = math.degrees(self.lower[j]), math.degrees(self.upper[j])
+            raise ServoRangeError(
+                field,
+                self.names[j],
+                v,
+                f"{v:.6g} rad ({math.degrees(v):.4g} deg) is outside the joint range {lo:g}..{hi:g} deg",
+            )
+        return np.clip(a, self.lower, self.upper)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -148,6 +217,28 @@ class JointState:
     def moving(self) -> bool:
         """Whether a move or a stream is under way."""
         return self.state in (DriverState.MOVING, DriverState.STREAMING)
+
+
+@dataclass(frozen=True)
+class StreamReport:
+    """Outcome of :meth:`ServoDriver.stream`.
+
+    Attributes:
+        setpoints: Setpoints sent (and acknowledged).
+        retries: Frames sent again after no or a damaged answer.
+        duration: Time from the first setpoint's frame to the last one's by the clock that
+            paced the stream (s).
+        rate_hz: Achieved setpoint rate by that clock (Hz): ``(setpoints - 1) / duration``.
+        max_rtt: Longest round trip of one setpoint (s, host clock).
+        clock: ``"board"`` (the hardware's own clock) or ``"host"`` (the wall clock).
+    """
+
+    setpoints: int
+    retries: int
+    duration: float
+    rate_hz: float
+    max_rtt: float
+    clock: str = "host"
 
 
 @runtime_checkable

@@ -109,7 +109,7 @@ def first_move(
         for j in range(servo.n_joints):
             bridge.enable_joints(list(range(j + 1)))  # type: ignore[attr-defined]
             bridge.move_to(q, duration)  # type: ignore[attr-defined]
-            st = bridge.wait_settled(timeout=timeout)  # type: ignore[attr-defined]
+            st = bridge.wait_settled_status(timeout=timeout)  # type: ignore[attr-defined]
             log.info("%s enabled and at %.1f deg", servo.names[j], np.degrees(q[j]))
             if not st.flags & Flag.OUTPUTS_ON:
                 break

@@ -28,27 +28,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..description.params import ArmParams
-from ..exceptions import InputError
+from .driver import ANGLE_TOLERANCE, DriverLimits, ServoRangeError
 from .firmware_config import joint_configs
 from .protocol import TICKS_PER_US
-
-#: Angles this close outside a joint limit (rad) count as on the limit (rounding of inputs).
-ANGLE_TOLERANCE = 1e-9
-
-
-class ServoRangeError(InputError):
-    """A joint angle or pulse width outside the joint's range, or not a finite number.
-
-    Attributes:
-        field: The argument, e.g. ``q`` or ``pulse_us``.
-        joint: Name of the joint.
-        value: The offending value (rad for angles, us for pulses).
-    """
-
-    def __init__(self, field: str, joint: str, value: float, message: str) -> None:
-        self.joint = joint
-        self.value = value
-        super().__init__(field, f"{joint}: {message}")
 
 
 class ServoMap:
@@ -65,6 +47,8 @@ class ServoMap:
         min_us, max_us: Pulse-width range the firmware accepts per joint (us), the joint range
             mapped through the calibration and rounded inward to 0.5 us.
         min_ticks, max_ticks: The same range in 0.5 us ticks (integers).
+        resolution: Per joint, the angle of one tick at the flattest segment of the calibration
+            (rad): a commanded angle reads back from the pulse within it.
     """
 
     def __init__(self, params: ArmParams) -> None:
@@ -81,6 +65,8 @@ class ServoMap:
         self.max_ticks = np.array([c.max_ticks for c in cfg], dtype=np.int64)
         self.min_us = self.min_ticks / TICKS_PER_US
         self.max_us = self.max_ticks / TICKS_PER_US
+        pairs = zip(self.points_rad, self.points_us, strict=True)
+        self.resolution = np.array([np.max(np.abs(np.diff(a) / np.diff(p))) / TICKS_PER_US for a, p in pairs])
 
     @classmethod
     def default(cls) -> ServoMap:
@@ -91,6 +77,18 @@ class ServoMap:
     def n_joints(self) -> int:
         """Number of joints."""
         return len(self.names)
+
+    def limits(self, velocity: ArrayLike | None = None) -> DriverLimits:
+        """The limits of a driver that commands through this map: the joint ranges, ``velocity``
+        (rad/s; default: the description's ``velocity_rad_s``) and :attr:`resolution`."""
+        v = self.params.velocity_limit if velocity is None else np.asarray(velocity, dtype=float)
+        return DriverLimits(
+            names=tuple(self.names),
+            lower=self.lower.copy(),
+            upper=self.upper.copy(),
+            velocity=np.array(v, dtype=float),
+            resolution=self.resolution.copy(),
+        )
 
     def _array(self, values: ArrayLike, field: str) -> np.ndarray:
         a = np.asarray(values, dtype=float)
