@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 
+from ..exceptions import InputError
 from ..hardware.emulator import EmulatedBoard
 from ..hardware.firmware_config import firmware_config_header
 from ..hardware.ports import SIM, is_emulated, open_bridge, register_sim, resolve_port, unregister_sim
@@ -27,7 +28,13 @@ from ._common import (
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("sim", help="start the emulated board and print its serial port")
+    p = sub.add_parser("sim", help="start the emulated board (or servo bus) and print its serial port")
+    p.add_argument(
+        "--bus",
+        choices=("mega", "feetech"),
+        default="mega",
+        help="what to emulate: the Mega2560 board (default) or a Feetech STS3215 bus, one servo per joint",
+    )
     p.add_argument("--vcd", metavar="FILE", help="also write a VCD trace of the servo pins")
     p.add_argument(
         "--eeprom",
@@ -84,6 +91,8 @@ def _port(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
+    if args.bus == "feetech":
+        return _sim_feetech(args)
     print("building the firmware and the emulator (in ~/.cache/arm5-pin) ...", file=sys.stderr)
     params = load_params(args) if args.params else None
     if args.vcd:
@@ -110,6 +119,35 @@ def cmd_sim(args: argparse.Namespace) -> int:
     finally:
         unregister_sim(entry)
         board.close()
+    return 0
+
+
+def _sim_feetech(args: argparse.Namespace) -> int:
+    """``arm5 sim --bus feetech``: serve an emulated STS3215 bus until Ctrl-C or ``--seconds``."""
+    from ..hardware.feetech_sim import FeetechBus
+
+    if args.vcd:
+        raise InputError("--vcd", "traces the Mega's servo pins; the Feetech bus has none")
+    if args.eeprom:
+        ensure_writable_file(args.eeprom, "--eeprom")
+    params = load_params(args)
+    bus = FeetechBus(params, eeprom=args.eeprom, max_seconds=args.seconds or 3600.0)
+    port = bus.start()
+    try:
+        print(port, flush=True)
+        ids = ", ".join(f"{name}={s.id}" for name, s in zip(params.joint_names, bus.servos, strict=True))
+        kept = f"; EEPROM in {args.eeprom}" if args.eeprom else ""
+        print(
+            f"emulated Feetech STS3215 bus at 1000000 baud, servo IDs {ids}{kept}   (Ctrl-C stops)",
+            file=sys.stderr,
+            flush=True,
+        )
+        while bus.running:
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        bus.close()
     return 0
 
 
