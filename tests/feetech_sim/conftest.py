@@ -9,7 +9,6 @@ import scservo_sdk as scs
 
 from arm5_pin.hardware.feetech_sim import FeetechBus
 
-
 #: How long the SDK waits for a status packet (ms). The SDK's own 34 ms (``LATENCY_TIMER * 2 + 2``)
 #: is a USB adapter's latency; on a loaded machine the emulated bus's thread may be scheduled
 #: later than that. LeRobot patches the same method for its margin (``patch_setPacketTimeout``).
