@@ -162,8 +162,10 @@ class EmulatedServo:
         return self.table[5]
 
     def get(self, name: str) -> int:
-        """A register's value (decoded when it is sign-magnitude)."""
+        """A register's value (decoded when it is sign-magnitude; present values up to date)."""
         r = _REG[name]
+        if 56 <= r.address < 80:
+            self._refresh()
         raw = int.from_bytes(self.table[r.address : r.address + r.size], "little")
         return decode_sign_magnitude(raw, r.sign_bit) if r.sign_bit is not None else raw
 
