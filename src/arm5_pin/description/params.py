@@ -27,7 +27,9 @@ the tool frame), ``[power]`` (the servo supply: ``voltage_v``, ``current_a``, se
 and inertia of the link, see :mod:`.inertial`; else the generated URDF's estimate), and servo
 tables (``[joints.servo]``, ``[servos.<joint>]``) a servo model: ``model = "MG996R"`` from the
 catalogue with ``voltage_v``, or a ``[.model]`` table of its values (:mod:`.servos`); a
-``[servos.<joint>]`` table may hold the model alone. Servo calibrations are needed
+``[servos.<joint>]`` table may hold the model alone, or describe a serial bus servo (``bus =
+"feetech"``, ``id``, ``model``, ``direction``, ``zero_tick``, ``min_tick``/``max_tick``, with the
+bus in ``[bus]``: see :mod:`.bus`). Servo calibrations are needed
 only by the bridge and the firmware: pure kinematics works without them, and reading a
 missing :attr:`JointSpec.servo` (a :class:`Missing`) raises a
 :class:`~arm5_pin.exceptions.ParamsError` that says what is missing and who needs it.
@@ -55,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ParamsError
+from .bus import BusServo, BusSpec, check_limits_in_range, parse_bus, parse_bus_servo
 from .inertial import Inertial, check_mass, parse_inertial
 from .servos import MODEL_KEYS, PowerSpec, ServoModel, parse_power, parse_servo_model
 from .srdf import Srdf, srdf_for
@@ -244,6 +247,8 @@ class JointSpec:
             the generated URDF's estimate (DH rows) or the URDF's own ``<inertial>``.
         servo_model: The servo's torque-speed and current model (:class:`~.servos.ServoModel`), or
             ``None`` when the description names none (then no torque check for this joint).
+        bus_servo: The joint's bus servo (``[servos.<joint>]`` with ``bus = ...``, see
+            :mod:`.bus`), or ``None``.
     """
 
     name: str
@@ -254,6 +259,7 @@ class JointSpec:
     origin: tuple[tuple[str, str], ...] = dataclasses.field(default=(), compare=False, repr=False)
     inertial: Inertial | None = None
     servo_model: ServoModel | None = None
+    bus_servo: BusServo | None = None
 
     def limit_origin(self, limit: str) -> str:
         """Where limit ``limit`` (``"lower"``, ..., ``"effort"``) came from; ``"description"`` when unrecorded."""
@@ -328,6 +334,7 @@ class ArmParams:
         tool: The tool centre point and approach axis.
         srdf: The self-collision pairs an SRDF disables (a URDF arm's; ``None``: no SRDF).
         power: The servo supply (``[power]``: voltage and rated current).
+        bus: The servos' serial bus (``[bus]``: port, baud, timeout); ``None`` without a section.
     """
 
     name: str
@@ -338,6 +345,7 @@ class ArmParams:
     tool: ToolSpec = ToolSpec()
     srdf: Srdf | None = None
     power: PowerSpec = _NO_POWER
+    bus: BusSpec | None = None
 
     # -- construction ------------------------------------------------------------------
     @classmethod
@@ -461,6 +469,16 @@ class ArmParams:
         """Whether every joint has a servo calibration (what the bridge and firmware need)."""
         return all(isinstance(j.servo, ServoCalibration) for j in self.joints)
 
+    @property
+    def has_bus_servos(self) -> bool:
+        """Whether the joints are driven by bus servos (``[servos.<joint>]`` with ``bus = ...``)."""
+        return bool(self.joints) and all(j.bus_servo is not None for j in self.joints)
+
+    @property
+    def bus_kind(self) -> str | None:
+        """The kind of bus the servos are on (``"feetech"``), or ``None`` for PWM servos."""
+        return self.joints[0].bus_servo.bus if self.has_bus_servos else None  # type: ignore[union-attr]
+
     def require_servos(self) -> None:
         """Raise :class:`ParamsError` naming the first joint without a servo calibration."""
         for j in self.joints:
@@ -524,7 +542,7 @@ class ArmParams:
 # Parsing and validation
 # ------------------------------------------------------------------------------------------
 
-_TOP_KEYS = {"arm", "controller", "joints", "urdf", "tool", "limits", "servos", "power"}
+_TOP_KEYS = {"arm", "controller", "joints", "urdf", "tool", "limits", "servos", "power", "bus"}
 _ARM_KEYS = {"name"}
 _CONTROLLER_KEYS = {"baud", "watchdog_ms", "watchdog_action"}
 _JOINT_REQUIRED = {
@@ -801,6 +819,12 @@ def _apply_servos(
     if table is None:
         return joints
     for i, name, entry, field in _per_joint(joints, table, "servos", source):
+        if isinstance(entry, dict) and "bus" in entry:
+            bus_servo = parse_bus_servo(entry, field, source)
+            model = parse_servo_model({k: entry[k] for k in MODEL_KEYS if k in entry}, field, power, source)
+            check_limits_in_range(bus_servo, joints[i].limits.lower, joints[i].limits.upper, field, source)
+            joints[i] = replace(joints[i], bus_servo=bus_servo, servo_model=model)
+            continue
         calibration, model = _servo_parts(entry, field, joints[i].limits, power, source)
         if calibration is not None:
             if isinstance(joints[i].servo, ServoCalibration):
@@ -897,6 +921,7 @@ def _parse(data: dict[str, Any], source: str | None) -> ArmParams:
 
     tool = _parse_tool(data.get("tool"), source)
     power = parse_power(data.get("power"), source)
+    bus = parse_bus(data.get("bus"), source)
     if "urdf" in data:
         chain = _parse_urdf_section(data["urdf"], source)
         params = _from_chain(chain, name, source, tool, data.get("limits"), data.get("servos"), power)
@@ -932,4 +957,26 @@ def _parse(data: dict[str, Any], source: str | None) -> ArmParams:
     if pins and len(pins) != len(joints):
         first = next(j.name for j in joints if isinstance(j.servo, Missing))
         raise ParamsError(f"{first}.servo", "missing: give a servo calibration for every joint or for none", source)
-    return replace(params, controller=controller)
+    _check_bus_servos(joints, bool(pins), source)
+    return replace(params, controller=controller, bus=bus)
+
+
+def _check_bus_servos(joints: Sequence[JointSpec], pwm: bool, source: str | None) -> None:
+    """Bus servos on every joint or on none, not mixed with PWM servos, one ID each, one bus kind."""
+    bus = [j for j in joints if j.bus_servo is not None]
+    if not bus:
+        return
+    if pwm:
+        raise ParamsError(f"servos.{bus[0].name}.bus", "bus servos and PWM servos (pin) cannot be mixed", source)
+    if len(bus) != len(joints):
+        first = next(j.name for j in joints if j.bus_servo is None)
+        raise ParamsError(f"servos.{first}", "missing: give a bus servo for every joint or for none", source)
+    kinds = {j.bus_servo.bus for j in bus}  # type: ignore[union-attr]
+    if len(kinds) > 1:
+        raise ParamsError(f"servos.{bus[-1].name}.bus", f"every servo must be on one bus, got {sorted(kinds)}", source)
+    ids: dict[int, str] = {}
+    for j in bus:
+        sid = j.bus_servo.id  # type: ignore[union-attr]
+        if sid in ids:
+            raise ParamsError(f"servos.{j.name}.id", f"ID {sid} is also the ID of {ids[sid]}", source)
+        ids[sid] = j.name
