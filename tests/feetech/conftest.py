@@ -20,3 +20,11 @@ def loop_bus() -> Iterator[object]:
     """Six loopback servos with IDs 1..6 on a pseudo-terminal."""
     with loopback.LoopbackBus(loopback.so101_servos(6)) as bus:
         yield bus
+
+
+@pytest.fixture
+def so101_params():
+    """The calibrated SO-101 description (IDs 1..6)."""
+    from arm5_pin.description import ArmParams
+
+    return ArmParams.from_toml(loopback.so101_toml())

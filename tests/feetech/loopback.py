@@ -12,12 +12,15 @@ client) talking to this bus checks that codec.
 
 from __future__ import annotations
 
+import math
 import os
 import pty
 import select
+import sysconfig
 import threading
 import time
 import tty
+from pathlib import Path
 
 from arm5_pin.hardware.feetech.protocol import (
     STS3215,
@@ -199,3 +202,32 @@ class LoopbackBus:
 def so101_servos(n: int = 6, **kwargs) -> list[LoopServo]:
     """``n`` servos with IDs 1..n."""
     return [LoopServo(i + 1, **kwargs) for i in range(n)]
+
+
+SO101_URDF = (
+    Path(sysconfig.get_paths()["purelib"])
+    / "cmeel.prefix/share/example-robot-data/robots"
+    / "so_arm_description/urdf/so101.urdf"
+)
+#: The SO-101's joints (the URDF's names) and the range a calibration found, in ticks around 2048.
+SO101_JOINTS = ("shoulder_pan", "shoulder_lift", "elbow_flex", "wrist_flex", "wrist_roll", "gripper")
+
+
+def so101_toml(*, calibrated: bool = True, ids=(1, 2, 3, 4, 5, 6), model: str = "STS3215", extra: str = "") -> str:
+    """An SO-101 description on the Feetech bus (the URDF of example-robot-data, six joints)."""
+    from arm5_pin.description import ArmParams
+
+    chain = ArmParams.from_urdf(SO101_URDF, tip="moving_jaw_so101_v1_link")
+    out = [
+        '[arm]\nname = "so101"\n',
+        f'[urdf]\nfile = "{SO101_URDF}"\ntip = "moving_jaw_so101_v1_link"\n',
+        "[bus]\nbaud = 1000000\ntimeout_ms = 200\n",
+    ]
+    for j, sid in zip(chain.joints, ids, strict=True):
+        rng = ""
+        if calibrated:
+            lo = math.floor(2048 + j.limits.lower * 4096 / (2 * math.pi)) - 4
+            hi = math.ceil(2048 + j.limits.upper * 4096 / (2 * math.pi)) + 4
+            rng = f"min_tick = {lo}\nmax_tick = {hi}\n"
+        out.append(f'[servos.{j.name}]\nbus = "feetech"\nid = {sid}\nmodel = "{model}"\nzero_tick = 2048\n{rng}')
+    return "\n".join(out) + extra

@@ -117,7 +117,8 @@ class FeetechBus:
         self.counters = BusCounters()
         self._serial: serial.Serial | None = None
         self._reader = PacketReader()
-        self._lock = threading.RLock()
+        self._lock = threading.RLock()  # one exchange (instruction and answers) at a time
+        self._write_lock = threading.Lock()  # one packet's bytes at a time
         if open:
             self.open()
 
@@ -161,11 +162,12 @@ class FeetechBus:
 
     # -- bytes ---------------------------------------------------------------------------
     def send(self, packet: bytes) -> None:
-        """Write one packet (no answer is read)."""
+        """Write one packet (no answer is read); safe from any thread, also during another's exchange."""
         s = self._port()
         try:
-            s.write(packet)
-            s.flush()
+            with self._write_lock:
+                s.write(packet)
+                s.flush()
         except (serial.SerialException, OSError) as exc:
             raise BusPortError(f"port {self.port_name!r} failed: {exc}") from exc
         self.counters.bytes_out += len(packet)

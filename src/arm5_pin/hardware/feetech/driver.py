@@ -1,0 +1,1028 @@
+"""FeetechDriver: an arm's joints on Feetech STS3215 bus servos, behind the ServoDriver interface.
+
+One bus (:class:`~.bus.FeetechBus`, 1 Mbaud by default) carries every joint's servo, each by
+the ID the description gives it (``[servos.<joint>]`` with ``bus = "feetech"``, see
+:mod:`arm5_pin.description.bus`). The driver:
+
+* on :meth:`~FeetechDriver.open`, pings every configured ID and reads its model number: a
+  missing servo, two servos answering one ID, a wrong model, or a homing-offset register that
+  is not the one calibration left are typed errors naming the joint and the ID, and nothing
+  moves;
+* before torque goes on (:meth:`~FeetechDriver.enable`), reads each servo's supply voltage and
+  refuses a supply outside the model's range (the STS3215 comes as a 7.4 V and a 12 V version
+  with the same model number), then sets each goal to the measured position, so that nothing
+  jumps;
+* sends the goals of every joint in one SYNC_WRITE frame, and reads position, speed, load,
+  voltage, temperature, current and the error bits of every servo with one SYNC_READ, as a
+  :class:`~arm5_pin.hardware.driver.JointState` in SI units;
+* maps 12-bit ticks to joint angles with each servo's zero tick and direction
+  (``q = direction * (tick - zero_tick) * 2 pi / 4096``), unwrapping ticks inside the calibrated
+  range, and checks every angle against the joint's limits (which lie inside the calibrated
+  range) before anything is sent;
+* stops the motion when a servo reports an error bit (overload, overheat, voltage, ...):
+  the other servos hold where they are, the state is ``FAULT`` and :class:`ServoFaultError`
+  names the joint;
+* turns torque off on :meth:`~FeetechDriver.estop`; on a live stream
+  (:meth:`~FeetechDriver.send_setpoint`) whose setpoints stop for longer than the description's
+  ``[controller] watchdog_ms``, the host's watchdog holds the pose where the arm is
+  (``watchdog_action = "hold"``) or turns torque off (``"release"``: the servos go limp). The
+  STS3215 has no watchdog of its own: when the host process ends, the servos keep their last goal.
+
+Example::
+
+    params = ArmParams.load("so101.toml")
+    with FeetechDriver("/dev/ttyACM0", params) as arm:
+        arm.enable()
+        arm.move_to([0.0, 0.2, -0.3, 0.0, 0.0, 0.5], duration=2.0)
+        print(arm.wait_settled().load)
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..._query import CollisionQuery, as_query
+from ..._validate import integer, nonnegative, positive
+from ...description.bus import BusServo
+from ...description.params import ArmParams
+from ...description.servos import catalogue
+from ...exceptions import InputError, ParamsError
+from ...trajectory import Resampleable
+from ..bridge import RATE_RANGE_HZ, SPEED_MARGIN, StreamReport, SupplyLimitError
+from ..driver import DriverCapabilities, DriverLimits, DriverState, JointFault, JointState
+from ..servo import ServoRangeError
+from .bus import BusError, FeetechBus, NoAnswerError
+from .protocol import (
+    CURRENT_A_PER_COUNT,
+    ERROR_KINDS,
+    FEEDBACK_SIZE,
+    FEEDBACK_START,
+    LOAD_PER_COUNT,
+    STS3215,
+    STS3215_MODEL_NUMBER,
+    TICKS_PER_TURN,
+    VOLT_PER_COUNT,
+    decode_value,
+    describe_error,
+    encode_value,
+    errors_of,
+    sync_write,
+)
+
+log = logging.getLogger(__name__)
+
+R = STS3215
+RAD_PER_TICK = 2.0 * math.pi / TICKS_PER_TURN
+#: The model number each catalogue bus servo reports.
+MODEL_NUMBERS: dict[str, int] = {"STS3215": STS3215_MODEL_NUMBER, "STS3215-12V": STS3215_MODEL_NUMBER}
+#: The goal block of one SYNC_WRITE: goal position, goal time, goal speed (42..47).
+GOAL_START, GOAL_SIZE = R["goal_position"].address, 6
+#: Largest goal speed the STS3215 takes (tick/s).
+MAX_SPEED_TICKS = 3400
+#: A joint counts as at its goal within this many ticks.
+SETTLE_TICKS = 3
+
+
+class FeetechDriverError(BusError):
+    """Base class of the errors of the Feetech driver that name a joint.
+
+    Attributes:
+        joint: The joint's name (``None`` where no single joint is to blame).
+        servo_id: Its servo's ID.
+        field: The register or setting at fault (``model_number``, ``present_voltage``, ...).
+    """
+
+    def __init__(self, message: str, *, joint: str | None = None, servo_id: int | None = None, field: str = "") -> None:
+        self.joint = joint
+        self.servo_id = servo_id
+        self.field = field
+        super().__init__(message)
+
+
+class ServoMissingError(FeetechDriverError):
+    """A configured servo does not answer its ID."""
+
+
+class DuplicateIdError(FeetechDriverError):
+    """More than one servo answers one ID (their answers collide on the line)."""
+
+
+class WrongModelError(FeetechDriverError):
+    """A servo reports another model number than its description's model."""
+
+
+class CalibrationMismatchError(FeetechDriverError):
+    """A servo's homing-offset register is not what calibration left: it was recalibrated
+    elsewhere or replaced."""
+
+
+class SupplyVoltageError(FeetechDriverError):
+    """The supply voltage a servo measures is outside its model's range (torque stays off)."""
+
+
+class DriverStateError(FeetechDriverError):
+    """A command the driver's state does not allow (a move with torque off, after an E-STOP)."""
+
+
+class ServoFaultError(FeetechDriverError):
+    """A servo reported an error (overload, overheat, voltage, ...): the motion stopped.
+
+    Attributes:
+        faults: Every fault reported.
+    """
+
+    def __init__(self, faults: Sequence[JointFault], ids: dict[str, int]) -> None:
+        self.faults = tuple(faults)
+        first = self.faults[0]
+        what = "; ".join(f"{f.joint} (ID {ids.get(f.joint)}): {f.kind}" for f in self.faults)
+        super().__init__(
+            f"the motion stopped: {what}. The other servos hold where they are; enable() re-arms once the "
+            "fault has cleared",
+            joint=first.joint,
+            servo_id=ids.get(first.joint),
+            field="status",
+        )
+
+
+class FeetechInputError(FeetechDriverError, InputError):
+    """A bad argument (a duration, a rate, a trajectory); nothing was sent.
+
+    Attributes:
+        field: The argument.
+    """
+
+    def __init__(self, field: str, message: str) -> None:
+        InputError.__init__(self, field, message)
+        self.joint = None
+        self.servo_id = None
+
+
+@dataclass(frozen=True)
+class ServoInfo:
+    """What :meth:`FeetechDriver.open` found of one servo.
+
+    Attributes:
+        joint: The joint's name.
+        id: The servo's ID.
+        model_number: The model number it reports.
+        firmware: Its firmware version (major, minor).
+        homing_offset: Its homing-offset register (ticks).
+        voltage: The supply voltage it measures (V).
+    """
+
+    joint: str
+    id: int
+    model_number: int
+    firmware: tuple[int, int]
+    homing_offset: int
+    voltage: float
+
+
+@dataclass(frozen=True)
+class Feedback:
+    """One SYNC_READ of every servo, in the arm's joint order (raw register values).
+
+    Attributes:
+        time: When it was read (s, host monotonic clock).
+        ticks: Present positions as reported (0..4095).
+        speed: Present speeds (tick/s, signed).
+        load: Present loads (0.1 % of the rated torque, signed).
+        voltage: Supply voltages (0.1 V).
+        temperature: Temperatures (deg C).
+        status: Error bits (status packet's error byte | status register).
+        moving: The moving flags.
+        current: Currents (6.5 mA).
+    """
+
+    time: float
+    ticks: np.ndarray
+    speed: np.ndarray
+    load: np.ndarray
+    voltage: np.ndarray
+    temperature: np.ndarray
+    status: np.ndarray
+    moving: np.ndarray
+    current: np.ndarray
+
+
+def line_rate_hz(n_servos: int, baud: int, feedback: bool = True) -> float:
+    """The highest setpoint rate (Hz) the line carries: one SYNC_WRITE of goals (and one SYNC_READ
+    of the feedback block with its answers) per setpoint, 10 bits per byte, no gaps.
+
+    Example:
+        >>> round(line_rate_hz(6, 1_000_000))
+        529
+    """
+    write = 8 + n_servos * (1 + GOAL_SIZE)
+    read = (8 + n_servos) + n_servos * (6 + FEEDBACK_SIZE) if feedback else 0
+    return baud / 10.0 / (write + read)
+
+
+def _decode_feedback(params: bytes) -> tuple[int, ...]:
+    def reg(name: str) -> int:
+        r = R[name]
+        off = r.address - FEEDBACK_START
+        return decode_value(r, params[off : off + r.size])
+
+    return tuple(
+        reg(n)
+        for n in (
+            "present_position",
+            "present_speed",
+            "present_load",
+            "present_voltage",
+            "present_temperature",
+            "status",
+            "moving",
+            "present_current",
+        )
+    )
+
+
+class FeetechDriver:
+    """An arm's joints on one Feetech STS bus (:class:`~arm5_pin.hardware.driver.ServoDriver`).
+
+    Args:
+        port: The bus's serial port (default: the description's ``[bus] port``).
+        params: The arm description; every joint has a calibrated bus servo.
+        timeout: How long to wait for a servo's answer (s; default: ``[bus] timeout_ms``).
+        retries: How often an instruction is sent again after no or a damaged answer.
+        bus: An open :class:`~.bus.FeetechBus` to use instead of opening ``port``.
+        open: Open the bus and check the servos now (otherwise :meth:`open`).
+
+    Raises:
+        ParamsError: The description has no bus servos, or a joint is not calibrated.
+        BusPortError, ServoMissingError, DuplicateIdError, WrongModelError,
+        CalibrationMismatchError: From :meth:`open`.
+    """
+
+    def __init__(
+        self,
+        port: str | None = None,
+        params: ArmParams | None = None,
+        *,
+        timeout: float | None = None,
+        retries: int = 2,
+        bus: FeetechBus | None = None,
+        open: bool = True,
+    ) -> None:
+        if params is None or not params.has_bus_servos:
+            raise ParamsError("servos", "the description has no bus servos ([servos.<joint>] with bus = ...)")
+        self.params = params
+        self.servos: tuple[BusServo, ...] = tuple(j.bus_servo for j in params.joints)  # type: ignore[misc]
+        self.names = tuple(params.joint_names)
+        for name, s in zip(self.names, self.servos, strict=True):
+            if not s.calibrated:
+                raise ParamsError(
+                    f"servos.{name}", "not calibrated (no min_tick/max_tick): run `arm5 bus calibrate`", params.source
+                )
+        self.ids = {n: s.id for n, s in zip(self.names, self.servos, strict=True)}
+        spec = params.bus
+        self.port_name = port or (spec.port if spec else None) or (bus.port_name if bus else None)
+        if not self.port_name:
+            raise FeetechInputError("port", "no port: give one, or [bus] port in the description")
+        self.baud = spec.baud if spec else 1_000_000
+        self.timeout = positive(
+            timeout if timeout is not None else (spec.timeout if spec else 0.05),
+            "timeout",
+            error=FeetechInputError,
+            unit="s",
+        )
+        self.retries = integer(retries, "retries", error=FeetechInputError, minimum=0, maximum=20)
+        self._bus = bus
+        self._own_bus = bus is None
+        self.info: tuple[ServoInfo, ...] = ()
+        n = len(self.servos)
+        self._zero = np.array([s.zero_tick for s in self.servos])
+        self._dir = np.array([s.direction for s in self.servos], dtype=float)
+        lo = np.array([s.min_tick for s in self.servos], dtype=float)
+        hi = np.array([s.max_tick for s in self.servos], dtype=float)
+        self._band_lo = lo - 0.5 * (TICKS_PER_TURN - (hi - lo))  # unwrapped ticks fall in [band_lo, band_lo + 4096)
+        models = [catalogue()[s.model] for s in self.servos]
+        self._vrange = [m.voltage_range for m in models]
+        speed_cap = np.array(
+            [
+                sm.no_load_speed if sm is not None else MAX_SPEED_TICKS * RAD_PER_TICK
+                for sm in (j.servo_model for j in params.joints)
+            ]
+        )
+        self._limits = DriverLimits(
+            names=self.names,
+            lower=params.lower.copy(),
+            upper=params.upper.copy(),
+            velocity=np.minimum(params.velocity_limit, speed_cap),
+        )
+        self._capabilities = DriverCapabilities(
+            position_feedback=True,
+            load_feedback=True,
+            temperature_feedback=True,
+            voltage_feedback=True,
+            current_feedback=True,
+            remembers_pose=True,
+            per_joint_enable=True,
+            board_clock=False,
+            max_rate_hz=min(RATE_RANGE_HZ[1], line_rate_hz(n, self.baud)),
+        )
+        self._lock = threading.RLock()
+        self._state = DriverState.DISABLED
+        self._torque = np.zeros(n, dtype=bool)
+        self._goal: np.ndarray | None = None  # the goals sent last (unwrapped ticks)
+        self._move_end = 0.0
+        self._faults: tuple[JointFault, ...] = ()
+        self._last_feedback: Feedback | None = None
+        self._last_setpoint = 0.0
+        self._watchdog: threading.Thread | None = None
+        self._closing = threading.Event()
+        #: How often the host's watchdog stopped a live stream.
+        self.watchdog_trips = 0
+        if open:
+            self.open()
+
+    # -- the interface's fields -----------------------------------------------------------
+    @property
+    def capabilities(self) -> DriverCapabilities:
+        """Position, load, temperature, voltage and current feedback; per-joint torque."""
+        return self._capabilities
+
+    @property
+    def limits(self) -> DriverLimits:
+        """The joint limits (rad; inside each servo's calibrated range) and speeds (rad/s)."""
+        return self._limits
+
+    @property
+    def bus(self) -> FeetechBus:
+        """The open bus."""
+        if self._bus is None:
+            raise DriverStateError(f"the driver on {self.port_name!r} is closed", field="port")
+        return self._bus
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints."""
+        return len(self.servos)
+
+    # -- connection ----------------------------------------------------------------------
+    def open(self) -> tuple[ServoInfo, ...]:
+        """Open the bus and check every configured servo: it answers its ID alone, reports its
+        model's number, and holds the homing offset calibration left. Idempotent.
+
+        Raises:
+            BusPortError: The port cannot be opened.
+            ServoMissingError, DuplicateIdError, WrongModelError, CalibrationMismatchError: Name
+                the joint and the ID (the port is closed again; nothing was written).
+        """
+        if self._bus is not None and self.info:
+            return self.info
+        if self._bus is None:
+            self._bus = FeetechBus(self.port_name, self.baud, timeout=self.timeout, retries=self.retries)
+        try:
+            self.info = tuple(self._check_servo(n, s) for n, s in zip(self.names, self.servos, strict=True))
+            self._torque = np.array([bool(self.bus.read(s.id, R["torque_enable"])) for s in self.servos])
+        except BaseException:
+            self.close()
+            raise
+        if self._torque.all():
+            self._state = DriverState.HOLDING
+            self._goal = self._unwrap(self.read_feedback().ticks)
+        log.info("feetech bus on %s: %d servos (IDs %s)", self.port_name, len(self.info), list(self.ids.values()))
+        return self.info
+
+    def _check_servo(self, joint: str, s: BusServo) -> ServoInfo:
+        bus = self.bus
+        answers, damaged = 0, False
+        for _ in range(self.retries + 1):
+            answers, damaged = bus.probe(s.id)
+            if answers or damaged:
+                break
+        where = f"{joint} (ID {s.id})"
+        if answers == 0 and not damaged:
+            raise ServoMissingError(
+                f"{where}: no servo answers ID {s.id} on {self.port_name}: check its cable and power, and its ID "
+                "(`arm5 bus scan`)",
+                joint=joint,
+                servo_id=s.id,
+                field="id",
+            )
+        if answers > 1 or damaged:
+            raise DuplicateIdError(
+                f"{where}: more than one servo answers ID {s.id} (their answers collide); give each servo its "
+                "own ID, one at a time on the bus (`arm5 bus set-id`)",
+                joint=joint,
+                servo_id=s.id,
+                field="id",
+            )
+        model = bus.read(s.id, R["model_number"])
+        want = MODEL_NUMBERS[s.model]
+        if model != want:
+            raise WrongModelError(
+                f"{where}: the servo reports model number {model}, the description's {s.model} is {want}",
+                joint=joint,
+                servo_id=s.id,
+                field="model_number",
+            )
+        offset = bus.read(s.id, R["homing_offset"])
+        if offset != s.homing_offset:
+            raise CalibrationMismatchError(
+                f"{where}: the servo's homing offset is {offset} ticks, the description's calibration left "
+                f"{s.homing_offset}: the servo was recalibrated elsewhere or replaced; calibrate again "
+                "(`arm5 bus calibrate --redo`)",
+                joint=joint,
+                servo_id=s.id,
+                field="homing_offset",
+            )
+        fw = (bus.read(s.id, R["firmware_major"]), bus.read(s.id, R["firmware_minor"]))
+        volts = bus.read(s.id, R["present_voltage"]) * VOLT_PER_COUNT
+        return ServoInfo(joint, s.id, model, fw, offset, volts)
+
+    def close(self) -> None:
+        """Stop the watchdog and close the bus. The servos keep what they were told last (holding,
+        or limp where torque is off); with ``watchdog_action = "release"`` torque goes off first."""
+        self._closing.set()
+        if self._watchdog is not None and self._watchdog is not threading.current_thread():
+            self._watchdog.join(2.0)
+        self._watchdog = None
+        if self._bus is not None:
+            try:
+                if self.params.controller.watchdog_action == "release" and self._torque.any():
+                    self._torque_off()
+            except BusError as exc:
+                log.warning("could not turn torque off on close: %s", exc)
+            finally:
+                if self._own_bus:
+                    self._bus.close()
+                self._bus = None
+        self.info = ()
+
+    def __enter__(self) -> FeetechDriver:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- ticks and angles ----------------------------------------------------------------
+    def _unwrap(self, ticks: np.ndarray) -> np.ndarray:
+        """Reported ticks (0..4095) as unwrapped ticks in each servo's band around its calibrated range."""
+        t = np.asarray(ticks, dtype=float)
+        return self._band_lo + np.mod(t - self._band_lo, TICKS_PER_TURN)
+
+    def angles(self, ticks: np.ndarray) -> np.ndarray:
+        """Joint angles (rad) of reported ticks ``(..., n)``."""
+        return self._dir * (self._unwrap(ticks) - self._zero) * RAD_PER_TICK
+
+    def ticks(self, q: object, field: str = "q") -> np.ndarray:
+        """Unwrapped goal ticks (rounded) of joint angles ``q`` (rad, ``(..., n)``), checked against
+        the joint limits first.
+
+        Raises:
+            ServoRangeError: Outside a joint's limits, not finite, or the wrong shape (names the joint).
+        """
+        qq = self._check(q, field)
+        return np.round(self._zero + self._dir * qq / RAD_PER_TICK)
+
+    def _check(self, q: object, field: str) -> np.ndarray:
+        try:
+            a = np.asarray(q, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ServoRangeError(field, "all", math.nan, f"expected joint angles (rad), got {q!r}") from exc
+        n = self.n_joints
+        if a.ndim == 0 or a.shape[-1] != n:
+            raise ServoRangeError(field, "all", math.nan, f"expected shape (..., {n}), got {a.shape}")
+        bad = ~np.isfinite(a)
+        if bad.any():
+            idx = tuple(np.argwhere(bad)[0])
+            raise ServoRangeError(field, self.names[idx[-1]], float(a[idx]), f"{a[idx]} is not a finite number")
+        lo, hi = self._limits.lower, self._limits.upper
+        out = (a < lo - 1e-9) | (a > hi + 1e-9)
+        if out.any():
+            idx = tuple(np.argwhere(out)[0])
+            j, v = idx[-1], float(a[idx])
+            raise ServoRangeError(
+                field,
+                self.names[j],
+                v,
+                f"{v:.6g} rad ({math.degrees(v):.4g} deg) is outside the calibrated range "
+                f"{math.degrees(lo[j]):.4g}..{math.degrees(hi[j]):.4g} deg (servo ID {self.servos[j].id})",
+            )
+        return np.clip(a, lo, hi)
+
+    # -- the bus -------------------------------------------------------------------------
+    def read_feedback(self) -> Feedback:
+        """One SYNC_READ of every servo's feedback block.
+
+        Raises:
+            ServoMissingError: A servo did not answer (names the joint).
+        """
+        ids = [s.id for s in self.servos]
+        try:
+            got = self.bus.sync_read(FEEDBACK_START, FEEDBACK_SIZE, ids)
+        except NoAnswerError as exc:
+            joint = next(n for n, s in zip(self.names, self.servos, strict=True) if s.id == exc.servo_id)
+            raise ServoMissingError(
+                f"{joint} (ID {exc.servo_id}): no answer to the feedback read: {exc}",
+                joint=joint,
+                servo_id=exc.servo_id,
+                field="present_position",
+            ) from exc
+        rows = np.array([_decode_feedback(got[i].params) for i in ids], dtype=float)
+        errors = np.array([got[i].error for i in ids], dtype=int)
+        fb = Feedback(
+            time=time.monotonic(),
+            ticks=rows[:, 0],
+            speed=rows[:, 1],
+            load=rows[:, 2],
+            voltage=rows[:, 3],
+            temperature=rows[:, 4],
+            status=errors | rows[:, 5].astype(int),
+            moving=rows[:, 6].astype(bool),
+            current=rows[:, 7],
+        )
+        self._last_feedback = fb
+        return fb
+
+    def _faults_of(self, fb: Feedback) -> tuple[JointFault, ...]:
+        out = []
+        for j, bits in enumerate(fb.status):
+            for b in errors_of(int(bits)):
+                detail = f"servo ID {self.servos[j].id} reports {describe_error(int(b))}"
+                if b & 0x01:
+                    detail += f" (supply {fb.voltage[j] * VOLT_PER_COUNT:.1f} V)"
+                if b & 0x04:
+                    detail += f" ({fb.temperature[j]:.0f} deg C)"
+                out.append(JointFault(joint=self.names[j], kind=ERROR_KINDS[b], detail=detail))
+        return tuple(out)
+
+    def _write_goals(self, goal: np.ndarray, speed: np.ndarray, joints: Sequence[int] | None = None) -> None:
+        """SYNC_WRITE goal position, goal time 0 and goal speed (tick/s, >= 1) to the joints."""
+        idx = range(self.n_joints) if joints is None else joints
+        data = {}
+        for j in idx:
+            tick = int(np.mod(goal[j], TICKS_PER_TURN))
+            spd = int(min(MAX_SPEED_TICKS, max(1, math.ceil(speed[j]))))
+            data[self.servos[j].id] = b"".join(
+                (
+                    encode_value(R["goal_position"], tick),
+                    encode_value(R["goal_time"], 0),
+                    encode_value(R["goal_speed"], spd),
+                )
+            )
+        self.bus.sync_write(GOAL_START, GOAL_SIZE, data)
+
+    def _speed_limit_ticks(self) -> np.ndarray:
+        return self._limits.velocity / RAD_PER_TICK
+
+    def _torque_off(self, joints: Sequence[int] | None = None) -> None:
+        idx = list(range(self.n_joints) if joints is None else joints)
+        self.bus.write_values(R["torque_enable"], {self.servos[j].id: 0 for j in idx})
+        self._torque[idx] = False
+
+    def _raise_on_faults(self, fb: Feedback) -> None:
+        faults = self._faults_of(fb)
+        if not faults:
+            return
+        with self._lock:
+            self._faults = faults
+            self._state = DriverState.FAULT
+            healthy = [j for j in range(self.n_joints) if not fb.status[j] and self._torque[j]]
+            here = self._unwrap(fb.ticks)
+            if healthy:
+                self._write_goals(here, self._speed_limit_ticks(), healthy)
+            self._goal = here
+        raise ServoFaultError(faults, self.ids)
+
+    # -- commands -----------------------------------------------------------------------
+    def check_supply(self, fb: Feedback | None = None, joints: Sequence[int] | None = None) -> np.ndarray:
+        """The supply voltage each servo measures (V), checked against its model's range.
+
+        Raises:
+            SupplyVoltageError: A servo's supply is outside its model's range (names the joint).
+        """
+        fb = fb or self.read_feedback()
+        volts = fb.voltage * VOLT_PER_COUNT
+        for j in range(self.n_joints) if joints is None else joints:
+            lo, hi = self._vrange[j]
+            if not lo - 1e-9 <= volts[j] <= hi + 1e-9:
+                s = self.servos[j]
+                other = "STS3215-12V" if volts[j] > hi else "STS3215"
+                hint = f' (a {other} servo is model = "{other}")' if s.model.startswith("STS3215") else ""
+                raise SupplyVoltageError(
+                    f"{self.names[j]} (ID {s.id}): the supply measures {volts[j]:.1f} V, outside the {s.model}'s "
+                    f"{lo:g}..{hi:g} V{hint}: torque stays off",
+                    joint=self.names[j],
+                    servo_id=s.id,
+                    field="present_voltage",
+                )
+        return volts
+
+    def enable(self, joints: object = None) -> None:
+        """Torque on for every joint (or only ``joints``, indices): the supply voltage is checked
+        first, and each goal is set to the measured position, so nothing moves. Clears an
+        emergency stop or a fault that has gone.
+
+        Raises:
+            SupplyVoltageError: A supply outside the model's range (torque stays off).
+            ServoFaultError: A servo still reports an error.
+            FeetechInputError: A bad joint index.
+        """
+        idx = self._joint_indices(joints)
+        with self._lock:
+            fb = self.read_feedback()
+            self.check_supply(fb, idx)
+            faults = [f for f in self._faults_of(fb) if self.names.index(f.joint) in idx]
+            if faults:
+                self._state = DriverState.FAULT
+                self._faults = tuple(faults)
+                raise ServoFaultError(faults, self.ids)
+            here = self._unwrap(fb.ticks)
+            goal = here.copy() if self._goal is None else self._goal.copy()
+            goal[idx] = here[idx]
+            acc = self._acceleration_register()
+            self.bus.write_values(R["acceleration"], {self.servos[j].id: acc for j in idx})
+            self._write_goals(goal, self._speed_limit_ticks(), idx)
+            self.bus.write_values(R["torque_enable"], {self.servos[j].id: 1 for j in idx})
+            self._torque[idx] = True
+            self._goal = goal
+            self._faults = ()
+            self._move_end = 0.0
+            self._state = DriverState.HOLDING
+
+    def _acceleration_register(self) -> int:
+        acc = float(np.min(self.params.acceleration_limit)) / RAD_PER_TICK / 100.0
+        return int(min(254, max(1, math.ceil(acc))))
+
+    def _joint_indices(self, joints: object) -> list[int]:
+        if joints is None:
+            return list(range(self.n_joints))
+        raw = [joints] if isinstance(joints, int | np.integer) else list(joints)  # type: ignore[call-overload]
+        if not raw:
+            raise FeetechInputError("joints", "name at least one joint")
+        top = self.n_joints - 1
+        return sorted({integer(j, "joints", error=FeetechInputError, minimum=0, maximum=top) for j in raw})
+
+    def disable(self) -> None:
+        """Torque off: the servos go limp."""
+        with self._lock:
+            self._torque_off()
+            self._state = DriverState.DISABLED
+            self._goal = None
+
+    def estop(self) -> None:
+        """Emergency stop: torque off on every servo at once (one SYNC_WRITE), then confirmed by
+        reading each servo's torque register back. :meth:`enable` re-arms.
+
+        Raises:
+            DriverStateError: A servo still has torque on after the stop (names the joint).
+        """
+        self.estop_now()
+        with self._lock:
+            for j, s in enumerate(self.servos):
+                if self.bus.read(s.id, R["torque_enable"]):
+                    self._torque_off([j])
+                    if self.bus.read(s.id, R["torque_enable"]):
+                        raise DriverStateError(
+                            f"{self.names[j]} (ID {s.id}): torque is still on after the E-STOP",
+                            joint=self.names[j],
+                            servo_id=s.id,
+                            field="torque_enable",
+                        )
+
+    def estop_now(self) -> None:
+        """Torque off on every servo in one SYNC_WRITE, without waiting for anything; safe from any
+        thread (it does not wait for an exchange of another thread to end)."""
+        self._state = DriverState.ESTOP
+        self._goal = None
+        off = encode_value(R["torque_enable"], 0)
+        self.bus.send(sync_write(R["torque_enable"].address, 1, {s.id: off for s in self.servos}))
+        self._torque[:] = False
+
+    def _require_enabled(self, what: str) -> None:
+        if self._state == DriverState.ESTOP:
+            raise DriverStateError(f"{what}: emergency-stopped; enable() re-arms", field="state")
+        if self._state == DriverState.FAULT:
+            names = ", ".join(f"{f.joint}: {f.kind}" for f in self._faults)
+            raise DriverStateError(f"{what}: a servo reported a fault ({names}); enable() re-arms", field="state")
+        if not self._torque.all():
+            off = [n for n, on in zip(self.names, self._torque, strict=True) if not on]
+            raise DriverStateError(f"{what}: torque is off on {', '.join(off)}: enable() first", field="torque_enable")
+
+    def move_to(self, q: object, duration: float = 1.0, *, checker: CollisionQuery | None = None) -> None:
+        """Go to ``q`` (rad) in ``duration`` s: every servo's goal and a speed that gets it there in
+        that time (its joint's speed limit at most), in one SYNC_WRITE; returns at once
+        (:meth:`wait_settled` waits). The move starts from the measured position.
+
+        With ``checker``, the straight joint-space line from the measured pose to ``q`` is checked
+        for collisions first.
+
+        Raises:
+            ServoRangeError: ``q`` outside the limits (nothing sent).
+            FeetechInputError: A bad ``duration``.
+            CollisionError: With ``checker``, the move collides (nothing sent).
+            DriverStateError: Torque is off, or after an E-STOP or a fault.
+        """
+        goal = self.ticks(q)
+        if goal.shape != (self.n_joints,):
+            raise ServoRangeError("q", "all", math.nan, f"expected {self.n_joints} joint angles, got {goal.shape}")
+        duration = nonnegative(duration, "duration", error=FeetechInputError, unit="s", maximum=3600.0)
+        with self._lock:
+            self._require_enabled("move_to")
+            fb = self.read_feedback()
+            self._raise_on_faults(fb)
+            here = self._unwrap(fb.ticks)
+            if checker is not None:
+                path = np.stack([self.angles(fb.ticks), np.asarray(q, dtype=float)])
+                as_query(checker, "checker", FeetechInputError).require_free(path, "move_to")
+            vmax = self._speed_limit_ticks()
+            need = np.abs(goal - here) / duration if duration > 0 else vmax
+            speed = np.minimum(np.maximum(need, 1.0), vmax)
+            self._write_goals(goal, speed)
+            self._goal = goal
+            self._move_end = time.monotonic() + float(np.max(np.abs(goal - here) / speed))
+            self._state = DriverState.MOVING
+
+    def _check_rate(self, rate_hz: float) -> float:
+        rate_hz = positive(rate_hz, "rate_hz", error=FeetechInputError, unit="Hz", maximum=RATE_RANGE_HZ[1])
+        if rate_hz < RATE_RANGE_HZ[0]:
+            raise FeetechInputError("rate_hz", f"must be >= {RATE_RANGE_HZ[0]:g} Hz, got {rate_hz:g}")
+        top = self._capabilities.max_rate_hz
+        if rate_hz > top:
+            raise FeetechInputError(
+                "rate_hz",
+                f"{rate_hz:g} Hz is above what the bus carries with feedback ({top:.0f} Hz for "
+                f"{self.n_joints} servos at {self.baud} baud)",
+            )
+        return rate_hz
+
+    def stream(
+        self,
+        trajectory: Resampleable | tuple[object, object],
+        rate_hz: float = 50.0,
+        *,
+        progress: Callable[[int, int], None] | None = None,
+        check_speed: bool = True,
+        checker: CollisionQuery | None = None,
+        force: bool = False,
+    ) -> StreamReport:
+        """Stream a trajectory (or ``(times s, q rad)``) as setpoints at ``rate_hz`` (Hz), paced by
+        the host's clock: each setpoint is one SYNC_WRITE of every joint's goal, followed by one
+        SYNC_READ of the feedback. Every setpoint is checked before the first is sent (limits,
+        speeds with a 2 % margin, collisions with ``checker``, the supply current with
+        ``[power] current_a`` unless ``force``). A servo that reports an error stops the stream.
+        Ends holding the last setpoint.
+
+        Raises:
+            ServoRangeError, FeetechInputError, CollisionError, SupplyLimitError: Nothing sent.
+            DriverStateError: Torque is off, or after an E-STOP or a fault.
+            ServoFaultError: A servo reported an error: the others hold where they are.
+        """
+        rate_hz = self._check_rate(rate_hz)
+        if isinstance(trajectory, Resampleable):
+            times, q = trajectory.resample(rate_hz)
+        elif isinstance(trajectory, tuple | list) and len(trajectory) == 2:
+            times, q = trajectory
+        else:
+            raise FeetechInputError(
+                "trajectory", f"expected a Trajectory or a (times, q) pair, got {type(trajectory).__name__}"
+            )
+        try:
+            times = np.asarray(times, dtype=float)
+            q = np.asarray(q, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise FeetechInputError("trajectory", f"times and q must be arrays of numbers: {exc}") from exc
+        if q.ndim != 2 or times.shape != (q.shape[0],) or q.shape[0] == 0:
+            raise FeetechInputError(
+                "trajectory", f"expected times (N,) and q (N, {self.n_joints}), got {times.shape} and {q.shape}"
+            )
+        if not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
+            raise FeetechInputError("times", "must be finite and increasing")
+        goals = self.ticks(q)
+        dt = np.diff(times)
+        if check_speed and len(times) > 1:
+            speed = np.abs(np.diff(q, axis=0)) / dt[:, None]
+            over = speed > self._limits.velocity * (1 + SPEED_MARGIN)
+            if over.any():
+                k, j = map(int, np.argwhere(over)[0])
+                raise FeetechInputError(
+                    self.names[j],
+                    f"needs {speed[k, j]:.3g} rad/s at t = {times[k]:.3f} s, the limit is "
+                    f"{self._limits.velocity[j]:.3g} rad/s",
+                )
+        if not isinstance(force, bool):
+            raise FeetechInputError("force", f"expected True or False, got {force!r}")
+        if checker is not None:
+            motion = trajectory if hasattr(trajectory, "sample") and hasattr(trajectory, "duration") else q
+            as_query(checker, "checker", FeetechInputError).require_free(motion, "stream")
+        if not force and self.params.power.current is not None and self.params.has_servo_models and len(times) > 1:
+            self._check_supply_current(times, q)
+        self._require_enabled("stream")
+        period = 1.0 / rate_hz
+        vmax = self._speed_limit_ticks()
+        retries0 = self.bus.counters.retries
+        max_rtt = 0.0
+        t0 = time.monotonic()
+        first = last = t0
+        prev = self._goal if self._goal is not None else goals[0]
+        with self._lock:
+            self._state = DriverState.STREAMING
+        try:
+            for k, row in enumerate(goals):
+                wait = t0 + k * period - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+                if self._state != DriverState.STREAMING:  # an E-STOP from another thread
+                    raise DriverStateError("stream: stopped (emergency stop)", field="state")
+                last = time.monotonic()
+                if k == 0:
+                    first = last
+                step = dt[k - 1] if k else period
+                speed = np.minimum(np.maximum(np.abs(row - prev) / step * 1.25, 1.0), vmax)
+                with self._lock:
+                    self._write_goals(row, speed)
+                    self._goal = row
+                    fb = self.read_feedback()
+                    self._raise_on_faults(fb)
+                max_rtt = max(max_rtt, time.monotonic() - last)
+                prev = row
+                if progress is not None:
+                    progress(k + 1, len(goals))
+        finally:
+            with self._lock:
+                if self._state == DriverState.STREAMING:
+                    self._state = DriverState.HOLDING
+        n = len(goals)
+        duration = last - first
+        return StreamReport(
+            setpoints=n,
+            retries=self.bus.counters.retries - retries0,
+            duration=duration,
+            rate_hz=(n - 1) / duration if n > 1 and duration > 0 else 0.0,
+            max_rtt=max_rtt,
+            clock="host",
+        )
+
+    def _check_supply_current(self, times: np.ndarray, q: np.ndarray) -> None:
+        from ...dynamics.check import check_samples
+        from ...kinematics.model import Arm
+
+        report = check_samples(Arm(self.params), times, q)
+        if not report.supply_ok:
+            k = int(np.argmax(report.supply_current))
+            raise SupplyLimitError(
+                f"the servos would draw {report.peak_supply_current:.3g} A at t = {times[k]:.3f} s, over the "
+                f"supply's {report.supply_limit:g} A ([power] current_a): slow the motion down, or force it "
+                "(force=True, arm5 stream --force)",
+                report,
+            )
+
+    def send_setpoint(self, q: object, dt: float) -> None:
+        """One live setpoint ``q`` (rad) to be reached in ``dt`` s (jog, panel): one SYNC_WRITE of
+        the goals at the speed that gets there in ``dt``, then one SYNC_READ of the feedback.
+        When setpoints stop for longer than ``[controller] watchdog_ms``, the host's watchdog
+        holds the arm where it is, or turns torque off (``watchdog_action = "release"``).
+
+        Raises:
+            ServoRangeError: ``q`` outside the limits (nothing sent).
+            DriverStateError: Torque is off, or after an E-STOP or a fault.
+            ServoFaultError: A servo reported an error: the others hold where they are.
+        """
+        goal = self.ticks(q)
+        if goal.shape != (self.n_joints,):
+            raise ServoRangeError("q", "all", math.nan, f"expected {self.n_joints} joint angles, got {goal.shape}")
+        dt = positive(dt, "dt", error=FeetechInputError, unit="s", maximum=10.0)
+        with self._lock:
+            self._require_enabled("send_setpoint")
+            prev = self._goal if self._goal is not None else goal
+            speed = np.minimum(np.maximum(np.abs(goal - prev) / dt * 1.25, 1.0), self._speed_limit_ticks())
+            self._write_goals(goal, speed)
+            self._goal = goal
+            self._state = DriverState.STREAMING
+            self._last_setpoint = time.monotonic()
+            self._start_watchdog()
+            fb = self.read_feedback()
+            self._raise_on_faults(fb)
+
+    def _start_watchdog(self) -> None:
+        if self._watchdog is not None and self._watchdog.is_alive():
+            return
+        self._closing.clear()
+        self._watchdog = threading.Thread(target=self._watch, name="feetech-watchdog", daemon=True)
+        self._watchdog.start()
+
+    def _watch(self) -> None:
+        limit = self.params.controller.watchdog
+        while not self._closing.wait(min(0.02, limit / 4)):
+            if self._state != DriverState.STREAMING:
+                continue
+            if time.monotonic() - self._last_setpoint <= limit:
+                continue
+            with self._lock:
+                if self._state != DriverState.STREAMING or time.monotonic() - self._last_setpoint <= limit:
+                    continue
+                self.watchdog_trips += 1
+                try:
+                    if self.params.controller.watchdog_action == "release":
+                        log.warning("no setpoint for %.0f ms: torque off (watchdog_action = release)", limit * 1e3)
+                        self._torque_off()
+                        self._state = DriverState.DISABLED
+                        self._goal = None
+                    else:
+                        log.warning("no setpoint for %.0f ms: holding where the arm is", limit * 1e3)
+                        self._halt()
+                except BusError as exc:
+                    log.error("the watchdog could not stop the arm: %s", exc)
+
+    def _halt(self) -> None:
+        fb = self.read_feedback()
+        here = self._unwrap(fb.ticks)
+        self._write_goals(here, self._speed_limit_ticks())
+        self._goal = here
+        self._state = DriverState.HOLDING
+
+    def stop(self, halt: bool = True) -> None:
+        """End a move or a live stream and hold: where the arm is now (``halt``), or at the last goal."""
+        with self._lock:
+            if self._state in (DriverState.MOVING, DriverState.STREAMING, DriverState.HOLDING):
+                if halt:
+                    self._halt()
+                else:
+                    self._state = DriverState.HOLDING
+
+    # -- state ---------------------------------------------------------------------------
+    def joint_state(self) -> JointState:
+        """Every servo's feedback now (one SYNC_READ), in joint angles and SI units."""
+        with self._lock:
+            fb = self.read_feedback()
+            faults = self._faults_of(fb) or (self._faults if self._state == DriverState.FAULT else ())
+            if self._state == DriverState.MOVING and time.monotonic() >= self._move_end and not fb.moving.any():
+                self._state = DriverState.HOLDING
+            state = self._state
+            if faults and state not in (DriverState.ESTOP,):
+                state = DriverState.FAULT
+            goal = self._goal
+        return JointState(
+            state=state,
+            time=fb.time,
+            q_command=None if goal is None else self._dir * (goal - self._zero) * RAD_PER_TICK,
+            q_measured=self.angles(fb.ticks),
+            velocity=self._dir * fb.speed * RAD_PER_TICK,
+            load=self._dir * fb.load * LOAD_PER_COUNT,
+            temperature=fb.temperature.copy(),
+            voltage=fb.voltage * VOLT_PER_COUNT,
+            current=fb.current * CURRENT_A_PER_COUNT,
+            faults=faults,
+        )
+
+    def last_pose(self) -> np.ndarray:
+        """The measured pose (rad): the servos know where they are, torque on or off."""
+        return self.angles(self.read_feedback().ticks)
+
+    def clock(self) -> float:
+        """The host's monotonic clock (s): the servos have none the host can read."""
+        return time.monotonic()
+
+    def wait_time(self, seconds: float, *, timeout: float | None = None) -> JointState:
+        """Wait ``seconds`` (s) of the host's clock; the state then."""
+        seconds = nonnegative(seconds, "seconds", error=FeetechInputError, unit="s")
+        time.sleep(seconds)
+        return self.joint_state()
+
+    def wait_settled(self, *, timeout: float = 120.0) -> JointState:
+        """Wait until no move is under way (every servo at rest after the move's time); the state then.
+
+        Raises:
+            FeetechDriverError: Still moving after ``timeout`` s.
+            ServoFaultError: A servo reported an error while moving.
+        """
+        timeout = positive(timeout, "timeout", error=FeetechInputError, unit="s")
+        end = time.monotonic() + timeout
+        while True:
+            st = self.joint_state()
+            if st.faults and self._state == DriverState.MOVING:
+                self._raise_on_faults(self._last_feedback)  # type: ignore[arg-type]
+            if st.state != DriverState.MOVING:
+                return st
+            if time.monotonic() > end:
+                raise FeetechDriverError(f"still moving after {timeout:g} s", field="moving")
+            time.sleep(0.01)
+
+
+__all__ = [
+    "CalibrationMismatchError",
+    "DriverStateError",
+    "DuplicateIdError",
+    "FeetechDriver",
+    "FeetechDriverError",
+    "FeetechInputError",
+    "Feedback",
+    "ServoFaultError",
+    "ServoInfo",
+    "ServoMissingError",
+    "SupplyVoltageError",
+    "WrongModelError",
+    "line_rate_hz",
+]
