@@ -246,6 +246,60 @@ def _decode_feedback(params: bytes) -> tuple[int, ...]:
     )
 
 
+def check_servo(bus: FeetechBus, joint: str, s: BusServo, *, tries: int = 3, check_offset: bool = True) -> ServoInfo:
+    """Check that ``s`` answers its ID alone, reports its model's number and (``check_offset``)
+    holds the homing offset its description's calibration left; what it reports.
+
+    Raises:
+        ServoMissingError, DuplicateIdError, WrongModelError, CalibrationMismatchError: Name the
+            joint, the ID and the field.
+    """
+    answers, damaged = 0, False
+    for _ in range(tries):
+        answers, damaged = bus.probe(s.id)
+        if answers or damaged:
+            break
+    where = f"{joint} (ID {s.id})"
+    if answers == 0 and not damaged:
+        raise ServoMissingError(
+            f"{where}: no servo answers ID {s.id} on {bus.port_name}: check its cable and power, and its ID "
+            "(`arm5 bus scan`)",
+            joint=joint,
+            servo_id=s.id,
+            field="id",
+        )
+    if answers > 1 or damaged:
+        raise DuplicateIdError(
+            f"{where}: more than one servo answers ID {s.id} (their answers collide); give each servo its "
+            "own ID, one at a time on the bus (`arm5 bus set-id`)",
+            joint=joint,
+            servo_id=s.id,
+            field="id",
+        )
+    model = bus.read(s.id, R["model_number"])
+    want = MODEL_NUMBERS[s.model]
+    if model != want:
+        raise WrongModelError(
+            f"{where}: the servo reports model number {model}, the description's {s.model} is {want}",
+            joint=joint,
+            servo_id=s.id,
+            field="model_number",
+        )
+    offset = bus.read(s.id, R["homing_offset"])
+    if check_offset and offset != s.homing_offset:
+        raise CalibrationMismatchError(
+            f"{where}: the servo's homing offset is {offset} ticks, the description's calibration left "
+            f"{s.homing_offset}: the servo was recalibrated elsewhere or replaced; calibrate again "
+            "(`arm5 bus calibrate --redo`)",
+            joint=joint,
+            servo_id=s.id,
+            field="homing_offset",
+        )
+    fw = (bus.read(s.id, R["firmware_major"]), bus.read(s.id, R["firmware_minor"]))
+    volts = bus.read(s.id, R["present_voltage"]) * VOLT_PER_COUNT
+    return ServoInfo(joint, s.id, model, fw, offset, volts)
+
+
 class FeetechDriver:
     """An arm's joints on one Feetech STS bus (:class:`~arm5_pin.hardware.driver.ServoDriver`).
 
@@ -395,51 +449,7 @@ class FeetechDriver:
         return self.info
 
     def _check_servo(self, joint: str, s: BusServo) -> ServoInfo:
-        bus = self.bus
-        answers, damaged = 0, False
-        for _ in range(self.retries + 1):
-            answers, damaged = bus.probe(s.id)
-            if answers or damaged:
-                break
-        where = f"{joint} (ID {s.id})"
-        if answers == 0 and not damaged:
-            raise ServoMissingError(
-                f"{where}: no servo answers ID {s.id} on {self.port_name}: check its cable and power, and its ID "
-                "(`arm5 bus scan`)",
-                joint=joint,
-                servo_id=s.id,
-                field="id",
-            )
-        if answers > 1 or damaged:
-            raise DuplicateIdError(
-                f"{where}: more than one servo answers ID {s.id} (their answers collide); give each servo its "
-                "own ID, one at a time on the bus (`arm5 bus set-id`)",
-                joint=joint,
-                servo_id=s.id,
-                field="id",
-            )
-        model = bus.read(s.id, R["model_number"])
-        want = MODEL_NUMBERS[s.model]
-        if model != want:
-            raise WrongModelError(
-                f"{where}: the servo reports model number {model}, the description's {s.model} is {want}",
-                joint=joint,
-                servo_id=s.id,
-                field="model_number",
-            )
-        offset = bus.read(s.id, R["homing_offset"])
-        if offset != s.homing_offset:
-            raise CalibrationMismatchError(
-                f"{where}: the servo's homing offset is {offset} ticks, the description's calibration left "
-                f"{s.homing_offset}: the servo was recalibrated elsewhere or replaced; calibrate again "
-                "(`arm5 bus calibrate --redo`)",
-                joint=joint,
-                servo_id=s.id,
-                field="homing_offset",
-            )
-        fw = (bus.read(s.id, R["firmware_major"]), bus.read(s.id, R["firmware_minor"]))
-        volts = bus.read(s.id, R["present_voltage"]) * VOLT_PER_COUNT
-        return ServoInfo(joint, s.id, model, fw, offset, volts)
+        return check_servo(self.bus, joint, s, tries=self.retries + 1)
 
     def close(self) -> None:
         """Stop the watchdog and close the bus. The servos keep what they were told last (holding,
@@ -1012,6 +1022,7 @@ class FeetechDriver:
 
 
 __all__ = [
+    "MODEL_NUMBERS",
     "CalibrationMismatchError",
     "DriverStateError",
     "DuplicateIdError",
@@ -1024,5 +1035,6 @@ __all__ = [
     "ServoMissingError",
     "SupplyVoltageError",
     "WrongModelError",
+    "check_servo",
     "line_rate_hz",
 ]
