@@ -50,6 +50,7 @@ COMMAND_MODULES = (
     "view",
     "hardware",
     "hands_on",
+    "bus",
     "panel",
     "paper",
     "demo",
