@@ -45,6 +45,9 @@ from .protocol import (
 
 log = logging.getLogger(__name__)
 
+#: How long :meth:`FeetechBus.probe` listens after the first answer for a second one (s).
+SETTLE = 0.01
+
 
 class BusError(Arm5Error):
     """Base class of the errors of a Feetech bus."""
@@ -172,9 +175,9 @@ class FeetechBus:
             raise BusPortError(f"port {self.port_name!r} failed: {exc}") from exc
         self.counters.bytes_out += len(packet)
 
-    def _read_packets(self, count: int, timeout: float) -> list[Packet | ProtocolError]:
+    def _read_packets(self, count: int, timeout: float, then: float | None = None) -> list[Packet | ProtocolError]:
         """Up to ``count`` packets (or damaged ones) that arrive before ``timeout`` s have passed
-        without a complete packet."""
+        without a complete packet (``then`` s after the first one, when given)."""
         s = self._port()
         out: list[Packet | ProtocolError] = []
         end = time.monotonic() + timeout
@@ -194,7 +197,8 @@ class FeetechBus:
                 out.append(item)
                 if isinstance(item, Packet):
                     self.counters.packets += 1
-                    end = time.monotonic() + timeout  # the next servo's answer gets its own time
+                    # the next servo's answer gets its own time
+                    end = time.monotonic() + (timeout if then is None else then)
                 else:
                     self.counters.damaged += 1
         return out
@@ -253,15 +257,16 @@ class FeetechBus:
         return self.exchange(ping(servo_id), servo_id, "PING")
 
     def probe(self, servo_id: int, wait: float | None = None) -> tuple[int, bool]:
-        """PING ``servo_id`` once and listen for ``wait`` s (default: the timeout): ``(answers, damaged)``,
-        how many status packets came from that ID and whether damaged bytes came too (two servos
-        with the same ID answer at once and garble each other)."""
+        """PING ``servo_id`` once: ``(answers, damaged)``, how many status packets came from that ID
+        and whether damaged bytes came too (two servos with the same ID answer at once and garble
+        each other). Waits ``wait`` s (default: the timeout) for the first answer, then
+        :data:`SETTLE` s for more."""
         check_id(servo_id)
         with self._lock:
             self._reader.clear()
             self._port().reset_input_buffer()
             self.send(ping(servo_id))
-            items = self._read_packets(8, self.timeout if wait is None else wait)
+            items = self._read_packets(8, self.timeout if wait is None else wait, then=SETTLE)
             s = self._port()
             if s.in_waiting:  # bytes of a second, garbled answer
                 items += list(self._reader.feed(s.read(s.in_waiting)))
