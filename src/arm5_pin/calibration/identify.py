@@ -49,10 +49,10 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import tomlkit
 
 from .. import _validate
 from ..description.params import ArmParams
+from ..description.toml_edit import TomlDocument
 from ..exceptions import InputError
 from ..kinematics.model import Arm
 
@@ -311,25 +311,18 @@ def write_description(fit: KinematicFit, output: str | Path, template: str | Pat
         text = resources.files("arm5_pin").joinpath("data/arm5.toml").read_text("utf-8")
     else:
         text = Path(template).read_text(encoding="utf-8")
-    doc = tomlkit.parse(text)
-    for spec, table in zip(fit.params.joints, doc["joints"], strict=True):  # type: ignore[arg-type]
+    doc = TomlDocument.parse(text)
+    for k, spec in enumerate(fit.params.joints):
         for key, value in (
             ("theta_offset_deg", round(math.degrees(spec.dh.theta_offset), 6)),
             ("a_m", round(spec.dh.a, 7)),
             ("d_m", round(spec.dh.d, 7)),
         ):
-            old = table.get(key)
+            old = doc.get(("joints", k, key), None)
             if old is None and key == "theta_offset_deg" and value == 0.0:
                 continue
             if old is not None and abs(float(old) - value) < 1e-12:
                 continue
-            comment = old.trivia.comment if old is not None and hasattr(old, "trivia") else ""
-            item = tomlkit.item(value)
-            if comment:
-                item.comment(comment.lstrip("#").strip())
-            table[key] = item
-    out_text = tomlkit.dumps(doc)
-    ArmParams.from_toml(out_text, source=str(output))  # still a valid description
-    out = Path(output)
-    out.write_text(out_text, encoding="utf-8")
-    return out
+            doc.set(("joints", k, key), value)
+    # still a valid description, or nothing is written
+    return doc.write(output, check=lambda t: ArmParams.from_toml(t, source=str(output)))

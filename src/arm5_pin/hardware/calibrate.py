@@ -52,10 +52,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import tomlkit
 
 from .._validate import array
 from ..description.params import PULSE_RANGE_US, ArmParams
+from ..description.toml_edit import TomlDocument
 from ..exceptions import InputError
 from .firmware_config import TICKS_PER_US, firmware_config_header
 from .protocol import Command, move_data
@@ -213,27 +213,20 @@ def write_servo_calibration(
         CalibrationError: A joint not in the file, or the result is not a valid description.
     """
     path = Path(path)
-    doc = tomlkit.parse(path.read_text(encoding="utf-8"))
-    joints = doc["joints"]
-    by_name = {str(j["name"]): j for j in joints}  # type: ignore[union-attr]
+    doc = TomlDocument.read(path)
+    names = [str(j.get("name")) for j in doc.get("joints", [])]
     for fit in fits:
-        if fit.joint not in by_name:
+        if fit.joint not in names:
             raise CalibrationError(fit.joint, f"no such joint in {path}")
-        servo = by_name[fit.joint]["servo"]
         angles, pulses = fit.points()
-        for key, value in (("angle_deg", angles), ("pulse_us", pulses)):
-            old = servo.get(key)
-            comment = old.trivia.comment if old is not None and hasattr(old, "trivia") else ""
-            new = tomlkit.array(value)
-            if comment:
-                new.comment(comment.lstrip("#").strip())
-            servo[key] = new
-    text = tomlkit.dumps(doc)
+        doc.set(("joints", names.index(fit.joint), "servo", "angle_deg"), angles)
+        doc.set(("joints", names.index(fit.joint), "servo", "pulse_us"), pulses)
+    checked: list[ArmParams] = []
     try:
-        params = ArmParams.from_toml(text, source=str(path))
+        doc.write(check=lambda text: checked.append(ArmParams.from_toml(text, source=str(path))))
     except ValueError as exc:
         raise CalibrationError("calibration", f"the calibrated description would be invalid: {exc}") from exc
-    path.write_text(text, encoding="utf-8")
+    params = checked[0]
     out = None
     if header is not None:
         out = Path(header)
