@@ -2,6 +2,7 @@
 and URDFs made elsewhere."""
 
 from .params import ArmParams, ControllerSpec, DHRow, JointLimits, JointSpec, Missing, ServoCalibration, ToolSpec
+from .toml_edit import TomlDocument, TomlEditError, edit_toml
 from .urdf import urdf_from_params
 from .urdf_source import UrdfChain, UrdfJoint, load_urdf
 
@@ -13,9 +14,12 @@ __all__ = [
     "JointSpec",
     "Missing",
     "ServoCalibration",
+    "TomlDocument",
+    "TomlEditError",
     "ToolSpec",
     "UrdfChain",
     "UrdfJoint",
+    "edit_toml",
     "load_urdf",
     "urdf_from_params",
 ]
