@@ -1,0 +1,93 @@
+"""Old names kept for one release: renamed keyword arguments and renamed attributes.
+
+:func:`renamed` lets a function still take a keyword argument under its old name: the value
+goes to the new name and a :class:`DeprecationWarning` names both (pointing at the caller's
+line). Giving both names is a :class:`TypeError`, as giving one argument twice is. A call
+without the old names pays one set test.
+
+:func:`renamed_attribute` is a read-only property that returns another attribute and warns.
+
+Example:
+    >>> import warnings
+    >>> @renamed(fps="rate_hz")
+    ... def frames(duration, *, rate_hz=30.0):
+    ...     return round(duration * rate_hz)
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     frames(2.0, fps=10.0)
+    20
+    >>> str(caught[0].message)
+    'frames(fps=...) is deprecated: use rate_hz=...'
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+__all__ = ["renamed", "renamed_attribute", "warn"]
+
+
+def warn(message: str, stacklevel: int = 3) -> None:
+    """Issue a :class:`DeprecationWarning` pointing ``stacklevel`` frames up (default: the caller's caller)."""
+    warnings.warn(message, DeprecationWarning, stacklevel=stacklevel)
+
+
+def renamed(**old_to_new: str) -> Callable[[F], F]:
+    """Decorator: keyword arguments renamed from ``old`` to ``new`` (``@renamed(tol="tolerance")``).
+
+    The wrapped function keeps its signature and docstring (``inspect.signature`` shows the new
+    names only).
+    """
+    old_names = frozenset(old_to_new)
+    for old, new in old_to_new.items():
+        if not (old.isidentifier() and new.isidentifier()) or old == new:
+            raise ValueError(f"renamed: {old!r} -> {new!r} is no renaming")
+
+    def decorate(func: F) -> F:
+        name = func.__qualname__
+
+        @functools.wraps(func)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            if kwargs and not old_names.isdisjoint(kwargs):
+                for old in old_names.intersection(kwargs):
+                    new = old_to_new[old]
+                    if new in kwargs:
+                        raise TypeError(f"{name}() got both {old}= (deprecated) and {new}=: give {new}= only")
+                    warn(f"{name}({old}=...) is deprecated: use {new}=...")
+                    kwargs[new] = kwargs.pop(old)
+            return func(*args, **kwargs)
+
+        wrapper.__deprecated_kwargs__ = dict(old_to_new)  # type: ignore[attr-defined]
+        return wrapper  # type: ignore[return-value]
+
+    return decorate
+
+
+class _RenamedAttribute(property):
+    """A property that reads another attribute and warns (see :func:`renamed_attribute`)."""
+
+    def __init__(self, new: str, old: str | None) -> None:
+        super().__init__(self._get, doc=f"Deprecated: the same as :attr:`{new}`.")
+        self.new, self.old = new, old
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.old = self.old or name
+
+    def _get(self, obj: Any) -> Any:
+        warn(f"{type(obj).__name__}.{self.old} is deprecated: use .{self.new}", stacklevel=3)
+        return getattr(obj, self.new)
+
+
+def renamed_attribute(new: str, old: str | None = None) -> property:
+    """A read-only property that returns ``self.<new>`` with a :class:`DeprecationWarning`.
+
+    Args:
+        new: The attribute's current name.
+        old: The old name, for the message (default: the name it is assigned to in the class).
+    """
+    return _RenamedAttribute(new, old)

@@ -1,0 +1,64 @@
+"""Old names kept for one release: they still work, warn at the caller's line, and never hide the new name."""
+
+from __future__ import annotations
+
+import inspect
+import warnings
+from dataclasses import dataclass
+
+import pytest
+
+from arm5_pin._deprecation import renamed, renamed_attribute
+
+
+@renamed(tolerance="tol", fps="rate_hz")
+def _f(x: float, *, tol: float = 1.0, rate_hz: float = 2.0) -> tuple[float, float, float]:
+    """Docstring kept."""
+    return x, tol, rate_hz
+
+
+def test_old_keywords_reach_the_new_names_with_a_warning_at_the_callers_line() -> None:
+    with pytest.warns(DeprecationWarning, match=r"_f\(tolerance=\.\.\.\) is deprecated: use tol=") as caught:
+        assert _f(1.0, tolerance=0.5) == (1.0, 0.5, 2.0)
+    assert caught[0].filename == __file__
+    with pytest.warns(DeprecationWarning) as caught:
+        assert _f(1.0, tolerance=0.5, fps=30.0) == (1.0, 0.5, 30.0)
+    assert sorted(str(w.message).split("(")[1].split("=")[0] for w in caught) == ["fps", "tolerance"]
+
+
+def test_new_names_do_not_warn_and_both_names_are_refused() -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert _f(1.0, tol=0.5, rate_hz=3.0) == (1.0, 0.5, 3.0)
+        assert _f(1.0) == (1.0, 1.0, 2.0)
+    with pytest.raises(TypeError, match="both tolerance= .* and tol="):
+        _f(1.0, tolerance=0.5, tol=0.5)
+    with pytest.raises(TypeError):  # an unknown keyword stays an error
+        _f(1.0, tolerence=0.5)
+
+
+def test_the_signature_and_docstring_are_the_functions() -> None:
+    assert list(inspect.signature(_f).parameters) == ["x", "tol", "rate_hz"]
+    assert _f.__doc__ == "Docstring kept." and _f.__name__ == "_f"
+    assert _f.__deprecated_kwargs__ == {"tolerance": "tol", "fps": "rate_hz"}
+
+
+def test_a_renaming_to_itself_is_refused() -> None:
+    with pytest.raises(ValueError, match="no renaming"):
+        renamed(tol="tol")
+
+
+@dataclass(kw_only=True)
+class _Result:
+    success: bool
+    ok = renamed_attribute("success")
+
+
+def test_old_attributes_read_the_new_ones_with_a_warning() -> None:
+    r = _Result(success=True)
+    with pytest.warns(DeprecationWarning, match=r"_Result\.ok is deprecated: use \.success") as caught:
+        assert r.ok is True
+    assert caught[0].filename == __file__
+    with pytest.raises(AttributeError):
+        r.ok = False  # read-only
+    assert "ok" not in {f for f in _Result.__dataclass_fields__}
