@@ -160,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"solving {args.targets} targets ...", file=sys.stderr)
 
     def cf_single(T: np.ndarray) -> np.ndarray | None:
-        s = cf.solve_pose(T, q_ref=q_seed)
+        s = cf.solve_pose(T, q0=q_seed)
         return s[0] if len(s) else None
 
     solvers: dict = {
@@ -198,11 +198,11 @@ def main(argv: list[str] | None = None) -> int:
     rows = time_alternated(arm, solvers, targets)
 
     # batched closed form: one call for all targets
-    qb, valid = cf.solve_pose_batch(targets, q_ref=q_seed)
+    qb, valid = cf.solve_pose_batch(targets, q0=q_seed)
     walls = []
     for _ in range(15):
         t = time.perf_counter()
-        qb, valid = cf.solve_pose_batch(targets, q_ref=q_seed)
+        qb, valid = cf.solve_pose_batch(targets, q0=q_seed)
         walls.append(time.perf_counter() - t)
     wall = statistics.median(walls)
     judged = [judge(arm, qb[k, 0] if valid[k, 0] else None, targets[k]) for k in range(len(targets))]
@@ -217,11 +217,11 @@ def main(argv: list[str] | None = None) -> int:
         "rate": n / wall,
     }
     big = np.tile(targets, (max(1, 100_000 // n), 1, 1))
-    cf.solve_pose_batch(big, q_ref=q_seed)
+    cf.solve_pose_batch(big, q0=q_seed)
     walls = []
     for _ in range(5):
         t = time.perf_counter()
-        cf.solve_pose_batch(big, q_ref=q_seed)
+        cf.solve_pose_batch(big, q0=q_seed)
         walls.append(time.perf_counter() - t)
     wall_big = statistics.median(walls)
     big_row = {**batch_row, "name": f"arm5_pin closed form, batched ({len(big)} per call)"}

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from arm5_pin._deprecation import renamed, renamed_attribute
+from arm5_pin._deprecation import UNSET, renamed, renamed_attribute, renamed_value
 
 
 @renamed(tolerance="tol", fps="rate_hz")
@@ -62,3 +62,20 @@ def test_old_attributes_read_the_new_ones_with_a_warning() -> None:
     with pytest.raises(AttributeError):
         r.ok = False  # read-only
     assert "ok" not in {f for f in _Result.__dataclass_fields__}
+
+
+def _g(p: float, q0: float | None = None, *, q_ref: object = UNSET) -> float | None:
+    if q_ref is not UNSET:
+        q0 = renamed_value("_g", "q_ref", "q0", q_ref, q0 is not None)
+    return q0
+
+
+def test_a_function_can_declare_the_old_name_itself() -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert _g(1.0, 2.0) == 2.0 and _g(1.0) is None
+    with pytest.warns(DeprecationWarning, match=r"_g\(q_ref=\.\.\.\) is deprecated: use q0=") as caught:
+        assert _g(1.0, q_ref=3.0) == 3.0
+    assert caught[0].filename == __file__
+    with pytest.raises(TypeError, match="both q_ref="):
+        _g(1.0, 2.0, q_ref=3.0)

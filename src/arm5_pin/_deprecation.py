@@ -2,8 +2,14 @@
 
 :func:`renamed` lets a function still take a keyword argument under its old name: the value
 goes to the new name and a :class:`DeprecationWarning` names both (pointing at the caller's
-line). Giving both names is a :class:`TypeError`, as giving one argument twice is. A call
-without the old names pays one set test.
+line). Giving both names is a :class:`TypeError`, as giving one argument twice is. Its wrapper
+costs a few hundred nanoseconds a call; a function timed in microseconds declares the old name
+itself instead, as a keyword-only parameter defaulting to :data:`UNSET`, and hands it to
+:func:`renamed_value` (the same warning and error, no wrapper)::
+
+    def solve(self, p, q0=None, *, q_ref=UNSET):
+        if q_ref is not UNSET:
+            q0 = renamed_value("AnalyticIK.solve", "q_ref", "q0", q_ref, q0 is not None)
 
 :func:`renamed_attribute` is a read-only property that returns another attribute and warns.
 
@@ -29,12 +35,33 @@ from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-__all__ = ["renamed", "renamed_attribute", "warn"]
+__all__ = ["UNSET", "renamed", "renamed_attribute", "renamed_value", "warn"]
+
+
+class _Unset:
+    def __repr__(self) -> str:
+        return "<deprecated, unset>"
+
+
+#: Default of an old keyword a function declares itself (see :func:`renamed_value`).
+UNSET: Any = _Unset()
 
 
 def warn(message: str, stacklevel: int = 3) -> None:
     """Issue a :class:`DeprecationWarning` pointing ``stacklevel`` frames up (default: the caller's caller)."""
     warnings.warn(message, DeprecationWarning, stacklevel=stacklevel)
+
+
+def renamed_value(name: str, old: str, new: str, value: Any, new_given: bool, stacklevel: int = 4) -> Any:
+    """The value of the old keyword ``old`` of ``name()``, with the warning of :func:`renamed`.
+
+    Raises:
+        TypeError: ``new_given``: both names were given.
+    """
+    if new_given:
+        raise TypeError(f"{name}() got both {old}= (deprecated) and {new}=: give {new}= only")
+    warn(f"{name}({old}=...) is deprecated: use {new}=...", stacklevel=stacklevel)
+    return value
 
 
 def renamed(**old_to_new: str) -> Callable[[F], F]:
@@ -56,10 +83,7 @@ def renamed(**old_to_new: str) -> Callable[[F], F]:
             if kwargs and not old_names.isdisjoint(kwargs):
                 for old in old_names.intersection(kwargs):
                     new = old_to_new[old]
-                    if new in kwargs:
-                        raise TypeError(f"{name}() got both {old}= (deprecated) and {new}=: give {new}= only")
-                    warn(f"{name}({old}=...) is deprecated: use {new}=...")
-                    kwargs[new] = kwargs.pop(old)
+                    kwargs[new] = renamed_value(name, old, new, kwargs.pop(old), new in kwargs)
             return func(*args, **kwargs)
 
         wrapper.__deprecated_kwargs__ = dict(old_to_new)  # type: ignore[attr-defined]

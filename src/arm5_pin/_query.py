@@ -51,9 +51,10 @@ class CollisionQuery(Protocol):
         """
         ...
 
-    def check_motion(self, motion: object, tolerance: float | None = None) -> MotionReport:
-        """A motion checked continuously: a report with ``free``, ``time`` (s, or the path parameter
-        of a joint path) and ``contact`` of the first collision; ``tolerance`` (m) counts as contact."""
+    def check_motion(self, motion: object, tol: float | None = None) -> MotionReport:
+        """A motion checked continuously: a report with ``status`` and ``success`` (free), ``time``
+        (s, or the path parameter of a joint path) and ``contact`` of the first collision; a
+        clearance up to ``tol`` (m) counts as contact."""
         ...
 
     def require_free(self, motion: object, what: str = "motion") -> MotionReport:

@@ -60,11 +60,11 @@ class ToolAboveFloor:
 
     def check(self, q) -> CollisionReport:
         hit = bool(self._height(q) <= 0)
-        return CollisionReport(hit, [Contact("tool0", "floor", "tool0", "floor")] if hit else [])
+        return CollisionReport(in_collision=hit, contacts=[Contact("tool0", "floor", "tool0", "floor")] if hit else [])
 
     def distance(self, q) -> DistanceReport:
         d = float(self._height(q))
-        return DistanceReport(d, Contact("tool0", "floor", "tool0", "floor", d))
+        return DistanceReport(distance=d, closest=Contact("tool0", "floor", "tool0", "floor", d))
 
     def check_motion(self, motion, tolerance=None) -> MotionReport:
         if hasattr(motion, "sample"):

@@ -72,7 +72,7 @@ def test_the_table_states_the_parser_defaults() -> None:
     animate = _subparser("animate")
     defaults = {a.dest: a.default for a in animate._actions}
     assert defaults["profile"] == "quintic" and f"`{defaults['profile']}`" in _row("--profile P")[2]
-    assert _row("--fps F")[2] == f"{defaults['fps']:g}"
+    assert _row("--rate HZ")[2] == f"{defaults['rate']:g}"
     for profile in ("cubic", "quintic", "trapezoid", "scurve"):
         assert f"`{profile}`" in _row("--profile P")[1]
     assert _row("--port P")[2] == "first free from 7000"

@@ -41,10 +41,10 @@ def test_generating_configuration_is_among_the_solutions(arm: Arm, cf: AnalyticI
 
 def test_batched_equals_single(cf: AnalyticIK, bulk) -> None:
     Q, T = bulk
-    qb, valid = cf.solve_pose_batch(T, q_ref=Q)
+    qb, valid = cf.solve_pose_batch(T, q0=Q)
     assert np.allclose(qb[:, 0], Q, atol=1e-7)  # nearest to the generating one: itself
     for k in range(0, len(T), 37):
-        s = cf.solve_pose(T[k], q_ref=Q[k])
+        s = cf.solve_pose(T[k], q0=Q[k])
         assert valid[k].sum() == len(s)
         assert np.allclose(qb[k, : len(s)], s, atol=1e-12)
         assert np.isnan(qb[k, len(s) :]).all()
@@ -56,7 +56,7 @@ def test_plain_python_kernel_agrees(cf: AnalyticIK, bulk) -> None:
     for k in range(0, 300, 7):
         out = np.empty((4, 5))
         n = single_py(cf._garr, cf.lower, cf.upper, T[k, :3, 3], T[k, :3, 2], T[k, :3, 0], True, Q[k], True, False, out)
-        assert np.allclose(out[:n], cf.solve_pose(T[k], q_ref=Q[k]), atol=1e-12)
+        assert np.allclose(out[:n], cf.solve_pose(T[k], q0=Q[k]), atol=1e-12)
 
 
 @settings(max_examples=80)
@@ -78,7 +78,7 @@ def test_dls_and_closed_form_agree(arm: Arm, cf: AnalyticIK, frac: list[float]) 
 def test_axis_mode_uses_reference_roll(arm: Arm, cf: AnalyticIK) -> None:
     q = np.radians([45.0, 80.0, -30.0, 40.0, 120.0])
     T = arm.fk(q)
-    sols = cf.solve(T[:3, 3], T[:3, 2], q_ref=np.radians([0.0, 0.0, 0.0, 0.0, 33.0]))
+    sols = cf.solve(T[:3, 3], T[:3, 2], q0=np.radians([0.0, 0.0, 0.0, 0.0, 33.0]))
     assert np.allclose(sols[:, 4], math.radians(33.0))
     for s in sols:
         Ts = arm.fk(s)
@@ -153,11 +153,11 @@ def test_a_turned_tool_and_offsets_are_solved_exactly(rng: np.random.Generator) 
         Q = arm.random_configuration(100, rng)
         for q in Q:
             T = arm.fk(q)
-            sols = cf.solve_pose(T, q_ref=q)
+            sols = cf.solve_pose(T, q0=q)
             assert len(sols) >= 1 and np.abs(sols[0] - q).max() < 1e-7
             for s in sols:  # every answer is exact and within the limits
                 assert np.abs(arm.fk(s) - T).max() < 1e-9
                 assert np.all(s >= arm.lower - 1e-12) and np.all(s <= arm.upper + 1e-12)
-        qb, valid = cf.solve_pose_batch(arm.fk(Q), q_ref=Q)
+        qb, valid = cf.solve_pose_batch(arm.fk(Q), q0=Q)
         np.testing.assert_allclose(qb[:, 0], Q, atol=1e-7)
         assert valid[:, 0].all()

@@ -92,24 +92,24 @@ def test_closed_form_refuses_bad_input(arm: Arm) -> None:
     cf = closed_form_solver(arm)
     T = arm.fk(Q)
     p, a, x = T[:3, 3], T[:3, 2], T[:3, 0]
-    with pytest.raises(IKInputError, match=r"^q_ref: expected 5 values"):
-        cf.solve(p, a, x, q_ref=Q[:4])
+    with pytest.raises(IKInputError, match=r"^q0: expected 5 values"):
+        cf.solve(p, a, x, q0=Q[:4])
     for bad, field in (
         ((np.array([np.nan, 0.0, 0.1]), a, x, Q), "position"),
         ((p, np.array([0.0, np.inf, -1.0]), x, Q), "approach"),
         ((p, a, np.array([np.nan, 0.0, 0.0]), Q), "x_axis"),
-        ((p, a, x, np.full(5, np.nan)), "q_ref"),
+        ((p, a, x, np.full(5, np.nan)), "q0"),
     ):
         with pytest.raises(IKInputError, match=f"^{field}: "):
-            cf.solve(*bad[:3], q_ref=bad[3])
+            cf.solve(*bad[:3], q0=bad[3])
     with pytest.raises(IKInputError, match="^position: "):
         cf.solve([1j, 0.0, 0.1], a)
     T_nan = np.repeat(T[None], 3, axis=0)
     T_nan[1, 0, 3] = np.nan
     with pytest.raises(IKInputError, match="^T: "):
         cf.solve_pose_batch(T_nan)
-    with pytest.raises(IKInputError, match="^q_ref: "):
-        cf.solve_pose_batch(T_nan[:1], q_ref=Q[:4])
+    with pytest.raises(IKInputError, match="^q0: "):
+        cf.solve_pose_batch(T_nan[:1], q0=Q[:4])
     with pytest.raises(IKInputError, match="^T: "):
         cf.solve_pose(T[:3])
 
@@ -189,5 +189,5 @@ def test_paths_refuse_non_numbers(arm: Arm) -> None:
         solve_path(arm, [["0.1", "0", "0.2"]], "position")
     with pytest.raises(IKInputError, match="^targets: "):
         solve_path(arm, "abc", "position")
-    with pytest.raises(IKInputError, match="^T_start: "):
+    with pytest.raises(IKInputError, match="^T0: "):
         cartesian_path(arm, "pose", T0, [0.0, 1.0])

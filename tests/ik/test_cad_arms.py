@@ -244,7 +244,7 @@ def test_every_closed_form_branch_is_exact_on_the_real_chain(key: str) -> None:
     Q = arm.random_configuration(300, rng=6)
     for q in Q:
         T = arm.fk(q)
-        sols = cf.solve_pose(T, q_ref=q)
+        sols = cf.solve_pose(T, q0=q)
         assert len(sols) >= 1, q
         assert np.abs(sols[0] - q).max() < 1e-7  # the generating branch, nearest to itself
         for s in sols:
@@ -252,7 +252,7 @@ def test_every_closed_form_branch_is_exact_on_the_real_chain(key: str) -> None:
             assert np.linalg.norm(Ts[:3, 3] - T[:3, 3]) < 1e-9
             assert np.linalg.norm(pin.log3(T[:3, :3] @ Ts[:3, :3].T)) < 1e-9
             assert np.all(s >= arm.lower) and np.all(s <= arm.upper)
-        qb, valid = cf.solve_pose_batch(T, q_ref=q)
+        qb, valid = cf.solve_pose_batch(T, q0=q)
         np.testing.assert_allclose(qb[valid], sols, atol=1e-12)
 
 
@@ -264,7 +264,7 @@ def test_the_closed_form_misses_no_branch(key: str) -> None:
     rng = np.random.default_rng(7)
     for q in arm.random_configuration(12, rng=rng):
         T = arm.fk(q)
-        sols = cf.solve_pose(T, q_ref=q)
+        sols = cf.solve_pose(T, q0=q)
         for seed in arm.random_configuration(25, rng=rng):
             r = solve_ik(
                 arm, T, "pose", q0=seed, closed_form=False, max_restarts=0, tol_position=1e-10, tol_orientation=1e-10

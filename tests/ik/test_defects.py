@@ -92,7 +92,7 @@ def test_closed_form_near_the_base_axis_is_exact(arm: Arm) -> None:
             continue
         checked += 1
         assert cf.axis_error(T[:3, 3], T[:3, 2]) == 0.0
-        sols = cf.solve_pose(T, q_ref=q)
+        sols = cf.solve_pose(T, q0=q)
         assert len(sols)
         Ts = arm.fk(sols[0])
         assert np.linalg.norm(pin.log3(T[:3, :3] @ Ts[:3, :3].T)) < 1e-12

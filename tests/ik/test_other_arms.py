@@ -90,7 +90,7 @@ def test_cartesian_line(arms: dict[int, Arm], n: int, mode: str) -> None:
     # a 4-joint arm keeps its approach in the vertical plane through the tool, as the paper's
     orientation = "arm" if n < 6 else "slerp"
     res = cartesian_path(arm, T0, T1, s, mode=mode, q0=q0, orientation=orientation)
-    assert res.ok, res.summary()
+    assert res.success, res.summary()
     assert res.q.shape == (21, arm.nq)
     for k, qk in enumerate(res.q):
         _check_answer(arm, qk, res.poses[k], mode)

@@ -18,7 +18,7 @@ def test_joint_space_sweep_is_followed_without_jumps(arm: Arm) -> None:
     qb = np.radians([150.0, 110.0, 20.0, 30.0, 160.0])  # elbow stays on one side of 0
     Q = qa + np.linspace(0.0, 1.0, 80)[:, None] * (qb - qa)
     res = solve_path(arm, arm.fk(Q), "pose", q0=qa)
-    assert res.ok, res.summary()
+    assert res.success, res.summary()
     assert np.abs(res.q - Q).max() < 1e-6  # stayed on the generating branch
 
 
@@ -42,7 +42,7 @@ def test_jump_is_reported(arm: Arm) -> None:
     res = solve_path(arm, arm.fk(np.stack([qa, qb])), "pose", q0=qa)
     assert len(res.jumps) == 1 and res.jumps[0].index == 1
     assert res.jumps[0].delta > 0.35
-    assert not res.ok and "jump at sample 1" in res.summary()
+    assert not res.success and "jump at sample 1" in res.summary()
     # IK options pass through, also to the retry near the previous answer
     res2 = solve_path(arm, arm.fk(np.stack([qa, qb])), "pose", q0=qa, closed_form=False, tol_position=1e-5)
     assert len(res2.jumps) == 1
@@ -57,7 +57,7 @@ def test_speed_violation_is_reported_with_time(arm: Arm) -> None:
     assert res.speed_violations[0].speed == pytest.approx(math.radians(60.0) / 0.1, rel=1e-6)
     assert res.speed_violations[0].time == pytest.approx(0.01)
     slow = solve_path(arm, arm.fk(Q), "pose", q0=qa, times=times * 10)
-    assert slow.ok
+    assert slow.success
 
 
 def test_line_geometry(arm: Arm) -> None:
@@ -71,7 +71,7 @@ def test_line_geometry(arm: Arm) -> None:
     steps = [np.linalg.norm(pin.log3(P[k, :3, :3].T @ P[k + 1, :3, :3])) for k in range(10)]
     assert np.allclose(steps, steps[0])
     res = cartesian_path(arm, T0, T1, s, mode="pose")
-    assert res.ok, res.summary()
+    assert res.success, res.summary()
     for k in range(len(s)):
         assert np.allclose(arm.fk(res.q[k]), P[k], atol=1e-6)
 
@@ -88,7 +88,7 @@ def test_arc_geometry_and_ik(arm: Arm) -> None:
     d_via = np.linalg.norm(pts - via, axis=1).min()
     assert d_via < 0.01 * np.linalg.norm(T1[:3, 3] - T0[:3, 3])
     res = cartesian_path(arm, T0, T1, s, kind="arc", via=via, mode="position+axis")
-    assert res.ok, res.summary()
+    assert res.success, res.summary()
     with pytest.raises(IKInputError, match="via"):
         arc_poses(T0, T1, 0.5 * (T0[:3, 3] + T1[:3, 3]), s)  # collinear
 
@@ -102,7 +102,7 @@ def test_unreachable_part_of_a_line_is_located(arm: Arm) -> None:
     k = res.first_failure
     assert k is not None and 0 < k < 20
     assert res.results[k].status is IKStatus.UNREACHABLE
-    assert res.success[:k].all() and not res.success[k:].any()
+    assert res.sample_success[:k].all() and not res.sample_success[k:].any()
     assert f"first failure at sample {k}" in res.summary()
 
 
@@ -110,7 +110,7 @@ def test_orientation_leaving_the_plane_is_reported(arm: Arm) -> None:
     T0 = arm.fk(np.radians([60.0, 70.0, 40.0, -30.0, 90.0]))
     T1 = arm.fk(np.radians([100.0, 80.0, 30.0, -20.0, 90.0]))
     res = cartesian_path(arm, T0, T1, np.linspace(0.0, 1.0, 11), mode="pose")
-    assert not res.ok
+    assert not res.success
     assert {r.status for r in res.results[1:-1]} == {IKStatus.ORIENTATION_UNREACHABLE}
     assert not res.jumps
 
@@ -153,8 +153,8 @@ def test_arm_relative_line_is_solved_where_slerp_is_not(arm: Arm) -> None:
     T0 = arm.fk(np.radians([60.0, 70.0, 40.0, -30.0, 90.0]))
     T1 = arm.fk(np.radians([100.0, 80.0, 30.0, -20.0, 90.0]))
     s = np.linspace(0.0, 1.0, 41)
-    assert not cartesian_path(arm, T0, T1, s, mode="pose").ok
+    assert not cartesian_path(arm, T0, T1, s, mode="pose").success
     res = cartesian_path(arm, T0, T1, s, mode="pose", orientation="arm", times=2.0 * s)
-    assert res.ok, res.summary()
+    assert res.success, res.summary()
     for k in range(len(s)):
         assert np.allclose(arm.fk(res.q[k]), res.poses[k], atol=1e-6)

@@ -112,12 +112,12 @@ def test_so100_closed_form_answers_are_exact() -> None:
     Q = arm.random_configuration(200, rng=2)
     for q in Q:
         T = arm.fk(q)
-        sols = cf.solve_pose(T, q_ref=q)
+        sols = cf.solve_pose(T, q0=q)
         assert len(sols) >= 1 and np.abs(sols[0] - q).max() < 1e-7  # the generating branch comes first
         for s in sols:
             assert np.abs(arm.fk(s) - T).max() < 1e-9
             assert np.all(s >= arm.lower) and np.all(s <= arm.upper)
-    qb, valid = cf.solve_pose_batch(arm.fk(Q), q_ref=Q)
+    qb, valid = cf.solve_pose_batch(arm.fk(Q), q0=Q)
     np.testing.assert_allclose(qb[:, 0], Q, atol=1e-7)
     assert valid[:, 0].all()
     # the gripper's z is perpendicular to the roll axis: a position and that approach have no closed form
@@ -134,7 +134,7 @@ def test_so100_closed_form_for_an_approach_along_the_roll_axis() -> None:
     for q in arm.random_configuration(200, rng=3):
         T = arm.fk(q)
         a = T[:3, :3] @ arm.approach_axis
-        sols = cf.solve(T[:3, 3], a, q_ref=q)
+        sols = cf.solve(T[:3, 3], a, q0=q)
         assert len(sols) >= 1 and np.abs(sols[0] - q).max() < 1e-7
         for s in sols:
             Ts = arm.fk(s)
@@ -142,7 +142,7 @@ def test_so100_closed_form_for_an_approach_along_the_roll_axis() -> None:
             assert np.linalg.norm(Ts[:3, :3] @ arm.approach_axis - a) < 1e-9
         # the approach frame's x sets the roll: the full pose comes back
         x = T[:3, :3] @ approach_frame(arm.approach_axis)[:, 0]
-        sols = cf.solve(T[:3, 3], a, x_axis=x, q_ref=q)
+        sols = cf.solve(T[:3, 3], a, x_axis=x, q0=q)
         assert np.abs(arm.fk(sols[0]) - T).max() < 1e-9
 
 
@@ -163,8 +163,8 @@ def test_the_cad_like_paper_arm_gives_the_dh_arms_solutions(
     for q in dh_arm.random_configuration(100, rng=4):
         T = dh_arm.fk(q)
         Tc = cad.fk(q * signs)
-        want = cf_dh.solve_pose(T, q_ref=q, within_limits=False)
-        got = cf_cad.solve_pose(Tc, q_ref=q * signs, within_limits=False)
+        want = cf_dh.solve_pose(T, q0=q, within_limits=False)
+        got = cf_cad.solve_pose(Tc, q0=q * signs, within_limits=False)
         if exact:
             assert len(got) == len(want)
             np.testing.assert_allclose(got * signs, want, atol=tol)
@@ -174,8 +174,8 @@ def test_the_cad_like_paper_arm_gives_the_dh_arms_solutions(
             for s in got:
                 assert np.abs(cad.fk(s) - Tc).max() < 1e-9
                 assert np.abs(want - s * signs).max(axis=1).min() < tol
-        want_a = cf_dh.solve(T[:3, 3], T[:3, 2], q_ref=q, within_limits=False)
-        got_a = cf_cad.solve(Tc[:3, 3], Tc[:3, 2], q_ref=q * signs, within_limits=False)
+        want_a = cf_dh.solve(T[:3, 3], T[:3, 2], q0=q, within_limits=False)
+        got_a = cf_cad.solve(Tc[:3, 3], Tc[:3, 2], q0=q * signs, within_limits=False)
         if exact:
             np.testing.assert_allclose(got_a * signs, want_a, atol=tol)
         for s in got_a:  # position and approach met on the real chain
@@ -207,13 +207,13 @@ def test_cartesian_lines_and_resolved_rate(key: str) -> None:
         T0, T1 = arm.fk(q0), arm.fk(q1)
         s = np.linspace(0.0, 1.0, 15)
         res = cartesian_path(arm, T0, T1, s, mode=mode, q0=q0)
-        if not res.ok:  # a line between two reachable poses may leave the workspace: judged below
+        if not res.success:  # a line between two reachable poses may leave the workspace: judged below
             continue
         done += 1
         for k, q in enumerate(res.q):
             _check(arm, q, res.poses[k], mode)
         motion = plan_cartesian(arm, T0, T1, mode=mode, q0=q0, rate_hz=50.0)
-        assert motion.ok, motion.summary()
+        assert motion.success, motion.summary()
         for k, q in enumerate(motion.path.q):
             _check(arm, q, motion.path.poses[k], mode)
         # resolved rate along the line: the tool moves along it

@@ -26,8 +26,8 @@ def _down(T: np.ndarray, dz: float) -> np.ndarray:
 @pytest.mark.parametrize("profile", ["cubic", "quintic", "trapezoid", "scurve"])
 def test_line_is_straight_timed_and_at_rest(arm: Arm, T0: np.ndarray, profile: str) -> None:
     T1 = _down(T0, 0.06)
-    m = plan_cartesian(arm, T0, T1, profile=profile, max_speed=0.05, max_acceleration=0.2, q0=Q0)
-    assert m.ok, m.summary()
+    m = plan_cartesian(arm, T0, T1, profile=profile, linear_speed_limit=0.05, linear_acceleration_limit=0.2, q0=Q0)
+    assert m.success, m.summary()
     assert m.length == pytest.approx(0.06, abs=1e-12) and m.rotation < 1e-9
     t = np.linspace(0.0, m.trajectory.duration, 301)
     s = m.trajectory.sample(t)
@@ -52,8 +52,8 @@ def test_duration_given_and_too_short(arm: Arm, T0: np.ndarray) -> None:
 def test_arc_through_a_via_point(arm: Arm, T0: np.ndarray) -> None:
     T1 = _down(T0, 0.06)
     via = T0[:3, 3] + [0.0, 0.015, -0.03]
-    m = plan_cartesian(arm, T0, T1, kind="arc", via=via, q0=Q0, max_speed=0.05, max_acceleration=0.2)
-    assert m.ok, m.summary()
+    m = plan_cartesian(arm, T0, T1, kind="arc", via=via, q0=Q0, linear_speed_limit=0.05, linear_acceleration_limit=0.2)
+    assert m.success, m.summary()
     assert m.length > 0.06  # longer than the chord
     np.testing.assert_allclose(arm.fk(m.trajectory.q_end), T1, atol=1e-6)
     # every sample is on the circle through the three points
@@ -69,8 +69,8 @@ def test_arc_through_a_via_point(arm: Arm, T0: np.ndarray) -> None:
 def test_a_path_out_of_reach_is_reported_where_it_fails(arm: Arm, T0: np.ndarray) -> None:
     T1 = T0.copy()
     T1[:3, 3] = [0.0, 0.7, 0.1]  # beyond the 0.46 m reach
-    m = plan_cartesian(arm, T0, T1, q0=Q0, max_speed=0.5)
-    assert not m.ok
+    m = plan_cartesian(arm, T0, T1, q0=Q0, linear_speed_limit=0.5)
+    assert not m.success
     k = m.path.first_failure
     assert k is not None and 0 < k < len(m.times)
     assert "first failure at sample" in m.summary()
@@ -80,8 +80,8 @@ def test_a_path_out_of_reach_is_reported_where_it_fails(arm: Arm, T0: np.ndarray
     ("kwargs", "field"),
     [
         ({"profile": "sine"}, "profile"),
-        ({"max_speed": 0.0}, "max_speed"),
-        ({"max_angular_acceleration": float("nan")}, "max_angular_acceleration"),
+        ({"linear_speed_limit": 0.0}, "linear_speed_limit"),
+        ({"angular_acceleration_limit": float("nan")}, "angular_acceleration_limit"),
         ({"rate_hz": -1.0}, "rate_hz"),
         ({"kind": "arc"}, "via"),
         ({"kind": "spiral"}, "kind"),

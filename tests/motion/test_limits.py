@@ -24,11 +24,11 @@ def test_position_mode_ok_means_within_limits(arm: Arm) -> None:
     for k in range(60):
         q0 = arm.random_configuration(1, rng=k)[0]
         q1 = np.clip(q0 + rng.normal(scale=0.3, size=5), arm.lower, arm.upper)
-        m = plan_cartesian(arm, arm.fk(q0), arm.fk(q1), mode="position", q0=q0, max_speed=0.2, max_acceleration=1.0)
-        if m.ok:
+        m = plan_cartesian(arm, arm.fk(q0), arm.fk(q1), mode="position", q0=q0, linear_speed_limit=0.2, linear_acceleration_limit=1.0)
+        if m.success:
             n_ok += 1
             _check_at_2khz(arm, m, q0)
-        elif m.path.ok:  # the IK is fine, the timing is not: the violations say why
+        elif m.path.success:  # the IK is fine, the timing is not: the violations say why
             n_refused += 1
             assert m.violations and "limits broken" in m.summary()
     assert n_ok >= 10 and n_refused >= 1
@@ -40,7 +40,7 @@ def test_far_target_is_unreachable_without_a_huge_allocation(arm: Arm) -> None:
     T1 = T0.copy()
     T1[0, 3] += 1e6
     m = plan_cartesian(arm, T0, T1, q0=q0)
-    assert not m.ok and m.path.first_failure is not None
+    assert not m.success and m.path.first_failure is not None
     assert m.path.results[-1].status.value == "unreachable"
     assert len(m.times) <= 1000
 
@@ -51,15 +51,15 @@ def test_too_many_samples_is_refused(arm: Arm) -> None:
     T1 = T0.copy()
     T1[2, 3] -= 0.05
     with pytest.raises(MotionInputError, match=f"rate_hz: .*more than {MAX_SAMPLES}"):
-        plan_cartesian(arm, T0, T1, q0=q0, max_speed=1e-6, max_acceleration=1e-6)
+        plan_cartesian(arm, T0, T1, q0=q0, linear_speed_limit=1e-6, linear_acceleration_limit=1e-6)
 
 
 @pytest.mark.parametrize(
     ("kwargs", "field"),
     [
-        ({"max_speed": "a"}, "max_speed"),
-        ({"max_speed": 1 + 2j}, "max_speed"),
-        ({"max_acceleration": float("nan")}, "max_acceleration"),
+        ({"linear_speed_limit": "a"}, "linear_speed_limit"),
+        ({"linear_speed_limit": 1 + 2j}, "linear_speed_limit"),
+        ({"linear_acceleration_limit": float("nan")}, "linear_acceleration_limit"),
         ({"rate_hz": 0.0}, "rate_hz"),
         ({"q0": [1e300] * 5}, "q0"),
         ({"q0": [4.0, 1.0, 0.0, 0.0, 1.0]}, "q0"),

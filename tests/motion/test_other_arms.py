@@ -19,8 +19,8 @@ def test_plan_cartesian_line(arms: dict[int, Arm], n: int, mode: str) -> None:
     q0 = default_seed(arm)
     T0 = arm.fk(q0)
     T1 = arm.fk(q0 + 0.1)
-    m = plan_cartesian(arm, T0, T1, mode=mode, q0=q0, max_speed=0.05, orientation="arm" if n < 6 else "slerp")
-    assert m.ok, m.summary()
+    m = plan_cartesian(arm, T0, T1, mode=mode, q0=q0, linear_speed_limit=0.05, orientation="arm" if n < 6 else "slerp")
+    assert m.success, m.summary()
     t, Q = m.trajectory.resample(100.0)
     assert Q.shape[1] == arm.nq
     assert np.all(Q >= arm.lower - 1e-9) and np.all(Q <= arm.upper + 1e-9)

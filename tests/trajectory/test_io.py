@@ -112,7 +112,7 @@ BAD_INPUTS = [
     (lambda: plan_move(Q0, QF, profile="sine", duration=1.0), "profile"),
     (lambda: plan_move(Q0, QF, duration=1.0, sync="none"), "sync"),
     (lambda: TimeScaling.from_limits(0.0, 1.0, 1.0), "length"),
-    (lambda: TimeScaling.from_limits(1.0, -1.0, 1.0), "max_speed"),
+    (lambda: TimeScaling.from_limits(1.0, -1.0, 1.0), "velocity_limit"),
     (lambda: plan_via([[0.0, 1.0]], times=[0.0]), "waypoints"),
     (lambda: plan_via([[0.0, 1.0], [1.0, float("inf")]], times=[0.0, 1.0]), "waypoints"),
 ]

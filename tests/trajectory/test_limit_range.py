@@ -40,15 +40,15 @@ def test_limits_out_of_range_are_refused_naming_the_field(field: str, value: flo
 
 def test_the_other_entry_points_check_the_range_too() -> None:
     tiny = 1e-300
-    calls = {
-        "max_speed": lambda: TimeScaling.from_limits(1.0, tiny, 1.0),
-        "max_acceleration": lambda: TimeScaling.from_limits(1.0, 1.0, tiny),
-        "max_jerk": lambda: TimeScaling.from_limits(1.0, 1.0, 1.0, tiny),
-        "velocity_limit": lambda: TrapezoidProfile.from_limits(Q0, QF, tiny, 1.0),
-        "acceleration_limit": lambda: SCurveProfile.from_limits(Q0, QF, 1.0, tiny, 1.0),
-        "jerk_limit": lambda: SCurveProfile.from_limits(Q0, QF, 1.0, 1.0, [1.0, tiny, 1.0]),
-    }
-    for field, call in calls.items():
+    calls = [
+        ("velocity_limit", lambda: TimeScaling.from_limits(1.0, tiny, 1.0)),
+        ("acceleration_limit", lambda: TimeScaling.from_limits(1.0, 1.0, tiny)),
+        ("jerk_limit", lambda: TimeScaling.from_limits(1.0, 1.0, 1.0, tiny)),
+        ("velocity_limit", lambda: TrapezoidProfile.from_limits(Q0, QF, tiny, 1.0)),
+        ("acceleration_limit", lambda: SCurveProfile.from_limits(Q0, QF, 1.0, tiny, 1.0)),
+        ("jerk_limit", lambda: SCurveProfile.from_limits(Q0, QF, 1.0, 1.0, [1.0, tiny, 1.0])),
+    ]
+    for field, call in calls:
         with pytest.raises(TrajectoryError) as info:
             call()
         assert info.value.field == field

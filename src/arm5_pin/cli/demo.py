@@ -139,11 +139,11 @@ def _model(run: _Run) -> None:
     run.files.append(urdf_path)
     report = cross_validate(run.arm, samples=1000)
     worst = max(report.comparisons, key=lambda c: c.error / c.tolerance)
-    if not report.ok:
+    if not report.success:
         run.failures.append("cross-validation")
     run.steps.done(
         f"{len(report.comparisons)} comparisons over {report.samples} configurations: "
-        f"{'all within 1e-9' if report.ok else 'SOME FAILED'}; largest {worst.error:.1e} {worst.unit} "
+        f"{'all within 1e-9' if report.success else 'SOME FAILED'}; largest {worst.error:.1e} {worst.unit} "
         f"({worst.name})"
     )
 
@@ -207,12 +207,12 @@ def _pick_and_place(run: _Run) -> PickAndPlacePlan:
     if plan.collision is not None:
         c = plan.collision
         moves = f"{len(plan.planned)} joint moves by plan_path ({_counts(plan.planned)})"
-        verdict = "collision free" if c.free else f"COLLISION {c.contact} at t = {c.time:.3f} s"
+        verdict = "collision free" if c.success else f"COLLISION {c.contact} at t = {c.time:.3f} s"
         print(
             f"      {moves}; independent continuous check (coal): {verdict}, clearance along the motion "
             f">= {c.min_clearance * 1e3:.1f} mm ({c.checks} distance queries)"
         )
-        if not c.free:
+        if not c.success:
             run.failures.append("pick and place collision")
     if not (plan.within_limits and plan.within_speeds):
         run.failures.append("pick and place limits")
@@ -241,7 +241,7 @@ def _preview(run: _Run, plan: PickAndPlacePlan) -> None:
     with ArmViewer(run.arm, scene=run.scene) as viewer:
         for T in plan.picks:
             viewer.set_target(T[:3, 3], approach=T[:3, 2])
-        viewer.animate(plan.trajectory, fps=30)
+        viewer.animate(plan.trajectory, rate_hz=30)
         html = viewer.save_html(run.out / "pick_and_place.html")
         viewer.show(np.asarray(plan.trajectory.sample(np.array([plan.segments[1].start + 0.8])).q[0]))
         png = viewer.save_png(run.out / "arm.png")

@@ -89,7 +89,7 @@ def cmd_torque(args: argparse.Namespace) -> int:
     if args.json:
         print_json(
             {
-                "ok": report.ok,
+                "ok": report.success,
                 "what": what,
                 "payload_kg": arm.payload[0],
                 "joints": rows,
@@ -99,7 +99,7 @@ def cmd_torque(args: argparse.Namespace) -> int:
                 "supply_limit_a": report.supply_limit,
             }
         )
-        return 0 if report.ok else 1
+        return 0 if report.success else 1
     print(f"{arm.params.name}: {what}, payload {arm.payload[0]:g} kg")
     header = ["joint", "torque N m", "servo", "gives N m", "margin %", "at s", "current A"]
     table = [
@@ -116,7 +116,7 @@ def cmd_torque(args: argparse.Namespace) -> int:
     ]
     _table(header, table)
     print(report.summary())
-    return 0 if report.ok else 1
+    return 0 if report.success else 1
 
 
 def cmd_payload(args: argparse.Namespace) -> int:

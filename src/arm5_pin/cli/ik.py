@@ -85,9 +85,9 @@ def cmd_ik(args: argparse.Namespace) -> int:
     if args.all and r.success and cf is not None and mode != "position":
         T = arm.fk(r.q)
         if mode == "pose" or roll is not None:
-            sols = cf.solve_pose(T, q_ref=r.q)
+            sols = cf.solve_pose(T, q0=r.q)
         elif cf.axis_closed_form:  # (else the roll moves the tool: no closed form for this mode)
-            sols = cf.solve(T[:3, 3], T[:3, :3] @ arm.approach_axis, q_ref=r.q)
+            sols = cf.solve(T[:3, 3], T[:3, :3] @ arm.approach_axis, q0=r.q)
         else:
             sols = []
         if len(sols):

@@ -89,8 +89,8 @@ def cmd_check(args: argparse.Namespace) -> int:
             print(f"  {c.name:<{width}}  {c.error:9.2e} {c.unit:<15} (tol {c.tolerance:.0e})  {status}")
         for s in report.skipped:
             print(f"  skipped: {s}")
-        print("all comparisons within tolerance" if report.ok else "SOME COMPARISONS FAILED")
-    return 0 if report.ok else 1
+        print("all comparisons within tolerance" if report.success else "SOME COMPARISONS FAILED")
+    return 0 if report.success else 1
 
 
 def cmd_fk(args: argparse.Namespace) -> int:

@@ -65,7 +65,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="quintic",
         help="time profile of the --from/--to motion (default quintic)",
     )
-    p.add_argument("--fps", type=float, default=30.0, help="animation frame rate (Hz, default 30)")
+    p.add_argument(
+        "--rate", "--fps", dest="rate", type=float, default=30.0, metavar="HZ", help="animation frame rate (Hz, default 30)"
+    )
     p.add_argument("--out", metavar="FILE.html", help="write a self-contained HTML page (no server needed)")
     p.add_argument("--png", metavar="FILE", help="also write a screenshot of the final pose")
     add_scene_argument(p, ": drawn in the page (also in --out); a motion that collides is reported on stderr")
@@ -159,12 +161,12 @@ def cmd_animate(args: argparse.Namespace) -> int:
     with ArmViewer(arm, port=args.port, frames=args.frames, scene=scene, decimate=args.decimate) as viewer:
         if viewer.checker is not None:
             report = viewer.checker.check_motion(trajectory if hasattr(trajectory, "sample") else trajectory[1])
-            if report.free:
+            if report.success:
                 print(f"collision check: {report}", file=sys.stderr)
             else:
                 print(f"warning: the motion collides: {report.contact} at {report.time:.3f}", file=sys.stderr)
-        duration = viewer.animate(trajectory, fps=args.fps)
-        print(f"animation of {source}: {duration:.3f} s at {args.fps:g} Hz", file=sys.stderr)
+        duration = viewer.animate(trajectory, rate_hz=args.rate)
+        print(f"animation of {source}: {duration:.3f} s at {args.rate:g} Hz", file=sys.stderr)
         if args.png:
             print(f"wrote {viewer.save_png(args.png)}", file=sys.stderr)
         if out is not None:

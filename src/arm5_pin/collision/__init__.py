@@ -13,8 +13,17 @@
 from .checker import CollisionChecker
 from .errors import CollisionDataError, CollisionInputError
 from .geometry import CollisionData, arm_geometry, collision_data, write_collision_data
-from .motion import MotionReport, check_motion, filter_ik
-from .query import CollisionQuery, CollisionReport, Contact, DistanceReport, as_query, free_rows, is_free
+from .motion import IKFilterResult, IKFilterStatus, MotionReport, check_motion, filter_ik
+from .query import (
+    CollisionQuery,
+    CollisionReport,
+    CollisionStatus,
+    Contact,
+    DistanceReport,
+    as_query,
+    free_rows,
+    is_free,
+)
 from .scene import Scene, SceneObject
 from .spheres import SphereChecker
 
@@ -25,8 +34,11 @@ __all__ = [
     "CollisionInputError",
     "CollisionQuery",
     "CollisionReport",
+    "CollisionStatus",
     "Contact",
     "DistanceReport",
+    "IKFilterResult",
+    "IKFilterStatus",
     "MotionReport",
     "Scene",
     "SceneObject",

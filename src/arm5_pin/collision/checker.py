@@ -46,6 +46,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import _validate as v
+from .._deprecation import renamed
 from ..exceptions import CollisionError
 from .errors import CollisionInputError
 from .geometry import arm_geometry, collision_data, link_of
@@ -492,7 +493,7 @@ class CollisionChecker:
                 a, b = self._pair_index[k]
                 depth = -res.getContact(0).penetration_depth if res.numContacts() else float("nan")
                 contacts.append(self._contact(a, b, -abs(depth) if depth == depth else depth))
-        return CollisionReport(bool(contacts), contacts)
+        return CollisionReport(in_collision=bool(contacts), contacts=contacts)
 
     def distance(self, q: object) -> DistanceReport | tuple[np.ndarray, np.ndarray]:
         """Minimum distance (m) over the checked pairs and the closest pair.
@@ -505,13 +506,13 @@ class CollisionChecker:
         model, data, gm, gd = self.model, self.data, self.geometry_model, self.geometry_data
         if not self._pair_index:
             if Q.ndim == 1:
-                return DistanceReport(float("inf"), None)
+                return DistanceReport(distance=float("inf"), closest=None)
             return np.full(Q.shape[:-1], np.inf), np.full(Q.shape[:-1], -1)
         if Q.ndim == 1:
             k = pin.computeDistances(model, data, gm, gd, Q)
             d = gd.distanceResults[k].min_distance
             a, b = self._pair_index[k]
-            return DistanceReport(float(d), self._contact(a, b, float(d)))
+            return DistanceReport(distance=float(d), closest=self._contact(a, b, float(d)))
         flat = Q.reshape(-1, self.nq)
         dist = np.empty(len(flat))
         idx = np.empty(len(flat), dtype=np.int64)
@@ -532,9 +533,11 @@ class CollisionChecker:
         return float(self.geometry_data.distanceResults[k].min_distance)
 
     # -- motions -----------------------------------------------------------------------
-    def check_motion(self, motion: object, tolerance: float | None = None) -> MotionReport:
-        """:func:`~arm5_pin.collision.check_motion` of a trajectory or ``(K, n)`` path in this checker."""
-        return check_motion(motion, self, TOLERANCE if tolerance is None else tolerance)
+    @renamed(tolerance="tol")
+    def check_motion(self, motion: object, tol: float | None = None) -> MotionReport:
+        """:func:`~arm5_pin.collision.check_motion` of a trajectory or ``(K, n)`` path in this checker
+        (``tol``: the clearance in m that counts as contact, ``tolerance`` its deprecated name)."""
+        return check_motion(motion, self, TOLERANCE if tol is None else tol)
 
     def require_free(self, motion: object, what: str = "motion") -> MotionReport:
         """Check ``motion`` continuously; raise :class:`~arm5_pin.exceptions.CollisionError` if it collides.
@@ -543,7 +546,7 @@ class CollisionChecker:
         error's message names the time (s, or the path parameter of a joint path) and the pair.
         """
         report = self.check_motion(motion)
-        if not report.free:
+        if not report.success:
             at = "at t = %.4f s" if hasattr(motion, "duration") else "at path parameter %.4f"
             raise CollisionError(f"{what} collides: {report.contact} {at % report.time}", report)
         return report

@@ -55,6 +55,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from .._deprecation import renamed
 from .cover import BOX_CELL, COVER_METHOD, MESH_TOLERANCE, SPACING_FRACTION, SPHERE_PAD, make_spheres, shape_spheres
 from .errors import CollisionDataError
 from .pairs import ALWAYS_FRACTION, PAIR_MARGIN, PAIR_SAMPLES, pair_matrix
@@ -296,20 +297,22 @@ def compute_pairs(
     return m.enabled, m.disabled
 
 
+@renamed(tolerance="tol")
 def generate(
     arm,
     samples: int = PAIR_SAMPLES,
     seed: int = 0,
     keep: CollisionData | None = None,
-    tolerance: float = MESH_TOLERANCE,
+    tol: float = MESH_TOLERANCE,
     margin: float = PAIR_MARGIN,
 ) -> CollisionData:
-    """Compute the sphere model and the pairs of ``arm`` (hand overrides taken from ``keep``)."""
+    """Compute the sphere model and the pairs of ``arm`` (hand overrides taken from ``keep``;
+    ``tol``: the cover's mesh tolerance in m, ``tolerance`` its deprecated name)."""
     gm = arm_geometry(arm)
     meshes = sum(is_mesh(go.geometry) for go in gm.geometryObjects)
     if meshes:
-        log.info("covering the %d meshes of %r with spheres (tolerance %.3f m)", meshes, arm, tolerance)
-    spheres = make_spheres(gm, tolerance)
+        log.info("covering the %d meshes of %r with spheres (tolerance %.3f m)", meshes, arm, tol)
+    spheres = make_spheres(gm, tol)
     m = pair_matrix(arm, gm, samples, seed, margin)
     srdf = getattr(arm.params, "srdf", None)
     return CollisionData(
@@ -324,7 +327,7 @@ def generate(
         fractions=m.fractions,
         margin=margin,
         cover=COVER_METHOD,
-        tolerance=tolerance,
+        tolerance=tol,
         srdf=None if srdf is None else srdf.path,
     )
 

@@ -8,7 +8,7 @@ sum_j R_j |dq_j| (R_j: the farthest shape surface from joint j along the chain, 
 d / sum_j R_j |q_b - q_a|_j of the segment, and for a trajectory d / sum_j R_j V_j with V_j the
 peak speed of joint j (taken from the trajectory's samples at 1 kHz, raised by its peak
 acceleration times the sampling step). Nothing thinner than the clearance can be stepped over;
-a clearance under ``tolerance`` counts as contact.
+a clearance under ``tol`` counts as contact.
 
 Example:
     >>> import numpy as np
@@ -20,22 +20,24 @@ Example:
     >>> checker = CollisionChecker(arm, scene)
     >>> path = np.radians([[0, 90, 0, 0, 90], [180, 90, 0, 0, 90]])
     >>> report = check_motion(path, checker)
-    >>> report.free, report.contact.b
-    (False, 'wall')
+    >>> report.status, report.contact.b
+    (<CollisionStatus.COLLISION: 'collision'>, 'wall')
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .. import _validate as v
+from .._deprecation import renamed, renamed_attribute
 from ..ik.solve import ik_candidates  # re-exported: the candidates live with the IK
 from .errors import CollisionInputError
-from .query import CollisionQuery, Contact, as_query, free_rows
+from .query import CollisionQuery, CollisionStatus, Contact, as_query, free_rows
 
 if TYPE_CHECKING:  # the checker imports this module (typing only: no import at run time)
     from .checker import CollisionChecker
@@ -44,29 +46,38 @@ if TYPE_CHECKING:  # the checker imports this module (typing only: no import at 
 TOLERANCE = 1e-4
 
 
-@dataclass
+@dataclass(kw_only=True)
 class MotionReport:
-    """What :func:`check_motion` found.
+    """What :func:`check_motion` found (built by keyword).
 
     Attributes:
-        free: No collision along the whole motion.
+        status: :class:`~arm5_pin.collision.query.CollisionStatus`: ``free`` when no collision
+            along the whole motion, else ``collision``.
         time: Time (s) of the first collision for a trajectory; for a path, the path parameter
             (segment index + fraction along it). None when free.
         q: The configuration (rad) of the first collision, or None.
         contact: The pair that collides there (names of links or objects), or None.
         min_clearance: Smallest clearance (m) seen along the motion (<= 0 at a collision).
         checks: Distance queries made.
+        success: ``status`` is ``free`` (derived); ``free`` is its old name.
     """
 
-    free: bool
-    time: float | None
-    q: np.ndarray | None
-    contact: Contact | None
-    min_clearance: float
-    checks: int
+    status: CollisionStatus
+    time: float | None = None
+    q: np.ndarray | None = None
+    contact: Contact | None = None
+    min_clearance: float = math.inf
+    checks: int = 0
+
+    @property
+    def success(self) -> bool:
+        """No collision along the whole motion (``status`` is ``free``)."""
+        return self.status is CollisionStatus.FREE
+
+    free = renamed_attribute("success")
 
     def __str__(self) -> str:
-        if self.free:
+        if self.success:
             return f"free (clearance >= {self.min_clearance * 1e3:.1f} mm, {self.checks} checks)"
         return f"collision {self.contact} at {self.time:.4f} ({self.checks} checks)"
 
@@ -76,6 +87,13 @@ def _contact_at(checker: CollisionChecker, q: np.ndarray) -> Contact:
     if report.contacts:
         return report.contacts[0]
     return checker.distance(q).closest  # within the tolerance but not overlapping
+
+
+def _collides(time: float, q: np.ndarray, checker: CollisionChecker, lowest: float, checks: int) -> MotionReport:
+    contact = _contact_at(checker, q)
+    return MotionReport(
+        status=CollisionStatus.COLLISION, time=time, q=q, contact=contact, min_clearance=lowest, checks=checks
+    )
 
 
 def sweep_free(path: np.ndarray, checker: CollisionChecker, margin: float) -> tuple[bool, int]:
@@ -113,14 +131,16 @@ def sweep_free(path: np.ndarray, checker: CollisionChecker, margin: float) -> tu
     return True, checks
 
 
-def check_motion(motion: object, checker: CollisionChecker, tolerance: float = TOLERANCE) -> MotionReport:
+@renamed(tolerance="tol")
+def check_motion(motion: object, checker: CollisionChecker, tol: float = TOLERANCE) -> MotionReport:
     """Check a trajectory (``duration`` and ``sample(t)``) or a joint path ``(K, n)`` continuously.
 
     Args:
         motion: A trajectory of :mod:`arm5_pin.trajectory`, or waypoints (rad) joined by straight
             joint-space segments.
         checker: The :class:`CollisionChecker` (arm and scene).
-        tolerance: Clearance (m) that counts as contact (also bounds the smallest step).
+        tol: Clearance (m) that counts as contact (also bounds the smallest step); ``tolerance``
+            is its deprecated name.
 
     Returns:
         :class:`MotionReport` with the first collision (time, configuration, pair).
@@ -128,7 +148,7 @@ def check_motion(motion: object, checker: CollisionChecker, tolerance: float = T
     Raises:
         CollisionInputError: A path of the wrong shape, or a bad tolerance.
     """
-    tol = v.positive(tolerance, "tolerance", error=CollisionInputError, unit="m")
+    tol = v.positive(tol, "tol", error=CollisionInputError, unit="m")
     reach = checker.spheres.reach
     if hasattr(motion, "sample") and hasattr(motion, "duration"):
         return _check_trajectory(motion, checker, reach, tol)
@@ -149,11 +169,11 @@ def check_motion(motion: object, checker: CollisionChecker, tolerance: float = T
             checks += 1
             lowest = min(lowest, d)
             if d <= tol:
-                return MotionReport(False, k + s, q, _contact_at(checker, q), lowest, checks)
+                return _collides(k + s, q, checker, lowest, checks)
             if s >= 1.0 or rate == 0.0:
                 break
             s = min(1.0, s + d / rate)
-    return MotionReport(True, None, None, None, lowest, checks)
+    return MotionReport(status=CollisionStatus.FREE, min_clearance=lowest, checks=checks)
 
 
 def _check_trajectory(traj, checker: CollisionChecker, reach: np.ndarray, tol: float) -> MotionReport:
@@ -171,54 +191,73 @@ def _check_trajectory(traj, checker: CollisionChecker, reach: np.ndarray, tol: f
         checks += 1
         lowest = min(lowest, d)
         if d <= tol:
-            return MotionReport(False, t, q, _contact_at(checker, q), lowest, checks)
+            return _collides(t, q, checker, lowest, checks)
         if t >= T or rate == 0.0:
             break
         t = min(T, t + d / rate)
-    return MotionReport(True, None, None, None, lowest, checks)
+    return MotionReport(status=CollisionStatus.FREE, min_clearance=lowest, checks=checks)
 
 
-@dataclass
-class IKFilterResult:
-    """The collision-free IK answers for one target (see :func:`filter_ik`).
+class IKFilterStatus(StrEnum):
+    """How :func:`filter_ik` ended (a ``str``: ``IKFilterStatus.OK == "ok"``).
 
-    Attributes:
-        status: ``"ok"`` (at least one free answer), ``"collision"`` (reachable, but only in
-            collision: ``contact`` names the pair of the nearest answer) or ``"unreachable"``.
-        q: The free answer nearest to the reference, or None.
-        solutions: ``(k, n)`` free answers, nearest first.
-        contact: For ``"collision"``, a pair that collides.
-        candidates: Answers the IK produced before filtering.
+    ``OK``: at least one collision-free answer. ``COLLISION``: reachable, but only in collision.
+    ``UNREACHABLE``: the IK found no answer at all.
     """
 
-    status: str
+    OK = "ok"
+    COLLISION = "collision"
+    UNREACHABLE = "unreachable"
+
+
+@dataclass(kw_only=True)
+class IKFilterResult:
+    """The collision-free IK answers for one target (see :func:`filter_ik`; built by keyword).
+
+    Attributes:
+        status: :class:`IKFilterStatus`: ``ok`` (at least one free answer), ``collision``
+            (reachable, but only in collision: ``contact`` names the pair of the nearest answer)
+            or ``unreachable``.
+        q: The free answer nearest to ``q0``, or None.
+        solutions: ``(k, n)`` free answers, nearest first.
+        contact: For ``collision``, a pair that collides.
+        candidates: Answers the IK produced before filtering.
+        success: ``status`` is ``ok`` (derived).
+    """
+
+    status: IKFilterStatus
     q: np.ndarray | None
     solutions: np.ndarray
-    contact: Contact | None
-    candidates: int
+    contact: Contact | None = None
+    candidates: int = 0
 
     @property
     def success(self) -> bool:
-        return self.status == "ok"
+        """At least one collision-free answer (``status`` is ``ok``)."""
+        return self.status is IKFilterStatus.OK
 
 
+@renamed(q_ref="q0")
 def filter_ik(
-    arm, target: object, checker: CollisionQuery, mode: str = "pose", q_ref: object = None, seeds: int = 4
+    arm, target: object, checker: CollisionQuery, mode: str = "pose", q0: object = None, seeds: int = 4
 ) -> IKFilterResult:
-    """The collision-free IK answers for a tool ``target`` (``mode`` as in ``solve_ik``), nearest ``q_ref`` first.
+    """The collision-free IK answers for a tool ``target`` (``mode`` as in ``solve_ik``), nearest ``q0`` first.
 
     Every closed-form branch is tried, then DLS runs (see :func:`ik_candidates`); the answers that
     are not free (:func:`~arm5_pin.collision.query.free_rows`) are dropped; ``contact`` is a
-    colliding pair of the nearest answer.
+    colliding pair of the nearest answer. ``q_ref`` is the deprecated name of ``q0`` (rad).
 
     Raises:
         CollisionInputError: ``checker`` is no :class:`~arm5_pin.collision.query.CollisionQuery`.
     """
     checker = as_query(checker, "checker", CollisionInputError)
-    cands = ik_candidates(arm, target, mode, q_ref, seeds)
+    cands = ik_candidates(arm, target, mode, q0, seeds)
     if len(cands) == 0:
-        return IKFilterResult("unreachable", None, cands, None, 0)
+        return IKFilterResult(status=IKFilterStatus.UNREACHABLE, q=None, solutions=cands)
     free, _ = free_rows(checker, cands)
     if len(free) == 0:
-        return IKFilterResult("collision", None, free, checker.check(cands[0]).contacts[0], len(cands))
-    return IKFilterResult("ok", free[0], free, None, len(cands))
+        contact = checker.check(cands[0]).contacts[0]
+        return IKFilterResult(
+            status=IKFilterStatus.COLLISION, q=None, solutions=free, contact=contact, candidates=len(cands)
+        )
+    return IKFilterResult(status=IKFilterStatus.OK, q=free[0], solutions=free, candidates=len(cands))

@@ -26,6 +26,7 @@ Example:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 from .._query import QUERY_METHODS, CollisionQuery, as_query, free_rows, is_free
 
@@ -33,6 +34,7 @@ __all__ = [
     "QUERY_METHODS",
     "CollisionQuery",
     "CollisionReport",
+    "CollisionStatus",
     "Contact",
     "DistanceReport",
     "as_query",
@@ -61,17 +63,35 @@ class Contact:
         return f"{self.a} / {self.b}"
 
 
-@dataclass
+class CollisionStatus(StrEnum):
+    """What a collision check found (a ``str``): ``FREE`` (no checked pair touches) or ``COLLISION``."""
+
+    FREE = "free"
+    COLLISION = "collision"
+
+
+@dataclass(kw_only=True)
 class CollisionReport:
-    """What :meth:`CollisionChecker.check` found at one configuration.
+    """What :meth:`CollisionChecker.check` found at one configuration (built by keyword).
 
     Attributes:
         in_collision: Any pair in collision.
         contacts: The colliding pairs.
+        status: :class:`CollisionStatus` (derived). success: free (derived).
     """
 
     in_collision: bool
     contacts: list[Contact] = field(default_factory=list)
+
+    @property
+    def status(self) -> CollisionStatus:
+        """``collision`` when any pair collides, else ``free``."""
+        return CollisionStatus.COLLISION if self.in_collision else CollisionStatus.FREE
+
+    @property
+    def success(self) -> bool:
+        """No pair collides (``status`` is ``free``)."""
+        return not self.in_collision
 
     @property
     def links(self) -> list[tuple[str, str]]:
@@ -84,9 +104,10 @@ class CollisionReport:
         return "in collision: " + ", ".join(sorted({str(c) for c in self.contacts}))
 
 
-@dataclass
+@dataclass(kw_only=True)
 class DistanceReport:
-    """What :meth:`CollisionChecker.distance` found: the minimum distance (m) and its pair."""
+    """What :meth:`CollisionChecker.distance` found: the minimum distance (m) and its pair (built by
+    keyword; a measurement, with no status: compare ``distance`` with what you need)."""
 
     distance: float
     closest: Contact | None

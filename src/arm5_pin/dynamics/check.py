@@ -21,21 +21,23 @@ Example:
     >>> mg = servo_model("MG996R", 4.8)
     >>> arm = Arm(replace(p, joints=tuple(replace(j, servo_model=mg) for j in p.joints)))
     >>> r = check_pose(arm, np.radians([90.0, 0.0, 0.0, 0.0, 90.0]))     # held straight out
-    >>> r.ok, r.worst_joint, round(r.margin, 3)                          # 0.83 of 0.92 N m
+    >>> r.success, r.worst_joint, round(r.margin, 3)                     # 0.83 of 0.92 N m
     (True, 'joint2', 0.097)
     >>> arm.set_payload(0.1)
-    >>> check_pose(arm, np.radians([90.0, 0.0, 0.0, 0.0, 90.0])).ok       # 1.03 N m: stalls
-    False
+    >>> check_pose(arm, np.radians([90.0, 0.0, 0.0, 0.0, 90.0])).status   # 1.03 N m: stalls
+    <TorqueStatus.STALL: 'stall'>
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._deprecation import renamed_attribute
 from ..exceptions import Arm5Error, InputError
 from .rigid_body import gravity_torque, inverse_dynamics
 
@@ -58,13 +60,30 @@ class TorqueLimitError(Arm5Error):
         super().__init__(message)
 
 
-@dataclass
+class TorqueStatus(StrEnum):
+    """What a torque check found (a ``str``).
+
+    ``WITHIN``: every checked joint within its servo's torque at every sample and the supply
+    within its rating. ``STALL``: some servo would stall (``worst_joint``, ``margin`` < 0).
+    ``SUPPLY_LIMIT``: the servos hold, but the peak supply current exceeds ``[power] current_a``.
+    ``UNCHECKED``: no joint has a servo model, nothing was checked (counts as success).
+    """
+
+    WITHIN = "within"
+    STALL = "stall"
+    SUPPLY_LIMIT = "supply_limit"
+    UNCHECKED = "unchecked"
+
+
+@dataclass(kw_only=True)
 class TorqueReport:
-    """What :func:`check_torque` found.
+    """What :func:`check_torque` found (built by keyword).
 
     Attributes:
-        ok: Every checked joint within its servo's torque at every sample, and the supply within
-            its rating (when ``[power] current_a`` is given).
+        status: :class:`TorqueStatus`.
+        success: Every checked joint within its servo's torque at every sample, and the supply
+            within its rating when ``[power] current_a`` is given (derived: ``within`` or
+            ``unchecked``; ``ok`` is its old name).
         worst_joint: Name of the joint with the smallest margin (``None``: no joint has a servo model).
         margin: Its margin: torque left as a fraction of the usable stall torque (< 0: stalls).
         time: When it happens (s).
@@ -80,7 +99,7 @@ class TorqueReport:
         servo_names: Each joint's servo model name (``None`` without one).
     """
 
-    ok: bool
+    status: TorqueStatus
     worst_joint: str | None
     margin: float
     time: float
@@ -94,6 +113,13 @@ class TorqueReport:
     supply_limit: float | None
     joint_names: list[str]
     servo_names: list[str | None]
+
+    @property
+    def success(self) -> bool:
+        """The servos carry it and the supply is within its rating (or nothing was checked)."""
+        return self.status is TorqueStatus.WITHIN or self.status is TorqueStatus.UNCHECKED
+
+    ok = renamed_attribute("success")
 
     @property
     def supply_ok(self) -> bool:
@@ -166,9 +192,14 @@ def torque_report(
     else:
         k, j = np.unravel_index(int(np.nanargmin(margins)), margins.shape)
         worst, margin, when = arm.joint_names[j], float(margins[k, j]), float(t[k])
-    ok = (worst is None or margin >= 0.0) and (limit is None or peak <= limit)
+    if worst is not None and margin < 0.0:
+        status = TorqueStatus.STALL
+    elif limit is not None and peak > limit:
+        status = TorqueStatus.SUPPLY_LIMIT
+    else:
+        status = TorqueStatus.UNCHECKED if worst is None else TorqueStatus.WITHIN
     return TorqueReport(
-        ok=ok,
+        status=status,
         worst_joint=worst,
         margin=margin,
         time=when,
@@ -234,9 +265,9 @@ def check_pose(arm: Arm, q: object, usable_fraction: float = 1.0) -> TorqueRepor
 
 
 def require_torque(arm: Arm, trajectory: Any, what: str, usable_fraction: float = 1.0) -> TorqueReport:
-    """:func:`check_torque`, raising :class:`TorqueLimitError` (naming the joint) unless it is ok."""
+    """:func:`check_torque`, raising :class:`TorqueLimitError` (naming the joint) unless it succeeds."""
     report = check_torque(arm, trajectory, usable_fraction=usable_fraction)
-    if not report.ok:
+    if not report.success:
         hint = " (pass torque_check=False to plan it anyway)"
         raise TorqueLimitError(f"{what}: {report.summary()}{hint}", report)
     return report
@@ -247,6 +278,7 @@ __all__ = [
     "check_samples",
     "TorqueLimitError",
     "TorqueReport",
+    "TorqueStatus",
     "check_pose",
     "check_torque",
     "has_servo_models",

@@ -10,8 +10,8 @@ iteration), :mod:`.analytic` (the closed form, its starts for the solver), :mod:
 
 from .analytic import AnalyticIK
 from .frames import roll_of, tool_x_from_roll
-from .path import Jump, PathResult, SpeedViolation, arc_poses, cartesian_path, line_poses, solve_path
-from .rate import RateResult, jog_step, resolved_rate
+from .path import Jump, PathResult, PathStatus, SpeedViolation, arc_poses, cartesian_path, line_poses, solve_path
+from .rate import RateResult, RateStatus, jog_step, resolved_rate
 from .result import MODES, IKInputError, IKResult, IKStatus, Mode
 from .solve import closed_form_solver, default_seed, ik, solve_ik
 
@@ -24,7 +24,9 @@ __all__ = [
     "Jump",
     "Mode",
     "PathResult",
+    "PathStatus",
     "RateResult",
+    "RateStatus",
     "SpeedViolation",
     "arc_poses",
     "cartesian_path",

@@ -57,7 +57,7 @@ Example:
     >>> ik = AnalyticIK(arm)
     >>> q = np.radians([30.0, 60.0, 40.0, -20.0, 90.0])
     >>> T = arm.fk(q)
-    >>> sols = ik.solve(T[:3, 3], T[:3, 2], x_axis=T[:3, 0], q_ref=q)
+    >>> sols = ik.solve(T[:3, 3], T[:3, 2], x_axis=T[:3, 0], q0=q)
     >>> bool(np.allclose(sols[0], q))
     True
 """
@@ -71,6 +71,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import _validate
+from .._deprecation import UNSET, renamed_value
 from .._numba import jit
 from .._query import CollisionQuery, as_query, free_rows
 from ..exceptions import ParamsError
@@ -765,7 +766,7 @@ class AnalyticIK:
         has_x = x is not None
         k = _single(self._garr, self._tlo, self._thi, p, a, x if has_x else a, has_x, ref, within, clamp, out)
         if k < 0:  # the kernel found a NaN or infinity: name it (a NaN stays one through the frames)
-            for value, name in ((p, "position"), (a, "approach"), (x, "x_axis"), (ref, "q_ref")):
+            for value, name in ((p, "position"), (a, "approach"), (x, "x_axis"), (ref, "q0")):
                 if value is not None:
                     _validate.vector(value, name, error=IKInputError)
         return out[:k]
@@ -897,9 +898,11 @@ class AnalyticIK:
         position: np.ndarray,
         approach: np.ndarray,
         x_axis: np.ndarray | None = None,
-        q_ref: np.ndarray | None = None,
+        q0: np.ndarray | None = None,
         within_limits: bool = True,
         checker: CollisionQuery | None = None,
+        *,
+        q_ref: object = UNSET,
     ) -> np.ndarray:
         """All joint solutions for a tool position and approach axis (and optionally its x axis).
 
@@ -910,30 +913,33 @@ class AnalyticIK:
                 it is first turned into it (see :meth:`axis_error`).
             x_axis: Wanted x axis of the approach frame (:func:`approach_frame`; the tool's x
                 for an approach along z). It sets the roll; projected onto the plane
-                perpendicular to the approach. ``None``: the roll is taken from ``q_ref`` (on a
+                perpendicular to the approach. ``None``: the roll is taken from ``q0`` (on a
                 CAD arm, whose roll axis is the approach only to ~1e-5 rad, the roll nearest
-                ``q_ref``'s that meets the approach).
-            q_ref: Reference configuration (rad): solutions are ordered by Euclidean distance
-                to it, and it supplies the free angles (the roll without ``x_axis``, the yaw for
-                a position and approach both on the base axis, theta_234 for an approach
-                perpendicular to the arm's plane). Default: the middle of the joint ranges.
+                ``q0``'s that meets the approach).
+            q0: Reference configuration (rad), as ``solve_ik``'s: solutions are ordered by
+                Euclidean distance to it, and it supplies the free angles (the roll without
+                ``x_axis``, the yaw for a position and approach both on the base axis,
+                theta_234 for an approach perpendicular to the arm's plane). Default: the middle
+                of the joint ranges. ``q_ref`` is its deprecated name.
             within_limits: Drop solutions outside the joint limits (default). With False every
                 solution of the geometry is returned, wrapped into the ranges where possible.
             checker: A :class:`~arm5_pin.collision.CollisionQuery`: only the collision-free branches
                 are returned (see :func:`free_branches`).
 
         Returns:
-            ``(k, 5)`` array (rad), k in 0..4, nearest to ``q_ref`` first; k = 0 when the target
+            ``(k, 5)`` array (rad), k in 0..4, nearest to ``q0`` first; k = 0 when the target
             is out of reach (or only reachable outside the limits).
 
         Raises:
             IKInputError: An argument of the wrong length, with complex, NaN or infinite entries.
             ParamsError: ``x_axis=None`` on an arm without a closed form for an approach axis.
         """
+        if q_ref is not UNSET:
+            q0 = renamed_value("AnalyticIK.solve", "q_ref", "q0", q_ref, q0 is not None)
         p = _arg(position, "position", 3)
         a = _arg(approach, "approach", 3)
         x = None if x_axis is None else _arg(x_axis, "x_axis", 3)
-        ref = self._mid_arr if q_ref is None else _arg(q_ref, "q_ref", 5)
+        ref = self._mid_arr if q0 is None else _arg(q0, "q0", 5)
         return free_branches(self.solve_checked(p, a, x, ref, bool(within_limits)), checker)
 
     def solve_checked(
@@ -964,15 +970,20 @@ class AnalyticIK:
     def solve_pose(
         self,
         T: np.ndarray,
-        q_ref: np.ndarray | None = None,
+        q0: np.ndarray | None = None,
         within_limits: bool = True,
         checker: CollisionQuery | None = None,
+        *,
+        q_ref: object = UNSET,
     ) -> np.ndarray:
-        """:meth:`solve` for a 4x4 pose of the tool frame; with ``checker`` only the collision-free branches."""
+        """:meth:`solve` for a 4x4 pose of the tool frame; with ``checker`` only the collision-free branches
+        (``q_ref`` is the deprecated name of ``q0``)."""
+        if q_ref is not UNSET:
+            q0 = renamed_value("AnalyticIK.solve_pose", "q_ref", "q0", q_ref, q0 is not None)
         T = _pose_arg(T, "T")
         if T.shape != (4, 4):
             raise IKInputError("T", f"expected a 4x4 pose, got shape {T.shape}")
-        ref = self._mid_arr if q_ref is None else _arg(q_ref, "q_ref", 5)
+        ref = self._mid_arr if q0 is None else _arg(q0, "q0", 5)
         within = within_limits is not False
         if self.identity:
             return free_branches(self._kernel(T[:3, 3], T[:3, 2], T[:3, 0], ref, within), checker)
@@ -1197,7 +1208,9 @@ class AnalyticIK:
         positions: np.ndarray,
         approaches: np.ndarray,
         x_axes: np.ndarray | None = None,
-        q_ref: np.ndarray | None = None,
+        q0: np.ndarray | None = None,
+        *,
+        q_ref: object = UNSET,
     ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`solve` over many targets at once (one compiled loop over the targets with numba;
         on a CAD arm, whose branches are refined on the real chain, one target after the other).
@@ -1206,26 +1219,28 @@ class AnalyticIK:
             positions: ``(..., 3)`` tool positions (m).
             approaches: ``(..., 3)`` unit approach axes.
             x_axes: ``(..., 3)`` wanted x axes of the approach frame, or ``None`` (the roll from
-                ``q_ref``).
-            q_ref: ``(5,)`` or ``(..., 5)`` reference configuration(s) (rad); default: middle of
-                the ranges.
+                ``q0``).
+            q0: ``(5,)`` or ``(..., 5)`` reference configuration(s) (rad); default: middle of
+                the ranges (``q_ref`` is its deprecated name).
 
         Returns:
             ``(q, valid)``: ``q`` is ``(..., 4, 5)`` (rad), the four branches of each target ordered
-            by distance to ``q_ref`` with the valid ones first; ``valid`` is ``(..., 4)`` bool,
+            by distance to ``q0`` with the valid ones first; ``valid`` is ``(..., 4)`` bool,
             True where the branch exists and lies within the joint limits. Invalid rows hold NaN.
 
         Raises:
             IKInputError: Wrong shapes, complex, NaN or infinite entries (the field is named).
             ParamsError: ``x_axes=None`` on an arm without a closed form for an approach axis.
         """
+        if q_ref is not UNSET:
+            q0 = renamed_value("AnalyticIK.solve_batch", "q_ref", "q0", q_ref, q0 is not None)
         P = _validate.batch(positions, "positions", 3, error=IKInputError)
         A = _validate.batch(approaches, "approaches", 3, error=IKInputError)
         X = None if x_axes is None else _validate.batch(x_axes, "x_axes", 3, error=IKInputError)
-        return self._solve_batch(P, A, X, q_ref)
+        return self._solve_batch(P, A, X, q0)
 
     def _solve_batch(
-        self, P: np.ndarray, A: np.ndarray, x_axes: np.ndarray | None, q_ref: object, Rs: np.ndarray | None = None
+        self, P: np.ndarray, A: np.ndarray, x_axes: np.ndarray | None, q0: object, Rs: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`solve_batch` of checked (finite, real) ``(..., 3)`` arrays (``Rs``: tool rotations)."""
         try:
@@ -1236,7 +1251,7 @@ class AnalyticIK:
         P = np.ascontiguousarray(np.broadcast_to(P, shape + (3,)).reshape(N, 3))
         A = np.ascontiguousarray(np.broadcast_to(A, shape + (3,)).reshape(N, 3))
         X = A if x_axes is None else np.ascontiguousarray(np.broadcast_to(x_axes, shape + (3,)).reshape(N, 3))
-        ref = self._mid_arr if q_ref is None else _validate.batch(q_ref, "q_ref", 5, error=IKInputError)
+        ref = self._mid_arr if q0 is None else _validate.batch(q0, "q0", 5, error=IKInputError)
         R = np.ascontiguousarray(np.broadcast_to(ref, shape + (5,)).reshape(N, 5))
         if not self.identity:
             if x_axes is not None:
@@ -1286,13 +1301,17 @@ class AnalyticIK:
             valid[i, :k] = True
         return out.reshape(shape + (4, 5)), valid.reshape(shape + (4,))
 
-    def solve_pose_batch(self, T: np.ndarray, q_ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`solve_batch` for ``(..., 4, 4)`` poses of the tool frame."""
+    def solve_pose_batch(
+        self, T: np.ndarray, q0: np.ndarray | None = None, *, q_ref: object = UNSET
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve_batch` for ``(..., 4, 4)`` poses of the tool frame (``q_ref``: ``q0``'s deprecated name)."""
+        if q_ref is not UNSET:
+            q0 = renamed_value("AnalyticIK.solve_pose_batch", "q_ref", "q0", q_ref, q0 is not None)
         T = _validate.array(T, "T", error=IKInputError)
         if T.ndim < 2 or T.shape[-2:] != (4, 4):
             raise IKInputError("T", f"expected (..., 4, 4) poses, got shape {T.shape}")
         Rs = None if self.identity else T[..., :3, :3].reshape(-1, 3, 3)
-        return self._solve_batch(T[..., :3, 3], T[..., :3, 2], T[..., :3, 0], q_ref, Rs)
+        return self._solve_batch(T[..., :3, 3], T[..., :3, 2], T[..., :3, 0], q0, Rs)
 
 
 def _plane_offsets(basis: tuple[np.ndarray, np.ndarray], lat: float, phis: np.ndarray) -> np.ndarray:

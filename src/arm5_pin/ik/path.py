@@ -23,8 +23,8 @@ Example:
     >>> T0 = arm.fk(np.radians([60.0, 40.0, 30.0, -70.0, 90.0]))   # theta_234 = 0: tool down
     >>> T1 = arm.fk(np.radians([100.0, 60.0, 0.0, -60.0, 60.0]))
     >>> res = cartesian_path(arm, T0, T1, np.linspace(0.0, 1.0, 21), mode="pose")
-    >>> res.ok, len(res.jumps)
-    (True, 0)
+    >>> res.success, res.status, len(res.jumps)
+    (True, <PathStatus.SOLVED: 'solved'>, 0)
 
     A 5-DOF arm can only keep an approach axis in the vertical plane through the tool: a line
     whose orientation is interpolated out of that plane is reported sample by sample
@@ -34,9 +34,9 @@ Example:
     >>> T0 = arm.fk(np.radians([60.0, 70.0, 40.0, -30.0, 90.0]))
     >>> T1 = arm.fk(np.radians([100.0, 80.0, 30.0, -20.0, 90.0]))
     >>> s = np.linspace(0.0, 1.0, 21)
-    >>> cartesian_path(arm, T0, T1, s, mode="pose").ok
-    False
-    >>> cartesian_path(arm, T0, T1, s, mode="pose", orientation="arm").ok
+    >>> cartesian_path(arm, T0, T1, s, mode="pose").status
+    <PathStatus.IK_FAILED: 'ik_failed'>
+    >>> cartesian_path(arm, T0, T1, s, mode="pose", orientation="arm").success
     True
 """
 
@@ -45,12 +45,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Literal
 
 import numpy as np
 import pinocchio as pin
 
 from .. import _validate
+from .._deprecation import renamed, renamed_attribute
 from .._query import CollisionQuery, as_query
 from ..kinematics.model import Arm
 from .result import IKInputError, IKResult, IKStatus, Mode
@@ -89,9 +91,25 @@ class SpeedViolation:
     time: float
 
 
-@dataclass
+class PathStatus(StrEnum):
+    """How IK along a path ended (a ``str``), the first failure in this order.
+
+    ``SOLVED``: every sample solved, no jump, no speed violation (and, with a checker, free of
+    collisions). ``IK_FAILED``: some sample's IK failed (``first_failure``). ``JUMP``: the joints
+    jump between samples (``jumps``). ``SPEED_LIMIT``: a step is too fast for the joints
+    (``speed_violations``). ``COLLISION``: the joint path collides (``collision``).
+    """
+
+    SOLVED = "solved"
+    IK_FAILED = "ik_failed"
+    JUMP = "jump"
+    SPEED_LIMIT = "speed_limit"
+    COLLISION = "collision"
+
+
+@dataclass(kw_only=True)
 class PathResult:
-    """IK along a path.
+    """IK along a path (built by keyword).
 
     Attributes:
         q: ``(N, n)`` joint angles (rad), within limits.
@@ -100,13 +118,15 @@ class PathResult:
         speed_violations: Steps too fast for the joints (only with ``times``).
         poses: ``(N, 4, 4)`` target poses (Cartesian paths) or None.
         collision: With a collision checker, the continuous check of the joint path through the
-            samples (a ``MotionReport``: ``free``, ``time`` = path parameter, ``contact``), else None.
+            samples (a ``MotionReport``: ``success``, ``time`` = path parameter, ``contact``), else None.
         joint_names: The arm's joint names, which :meth:`summary` uses (``joint<k>`` when unknown).
+        status: :class:`PathStatus` (derived). success: ``status`` is ``solved`` (derived).
+        sample_success: ``(N,)`` bool, the samples whose IK succeeded (derived).
     """
 
     q: np.ndarray
     results: list[IKResult]
-    jumps: list[Jump]
+    jumps: list[Jump] = field(default_factory=list)
     speed_violations: list[SpeedViolation] = field(default_factory=list)
     poses: np.ndarray | None = None
     collision: object = None
@@ -118,26 +138,43 @@ class PathResult:
         return names[j] if names is not None and 0 <= j < len(names) else f"joint{j + 1}"
 
     @property
-    def success(self) -> np.ndarray:
+    def sample_success(self) -> np.ndarray:
         """``(N,)`` bool: the samples whose IK succeeded."""
         return np.array([r.success for r in self.results], dtype=bool)
 
     @property
-    def ok(self) -> bool:
-        """Every sample solved, no jump, no speed violation (and, with a checker, no collision)."""
-        free = self.collision is None or self.collision.free
-        return bool(self.success.all()) and not self.jumps and not self.speed_violations and free
+    def status(self) -> PathStatus:
+        """The first failure (IK, jump, speed, collision), or :attr:`PathStatus.SOLVED`."""
+        if not all(r.success for r in self.results):
+            return PathStatus.IK_FAILED
+        if self.jumps:
+            return PathStatus.JUMP
+        if self.speed_violations:
+            return PathStatus.SPEED_LIMIT
+        if self.collision is not None and not self.collision.success:
+            return PathStatus.COLLISION
+        return PathStatus.SOLVED
+
+    @property
+    def success(self) -> bool:
+        """Every sample solved, no jump, no speed violation (and, with a checker, no collision).
+
+        (This name used to hold the per-sample array, now :attr:`sample_success`.)
+        """
+        return self.status is PathStatus.SOLVED
+
+    ok = renamed_attribute("success")
 
     @property
     def first_failure(self) -> int | None:
         """Index of the first sample whose IK failed, or None."""
-        bad = np.flatnonzero(~self.success)
+        bad = np.flatnonzero(~self.sample_success)
         return int(bad[0]) if bad.size else None
 
     def summary(self) -> str:
         """One paragraph for a person."""
         n = len(self.results)
-        parts = [f"{int(self.success.sum())}/{n} samples solved"]
+        parts = [f"{int(self.sample_success.sum())}/{n} samples solved"]
         k = self.first_failure
         if k is not None:
             parts.append(f"first failure at sample {k}: {self.results[k].status.value} ({self.results[k].message})")
@@ -149,7 +186,7 @@ class PathResult:
                 f"at sample {v.index} (t = {v.time:.4g} s)"
             )
         c = self.collision
-        if c is not None and not c.free:
+        if c is not None and not c.success:
             parts.append(f"collision {c.contact} after sample {int(c.time)} (path parameter {c.time:.4g})")
         return "; ".join(parts)
 
@@ -201,7 +238,7 @@ def solve_path(
         times: Optional sample times (s), strictly increasing, for the joint-speed check.
         checker: A :class:`~arm5_pin.collision.CollisionQuery`: the joint path through the
             samples (straight joint-space segments) is checked continuously; a collision is
-            reported in ``collision`` (and ``ok`` is False).
+            reported in ``collision`` (status ``collision``).
         **ik_kwargs: Passed to :func:`~arm5_pin.ik.solve.solve_ik` (tolerances, weights, ...).
 
     Returns:
@@ -242,7 +279,14 @@ def solve_path(
                 SpeedViolation(int(k) + 1, int(j), float(speed[k, j]), float(arm.velocity_limit[j]), float(t[k + 1]))
             )
     collision = None if checker is None else as_query(checker, "checker", IKInputError).check_motion(qs)
-    return PathResult(qs, results, jumps, violations, collision=collision, joint_names=list(arm.joint_names))
+    return PathResult(
+        q=qs,
+        results=results,
+        jumps=jumps,
+        speed_violations=violations,
+        collision=collision,
+        joint_names=list(arm.joint_names),
+    )
 
 
 # ------------------------------------------------------------------------------------------
@@ -323,8 +367,9 @@ def _orientations(
     return out
 
 
+@renamed(T_start="T0", T_end="Tf")
 def line_poses(
-    T_start: object, T_end: object, s: Sequence[float] | np.ndarray, orientation: Orientation = "slerp"
+    T0: object, Tf: object, s: Sequence[float] | np.ndarray, orientation: Orientation = "slerp"
 ) -> np.ndarray:
     """Poses along the straight line between two tool poses, ``(N, 4, 4)`` (m).
 
@@ -332,8 +377,8 @@ def line_poses(
     with ``orientation="arm"``, with elevation and roll interpolated relative to the arm's
     vertical plane (reachable by a 5-DOF arm all along, see :func:`cartesian_path`).
     """
-    p0, R0 = parse_pose(T_start, "T_start")
-    p1, R1 = parse_pose(T_end, "T_end")
+    p0, R0 = parse_pose(T0, "T0")
+    p1, R1 = parse_pose(Tf, "Tf")
     s = _check_s(s)
     out = np.zeros((s.size, 4, 4))
     out[:, :3, 3] = p0 + s[:, None] * (p1 - p0)
@@ -342,9 +387,10 @@ def line_poses(
     return out
 
 
+@renamed(T_start="T0", T_end="Tf")
 def arc_poses(
-    T_start: object,
-    T_end: object,
+    T0: object,
+    Tf: object,
     via: Sequence[float] | np.ndarray,
     s: Sequence[float] | np.ndarray,
     orientation: Orientation = "slerp",
@@ -358,8 +404,8 @@ def arc_poses(
     Raises:
         IKInputError: ``via`` is not finite, or the three points are (nearly) collinear or coincide.
     """
-    p0, R0 = parse_pose(T_start, "T_start")
-    p1, R1 = parse_pose(T_end, "T_end")
+    p0, R0 = parse_pose(T0, "T0")
+    p1, R1 = parse_pose(Tf, "Tf")
     pv = real_array(via, "via", "a 3-D point (m)")
     if pv.shape != (3,) or not np.isfinite(pv).all():
         raise IKInputError("via", f"expected a finite 3-D point (m), got {via!r}")
@@ -390,10 +436,11 @@ def arc_poses(
     return out
 
 
+@renamed(T_start="T0", T_end="Tf")
 def cartesian_path(
     arm: Arm,
-    T_start: object,
-    T_end: object,
+    T0: object,
+    Tf: object,
     s: Sequence[float] | np.ndarray,
     *,
     kind: Literal["line", "arc"] = "line",
@@ -410,7 +457,8 @@ def cartesian_path(
 
     Args:
         arm: The arm.
-        T_start, T_end: Tool poses (4x4 or ``pin.SE3``) at s = 0 and s = 1.
+        T0, Tf: Tool poses (4x4 or ``pin.SE3``) at s = 0 and s = 1 (``T_start`` and ``T_end``
+            are their deprecated names).
         s: Path parameters in [0, 1] (a time scaling's s(t_k)).
         kind: ``"line"`` or ``"arc"`` (then ``via`` is a point of the arc, m).
         orientation: ``"slerp"`` (the SO(3) geodesic) or ``"arm"``: elevation and roll of the tool
@@ -430,11 +478,11 @@ def cartesian_path(
     if kind == "line":
         if via is not None:
             raise IKInputError("via", "only for kind='arc'")
-        poses = line_poses(T_start, T_end, s, orientation)
+        poses = line_poses(T0, Tf, s, orientation)
     elif kind == "arc":
         if via is None:
             raise IKInputError("via", "kind='arc' needs a via point (m)")
-        poses = arc_poses(T_start, T_end, via, s, orientation)
+        poses = arc_poses(T0, Tf, via, s, orientation)
     else:
         raise IKInputError("kind", f"expected 'line' or 'arc', got {kind!r}")
     targets = poses[:, :3, 3] if mode == "position" else poses
@@ -446,6 +494,7 @@ def cartesian_path(
 __all__ = [
     "Jump",
     "PathResult",
+    "PathStatus",
     "SpeedViolation",
     "arc_poses",
     "cartesian_path",

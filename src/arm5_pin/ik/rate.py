@@ -38,6 +38,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
@@ -48,9 +49,23 @@ from .result import IKInputError, Mode
 from .targets import MAX_WEIGHT, reference
 
 
-@dataclass
+class RateStatus(StrEnum):
+    """How a resolved-rate step went (a ``str``), the first that applies in this order.
+
+    ``BLOCKED``: a joint at a limit was frozen (``blocked``). ``DAMPED``: near a singularity the
+    damping bent the answer away from the twist. ``SCALED``: the twist was followed at a lower
+    speed (``scale`` < 1) to keep every joint within its speed limit. ``TRACKED``: none of these.
+    """
+
+    TRACKED = "tracked"
+    SCALED = "scaled"
+    DAMPED = "damped"
+    BLOCKED = "blocked"
+
+
+@dataclass(kw_only=True)
 class RateResult:
-    """Joint rates from :func:`resolved_rate`.
+    """Joint rates from :func:`resolved_rate` (built by keyword).
 
     Attributes:
         qd: Joint rates (rad/s), within the speed limits.
@@ -60,6 +75,8 @@ class RateResult:
         sigma_min: Smallest singular value of the task Jacobian (m/rad, weighted rows).
         damped: Whether damping was active (near a singularity).
         blocked: Joints (0-based) frozen because they sit at a limit and would move past it.
+        status: :class:`RateStatus` (derived). success: the rates follow the twist, at its speed
+            or slower (``tracked`` or ``scaled``; derived).
     """
 
     qd: np.ndarray
@@ -68,7 +85,21 @@ class RateResult:
     task_error: float
     sigma_min: float
     damped: bool
-    blocked: tuple[int, ...]
+    blocked: tuple[int, ...] = ()
+
+    @property
+    def status(self) -> RateStatus:
+        """:class:`RateStatus` from ``blocked``, ``damped`` and ``scale``."""
+        if self.blocked:
+            return RateStatus.BLOCKED
+        if self.damped:
+            return RateStatus.DAMPED
+        return RateStatus.SCALED if self.scale < 1.0 else RateStatus.TRACKED
+
+    @property
+    def success(self) -> bool:
+        """No joint blocked, no damping: the rates follow the twist (perhaps slower, ``scale``)."""
+        return not self.blocked and not self.damped
 
 
 def _vec(x: object, n: int, name: str) -> np.ndarray:
@@ -161,7 +192,15 @@ def resolved_rate(
     qd = qd * scale
     twist = J @ qd
     task_error = float(np.linalg.norm(A @ qd - scale * b)) / scale if scale > 0 else 0.0
-    return RateResult(qd, scale, twist, task_error, sigma_min, damped, tuple(sorted(blocked)))
+    return RateResult(
+        qd=qd,
+        scale=scale,
+        twist=twist,
+        task_error=task_error,
+        sigma_min=sigma_min,
+        damped=damped,
+        blocked=tuple(sorted(blocked)),
+    )
 
 
 def _dls(A: np.ndarray, b: np.ndarray, eps: float, lam_max: float) -> tuple[np.ndarray, float, bool]:

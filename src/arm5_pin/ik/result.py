@@ -75,14 +75,15 @@ class IKStatus(StrEnum):
     TORQUE_LIMIT = "torque_limit"
 
 
-@dataclass
+@dataclass(kw_only=True)
 class IKResult:
-    """The answer of :func:`~arm5_pin.ik.solve_ik`.
+    """The answer of :func:`~arm5_pin.ik.solve_ik` (built by keyword).
 
     Attributes:
         q: Joint angles (rad), always within the joint limits.
-        success: Errors within the caller's tolerances and ``q`` within limits.
         status: :class:`IKStatus`.
+        success: ``status`` is ``converged``: errors within the caller's tolerances and ``q``
+            within limits (derived from ``status``).
         iterations: Damped-least-squares iterations over all runs (0: the closed form was exact).
         restarts: Runs started after the first one.
         position_error: |p* - p| (m).
@@ -97,7 +98,6 @@ class IKResult:
     """
 
     q: np.ndarray
-    success: bool
     status: IKStatus
     iterations: int
     restarts: int
@@ -107,6 +107,11 @@ class IKResult:
     mode: str
     axis_error: float = math.nan
     contact: object = None
+
+    @property
+    def success(self) -> bool:
+        """The target is met: ``status`` is :attr:`IKStatus.CONVERGED`."""
+        return self.status is IKStatus.CONVERGED
 
     def as_dict(self) -> dict:
         """Plain data for JSON."""

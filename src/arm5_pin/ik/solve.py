@@ -77,6 +77,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from .._deprecation import renamed
 from .._query import CollisionQuery, as_query, free_rows
 from .._validate import integer
 from ..exceptions import ParamsError
@@ -398,7 +399,16 @@ def solve_ik(
     if given and np.all(ref >= ctx.lower) and np.all(ref <= ctx.upper):
         ok, pe, oe = ctx.meets(ref, task)
         if ok:  # q0 itself meets the target: nothing to move
-            return IKResult(ref.copy(), True, IKStatus.CONVERGED, 0, 0, pe, oe, "q0 meets the target", mode)
+            return IKResult(
+                q=ref.copy(),
+                status=IKStatus.CONVERGED,
+                iterations=0,
+                restarts=0,
+                position_error=pe,
+                orientation_error=oe,
+                message="q0 meets the target",
+                mode=mode,
+            )
     return _Search(ctx, task, ref, mode, use_cf, max_iterations, max_restarts, seed).solve()
 
 
@@ -424,11 +434,11 @@ def _beyond_reach(ctx: _Context, task: Task, ref: np.ndarray, mode: Mode) -> IKR
     qb = None
     if ctx.stretch and dist > 0.0:  # stretched towards the target: the closest point
         u = (task.p - ctx.centre) / dist
-        sols = ctx.analytic.solve(ctx.centre + ctx.reach * u, u, None, q_ref=ref)
+        sols = ctx.analytic.solve(ctx.centre + ctx.reach * u, u, None, q0=ref)
         if len(sols):
             qb = sols[0]
         else:  # the stretched pose is beyond a limit: start from it, clipped
-            raw = ctx.analytic.solve(ctx.centre + ctx.reach * u, u, None, q_ref=ref, within_limits=False)
+            raw = ctx.analytic.solve(ctx.centre + ctx.reach * u, u, None, q0=ref, within_limits=False)
             if len(raw):
                 ref = raw[0]
     if qb is None:  # nearest point within the limits: the better of two short runs
@@ -439,7 +449,16 @@ def _beyond_reach(ctx: _Context, task: Task, ref: np.ndarray, mode: Mode) -> IKR
         f"target position is {dist - ctx.reach:.6g} m beyond the arm's reach "
         f"({ctx.reach:.6g} m from {ctx.centre.tolist()}); closest configuration returned"
     )
-    return IKResult(qb, False, IKStatus.UNREACHABLE, 0, 0, pe, oe, msg, mode)
+    return IKResult(
+        q=qb,
+        status=IKStatus.UNREACHABLE,
+        iterations=0,
+        restarts=0,
+        position_error=pe,
+        orientation_error=oe,
+        message=msg,
+        mode=mode,
+    )
 
 
 @dataclass
@@ -485,7 +504,17 @@ class _Search:
                 ok, pe, oe = ctx.meets(q, task)
                 if ok:
                     msg = "converged (closed form)"
-                    return IKResult(q.copy(), True, IKStatus.CONVERGED, 0, 0, pe, oe, msg, self.mode, self.axis_err)
+                    return IKResult(
+                        q=q.copy(),
+                        status=IKStatus.CONVERGED,
+                        iterations=0,
+                        restarts=0,
+                        position_error=pe,
+                        orientation_error=oe,
+                        message=msg,
+                        mode=self.mode,
+                        axis_error=self.axis_err,
+                    )
             self.cf_out = an.outside_seeds(task, self.ref)
         spec = task_spec(ctx.spec_template, task, self.max_iterations)
         free_spec = None
@@ -592,7 +621,17 @@ class _Search:
     def _converged(self, q: np.ndarray, pe: float, oe: float, how: str = "") -> IKResult:
         it, runs = self.iterations, self.runs
         msg = f"converged in {it} iterations" + (f" after {runs - 1} restarts" if runs > 1 else "") + how
-        return IKResult(q, True, IKStatus.CONVERGED, it, max(runs - 1, 0), pe, oe, msg, self.mode, self.axis_err)
+        return IKResult(
+            q=q,
+            status=IKStatus.CONVERGED,
+            iterations=it,
+            restarts=max(runs - 1, 0),
+            position_error=pe,
+            orientation_error=oe,
+            message=msg,
+            mode=self.mode,
+            axis_error=self.axis_err,
+        )
 
     def _polish(self) -> IKResult | None:
         """The best compromise once more, with the weight of the orientation searched so that the
@@ -634,7 +673,17 @@ class _Search:
             f"({math.degrees(oe):.3g} deg) after {self.runs} runs, {self.iterations} iterations"
         )
         log.debug("solve_ik: %s", msg)
-        return IKResult(q, False, status, self.iterations, max(self.runs - 1, 0), pe, oe, msg, self.mode, self.axis_err)
+        return IKResult(
+            q=q,
+            status=status,
+            iterations=self.iterations,
+            restarts=max(self.runs - 1, 0),
+            position_error=pe,
+            orientation_error=oe,
+            message=msg,
+            mode=self.mode,
+            axis_error=self.axis_err,
+        )
 
     def _diagnose(self) -> tuple[IKStatus, object]:
         """Say why no run converged, from what was measured (never a cause the errors contradict)."""
@@ -756,21 +805,23 @@ def _check_checker(arm: Arm, checker: object) -> None:
         raise IKInputError("checker", "was built for another arm")
 
 
+@renamed(q_ref="q0")
 def ik_candidates(
-    arm: Arm, target: object, mode: Mode | str = "pose", q_ref: object = None, seeds: int = 4, **kwargs: object
+    arm: Arm, target: object, mode: Mode | str = "pose", q0: object = None, seeds: int = 4, **kwargs: object
 ) -> np.ndarray:
     """Every IK answer for ``target`` found by the closed form's branches and DLS runs from several seeds.
 
     The closed-form branches (when the arm has the paper's structure, in ``pose`` and
-    ``position+axis`` modes) are each refined by DLS; then DLS runs start from ``q_ref`` and from
-    ``seeds`` further configurations drawn deterministically within the limits. Answers are
-    within the joint limits, deduplicated (1e-6 rad) and sorted by distance to ``q_ref``.
+    ``position+axis`` modes) are each refined by DLS; then DLS runs start from ``q0`` (rad) and
+    from ``seeds`` further configurations drawn deterministically within the limits. Answers are
+    within the joint limits, deduplicated (1e-6 rad) and sorted by distance to ``q0`` (``q_ref``
+    is its deprecated name).
 
     Returns:
         ``(k, n)`` joint angles (rad), k >= 0.
     """
     mode = Mode.parse(mode)
-    ref = arm.neutral() if q_ref is None else arm.check_q(q_ref, field="q_ref")
+    ref = arm.neutral() if q0 is None else arm.check_q(q0, field="q0")
     kwargs = {k: v for k, v in kwargs.items() if k not in ("closed_form", "seed")}
     found: list[np.ndarray] = []
     solver = closed_form_solver(arm)
@@ -780,17 +831,17 @@ def ik_candidates(
     closed = solver is not None and (mode is Mode.POSE or (mode is Mode.AXIS and solver.axis_closed_form))
     if closed and T.shape == (4, 4) and kwargs.get("roll") is None:
         if mode is Mode.POSE:
-            sols = solver.solve_pose(T, q_ref=ref)
+            sols = solver.solve_pose(T, q0=ref)
         else:
             a = T[:3, :3] @ arm.approach_axis if kwargs.get("approach") is None else kwargs["approach"]
-            sols = solver.solve(T[:3, 3], np.asarray(a, dtype=float), q_ref=ref)
+            sols = solver.solve(T[:3, 3], np.asarray(a, dtype=float), q0=ref)
         for q in sols:
             r = solve_ik(arm, target, mode, q, **{**kwargs, "max_restarts": 0})
             if r.success and np.allclose(r.q, q, atol=1e-6):
                 found.append(r.q)
     starts = [ref, *(arm.lower + (arm.upper - arm.lower) * np.random.default_rng(0).random((int(seeds), arm.nq)))]
-    for k, q0 in enumerate(starts):
-        r = solve_ik(arm, target, mode, q0, seed=k, **kwargs)
+    for k, start in enumerate(starts):
+        r = solve_ik(arm, target, mode, start, seed=k, **kwargs)
         if r.success:
             found.append(r.q)
     out: list[np.ndarray] = []
@@ -819,22 +870,31 @@ def _solve_free(
     if len(free):
         msg = f"{r.message}; collision-free answer ({int(hit.sum())} of {len(cands)} answers collide)"
         pe, oe = r.position_error, r.orientation_error
-        return IKResult(free[0], True, IKStatus.CONVERGED, r.iterations, r.restarts, pe, oe, msg, r.mode, r.axis_error)
+        return IKResult(
+            q=free[0],
+            status=IKStatus.CONVERGED,
+            iterations=r.iterations,
+            restarts=r.restarts,
+            position_error=pe,
+            orientation_error=oe,
+            message=msg,
+            mode=r.mode,
+            axis_error=r.axis_error,
+        )
     report = checker.check(cands[0])
     contact = report.contacts[0] if report.contacts else None
     msg = f"the target is reachable only in collision ({len(cands)} answers tried): {contact}"
     return IKResult(
-        cands[0],
-        False,
-        IKStatus.COLLISION,
-        r.iterations,
-        r.restarts,
-        r.position_error,
-        r.orientation_error,
-        msg,
-        r.mode,
-        r.axis_error,
-        contact,
+        q=cands[0],
+        status=IKStatus.COLLISION,
+        iterations=r.iterations,
+        restarts=r.restarts,
+        position_error=r.position_error,
+        orientation_error=r.orientation_error,
+        message=msg,
+        mode=r.mode,
+        axis_error=r.axis_error,
+        contact=contact,
     )
 
 
@@ -847,27 +907,36 @@ def _solve_holdable(arm: Arm, target: object, mode: Mode | str, q0: object, chec
     if not r.success:
         return r
     report = check_pose(arm, r.q)
-    if report.ok:
+    if report.success:
         return r
     ref = r.q if q0 is None else arm.check_q(q0, field="q0")
     cands = ik_candidates(arm, target, mode, ref, **kwargs)
     for q in cands:
-        if check_pose(arm, q).ok and (checker is None or not checker.in_collision(q)):
+        if check_pose(arm, q).success and (checker is None or not checker.in_collision(q)):
             msg = f"{r.message}; an answer the servos can hold ({report.worst_joint} cannot hold the nearest)"
             pe, oe = r.position_error, r.orientation_error
-            return IKResult(q, True, IKStatus.CONVERGED, r.iterations, r.restarts, pe, oe, msg, r.mode, r.axis_error)
+            return IKResult(
+                q=q,
+                status=IKStatus.CONVERGED,
+                iterations=r.iterations,
+                restarts=r.restarts,
+                position_error=pe,
+                orientation_error=oe,
+                message=msg,
+                mode=r.mode,
+                axis_error=r.axis_error,
+            )
     msg = f"the target is reachable, not holdable ({len(cands)} answers tried): {report.summary()}"
     return IKResult(
-        r.q,
-        False,
-        IKStatus.TORQUE_LIMIT,
-        r.iterations,
-        r.restarts,
-        r.position_error,
-        r.orientation_error,
-        msg,
-        r.mode,
-        r.axis_error,
+        q=r.q,
+        status=IKStatus.TORQUE_LIMIT,
+        iterations=r.iterations,
+        restarts=r.restarts,
+        position_error=r.position_error,
+        orientation_error=r.orientation_error,
+        message=msg,
+        mode=r.mode,
+        axis_error=r.axis_error,
     )
 
 

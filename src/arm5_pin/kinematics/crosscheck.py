@@ -16,8 +16,8 @@ errors in the Jacobian's own units (m/rad or rad/rad).
 
 Example:
     >>> report = cross_validate(samples=50, seed=1)
-    >>> report.ok
-    True
+    >>> report.success, report.status
+    (True, <CheckStatus.AGREE: 'agree'>)
 """
 
 from __future__ import annotations
@@ -26,9 +26,11 @@ import dataclasses
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
+from .._deprecation import renamed_attribute
 from ..exceptions import ParamsError
 from . import dh
 from .model import Arm
@@ -56,9 +58,18 @@ class Comparison:
         return bool(self.error <= self.tolerance)
 
 
-@dataclass
+class CheckStatus(StrEnum):
+    """The outcome of a cross-validation (a ``str``): ``AGREE`` (every comparison within its
+    tolerance) or ``DISAGREE``."""
+
+    AGREE = "agree"
+    DISAGREE = "disagree"
+
+
+@dataclass(kw_only=True)
 class CheckReport:
-    """The outcome of :func:`cross_validate`."""
+    """The outcome of :func:`cross_validate` (built by keyword); ``status`` and ``success`` are
+    derived from the comparisons (``ok`` is the old name of ``success``)."""
 
     samples: int
     seed: int
@@ -66,16 +77,23 @@ class CheckReport:
     skipped: list[str] = field(default_factory=list)
 
     @property
-    def ok(self) -> bool:
+    def status(self) -> CheckStatus:
+        """``agree`` when every comparison is within its tolerance, else ``disagree``."""
+        return CheckStatus.AGREE if all(c.ok for c in self.comparisons) else CheckStatus.DISAGREE
+
+    @property
+    def success(self) -> bool:
         """Whether every comparison is within tolerance."""
-        return all(c.ok for c in self.comparisons)
+        return self.status is CheckStatus.AGREE
+
+    ok = renamed_attribute("success")
 
     def as_dict(self) -> dict:
         """A JSON-ready summary."""
         return {
             "samples": self.samples,
             "seed": self.seed,
-            "ok": self.ok,
+            "ok": self.success,
             "comparisons": [dataclasses.asdict(c) | {"ok": c.ok} for c in self.comparisons],
             "skipped": self.skipped,
         }

@@ -8,17 +8,17 @@ S-curve profile). The joint trajectory interpolates the IK samples with their ve
 qd = (dq/ds) s'(t) (limited as in monotone cubic interpolation, so that it never overshoots a
 sample: it stays within the joint range and at rest wherever the profile is). The timed
 trajectory itself is then checked at :data:`CHECK_HZ` (or ten times the IK rate): every joint
-within its range, speed and acceleration limit, and the start at ``q0``; ``ok`` says that all of
-this holds (:class:`LimitViolation` lists what does not).
+within its range, speed and acceleration limit, and the start at ``q0``; ``success`` says that all
+of this holds (``status`` names the first failure, :class:`LimitViolation` lists the limits broken).
 
 Example:
     >>> import numpy as np
     >>> from arm5_pin import Arm
     >>> arm = Arm.default()
     >>> T0 = arm.fk(np.radians([90.0, 80.0, 30.0, -40.0, 90.0]))
-    >>> T1 = T0.copy(); T1[2, 3] -= 0.05                      # 5 cm straight down
-    >>> motion = plan_cartesian(arm, T0, T1, max_speed=0.05)   # m/s along the line
-    >>> motion.ok, round(motion.length, 3), round(motion.trajectory.duration, 3)   # 15/8 L / v_max
+    >>> Tf = T0.copy(); Tf[2, 3] -= 0.05                      # 5 cm straight down
+    >>> motion = plan_cartesian(arm, T0, Tf, linear_speed_limit=0.05)   # m/s along the line
+    >>> motion.success, round(motion.length, 3), round(motion.trajectory.duration, 3)   # 15/8 L / v_max
     (True, 0.05, 1.875)
 """
 
@@ -27,16 +27,18 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Literal
 
 import numpy as np
 
 from .. import _validate
+from .._deprecation import renamed, renamed_attribute
 from .._query import CollisionQuery, as_query
 from ..dynamics.check import TorqueReport, check_torque
 from ..dynamics.topp import JointPath
 from ..exceptions import InputError
-from ..ik.path import PathResult, arc_poses, cartesian_path, line_poses
+from ..ik.path import PathResult, PathStatus, arc_poses, cartesian_path, line_poses
 from ..kinematics.model import Arm
 from ..trajectory import PROFILES, SampledTrajectory, ScalarSamples, TimeScaling, Trajectory, from_samples
 from .timing import TimedTrajectory, time_optimal
@@ -79,9 +81,29 @@ class LimitViolation:
         return f"joint{self.joint + 1} {self.kind} {self.value:.4g} > {self.limit:.4g} at t = {self.time:.4g} s"
 
 
-@dataclass
+class MotionStatus(StrEnum):
+    """How a Cartesian motion came out (a ``str``), the first failure in this order.
+
+    ``SOLVED``: every IK sample solved, no jump, the timed trajectory within every joint limit
+    (and, with a checker, free; with servo models, within their torque). ``IK_FAILED``, ``JUMP``,
+    ``SPEED_LIMIT``, ``COLLISION``: the IK along the path (:class:`~arm5_pin.ik.path.PathStatus`).
+    ``LIMITS``: the timed trajectory breaks a joint's range, speed or acceleration limit or does not
+    start at ``q0`` (``violations``). ``TORQUE_LIMIT``: a servo would stall or the supply is
+    overloaded (``torque``).
+    """
+
+    SOLVED = "solved"
+    IK_FAILED = "ik_failed"
+    JUMP = "jump"
+    SPEED_LIMIT = "speed_limit"
+    LIMITS = "limits"
+    COLLISION = "collision"
+    TORQUE_LIMIT = "torque_limit"
+
+
+@dataclass(kw_only=True)
 class CartesianMotion:
-    """A timed tool path and its joint trajectory.
+    """A timed tool path and its joint trajectory (built by keyword).
 
     Attributes:
         trajectory: Joint trajectory through the IK samples (the trajectory protocol); with
@@ -94,15 +116,17 @@ class CartesianMotion:
         rotation: Total rotation of the tool along it (rad).
         violations: Limits the timed trajectory breaks (empty when none), see :class:`LimitViolation`.
         collision: With a collision checker, the continuous check of the timed trajectory (a
-            ``MotionReport``: ``free``, ``time`` in s, ``contact``, ``min_clearance``), else None.
+            ``MotionReport``: ``success``, ``time`` in s, ``contact``, ``min_clearance``), else None.
         torque: When the arm has servo models, the torque check of the timed trajectory (a
-            :class:`~arm5_pin.dynamics.check.TorqueReport`: ``ok``, ``worst_joint``, ``margin``,
+            :class:`~arm5_pin.dynamics.check.TorqueReport`: ``success``, ``worst_joint``, ``margin``,
             ``time``), else None.
+        status: :class:`MotionStatus` (derived). success: ``status`` is ``solved`` (derived;
+            ``ok`` is its old name).
     """
 
     trajectory: SampledTrajectory | Trajectory
     path: PathResult
-    scaling: TimeScaling | None
+    scaling: TimeScaling | None = None
     times: np.ndarray
     length: float
     rotation: float
@@ -111,13 +135,27 @@ class CartesianMotion:
     torque: TorqueReport | None = None
 
     @property
-    def ok(self) -> bool:
+    def status(self) -> MotionStatus:
+        """The first failure: the IK along the path, the joint limits, collision, torque."""
+        path = self.path.status
+        if path is not PathStatus.SOLVED and path is not PathStatus.COLLISION:
+            return MotionStatus(path.value)
+        if self.violations:
+            return MotionStatus.LIMITS
+        if path is PathStatus.COLLISION or (self.collision is not None and not self.collision.success):
+            return MotionStatus.COLLISION
+        if self.torque is not None and not self.torque.success:
+            return MotionStatus.TORQUE_LIMIT
+        return MotionStatus.SOLVED
+
+    @property
+    def success(self) -> bool:
         """Every sample solved within tolerance, no jump, and the timed trajectory within every
         joint's range, speed and acceleration limit, starting at ``q0`` (with a checker: and free
         of collisions; with servo models: within every servo's torque and the supply's rating)."""
-        free = self.collision is None or self.collision.free
-        carried = self.torque is None or self.torque.ok
-        return self.path.ok and not self.violations and free and carried
+        return self.status is MotionStatus.SOLVED
+
+    ok = renamed_attribute("success")
 
     def _timing(self) -> str:
         if isinstance(self.trajectory, TimedTrajectory):
@@ -134,8 +172,8 @@ class CartesianMotion:
             text += "; limits broken: " + "; ".join(str(v) for v in self.violations[:4])
         c = self.collision
         if c is not None:
-            text += f"; collision {c.contact} at t = {c.time:.4g} s" if not c.free else f"; collision {c}"
-        if self.torque is not None and not self.torque.ok:
+            text += f"; collision {c.contact} at t = {c.time:.4g} s" if not c.success else f"; collision {c}"
+        if self.torque is not None and not self.torque.success:
             text += f"; torque: {self.torque.summary()}"
         return text
 
@@ -199,19 +237,27 @@ def _violations(
     return out
 
 
+@renamed(
+    T_start="T0",
+    T_end="Tf",
+    max_speed="linear_speed_limit",
+    max_acceleration="linear_acceleration_limit",
+    max_angular_speed="angular_speed_limit",
+    max_angular_acceleration="angular_acceleration_limit",
+)
 def plan_cartesian(
     arm: Arm,
-    T_start: object,
-    T_end: object,
+    T0: object,
+    Tf: object,
     *,
     kind: Literal["line", "arc"] = "line",
     via: Sequence[float] | np.ndarray | None = None,
     profile: str = "quintic",
     duration: float | None = None,
-    max_speed: float = 0.1,
-    max_acceleration: float = 0.5,
-    max_angular_speed: float = 1.0,
-    max_angular_acceleration: float = 5.0,
+    linear_speed_limit: float = 0.1,
+    linear_acceleration_limit: float = 0.5,
+    angular_speed_limit: float = 1.0,
+    angular_acceleration_limit: float = 5.0,
     mode: str = "pose",
     orientation: str = "slerp",
     q0: Sequence[float] | np.ndarray | None = None,
@@ -220,26 +266,30 @@ def plan_cartesian(
     torque_check: bool = True,
     torque_limited: bool = False,
 ) -> CartesianMotion:
-    """A straight line (or an arc through ``via``) of the tool from ``T_start`` to ``T_end``, timed.
+    """A straight line (or an arc through ``via``) of the tool from ``T0`` to ``Tf``, timed.
 
     Args:
         arm: The arm.
-        T_start, T_end: Tool poses (4x4 or ``pin.SE3``, m) at the start and the end.
+        T0, Tf: Tool poses (4x4 or ``pin.SE3``, m) at the start and the end.
         kind: ``"line"`` or ``"arc"`` (then ``via``, a point of the arc in m, is required).
         via: See ``kind``.
         profile: Time profile of s(t): ``"cubic"``, ``"quintic"`` (default), ``"trapezoid"`` or
             ``"scurve"``.
         duration: Duration (s); ``None``: the shortest that keeps the tool within the speed and
             acceleration limits below. A given duration must not be shorter than that.
-        max_speed, max_acceleration: Limits along the path (m/s, m/s^2).
-        max_angular_speed, max_angular_acceleration: Limits of the tool's rotation (rad/s, rad/s^2).
+        linear_speed_limit, linear_acceleration_limit: Limits of the tool's speed and
+            acceleration along the path (m/s, m/s^2).
+        angular_speed_limit, angular_acceleration_limit: Limits of the tool's rotation (rad/s,
+            rad/s^2). (Deprecated names: ``T_start``, ``T_end``, ``max_speed``,
+            ``max_acceleration``, ``max_angular_speed``, ``max_angular_acceleration``.)
         mode, orientation, q0: As :func:`arm5_pin.ik.path.cartesian_path`.
         rate_hz: IK samples per second along the path (Hz).
         checker: A :class:`~arm5_pin.collision.CollisionQuery`: the timed trajectory is checked
-            continuously in its scene; the result is in ``collision`` (``ok`` is False if it collides).
+            continuously in its scene; the result is in ``collision`` (status ``collision`` if it
+            collides).
         torque_check: When the arm has servo models, the timed trajectory is checked for torque
-            at 1 kHz; the result is in ``torque`` (``ok`` is False where a servo would stall or the
-            supply is overloaded; ``torque.worst_joint`` names the joint). ``False`` skips it.
+            at 1 kHz; the result is in ``torque`` (status ``torque_limit`` where a servo would stall
+            or the supply is overloaded; ``torque.worst_joint`` names the joint). ``False`` skips it.
         torque_limited: Time the joint path through the IK samples as fast as the joint
             velocity, acceleration and (with servo models) torque limits allow, and the path's
             speed and acceleration limits above (TOPP-RA,
@@ -247,12 +297,12 @@ def plan_cartesian(
             ``duration``.
 
     Returns:
-        The motion; check ``ok`` (and ``path.summary()``) before sending it anywhere.
+        The motion; check ``success`` (``status``, ``summary()``) before sending it anywhere.
 
     Raises:
         MotionInputError: A bad profile, limit or rate, a ``q0`` outside the joint limits, or a
             motion that would need more than :data:`MAX_SAMPLES` IK samples (the field is named);
-            a path that leaves the arm's reach is not an error (``ok`` is False). See also
+            a path that leaves the arm's reach is not an error (status ``ik_failed``). See also
             :func:`~arm5_pin.ik.path.cartesian_path` and :class:`~arm5_pin.trajectory.TimeScaling`.
     """
     if torque_limited and duration is not None:
@@ -260,19 +310,22 @@ def plan_cartesian(
     if profile not in PROFILES:
         raise MotionInputError("profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
     rate_hz = _positive(rate_hz, "rate_hz", "Hz")
-    speeds = [_positive(max_speed, "max_speed", "m/s"), _positive(max_angular_speed, "max_angular_speed", "rad/s")]
+    speeds = [
+        _positive(linear_speed_limit, "linear_speed_limit", "m/s"),
+        _positive(angular_speed_limit, "angular_speed_limit", "rad/s"),
+    ]
     accels = [
-        _positive(max_acceleration, "max_acceleration", "m/s^2"),
-        _positive(max_angular_acceleration, "max_angular_acceleration", "rad/s^2"),
+        _positive(linear_acceleration_limit, "linear_acceleration_limit", "m/s^2"),
+        _positive(angular_acceleration_limit, "angular_acceleration_limit", "rad/s^2"),
     ]
     q_start = None if q0 is None else _start(arm, q0)
     s_dense = np.linspace(0.0, 1.0, _LENGTH_SAMPLES)
     if kind == "line":
-        poses = line_poses(T_start, T_end, s_dense, orientation)  # type: ignore[arg-type]
+        poses = line_poses(T0, Tf, s_dense, orientation)  # type: ignore[arg-type]
     elif kind == "arc":
         if via is None:
             raise MotionInputError("via", "an arc needs a via point (m)")
-        poses = arc_poses(T_start, T_end, via, s_dense, orientation)  # type: ignore[arg-type]
+        poses = arc_poses(T0, Tf, via, s_dense, orientation)  # type: ignore[arg-type]
     else:
         raise MotionInputError("kind", f"expected 'line' or 'arc', got {kind!r}")
     length, rotation = _path_size(poses)
@@ -301,8 +354,8 @@ def plan_cartesian(
         ss = scaling.sample(times)
     path = cartesian_path(
         arm,
-        T_start,
-        T_end,
+        T0,
+        Tf,
         ss.s,
         kind=kind,
         via=via,
@@ -313,7 +366,7 @@ def plan_cartesian(
         ignore_torque=True,  # the timed trajectory's torque check below is the complete one
     )  # type: ignore[arg-type]
     trajectory: SampledTrajectory | Trajectory
-    if torque_limited and path.ok and not beyond.any():
+    if torque_limited and path.success and not beyond.any():
         trajectory, times = _time_optimal(arm, path.q, ss.s, length, rotation, speeds, accels)
         scaling = None
     else:

@@ -26,11 +26,11 @@ holds that report, with the smallest clearance along the motion.
 Example:
     >>> from arm5_pin import Arm
     >>> plan = plan_pick_and_place(Arm.default(), cases=[1])
-    >>> plan.ok, [s.kind for s in plan.segments][:3]
+    >>> plan.success, [s.kind for s in plan.segments][:3]
     (True, ['joint', 'line', 'dwell'])
     >>> from arm5_pin.collision import Scene
     >>> plan = plan_pick_and_place(Arm.default(), cases=[1], scene=Scene.paper())
-    >>> plan.ok, plan.collision.free, bool(plan.collision.min_clearance > 0.001)
+    >>> plan.success, plan.collision.success, bool(plan.collision.min_clearance > 0.001)
     (True, True, True)
 """
 
@@ -39,9 +39,11 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
+from .._deprecation import renamed_attribute
 from ..exceptions import Arm5Error
 from ..ik.solve import solve_ik
 from ..kinematics.model import Arm
@@ -91,9 +93,19 @@ class Segment:
     duration: float
 
 
-@dataclass
+class PickAndPlaceStatus(StrEnum):
+    """How a planned pick and place checks out (a ``str``): ``SOLVED``; ``LIMITS`` (a sample
+    outside the joint range, or a peak speed or acceleration over the arm's limits);
+    ``COLLISION`` (the independent check in the scene found a contact)."""
+
+    SOLVED = "solved"
+    LIMITS = "limits"
+    COLLISION = "collision"
+
+
+@dataclass(kw_only=True)
 class PickAndPlacePlan:
-    """A planned pick and place: the trajectory, its pieces and its checks.
+    """A planned pick and place: the trajectory, its pieces and its checks (built by keyword).
 
     Attributes:
         trajectory: The whole motion (the trajectory protocol: ``sample``, ``resample``, ...).
@@ -105,10 +117,12 @@ class PickAndPlacePlan:
         within_speeds: Peak joint speeds and accelerations within the arm's limits.
         cases: The case numbers planned.
         collision: With a scene, the independent continuous check of the whole motion (a
-            ``MotionReport``: ``free``, ``min_clearance`` in m, ``checks``), else None.
+            ``MotionReport``: ``success``, ``min_clearance`` in m, ``checks``), else None.
         scene: The scene it was planned in, or None.
         planned: With a scene, for each joint-space move the planner used (``"straight"`` when the
             direct move was free, else the OMPL planner's name).
+        status: :class:`PickAndPlaceStatus` (derived). success: ``status`` is ``solved``
+            (derived; ``ok`` is its old name).
     """
 
     trajectory: object
@@ -124,10 +138,20 @@ class PickAndPlacePlan:
     planned: list[str] = field(default_factory=list)
 
     @property
-    def ok(self) -> bool:
+    def status(self) -> PickAndPlaceStatus:
+        """``limits``, ``collision`` or ``solved``, from the checks."""
+        if not (self.within_limits and self.within_speeds):
+            return PickAndPlaceStatus.LIMITS
+        if self.collision is not None and not self.collision.success:
+            return PickAndPlaceStatus.COLLISION
+        return PickAndPlaceStatus.SOLVED
+
+    @property
+    def success(self) -> bool:
         """The motion is within the joint range, speeds and accelerations (and free in its scene)."""
-        free = self.collision is None or self.collision.free
-        return self.within_limits and self.within_speeds and free
+        return self.status is PickAndPlaceStatus.SOLVED
+
+    ok = renamed_attribute("success")
 
     @property
     def duration(self) -> float:
@@ -170,13 +194,13 @@ def _line(arm: Arm, T0: np.ndarray, T1: np.ndarray, q0: np.ndarray, what: str, c
         T0,
         T1,
         profile="quintic",
-        max_speed=LINE_SPEED,
-        max_acceleration=LINE_ACCELERATION,
+        linear_speed_limit=LINE_SPEED,
+        linear_acceleration_limit=LINE_ACCELERATION,
         q0=q0,
         rate_hz=LINE_RATE_HZ,
         checker=checker,
     )
-    if not motion.ok:
+    if not motion.success:
         raise PickAndPlaceError(f"{what}: {motion.summary()}")
     return motion.trajectory
 

@@ -40,7 +40,7 @@ Example:
     >>> checker = CollisionChecker(arm, scene)
     >>> q0, q1 = np.radians([30, 90, 0, 0, 90]), np.radians([150, 90, 0, 0, 90])
     >>> result = plan_path(arm, q0, q1, checker, seed=1)
-    >>> result.status, result.planner, result.report.free
+    >>> result.status, result.planner, result.report.success
     (<PlanStatus.SOLVED: 'solved'>, 'rrtconnect', True)
 """
 
@@ -58,9 +58,11 @@ from enum import StrEnum
 import numpy as np
 
 from .. import _validate as v
+from .._deprecation import renamed, renamed_attribute
 from ..collision import CollisionChecker, check_motion, filter_ik
 from ..collision.checker import Contact
-from ..collision.motion import TOLERANCE, MotionReport, sweep_free
+from ..collision.motion import TOLERANCE, IKFilterStatus, MotionReport, sweep_free
+from ..collision.query import CollisionStatus
 from ..dynamics.topp import TimingError
 from ..exceptions import InputError
 
@@ -88,9 +90,9 @@ class PlanStatus(StrEnum):
     TORQUE_LIMIT = "torque_limit"
 
 
-@dataclass
+@dataclass(kw_only=True)
 class PlanResult:
-    """The answer of :func:`plan_path`.
+    """The answer of :func:`plan_path` (built by keyword).
 
     Attributes:
         status: :class:`PlanStatus`.
@@ -109,25 +111,26 @@ class PlanResult:
             is proven free; ``min_clearance`` is what is proven, a lower bound: 0.0 (no contact)
             on the cover, which only proves that the meshes do not touch; for a path refused by
             the final check, the exact report of the segment that touches.
-        goal: The goal configuration that was reached (rad), or None.
+        qf: The goal configuration that was reached (rad), or None (``goal`` is its old name).
         planner: The planner that was used (``"straight"`` when the direct move was free).
         verify_time: Seconds of the final check, or None.
         planning_cpu, verify_cpu, total_cpu: The same three as CPU time of the process (s).
         torque: With servo models in the arm's description, the torque check of the timed motion
             (:class:`~arm5_pin.dynamics.check.TorqueReport`), else None.
+        success: ``status`` is ``solved`` (derived).
     """
 
     status: PlanStatus
-    trajectory: object | None
-    path: np.ndarray | None
+    trajectory: object | None = None
+    path: np.ndarray | None = None
     planning_time: float
     total_time: float
-    checks: int
-    exact_checks: int
+    checks: int = 0
+    exact_checks: int = 0
     message: str
     contact: Contact | None = None
     report: MotionReport | None = None
-    goal: np.ndarray | None = None
+    qf: np.ndarray | None = None
     planner: str = ""
     verify_time: float | None = None
     planning_cpu: float = math.nan
@@ -137,7 +140,10 @@ class PlanResult:
 
     @property
     def success(self) -> bool:
-        return self.status == PlanStatus.SOLVED
+        """A collision-free timed motion was found (``status`` is ``solved``)."""
+        return self.status is PlanStatus.SOLVED
+
+    goal = renamed_attribute("qf")
 
     @property
     def length(self) -> float:
@@ -499,7 +505,7 @@ def _certify(spheres, checker: CollisionChecker, path: np.ndarray, clearance: fl
             continue
         report = check_motion(np.stack([a, b]), checker)  # the meshes decide
         exact += report.checks
-        if not report.free:
+        if not report.success:
             return _Certificate(False, samples, exact, report)
     return _Certificate(True, samples, exact, None)
 
@@ -543,9 +549,10 @@ def _goal_array(arm, goal: object) -> np.ndarray:
     return G
 
 
+@renamed(q_start="q0")
 def plan_path(
     arm,
-    q_start: object,
+    q0: object,
     goal: object,
     checker: CollisionChecker,
     *,
@@ -561,13 +568,15 @@ def plan_path(
     torque_check: bool = True,
     torque_limited: bool = False,
 ) -> PlanResult:
-    """A collision-free, timed motion from ``q_start`` to ``goal`` (see the module docstring).
+    """A collision-free, timed motion from ``q0`` to ``goal`` (see the module docstring).
 
     Args:
         arm: The arm.
-        q_start: Start configuration (rad), ``(n,)``, within the joint limits.
-        goal: A configuration ``(n,)`` (rad), or a tool target for ``solve_ik`` (a 4x4 pose; a
-            position for ``mode="position"``).
+        q0: Start configuration (rad), ``(n,)``, within the joint limits (``q_start`` is its
+            deprecated name).
+        goal: What to reach: a configuration ``(n,)`` (rad), or a tool target for ``solve_ik``
+            (a 4x4 pose; a position for ``mode="position"``); the configuration reached is
+            ``result.qf``.
         checker: The :class:`~arm5_pin.collision.CollisionChecker` of the arm in its scene.
         mode: IK mode for a tool target (``"pose"``, ``"position+axis"``, ``"position"``).
         planner: One of :data:`PLANNERS` (OMPL), default RRT-Connect.
@@ -591,7 +600,7 @@ def plan_path(
         PlanningInputError: Unknown planner, bad time limit, seed or clearance, a start or goal
             outside the joint limits, a goal that is neither a configuration nor a tool target
             (a string such as ``"home"``, a wrong shape, NaN), a checker of another arm.
-        ConfigurationError: A malformed start (the field ``q_start`` named).
+        ConfigurationError: A malformed start (the field ``q0`` named).
     """
     t0, c0 = time.perf_counter(), time.process_time()
     if planner not in PLANNERS:
@@ -606,9 +615,9 @@ def plan_path(
     clearance = v.positive(clearance, "clearance", error=PlanningInputError, unit="m")
     if getattr(checker, "arm", None) is not arm:
         raise PlanningInputError("checker", "was built for another arm")
-    q_start = arm.check_q(q_start, field="q_start")
+    q_start = arm.check_q(q0, field="q0")
     if not arm.within_limits(q_start, tol=1e-9):
-        raise PlanningInputError("q_start", f"outside the joint limits: {np.round(q_start, 4).tolist()}")
+        raise PlanningInputError("q0", f"outside the joint limits: {np.round(q_start, 4).tolist()}")
     q_start = arm.clip_to_limits(q_start)
     G = _goal_array(arm, goal)
     spheres = checker.spheres
@@ -620,23 +629,23 @@ def plan_path(
     ):
         t = time.perf_counter() - t0
         return PlanResult(
-            status,
-            traj,
-            path,
-            t_plan or t,
-            t,
-            checks,
-            exact,
-            message,
-            contact,
-            report,
-            goal_q,
-            used,
-            t_verify,
-            cpu_plan or time.process_time() - c0,
-            cpu_verify,
-            time.process_time() - c0,
-            torque,
+            status=status,
+            trajectory=traj,
+            path=path,
+            planning_time=t_plan or t,
+            total_time=t,
+            checks=checks,
+            exact_checks=exact,
+            message=message,
+            contact=contact,
+            report=report,
+            qf=goal_q,
+            planner=used,
+            verify_time=t_verify,
+            planning_cpu=cpu_plan or time.process_time() - c0,
+            verify_cpu=cpu_verify,
+            total_cpu=time.process_time() - c0,
+            torque=torque,
         )
 
     t_plan = t_verify = cpu_plan = cpu_verify = None
@@ -654,11 +663,11 @@ def plan_path(
             return done(PlanStatus.GOAL_IN_COLLISION, f"the goal is in collision: {contact}", contact)
         goals = goal_q[None]
     else:
-        res = filter_ik(arm, G, checker, mode=mode, q_ref=q_start)
+        res = filter_ik(arm, G, checker, mode=mode, q0=q_start)
         exact += max(1, res.candidates)
-        if res.status == "unreachable":
+        if res.status is IKFilterStatus.UNREACHABLE:
             return done(PlanStatus.GOAL_UNREACHABLE, "no IK answer reaches the tool target within the joint limits")
-        if res.status == "collision":
+        if res.status is IKFilterStatus.COLLISION:
             msg = f"every IK answer for the target is in collision ({res.candidates} tried): {res.contact}"
             return done(PlanStatus.GOAL_IN_COLLISION, msg, res.contact)
         goals = res.solutions
@@ -708,7 +717,7 @@ def plan_path(
         msg = f"the planned path failed the final check on the meshes: {cert.report}"
         return done(PlanStatus.NO_PATH, msg, path=None, report=cert.report, checks=checks, used=used)
     goal_q = path[-1]
-    report = MotionReport(True, None, None, None, 0.0, cert.samples + cert.exact)
+    report = MotionReport(status=CollisionStatus.FREE, min_clearance=0.0, checks=cert.samples + cert.exact)
     try:
         traj = _time_path(arm, path, limits, torque_limited)
     except TimingError as exc:  # torque-limited timing of a path the servos cannot hold
@@ -722,7 +731,7 @@ def plan_path(
 
         if has_servo_models(arm):
             torque = check_torque(arm, traj)
-            if not torque.ok:
+            if not torque.success:
                 hint = "" if torque_limited else "; torque_limited=True times it within the servos' torque"
                 msg = f"the path is free but the servos cannot carry the motion: {torque.summary()}{hint}"
                 return done(PlanStatus.TORQUE_LIMIT, msg, None, path, traj, report, goal_q, checks, used, torque)

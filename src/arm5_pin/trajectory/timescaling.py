@@ -13,7 +13,7 @@ limits). Several quantities can be limited at once (translation L1 with v1, a1 a
 L2 with v2, a2): pass sequences; the scaling respects all of them.
 
 Example:
-    >>> ts = TimeScaling.from_limits(0.2, max_speed=0.1, max_acceleration=0.5, profile="trapezoid")
+    >>> ts = TimeScaling.from_limits(0.2, velocity_limit=0.1, acceleration_limit=0.5, profile="trapezoid")
     >>> round(ts.duration, 6)      # 0.2 m at 0.1 m/s with 0.2 s ramps
     2.2
     >>> s = ts.sample(ts.duration)
@@ -28,6 +28,7 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
+from .._deprecation import renamed
 from .errors import (
     MAX_POSITION,
     TrajectoryError,
@@ -150,12 +151,13 @@ class TimeScaling:
 
     # -- from limits -------------------------------------------------------------------------
     @classmethod
+    @renamed(max_speed="velocity_limit", max_acceleration="acceleration_limit", max_jerk="jerk_limit")
     def from_limits(
         cls,
         length: object,
-        max_speed: object,
-        max_acceleration: object,
-        max_jerk: object = None,
+        velocity_limit: object,
+        acceleration_limit: object,
+        jerk_limit: object = None,
         profile: ProfileName = "scurve",
         duration: float | None = None,
     ) -> TimeScaling:
@@ -164,9 +166,10 @@ class TimeScaling:
         Args:
             length: Path length L >= 0 (m, or rad for a rotation); a sequence for several
                 quantities limited at once.
-            max_speed: v > 0 along the path (m/s or rad/s), scalar or one per length.
-            max_acceleration: a > 0 (m/s^2 or rad/s^2).
-            max_jerk: j > 0 (m/s^3 or rad/s^3); ``None``: 10 a (1/s) times a.
+            velocity_limit: v > 0 along the path (m/s or rad/s), scalar or one per length.
+            acceleration_limit: a > 0 (m/s^2 or rad/s^2).
+            jerk_limit: j > 0 (m/s^3 or rad/s^3); ``None``: 10 a (1/s) times a.
+                (``max_speed``, ``max_acceleration`` and ``max_jerk`` are their deprecated names.)
             profile: ``"scurve"`` (default), ``"trapezoid"`` (ignores the jerk), ``"quintic"``,
                 ``"cubic"``.
             duration: A longer duration than the minimum (s), or ``None`` for the minimum.
@@ -180,9 +183,9 @@ class TimeScaling:
         if L.max() > MAX_POSITION:
             raise TrajectoryError("length", f"must be at most {MAX_POSITION:g} (m or rad), got {L.max():g}")
         n = L.shape[0]
-        v = check_limit(max_speed, "max_speed", n)
-        a = check_limit(max_acceleration, "max_acceleration", n)
-        j = a * JERK_PER_ACCELERATION if max_jerk is None else check_limit(max_jerk, "max_jerk", n)
+        v = check_limit(velocity_limit, "velocity_limit", n)
+        a = check_limit(acceleration_limit, "acceleration_limit", n)
+        j = a * JERK_PER_ACCELERATION if jerk_limit is None else check_limit(jerk_limit, "jerk_limit", n)
         moving = L > 0.0
         if not moving.any():
             raise TrajectoryError("length", "is zero: a path of zero length needs no time scaling")

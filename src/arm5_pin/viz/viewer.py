@@ -64,7 +64,8 @@ import numpy as np
 import pinocchio as pin
 import zmq
 
-from .. import _validate
+from .. import _deprecation, _validate
+from .._deprecation import renamed
 from ..kinematics.model import Arm
 from ..trajectory import Resampleable
 from .browser import screenshot_html
@@ -106,7 +107,9 @@ COLLISION_COLOUR = (1.0, 0.0, 0.0, 1.0)
 CAMERA_TARGET_HEIGHT = 0.15
 CAMERA_OFFSET = (0.34, -0.42, 0.16)
 CAMERA_REACH = 0.46
-MAX_FPS = 240.0
+#: Highest animation frame rate (Hz) the viewer takes (``MAX_FPS`` is its old name).
+MAX_RATE_HZ = 240.0
+MAX_FPS = MAX_RATE_HZ
 #: Mesh formats the viewer sends as indexed triangle meshes (and can decimate).
 COMPACT_FORMATS = (".stl", ".obj")
 ZMQ_TIMEOUT_MS = 15000
@@ -115,29 +118,37 @@ ZMQ_TIMEOUT_MS = 15000
 TrajectoryLike = Resampleable | tuple[Sequence[float] | np.ndarray, Sequence[Sequence[float]] | np.ndarray]
 
 
-def check_fps(fps: object, field: str = "fps") -> float:
+def check_rate_hz(rate_hz: object, field: str = "rate_hz") -> float:
     """A frame rate in Hz: a number (not a string or a bool), finite, > 0 and at most 240."""
     try:
-        value = _validate.real(fps, field, error=ViewerInputError, unit="Hz")
+        value = _validate.real(rate_hz, field, error=ViewerInputError, unit="Hz")
     except ViewerInputError:
-        raise ViewerInputError(field, f"expected a number of frames per second, got {fps!r}") from None
-    if value <= 0.0 or value > MAX_FPS:
-        raise ViewerInputError(field, f"expected 0 < fps <= {MAX_FPS:g} Hz, got {fps!r}")
+        raise ViewerInputError(field, f"expected a number of frames per second, got {rate_hz!r}") from None
+    if value <= 0.0 or value > MAX_RATE_HZ:
+        raise ViewerInputError(field, f"expected 0 < rate_hz <= {MAX_RATE_HZ:g} Hz, got {rate_hz!r}")
     return value
 
 
+def check_fps(fps: object, field: str = "fps") -> float:
+    """The old name of :func:`check_rate_hz` (deprecated)."""
+    _deprecation.warn("check_fps is deprecated: use check_rate_hz")
+    return check_rate_hz(fps, field)
+
+
+@renamed(fps="rate_hz")
 def trajectory_samples(
-    arm: Arm, trajectory: TrajectoryLike, fps: float, field: str = "trajectory"
+    arm: Arm, trajectory: TrajectoryLike, rate_hz: float, field: str = "trajectory"
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Times (s, from 0) and configurations (rad, ``(N, nq)``) of a trajectory at ``fps`` Hz.
+    """Times (s, from 0) and configurations (rad, ``(N, nq)``) of a trajectory at ``rate_hz`` Hz.
 
     ``trajectory`` is an object with ``resample(rate_hz) -> (times, q)`` (the trajectory
     module's classes) or a pair ``(times, q)`` of arrays, which is interpolated linearly
-    onto ``0, 1/fps, 2/fps, ...`` with the last time included exactly. Times must be finite
-    and strictly increasing, configurations finite with one column per joint; errors name
-    ``field`` (``trajectory.times``, ``trajectory.q``).
+    onto ``0, 1/rate_hz, 2/rate_hz, ...`` with the last time included exactly. Times must be
+    finite and strictly increasing, configurations finite with one column per joint; errors
+    name ``field`` (``trajectory.times``, ``trajectory.q``). ``fps`` is the deprecated name of
+    ``rate_hz``.
     """
-    fps = check_fps(fps)
+    fps = check_rate_hz(rate_hz)
     if isinstance(trajectory, Resampleable):
         times, q = trajectory.resample(fps)
         resample = False
@@ -586,10 +597,11 @@ class ArmViewer:
         return self.show_tool_path(Q)
 
     # -- animation ---------------------------------------------------------------------------
+    @renamed(fps="rate_hz")
     def animate(
         self,
         trajectory: TrajectoryLike,
-        fps: float = 30.0,
+        rate_hz: float = 30.0,
         *,
         planned: TrajectoryLike | None = None,
         play: bool = True,
@@ -599,8 +611,8 @@ class ArmViewer:
         """Play ``trajectory`` in the viewer (and in :meth:`save_html`'s page). Returns its duration (s).
 
         ``trajectory`` is an object with ``resample(rate_hz)`` (the trajectory module) or a
-        pair ``(times [s] (N,), q [rad] (N, nq))``; it is sampled at ``fps`` Hz and the
-        browser interpolates between samples. The animation runs from t = 0 to the last
+        pair ``(times [s] (N,), q [rad] (N, nq))``; it is sampled at ``rate_hz`` Hz (``fps`` is
+        its deprecated name) and the browser interpolates between samples. The animation runs from t = 0 to the last
         sample and stays at its last pose; ``path`` also draws the tool's path. ``planned``,
         a second trajectory of the same kind, moves the translucent planned arm alongside
         (e.g. the plan against what was commanded after limits). Everything is checked
@@ -608,11 +620,11 @@ class ArmViewer:
         """
         if not isinstance(repetitions, int) or repetitions < 1:
             raise ViewerInputError("repetitions", f"expected an integer >= 1, got {repetitions!r}")
-        t, Q = trajectory_samples(self.arm, trajectory, fps)
+        t, Q = trajectory_samples(self.arm, trajectory, rate_hz)
         tp, Qp = (None, None)
         if planned is not None:
-            tp, Qp = trajectory_samples(self.arm, planned, fps, field="planned")
-        fps = check_fps(fps)
+            tp, Qp = trajectory_samples(self.arm, planned, rate_hz, field="planned")
+        fps = check_rate_hz(rate_hz)
         anim = meshcat.animation.Animation(default_framerate=fps)
         for tk, qk in zip(t, Q, strict=True):
             with anim.at_frame(self._vis, float(tk) * fps) as frame:
