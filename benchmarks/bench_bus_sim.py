@@ -9,6 +9,8 @@ Measured in one run, peers side by side in rotating order (``--reps`` rounds of 
   and a bare pyserial client (prebuilt packets, one blocking read of the answer's length);
 - where the bus runs: a thread of the benchmark's process (``FeetechBus``, sharing the GIL
   with the client), or its own process (``arm5 sim --bus feetech --arm so100.urdf``);
+- the bus paced like a real line (``FeetechBus(pace=True)``: no answer before the bytes at
+  1 Mbaud, return delay 0), which a driver's rate on the emulator should be measured against;
 - the emulator alone: ``FeetechBus.feed`` called directly (no pty, no client): its ceiling.
 
 Beside them, the 1 Mbaud line limit of the same round: (bytes of the three kinds of packets)
@@ -54,8 +56,17 @@ def packets(read: int) -> tuple[bytes, bytes, int]:
     return sw, sr, N_SERVOS * (6 + read)
 
 
+class PatientPortHandler(scs.PortHandler):
+    """The SDK's port handler waiting 500 ms for an answer instead of its 34 ms (LeRobot patches
+    the same method for a margin): on a loaded machine the emulator may be scheduled later."""
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802 (the SDK's name)
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = self.tx_time_per_byte * packet_length + 500.0
+
+
 def sdk_round(port: str, read: int) -> tuple[Callable[[], None], Callable[[], None]]:
-    ph = scs.PortHandler(port)
+    ph = PatientPortHandler(port)
     assert ph.openPort() and ph.setBaudRate(1_000_000)
     pk = scs.PacketHandler(0)
     writer = scs.GroupSyncWrite(ph, pk, GOAL, 2)
@@ -127,6 +138,8 @@ def main() -> None:
 
     thread_bus = FeetechBus(N_SERVOS)
     thread_bus.start()
+    paced_bus = FeetechBus(N_SERVOS, pace=True)
+    paced_bus.start()
     direct_bus = FeetechBus(N_SERVOS)
     proc, proc_port = start_process_bus()
     peers: dict[str, tuple[Callable[[], None], Callable[[], None]]] = {
@@ -134,6 +147,8 @@ def main() -> None:
         "pyserial, bus in a thread": raw_round(thread_bus.port, args.read),
         "SDK, bus in its own process": sdk_round(proc_port, args.read),
         "pyserial, bus in its own process": raw_round(proc_port, args.read),
+        "SDK, paced bus (pace=True) in a thread": sdk_round(paced_bus.port, args.read),
+        "pyserial, paced bus in a thread": raw_round(paced_bus.port, args.read),
         "emulator alone (FeetechBus.feed)": direct_round(direct_bus, args.read),
     }
     results: dict[str, list[float]] = {name: [] for name in peers}
@@ -150,6 +165,7 @@ def main() -> None:
         for _, close in peers.values():
             close()
         thread_bus.close()
+        paced_bus.close()
         proc.terminate()
         proc.wait(timeout=30)
 
@@ -158,17 +174,17 @@ def main() -> None:
         f"{args.reps} x {args.n} rounds per peer, rotating order"
     )
     print("(rounds/s: rounds over the time they took; median and p95: of one round)")
-    print(f"{'peer':40} {'rounds/s':>9} {'median ms':>10} {'p95 ms':>8}")
+    print(f"{'peer':42} {'rounds/s':>9} {'median ms':>10} {'p95 ms':>8}")
     for name, times in results.items():
         rate = len(times) / sum(times)
         times.sort()
         median = statistics.median(times)
         p95 = times[int(0.95 * (len(times) - 1))]
-        print(f"{name:40} {rate:9.0f} {median * 1e3:10.3f} {p95 * 1e3:8.3f}")
-    print(f"{'1 Mbaud line, return delay 0':40} {1 / line_s:9.0f} {line_s * 1e3:10.3f} {line_s * 1e3:8.3f}")
+        print(f"{name:42} {rate:9.0f} {median * 1e3:10.3f} {p95 * 1e3:8.3f}")
+    print(f"{'1 Mbaud line, return delay 0':42} {1 / line_s:9.0f} {line_s * 1e3:10.3f} {line_s * 1e3:8.3f}")
     delayed = line_s + N_SERVOS * 500e-6
     label = "1 Mbaud line, return delay 250 (500 us)"
-    print(f"{label:40} {1 / delayed:9.0f} {delayed * 1e3:10.3f} {delayed * 1e3:8.3f}")
+    print(f"{label:42} {1 / delayed:9.0f} {delayed * 1e3:10.3f} {delayed * 1e3:8.3f}")
     print(f"(line: {len(sw)} + {len(sr)} + {answer} = {line_bytes} bytes per round at 10 bits per byte)")
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import scservo_sdk as scs
 
 from arm5_pin.hardware.feetech_sim import ErrorBit, FeetechBus
@@ -220,3 +222,28 @@ def test_a_duplicated_id_garbles_the_answers(open_bus) -> None:
     _, result, _ = sdk.packet.read2ByteTxRx(sdk.port, 2, PRESENT)
     assert result != OK
     assert sdk.packet.read2ByteTxRx(sdk.port, 1, PRESENT)[1] == OK
+
+
+def test_a_servo_answers_only_at_its_baud_rate(bus: FeetechBus, sdk) -> None:
+    assert sdk.packet.write1ByteTxRx(sdk.port, 6, LOCK, 0) == (OK, 0)
+    assert sdk.packet.write1ByteTxRx(sdk.port, 6, 6, 1) == (OK, 0)  # 500 000 baud (answered at the old rate)
+    assert sdk.packet.ping(sdk.port, 6)[1] == scs.COMM_RX_TIMEOUT
+    assert sdk.port.setBaudRate(500_000)
+    assert sdk.packet.ping(sdk.port, 6)[:2] == (777, OK)
+    assert sdk.packet.ping(sdk.port, 1)[1] == scs.COMM_RX_TIMEOUT  # the others stay at 1 Mbaud
+    assert sdk.port.setBaudRate(57_600)
+    assert sdk.packet.ping(sdk.port, 6)[1] == scs.COMM_RX_TIMEOUT
+
+
+def test_a_paced_bus_answers_no_sooner_than_the_line(open_bus) -> None:
+    bus, sdk = open_bus(6, pace=True)
+    assert sdk.packet.write1ByteTxRx(sdk.port, 1, 7, 250) == (OK, 0)  # return delay 500 us
+    reader = scs.GroupSyncRead(sdk.port, sdk.packet, PRESENT, 8)
+    for i in range(1, 7):
+        reader.addParam(i)
+    t = time.perf_counter()
+    for _ in range(20):
+        assert reader.txRxPacket() == OK
+    per_round = (time.perf_counter() - t) / 20
+    line = (14 + 6 * 14) * 10e-6 + 500e-6  # request and six answers at 1 Mbaud, one servo's delay
+    assert per_round >= line

@@ -15,6 +15,15 @@ answered. Faults on request: a servo that does not answer (:attr:`~.servo.ServoF
 answers with a bad checksum, is unplugged (``absent``), or reports another model number
 (:meth:`FeetechBus.set_model_number`); status bits on request (:meth:`FeetechBus.inject_error`).
 
+Baud rates: a servo hears and answers the host only when the port is set to the baud rate of
+its baud register (6; 1 Mbaud from the factory), read from the pseudo-terminal's settings as a
+USB adapter would set the line; a servo switches after its answer to the write that changes it.
+A rate outside the register's table (e.g. 14 400) reaches none of them.
+
+Line timing: the servos answer as fast as the host can read, or, with ``pace=True``, not before
+the line at the port's baud rate would have carried the request and the answer (10 bits per
+byte) plus each answering servo's return delay (7, 2 us per unit), as on a real bus.
+
 Joint angles and encoder steps: servo ``k`` (its slot) drives joint ``k`` of the arm; its
 mounting ``(zero, direction)`` says which encoder step is the joint's zero and which way it turns
 (``q = direction * (encoder - zero) * 2 pi / 4096``; default ``(2048, +1)``).
@@ -32,6 +41,7 @@ import logging
 import math
 import os
 import select
+import termios
 import threading
 import time
 import tty
@@ -44,7 +54,7 @@ import numpy as np
 
 from ...exceptions import Arm5Error, InputError
 from .clock import BusClock
-from .control_table import TABLE_SIZE, eeprom_bytes
+from .control_table import BAUD_RATES, TABLE_SIZE, eeprom_bytes
 from .hand import Hand
 from .packets import BROADCAST_ID, MAX_ID, Instruction, Packet, PacketParser, status_packet
 from .servo import SPECS, STEPS_PER_RAD, EmulatedServo, ServoFaults, ServoSpec
@@ -59,6 +69,10 @@ log = logging.getLogger(__name__)
 STEP = 0.002
 #: A partial packet is dropped after this long without more bytes (s, the receiver's timeout).
 RX_TIMEOUT = 0.05
+
+
+#: termios speed constants -> bit/s, for the rates a servo's baud register can hold.
+_SPEEDS: dict[int, int] = {getattr(termios, f"B{b}"): b for b in BAUD_RATES.values() if hasattr(termios, f"B{b}")}
 
 
 class BusError(Arm5Error):
@@ -97,6 +111,7 @@ class FeetechBus:
             (the IDs, offsets and limits stored there win over ``ids``), written when a servo
             stores a value and at :meth:`close`, so the next bus on the file remembers them.
         max_seconds: Stop serving after this much wall-clock time (default 1 hour).
+        pace: Answer no sooner than a real line would (see above); by default as fast as possible.
 
     Attributes:
         port: The pseudo-terminal's path (open it at 1 000 000 baud, 8N1).
@@ -120,6 +135,7 @@ class FeetechBus:
         lock_policy: str = "volatile",
         eeprom: str | Path | None = None,
         max_seconds: float = 3600.0,
+        pace: bool = False,
     ) -> None:
         self._arm, self._dyn, specs, lower, upper = self._load_arm(arm)
         n = len(specs)
@@ -157,6 +173,7 @@ class FeetechBus:
         if self.eeprom is not None and self.eeprom.exists():
             self._load_eeprom(self.eeprom)
         self.max_seconds = float(max_seconds)
+        self.pace = bool(pace)
         self.stats: Counter[str] = Counter()
         self.port: str | None = None
         self._parser = PacketParser()
@@ -169,6 +186,8 @@ class FeetechBus:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._last_rx = time.monotonic()
+        self._host_baud: int | None = 1_000_000
+        self._delay_s = 0.0
         self._update_loads()
 
     # -- the arm -----------------------------------------------------------------------------
@@ -394,6 +413,7 @@ class FeetechBus:
     def _reply(self, s: EmulatedServo, reply_id: int, data: bytes = b"") -> bytes | None:
         if s.faults.silent:
             return None
+        self._delay_s += s.table[7] * 2e-6
         pkt = status_packet(reply_id, s.status_bits(), data)
         if s.faults.bad_checksum:
             pkt = pkt[:-1] + bytes([pkt[-1] ^ 0xFF])
@@ -407,7 +427,7 @@ class FeetechBus:
         except ValueError:
             self.stats["unknown"] += 1
             return b""
-        live = [s for s in self.servos if not s.faults.absent]
+        live = [s for s in self.servos if not s.faults.absent and BAUD_RATES.get(s.table[6]) == self._host_baud]
         p = pkt.params
         if ins == Instruction.SYNC_WRITE:
             if len(p) >= 2 and p[1] > 0:
@@ -483,6 +503,9 @@ class FeetechBus:
         except OSError as exc:
             raise BusError(f"cannot open a pseudo-terminal: {exc}") from exc
         tty.setraw(slave)
+        attrs = termios.tcgetattr(slave)
+        attrs[4] = attrs[5] = termios.B1000000  # the line starts at the servos' factory rate
+        termios.tcsetattr(slave, termios.TCSANOW, attrs)
         os.set_blocking(master, False)
         self._master, self._slave = master, slave
         self._wake = os.pipe()
@@ -525,18 +548,39 @@ class FeetechBus:
                 break
             if not data:
                 continue
-            out = self.feed(data)
+            t_rx = time.monotonic()
+            out, line = self._feed(data)
             if out:
+                if self.pace:
+                    due = t_rx + line / (self.clock.rate or 1.0)
+                    while (left := due - time.monotonic()) > 0:
+                        time.sleep(left)
                 self._send(out)
+
+    def host_baud(self) -> int | None:
+        """The baud rate the host set on the port (bit/s; ``None`` for a rate servos cannot have)."""
+        if self._master is None:
+            return 1_000_000
+        try:
+            speed = termios.tcgetattr(self._master)[5]
+        except termios.error:
+            return None
+        return _SPEEDS.get(speed)
 
     def feed(self, data: bytes) -> bytes:
         """Bytes from the host in, the servos' answers out (what the serving thread does per read)."""
+        return self._feed(data)[0]
+
+    def _feed(self, data: bytes) -> tuple[bytes, float]:
+        """:meth:`feed`, and how long a real line would take for it (s: bytes at the baud rate, return delays)."""
         with self._lock:
             now = time.monotonic()
             if self._parser.pending and now - self._last_rx > RX_TIMEOUT:
                 self._parser.reset()
             self._last_rx = now
             self._sync()
+            self._host_baud = self.host_baud()
+            self._delay_s = 0.0
             self.stats["bytes_in"] += len(data)
             before = self._parser.bad_checksums
             out = b"".join(self.handle(p) for p in self._parser.feed(data))
@@ -546,7 +590,8 @@ class FeetechBus:
             if counts != self._persisted:
                 self._persisted = counts
                 self._save_eeprom()
-            return out
+            line = (len(data) + len(out)) * 10.0 / (self._host_baud or 1_000_000) + self._delay_s
+            return out, line
 
     def _send(self, data: bytes) -> None:
         assert self._master is not None
