@@ -247,3 +247,11 @@ def test_a_paced_bus_answers_no_sooner_than_the_line(open_bus) -> None:
     per_round = (time.perf_counter() - t) / 20
     line = (14 + 6 * 14) * 10e-6 + 500e-6  # request and six answers at 1 Mbaud, one servo's delay
     assert per_round >= line
+
+
+def test_the_bus_stops_by_itself_after_max_seconds(open_bus) -> None:
+    bus, sdk = open_bus(1, max_seconds=0.5)
+    assert sdk.packet.ping(sdk.port, 1)[1] == OK
+    bus._thread.join(timeout=30.0)
+    assert not bus.running
+    assert sdk.packet.ping(sdk.port, 1)[1] == scs.COMM_RX_TIMEOUT
