@@ -177,6 +177,8 @@ def test_the_host_watchdog_holds_or_releases(loop_bus, action: str) -> None:
 def test_stream_reports_like_the_bridge(loop_bus, so101_params) -> None:
     with D.FeetechDriver(loop_bus.port, so101_params) as arm:
         arm.enable()
+        arm.send_setpoint(np.zeros(6), 0.02)  # a live stream before: its watchdog must not stop this one
+        time.sleep(0.3)
         t = np.arange(0, 0.5, 0.02)
         q = np.zeros((len(t), 6))
         q[:, 0] = 0.4 * t

@@ -392,6 +392,7 @@ class FeetechDriver:
         self._faults: tuple[JointFault, ...] = ()
         self._last_feedback: Feedback | None = None
         self._last_setpoint = 0.0
+        self._live = False  # a live stream of send_setpoint (watched by the host's watchdog)
         self._watchdog: threading.Thread | None = None
         self._closing = threading.Event()
         #: How often the host's watchdog stopped a live stream.
@@ -839,13 +840,15 @@ class FeetechDriver:
         prev = self._goal if self._goal is not None else goals[0]
         with self._lock:
             self._state = DriverState.STREAMING
+            self._live = False
         try:
             for k, row in enumerate(goals):
                 wait = t0 + k * period - time.monotonic()
                 if wait > 0:
                     time.sleep(wait)
-                if self._state != DriverState.STREAMING:  # an E-STOP from another thread
-                    raise DriverStateError("stream: stopped (emergency stop)", field="state")
+                if self._state != DriverState.STREAMING:  # an E-STOP or a stop from another thread
+                    why = "emergency stop" if self._state == DriverState.ESTOP else self._state.value
+                    raise DriverStateError(f"stream: stopped after {k} setpoints ({why})", field="state")
                 last = time.monotonic()
                 if k == 0:
                     first = last
@@ -911,6 +914,7 @@ class FeetechDriver:
             self._write_goals(goal, speed)
             self._goal = goal
             self._state = DriverState.STREAMING
+            self._live = True
             self._last_setpoint = time.monotonic()
             self._start_watchdog()
             fb = self.read_feedback()
@@ -926,13 +930,15 @@ class FeetechDriver:
     def _watch(self) -> None:
         limit = self.params.controller.watchdog
         while not self._closing.wait(min(0.02, limit / 4)):
-            if self._state != DriverState.STREAMING:
+            if not self._live or self._state != DriverState.STREAMING:
                 continue
             if time.monotonic() - self._last_setpoint <= limit:
                 continue
             with self._lock:
-                if self._state != DriverState.STREAMING or time.monotonic() - self._last_setpoint <= limit:
+                live = self._live and self._state == DriverState.STREAMING
+                if not live or time.monotonic() - self._last_setpoint <= limit:
                     continue
+                self._live = False
                 self.watchdog_trips += 1
                 try:
                     if self.params.controller.watchdog_action == "release":
