@@ -28,27 +28,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..description.params import ArmParams
-from ..exceptions import InputError
+from ..description.piecewise import piecewise_inverse, piecewise_linear
+from .driver import ANGLE_TOLERANCE, DriverLimits, ServoRangeError
 from .firmware_config import joint_configs
 from .protocol import TICKS_PER_US
-
-#: Angles this close outside a joint limit (rad) count as on the limit (rounding of inputs).
-ANGLE_TOLERANCE = 1e-9
-
-
-class ServoRangeError(InputError):
-    """A joint angle or pulse width outside the joint's range, or not a finite number.
-
-    Attributes:
-        field: The argument, e.g. ``q`` or ``pulse_us``.
-        joint: Name of the joint.
-        value: The offending value (rad for angles, us for pulses).
-    """
-
-    def __init__(self, field: str, joint: str, value: float, message: str) -> None:
-        self.joint = joint
-        self.value = value
-        super().__init__(field, f"{joint}: {message}")
 
 
 class ServoMap:
@@ -65,6 +48,8 @@ class ServoMap:
         min_us, max_us: Pulse-width range the firmware accepts per joint (us), the joint range
             mapped through the calibration and rounded inward to 0.5 us.
         min_ticks, max_ticks: The same range in 0.5 us ticks (integers).
+        resolution: Per joint, the angle of one tick at the flattest segment of the calibration
+            (rad): a commanded angle reads back from the pulse within it.
     """
 
     def __init__(self, params: ArmParams) -> None:
@@ -81,6 +66,8 @@ class ServoMap:
         self.max_ticks = np.array([c.max_ticks for c in cfg], dtype=np.int64)
         self.min_us = self.min_ticks / TICKS_PER_US
         self.max_us = self.max_ticks / TICKS_PER_US
+        pairs = zip(self.points_rad, self.points_us, strict=True)
+        self.resolution = np.array([np.max(np.abs(np.diff(a) / np.diff(p))) / TICKS_PER_US for a, p in pairs])
 
     @classmethod
     def default(cls) -> ServoMap:
@@ -91,6 +78,18 @@ class ServoMap:
     def n_joints(self) -> int:
         """Number of joints."""
         return len(self.names)
+
+    def limits(self, velocity: ArrayLike | None = None) -> DriverLimits:
+        """The limits of a driver that commands through this map: the joint ranges, ``velocity``
+        (rad/s; default: the description's ``velocity_rad_s``) and :attr:`resolution`."""
+        v = self.params.velocity_limit if velocity is None else np.asarray(velocity, dtype=float)
+        return DriverLimits(
+            names=tuple(self.names),
+            lower=self.lower.copy(),
+            upper=self.upper.copy(),
+            velocity=np.array(v, dtype=float),
+            resolution=self.resolution.copy(),
+        )
 
     def _array(self, values: ArrayLike, field: str) -> np.ndarray:
         a = np.asarray(values, dtype=float)
@@ -135,7 +134,7 @@ class ServoMap:
         a = self.check_angles(q)
         out = np.empty_like(a)
         for j in range(self.n_joints):
-            out[..., j] = _piecewise(a[..., j], self.points_rad[j], self.points_us[j])
+            out[..., j] = piecewise_linear(a[..., j], self.points_rad[j], self.points_us[j])
         return np.clip(out, self.min_us, self.max_us)
 
     def ticks(self, q: ArrayLike) -> np.ndarray:
@@ -173,19 +172,5 @@ class ServoMap:
         p = np.asarray(pulse_us, dtype=float)
         out = np.empty_like(p)
         for j in range(self.n_joints):
-            x, y = self.points_us[j], self.points_rad[j]
-            if x[-1] < x[0]:  # reversed servo: the pulses ascending
-                x, y = x[::-1], y[::-1]
-            out[..., j] = _piecewise(p[..., j], x, y)
+            out[..., j] = piecewise_inverse(p[..., j], self.points_rad[j], self.points_us[j])
         return out
-
-
-def _piecewise(x: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-    """The piecewise-linear map through ``(xs[k], ys[k])`` (``xs`` ascending) at ``x``.
-
-    Exact at the points; outside them the first or last segment is extended.
-    """
-    x = np.asarray(x, dtype=float)
-    k = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, len(xs) - 2)
-    x0, x1, y0, y1 = xs[k], xs[k + 1], ys[k], ys[k + 1]
-    return np.where(x == x0, y0, np.where(x == x1, y1, y0 + (x - x0) * (y1 - y0) / (x1 - x0)))
