@@ -54,9 +54,20 @@ def mega2560_sim(arm: Arm) -> DriverUnderTest:
     return DriverUnderTest(bridge, received=lambda: bridge.status().rx_frames)
 
 
+def feetech_sim(arm: Arm) -> DriverUnderTest:
+    """The arm on STS3215 bus servos on the emulated Feetech bus (``FeetechDriver("sim")``)."""
+    from arm5_pin.description.bus import with_bus_servos
+    from arm5_pin.hardware.feetech.driver import FeetechDriver
+    from arm5_pin.hardware.feetech_sim import Instruction
+
+    driver = FeetechDriver("sim", with_bus_servos(arm.params), timeout=2.0, open=False)
+    return DriverUnderTest(driver, received=lambda: sum(driver.sim.stats[i.name] for i in Instruction))
+
+
 #: Every driver the conformance tests run: ``pytest.param(factory, id=..., marks=...)``.
 DRIVERS = [
     pytest.param(mega2560_sim, id="mega2560-sim", marks=pytest.mark.firmware),
+    pytest.param(feetech_sim, id="feetech-sim"),
 ]
 
 

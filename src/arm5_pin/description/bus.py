@@ -34,6 +34,7 @@ Example:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -204,6 +205,56 @@ def parse_bus(table: Any, source: str | None) -> BusSpec | None:
     return BusSpec(port=port, baud=baud, timeout=float(timeout) / 1e3)
 
 
+def with_bus_servos(
+    params: Any,
+    *,
+    ids: Sequence[int] | None = None,
+    model: str = "STS3215",
+    bus: BusSpec | None = None,
+) -> Any:
+    """A copy of an arm description whose joints are on Feetech bus servos, each calibrated so that
+    its joint range lies in the middle of the servo's turn (``zero_tick`` = 2048 minus the range's
+    middle, ``min_tick``/``max_tick`` the range's ends, homing offset 0): the calibration an
+    emulated bus is built with, or a first guess before ``arm5 bus calibrate``.
+
+    Args:
+        params: An :class:`~arm5_pin.description.params.ArmParams`.
+        ids: The servos' IDs in joint order (default 1, 2, ...).
+        model: The catalogue model of every servo.
+        bus: The ``[bus]`` section (default: 1 Mbaud, no port).
+
+    Raises:
+        ParamsError: A joint's range is more than one turn, or a bad ID or model.
+
+    Example:
+        >>> from arm5_pin.description import ArmParams
+        >>> p = with_bus_servos(ArmParams.default())
+        >>> p.bus_kind, p.joints[0].bus_servo.id, p.joints[0].bus_servo.min_tick
+        ('feetech', 1, 1024)
+    """
+    from dataclasses import replace
+
+    from .params import missing_servo
+    from .servos import servo_model
+
+    n = len(params.joints)
+    ids = list(range(1, n + 1)) if ids is None else list(ids)
+    if len(ids) != n:
+        raise ParamsError("ids", f"expected {n} IDs (one per joint), got {len(ids)}")
+    joints = []
+    for j, sid in zip(params.joints, ids, strict=True):
+        field = f"servos.{j.name}"
+        lo, hi = j.limits.lower / (2 * math.pi) * TICKS_PER_TURN, j.limits.upper / (2 * math.pi) * TICKS_PER_TURN
+        if hi - lo > TICKS_PER_TURN - 2:
+            raise ParamsError(field, f"the joint's range is more than one turn of a bus servo ({hi - lo:.0f} ticks)")
+        zero = TICKS_PER_TURN / 2 - (lo + hi) / 2
+        table = {"bus": "feetech", "id": sid, "model": model, "zero_tick": zero}
+        table["min_tick"], table["max_tick"] = math.floor(zero + lo), math.ceil(zero + hi)
+        servo = parse_bus_servo(table, field, params.source)
+        joints.append(replace(j, servo=missing_servo(j.name), bus_servo=servo, servo_model=servo_model(model)))
+    return replace(params, joints=tuple(joints), bus=bus or BusSpec())
+
+
 __all__ = [
     "BUS_KINDS",
     "BUS_SERVO_KEYS",
@@ -215,4 +266,5 @@ __all__ = [
     "check_limits_in_range",
     "parse_bus",
     "parse_bus_servo",
+    "with_bus_servos",
 ]

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import serial
 
 from ..._validate import integer, positive
-from ...exceptions import Arm5Error, InputError
+from ...exceptions import InputError
+from ..driver import DriverError
 from .protocol import (
     MAX_ID,
     Packet,
@@ -49,8 +50,8 @@ log = logging.getLogger(__name__)
 SETTLE = 0.01
 
 
-class BusError(Arm5Error):
-    """Base class of the errors of a Feetech bus."""
+class BusError(DriverError):
+    """Base class of the errors of a Feetech bus (driver errors: the link and the servos)."""
 
 
 class BusPortError(BusError, OSError):

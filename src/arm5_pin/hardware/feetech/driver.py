@@ -55,9 +55,16 @@ from ...description.params import ArmParams
 from ...description.servos import catalogue
 from ...exceptions import InputError, ParamsError
 from ...trajectory import Resampleable
-from ..bridge import RATE_RANGE_HZ, SPEED_MARGIN, StreamReport, SupplyLimitError
-from ..driver import DriverCapabilities, DriverLimits, DriverState, JointFault, JointState
-from ..servo import ServoRangeError
+from ..bridge import RATE_RANGE_HZ, SPEED_MARGIN, SupplyLimitError
+from ..driver import (
+    DriverCapabilities,
+    DriverLimits,
+    DriverState,
+    JointFault,
+    JointState,
+    ServoRangeError,
+    StreamReport,
+)
 from .bus import BusError, FeetechBus, NoAnswerError
 from .protocol import (
     CURRENT_A_PER_COUNT,
@@ -372,6 +379,7 @@ class FeetechDriver:
             lower=params.lower.copy(),
             upper=params.upper.copy(),
             velocity=np.minimum(params.velocity_limit, speed_cap),
+            resolution=np.full(n, RAD_PER_TICK),
         )
         self._capabilities = DriverCapabilities(
             position_feedback=True,
@@ -387,6 +395,9 @@ class FeetechDriver:
         self._lock = threading.RLock()
         self._state = DriverState.DISABLED
         self._torque = np.zeros(n, dtype=bool)
+        self._active = np.ones(n, dtype=bool)  # the joints that follow commands (enable(joints))
+        #: The emulated bus this driver started for ``port="sim"`` (else ``None``).
+        self.sim = None
         self._goal: np.ndarray | None = None  # the goals sent last (unwrapped ticks)
         self._move_end = 0.0
         self._faults: tuple[JointFault, ...] = ()
@@ -436,7 +447,14 @@ class FeetechDriver:
         if self._bus is not None and self.info:
             return self.info
         if self._bus is None:
-            self._bus = FeetechBus(self.port_name, self.baud, timeout=self.timeout, retries=self.retries)
+            port = self.port_name
+            if port == "sim":
+                port = self._start_sim()
+            try:
+                self._bus = FeetechBus(port, self.baud, timeout=self.timeout, retries=self.retries)
+            except BaseException:
+                self._stop_sim()
+                raise
         try:
             self.info = tuple(self._check_servo(n, s) for n, s in zip(self.names, self.servos, strict=True))
             self._torque = np.array([bool(self.bus.read(s.id, R["torque_enable"])) for s in self.servos])
@@ -448,6 +466,22 @@ class FeetechDriver:
             self._goal = self._unwrap(self.read_feedback().ticks)
         log.info("feetech bus on %s: %d servos (IDs %s)", self.port_name, len(self.info), list(self.ids.values()))
         return self.info
+
+    def _start_sim(self) -> str:
+        """Start an emulated bus of the description's servos (their IDs, zero ticks and directions)."""
+        from ..feetech_sim import FeetechBus as EmulatedBus
+
+        mounting = [(s.zero_tick + s.homing_offset, s.direction) for s in self.servos]
+        self.sim = EmulatedBus(self.params, ids=[s.id for s in self.servos], mounting=mounting)
+        for s in self.servos:
+            if s.homing_offset:
+                self.sim.servo(s.id).set("homing_offset", s.homing_offset, persist=True)
+        return self.sim.start()
+
+    def _stop_sim(self) -> None:
+        if self.sim is not None:
+            self.sim.close()
+            self.sim = None
 
     def _check_servo(self, joint: str, s: BusServo) -> ServoInfo:
         return check_servo(self.bus, joint, s, tries=self.retries + 1)
@@ -469,6 +503,7 @@ class FeetechDriver:
                 if self._own_bus:
                     self._bus.close()
                 self._bus = None
+        self._stop_sim()
         self.info = ()
 
     def __enter__(self) -> FeetechDriver:
@@ -570,8 +605,9 @@ class FeetechDriver:
         return tuple(out)
 
     def _write_goals(self, goal: np.ndarray, speed: np.ndarray, joints: Sequence[int] | None = None) -> None:
-        """SYNC_WRITE goal position, goal time 0 and goal speed (tick/s, >= 1) to the joints."""
-        idx = range(self.n_joints) if joints is None else joints
+        """SYNC_WRITE goal position, goal time 0 and goal speed (tick/s, >= 1) to the joints (default:
+        the joints that follow commands)."""
+        idx = np.flatnonzero(self._active) if joints is None else joints
         data = {}
         for j in idx:
             tick = int(np.mod(goal[j], TICKS_PER_TURN))
@@ -634,7 +670,9 @@ class FeetechDriver:
     def enable(self, joints: object = None) -> None:
         """Torque on for every joint (or only ``joints``, indices): the supply voltage is checked
         first, and each goal is set to the measured position, so nothing moves. Clears an
-        emergency stop or a fault that has gone.
+        emergency stop or a fault that has gone. With ``joints``, only those follow the commands
+        that come next; the others stay as they are (holding their goal, or limp where torque
+        is off). ``enable()`` selects every joint again.
 
         Raises:
             SupplyVoltageError: A supply outside the model's range (torque stays off).
@@ -652,12 +690,16 @@ class FeetechDriver:
                 raise ServoFaultError(faults, self.ids)
             here = self._unwrap(fb.ticks)
             goal = here.copy() if self._goal is None else self._goal.copy()
-            goal[idx] = here[idx]
+            start = [j for j in idx if not self._torque[j] or self._state in (DriverState.ESTOP, DriverState.FAULT)]
+            goal[start] = here[start]  # torque comes on where the joint is
             acc = self._acceleration_register()
-            self.bus.write_values(R["acceleration"], {self.servos[j].id: acc for j in idx})
-            self._write_goals(goal, self._speed_limit_ticks(), idx)
-            self.bus.write_values(R["torque_enable"], {self.servos[j].id: 1 for j in idx})
+            if start:
+                self.bus.write_values(R["acceleration"], {self.servos[j].id: acc for j in start})
+                self._write_goals(goal, self._speed_limit_ticks(), start)
+                self.bus.write_values(R["torque_enable"], {self.servos[j].id: 1 for j in start})
             self._torque[idx] = True
+            self._active[:] = False
+            self._active[idx] = True
             self._goal = goal
             self._faults = ()
             self._move_end = 0.0
@@ -718,8 +760,8 @@ class FeetechDriver:
         if self._state == DriverState.FAULT:
             names = ", ".join(f"{f.joint}: {f.kind}" for f in self._faults)
             raise DriverStateError(f"{what}: a servo reported a fault ({names}); enable() re-arms", field="state")
-        if not self._torque.all():
-            off = [n for n, on in zip(self.names, self._torque, strict=True) if not on]
+        if not self._torque[self._active].all():
+            off = [n for n, on, a in zip(self.names, self._torque, self._active, strict=True) if a and not on]
             raise DriverStateError(f"{what}: torque is off on {', '.join(off)}: enable() first", field="torque_enable")
 
     def move_to(self, q: object, duration: float = 1.0, *, checker: CollisionQuery | None = None) -> None:
@@ -748,6 +790,7 @@ class FeetechDriver:
             if checker is not None:
                 path = np.stack([self.angles(fb.ticks), np.asarray(q, dtype=float)])
                 as_query(checker, "checker", FeetechInputError).require_free(path, "move_to")
+            goal = self._merge(goal, here)
             vmax = self._speed_limit_ticks()
             need = np.abs(goal - here) / duration if duration > 0 else vmax
             speed = np.minimum(np.maximum(need, 1.0), vmax)
@@ -755,6 +798,13 @@ class FeetechDriver:
             self._goal = goal
             self._move_end = time.monotonic() + float(np.max(np.abs(goal - here) / speed))
             self._state = DriverState.MOVING
+
+    def _merge(self, goal: np.ndarray, here: np.ndarray) -> np.ndarray:
+        """``goal`` for the joints that follow commands, the held goal (or the measured tick) elsewhere."""
+        if self._active.all():
+            return goal
+        held = self._goal if self._goal is not None else here
+        return np.where(self._active, goal, held)
 
     def _check_rate(self, rate_hz: float) -> float:
         rate_hz = positive(rate_hz, "rate_hz", error=FeetechInputError, unit="Hz", maximum=RATE_RANGE_HZ[1])
@@ -855,6 +905,7 @@ class FeetechDriver:
                 step = dt[k - 1] if k else period
                 speed = np.minimum(np.maximum(np.abs(row - prev) / step * 1.25, 1.0), vmax)
                 with self._lock:
+                    row = self._merge(row, row)
                     self._write_goals(row, speed)
                     self._goal = row
                     fb = self.read_feedback()
@@ -910,6 +961,7 @@ class FeetechDriver:
         with self._lock:
             self._require_enabled("send_setpoint")
             prev = self._goal if self._goal is not None else goal
+            goal = self._merge(goal, prev)
             speed = np.minimum(np.maximum(np.abs(goal - prev) / dt * 1.25, 1.0), self._speed_limit_ticks())
             self._write_goals(goal, speed)
             self._goal = goal
@@ -954,7 +1006,7 @@ class FeetechDriver:
 
     def _halt(self) -> None:
         fb = self.read_feedback()
-        here = self._unwrap(fb.ticks)
+        here = self._merge(self._unwrap(fb.ticks), self._unwrap(fb.ticks))
         self._write_goals(here, self._speed_limit_ticks())
         self._goal = here
         self._state = DriverState.HOLDING
@@ -974,7 +1026,7 @@ class FeetechDriver:
         with self._lock:
             fb = self.read_feedback()
             faults = self._faults_of(fb) or (self._faults if self._state == DriverState.FAULT else ())
-            if self._state == DriverState.MOVING and time.monotonic() >= self._move_end and not fb.moving.any():
+            if self._state == DriverState.MOVING and self._settled(fb):
                 self._state = DriverState.HOLDING
             state = self._state
             if faults and state not in (DriverState.ESTOP,):
@@ -992,6 +1044,17 @@ class FeetechDriver:
             current=fb.current * CURRENT_A_PER_COUNT,
             faults=faults,
         )
+
+    def _settled(self, fb: Feedback) -> bool:
+        """The move's time is over, no servo moves, and each is within a tick of its goal (or the
+        move's time is a second over: a servo under load may stay a few ticks off)."""
+        now = time.monotonic()
+        if now < self._move_end or fb.moving.any():
+            return False
+        if self._goal is None or now > self._move_end + 1.0:
+            return True
+        err = np.abs(self._unwrap(fb.ticks) - self._goal)[self._torque]
+        return bool((err <= 1.0).all())
 
     def last_pose(self) -> np.ndarray:
         """The measured pose (rad): the servos know where they are, torque on or off."""
