@@ -185,7 +185,7 @@ def test_stream_reports_like_the_bridge(loop_bus, so101_params) -> None:
         rep = arm.stream((t, q), 50.0)
         assert rep.setpoints == len(t) and rep.clock == "host" and rep.rate_hz == pytest.approx(50, rel=0.2)
         assert loop_bus.servos[0].get("goal_position") == round(2048 + q[-1, 0] * 4096 / (2 * math.pi))
-        assert arm.joint_state().state in (DriverState.HOLDING,)
+        assert arm.wait_settled().state == DriverState.HOLDING
         with pytest.raises(D.FeetechInputError, match="shoulder_pan: needs"):
             arm.stream((t, np.where(t[:, None] > 0.2, 1.0, q)), 50.0)  # a 1 rad step in 20 ms
         with pytest.raises(D.FeetechInputError, match="rate_hz: 900 Hz is above what the bus carries"):

@@ -342,3 +342,116 @@ def cmd_verify(args: argparse.Namespace) -> int:
             for p in r["problems"]:
                 print(f"  {r['joint']}: {p}")
     return 1 if any(r["problems"] for r in rows) else 0
+
+
+# -- status, send, stream on a bus arm (arm5 status / send / stream hand a bus arm over here) ----
+
+
+def _driver(args: argparse.Namespace, params: ArmParams, *, open: bool = True):
+    from ..hardware.feetech.driver import FeetechDriver
+
+    return FeetechDriver(bus_port(params, args.port), params, open=open)
+
+
+def run_status(args: argparse.Namespace, params: ArmParams) -> int:
+    """``arm5 status`` on a bus arm: every servo's feedback, in joint angles and SI units."""
+    with _driver(args, params) as arm:
+        st = arm.joint_state()
+        info = arm.info
+    rows = [
+        {
+            "joint": name,
+            "id": i.id,
+            "angle_deg": round(math.degrees(st.q_measured[k]), 3),
+            "speed_rad_s": round(float(st.velocity[k]), 4),
+            "load": round(float(st.load[k]), 3),
+            "temperature_c": float(st.temperature[k]),
+            "voltage_v": round(float(st.voltage[k]), 2),
+            "current_a": round(float(st.current[k]), 4),
+            "faults": [f.kind for f in st.faults if f.joint == name],
+        }
+        for k, (name, i) in enumerate(zip(params.joint_names, info, strict=True))
+    ]
+    if args.json:
+        print_json({"state": st.state.value, "port": arm.port_name, "joints": rows})
+        return 0
+    print(f"feetech bus on {arm.port_name}, {len(rows)} servos, state {st.state.value}")
+    print(f"{'joint':<16}{'ID':>4}{'deg':>9}{'rad/s':>8}{'load %':>8}{'deg C':>7}{'V':>6}{'A':>7}  faults")
+    for r in rows:
+        faults = ", ".join(r["faults"]) or "-"
+        print(
+            f"{r['joint']:<16}{r['id']:>4}{r['angle_deg']:>9.2f}{r['speed_rad_s']:>8.3f}{r['load'] * 100:>8.1f}"
+            f"{r['temperature_c']:>7.0f}{r['voltage_v']:>6.1f}{r['current_a']:>7.3f}  {faults}"
+        )
+    return 0
+
+
+def run_send(args: argparse.Namespace, params: ArmParams) -> int:
+    """``arm5 send`` on a bus arm: torque on where the arm is, then the move (the servos measure
+    their position, so the first move starts from it: no jump, no question)."""
+    q = np.array(args.q, dtype=float)
+    if q.shape != (params.n_joints,):
+        raise InputError("q", f"expected {params.n_joints} joint values, got {len(args.q)}")
+    if args.deg:
+        q = np.radians(q)
+    arm = _driver(args, params, open=False)
+    arm.ticks(q)  # checked against the calibrated range before the port is opened
+    with arm:
+        arm.open()
+        q_from = arm.last_pose()
+        print(
+            "moving from the measured pose " + " ".join(f"{v:.1f}" for v in np.degrees(q_from)) + " deg",
+            file=sys.stderr,
+        )
+        if args.one_by_one:
+            target = q_from.copy()
+            arm.enable()
+            for j in range(params.n_joints):
+                target[j] = q[j]
+                arm.move_to(target, args.duration)
+                arm.wait_settled()
+        else:
+            arm.enable()
+            arm.move_to(q, args.duration)
+        st = arm.wait_settled()
+    print("measured " + " ".join(f"{v:.1f}" for v in np.degrees(st.q_measured)) + " deg")
+    return 0
+
+
+def run_stream(args: argparse.Namespace, params: ArmParams) -> int:
+    """``arm5 stream`` on a bus arm: the CSV's setpoints, each one SYNC_WRITE and one SYNC_READ;
+    the tracking error is the measured one."""
+    from ..trajectory import read_csv
+
+    if args.twin:
+        raise InputError("--twin", "the live twin runs on the Mega2560 board; a bus arm streams without it")
+    t, q = read_csv(args.file, params.joint_names)
+    if len(t) < 2:
+        raise InputError("FILE.csv", f"{args.file}: needs at least two samples")
+    arm = _driver(args, params, open=False)
+    arm.ticks(q)  # every sample checked before anything is sent
+    rate = args.rate or 1.0 / float(np.median(np.diff(t)))
+    errors: list[float] = []
+
+    def progress(k: int, total: int) -> None:
+        fb = arm.last_feedback
+        if fb is not None:
+            errors.append(float(np.max(np.abs(arm.angles(fb.ticks) - q[k - 1]))))
+        if k == total or k % max(1, int(rate)) == 0:
+            print(f"\r  {k}/{total} setpoints", end="", file=sys.stderr, flush=True)
+
+    with arm:
+        arm.open()
+        arm.enable()
+        arm.move_to(q[0], 2.0)
+        arm.wait_settled()
+        report = arm.stream((t, q), rate, progress=progress, force=args.force)
+        print(file=sys.stderr)
+        st = arm.wait_settled()
+    print(
+        f"streamed {report.setpoints} of {len(t)} setpoints at {report.rate_hz:.1f} Hz by the host's clock "
+        f"(requested {rate:.1f} Hz), {report.retries} retries, longest setpoint {report.max_rtt * 1e3:.1f} ms; "
+        f"largest measured tracking error {math.degrees(max(errors, default=math.nan)):.1f} deg, "
+        f"{len(st.faults)} faults"
+    )
+    return 0

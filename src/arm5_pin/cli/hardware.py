@@ -185,6 +185,10 @@ def _confirm(args: argparse.Namespace, port: str):
 
 def cmd_send(args: argparse.Namespace) -> int:
     params = load_params(args)
+    if params.has_bus_servos:  # the servos are on a serial bus: arm5 bus
+        from .bus import run_send
+
+        return run_send(args, params)
     servo = ServoMap(params)
     q = np.array(args.q, dtype=float)
     if q.shape != (servo.n_joints,):
@@ -215,6 +219,10 @@ def cmd_send(args: argparse.Namespace) -> int:
 
 def cmd_stream(args: argparse.Namespace) -> int:
     params = load_params(args)
+    if params.has_bus_servos:  # the servos are on a serial bus: arm5 bus
+        from .bus import run_stream
+
+        return run_stream(args, params)
     servo = ServoMap(params)
     t, q = read_csv(args.file, params.joint_names)
     if len(t) < 2:
@@ -271,6 +279,10 @@ def cmd_stream(args: argparse.Namespace) -> int:
 
 def cmd_status(args: argparse.Namespace) -> int:
     params = load_params(args)
+    if params.has_bus_servos:  # the servos are on a serial bus: arm5 bus
+        from .bus import run_status
+
+        return run_status(args, params)
     with open_bridge(args.port, params) as arm:
         st = arm.status()
         info = arm.info

@@ -430,6 +430,11 @@ class FeetechDriver:
         return self._bus
 
     @property
+    def last_feedback(self) -> Feedback | None:
+        """The feedback read last (by any command), or ``None``."""
+        return self._last_feedback
+
+    @property
     def n_joints(self) -> int:
         """Number of joints."""
         return len(self.servos)
@@ -834,7 +839,8 @@ class FeetechDriver:
         SYNC_READ of the feedback. Every setpoint is checked before the first is sent (limits,
         speeds with a 2 % margin, collisions with ``checker``, the supply current with
         ``[power] current_a`` unless ``force``). A servo that reports an error stops the stream.
-        Ends holding the last setpoint.
+        Ends with the servos on their way to the last setpoint (``MOVING``; :meth:`wait_settled`
+        waits until they hold it).
 
         Raises:
             ServoRangeError, FeetechInputError, CollisionError, SupplyLimitError: Nothing sent.
@@ -916,8 +922,9 @@ class FeetechDriver:
                     progress(k + 1, len(goals))
         finally:
             with self._lock:
-                if self._state == DriverState.STREAMING:
-                    self._state = DriverState.HOLDING
+                if self._state == DriverState.STREAMING:  # the servos finish the last setpoint
+                    self._state = DriverState.MOVING
+                    self._move_end = time.monotonic() + period
         n = len(goals)
         duration = last - first
         return StreamReport(
