@@ -29,6 +29,7 @@ from ...exceptions import InputError
 from ..driver import DriverError
 from .protocol import (
     MAX_ID,
+    STS3215,
     Packet,
     PacketIdError,
     PacketReader,
@@ -257,16 +258,17 @@ class FeetechBus:
         check_id(servo_id)
         return self.exchange(ping(servo_id), servo_id, "PING")
 
-    def probe(self, servo_id: int, wait: float | None = None) -> tuple[int, bool]:
+    def probe(self, servo_id: int, wait: float | None = None, packet: bytes | None = None) -> tuple[int, bool]:
         """PING ``servo_id`` once: ``(answers, damaged)``, how many status packets came from that ID
         and whether damaged bytes came too (two servos with the same ID answer at once and garble
         each other). Waits ``wait`` s (default: the timeout) for the first answer, then
-        :data:`SETTLE` s for more."""
+        :data:`SETTLE` s for more. ``packet``: another instruction to that ID than PING (a READ
+        of a value that differs between two servos shows a duplicate that a PING may not)."""
         check_id(servo_id)
         with self._lock:
             self._reader.clear()
             self._port().reset_input_buffer()
-            self.send(ping(servo_id))
+            self.send(ping(servo_id) if packet is None else packet)
             items = self._read_packets(8, self.timeout if wait is None else wait, then=SETTLE)
             s = self._port()
             if s.in_waiting:  # bytes of a second, garbled answer
@@ -369,10 +371,15 @@ class FeetechBus:
         self.sync_write(reg.address, reg.size, {i: encode_value(reg, v) for i, v in values.items()})
 
     def scan(self, ids: Iterable[int] = range(MAX_ID + 1), wait: float | None = None) -> dict[int, tuple[int, bool]]:
-        """PING each ID in ``ids``: ``{id: (answers, damaged)}`` of the IDs that answered (see :meth:`probe`)."""
+        """PING each ID in ``ids`` (and READ the position of one that answers): ``{id: (answers,
+        damaged)}`` of the IDs that answered (see :meth:`probe`)."""
         out = {}
+        position = STS3215["present_position"]
         for i in ids:
             answers, damaged = self.probe(i, wait)
+            if answers == 1 and not damaged:  # identical answers to a PING hide a duplicate; positions differ
+                answers, damaged = self.probe(i, wait, packet=read(i, position))
+                answers = max(answers, 1)
             if answers or damaged:
                 out[i] = (answers, damaged)
         return out

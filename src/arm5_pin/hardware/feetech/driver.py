@@ -80,6 +80,7 @@ from .protocol import (
     describe_error,
     encode_value,
     errors_of,
+    read,
     sync_write,
 )
 
@@ -266,6 +267,12 @@ def check_servo(bus: FeetechBus, joint: str, s: BusServo, *, tries: int = 3, che
         answers, damaged = bus.probe(s.id)
         if answers or damaged:
             break
+    if answers == 1 and not damaged:  # two servos' answers to a PING may be the same bytes: read a position
+        position = read(s.id, R["present_position"])
+        for _ in range(2):  # damaged twice: not noise
+            answers, damaged = bus.probe(s.id, packet=position)
+            if answers == 1 and not damaged:
+                break
     where = f"{joint} (ID {s.id})"
     if answers == 0 and not damaged:
         raise ServoMissingError(
