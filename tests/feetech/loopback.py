@@ -231,3 +231,24 @@ def so101_toml(*, calibrated: bool = True, ids=(1, 2, 3, 4, 5, 6), model: str = 
             rng = f"min_tick = {lo}\nmax_tick = {hi}\n"
         out.append(f'[servos.{j.name}]\nbus = "feetech"\nid = {sid}\nmodel = "{model}"\nzero_tick = 2048\n{rng}')
     return "\n".join(out) + extra
+
+
+class Presses:
+    """stdin for the calibration: Enter at once (the arm is in its zero pose), then Enter when the
+    hand has moved every joint through its range (by the bus's state, not the wall clock)."""
+
+    def __init__(self, bus, sweep) -> None:
+        self.bus, self.sweep, self.n = bus, sweep, 0
+
+    def __iter__(self):
+        return self
+
+    def __next__(self) -> str:
+        self.n += 1
+        if self.n == 1:
+            return "\n"
+        if self.n == 2:
+            self.sweep()
+            assert self.bus.wait_until(lambda: self.bus.hand.idle(), timeout=60.0), "the hand did not finish"
+            return "\n"
+        raise StopIteration

@@ -10,12 +10,13 @@ import tomllib
 
 import numpy as np
 import pytest
-from feetech_loopback import so101_toml
+from feetech_loopback import Presses, so101_toml
 
 from arm5_pin.cli import main
 from arm5_pin.description import ArmParams
 from arm5_pin.hardware.feetech import driver as D
 from arm5_pin.hardware.feetech.driver import FeetechDriver
+from arm5_pin.hardware.feetech.protocol import STS3215
 from arm5_pin.hardware.feetech_sim import FeetechBus as EmulatedBus
 
 TPR = 4096 / (2 * math.pi)
@@ -25,27 +26,6 @@ TPR = 4096 / (2 * math.pi)
 MOUNTING = [(3400.0, 1), (1200.0, 1), (2600.0, 1), (2048.0, -1), (3900.0, 1), (700.0, 1)]
 #: Homing offsets earlier calibrations left in the servos' EEPROM (ticks).
 OLD_OFFSETS = [1500, -2000, 0, 900, -1000, 0]
-
-
-class Presses:
-    """stdin for the calibration: Enter at once (the arm is in its zero pose), then Enter when the
-    hand has moved every joint through its range (by the bus's state, not the wall clock)."""
-
-    def __init__(self, bus: EmulatedBus, sweep) -> None:
-        self.bus, self.sweep, self.n = bus, sweep, 0
-
-    def __iter__(self):
-        return self
-
-    def __next__(self) -> str:
-        self.n += 1
-        if self.n == 1:
-            return "\n"
-        if self.n == 2:
-            self.sweep()
-            assert self.bus.wait_until(lambda: self.bus.hand.idle(), timeout=60.0), "the hand did not finish"
-            return "\n"
-        raise StopIteration
 
 
 @pytest.fixture
@@ -98,6 +78,15 @@ def test_calibration_on_the_emulated_bus_maps_joint_angles_to_the_shafts(tmp_pat
         arm.wait_settled(timeout=30)
         assert bus.wait_until(lambda: np.abs(bus.joint_positions() - q).max() < 2 / TPR, timeout=10.0)
         np.testing.assert_allclose(bus.joint_positions(), q, atol=2 / TPR)
+        # the servo's own limits refuse a goal past the range, whoever sends it
+        s = calibrated.joints[1].bus_servo
+        arm.bus.write(s.id, STS3215["goal_position"], 4095 if s.max_tick < 4095 else 0)
+        bus.wait_for(1.0)
+        assert calibrated.lower[1] - 0.05 <= bus.joint_positions()[1] <= calibrated.upper[1] + 0.05
+    # a servo recalibrated elsewhere (or swapped) is named
+    bus.servo(3).set("homing_offset", 512, persist=True)
+    with pytest.raises(D.CalibrationMismatchError, match=r"elbow_flex \(ID 3\): the servo's homing offset is 512"):
+        FeetechDriver(bus.port, calibrated)
 
 
 def test_a_supply_of_the_other_version_keeps_torque_off(tmp_path) -> None:

@@ -147,8 +147,13 @@ def test_a_servo_error_stops_the_motion_and_names_the_joint(loop_bus, so101_para
 def test_estop_turns_torque_off_and_enable_rearms(loop_bus, so101_params) -> None:
     with D.FeetechDriver(loop_bus.port, so101_params) as arm:
         arm.enable()
+        arm.joint_state()
+        n = len(loop_bus.received)
         arm.estop()
         assert not any(s.get("torque_enable") for s in loop_bus.servos)
+        first = loop_bus.received[n]  # one SYNC_WRITE turns every servo's torque off
+        assert first.instruction == Instruction.SYNC_WRITE and first.params[:2] == bytes([40, 1])
+        assert list(first.params[2::2]) == [1, 2, 3, 4, 5, 6] and not any(first.params[3::2])
         assert arm.joint_state().state == DriverState.ESTOP
         with pytest.raises(D.DriverStateError, match="emergency-stopped"):
             arm.send_setpoint(np.zeros(6), 0.02)
