@@ -226,7 +226,7 @@ def line_rate_hz(n_servos: int, baud: int, feedback: bool = True) -> float:
 
     Example:
         >>> round(line_rate_hz(6, 1_000_000))
-        529
+        526
     """
     write = 8 + n_servos * (1 + GOAL_SIZE)
     read = (8 + n_servos) + n_servos * (6 + FEEDBACK_SIZE) if feedback else 0
