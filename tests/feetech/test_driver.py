@@ -147,8 +147,13 @@ def test_a_servo_error_stops_the_motion_and_names_the_joint(loop_bus, so101_para
 def test_estop_turns_torque_off_and_enable_rearms(loop_bus, so101_params) -> None:
     with D.FeetechDriver(loop_bus.port, so101_params) as arm:
         arm.enable()
+        arm.joint_state()
+        n = len(loop_bus.received)
         arm.estop()
         assert not any(s.get("torque_enable") for s in loop_bus.servos)
+        first = loop_bus.received[n]  # one SYNC_WRITE turns every servo's torque off
+        assert first.instruction == Instruction.SYNC_WRITE and first.params[:2] == bytes([40, 1])
+        assert list(first.params[2::2]) == [1, 2, 3, 4, 5, 6] and not any(first.params[3::2])
         assert arm.joint_state().state == DriverState.ESTOP
         with pytest.raises(D.DriverStateError, match="emergency-stopped"):
             arm.send_setpoint(np.zeros(6), 0.02)
@@ -177,13 +182,15 @@ def test_the_host_watchdog_holds_or_releases(loop_bus, action: str) -> None:
 def test_stream_reports_like_the_bridge(loop_bus, so101_params) -> None:
     with D.FeetechDriver(loop_bus.port, so101_params) as arm:
         arm.enable()
+        arm.send_setpoint(np.zeros(6), 0.02)  # a live stream before: its watchdog must not stop this one
+        time.sleep(0.3)
         t = np.arange(0, 0.5, 0.02)
         q = np.zeros((len(t), 6))
         q[:, 0] = 0.4 * t
         rep = arm.stream((t, q), 50.0)
         assert rep.setpoints == len(t) and rep.clock == "host" and rep.rate_hz == pytest.approx(50, rel=0.2)
         assert loop_bus.servos[0].get("goal_position") == round(2048 + q[-1, 0] * 4096 / (2 * math.pi))
-        assert arm.joint_state().state in (DriverState.HOLDING,)
+        assert arm.wait_settled().state == DriverState.HOLDING
         with pytest.raises(D.FeetechInputError, match="shoulder_pan: needs"):
             arm.stream((t, np.where(t[:, None] > 0.2, 1.0, q)), 50.0)  # a 1 rad step in 20 ms
         with pytest.raises(D.FeetechInputError, match="rate_hz: 900 Hz is above what the bus carries"):

@@ -55,9 +55,16 @@ from ...description.params import ArmParams
 from ...description.servos import catalogue
 from ...exceptions import InputError, ParamsError
 from ...trajectory import Resampleable
-from ..bridge import RATE_RANGE_HZ, SPEED_MARGIN, StreamReport, SupplyLimitError
-from ..driver import DriverCapabilities, DriverLimits, DriverState, JointFault, JointState
-from ..servo import ServoRangeError
+from ..bridge import RATE_RANGE_HZ, SPEED_MARGIN, SupplyLimitError
+from ..driver import (
+    DriverCapabilities,
+    DriverLimits,
+    DriverState,
+    JointFault,
+    JointState,
+    ServoRangeError,
+    StreamReport,
+)
 from .bus import BusError, FeetechBus, NoAnswerError
 from .protocol import (
     CURRENT_A_PER_COUNT,
@@ -73,6 +80,7 @@ from .protocol import (
     describe_error,
     encode_value,
     errors_of,
+    read,
     sync_write,
 )
 
@@ -218,7 +226,7 @@ def line_rate_hz(n_servos: int, baud: int, feedback: bool = True) -> float:
 
     Example:
         >>> round(line_rate_hz(6, 1_000_000))
-        529
+        526
     """
     write = 8 + n_servos * (1 + GOAL_SIZE)
     read = (8 + n_servos) + n_servos * (6 + FEEDBACK_SIZE) if feedback else 0
@@ -259,6 +267,12 @@ def check_servo(bus: FeetechBus, joint: str, s: BusServo, *, tries: int = 3, che
         answers, damaged = bus.probe(s.id)
         if answers or damaged:
             break
+    if answers == 1 and not damaged:  # two servos' answers to a PING may be the same bytes: read a position
+        position = read(s.id, R["present_position"])
+        for _ in range(2):  # damaged twice: not noise
+            answers, damaged = bus.probe(s.id, packet=position)
+            if answers == 1 and not damaged:
+                break
     where = f"{joint} (ID {s.id})"
     if answers == 0 and not damaged:
         raise ServoMissingError(
@@ -372,6 +386,7 @@ class FeetechDriver:
             lower=params.lower.copy(),
             upper=params.upper.copy(),
             velocity=np.minimum(params.velocity_limit, speed_cap),
+            resolution=np.full(n, RAD_PER_TICK),
         )
         self._capabilities = DriverCapabilities(
             position_feedback=True,
@@ -387,11 +402,15 @@ class FeetechDriver:
         self._lock = threading.RLock()
         self._state = DriverState.DISABLED
         self._torque = np.zeros(n, dtype=bool)
+        self._active = np.ones(n, dtype=bool)  # the joints that follow commands (enable(joints))
+        #: The emulated bus this driver started for ``port="sim"`` (else ``None``).
+        self.sim = None
         self._goal: np.ndarray | None = None  # the goals sent last (unwrapped ticks)
         self._move_end = 0.0
         self._faults: tuple[JointFault, ...] = ()
         self._last_feedback: Feedback | None = None
         self._last_setpoint = 0.0
+        self._live = False  # a live stream of send_setpoint (watched by the host's watchdog)
         self._watchdog: threading.Thread | None = None
         self._closing = threading.Event()
         #: How often the host's watchdog stopped a live stream.
@@ -418,6 +437,11 @@ class FeetechDriver:
         return self._bus
 
     @property
+    def last_feedback(self) -> Feedback | None:
+        """The feedback read last (by any command), or ``None``."""
+        return self._last_feedback
+
+    @property
     def n_joints(self) -> int:
         """Number of joints."""
         return len(self.servos)
@@ -435,7 +459,14 @@ class FeetechDriver:
         if self._bus is not None and self.info:
             return self.info
         if self._bus is None:
-            self._bus = FeetechBus(self.port_name, self.baud, timeout=self.timeout, retries=self.retries)
+            port = self.port_name
+            if port == "sim":
+                port = self._start_sim()
+            try:
+                self._bus = FeetechBus(port, self.baud, timeout=self.timeout, retries=self.retries)
+            except BaseException:
+                self._stop_sim()
+                raise
         try:
             self.info = tuple(self._check_servo(n, s) for n, s in zip(self.names, self.servos, strict=True))
             self._torque = np.array([bool(self.bus.read(s.id, R["torque_enable"])) for s in self.servos])
@@ -447,6 +478,22 @@ class FeetechDriver:
             self._goal = self._unwrap(self.read_feedback().ticks)
         log.info("feetech bus on %s: %d servos (IDs %s)", self.port_name, len(self.info), list(self.ids.values()))
         return self.info
+
+    def _start_sim(self) -> str:
+        """Start an emulated bus of the description's servos (their IDs, zero ticks and directions)."""
+        from ..feetech_sim import FeetechBus as EmulatedBus
+
+        mounting = [(s.zero_tick + s.homing_offset, s.direction) for s in self.servos]
+        self.sim = EmulatedBus(self.params, ids=[s.id for s in self.servos], mounting=mounting)
+        for s in self.servos:
+            if s.homing_offset:
+                self.sim.servo(s.id).set("homing_offset", s.homing_offset, persist=True)
+        return self.sim.start()
+
+    def _stop_sim(self) -> None:
+        if self.sim is not None:
+            self.sim.close()
+            self.sim = None
 
     def _check_servo(self, joint: str, s: BusServo) -> ServoInfo:
         return check_servo(self.bus, joint, s, tries=self.retries + 1)
@@ -468,6 +515,7 @@ class FeetechDriver:
                 if self._own_bus:
                     self._bus.close()
                 self._bus = None
+        self._stop_sim()
         self.info = ()
 
     def __enter__(self) -> FeetechDriver:
@@ -569,8 +617,9 @@ class FeetechDriver:
         return tuple(out)
 
     def _write_goals(self, goal: np.ndarray, speed: np.ndarray, joints: Sequence[int] | None = None) -> None:
-        """SYNC_WRITE goal position, goal time 0 and goal speed (tick/s, >= 1) to the joints."""
-        idx = range(self.n_joints) if joints is None else joints
+        """SYNC_WRITE goal position, goal time 0 and goal speed (tick/s, >= 1) to the joints (default:
+        the joints that follow commands)."""
+        idx = np.flatnonzero(self._active) if joints is None else joints
         data = {}
         for j in idx:
             tick = int(np.mod(goal[j], TICKS_PER_TURN))
@@ -633,7 +682,9 @@ class FeetechDriver:
     def enable(self, joints: object = None) -> None:
         """Torque on for every joint (or only ``joints``, indices): the supply voltage is checked
         first, and each goal is set to the measured position, so nothing moves. Clears an
-        emergency stop or a fault that has gone.
+        emergency stop or a fault that has gone. With ``joints``, only those follow the commands
+        that come next; the others stay as they are (holding their goal, or limp where torque
+        is off). ``enable()`` selects every joint again.
 
         Raises:
             SupplyVoltageError: A supply outside the model's range (torque stays off).
@@ -651,12 +702,16 @@ class FeetechDriver:
                 raise ServoFaultError(faults, self.ids)
             here = self._unwrap(fb.ticks)
             goal = here.copy() if self._goal is None else self._goal.copy()
-            goal[idx] = here[idx]
+            start = [j for j in idx if not self._torque[j] or self._state in (DriverState.ESTOP, DriverState.FAULT)]
+            goal[start] = here[start]  # torque comes on where the joint is
             acc = self._acceleration_register()
-            self.bus.write_values(R["acceleration"], {self.servos[j].id: acc for j in idx})
-            self._write_goals(goal, self._speed_limit_ticks(), idx)
-            self.bus.write_values(R["torque_enable"], {self.servos[j].id: 1 for j in idx})
+            if start:
+                self.bus.write_values(R["acceleration"], {self.servos[j].id: acc for j in start})
+                self._write_goals(goal, self._speed_limit_ticks(), start)
+                self.bus.write_values(R["torque_enable"], {self.servos[j].id: 1 for j in start})
             self._torque[idx] = True
+            self._active[:] = False
+            self._active[idx] = True
             self._goal = goal
             self._faults = ()
             self._move_end = 0.0
@@ -717,8 +772,8 @@ class FeetechDriver:
         if self._state == DriverState.FAULT:
             names = ", ".join(f"{f.joint}: {f.kind}" for f in self._faults)
             raise DriverStateError(f"{what}: a servo reported a fault ({names}); enable() re-arms", field="state")
-        if not self._torque.all():
-            off = [n for n, on in zip(self.names, self._torque, strict=True) if not on]
+        if not self._torque[self._active].all():
+            off = [n for n, on, a in zip(self.names, self._torque, self._active, strict=True) if a and not on]
             raise DriverStateError(f"{what}: torque is off on {', '.join(off)}: enable() first", field="torque_enable")
 
     def move_to(self, q: object, duration: float = 1.0, *, checker: CollisionQuery | None = None) -> None:
@@ -747,6 +802,7 @@ class FeetechDriver:
             if checker is not None:
                 path = np.stack([self.angles(fb.ticks), np.asarray(q, dtype=float)])
                 as_query(checker, "checker", FeetechInputError).require_free(path, "move_to")
+            goal = self._merge(goal, here)
             vmax = self._speed_limit_ticks()
             need = np.abs(goal - here) / duration if duration > 0 else vmax
             speed = np.minimum(np.maximum(need, 1.0), vmax)
@@ -754,6 +810,13 @@ class FeetechDriver:
             self._goal = goal
             self._move_end = time.monotonic() + float(np.max(np.abs(goal - here) / speed))
             self._state = DriverState.MOVING
+
+    def _merge(self, goal: np.ndarray, here: np.ndarray) -> np.ndarray:
+        """``goal`` for the joints that follow commands, the held goal (or the measured tick) elsewhere."""
+        if self._active.all():
+            return goal
+        held = self._goal if self._goal is not None else here
+        return np.where(self._active, goal, held)
 
     def _check_rate(self, rate_hz: float) -> float:
         rate_hz = positive(rate_hz, "rate_hz", error=FeetechInputError, unit="Hz", maximum=RATE_RANGE_HZ[1])
@@ -783,7 +846,8 @@ class FeetechDriver:
         SYNC_READ of the feedback. Every setpoint is checked before the first is sent (limits,
         speeds with a 2 % margin, collisions with ``checker``, the supply current with
         ``[power] current_a`` unless ``force``). A servo that reports an error stops the stream.
-        Ends holding the last setpoint.
+        Ends with the servos on their way to the last setpoint (``MOVING``; :meth:`wait_settled`
+        waits until they hold it).
 
         Raises:
             ServoRangeError, FeetechInputError, CollisionError, SupplyLimitError: Nothing sent.
@@ -839,19 +903,22 @@ class FeetechDriver:
         prev = self._goal if self._goal is not None else goals[0]
         with self._lock:
             self._state = DriverState.STREAMING
+            self._live = False
         try:
             for k, row in enumerate(goals):
                 wait = t0 + k * period - time.monotonic()
                 if wait > 0:
                     time.sleep(wait)
-                if self._state != DriverState.STREAMING:  # an E-STOP from another thread
-                    raise DriverStateError("stream: stopped (emergency stop)", field="state")
+                if self._state != DriverState.STREAMING:  # an E-STOP or a stop from another thread
+                    why = "emergency stop" if self._state == DriverState.ESTOP else self._state.value
+                    raise DriverStateError(f"stream: stopped after {k} setpoints ({why})", field="state")
                 last = time.monotonic()
                 if k == 0:
                     first = last
                 step = dt[k - 1] if k else period
                 speed = np.minimum(np.maximum(np.abs(row - prev) / step * 1.25, 1.0), vmax)
                 with self._lock:
+                    row = self._merge(row, row)
                     self._write_goals(row, speed)
                     self._goal = row
                     fb = self.read_feedback()
@@ -862,8 +929,9 @@ class FeetechDriver:
                     progress(k + 1, len(goals))
         finally:
             with self._lock:
-                if self._state == DriverState.STREAMING:
-                    self._state = DriverState.HOLDING
+                if self._state == DriverState.STREAMING:  # the servos finish the last setpoint
+                    self._state = DriverState.MOVING
+                    self._move_end = time.monotonic() + period
         n = len(goals)
         duration = last - first
         return StreamReport(
@@ -907,10 +975,12 @@ class FeetechDriver:
         with self._lock:
             self._require_enabled("send_setpoint")
             prev = self._goal if self._goal is not None else goal
+            goal = self._merge(goal, prev)
             speed = np.minimum(np.maximum(np.abs(goal - prev) / dt * 1.25, 1.0), self._speed_limit_ticks())
             self._write_goals(goal, speed)
             self._goal = goal
             self._state = DriverState.STREAMING
+            self._live = True
             self._last_setpoint = time.monotonic()
             self._start_watchdog()
             fb = self.read_feedback()
@@ -926,13 +996,15 @@ class FeetechDriver:
     def _watch(self) -> None:
         limit = self.params.controller.watchdog
         while not self._closing.wait(min(0.02, limit / 4)):
-            if self._state != DriverState.STREAMING:
+            if not self._live or self._state != DriverState.STREAMING:
                 continue
             if time.monotonic() - self._last_setpoint <= limit:
                 continue
             with self._lock:
-                if self._state != DriverState.STREAMING or time.monotonic() - self._last_setpoint <= limit:
+                live = self._live and self._state == DriverState.STREAMING
+                if not live or time.monotonic() - self._last_setpoint <= limit:
                     continue
+                self._live = False
                 self.watchdog_trips += 1
                 try:
                     if self.params.controller.watchdog_action == "release":
@@ -948,7 +1020,7 @@ class FeetechDriver:
 
     def _halt(self) -> None:
         fb = self.read_feedback()
-        here = self._unwrap(fb.ticks)
+        here = self._merge(self._unwrap(fb.ticks), self._unwrap(fb.ticks))
         self._write_goals(here, self._speed_limit_ticks())
         self._goal = here
         self._state = DriverState.HOLDING
@@ -968,7 +1040,7 @@ class FeetechDriver:
         with self._lock:
             fb = self.read_feedback()
             faults = self._faults_of(fb) or (self._faults if self._state == DriverState.FAULT else ())
-            if self._state == DriverState.MOVING and time.monotonic() >= self._move_end and not fb.moving.any():
+            if self._state == DriverState.MOVING and self._settled(fb):
                 self._state = DriverState.HOLDING
             state = self._state
             if faults and state not in (DriverState.ESTOP,):
@@ -986,6 +1058,17 @@ class FeetechDriver:
             current=fb.current * CURRENT_A_PER_COUNT,
             faults=faults,
         )
+
+    def _settled(self, fb: Feedback) -> bool:
+        """The move's time is over, no servo moves, and each is within a tick of its goal (or the
+        move's time is a second over: a servo under load may stay a few ticks off)."""
+        now = time.monotonic()
+        if now < self._move_end or fb.moving.any():
+            return False
+        if self._goal is None or now > self._move_end + 1.0:
+            return True
+        err = np.abs(self._unwrap(fb.ticks) - self._goal)[self._torque]
+        return bool((err <= 1.0).all())
 
     def last_pose(self) -> np.ndarray:
         """The measured pose (rad): the servos know where they are, torque on or off."""
