@@ -36,7 +36,7 @@ def _until_settled(twin, min_sim_seconds=0.5, timeout=10.0):
     bound only catches an emulator that stopped)."""
     out = []
     t_sim0 = None
-    clock = twin.bridge.board.board_time
+    clock = twin.driver.board.board_time
     end = clock() + timeout
     wall_end = time.monotonic() + 600.0
     while clock() < end and time.monotonic() < wall_end:

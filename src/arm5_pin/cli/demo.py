@@ -252,6 +252,7 @@ def _preview(run: _Run, plan: PickAndPlacePlan) -> None:
 def _stream(run: _Run, plan: PickAndPlacePlan) -> None:
     """7. The motion streamed to the board, checked with the board's own counters."""
     from ..hardware.bridge import ServoBridge
+    from ..hardware.driver import ServoDriver
 
     port, rate = run.args.port, run.args.rate
     run.steps.start(f"streaming the motion to {'the emulated board' if port == 'sim' else port} at {rate:g} Hz")
@@ -260,18 +261,20 @@ def _stream(run: _Run, plan: PickAndPlacePlan) -> None:
         from ..collision import CollisionChecker
 
         checker = CollisionChecker(run.arm, run.scene)
-    with ServoBridge(port, run.arm.params) as bridge:
-        bridge.enable()
-        bridge.move_to(plan.trajectory.q_start, duration=0.0, checker=checker)
-        result = bridge.stream(plan.trajectory, rate_hz=rate, progress=_progress_bar("setpoints"), checker=checker)
-        status = bridge.status()
-        bridge.disable()
-    if status.stream_setpoints != result.setpoints or status.stream_gaps:
+    driver: ServoDriver
+    with ServoBridge(port, run.arm) as driver:
+        driver.enable()
+        driver.move_to(plan.trajectory.q_start, duration=0.0, checker=checker)
+        result = driver.stream(plan.trajectory, rate_hz=rate, progress=_progress_bar("setpoints"), checker=checker)
+        state = driver.joint_state()
+        driver.disable()
+    board = state.detail  # the board's own counters (STATUS)
+    if board["stream_setpoints"] != result.setpoints or board["stream_gaps"]:
         run.failures.append("stream")
     run.steps.done(
         f"{result.setpoints} setpoints acknowledged at {result.rate_hz:.1f} Hz, board counted "
-        f"{status.stream_setpoints} applied, {status.stream_gaps} missing, {status.duplicates} duplicates; "
-        f"final pulses {', '.join(f'{p:.0f}' for p in status.pulse_us)} us"
+        f"{board['stream_setpoints']} applied, {board['stream_gaps']} missing, {board['duplicates']} duplicates; "
+        f"final pulses {', '.join(f'{p:.0f}' for p in board['pulse_us'])} us"
     )
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..hardware.ports import list_ports, open_bridge, resolve_port
 from ._common import add_params_argument, load_arm, load_params, print_json
-from .hardware import add_yes_argument, confirm_first_move
+from .hardware import add_yes_argument, board_summary, confirm_first_move
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -166,19 +166,23 @@ def _start(args: argparse.Namespace, arm) -> np.ndarray:
     return np.radians(args.start)
 
 
-def _twin(args: argparse.Namespace, bridge, arm):
+def _twin(args: argparse.Namespace, driver, arm):
     if not getattr(args, "twin", False):
         return None, None
     from ..hardware.twin import LiveTwin
     from ..viz import ArmViewer
 
     viewer = ArmViewer(arm)
-    # a real board: STATUS (what it outputs); the emulated board: its servo model, read from its
-    # log without serial traffic
-    real = getattr(bridge, "board", None) is None
-    what = "the board's STATUS pulses" if real else "the emulated servos"
+    twin = LiveTwin(driver, viewer)
+    # real hardware: its state (what it outputs, or measures); the emulated board: its servo
+    # model, read from its log without serial traffic
+    emulated = twin.trace is not None
+    twin.use_status = not emulated
+    what = "the emulated servos" if emulated else "the board's STATUS pulses"
+    if not emulated and driver.capabilities.position_feedback:
+        what = "the servos' measured positions"
     print(f"live twin: {viewer.url} (solid: {what}; ghost: commanded)", file=sys.stderr)
-    return LiveTwin(bridge, viewer, use_status=real), viewer
+    return twin, viewer
 
 
 class JogDisplay:
@@ -261,12 +265,12 @@ def _jog(args: argparse.Namespace, names: list[str] = ()):
         keys = _key_source(args)  # read the script before the port opens
     q_start = _start(args, arm)
     port = resolve_port(args.port)
-    bridge = open_bridge(port, params)
+    driver = open_bridge(port, params)
     twin = viewer = None
     try:
-        confirm_first_move(args, port, bridge)
-        twin, viewer = _twin(args, bridge, arm)
-        q0 = start_pose(bridge, q_start)
+        confirm_first_move(args, port, driver)
+        twin, viewer = _twin(args, driver, arm)
+        q0 = start_pose(driver, q_start)
         c = JogController(
             arm,
             q0,
@@ -291,12 +295,12 @@ def _jog(args: argparse.Namespace, names: list[str] = ()):
         if twin is not None:
             twin.start()
         display = JogDisplay(arm, c)
-        session = JogSession(bridge, c, keys, twin=twin, names=names, on_step=display.step, on_event=display.event)
+        session = JogSession(driver, c, keys, twin=twin, names=names, on_step=display.step, on_event=display.event)
         try:
             rep = session.run()
         finally:
             display.close()
-        st = bridge.status()
+        st = driver.joint_state()
     finally:
         if twin is not None:
             twin.stop()
@@ -304,7 +308,7 @@ def _jog(args: argparse.Namespace, names: list[str] = ()):
             keys.close()
         if viewer is not None:
             viewer.close()
-        bridge.close()
+        driver.close()
     return arm, rep, st
 
 
@@ -317,8 +321,8 @@ def cmd_jog(args: argparse.Namespace) -> int:
         "estopped": rep.estopped,
         "q_deg": np.degrees(rep.q),
         "tool_m": arm.fk(rep.q)[:3, 3],
-        "board_setpoints": st.stream_setpoints,
-        "board_state": st.state.name,
+        "board_setpoints": st.detail.get("stream_setpoints"),
+        "board_state": st.detail.get("state", st.state.name),
         "max_step_ms": rep.max_step_time * 1e3,
     }
     if args.json:
@@ -327,7 +331,7 @@ def cmd_jog(args: argparse.Namespace) -> int:
         print(
             f"{rep.setpoints} setpoints in {rep.periods} periods, {rep.stops} stops"
             + (", ESTOP" if rep.estopped else "")
-            + f"; board: {st.state.name}, {st.stream_setpoints} setpoints; tool at "
+            + f"; board: {board_summary(st, ('stream_setpoints',), state=True)}; tool at "
             + " ".join(f"{x:.4f}" for x in out["tool_m"])
             + " m"
         )
@@ -378,28 +382,25 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.plan_only:
         return 0
     port = resolve_port(args.port)
-    bridge = open_bridge(port, params)
+    driver = open_bridge(port, params)
     twin = viewer = None
     try:
-        confirm_first_move(args, port, bridge)
-        twin, viewer = _twin(args, bridge, arm)
-        q0 = start_pose(bridge, plan.q_start)
+        confirm_first_move(args, port, driver)
+        twin, viewer = _twin(args, driver, arm)
+        q0 = start_pose(driver, plan.q_start)
         if np.max(np.abs(q0 - plan.q_start)) > 1e-3:
             plan = _plan(arm, prog, q0, speed, args.loop, checker)
         if twin is not None:
             twin.start()
-        rep = run_plan(bridge, plan, twin=twin)
-        st = bridge.status()
+        rep = run_plan(driver, plan, twin=twin)
+        st = driver.joint_state()
     finally:
         if twin is not None:
             twin.stop()
         if viewer is not None:
             viewer.close()
-        bridge.close()
-    print(
-        f"ran {rep.segments} moves, {rep.setpoints} setpoints in {rep.duration:.2f} s; "
-        f"board: {st.stream_setpoints} setpoints, {st.stream_gaps} gaps, {st.watchdog_trips} watchdog trips"
-    )
+        driver.close()
+    print(f"ran {rep.segments} moves, {rep.setpoints} setpoints in {rep.duration:.2f} s; board: {board_summary(st)}")
     return 0
 
 

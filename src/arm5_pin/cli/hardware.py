@@ -9,10 +9,10 @@ import time
 
 import numpy as np
 
+from ..hardware.driver import JointState, ServoDriver
 from ..hardware.emulator import EmulatedBoard
 from ..hardware.firmware_config import firmware_config_header
 from ..hardware.ports import SIM, is_emulated, open_bridge, register_sim, resolve_port, unregister_sim
-from ..hardware.protocol import Flag
 from ..hardware.servo import ServoMap
 from ..trajectory import read_csv
 from ._common import (
@@ -120,12 +120,25 @@ def add_yes_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
-def confirm_first_move(args: argparse.Namespace, port: str, bridge) -> None:
+def confirm_first_move(args: argparse.Namespace, port: str, driver: ServoDriver) -> None:
     """Warn (and on a real port ask) when the board will take the first pose at once."""
     from ..hardware.first_move import check_first_move
 
-    if not bridge.status().outputs_on:
-        check_first_move(bridge, _confirm(args, port))
+    if driver.joint_state().q_command is None:  # no pose on the outputs
+        check_first_move(driver, _confirm(args, port))
+
+
+#: The stream counters of a board's report, and how a summary names them.
+COUNTERS = {"stream_setpoints": "setpoints", "stream_gaps": "gaps", "watchdog_trips": "watchdog trips"}
+
+
+def board_summary(st: JointState, counters: tuple[str, ...] = tuple(COUNTERS), *, state: bool = False) -> str:
+    """``"[<state>, ]<n> setpoints, <n> gaps, <n> watchdog trips"``: the hardware's own state and
+    stream counters where it reports them (:attr:`JointState.detail`), else its state."""
+    d = st.detail
+    parts = [str(d.get("state", st.state.name))] if state else []
+    parts += [f"{d[k]} {COUNTERS[k]}" for k in counters if k in d]
+    return ", ".join(parts) or str(d.get("state", st.state.name))
 
 
 def _confirm(args: argparse.Namespace, port: str):
@@ -158,8 +171,8 @@ def cmd_send(args: argparse.Namespace) -> int:
     from ..hardware.first_move import first_move
     from ..hardware.protocol import PoseSource
 
-    with open_bridge(port, params) as arm:
-        done = first_move(arm, q, args.duration, one_by_one=args.one_by_one, confirm=_confirm(args, port))
+    with open_bridge(port, params) as driver:
+        done = first_move(driver, q, args.duration, one_by_one=args.one_by_one, confirm=_confirm(args, port))
         if done.q_from is not None:
             remembered = done.source == PoseSource.REMEMBERED
             what = "remembers (saved when it was last disabled or held)" if remembered else "holds"
@@ -170,7 +183,7 @@ def cmd_send(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
         if port == SIM:  # the emulator stops with this command: let the ramp run (by its clock)
-            arm.wait_settled()
+            driver.wait_settled()
         print("sent " + " ".join(f"{p:.1f}" for p in pulses) + " us")
     return 0
 
@@ -194,22 +207,22 @@ def cmd_stream(args: argparse.Namespace) -> int:
             print(f"\r  {k}/{total} setpoints", end="", file=sys.stderr, flush=True)
 
     port = resolve_port(args.port)
-    with open_bridge(port, params) as arm:
+    with open_bridge(port, params) as driver:
         try:
-            confirm_first_move(args, port, arm)
+            confirm_first_move(args, port, driver)
             if args.twin:
                 from ..kinematics import Arm
                 from .hands_on import _twin
 
-                twin, viewer = _twin(args, arm, Arm(params))
-            arm.enable()
-            arm.move_to(q[0], 2.0)
-            arm.wait_settled()
+                twin, viewer = _twin(args, driver, Arm(params))
+            driver.enable()
+            driver.move_to(q[0], 2.0)
+            driver.wait_settled()
             if twin is not None:
                 twin.start()
-            report = arm.stream((t, q), rate, progress=progress, force=args.force)
+            report = driver.stream((t, q), rate, progress=progress, force=args.force)
             print(file=sys.stderr)
-            st = arm.status()
+            st = driver.joint_state()
         finally:
             if twin is not None:
                 twin.stop()
@@ -225,20 +238,18 @@ def cmd_stream(args: argparse.Namespace) -> int:
     print(
         f"streamed {report.setpoints} of {n} setpoints at {report.rate_hz:.1f} Hz by {clock} "
         f"(requested {rate:.1f} Hz), {report.retries} retries, longest round trip "
-        f"{report.max_rtt * 1e3:.1f} ms; board: {st.stream_setpoints} setpoints, "
-        f"{st.stream_gaps} gaps, {st.watchdog_trips} watchdog trips"
+        f"{report.max_rtt * 1e3:.1f} ms; board: {board_summary(st)}"
     )
     return 0
 
 
 def cmd_status(args: argparse.Namespace) -> int:
     params = load_params(args)
-    with open_bridge(args.port, params) as arm:
-        st = arm.status()
-        info = arm.info
+    with open_bridge(args.port, params) as board:
+        d = dict(board.joint_state().detail)  # the board's raw STATUS
+        info = board.info
+    flags = d.pop("flag_names")
     if args.json:
-        d = {k: getattr(st, k) for k in st.__dataclass_fields__}
-        d["state"], d["flags"], d["last_error"] = st.state.name, int(st.flags), st.last_error.name
         print_json(to_jsonable(d))
         return 0
     assert info is not None
@@ -247,15 +258,14 @@ def cmd_status(args: argparse.Namespace) -> int:
         f"protocol {info.protocol_version}, firmware {major}.{minor}, {info.n_joints} joints, "
         f"{info.baud} baud, watchdog {info.watchdog * 1e3:.0f} ms ({info.watchdog_action})"
     )
-    flags = "|".join(f.name for f in Flag if f in st.flags) or "-"
-    print(f"state {st.state.name}, flags {flags}, uptime {st.uptime:.3f} s, last error {st.last_error.name}")
-    print("pulse (us): " + " ".join(f"{p:.1f}" for p in st.pulse_us))
+    print(f"state {d['state']}, flags {flags}, uptime {d['uptime']:.3f} s, last error {d['last_error']}")
+    print("pulse (us): " + " ".join(f"{p:.1f}" for p in d["pulse_us"]))
     print(
-        f"frames {st.rx_frames}, crc errors {st.crc_errors}, length errors {st.length_errors}, "
-        f"framing errors {st.framing_errors}, unknown commands {st.unknown_commands}, "
-        f"range errors {st.range_errors}, state errors {st.state_errors}, duplicates {st.duplicates}"
+        f"frames {d['rx_frames']}, crc errors {d['crc_errors']}, length errors {d['length_errors']}, "
+        f"framing errors {d['framing_errors']}, unknown commands {d['unknown_commands']}, "
+        f"range errors {d['range_errors']}, state errors {d['state_errors']}, duplicates {d['duplicates']}"
     )
-    print(f"stream: {st.stream_setpoints} setpoints, {st.stream_gaps} gaps, {st.watchdog_trips} watchdog trips")
+    print(f"stream: {d['stream_setpoints']} setpoints, {d['stream_gaps']} gaps, {d['watchdog_trips']} watchdog trips")
     return 0
 
 

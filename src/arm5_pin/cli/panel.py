@@ -42,7 +42,7 @@ def cmd_panel(args: argparse.Namespace) -> int:
         checker = CollisionChecker(arm, scene)
     if args.port == "sim":
         print("starting the emulated board ...", file=sys.stderr, flush=True)
-    bridge = ServoBridge(args.port, params)
+    bridge = ServoBridge(args.port, arm)
     try:
         controller = PanelController(bridge, arm, checker=checker)
         server = PanelServer(controller, port=args.http_port, scene=scene, programs_dir=args.programs)

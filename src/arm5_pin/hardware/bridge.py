@@ -87,6 +87,7 @@ __all__ = [
     "StreamReport",
     "SupplyLimitError",
     "VersionMismatchError",
+    "status_detail",
 ]
 
 log = logging.getLogger(__name__)
@@ -457,7 +458,8 @@ class ServoBridge:
         """The board's state (STATUS) in joint angles: ``q_command`` from the pulse widths
         (``None`` while no pulses run; NaN for a joint whose output is off), ``state`` from the
         controller's state and flags (ARMED and ACTIVE are ``HOLDING`` unless a ramp or stream
-        runs), ``time`` by the board's uptime (s). Hobby servos measure nothing else."""
+        runs), ``time`` by the board's uptime (s), ``detail`` the raw STATUS
+        (:func:`status_detail`). Hobby servos measure nothing else."""
         return self.state_of(self.status())
 
     def state_of(self, st: Status) -> JointState:
@@ -480,7 +482,7 @@ class ServoBridge:
             if on.any():
                 q = self.servo.angle_unchecked(pulses)
                 q[~on] = np.nan
-        return JointState(state=state, time=_board_seconds(st), q_command=q)
+        return JointState(state=state, time=_board_seconds(st), q_command=q, detail=status_detail(st))
 
     def clock(self) -> float:
         """The board's clock (s since its reset): an emulated board's own (without serial
@@ -852,6 +854,17 @@ class ServoBridge:
                     # a frame-level NAK: the board could not read our frame (seq unknown)
                     return item
                 log.debug("ignoring a stale reply (seq %d, waiting for %d)", item.seq, seq)
+
+
+def status_detail(st: Status) -> dict[str, object]:
+    """A STATUS as plain data: every field by its name (``state`` and ``last_error`` by their
+    names, ``flags`` as the integer, ``pulse_us`` as a list), and ``flag_names`` (``"A|B"`` or
+    ``"-"``)."""
+    d: dict[str, object] = {k: getattr(st, k) for k in st.__dataclass_fields__}
+    d["state"], d["flags"], d["last_error"] = st.state.name, int(st.flags), st.last_error.name
+    d["pulse_us"] = list(st.pulse_us)
+    d["flag_names"] = "|".join(f.name for f in Flag if f in st.flags) or "-"
+    return d
 
 
 def _board_seconds(st: Status) -> float:

@@ -50,6 +50,7 @@ import sys
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import tomlkit
@@ -58,8 +59,10 @@ from .._validate import array
 from ..description.params import PULSE_RANGE_US, ArmParams
 from ..exceptions import InputError
 from .firmware_config import TICKS_PER_US, firmware_config_header
-from .protocol import Command, move_data
 from .servo import ServoMap
+
+if TYPE_CHECKING:
+    from .driver import ServoDriver
 
 log = logging.getLogger(__name__)
 
@@ -244,16 +247,21 @@ def write_servo_calibration(
 class CalibrationSession:
     """Steps one joint's pulse at a time on the board and records reference points.
 
+    The pulses are sent as the joint angles the description's servo map gives them (every pulse
+    of the map's range is an angle within the joint's range, and maps back to the same tick).
+
     Args:
-        bridge: A connected :class:`~arm5_pin.hardware.bridge.ServoBridge`.
+        driver: An opened :class:`~arm5_pin.hardware.driver.ServoDriver` whose servos the
+            description's pulse calibration drives (the Mega2560 firmware's).
+        params: The arm description (its servo calibration is the one refined here).
         joints: Indices of the joints to calibrate, in order.
         say: Where messages for the person go (default: the log).
     """
 
-    def __init__(self, bridge: object, joints: list[int], say=None) -> None:
-        self.bridge = bridge
-        self.servo: ServoMap = bridge.servo  # type: ignore[attr-defined]
-        self.params: ArmParams = bridge.params  # type: ignore[attr-defined]
+    def __init__(self, driver: ServoDriver, params: ArmParams, joints: list[int], say=None) -> None:
+        self.driver = driver
+        self.params = params
+        self.servo = ServoMap(params)
         self.joints = joints
         self.k = 0
         self.say = say or log.info
@@ -271,14 +279,13 @@ class CalibrationSession:
 
     def start(self) -> None:
         """Enable and send the start pose: every joint in the middle of its pulse range."""
-        self.bridge.enable()  # type: ignore[attr-defined]
+        self.driver.enable()
         self.enabled = True
         self._send(0.0)
         self.say(f"calibrating {self._name()}: pulse {self.pulse[self.joint]:.1f} us")
 
     def _send(self, duration: float) -> None:
-        ticks = [int(round(p * TICKS_PER_US)) for p in self.pulse]
-        self.bridge.request(Command.MOVE, move_data(ticks, round(duration * 1000)))  # type: ignore[attr-defined]
+        self.driver.move_to(self.servo.angle(self.pulse), duration)
 
     def set_pulse(self, us: float) -> float:
         """Move the current joint to ``us`` (clamped into the description's pulse range)."""
@@ -349,7 +356,8 @@ class CalibrationSession:
         for deg in angles_deg:
             want = float(f.piecewise_pulse_at(math.radians(deg)))
             self.set_pulse(want)
-            board = self.bridge.status().pulse_us[j]  # type: ignore[attr-defined]
+            q = self.driver.joint_state().q_command
+            board = float(self.servo.pulse_us(q)[j]) if q is not None and np.isfinite(q).all() else math.nan
             self.say(f"{self._name()}: {deg:g} deg -> {want:.1f} us (board {board:.1f}); is the joint at {deg:g} deg?")
             out.append((deg, want, board))
         return out
@@ -357,7 +365,7 @@ class CalibrationSession:
     def stop(self) -> None:
         """Switch the outputs off (the servos go limp)."""
         if self.enabled:
-            self.bridge.disable()  # type: ignore[attr-defined]
+            self.driver.disable()
             self.enabled = False
 
 
@@ -385,7 +393,7 @@ def run_calibration_cli(args: argparse.Namespace) -> int:
         print(msg, flush=True)
 
     bridge = open_bridge(args.port, params)
-    session = CalibrationSession(bridge, joints, say)
+    session = CalibrationSession(bridge, params, joints, say)
     wrote = False
     try:
         session.start()

@@ -25,9 +25,9 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -190,6 +190,9 @@ class JointState:
         voltage: Supply voltage at each servo (V).
         current: Current per servo (A).
         faults: Faults the servos report now.
+        detail: What else the hardware reports, by name and in its own terms (the Mega2560
+            firmware: its raw STATUS, pulse widths and counters included), for displays and
+            diagnostics; control never depends on it.
     """
 
     state: DriverState
@@ -202,6 +205,7 @@ class JointState:
     voltage: np.ndarray | None = None
     current: np.ndarray | None = None
     faults: tuple[JointFault, ...] = field(default_factory=tuple)
+    detail: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def q(self) -> np.ndarray | None:

@@ -18,12 +18,14 @@ the mode (Cartesian or joint), the frame (base or tool) and the selected joint, 
   and a step into a collision is shortened (halved until free) or refused: the arm stops
   before contact.
 
-:class:`JogSession` runs the loop against a :class:`~arm5_pin.hardware.bridge.ServoBridge`:
-one STREAM setpoint per period (50 Hz by default) while a motion key is held (a key pressed
-while the arm is still starts a period at once, not at the next tick); when the keys
-are released it sends STOP (halt) in the next period (the deadman: the arm stops within one
-period); the board's stream watchdog holds the arm if the host dies mid-motion; ``space``
-sends ESTOP; ``q`` quits with the arm holding its pose.
+:class:`JogSession` runs the loop against a :class:`~arm5_pin.hardware.driver.ServoDriver`
+(the Mega2560 firmware's: :class:`~arm5_pin.hardware.bridge.ServoBridge`): one live setpoint
+(:meth:`~arm5_pin.hardware.driver.ServoDriver.send_setpoint`) per period (50 Hz by default)
+while a motion key is held (a key pressed while the arm is still starts a period at once, not
+at the next tick); when the keys
+are released it sends a stop (halt) in the next period (the deadman: the arm stops within one
+period); the hardware's watchdog holds the arm if the host dies mid-motion; ``space``
+sends an emergency stop; ``q`` quits with the arm holding its pose.
 
 Default keys (remappable with :func:`load_keymap`):
 
@@ -78,7 +80,7 @@ import tomllib
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -87,7 +89,9 @@ from .._validate import positive
 from ..exceptions import InputError
 from ..ik import jog_step
 from ..kinematics.model import Arm
-from .protocol import Command, Flag, stream_data
+
+if TYPE_CHECKING:
+    from .driver import ServoDriver
 
 log = logging.getLogger(__name__)
 
@@ -645,14 +649,14 @@ class JogReport:
 
     Attributes:
         periods: Control periods run.
-        setpoints: STREAM setpoints sent.
+        setpoints: Setpoints sent.
         stops: STOPs sent on key release (deadman).
         estopped: The session ended with an emergency stop.
         q: Final commanded pose (rad).
         waypoints: Poses recorded (``p``, ``l``) and I/O steps (``g``).
         timeline: ``(t [s], moving, q)`` per period (host clock).
         key_times: ``(t [s], key, down)`` of the events as they were applied (host clock).
-        send_times: ``t [s]`` at which each STREAM setpoint's frame was written (host clock).
+        send_times: ``t [s]`` at which each setpoint was sent (the session's clock).
         max_step_time: Longest computation of one period (s).
         late_periods: Periods whose deadline was missed.
     """
@@ -670,40 +674,42 @@ class JogReport:
     late_periods: int = 0
 
 
-def start_pose(bridge: object, q_start: np.ndarray | None) -> np.ndarray:
-    """Enable the board and give the pose to jog from (rad).
+def start_pose(driver: ServoDriver, q_start: np.ndarray | None) -> np.ndarray:
+    """Enable the hardware and give the pose to jog from (rad).
 
-    When the board already holds a pose (outputs on), jogging starts from it and nothing
-    moves. Otherwise the board is enabled and ``q_start`` is sent as the first pose: the board
-    ramps there (at the joints' speed limits) from the pose it remembers, and waits until it is
-    there; when it remembers none a servo takes it at once (send the pose the arm is in).
+    When the hardware already holds a pose on every joint (outputs on), jogging starts from it
+    and nothing moves. Otherwise it is enabled and ``q_start`` is sent as the first pose: the
+    hardware ramps there (at the joints' speed limits) from the pose it remembers, and this
+    waits until it is there; when it remembers none a servo takes it at once (send the pose the
+    arm is in).
 
     Raises:
-        JogError: The board holds no pose and no ``q_start`` was given.
+        JogError: The hardware holds no pose and no ``q_start`` was given.
+        ServoRangeError: ``q_start`` is outside the joint limits (nothing is sent).
     """
-    servo = bridge.servo  # type: ignore[attr-defined]
-    st = bridge.status()  # type: ignore[attr-defined]
-    if (st.flags & Flag.OUTPUTS_ON) and (st.flags & Flag.POSE_KNOWN):
-        q = np.clip(servo.angle(np.array(st.pulse_us)), servo.lower, servo.upper)
+    limits = driver.limits
+    st = driver.joint_state()
+    held = st.q
+    if st.enabled and held is not None and np.isfinite(held).all():
+        q = np.clip(held, limits.lower, limits.upper)
         log.info("the board holds a pose: jogging from %s deg", np.degrees(q).round(2).tolist())
         return q
     if q_start is None:
         raise JogError("start", "the board holds no pose: give the pose the arm is in (--start)")
-    q = servo.check_angles(q_start, field="start")
-    bridge.enable()  # type: ignore[attr-defined]
-    bridge.move_to(q, 0.0)  # type: ignore[attr-defined]
-    if hasattr(bridge, "wait_settled"):  # from a remembered pose the board ramps there first
-        bridge.wait_settled()
+    q = limits.check(q_start, field="start")
+    driver.enable()
+    driver.move_to(q, 0.0)
+    driver.wait_settled()  # from a remembered pose the hardware ramps there first
     log.info("enabled; first pose %s deg", np.degrees(q).round(2).tolist())
     return q
 
 
 class JogSession:
-    """Runs a :class:`JogController` against a board at the controller's rate.
+    """Runs a :class:`JogController` against the hardware at the controller's rate.
 
     Args:
-        bridge: A connected :class:`~arm5_pin.hardware.bridge.ServoBridge` (enabled, with a
-            pose: see :func:`start_pose`).
+        driver: An opened :class:`~arm5_pin.hardware.driver.ServoDriver` (enabled, with a pose:
+            see :func:`start_pose`).
         controller: The jog logic.
         keys: A key source (:class:`ScriptedKeys`, :class:`TerminalKeys` or anything with
             ``poll(now) -> [KeyEvent]``, ``done`` and ``end``).
@@ -713,9 +719,10 @@ class JogSession:
         on_step: Called with ``(t, JogStep)`` after each period (for a display).
         on_event: Called with ``(t, text)`` when something happens that a display should say:
             ``"waypoint recorded: NAME (joint move)"``, ``"gripper step recorded"``, ``"ESTOP"``.
-        clock: The clock of the periods and the keys (s). Default: the board's own clock for
-            scripted keys on an emulated board (``bridge.board.board_time``, which may run slower
-            than real time: a script's seconds are then the board's), else the host's. A
+        clock: The clock of the periods and the keys (s). Default: the hardware's own clock
+            for scripted keys where it has one (:meth:`~arm5_pin.hardware.driver.ServoDriver.clock`:
+            an emulated board's may run slower than real time, and a script's seconds are then
+            the board's), else the host's. A
             script's key events fall on the grid of periods (a key held 0.3 s is held for 15
             periods of 20 ms), also when the host runs late and catches up.
 
@@ -725,7 +732,7 @@ class JogSession:
 
     def __init__(
         self,
-        bridge: object,
+        driver: ServoDriver,
         controller: JogController,
         keys: object,
         *,
@@ -737,10 +744,10 @@ class JogSession:
         clock: Callable[[], float] | None = None,
     ) -> None:
         self.on_event = on_event
-        self.bridge = bridge
+        self.driver = driver
         if clock is None:
-            board_time = getattr(getattr(bridge, "board", None), "board_time", None)
-            clock = board_time if board_time is not None and isinstance(keys, ScriptedKeys) else time.monotonic
+            scripted = isinstance(keys, ScriptedKeys) and driver.capabilities.board_clock
+            clock = driver.clock if scripted else time.monotonic
         self.clock = clock
         self.c = controller
         self.keys = keys
@@ -748,7 +755,6 @@ class JogSession:
         self.tail = tail
         self._names: Iterator[str] = iter(list(names))
         self.on_step = on_step
-        self._index = 0
         self._streaming = False
 
     def _event(self, t: float, text: str) -> None:
@@ -759,10 +765,7 @@ class JogSession:
         return next(self._names, f"wp{n}")
 
     def _send(self, q: np.ndarray) -> None:
-        ticks = self.bridge.servo.ticks(q)  # type: ignore[attr-defined]
-        self._index = (self._index + 1) & 0xFFFF
-        dt_ms = max(1, round(1000.0 * self.c.dt))
-        self.bridge.request(Command.STREAM, stream_data(self._index, dt_ms, [int(t) for t in ticks]))  # type: ignore[attr-defined]
+        self.driver.send_setpoint(q, self.c.dt)
 
     def run(self, max_seconds: float = math.inf) -> JogReport:
         """Run until ``q``, ESTOP, the end of a script (plus ``tail``) or ``max_seconds``."""
@@ -802,7 +805,7 @@ class JogSession:
                     rep.key_times.append((now, ev.key, ev.down))
                     action = self.c.handle(ev)
                     if action == "estop":
-                        self.bridge.estop()  # type: ignore[attr-defined]
+                        self.driver.estop()
                         log.warning("ESTOP: the pulses are off; enable again to continue")
                         rep.estopped = True
                         self._event(now, "ESTOP: the pulses are off")
@@ -832,7 +835,7 @@ class JogSession:
                     self._streaming = True
                     rep.setpoints += 1
                 elif self._streaming:
-                    self.bridge.stop(halt=True)  # type: ignore[attr-defined]
+                    self.driver.stop(halt=True)
                     self._streaming = False
                     rep.stops += 1
                 rep.max_step_time = max(rep.max_step_time, time.perf_counter() - t_start)
@@ -851,7 +854,7 @@ class JogSession:
                     break
         finally:
             if self._streaming and not rep.estopped:
-                self.bridge.stop(halt=True)  # type: ignore[attr-defined]
+                self.driver.stop(halt=True)
                 rep.stops += 1
             self._streaming = False
         rep.q = self.c.q.copy()

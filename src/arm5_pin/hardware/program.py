@@ -53,6 +53,7 @@ import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import tomlkit
@@ -66,7 +67,9 @@ from ..motion import plan_cartesian
 from ..trajectory import hold, plan_move
 from ..trajectory.spline import SampledTrajectory
 from .jog import Waypoint
-from .protocol import Command, Flag, stream_data
+
+if TYPE_CHECKING:
+    from .driver import ServoDriver
 
 log = logging.getLogger(__name__)
 
@@ -535,30 +538,28 @@ class RunReport:
 
 
 def run_plan(
-    bridge: object, plan: Plan, rate_hz: float = 50.0, twin: object | None = None, settle_timeout: float = 10.0
+    driver: ServoDriver, plan: Plan, rate_hz: float = 50.0, twin: object | None = None, settle_timeout: float = 10.0
 ) -> RunReport:
-    """Stream a plan to a board that holds ``plan.q_start`` (see :func:`~arm5_pin.hardware.jog.start_pose`).
+    """Stream a plan to hardware that holds ``plan.q_start`` (see :func:`~arm5_pin.hardware.jog.start_pose`).
 
-    One STREAM setpoint per period, paced by the host's clock (an emulated board's: its own);
-    the twin (optional) is told each setpoint and, unless its threads run
-    (:meth:`~arm5_pin.hardware.twin.LiveTwin.start`), sampled at its rate; command segments
-    are logged as placeholders. Ends with a STOP that lets
-    the last setpoint finish, and returns when the board reports that it no longer moves (or
-    after ``settle_timeout`` s); then the arm holds.
+    One live setpoint per period (:meth:`~arm5_pin.hardware.driver.ServoDriver.send_setpoint`),
+    every one checked against the limits before the first is sent, paced by the driver's clock
+    (an emulated board's own, which may run slower than real time); the twin (optional) is told
+    each setpoint and, unless its threads run (:meth:`~arm5_pin.hardware.twin.LiveTwin.start`),
+    sampled at its rate; command segments are logged as placeholders. Ends with a stop that
+    lets the last setpoint finish, and returns when the hardware reports that it no longer moves
+    (or after ``settle_timeout`` s); then the arm holds.
     """
     times, q, events = plan.samples(rate_hz)
-    bridge.servo.check_angles(q)  # type: ignore[attr-defined]
-    ticks = bridge.servo.ticks(q)  # type: ignore[attr-defined]
+    q = driver.limits.check(q)
     starts = {n: seg for n, seg in events}
-    dt_ms = max(1, round(1000.0 / rate_hz))
+    dt = 1.0 / rate_hz
     every = 1 if twin is None else max(1, int(rate_hz // max(20.0, twin.rate_hz)))  # type: ignore[attr-defined]
     threaded = twin is not None and getattr(twin, "running", False)
     commands = []
-    index = 0
-    board_time = getattr(getattr(bridge, "board", None), "board_time", None)
-    clock = board_time if board_time is not None else time.monotonic
+    clock = driver.clock
     t0 = clock()
-    for k, row in enumerate(ticks):
+    for k, row in enumerate(q):
         wait = t0 + times[k] - clock()
         while wait > 0:  # a board clock never runs ahead of the host's: sleep, then look again
             time.sleep(wait)
@@ -566,14 +567,14 @@ def run_plan(
         if k in starts:
             log.info("placeholder command: %s (no output on the board)", starts[k].command)
             commands.append(starts[k].command)
-        index = (index + 1) & 0xFFFF
-        bridge.request(Command.STREAM, stream_data(index, dt_ms, [int(t) for t in row]))  # type: ignore[attr-defined]
+        driver.send_setpoint(row, dt)
         if twin is not None:
             twin.command(q[k])  # type: ignore[attr-defined]
             if not threaded and k % every == 0:
                 twin.sample()  # type: ignore[attr-defined]
-    bridge.stop(halt=False)  # type: ignore[attr-defined]
-    end = time.monotonic() + settle_timeout
-    while time.monotonic() < end and bridge.status().flags & Flag.MOVING:  # type: ignore[attr-defined]
-        time.sleep(0.02)
-    return RunReport(len(plan.segments), len(ticks), clock() - t0, commands)
+    driver.stop(halt=False)
+    try:
+        driver.wait_settled(timeout=settle_timeout)
+    except TimeoutError:
+        log.warning("the arm still moved %g s after the plan's last setpoint", settle_timeout)
+    return RunReport(len(plan.segments), len(q), clock() - t0, commands)

@@ -31,18 +31,19 @@ from __future__ import annotations
 import logging
 import math
 import threading
-import time
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._validate import nonnegative, positive
 from ..description.params import ArmParams
 from ..exceptions import InputError
-from .protocol import Command, parse_status
-from .servo import ServoMap
+
+if TYPE_CHECKING:
+    from .driver import ServoDriver
 
 log = logging.getLogger(__name__)
 
@@ -165,11 +166,12 @@ class TwinSample:
     """One look at the arm.
 
     Attributes:
-        t: Time since the twin started by its clock (s): the board's own for an emulated board,
-            else the host's.
+        t: Time since the twin started by the driver's clock (s): an emulated board's own.
         commanded: Joint angles the host commanded last (rad), or ``None``.
-        reported: Joint angles from the board's STATUS pulses (rad), or ``None`` (outputs off).
-        servo: Joint angles of the emulated servo model (rad), or ``None`` (a real board).
+        reported: Joint angles the hardware reports it commands (rad; the Mega2560: its STATUS
+            pulses), or ``None`` (outputs off, or not asked).
+        servo: Joint angles of the servo shafts (rad): the emulated servo model, or the measured
+            positions of servos with position feedback; ``None`` when unknown (a real PWM board).
         error: ``commanded - actual`` (rad), actual = servo model if known, else reported.
     """
 
@@ -185,25 +187,36 @@ class TwinSample:
         return float(np.degrees(np.max(np.abs(self.error)))) if self.error is not None else math.nan
 
 
+def emulated_servos(driver: object) -> tuple[ServoTrace, object] | None:
+    """The servo model of an emulated Mega2560 board behind ``driver``: its shafts' trace and the
+    servo map that turns their pulse widths into angles; ``None`` for any other hardware."""
+    from .bridge import ServoBridge
+
+    if not isinstance(driver, ServoBridge) or driver.board is None or driver.board.pulse_file is None:
+        return None
+    return ServoTrace(driver.board.pulse_file, [j.servo.pin for j in driver.params.joints]), driver.servo
+
+
 @dataclass
 class LiveTwin:
-    """Samples the board's pose next to the commanded one and shows both in a viewer.
+    """Samples the hardware's pose next to the commanded one and shows both in a viewer.
 
     Args:
-        bridge: The connected :class:`~arm5_pin.hardware.bridge.ServoBridge`.
+        driver: The opened :class:`~arm5_pin.hardware.driver.ServoDriver`.
         viewer: An :class:`~arm5_pin.viz.ArmViewer` (optional): the actual arm solid, the
             commanded arm as its planned ghost.
         rate_hz: Sampling rate of :meth:`start` (Hz, at least 20), by the twin's clock.
-        use_status: Ask the board for STATUS at each sample (a serial round trip, shared with
-            the streaming loop: the bridge takes one exchange at a time). Off, only the servo
+        use_status: Ask the hardware for its state at each sample
+            (:meth:`~arm5_pin.hardware.driver.ServoDriver.joint_state`: a round trip, shared with
+            the streaming loop: the driver takes one exchange at a time). Off, only the servo
             model of an emulated board is read (no traffic).
 
     Call :meth:`command` with every pose sent, then :meth:`sample` (or run :meth:`start` /
     :meth:`stop`: threads of their own). ``samples`` keeps every sample. The twin's clock is
-    an emulated board's own (``bridge.board.board_time``), else the host's.
+    the driver's (:meth:`~arm5_pin.hardware.driver.ServoDriver.clock`: an emulated board's own).
     """
 
-    bridge: object
+    driver: ServoDriver
     viewer: object | None = None
     rate_hz: float = 25.0
     use_status: bool = True
@@ -213,11 +226,9 @@ class LiveTwin:
         positive(self.rate_hz, "rate_hz", error=TwinError, unit="Hz")
         if self.rate_hz < 20.0:
             raise TwinError("rate_hz", f"must be at least 20 Hz, got {self.rate_hz:g}")
-        params: ArmParams = self.bridge.params  # type: ignore[attr-defined]
-        self.servo_map = ServoMap(params)
-        board = getattr(self.bridge, "board", None)
-        path = getattr(board, "pulse_file", None)
-        self.trace = ServoTrace(path, [j.servo.pin for j in params.joints]) if path is not None else None
+        self.limits = self.driver.limits
+        model = emulated_servos(self.driver)
+        self.trace, self._trace_map = model if model is not None else (None, None)
         self._commanded: np.ndarray | None = None
         self._thread: threading.Thread | None = None
         self._drawer: threading.Thread | None = None
@@ -225,27 +236,25 @@ class LiveTwin:
         self._fresh = threading.Event()  # a sample waits to be drawn
         self._latest: TwinSample | None = None
         self.drawn = 0  #: samples the viewer showed (the newest each time it was free)
-        self.clock = getattr(board, "board_time", None) or time.monotonic
+        self.clock = self.driver.clock
         self._t0 = self.clock()
 
     def command(self, q: np.ndarray) -> None:
         """Tell the twin the pose just commanded (rad)."""
         self._commanded = np.array(q, dtype=float)
 
-    def _angles(self, pulse_us: np.ndarray) -> np.ndarray | None:
-        if not np.all(np.isfinite(pulse_us)) or np.any(pulse_us <= 0):
-            return None
-        return self.servo_map.angle_unchecked(pulse_us)
-
     def sample(self) -> TwinSample:
-        """Read the board (STATUS, the servo model) once and update the viewer (while the
+        """Read the hardware (its state, the servo model) once and update the viewer (while the
         threads run: hand the sample to the drawing thread)."""
         reported = servo = None
         if self.use_status:
-            frame = self.bridge.request(Command.STATUS)  # type: ignore[attr-defined]
-            reported = self._angles(np.array(parse_status(frame.data).pulse_us))
+            st = self.driver.joint_state()
+            reported = _complete(st.q_command)
+            servo = _complete(st.q_measured)
         if self.trace is not None:
-            servo = self._angles(self.trace.poll().copy())
+            shaft = self.trace.poll().copy()
+            if np.all(np.isfinite(shaft)) and np.all(shaft > 0):
+                servo = self._trace_map.angle_unchecked(shaft)  # type: ignore[union-attr]
         cmd = self._commanded
         actual = servo if servo is not None else reported
         error = cmd - actual if cmd is not None and actual is not None else None
@@ -263,7 +272,7 @@ class LiveTwin:
             return
         actual = s.servo if s.servo is not None else s.reported
         if actual is not None:
-            self.viewer.show(np.clip(actual, self.servo_map.lower, self.servo_map.upper))  # type: ignore[attr-defined]
+            self.viewer.show(np.clip(actual, self.limits.lower, self.limits.upper))  # type: ignore[attr-defined]
         if s.commanded is not None:
             self.viewer.show_planned(s.commanded)  # type: ignore[attr-defined]
         self.drawn += 1
@@ -330,3 +339,8 @@ class LiveTwin:
         if len(self.samples) < 2:
             return 0.0
         return (len(self.samples) - 1) / (self.samples[-1].t - self.samples[0].t)
+
+
+def _complete(q: np.ndarray | None) -> np.ndarray | None:
+    """``q`` when every joint's angle is known, else ``None``."""
+    return q if q is not None and np.all(np.isfinite(q)) else None
