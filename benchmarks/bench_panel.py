@@ -74,7 +74,7 @@ def screenshot(server: PanelServer, path: str) -> None:
     c = server.controller
     c.status_every = 2  # the twin again (the trials ran without STATUS polls)
     c._poll_status()
-    if c.status.state.name not in ("ARMED", "ACTIVE"):
+    if c.status is None or not c.status.enabled:
         c.enable()
     c.heartbeat()
     with sync_playwright() as p:
@@ -294,7 +294,7 @@ def board_part(args: argparse.Namespace) -> None:
             for trial in range(args.trials):
                 # -- slider: joint1 to a new angle from rest -------------------------------
                 controller._poll_status()
-                if controller.status.state.name not in ("ARMED", "ACTIVE"):
+                if controller.status is None or not controller.status.enabled:
                     controller.enable()
                 # rest (pulses on) at a pose other than the commanded one, so that a move happens
                 controller.move_joints(np.radians([90, 90, 0, 0, 90 + (5 if trial % 2 else -5)]))

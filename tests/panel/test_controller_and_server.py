@@ -25,7 +25,7 @@ import pytest
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
-from arm5_pin.hardware.bridge import ServoBridge
+from arm5_pin.hardware.bridge import ServoBridge, board_status
 from arm5_pin.hardware.jog import Waypoint
 from arm5_pin.hardware.program import Program
 from arm5_pin.hardware.protocol import State
@@ -78,16 +78,21 @@ def wait_for(cond, what: str, c: PanelController | None = None):
     raise AssertionError(f"timed out waiting for {what}")
 
 
+def board(c: PanelController):
+    """The board's raw STATUS, read through the controller (which updates its state and twin)."""
+    return board_status(c._poll_status())
+
+
 def board_wait(c: PanelController, seconds: float):
     """Wait until the board's own clock has run ``seconds``; returns its last STATUS."""
-    t0 = c._poll_status().uptime
-    return wait_for(lambda: (st := c._poll_status()).uptime >= t0 + seconds and st, f"{seconds} s of board time", c)
+    t0 = board(c).uptime
+    return wait_for(lambda: (st := board(c)).uptime >= t0 + seconds and st, f"{seconds} s of board time", c)
 
 
 def settle(c: PanelController):
     """Wait for the motion to end and the board's pulses to hold for 0.1 s of its clock."""
     wait_for(lambda: c._motion is None, "the motion to end", c)
-    prev = c._poll_status()
+    prev = board(c)
     while True:
         st = board_wait(c, 0.1)
         if st.pulse_us == prev.pulse_us:
@@ -166,8 +171,8 @@ def test_program_pause_resume_and_loop(controller) -> None:
     c.run_program("p", loop=True)
     wait_for(lambda: (c.snapshot()["motion"] or {}).get("progress", 0) > 0.2, "a fifth of the program", c)
     c.pause()
-    q1 = c.servo.angle(board_wait(c, 0.1).pulse_us)
-    np.testing.assert_allclose(c.servo.angle(board_wait(c, 0.2).pulse_us), q1, atol=1e-9)  # paused: holds
+    q1 = c.bridge.servo.angle(board_wait(c, 0.1).pulse_us)
+    np.testing.assert_allclose(c.bridge.servo.angle(board_wait(c, 0.2).pulse_us), q1, atol=1e-9)  # paused: holds
     c.resume()
     wait_for(lambda: (c.snapshot()["motion"] or {}).get("loops", 0) >= 1, "the second pass", c)
     c.halt("test")
@@ -179,12 +184,12 @@ def test_estop_needs_an_explicit_enable(controller) -> None:
     c.move_joints(np.radians([100, 90, 0, 0, 90]))
     wait_for(lambda: c._streaming, "the stream to start", c)
     c.estop()  # written while the control thread streams: the frame takes the bridge's next seq
-    st = c._poll_status()
+    st = board(c)
     assert st.state == State.ESTOP and not st.outputs_on and c._motion is None
     with pytest.raises(PanelError, match="enable"):
         c.set_joint(0, 1.0)
     c.enable()  # protocol 2 refuses a frame behind the newest: nothing here may be stale
-    assert c.status.state == State.ARMED
+    assert board_status(c.status).state == State.ARMED
 
 
 def test_estop_during_a_stream_leaves_nothing_stale(controller) -> None:
@@ -195,7 +200,7 @@ def test_estop_during_a_stream_leaves_nothing_stale(controller) -> None:
         wait_for(lambda k=k, t=ticks: c.ticks >= t + 1 + 2 * k, "control periods", c)  # at varying points
         c.estop()
         c.enable()
-    st = c._poll_status()
+    st = board(c)
     assert st.state == State.ARMED
     assert not [e for _, e in c.events if "refused ENABLE" in e or "refused STATUS" in e]
 
@@ -356,8 +361,8 @@ def test_estop_overtakes_2000_queued_messages(server) -> None:
         assert done()["dropped"] >= n - done_at_estop - 1  # one may have been running already
         c.enable()
         ws.send('{"type": "\\u0065stop"}')  # JSON spelt unlike the reader's quick look: still an E-STOP
-        wait_for(lambda: c._poll_status().state == State.ESTOP, "the escaped E-STOP", c)
-    st = c._poll_status()
+        wait_for(lambda: board(c).state == State.ESTOP, "the escaped E-STOP", c)
+    st = board(c)
     assert st.state == State.ESTOP and not st.outputs_on and c._motion is None
     c.set_speed(0.3)
 
@@ -383,14 +388,14 @@ def test_estop_socket_overtakes_the_page_socket(server) -> None:
         assert first["thread"] == "arm5-panel-estop-socket"  # written by the E-STOP socket's own thread
         ran = sum(first["counts"][k] - base[k] for k in ("run", "skipped", "refused"))
         assert ran < n and first["counts"]["received"] - base["received"] < n + 1, "not ahead of the queue"
-        assert c._poll_status().state == State.ESTOP
+        assert board(c).state == State.ESTOP
         held = sum(server.counts[k] for k in ("run", "skipped", "refused"))
         ws.send(json.dumps({"type": "estop"}))  # the same E-STOP, in order: drops what was before it
         ws.send(json.dumps({"type": "speed", "value": 0.45}))
         wait_for(lambda: c.speed == 0.45, "the message after the E-STOP", c)
         assert sum(server.counts[k] for k in ("run", "skipped", "refused")) - held <= 2  # (one was running)
         assert server.counts["dropped"] - base["dropped"] >= n - ran - 1
-    assert c._motion is None and c._poll_status().state == State.ESTOP
+    assert c._motion is None and board(c).state == State.ESTOP
     c.set_speed(0.3)
 
 
@@ -427,7 +432,7 @@ def test_estop_socket_is_its_own_server_on_127_0_0_1_with_the_panel_checks(serve
     c = server.controller
     c.estop()
     c.enable()
-    assert c._poll_status().state == State.ARMED
+    assert board(c).state == State.ARMED
     n = len(server.estops)
     for origin in (page, f"http://localhost:{server.port}", None):  # the page, either name; no Origin
         with connect(server.estop_url, origin=origin, open_timeout=PATIENCE) as stop:
@@ -436,7 +441,7 @@ def test_estop_socket_is_its_own_server_on_127_0_0_1_with_the_panel_checks(serve
             wait_for(lambda n=n: len(server.estops) > n, "the E-STOP on the E-STOP socket", c)
         assert server.estops[-1]["channel"] == "/estop"
         n = len(server.estops)
-    wait_for(lambda: c._poll_status().state == State.ESTOP, "the board in ESTOP", c)
+    wait_for(lambda: board(c).state == State.ESTOP, "the board in ESTOP", c)
     assert c._motion is None
 
 
@@ -561,7 +566,7 @@ def test_a_slider_message_replaced_in_the_queue_is_skipped(server) -> None:
             ws.send(json.dumps({"type": "joint", "index": 0, "value": math.radians(90 - k * 0.1)}))
         st = settle(c)
         assert server.counts["skipped"] > skipped, "every message of the drag was run"
-        assert abs(np.degrees(c.servo.angle(st.pulse_us)[0]) - (90 - 199 * 0.1)) < 0.3, "not the last value"
+        assert abs(np.degrees(c.bridge.servo.angle(st.pulse_us)[0]) - (90 - 199 * 0.1)) < 0.3, "not the last value"
 
 
 def test_one_rule_for_program_names(bridge, tmp_path) -> None:

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from arm5_pin.hardware.bridge import ServoBridge
+from arm5_pin.hardware.bridge import ServoBridge, board_status
 from arm5_pin.hardware.protocol import State
 from arm5_pin.kinematics.model import Arm
 from arm5_pin.panel import PanelController, PanelServer
@@ -64,7 +64,7 @@ def wait_for(cond, timeout=PATIENCE, what="condition"):
 
 def status(server):
     c = server.controller
-    return c._poll_status()
+    return board_status(c._poll_status())
 
 
 def board_wait(server, seconds):
@@ -162,7 +162,7 @@ def test_slider_moves_the_pulse_to_the_calibrated_value(rig, page) -> None:
     c = rig.controller
     target = np.radians(60.0)
     slide(page, 0, 60)
-    expected = c.servo.pulse_us(np.r_[target, c.q_cmd[1:]])[0]  # the calibration: 60 deg -> us
+    expected = c.bridge.servo.pulse_us(np.r_[target, c.q_cmd[1:]])[0]  # the calibration: 60 deg -> us
     wait_for(lambda: abs(status(rig).pulse_us[0] - expected) < 0.6, what=f"the joint1 pulse {expected} us")
     t = status(rig).uptime
     widths = wait_for(lambda: (w := pin_widths_after(rig, 0, t)).size >= 3 and list(w), what="pulses on the pin")
@@ -303,7 +303,7 @@ def test_closing_the_controlling_page_stops_motion(rig, page) -> None:
         p2 = board_wait(rig, 0.3).pulse_us[0]
         assert p1 == p2, "the pulse kept changing after the controlling page closed"
         assert any("the controlling page closed" in e for _, e in c.events[-5:]), c.events[-5:]
-        q = c.servo.angle(status(rig).pulse_us)[0]
+        q = c.bridge.servo.angle(status(rig).pulse_us)[0]
         assert np.degrees(q) > 30, "the joint went on to the slider's target"
         assert status(rig).state == State.ACTIVE, "the board holds its pose"
     finally:
@@ -381,7 +381,7 @@ def test_slider_drag_is_throttled_and_ends_on_its_last_value(rig, page) -> None:
         what="the slider's last value as target",
     )
     st = settled(rig)
-    assert abs(np.degrees(c.servo.angle(st.pulse_us)[0]) - 40) < 0.3
+    assert abs(np.degrees(c.bridge.servo.angle(st.pulse_us)[0]) - 40) < 0.3
 
 
 def test_ik_target_is_previewed_before_it_runs(rig, page) -> None:
@@ -452,6 +452,7 @@ def test_slider_into_a_box_of_the_scene_is_refused(scene_rig, browser) -> None:
         assert widths.size > 3 and np.allclose(widths, before[0], atol=0.6), "joint1 pulsed another width"
         # a move that stays clear of the box still runs
         slide(page, 0, 75)
-        wait_for(lambda: abs(np.degrees(c.servo.angle(status(rig).pulse_us)[0]) - 75) < 0.3, what="joint1 at 75 deg")
+        servo = c.bridge.servo
+        wait_for(lambda: abs(np.degrees(servo.angle(status(rig).pulse_us)[0]) - 75) < 0.3, what="joint1 at 75 deg")
     finally:
         page.close()

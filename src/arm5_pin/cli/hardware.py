@@ -249,6 +249,7 @@ def cmd_status(args: argparse.Namespace) -> int:
         d = dict(board.joint_state().detail)  # the board's raw STATUS
         info = board.info
     flags = d.pop("flag_names")
+    d.pop("retries")  # the host's count, not the board's
     if args.json:
         print_json(to_jsonable(d))
         return 0

@@ -4,6 +4,7 @@ header."""
 
 from .bridge import ServoBridge
 from .driver import (
+    CommandRefusedError,
     DriverCapabilities,
     DriverError,
     DriverLimits,
@@ -19,6 +20,7 @@ from .firmware_config import firmware_config_header
 from .servo import ServoMap
 
 __all__ = [
+    "CommandRefusedError",
     "DriverCapabilities",
     "DriverError",
     "DriverLimits",

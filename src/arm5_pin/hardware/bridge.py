@@ -44,7 +44,15 @@ from .._validate import integer, nonnegative, positive
 from ..description.params import ArmParams
 from ..exceptions import InputError
 from ..trajectory import Resampleable
-from .driver import DriverCapabilities, DriverError, DriverLimits, DriverState, JointState, StreamReport
+from .driver import (
+    CommandRefusedError,
+    DriverCapabilities,
+    DriverError,
+    DriverLimits,
+    DriverState,
+    JointState,
+    StreamReport,
+)
 from .emulator import EmulatedBoard
 from .firmware_config import check_joint_count
 from .protocol import (
@@ -87,6 +95,7 @@ __all__ = [
     "StreamReport",
     "SupplyLimitError",
     "VersionMismatchError",
+    "board_status",
     "status_detail",
 ]
 
@@ -124,7 +133,7 @@ class VersionMismatchError(BridgeError):
     arm description (joint count, pulse limits): regenerate and upload the firmware."""
 
 
-class NakError(BridgeError):
+class NakError(BridgeError, CommandRefusedError):
     """The board refused a command.
 
     Attributes:
@@ -459,7 +468,8 @@ class ServoBridge:
         (``None`` while no pulses run; NaN for a joint whose output is off), ``state`` from the
         controller's state and flags (ARMED and ACTIVE are ``HOLDING`` unless a ramp or stream
         runs), ``time`` by the board's uptime (s), ``detail`` the raw STATUS
-        (:func:`status_detail`). Hobby servos measure nothing else."""
+        (:func:`status_detail`) and ``retries``, the frames sent again so far. Hobby servos
+        measure nothing else."""
         return self.state_of(self.status())
 
     def state_of(self, st: Status) -> JointState:
@@ -482,7 +492,9 @@ class ServoBridge:
             if on.any():
                 q = self.servo.angle_unchecked(pulses)
                 q[~on] = np.nan
-        return JointState(state=state, time=_board_seconds(st), q_command=q, detail=status_detail(st))
+        detail = status_detail(st)
+        detail["retries"] = self.retry_count  # the host's: frames sent again so far
+        return JointState(state=state, time=_board_seconds(st), q_command=q, detail=detail)
 
     def clock(self) -> float:
         """The board's clock (s since its reset): an emulated board's own (without serial
@@ -865,6 +877,25 @@ def status_detail(st: Status) -> dict[str, object]:
     d["pulse_us"] = list(st.pulse_us)
     d["flag_names"] = "|".join(f.name for f in Flag if f in st.flags) or "-"
     return d
+
+
+def board_status(state: JointState) -> Status:
+    """The raw STATUS a :class:`~arm5_pin.hardware.driver.JointState` of a bridge carries (the
+    inverse of :func:`status_detail`).
+
+    Raises:
+        BridgeInputError: ``state`` did not come from a bridge (no STATUS in its detail).
+    """
+    d = state.detail
+    try:
+        values = {k: d[k] for k in Status.__dataclass_fields__}
+        values["state"] = State[d["state"]]
+        values["flags"] = Flag(d["flags"])
+        values["last_error"] = ErrorCode[d["last_error"]]
+        values["pulse_us"] = tuple(d["pulse_us"])
+    except (KeyError, TypeError) as exc:
+        raise BridgeInputError("state", f"carries no board STATUS (missing {exc})") from exc
+    return Status(**values)
 
 
 def _board_seconds(st: Status) -> float:

@@ -43,6 +43,11 @@ class DriverError(Arm5Error):
     went away, no answer, a refused command."""
 
 
+class CommandRefusedError(DriverError):
+    """The hardware refused a command (not enabled, emergency-stopped, an argument it does not
+    take); the link itself works."""
+
+
 class ServoRangeError(InputError):
     """A joint angle (or a servo's raw position) outside the joint's range, or not a finite number;
     raised before anything is sent.

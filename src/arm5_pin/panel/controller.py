@@ -1,9 +1,10 @@
-"""The panel's controller: every motion the page asks for, checked and streamed to the board.
+"""The panel's controller: every motion the page asks for, checked and streamed to the hardware.
 
-:class:`PanelController` owns a connected :class:`~arm5_pin.hardware.bridge.ServoBridge` (or
-any object with its public API) and runs one control thread at ``rate_hz`` (50 Hz) that sends
-the next setpoint of the current motion as a STREAM frame and polls the board's STATUS for the
-live twin. A motion is one of:
+:class:`PanelController` owns an opened :class:`~arm5_pin.hardware.driver.ServoDriver` (the
+Mega2560 firmware's: :class:`~arm5_pin.hardware.bridge.ServoBridge`) and runs one control
+thread at ``rate_hz`` (50 Hz) that sends the next setpoint of the current motion
+(:meth:`~arm5_pin.hardware.driver.ServoDriver.send_setpoint`) and polls the hardware's state for
+the live twin. A motion (:mod:`arm5_pin.panel.motions`) is one of:
 
 * ``target``: the joints go to a target (the page's sliders) at ``speed`` times each joint's
   speed limit;
@@ -15,17 +16,19 @@ live twin. A motion is one of:
   length;
 * ``trajectory``: a planned move (:func:`arm5_pin.trajectory.plan_move`) to an IK target, or a
   program of :mod:`arm5_pin.hardware.program` (joint S-curves and straight tool lines, planned
-  as a whole by :func:`~arm5_pin.hardware.program.plan_program`), streamed sample by sample.
+  as a whole by :func:`~arm5_pin.hardware.program.plan_program`: :mod:`arm5_pin.panel.programs`),
+  streamed sample by sample.
 
 Every value is checked as the library checks it before anything moves: joint angles by the
-servo map's range check (:meth:`~arm5_pin.hardware.servo.ServoMap.check_angles`, the same check
-that :meth:`ServoBridge.move_to` applies), every setpoint again before it is sent, and, with a
+driver's limits (:meth:`~arm5_pin.hardware.driver.DriverLimits.check`, the check the driver
+applies), every setpoint again before it is sent, and, with a
 :class:`~arm5_pin.collision.CollisionChecker` (or any collision callable ``is_free(q) -> bool``),
 every target, every planned sample and every setpoint (a configuration in collision is never
 sent; a motion that reaches one stops before it, and the colliding links are kept in
-:attr:`PanelController.collision` for the page). Streaming keeps the board's stream watchdog
-armed, so a host that dies mid-motion leaves the board holding (or releasing, as the
-description says) within the watchdog time.
+:attr:`PanelController.collision` for the page). Streaming keeps the hardware's watchdog
+armed, so a host that dies mid-motion leaves the arm holding (or releasing, as the
+description says) within the watchdog time. What the page shows is built in
+:mod:`arm5_pin.panel.view`.
 
 The live twin (:class:`~arm5_pin.hardware.twin.LiveTwin`, fed with every setpoint) gives the
 tracking error: commanded minus actual, where actual is the emulated servo model when the
@@ -48,11 +51,10 @@ from __future__ import annotations
 
 import logging
 import math
-import re
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -60,16 +62,19 @@ import numpy as np
 
 from .. import _query, _validate
 from .._query import CollisionQuery, as_query
-from ..hardware.bridge import BridgeError, NakError
-from ..hardware.jog import JogController, Waypoint
-from ..hardware.program import Program, ProgramError, plan_program
-from ..hardware.protocol import Command, State, Status, stream_data
-from ..hardware.servo import ServoMap, ServoRangeError
+from ..hardware.driver import CommandRefusedError, DriverError, JointState, ServoDriver, ServoRangeError
+from ..hardware.jog import JogController
+from ..hardware.program import Program
 from ..hardware.twin import LiveTwin, TwinSample
 from ..ik import solve_ik
 from ..kinematics.model import Arm
 from ..trajectory import plan_move
+from . import programs, view
 from .errors import PanelError, PanelInputError
+from .motions import JogMotion, Motion, Pace, TargetMotion, TrajectoryMotion
+from .programs import PROGRAM_NAME, TEACH_MOVES
+
+__all__ = ["FRAMES", "JOG_MODES", "PROGRAM_NAME", "TEACH_MOVES", "PanelController", "Program"]
 
 log = logging.getLogger(__name__)
 
@@ -81,39 +86,6 @@ JOG_MODES = ("hold", "step")
 MAX_JOG_STEP = 0.05
 #: Fastest tool speed of a jog (m/s).
 MAX_JOG_SPEED = 0.2
-#: The one rule for program names (the page's Record waypoint, Save, Run and the program folder):
-#: 1..40 letters, digits, '-' and '_', so that a name is also the program's file name.
-PROGRAM_NAME = re.compile(r"[A-Za-z0-9_-]{1,40}")
-
-
-@dataclass
-class _Motion:
-    kind: str  # "target", "jog", "trajectory"
-    label: str = ""
-    target: np.ndarray | None = None
-    direction: np.ndarray | None = None  # jog: unit vector in the jog's frame
-    frame: str = "base"  # jog: base or tool
-    jog_speed: float = 0.0  # jog: tool speed (m/s)
-    jogger: JogController | None = None  # jog: the key-jog logic of arm5_pin.hardware.jog
-    deadline: float = math.inf  # hold-to-move: end of the jog without a repeat (monotonic s)
-    remaining: float = math.inf  # step jog: distance left (m)
-    times: np.ndarray | None = None
-    Q: np.ndarray | None = None
-    k: int = 0
-    program: str | None = None
-    segment: int = 0  # program: index of the plan segment the current sample belongs to
-    starts: list[int] = field(default_factory=list)  # program: first sample of each segment
-    labels: list[str] = field(default_factory=list)  # program: each segment's description
-    loop_plan: tuple[np.ndarray, list[int], list[str]] | None = None  # program: the next pass
-    loop: bool = False
-    loops_done: int = 0
-    paused: bool = False
-    created: float = field(default_factory=time.perf_counter)
-    first_sent: float | None = None
-
-
-#: What a taught waypoint is reached by (the moves of :mod:`arm5_pin.hardware.program`).
-TEACH_MOVES = ("joint", "line")
 
 
 @dataclass
@@ -133,11 +105,12 @@ def _direction(value: object, field_name: str) -> np.ndarray:
 
 
 class PanelController:
-    """Drives the board for the panel (see the module docstring).
+    """Drives the hardware for the panel (see the module docstring).
 
     Args:
-        bridge: A connected :class:`~arm5_pin.hardware.bridge.ServoBridge`.
-        arm: The arm model (default: built from ``bridge.params``).
+        driver: An opened :class:`~arm5_pin.hardware.driver.ServoDriver`.
+        arm: The arm model, whose joints the driver drives (default for a
+            :class:`~arm5_pin.hardware.bridge.ServoBridge`: built from its description).
         is_free: Optional collision callable ``is_free(q) -> bool`` (rad); every target, every
             setpoint and every sample of a planned move is checked with it.
         checker: Optional :class:`~arm5_pin.collision.CollisionQuery` (the arm in its scene):
@@ -154,12 +127,16 @@ class PanelController:
         page_timeout: The page's worker stops beating when the page's own timers have not run
             for this long (s): a page that hangs stops the motion after ``page_timeout +
             heartbeat_timeout`` at most, a page that draws slowly does not.
-        status_every: Poll STATUS every this many control periods.
+        status_every: Poll the hardware's state every this many control periods.
+
+    Raises:
+        PanelInputError: No ``arm`` for a driver that does not know its arm, or an arm whose
+            joints are not the driver's.
     """
 
     def __init__(
         self,
-        bridge: Any,
+        driver: ServoDriver,
         arm: Arm | None = None,
         *,
         is_free: Callable[[np.ndarray], bool] | None = None,
@@ -172,10 +149,14 @@ class PanelController:
         page_timeout: float = 4.0,
         status_every: int = 2,
     ) -> None:
-        self.bridge = bridge
-        self.params = bridge.params
-        self.servo: ServoMap = bridge.servo
-        self._loop_arm = arm if arm is not None else Arm(self.params)
+        self.driver = driver
+        self.limits = driver.limits
+        self._loop_arm = arm if arm is not None else _arm_of(driver)
+        if tuple(self._loop_arm.joint_names) != tuple(self.limits.names):
+            raise PanelInputError(
+                "arm", f"the arm's joints {self._loop_arm.joint_names} are not the driver's {list(self.limits.names)}"
+            )
+        self.params = self._loop_arm.params
         self.arm = Arm(self.params)  # for planning, under self._plan_lock (an Arm is not thread-safe)
         self.checker = None if checker is None else as_query(checker, "checker", PanelInputError)
         self._check_lock = threading.Lock()  # a checker's data is not thread-safe
@@ -199,7 +180,7 @@ class PanelController:
         self.collision: dict[str, Any] | None = None
         self.rate_hz = _validate.positive(rate_hz, "rate_hz", error=PanelInputError, unit="Hz")
         self.dt = 1.0 / self.rate_hz
-        self.speed = self._check_speed(speed)
+        self._pace = Pace(self._loop_arm.velocity_limit, self.dt, self._check_speed(speed))
         self.jog_speed = self._check_jog_speed(jog_speed)
         self.jog_hold = _validate.positive(jog_hold, "jog_hold", error=PanelInputError, unit="s")
         self.heartbeat_timeout = _validate.positive(
@@ -207,17 +188,17 @@ class PanelController:
         )
         self.page_timeout = _validate.positive(page_timeout, "page_timeout", error=PanelInputError, unit="s")
         self.status_every = max(1, int(status_every))
-        self.n = self.servo.n_joints
+        self.n = self.limits.n_joints
         self._lock = threading.RLock()  # controller state
-        self._bridge_lock = threading.Lock()  # one frame at a time on the serial port
+        self._bridge_lock = threading.Lock()  # one exchange at a time with the hardware
         self._plan_lock = threading.Lock()
-        self._motion: _Motion | None = None
+        self._motion: Motion | None = None
         self._streaming = False
         self._stop_pending: bool | None = None  # None: nothing; True: STOP(halt); False: STOP(finish)
-        self._index = 0
         self._wake = threading.Event()
         self._last_beat = time.monotonic()
-        self.status: Status | None = None
+        #: The hardware's last state (:meth:`~arm5_pin.hardware.driver.ServoDriver.joint_state`).
+        self.status: JointState | None = None
         self.status_time = 0.0
         self.rtt = 0.0
         self.naks = 0
@@ -247,17 +228,28 @@ class PanelController:
         #: count periods instead of wall-clock seconds, which a busy machine stretches).
         self.ticks = 0
         #: The live twin: told every setpoint; its samples pair it with the board's pose.
-        self.twin = LiveTwin(bridge, use_status=False)
+        self.twin = LiveTwin(driver, use_status=False)
         self.twin_sample: TwinSample | None = None
         self.error_history: list[float] = []  # largest joint tracking error of recent samples (rad)
-        st = self._poll_status()
-        q0 = self._loop_arm.neutral()
-        if st is not None and st.outputs_on and all(p > 0 for p in st.pulse_us):
-            try:
-                q0 = self.servo.angle(st.pulse_us)
-            except ServoRangeError:
-                pass
-        self.q_cmd: np.ndarray = np.clip(np.asarray(q0, dtype=float), self.servo.lower, self.servo.upper)
+        self._poll_status()
+        q0 = self.board_q()
+        if q0 is None:
+            q0 = self._loop_arm.neutral()
+        self.q_cmd: np.ndarray = np.clip(np.asarray(q0, dtype=float), self.limits.lower, self.limits.upper)
+
+    @property
+    def bridge(self) -> ServoDriver:
+        """The driver (:attr:`driver`)."""
+        return self.driver
+
+    @property
+    def speed(self) -> float:
+        """The fraction (0.01..1) of the joint speed limits the panel's motions use."""
+        return self._pace.speed
+
+    @speed.setter
+    def speed(self, value: float) -> None:
+        self._pace.speed = value
 
     # -- life cycle ------------------------------------------------------------------------
     def start(self) -> None:
@@ -278,7 +270,7 @@ class PanelController:
             self._thread = None
         with self._bridge_lock:
             if self._streaming:
-                self._try(lambda: self.bridge.stop(halt=True))
+                self._try(lambda: self.driver.stop(halt=True))
                 self._streaming = False
 
     def __enter__(self) -> PanelController:
@@ -310,8 +302,8 @@ class PanelController:
         self._estopped.set()  # before the frame: no tick or command starts a motion after it
         self._motion = None  # a plain assignment: the tick re-checks it before it writes a setpoint
         try:
-            self.bridge.estop_now()
-        except (BridgeError, OSError) as exc:
+            self.driver.estop_now()
+        except (DriverError, OSError) as exc:
             self._event(f"E-STOP: the immediate frame failed: {exc}")
         t1 = time.perf_counter()
         self.last_estop = {"entered": t0, "written": t1}
@@ -336,7 +328,7 @@ class PanelController:
             self.preview = None
         with self._bridge_lock:
             self._streaming = False
-            self._try(self.bridge.estop)
+            self._try(self.driver.estop)
         t0 = self.last_estop.get("entered", time.perf_counter())
         dt = time.perf_counter() - t0
         self.last_estop = {**self.last_estop, "answered": t0 + dt}
@@ -362,7 +354,7 @@ class PanelController:
             self._stops += 1
             self.stop = {"reason": reason, "kind": kind, "time": time.time(), "id": self._stops}
 
-    def _start(self, motion: _Motion) -> None:
+    def _start(self, motion: Motion) -> None:
         """Make ``motion`` the current one (state lock held): refused after an E-STOP until
         :meth:`enable`; clears the previous stop's reason."""
         if self._estopped.is_set():
@@ -397,9 +389,9 @@ class PanelController:
             gen = self._estop_gen
             with self._bridge_lock:
                 self._streaming = False
-                self._try(self.bridge.enable, raise_=True)
+                self._try(self.driver.enable, raise_=True)
                 if self._estop_gen != gen:  # its frame may have reached the board before ENABLE
-                    self._try(self.bridge.estop)
+                    self._try(self.driver.estop)
                 else:
                     self._estopped.clear()
         if self._estop_gen != gen:
@@ -415,7 +407,7 @@ class PanelController:
             self._stop_pending = None
         with self._bridge_lock:
             self._streaming = False
-            self._try(self.bridge.disable, raise_=True)
+            self._try(self.driver.disable, raise_=True)
         self._event("disabled")
         self._poll_status()
 
@@ -435,14 +427,14 @@ class PanelController:
         return v
 
     def check_q(self, q: object, field_name: str = "q") -> np.ndarray:
-        """``q`` (rad) checked as the bridge checks it (joint ranges, finite) and by ``is_free``.
+        """``q`` (rad) checked as the driver checks it (joint ranges, finite) and by ``is_free``.
 
         Raises:
             ServoRangeError: Outside a joint range or not finite.
             PanelError: In collision.
         """
         v = _validate.vector(q, field_name, self.n, error=PanelInputError)  # numbers only: no "0.5", no true
-        a = self.servo.check_angles(v, field=field_name)
+        a = self.limits.check(v, field=field_name)
         if self.is_free is not None and not self.is_free(a):
             self._refuse(a, f"{field_name}: the configuration is in collision")
         return a
@@ -469,7 +461,7 @@ class PanelController:
 
     def _target_path(self, q0: np.ndarray, target: np.ndarray) -> np.ndarray:
         """The setpoints a ``target`` motion will send from ``q0`` (each joint at its speed)."""
-        step = self._loop_arm.velocity_limit * self.speed * self.dt
+        step = self._pace.step
         n = int(np.ceil(np.max(np.abs(target - q0) / step))) if np.any(target != q0) else 0
         out = [q0]
         q = q0.copy()
@@ -482,8 +474,8 @@ class PanelController:
         if self._estopped.is_set():
             raise PanelError("the board is in E-STOP: enable it first")
         st = self.status
-        if st is None or st.state not in (State.ARMED, State.ACTIVE):
-            name = st.state.name if st is not None else "unknown"
+        if st is None or not st.enabled:
+            name = str(st.detail.get("state", st.state.name)) if st is not None else "unknown"
             raise PanelError(f"the board is {name}: enable it first")
 
     def set_speed(self, value: object) -> None:
@@ -500,11 +492,10 @@ class PanelController:
             raise PanelInputError("index", f"expected a joint index 0..{self.n - 1}, got {j}")
         v = _validate.real(value, "value", error=PanelInputError, unit="rad")
         with self._lock:
-            m = self._motion
-            base = m.target.copy() if m is not None and m.kind == "target" and m.target is not None else self.q_cmd
-            q = base.copy()
+            heading = self._motion.heading() if self._motion is not None else None
+            q = (heading if heading is not None else self.q_cmd).copy()
         q[j] = v
-        return self.move_joints(q, label=f"{self.servo.names[j]}")
+        return self.move_joints(q, label=f"{self.limits.names[j]}")
 
     def move_joints(self, q: object, label: str = "joints") -> np.ndarray:
         """Go to the joint angles ``q`` (rad) at the panel's speed. Returns the checked target."""
@@ -517,7 +508,7 @@ class PanelController:
                 if not self.is_free(qk):
                     self._refuse(qk, f"{label}: the move collides {k * self.dt:.2f} s after its start")
         with self._lock:
-            self._start(_Motion("target", label=label, target=target))
+            self._start(TargetMotion(label=label, target=target, pace=self._pace))
             self.preview = None
             self.collision = None
         self._wake.set()
@@ -558,15 +549,8 @@ class PanelController:
         with self._lock:
             m = self._motion
             now = time.monotonic()
-            if (
-                mode == "hold"
-                and m is not None
-                and m.kind == "jog"
-                and m.frame == frame
-                and np.allclose(m.direction, d, atol=1e-6)
-            ):
-                m.deadline = now + self.jog_hold  # a repeat: keep going
-                return
+            if mode == "hold" and m is not None and m.repeat(frame, d, now + self.jog_hold):
+                return  # a repeat: keep going
             jogger = JogController(
                 self._loop_arm,
                 self.q_cmd,
@@ -577,13 +561,14 @@ class PanelController:
             )
             jogger.held = keys
             self._start(
-                _Motion(
-                    "jog",
+                JogMotion(
                     label=f"jog {frame} {np.round(d, 3).tolist()}",
+                    jogger=jogger,
+                    arm=self._loop_arm,
                     direction=d,
                     frame=frame,
-                    jogger=jogger,
                     jog_speed=v,
+                    dt=self.dt,
                     deadline=now + self.jog_hold if mode == "hold" else math.inf,
                     remaining=math.inf if mode == "hold" else length,
                 )
@@ -595,7 +580,7 @@ class PanelController:
     def jog_release(self) -> None:
         """End a held jog now."""
         with self._lock:
-            if self._motion is not None and self._motion.kind == "jog" and math.isfinite(self._motion.deadline):
+            if self._motion is not None and self._motion.release():
                 self._motion = None
                 if self._streaming:
                     self._stop_pending = True
@@ -614,7 +599,7 @@ class PanelController:
                 acceleration_limit=self.arm.acceleration_limit * self.speed,
             )
         times, Q = traj.resample(self.rate_hz)
-        Q = self.servo.check_angles(Q, field="trajectory")
+        Q = self.limits.check(Q, field="trajectory")
         if self.is_free is not None:
             for k, q in enumerate(Q):
                 if not self.is_free(q):
@@ -667,7 +652,7 @@ class PanelController:
             if not np.allclose(prev["q_start"], self.q_cmd, atol=1e-6):
                 self.preview = None
                 raise PanelError("the arm moved since the preview: preview again")
-            self._start(_Motion("trajectory", label="IK move", times=prev["times"], Q=prev["Q"]))
+            self._start(TrajectoryMotion(label="IK move", times=prev["times"], Q=prev["Q"], dt=self.dt))
             self.collision = None
             self.preview = None
 
@@ -676,23 +661,17 @@ class PanelController:
         ``joint`` move (an S-curve) or a ``line`` move (the tool on a straight line). Returns the
         program's step count."""
         name = self._program_name(program)
-        if move not in TEACH_MOVES:
-            raise PanelInputError("move", f"expected one of {', '.join(TEACH_MOVES)}, got {move!r}")
+        move = programs.check_move(move)
         with self._lock:
             q = self.q_cmd.copy()
             prog = self.programs.get(name)
             if prog is None:
                 prog = Program(name, self.speed, {}, [])
                 self.programs[name] = prog
-            k = len(prog.waypoints) + 1
-            while f"wp{k}" in prog.waypoints:
-                k += 1
             with self._plan_lock:
-                taught = Program.from_waypoints(self.arm, [Waypoint(f"wp{k}", q, move)])
-            prog.waypoints.update(taught.waypoints)
-            prog.steps += taught.steps
+                wp = programs.teach(self.arm, prog, q, move)
             count = len(prog.steps)
-        self._event(f"{name}: waypoint wp{k} recorded ({move} move)")
+        self._event(f"{name}: waypoint {wp} recorded ({move} move)")
         return count
 
     def add_program(self, name: object, waypoints: Sequence[object], moves: Sequence[str] | None = None) -> Program:
@@ -700,14 +679,8 @@ class PanelController:
         by joint moves (or ``moves[k]``: ``joint`` / ``line``)."""
         n = self._program_name(name)
         wps = [self.check_q(w, f"{n}.waypoints[{k}]") for k, w in enumerate(waypoints)]
-        if not wps:
-            raise PanelInputError("waypoints", "a program needs at least one waypoint")
-        moves = list(moves) if moves is not None else ["joint"] * len(wps)
-        if len(moves) != len(wps) or any(m not in TEACH_MOVES for m in moves):
-            raise PanelInputError("moves", f"expected {len(wps)} of {', '.join(TEACH_MOVES)}, got {moves!r}")
         with self._plan_lock:
-            taught = [Waypoint(f"wp{k + 1}", q, m) for k, (q, m) in enumerate(zip(wps, moves, strict=True))]
-            prog = Program.from_waypoints(self.arm, taught, speed=self.speed, name=n)
+            prog = programs.through_waypoints(self.arm, n, wps, moves, self.speed)
         with self._lock:
             self.programs[n] = prog
         return prog
@@ -741,29 +714,16 @@ class PanelController:
 
     @staticmethod
     def _program_name(name: object, field_name: str = "program") -> str:
-        """``name`` checked by :data:`PROGRAM_NAME` (one rule for teach, save, run and load)."""
-        if not isinstance(name, str) or not PROGRAM_NAME.fullmatch(name):
-            raise PanelInputError(
-                field_name, f"a program name is 1..40 letters, digits, '-' and '_' (a file name), got {name!r}"
-            )
-        return name
+        """``name`` checked by :data:`~arm5_pin.panel.programs.PROGRAM_NAME` (one rule for teach,
+        save, run and load)."""
+        return programs.program_name(name, field_name)
 
     def _plan_program(self, prog: Program, q_start: np.ndarray) -> tuple[np.ndarray, list[int], list[str]]:
         """A program planned from ``q_start`` (every sample checked): its setpoints at the
         control rate, the first sample of each segment and the segments' labels."""
         with self._plan_lock:
-            try:
-                plan = plan_program(self.arm, prog, q_start, is_free=self.is_free, check_rate_hz=self.rate_hz)
-            except ProgramError as exc:
-                raise PanelError(f"program {prog.name}: {exc}") from exc
-            _, Q, _ = plan.samples(self.rate_hz)
-            starts, labels, n = [], [], 0
-            for k, seg in enumerate(plan.segments):
-                _, qs = seg.trajectory.resample(self.rate_hz)  # type: ignore[attr-defined]
-                starts.append(n)
-                labels.append(seg.label if not seg.command else f"{seg.label}: {seg.command} (placeholder)")
-                n += len(qs) - (1 if k else 0)
-        Q = self.servo.check_angles(Q, field="program")
+            Q, starts, labels = programs.plan_setpoints(self.arm, prog, q_start, self.rate_hz, self.is_free)
+        Q = self.limits.check(Q, field="program")
         return Q, starts, labels
 
     def run_program(self, name: object, loop: bool = False) -> None:
@@ -786,8 +746,7 @@ class PanelController:
         again = self._plan_program(prog, Q[-1]) if loop else None
         with self._lock:
             self._start(
-                _Motion(
-                    "trajectory",
+                TrajectoryMotion(
                     label=f"program {n}",
                     times=np.arange(len(Q)) * self.dt,
                     Q=Q,
@@ -796,6 +755,7 @@ class PanelController:
                     labels=labels,
                     loop_plan=again,
                     loop=loop,
+                    dt=self.dt,
                 )
             )
             self.preview = None
@@ -807,9 +767,9 @@ class PanelController:
         """Pause a running program or move (stops where it is; :meth:`resume` goes on)."""
         with self._lock:
             m = self._motion
-            if m is None or m.kind != "trajectory":
+            if m is None:
                 raise PanelError("nothing to pause")
-            m.paused = True
+            m.pause()
             if self._streaming:
                 self._stop_pending = True
 
@@ -819,9 +779,9 @@ class PanelController:
         self._require_enabled()
         with self._lock:
             m = self._motion
-            if m is None or not m.paused or m.Q is None:
+            if m is None:
                 raise PanelError("nothing paused")
-            q_next = m.Q[min(m.k + 1, len(m.Q) - 1)]
+            q_next = m.resume_point()
             if np.max(np.abs(q_next - self.q_cmd)) > 2 * float(np.max(self._loop_arm.velocity_limit)) * self.dt:
                 raise PanelError("the arm moved since the pause: run the program again")
             m.paused = False
@@ -830,17 +790,17 @@ class PanelController:
 
     # -- the control thread ----------------------------------------------------------------
     def _try(self, fn: Callable[[], Any], raise_: bool = False) -> Any:
-        """Call a bridge function (bridge lock held by the caller); count and log refusals."""
+        """Call a driver function (driver lock held by the caller); count and log refusals."""
         t0 = time.perf_counter()
         try:
             out = fn()
-        except NakError as exc:
+        except CommandRefusedError as exc:
             self.naks += 1
             self._event(str(exc))
             if raise_:
                 raise
             return None
-        except BridgeError as exc:
+        except DriverError as exc:
             self.errors += 1
             self._event(str(exc))
             if raise_:
@@ -849,9 +809,10 @@ class PanelController:
         self.rtt = time.perf_counter() - t0
         return out
 
-    def _poll_status(self) -> Status | None:
+    def _poll_status(self) -> JointState | None:
+        """Read the hardware's state (and sample the twin); ``None`` when the read failed."""
         with self._bridge_lock:
-            st = self._try(self.bridge.status)
+            st = self._try(self.driver.joint_state)
         if st is not None:
             with self._lock:
                 self.status = st
@@ -875,63 +836,12 @@ class PanelController:
         return st
 
     def board_q(self) -> np.ndarray | None:
-        """The pose the board reports (rad, from its pulses), or None when the outputs are off."""
+        """The pose the hardware reports (rad), or None while it reports none on every joint."""
         st = self.status
-        if st is None or not st.outputs_on or any(p <= 0 for p in st.pulse_us):
+        q = st.q if st is not None else None
+        if q is None or not np.all(np.isfinite(q)):
             return None
-        try:
-            return self.servo.angle(st.pulse_us)
-        except ServoRangeError:
-            return None
-
-    def _next_setpoint(self, m: _Motion, now: float) -> np.ndarray | None:
-        """The motion's next setpoint, or None when it has ended (state lock held)."""
-        q = self.q_cmd
-        if m.kind == "target":
-            step = self._loop_arm.velocity_limit * self.speed * self.dt
-            dq = np.clip(m.target - q, -step, step)
-            if np.all(np.abs(m.target - q) < 1e-9):
-                return None
-            return q + dq
-        if m.kind == "jog":
-            if now > m.deadline or m.remaining <= 1e-6:
-                return None
-            jogger = m.jogger
-            jogger.q = q.copy()  # from the pose actually commanded
-            jogger.linear_speed = max(1e-6, min(m.jog_speed, m.remaining / self.dt))
-            s = jogger.step()
-            moved = float(np.linalg.norm(self._loop_arm.fk(s.q)[:3, 3] - self._loop_arm.fk(q)[:3, 3]))
-            if not s.moving or moved < 1e-7:
-                why = {"collision": "a collision", "obstacle": "an obstacle"}
-                why = why.get(s.reason, "a joint limit or singularity")
-                self._stopped(f"jog: the tool cannot move further that way ({why})", "fault")
-                self._event(f"jog: the tool cannot move further that way ({why})")
-                return None
-            q_next = s.q
-            if math.isfinite(m.remaining):
-                m.remaining -= moved
-            return q_next
-        # trajectory
-        if m.paused:
-            return None
-        m.k += 1
-        if m.k >= len(m.Q) and m.loop and m.loop_plan is not None:
-            # the next pass, planned and checked when the program started (from its last waypoint)
-            m.Q, m.starts, m.labels = m.loop_plan
-            m.times = np.arange(len(m.Q)) * self.dt
-            m.k = 1 if len(m.Q) > 1 else 0
-            m.loops_done += 1
-            if m.program is not None:
-                self._event(f"program {m.program}: pass {m.loops_done + 1}")
-        if m.k < len(m.Q):
-            if m.starts:
-                seg = max(i for i, s0 in enumerate(m.starts) if s0 <= m.k)
-                if seg != m.segment:
-                    m.segment = seg
-                    if "placeholder" in m.labels[seg]:
-                        self._event(f"program {m.program}: {m.labels[seg]}")
-            return m.Q[m.k]
-        return None
+        return np.array(q, dtype=float)
 
     def _tick(self, tick: int) -> None:
         now = time.monotonic()
@@ -947,14 +857,20 @@ class PanelController:
                     self._stopped(why, "fault")
                     self._event(f"motion stopped: {why}")
             if m is not None:
-                q_next = self._next_setpoint(m, now)
-                if q_next is None and not (m.kind == "trajectory" and m.paused):
+                q_next = m.next_setpoint(self.q_cmd, now)
+                events, m.events = m.events, []
+                for text in events:
+                    self._event(text)
+                if m.fault is not None:
+                    self._stopped(m.fault, "fault")
+                    self._event(m.fault)
+                if q_next is None and not m.paused:
                     self._motion = None
                     if self._streaming:
                         self._stop_pending = False
             if q_next is not None:
                 try:
-                    q_next = self.servo.check_angles(q_next, field="setpoint")
+                    q_next = self.limits.check(q_next, field="setpoint")
                     if self.is_free is not None and not self.is_free(q_next):
                         self._refuse(q_next, "the next setpoint is in collision")
                 except (ServoRangeError, PanelError) as exc:
@@ -966,9 +882,11 @@ class PanelController:
             stop = self._stop_pending
             self._stop_pending = None
         if q_next is not None:
-            ticks = [int(t) for t in self.servo.ticks(q_next)]
-            self._index = (self._index + 1) & 0xFFFF
-            data = stream_data(self._index, max(1, round(self.dt * 1000)), ticks)
+
+            def send(q: np.ndarray = q_next) -> bool:
+                self.driver.send_setpoint(q, self.dt)
+                return True
+
             with self._bridge_lock:
                 with self._lock:
                     # not cancelled (E-STOP, halt) since it was computed
@@ -977,9 +895,9 @@ class PanelController:
                     if m.first_sent is None:
                         m.first_sent = time.perf_counter()
                         self.last_motion_start = {"created": m.created, "sent": m.first_sent}
-                    reply = self._try(lambda: self.bridge.request(Command.STREAM, data))
+                    sent = self._try(send)
                     with self._lock:
-                        if reply is not None:
+                        if sent:
                             self._streaming = True
                             self.q_cmd = q_next
                             self.twin.command(q_next)
@@ -990,7 +908,7 @@ class PanelController:
         elif stop is not None:
             with self._bridge_lock:
                 if self._streaming:
-                    self._try(lambda: self.bridge.stop(halt=stop))
+                    self._try(lambda: self.driver.stop(halt=stop))
                     self._streaming = False
         if tick % self.status_every == 0:
             self._poll_status()
@@ -1019,89 +937,31 @@ class PanelController:
         """Everything the page shows, as plain data (angles in rad, lengths in m, times in s)."""
         with self._lock:
             st = self.status
-            m = self._motion
-            motion = None
-            if m is not None:
-                motion = {"kind": m.kind, "label": m.label, "paused": m.paused}
-                if m.kind == "trajectory" and m.Q is not None:
-                    motion["progress"] = min(1.0, m.k / max(1, len(m.Q) - 1))
-                    if m.program is not None:
-                        motion.update(
-                            program=m.program,
-                            segment=m.segment,
-                            segments=len(m.starts),
-                            step=m.labels[m.segment] if m.labels else "",
-                            loops=m.loops_done,
-                            loop=m.loop,
-                        )
             q_board = self.board_q()
-            prev = self.preview
-            out: dict[str, Any] = {
+            return {
                 "stop": None if self.stop is None else dict(self.stop),
                 "q_cmd": self.q_cmd.tolist(),
                 "q_board": None if q_board is None else q_board.tolist(),
-                "motion": motion,
+                "motion": None if self._motion is None else self._motion.view(),
                 "speed": self.speed,
                 "programs": {k: len(p.steps) for k, p in self.programs.items()},
                 "collision": None if self.collision is None else dict(self.collision),
-                "twin": self._twin_view(),
-                "preview": None
-                if prev is None
-                else {k: prev[k] for k in ("position", "approach", "q", "duration", "position_error")},
+                "twin": view.twin_view(self.twin_sample, self.error_history),
+                "preview": view.preview_view(self.preview),
                 "events": [e[1] for e in self.events[-8:]],
                 "link": {
                     "rtt_ms": self.rtt * 1e3,
-                    "retries": int(getattr(self.bridge, "retry_count", 0)),
+                    "retries": int(st.detail.get("retries", 0)) if st is not None else 0,
                     "naks": self.naks,
                     "errors": self.errors,
                     "status_age_s": time.monotonic() - self.status_time if st is not None else None,
                 },
+                "board": view.board_view(st),
             }
-            if st is not None:
-                out["board"] = {
-                    "state": st.state.name,
-                    "outputs_on": st.outputs_on,
-                    "pulse_us": list(st.pulse_us),
-                    "counters": {
-                        k: getattr(st, k)
-                        for k in (
-                            "rx_frames",
-                            "crc_errors",
-                            "length_errors",
-                            "framing_errors",
-                            "unknown_commands",
-                            "range_errors",
-                            "state_errors",
-                            "duplicates",
-                            "stream_setpoints",
-                            "stream_gaps",
-                            "watchdog_trips",
-                        )
-                    },
-                    "last_error": st.last_error.name,
-                    "uptime_s": st.uptime,
-                }
-            else:
-                out["board"] = None
-        return out
-
-    def _twin_view(self) -> dict[str, Any] | None:
-        s = self.twin_sample
-        if s is None:
-            return None
-        return {
-            "source": "servo model" if s.servo is not None else "reported",
-            "error": None if s.error is None else s.error.tolist(),
-            "max_error": None if s.error is None else float(np.max(np.abs(s.error))),
-            "recent_max_error": max(self.error_history) if self.error_history else None,
-        }
 
     def joints_info(self) -> list[dict[str, Any]]:
         """Name and limits (rad) of each joint."""
-        return [
-            {"name": name, "lower": float(lo), "upper": float(hi)}
-            for name, lo, hi in zip(self.servo.names, self.servo.lower, self.servo.upper, strict=True)
-        ]
+        return view.joints_info(self.limits)
 
     def scene_view(self) -> dict[str, Any]:
         """What the 3-D scene shows: the commanded and reported poses, the tool trace, the preview."""
@@ -1112,6 +972,15 @@ class PanelController:
                 "q_cmd": self.q_cmd.tolist(),
                 "q_board": None if q_board is None else q_board.tolist(),
                 "trace": list(self.trace),
-                "preview_full": None if prev is None else {k: prev[k] for k in ("q", "position", "path")},
+                "preview_full": view.scene_preview(prev),
                 "collision": None if self.collision is None else dict(self.collision),
             }
+
+
+def _arm_of(driver: ServoDriver) -> Arm:
+    """The arm model of a driver that knows its description (the Mega2560's bridge)."""
+    from ..hardware.bridge import ServoBridge
+
+    if isinstance(driver, ServoBridge):
+        return Arm(driver.params)
+    raise PanelInputError("arm", f"give the arm model the {type(driver).__name__} drives")
