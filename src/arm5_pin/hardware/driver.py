@@ -25,9 +25,9 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -41,6 +41,11 @@ if TYPE_CHECKING:
 class DriverError(Arm5Error):
     """Base class of the errors of a driver's link and hardware: a port that cannot be opened or
     went away, no answer, a refused command."""
+
+
+class CommandRefusedError(DriverError):
+    """The hardware refused a command (not enabled, emergency-stopped, an argument it does not
+    take); the link itself works."""
 
 
 class ServoRangeError(InputError):
@@ -190,6 +195,9 @@ class JointState:
         voltage: Supply voltage at each servo (V).
         current: Current per servo (A).
         faults: Faults the servos report now.
+        detail: What else the hardware reports, by name and in its own terms (the Mega2560
+            firmware: its raw STATUS, pulse widths and counters included), for displays and
+            diagnostics; control never depends on it.
     """
 
     state: DriverState
@@ -202,6 +210,7 @@ class JointState:
     voltage: np.ndarray | None = None
     current: np.ndarray | None = None
     faults: tuple[JointFault, ...] = field(default_factory=tuple)
+    detail: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def q(self) -> np.ndarray | None:
