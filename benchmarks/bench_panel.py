@@ -106,8 +106,72 @@ def screenshot(server: PanelServer, path: str) -> None:
 SCENARIOS = ("idle", "drag 60/s", "2,000 queued")
 
 
+class Page:
+    """The page's side of the trials in a process of its own, as a browser is: it holds both
+    websockets and sends what it is told (one JSON line per order on its stdin, one answer line
+    on its stdout), so that nothing it does competes with the panel for the panel's interpreter."""
+
+    def __init__(self, url: str, estop_url: str, origin: str) -> None:
+        cmd = [sys.executable, __file__, "--page", url, estop_url, origin]
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1)
+        self.hello = self.ask({"op": "hello"})
+
+    def ask(self, order: dict) -> dict:
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self.proc.stdin.write(json.dumps(order) + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            raise SystemExit(f"the page's process ended (exit {self.proc.wait()})")
+        return json.loads(line)
+
+    def send(self, *msgs: dict) -> None:
+        self.ask({"op": "send", "msgs": list(msgs)})
+
+    def close(self) -> None:
+        if self.proc.stdin is not None:
+            self.proc.stdin.close()
+        self.proc.wait(timeout=60)
+
+
+def page_main(url: str, estop_url: str, origin: str) -> None:
+    """The page's process (see :class:`Page`)."""
+    with connect(url, origin=origin, open_timeout=60, max_queue=None) as ws:
+        stop_ws = connect(estop_url, origin=origin, open_timeout=60)
+        hello = json.loads(ws.recv(timeout=60))
+        for line in sys.stdin:
+            order = json.loads(line)
+            answer: dict = {}
+            op = order["op"]
+            if op == "hello":
+                answer = {"client": hello["client"]}
+            elif op == "send":
+                for msg in order["msgs"]:
+                    ws.send(json.dumps(msg))
+            elif op == "drag":  # joint1 dragged back and forth, one message per 1/60 s
+                t_next = time.perf_counter()
+                for i in range(order["n"]):
+                    ws.send(
+                        json.dumps({"type": "joint", "index": 0, "value": float(np.radians(90 - 20 * np.sin(i / 15)))})
+                    )
+                    t_next += 1 / 60
+                    time.sleep(max(0.0, t_next - time.perf_counter()))
+            elif op == "queue":  # two sliders in turn, so that none replaces the one before it
+                for i in range(order["n"]):
+                    value = float(np.radians(90 + 10 * ((i // 2) % 2)))
+                    ws.send(json.dumps({"type": "joint", "index": i % 2, "value": value}))
+            elif op == "estop":
+                answer["t_sent"] = time.perf_counter()  # before the send: the latency is at most what it says
+                if order["channel"] == "/estop":
+                    stop_ws.send(json.dumps({"type": "estop", "client": hello["client"]}))
+                ws.send(json.dumps({"type": "estop"}))
+            print(json.dumps(answer), flush=True)
+        stop_ws.close()
+
+
 def queue_trials(per_round: int, scene_arg: str) -> list[dict]:
-    """``per_round`` trials of each scenario on a fresh panel (this process's ``arm5_pin``)."""
+    """``per_round`` trials of each scenario on a fresh panel (this process's ``arm5_pin``); the
+    page in a process of its own."""
     bridge = ServoBridge("sim", timeout=5.0)
     scene = None if scene_arg == "none" else Scene.paper() if scene_arg == "paper" else Scene.from_file(scene_arg)
     checker = None if scene is None else CollisionChecker(Arm(bridge.params), scene)
@@ -115,6 +179,7 @@ def queue_trials(per_round: int, scene_arg: str) -> list[dict]:
     server = PanelServer(controller, scene=scene)
     server.start()
     rows: list[dict] = []
+    page = None
     try:
         url = server.url.replace("http://", "ws://").replace("/?", "/ws?")
         origin = f"http://127.0.0.1:{server.port}"
@@ -122,65 +187,55 @@ def queue_trials(per_round: int, scene_arg: str) -> list[dict]:
         channels = ["/ws", "/estop"] if hasattr(server, "estops") else ["/ws"]
         # the E-STOP socket: a server of its own where the panel has one (estop_url), else /estop
         estop_url = getattr(server, "estop_url", url.replace("/ws?", "/estop?"))
-        stop_ws = connect(estop_url, origin=origin) if "/estop" in channels else None
-        with connect(url, origin=origin, open_timeout=30, max_queue=None) as ws:
-            hello = json.loads(ws.recv(timeout=30))
+        page = Page(url, estop_url, origin)
 
-            def send(msg: dict) -> None:
-                ws.send(json.dumps(msg))
+        def drained(k: int) -> None:
+            """Every message sent so far has been handled (the speed sentinel is in place)."""
+            value = 0.3 + 0.01 * (k % 7)
+            page.send({"type": "speed", "value": value})
+            while abs(controller.speed - value) > 1e-12:
+                page.send({"type": "heartbeat"})
+                time.sleep(0.02)
 
-            def drained(k: int) -> None:
-                """Every message sent so far has been handled (the speed sentinel is in place)."""
-                value = 0.3 + 0.01 * (k % 7)
-                send({"type": "speed", "value": value})
-                while abs(controller.speed - value) > 1e-12:
-                    send({"type": "heartbeat"})
+        k = 0
+        cases = [(name, ch) for name in SCENARIOS for ch in channels]
+        for trial in range(per_round):
+            faulthandler.dump_traceback_later(600, exit=True)  # a stuck trial shows where, then ends
+            r = trial % len(cases)
+            for name, channel in cases[r:] + cases[:r]:  # rotating order
+                k += 1
+                controller.enable()
+                controller.move_joints(np.radians([90, 90, 0, 0, 90]))
+                while controller._motion is not None:
+                    page.send({"type": "heartbeat"})
                     time.sleep(0.02)
-
-            k = 0
-            cases = [(name, ch) for name in SCENARIOS for ch in channels]
-            for trial in range(per_round):
-                faulthandler.dump_traceback_later(600, exit=True)  # a stuck trial shows where, then ends
-                r = trial % len(cases)
-                for name, channel in cases[r:] + cases[:r]:  # rotating order
-                    k += 1
-                    controller.enable()
-                    controller.move_joints(np.radians([90, 90, 0, 0, 90]))
-                    while controller._motion is not None:
-                        send({"type": "heartbeat"})
-                        time.sleep(0.02)
-                    drained(k)
-                    prev = controller.last_estop.get("written", 0.0)
-                    if name == "drag 60/s":  # joint1 dragged back and forth, one message per 1/60 s
-                        t_next = time.perf_counter()
-                        for i in range(30 + 7 * (trial % 5)):
-                            send({"type": "joint", "index": 0, "value": float(np.radians(90 - 20 * np.sin(i / 15)))})
-                            t_next += 1 / 60
-                            time.sleep(max(0.0, t_next - time.perf_counter()))
-                    elif name == "2,000 queued":
-                        for i in range(2000):
-                            value = float(np.radians(90 + 10 * ((i // 2) % 2)))
-                            send({"type": "joint", "index": i % 2, "value": value})
-                    else:
-                        time.sleep(0.3)
-                    t_sent = time.perf_counter()  # before the send: the latency is at most what it says
-                    if channel == "/estop":
-                        stop_ws.send(json.dumps({"type": "estop", "client": hello["client"]}))
-                    send({"type": "estop"})
+                drained(k)
+                prev = controller.last_estop.get("written", 0.0)
+                if name == "drag 60/s":
+                    page.ask({"op": "drag", "n": 30 + 7 * (trial % 5)})
+                elif name == "2,000 queued":
+                    page.ask({"op": "queue", "n": 2000})
+                else:
+                    time.sleep(0.3)
+                t_sent = page.ask({"op": "estop", "channel": channel})["t_sent"]
+                if hasattr(server, "estops"):  # the server's own record of each E-STOP
+                    while not (seen := [e for e in list(server.estops) if e["received"] >= t_sent]):
+                        time.sleep(0.0005)
+                    written = min(e["written"] for e in seen)  # the first ESTOP frame on the port
+                else:
                     while controller.last_estop.get("written", 0.0) == prev:
                         time.sleep(0.0005)
-                    written = controller.last_estop["written"]
-                    row = {"scenario": name, "channel": channel, "latency_s": written - t_sent}
-                    drained(k + 1000)
-                    # the server's own record of that E-STOP, where it keeps one
-                    seen = [e for e in getattr(server, "estops", []) if e["written"] == written]
-                    if seen:
-                        row["server_s"] = seen[0]["written"] - seen[0]["received"]
-                    rows.append(row)
-            faulthandler.cancel_dump_traceback_later()
-        if stop_ws is not None:
-            stop_ws.close()
+                    seen, written = [], controller.last_estop["written"]
+                row = {"scenario": name, "channel": channel, "latency_s": written - t_sent}
+                drained(k + 1000)
+                first = [e for e in seen if e["written"] == written]
+                if first:  # the server's own record of that E-STOP, where it keeps one
+                    row["server_s"] = first[0]["written"] - first[0]["received"]
+                rows.append(row)
+        faulthandler.cancel_dump_traceback_later()
     finally:
+        if page is not None:
+            page.close()
         server.stop()
         bridge.close()
     return rows
@@ -246,7 +301,11 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3, help="queue part: rounds per side (default 3)")
     ap.add_argument("--per-round", type=int, default=3, help="queue part: trials per case and round (default 3)")
     ap.add_argument("--child", type=int, metavar="N", help=argparse.SUPPRESS)
+    ap.add_argument("--page", nargs=3, metavar=("URL", "ESTOP_URL", "ORIGIN"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.page is not None:
+        page_main(*args.page)
+        return
     if args.child is not None:
         import arm5_pin
 

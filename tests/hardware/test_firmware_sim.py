@@ -621,3 +621,48 @@ def test_the_bridge_reports_frames_made_stale_by_another_host(bridge) -> None:
     assert st.state == before.state == State.DISABLED and st.stale_frames == before.stale_frames + 1
     bridge.enable()
     assert bridge.status().state == State.ARMED
+
+
+def test_an_estop_written_by_another_process_is_obeyed_and_moves_no_window(bridge, board) -> None:
+    """``ServoBridge.estop_line``: another process writes the ESTOP frame itself to a duplicate of
+    the port, with the shared seq (64 behind the bridge's). The board obeys it in every case (a
+    partial frame of the bridge's before it, the seq wrapping, a fresh sequence window), and its
+    seq never moves the board's window: the bridge's frames after it are taken, none is stale."""
+    import subprocess
+    import sys
+
+    from arm5_pin.hardware.bridge import ESTOP_LINE_BEHIND
+
+    line = bridge.estop_line()
+    writer = (  # another process: the frame with the seq in the shared byte, as the panel's does
+        "import mmap, os, sys\n"
+        "frames = [bytes.fromhex(h) for h in sys.stdin.read().split()]\n"
+        "os.write({0}, frames[mmap.mmap({1}, 1)[0]])\n"
+    )
+    frames = " ".join(f.hex() for f in line.frames)
+    pose = np.radians([90, 90, 0, 0, 90])
+    for case in ("plain", "after a partial frame", "seq wrapping", "fresh window"):
+        if case == "seq wrapping":  # the bridge's seq passes 255 -> 0 in between
+            while bridge._seq < 250:
+                bridge.status()
+        if case == "fresh window":  # a new handshake restarts the board's window at the bridge's seq
+            bridge.close()
+            bridge.connect()
+            line = bridge.estop_line()  # the line of the port as it is open now
+        bridge.enable()
+        bridge.move_to(pose, 0.0)
+        st0 = bridge.status()
+        assert st0.outputs_on
+        assert line.seq[0] == (bridge._seq - ESTOP_LINE_BEHIND) & 0xFF
+        if case == "after a partial frame":  # a MOVE of the bridge's cut short before the ESTOP
+            bridge.send_raw(encode_frame((bridge._seq + 1) & 0xFF, Command.MOVE, move_data([3000] * 5, 0))[:7])
+        fds = (line.fd, line.seq_fd)
+        subprocess.run([sys.executable, "-c", writer.format(*fds)], input=frames, text=True, pass_fds=fds, check=True)
+        st = bridge.status()  # its reply (another seq) is passed over as a stray one
+        assert st.state == State.ESTOP and not st.outputs_on, case
+        assert st.stale_frames == st0.stale_frames, case
+        bridge.enable()  # seq-checked: refused as STALE had the ESTOP moved the window
+        bridge.move_to(pose, 0.0)
+        st = bridge.status()
+        assert st.state == State.ACTIVE and st.stale_frames == st0.stale_frames, case
+    bridge.disable()

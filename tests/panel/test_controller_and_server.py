@@ -19,6 +19,7 @@ import threading
 import time
 import urllib.error
 import urllib.request
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,6 +33,7 @@ from arm5_pin.hardware.protocol import State
 from arm5_pin.hardware.servo import ServoRangeError
 from arm5_pin.kinematics.model import Arm
 from arm5_pin.panel import PanelController, PanelError, PanelInputError, PanelServer
+from arm5_pin.panel.server import EStopListener
 
 pytestmark = [pytest.mark.firmware]
 
@@ -380,7 +382,8 @@ def test_estop_socket_overtakes_the_page_socket(server) -> None:
         stop.send(json.dumps({"type": "estop", "client": hello["client"]}))
         wait_for(lambda: server.estops and server.estops[-1]["channel"] == "/estop", "the E-STOP on /estop", c)
         first = server.estops[-1]
-        assert first["thread"] == "arm5-panel-estop-socket"  # written by the E-STOP socket's own thread
+        assert first["writer"] == "estop process"  # the frame written by the E-STOP process itself
+        assert first["thread"] == "arm5-panel-estop-socket"  # and acted on by the thread that hears it
         ran = sum(first["counts"][k] - base[k] for k in ("run", "skipped", "refused"))
         assert ran < n and first["counts"]["received"] - base["received"] < n + 1, "not ahead of the queue"
         assert c._poll_status().state == State.ESTOP
@@ -423,6 +426,7 @@ def test_estop_socket_is_its_own_server_on_127_0_0_1_with_the_panel_checks(serve
     with pytest.raises(InvalidStatus) as info:
         connect(rebound, sock=socket.create_connection(("127.0.0.1", server.estop_port)), origin=page).close()
     assert info.value.response.status_code == 403
+    wait_for(lambda: server.estop_socket.refused >= 10, "the refusals counted")  # told by the E-STOP process
     assert server.estop_socket.refused == 10
     c = server.controller
     c.estop()
@@ -452,7 +456,11 @@ def test_stopping_the_panel_leaves_no_thread(bridge) -> None:
     ws.recv(timeout=PATIENCE)
     names = {t.name for t in threading.enumerate()}
     assert {"arm5-panel-server", "arm5-panel-estop-socket"} <= names
+    pid = s.estop_socket.pid
+    assert pid is not None and pid != os.getpid() and s.estop_socket.writes_frame
     s.stop()
+    with pytest.raises(ChildProcessError):  # the E-STOP process has ended and was reaped
+        os.waitpid(pid, os.WNOHANG)
     for conn in (stop, ws):  # the server closed them
         with pytest.raises(ConnectionClosed):
             while True:
@@ -467,6 +475,139 @@ def test_stopping_the_panel_leaves_no_thread(bridge) -> None:
     for port in (s.port, s.estop_port):
         with pytest.raises(ConnectionRefusedError):
             socket.create_connection(("127.0.0.1", port), timeout=5).close()
+
+
+BUSY = 3 ** (2 * 10**6)  # squaring it holds this process's interpreter for about a second
+
+
+def test_estop_process_writes_the_frame_while_the_panel_is_held(server) -> None:
+    """The E-STOP process writes the frame by itself: with the panel's interpreter held (one long
+    big-integer product, which no other thread of the panel interrupts), an E-STOP sent by another
+    process is on the port, and the board in ESTOP, before the product ends. Its seq moves nothing
+    of the board's sequence window: no frame of the bridge is refused as stale afterwards."""
+    c = server.controller
+    c.estop()
+    c.enable()
+    q = c.q_cmd.copy()
+    q[4] += -0.1 if q[4] > 1.0 else 0.1
+    c.move_joints(q)
+    wait_for(lambda: c._poll_status().state == State.ACTIVE, "ACTIVE", c)
+    stale0 = c._poll_status().stale_frames
+    page = f"http://127.0.0.1:{server.port}"
+    sender = (  # the page: another process, which sends its E-STOP when told
+        "import sys\nfrom websockets.sync.client import connect\n"
+        f"ws = connect({server.estop_url!r}, origin={page!r}, open_timeout={PATIENCE})\n"
+        "print('ready', flush=True)\nsys.stdin.readline()\n"
+        "ws.send('{\"type\": \"estop\"}')\nprint('sent', flush=True)\nsys.stdin.readline()\nws.close()\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", sender], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        n = len(server.estops)
+        proc.stdin.write("go\n")
+        proc.stdin.flush()
+        t_go = time.perf_counter()
+        _ = BUSY * BUSY  # nothing else of this process runs meanwhile
+        t_free = time.perf_counter()
+        assert proc.stdout.readline().strip() == "sent"
+        wait_for(lambda: len(server.estops) > n, "the panel to hear of the E-STOP", c)
+    finally:
+        proc.stdin.close()
+        proc.wait(timeout=PATIENCE)
+    e = server.estops[-1]
+    assert e["channel"] == "/estop" and e["writer"] == "estop process"
+    assert t_go < e["received"] <= e["written"] < t_free, (t_go, e, t_free)
+    wait_for(lambda: "answered" in c.last_estop, "the E-STOP's confirmation", c)
+    st = c._poll_status()
+    assert st.state == State.ESTOP and not st.outputs_on and c._motion is None
+    c.enable()  # a seq-checked frame: refused had the E-STOP moved the sequence window
+    assert c._poll_status().state == State.ARMED
+    assert c._poll_status().stale_frames == stale0
+
+
+def test_no_queued_command_runs_before_the_panel_acts_on_the_estop_process(server, monkeypatch) -> None:
+    """Between the E-STOP process's frame and the panel acting on it, the page's queue waits:
+    a message that arrives meanwhile runs only after the panel's own E-STOP."""
+    c = server.controller
+    c.estop()
+    c.enable()
+    listener = server.estop_socket
+    heard = threading.Event()
+    release = threading.Event()
+    act = listener.on_estop
+
+    def slow(*args) -> None:  # the panel's side of the E-STOP held up (as by a busy interpreter)
+        heard.set()
+        release.wait(PATIENCE)
+        act(*args)
+
+    monkeypatch.setattr(listener, "on_estop", slow)
+    with _ws(server) as ws, connect(server.estop_url, origin=f"http://127.0.0.1:{server.port}") as stop:
+        _until(ws, lambda m: m["type"] == "state")
+        try:
+            stop.send(json.dumps({"type": "estop"}))
+            wait_for(heard.is_set, "the E-STOP process to take the E-STOP", c)
+            assert listener.pending()
+            wait_for(lambda: c._poll_status().state == State.ESTOP, "the board in ESTOP (the process's frame)", c)
+            ws.send(json.dumps({"type": "speed", "value": 0.42}))
+            board_wait(c, 0.2)  # ten PWM periods of the board's clock: the worker had time to run it
+            assert c.speed != 0.42 and listener.pending()
+        finally:
+            release.set()
+        wait_for(lambda: c.speed == 0.42, "the message after the E-STOP", c)
+        assert not listener.pending() and server.estops[-1]["writer"] == "estop process"
+        assert "answered" in c.last_estop
+    c.set_speed(0.3)
+
+
+def test_without_the_port_line_the_panel_writes_the_frame(bridge) -> None:
+    """A bridge that gives no line to the port (here: closed, so ``estop_line`` raises): the E-STOP
+    process still serves the socket, and the panel is told to write the frame itself."""
+    closed = ServoBridge("sim", connect=False)
+    heard: list[tuple] = []
+    listener = EStopListener("t0ken", {"http://127.0.0.1:1"}, lambda *a: heard.append(a), estop_line=closed.estop_line)
+    listener.start()
+    try:
+        assert not listener.writes_frame and listener.pid not in (None, os.getpid())
+        url = f"ws://127.0.0.1:{listener.port}/estop?token=t0ken"
+        with connect(url, origin="http://127.0.0.1:1", open_timeout=PATIENCE) as stop:
+            stop.send(json.dumps({"type": "estop", "client": 7}))
+            wait_for(lambda: heard, "the E-STOP to be heard")
+        msg, received, written = heard[0]
+        assert msg == {"type": "estop", "client": 7} and written is None and received > 0
+    finally:
+        listener.stop()
+
+
+def test_the_estop_process_ends_when_the_panel_dies(tmp_path) -> None:
+    """The E-STOP process stops by itself: killed, the panel's process leaves nothing listening."""
+    script = (
+        "import sys, time\n"
+        "from arm5_pin.hardware.bridge import ServoBridge\n"
+        "from arm5_pin.panel import PanelController, PanelServer\n"
+        "s = PanelServer(PanelController(ServoBridge('sim', timeout=5.0)))\n"
+        "s.start()\n"
+        "print(s.estop_socket.pid, s.estop_port, flush=True)\n"
+        "time.sleep(600)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    try:
+        pid, port = map(int, proc.stdout.readline().split())
+        socket.create_connection(("127.0.0.1", port), timeout=PATIENCE).close()  # it listens
+    finally:
+        proc.kill()
+        proc.wait(timeout=PATIENCE)
+
+    def gone() -> bool:
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except FileNotFoundError:
+            return True
+        return stat.rsplit(")", 1)[1].split()[0] == "Z"  # ended, not reaped yet
+
+    wait_for(gone, "the E-STOP process to end")
+    with pytest.raises(ConnectionRefusedError):
+        socket.create_connection(("127.0.0.1", port), timeout=5).close()
 
 
 def test_without_the_second_estop_the_held_queue_is_dropped(server) -> None:

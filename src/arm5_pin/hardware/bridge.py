@@ -25,6 +25,8 @@ from __future__ import annotations
 import errno
 import logging
 import math
+import mmap
+import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -179,6 +181,35 @@ class StreamReport:
     clock: str = "host"
 
 
+#: How far behind the bridge's newest ``seq`` (mod 256) an ESTOP frame written by another process
+#: goes (:meth:`ServoBridge.estop_line`): the board obeys an ESTOP whatever its seq, and a seq this
+#: far behind is stale, so it never moves the board's sequence window, whichever frames of the
+#: bridge are in flight (up to 63 either way).
+ESTOP_LINE_BEHIND = 64
+
+
+@dataclass(frozen=True)
+class EStopLine:
+    """What a process of its own needs to write an emergency stop on the bridge's port, without
+    this process (its threads, its interpreter lock) taking any part.
+
+    The process writes ``frames[seq[0]]`` to (a duplicate of) ``fd`` in one ``write``: the
+    ESTOP frame with the seq the bridge keeps in the shared byte ``seq`` (:data:`ESTOP_LINE_BEHIND`
+    behind its newest frame's), led by a 0x00 that ends whatever partial frame the board holds.
+
+    Attributes:
+        fd: The serial port's file descriptor (the bridge's own: pass a duplicate on).
+        frames: The wire bytes of the ESTOP frame for every seq 0..255.
+        seq_fd: A file descriptor of the shared byte (map it with ``mmap``, one byte).
+        seq: The shared byte itself, mapped in this process.
+    """
+
+    fd: int
+    frames: tuple[bytes, ...]
+    seq_fd: int
+    seq: mmap.mmap
+
+
 class ServoBridge:
     """The servo controller on a serial port.
 
@@ -226,6 +257,8 @@ class ServoBridge:
         self._serial: serial.Serial | None = None
         self._reader = FrameReader()
         self._seq = 0
+        self._seq_file = None  # the shared byte of estop_line(), made when first asked for
+        self._seq_shared: mmap.mmap | None = None
         self._write_lock = threading.Lock()  # a seq and its frame's bytes, one writer at a time
         self._io_lock = threading.RLock()  # one exchange (frame and reply) at a time, for any thread
         self._stream_index = 0
@@ -308,6 +341,10 @@ class ServoBridge:
                 self._serial.close()
             finally:
                 self._serial = None
+        if self._seq_file is not None:
+            self._seq_shared.close()
+            self._seq_file.close()
+            self._seq_file = self._seq_shared = None
         self._stop_board()
 
     def __enter__(self) -> ServoBridge:
@@ -343,11 +380,40 @@ class ServoBridge:
         """
         s = self._port()
         with self._write_lock:
-            self._seq = (self._seq + 1) & 0xFF
             try:
-                s.write(encode_frame(self._seq, Command.ESTOP))
+                s.write(encode_frame(self._next_seq(), Command.ESTOP))
             except (serial.SerialException, OSError) as exc:
                 raise PortClosedError(f"port {self.port_name!r} failed: {exc}") from exc
+
+    def estop_line(self) -> EStopLine:
+        """The port and the ESTOP frames for a process of its own that writes an emergency stop
+        by itself (see :class:`EStopLine`); the bridge keeps the shared seq up to date from now on.
+
+        Such a frame is always obeyed and, its seq being stale, changes nothing of the board's
+        sequence window: the bridge's frames before and after it are taken as usual. Follow it
+        with :meth:`estop_now` or :meth:`estop` in this process, whose ESTOP takes the bridge's
+        next seq (a frame with an older seq that reaches the board later is then refused as STALE).
+        The line holds until :meth:`close` (a new :meth:`connect` opens the port again: ask again).
+
+        Raises:
+            PortClosedError: The bridge is closed.
+        """
+        fd = self._port().fileno()
+        if self._seq_shared is None:
+            self._seq_file = tempfile.TemporaryFile(prefix="arm5-seq-")
+            self._seq_file.write(b"\x00")
+            self._seq_file.flush()
+            self._seq_shared = mmap.mmap(self._seq_file.fileno(), 1)
+            self._seq_shared[0] = (self._seq - ESTOP_LINE_BEHIND) & 0xFF
+        frames = tuple(b"\x00" + encode_frame(seq, Command.ESTOP) for seq in range(256))
+        return EStopLine(fd=fd, frames=frames, seq_fd=self._seq_file.fileno(), seq=self._seq_shared)
+
+    def _next_seq(self) -> int:
+        """The seq of a new frame (the write lock held); also kept for :meth:`estop_line`."""
+        self._seq = (self._seq + 1) & 0xFF
+        if self._seq_shared is not None:
+            self._seq_shared[0] = (self._seq - ESTOP_LINE_BEHIND) & 0xFF
+        return self._seq
 
     def enable_joints(self, joints: int | list[int] | tuple[int, ...]) -> None:
         """Run the outputs of these joints only (0-based indices); the others stop between two
@@ -639,8 +705,7 @@ class ServoBridge:
     def _exchange(self, cmd: int, data: bytes) -> Frame:
         s = self._port()
         with self._write_lock:
-            self._seq = (self._seq + 1) & 0xFF
-            seq = self._seq
+            seq = self._next_seq()
         wire = encode_frame(seq, int(cmd), data)
         for attempt in range(self.retries + 1):
             if attempt:

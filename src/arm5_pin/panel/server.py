@@ -25,16 +25,21 @@ Messages from the page are JSON objects with a ``type``; the server answers with
 (``type: state``, about 20 per second) and the scene as binary meshcat commands.
 
 Each page also opens a second websocket, the E-STOP socket (:class:`EStopListener`): a server of
-its own on another port of ``127.0.0.1`` (the page learns it from the page it is served), in its
-own thread with its own event loop, behind the same token, ``Host`` and ``Origin`` checks (the
-panel's page is the one Origin allowed). Nothing but E-STOPs travel on it, and nothing the page's
-socket does runs on its loop, so an E-STOP never waits behind the page's other messages, on the
-wire or in the web stack: the page sends every E-STOP on both. The E-STOP socket's thread writes
-the ESTOP frame itself (:meth:`~arm5_pin.panel.controller.PanelController.estop_now`, which takes
-no lock). An E-STOP on it names the page (``client``, from its hello): that page's queue holds
-(nothing of it runs) until the same E-STOP arrives in order on the page's own socket, which drops
-what was sent before it (or, should it not come within :data:`ESTOP_HOLD_S`, the queue is dropped
-as it is).
+its own on another port of ``127.0.0.1`` (the page learns it from the page it is served), in a
+*process* of its own (:mod:`arm5_pin.panel.estop_process`), behind the same token, ``Host`` and
+``Origin`` checks (the panel's page is the one Origin allowed). Nothing but E-STOPs travel on it,
+and nothing of the panel's process runs in that process (not the page's socket, not the control
+loop, not the checks, not the interpreter lock they share), so an E-STOP never waits behind the
+page's other messages, on the wire, in the web stack or for the interpreter: the page sends every
+E-STOP on both sockets. That process writes the ESTOP frame itself, to a duplicate of the serial
+port's descriptor, with the seq the bridge keeps for it
+(:meth:`~arm5_pin.hardware.bridge.ServoBridge.estop_line`: one the board obeys and that moves
+nothing of its sequence window); then the panel is told, and acts on it as on any E-STOP
+(:meth:`~arm5_pin.panel.controller.PanelController.estop_now`, which writes the bridge's own ESTOP
+frame and takes no lock). No queued message of any page starts between the two. An E-STOP on it
+names the page (``client``, from its hello): that page's queue holds (nothing of it runs) until
+the same E-STOP arrives in order on the page's own socket, which drops what was sent before it
+(or, should it not come within :data:`ESTOP_HOLD_S`, the queue is dropped as it is).
 
 Each websocket has its own reader task, which does nothing but take the messages off the socket
 as they arrive: an ``estop`` (from any page) is acted on right there, before any message queued
@@ -61,12 +66,17 @@ import itertools
 import json
 import logging
 import math
+import mmap
 import secrets
 import socket
+import struct
+import subprocess
+import sys
+import tempfile
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from http import HTTPStatus
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -78,8 +88,6 @@ from starlette.requests import Request
 from starlette.responses import PlainTextResponse, Response
 from starlette.routing import Route, WebSocketRoute
 from starlette.websockets import WebSocket, WebSocketDisconnect
-from websockets.asyncio.server import serve
-from websockets.exceptions import ConnectionClosed
 
 from ..exceptions import Arm5Error
 from ..kinematics.model import Arm
@@ -164,131 +172,183 @@ class Guard:
 
 
 class EStopListener:
-    """The E-STOP socket: a websocket server of its own on ``127.0.0.1``, in its own thread with
-    its own event loop, on which nothing but E-STOPs travel.
+    """The E-STOP socket: a websocket server of its own on ``127.0.0.1``, in a process of its own
+    (:mod:`arm5_pin.panel.estop_process`) that writes the ESTOP frame to the serial port itself.
 
-    Nothing the page's socket does (the web stack parsing a large read of it, a send, a command)
-    runs on this loop, so an E-STOP taken off this socket goes to ``on_estop`` (which writes the
-    ESTOP frame) at once. The same checks as :class:`Guard`: the ``token`` query parameter, a
-    ``Host`` naming this listener, and an ``Origin``, where one is sent, of the panel's page
-    (``origins``). Messages are at most :data:`ESTOP_MAX_BYTES`; anything but an ``estop`` is
-    ignored.
+    Nothing of the panel's process (the web stack parsing a large read of the page's socket, the
+    control loop, a collision check, the interpreter lock they share) runs in that process, so an
+    E-STOP taken off this socket is on the port as soon as that process gets a core. The process
+    inherits the listening socket (bound here, to 127.0.0.1), a duplicate of the port's
+    descriptor and the bridge's shared seq (``estop_line``: :meth:`ServoBridge.estop_line
+    <arm5_pin.hardware.bridge.ServoBridge.estop_line>`; without one, ``on_estop`` writes the
+    frame), and a shared counter of the E-STOPs it took. Then it tells this process, whose
+    thread (``arm5-panel-estop-socket``) calls ``on_estop``; :meth:`pending` says whether an
+    E-STOP was taken that ``on_estop`` has not been called for yet.
+
+    The same checks as :class:`Guard`: the ``token`` query parameter, a ``Host`` naming this
+    listener, and an ``Origin``, where one is sent, of the panel's page (``origins``). Messages
+    are at most :data:`ESTOP_MAX_BYTES`; anything but an ``estop`` is ignored. The process ends
+    with :meth:`stop`, and by itself when this process ends (its stdin closes).
 
     Args:
         token: The panel's token.
         origins: The Origins allowed (the panel's own page).
-        on_estop: Called in this listener's thread with the parsed message and the
-            ``perf_counter`` time it was taken off the socket (s).
+        on_estop: Called in this listener's thread with the message (``type`` and ``client``),
+            the ``perf_counter`` time it was taken off the socket and the one its frame was
+            written at (s; None: it was not).
         port: TCP port on 127.0.0.1 (0: a free one).
+        estop_line: Gives the bridge's :class:`~arm5_pin.hardware.bridge.EStopLine` when the
+            process starts (None, or a callable that returns None: ``on_estop`` writes the frame).
 
     Raises:
         OSError: The port cannot be bound on 127.0.0.1.
     """
 
-    def __init__(self, token: str, origins: set[str], on_estop: Any, port: int = 0) -> None:
+    def __init__(
+        self,
+        token: str,
+        origins: set[str],
+        on_estop: Callable[[dict[str, Any], float, float | None], None],
+        port: int = 0,
+        estop_line: Callable[[], Any] | None = None,
+    ) -> None:
         self.token = token
         self.origins = set(origins)
         self.on_estop = on_estop
+        self.estop_line = estop_line
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self._sock.bind((HOST, int(port)))
         self.port: int = self._sock.getsockname()[1]
         self.hosts = {f"{HOST}:{self.port}", f"localhost:{self.port}"}
+        #: Handshakes refused (a wrong token, Host, Origin or path).
         self.refused = 0
-        self.loop: asyncio.AbstractEventLoop | None = None
+        #: E-STOPs heard of (``on_estop`` called).
+        self.heard = 0
+        #: The E-STOP process's id (None before :meth:`start` and after :meth:`stop`).
+        self.pid: int | None = None
+        #: Whether that process writes the ESTOP frame itself (it has the port's line).
+        self.writes_frame = False
+        self._proc: subprocess.Popen[bytes] | None = None
         self._thread: threading.Thread | None = None
-        self._server: Any = None
-        self._stopped: asyncio.Event | None = None
+        self._count_file: Any = None
+        self._count: mmap.mmap | None = None
 
-    def reason(self, request: Any) -> str | None:
-        """Why a handshake is refused (None: it is not)."""
-        hosts = request.headers.get_all("Host")
-        if len(hosts) != 1 or hosts[0] not in self.hosts:
-            return f"Host {', '.join(hosts)!r} is not this server"
-        origins = request.headers.get_all("Origin")
-        if len(origins) > 1 or (origins and origins[0] not in self.origins):
-            return f"Origin {', '.join(origins)!r} is not this server"
-        path, _, query = request.path.partition("?")
-        if path != "/estop":
-            return f"no websocket at {path!r}"
-        token = (parse_qs(query).get("token") or [""])[0]
-        if not hmac.compare_digest(token.encode(), self.token.encode()):
-            return "missing or wrong token"
-        return None
+    def pending(self) -> bool:
+        """Whether the E-STOP process took an E-STOP that ``on_estop`` was not called for yet."""
+        count = self._count
+        return count is not None and struct.unpack_from("<Q", count, 0)[0] > self.heard
 
-    def _check(self, connection: Any, request: Any) -> Any:
-        why = self.reason(request)
-        if why is None:
-            return None
-        self.refused += 1
-        log.warning("refused the E-STOP socket: %s", why)
-        return connection.respond(HTTPStatus.FORBIDDEN, f"403 Forbidden: {why}\n")
+    def start(self, timeout: float = 60.0) -> None:
+        """Start the E-STOP process and the thread that hears from it; return once it serves.
 
-    async def _handle(self, connection: Any) -> None:
-        with contextlib.suppress(ConnectionClosed):
-            async for data in connection:
-                t = time.perf_counter()
-                if not isinstance(data, str) or "estop" not in data:
-                    continue
-                try:
-                    msg = parse_message(data)
-                except PanelInputError:
-                    continue
-                if msg["type"] == "estop":
-                    try:
-                        self.on_estop(msg, t)
-                    except Exception:  # noqa: BLE001 - the socket stays for the next E-STOP
-                        log.exception("E-STOP socket: acting on an E-STOP failed")
-
-    async def _serve(self, started: threading.Event) -> None:
-        self._stopped = asyncio.Event()
-        async with serve(
-            self._handle,
-            sock=self._sock,
-            process_request=self._check,
-            max_size=ESTOP_MAX_BYTES,
-            max_queue=4,
-            server_header=None,
-            close_timeout=1.0,
-        ) as server:
-            self._server = server
-            started.set()
-            await self._stopped.wait()
-
-    def start(self) -> None:
-        """Serve in a thread of its own (``arm5-panel-estop-socket``)."""
-        started = threading.Event()
-        failed: list[BaseException] = []
-
-        def run() -> None:
-            loop = asyncio.new_event_loop()
-            self.loop = loop
+        Raises:
+            PanelError: The process did not start serving within ``timeout`` s.
+        """
+        self._count_file = tempfile.TemporaryFile(prefix="arm5-estops-")
+        self._count_file.write(bytes(8))
+        self._count_file.flush()
+        self._count = mmap.mmap(self._count_file.fileno(), 8)
+        line = None
+        if self.estop_line is not None:
             try:
-                loop.run_until_complete(self._serve(started))
-            except BaseException as exc:  # noqa: BLE001 - reported by start()
-                failed.append(exc)
-                started.set()
-            finally:
-                loop.close()
-
-        self._thread = threading.Thread(target=run, name="arm5-panel-estop-socket", daemon=True)
+                line = self.estop_line()
+            except Arm5Error as exc:
+                log.warning("the E-STOP process cannot write to the port (%s): the panel writes the frame", exc)
+        config: dict[str, Any] = {
+            "token": self.token,
+            "hosts": sorted(self.hosts),
+            "origins": sorted(self.origins),
+            "max_bytes": ESTOP_MAX_BYTES,
+            "listen_fd": self._sock.fileno(),
+            "count_fd": self._count_file.fileno(),
+        }
+        fds = [self._sock.fileno(), self._count_file.fileno()]
+        if line is not None:
+            config.update(port_fd=line.fd, seq_fd=line.seq_fd, frames=[f.hex() for f in line.frames])
+            fds += [line.fd, line.seq_fd]
+        script = Path(__file__).with_name("estop_process.py")
+        self._proc = subprocess.Popen(
+            [sys.executable, "-P", str(script)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            pass_fds=fds,
+            close_fds=True,
+        )
+        self.pid = self._proc.pid
+        assert self._proc.stdin is not None and self._proc.stdout is not None
+        ready = threading.Event()
+        failed: list[str] = []
+        self._thread = threading.Thread(
+            target=self._hear, args=(self._proc.stdout, ready, failed), name="arm5-panel-estop-socket", daemon=True
+        )
         self._thread.start()
-        if not started.wait(10.0) or failed:
+        self._proc.stdin.write(json.dumps(config).encode() + b"\n")  # the token: never in argv
+        self._proc.stdin.flush()
+        if not ready.wait(timeout) or failed:
+            self.stop()
             raise PanelError(f"the E-STOP socket did not start: {failed[0] if failed else 'timeout'}")
+        self.writes_frame = line is not None
+
+    def _hear(self, out: Any, ready: threading.Event, failed: list[str]) -> None:
+        """What the E-STOP process says, line by line, until it ends (this listener's thread)."""
+        for raw in out:
+            try:
+                said = json.loads(raw)
+            except ValueError:
+                said = None
+            if not isinstance(said, dict):
+                log.warning("E-STOP process: %s", raw.decode(errors="replace").rstrip())
+                continue
+            if "estop" in said:
+                if said.get("error"):
+                    log.error("E-STOP process: the frame was not written: %s", said["error"])
+                try:
+                    self.on_estop(said["estop"], said["received"], said.get("written"))
+                except Exception:  # noqa: BLE001 - the socket stays for the next E-STOP
+                    log.exception("E-STOP socket: acting on an E-STOP failed")
+                finally:
+                    self.heard += 1
+            elif "refused" in said:
+                self.refused += 1
+                log.warning("refused the E-STOP socket: %s", said["refused"])
+            elif "ready" in said:
+                ready.set()
+            elif "failed" in said:
+                failed.append(str(said["failed"]))
+                ready.set()
+        ready.set()
+        if not failed and self._proc is not None and self._proc.poll() not in (None, 0):
+            log.error("the E-STOP process ended (exit %s)", self._proc.returncode)
 
     def stop(self) -> None:
-        """Close every connection and the listening socket, and end the thread."""
-        loop, stopped = self.loop, self._stopped
-        if loop is not None and stopped is not None:
-            with contextlib.suppress(RuntimeError):  # the loop ended already
-                loop.call_soon_threadsafe(stopped.set)
+        """End the E-STOP process (its connections close), its thread, and close the socket."""
+        proc, self._proc = self._proc, None
+        if proc is not None:
+            with contextlib.suppress(OSError):
+                assert proc.stdin is not None
+                proc.stdin.close()  # the process ends when its stdin closes
+            try:
+                proc.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=10.0)
         if self._thread is not None:
             self._thread.join(timeout=10.0)
             if self._thread.is_alive():
                 raise PanelError("the E-STOP socket's thread did not end")
             self._thread = None
+        if proc is not None and proc.stdout is not None:
+            proc.stdout.close()
+        self.pid = None
+        self.writes_frame = False
         with contextlib.suppress(OSError):
             self._sock.close()
+        if self._count is not None:
+            self._count.close()
+            self._count_file.close()
+            self._count = self._count_file = None
 
 
 class _RedactToken(logging.Filter):
@@ -425,9 +485,10 @@ class PanelServer:
         #: error reply).
         self.counts = dict.fromkeys(("received", "run", "skipped", "dropped", "refused"), 0)
         #: The last E-STOP as the server saw it: ``received`` (perf_counter s, the message
-        #: taken off the socket), ``written`` (the ESTOP frame on the port), the socket it came
-        #: on (``channel``), the thread that wrote the frame (``thread``), and the ``counts``
-        #: and queued messages at that moment.
+        #: taken off the socket), ``written`` (its first ESTOP frame on the port), the socket it
+        #: came on (``channel``), who wrote that frame (``writer``: ``estop process`` or
+        #: ``panel``), the panel's thread that acted on it (``thread``), and the ``counts`` and
+        #: queued messages at that moment.
         self.last_estop: dict[str, Any] = {}
         #: The last E-STOPs (as :attr:`last_estop`), ``channel``: ``/estop`` or ``/ws``.
         self.estops: list[dict[str, Any]] = []
@@ -453,7 +514,10 @@ class PanelServer:
         )
         self.guard = Guard(app, self.token, self.port)
         #: The E-STOP socket (its own thread and event loop), for the panel's page only.
-        self.estop_socket = EStopListener(self.token, self.guard.origins, self._estop_from_socket, estop_port)
+        line = getattr(controller.bridge, "estop_line", None)  # a driver that offers the port's line
+        self.estop_socket = EStopListener(
+            self.token, self.guard.origins, self._estop_from_socket, estop_port, estop_line=line
+        )
         self.estop_port: int = self.estop_socket.port
         #: The E-STOP socket's websocket URL (the token included).
         self.estop_url = f"ws://{HOST}:{self.estop_port}/estop?token={self.token}"
@@ -532,12 +596,13 @@ class PanelServer:
         client.queue.append([self._epoch, data, msg])
         client.ready.set()
 
-    def _estop_from_socket(self, msg: dict[str, Any], received: float) -> None:
-        """An E-STOP off the E-STOP socket (its own thread): the frame first, then the page's
-        queue holds until the same E-STOP arrives in order on the page's own socket."""
+    def _estop_from_socket(self, msg: dict[str, Any], received: float, written: float | None = None) -> None:
+        """An E-STOP off the E-STOP socket (the listener's thread; ``written``: the E-STOP process
+        wrote the frame then): the controller's E-STOP, then the page's queue holds until the
+        same E-STOP arrives in order on the page's own socket."""
         page = msg.get("client")
         client = self.clients.get(page) if type(page) is int else None
-        self._estop(received, write_only=True, channel="/estop", hold=client)
+        self._estop(received, write_only=True, channel="/estop", hold=client, written=written)
         if client is not None and client.hold_until and self.loop is not None:
             with contextlib.suppress(RuntimeError):  # a worker waiting for the queue sees the hold
                 self.loop.call_soon_threadsafe(client.ready.set)
@@ -548,14 +613,18 @@ class PanelServer:
         write_only: bool = False,
         channel: str = "/ws",
         hold: _Client | None = None,
+        written: float | None = None,
     ) -> None:
         """The E-STOP path (any thread): the frame is written before anything else happens.
         ``received``: when the message was taken off its socket (perf_counter s, default now).
         ``write_only``: the frame and its confirmation, the queues stay (the E-STOP socket's).
         ``hold``: the page whose queue then holds for the same E-STOP on its own socket (unless
-        that one came already)."""
+        that one came already). ``written``: the E-STOP process wrote a frame already then
+        (perf_counter s); the controller's E-STOP follows it all the same."""
         t = time.perf_counter() if received is None else received
-        written = self.controller.estop_now()
+        own = self.controller.estop_now()
+        writer = "panel" if written is None else "estop process"
+        written = own if written is None else written
         if hold is not None and time.monotonic() - hold.last_estop > ESTOP_HOLD_S:
             hold.hold_until = time.monotonic() + ESTOP_HOLD_S  # until the same E-STOP arrives in order
         if not write_only:
@@ -565,6 +634,7 @@ class PanelServer:
             "written": written,
             "channel": channel,
             "thread": threading.current_thread().name,
+            "writer": writer,
             "counts": dict(self.counts),
             "queued": sum(len(c.queue) for c in list(self.clients.values())),
         }
@@ -609,6 +679,9 @@ class PanelServer:
                         continue
                     client.ready.clear()  # nothing awaited between the look at the queue and the wait
                     await client.ready.wait()
+                    continue
+                if self.estop_socket.pending():  # the E-STOP process took one: act on it first
+                    await asyncio.sleep(0.001)
                     continue
                 if client.hold_until:  # an E-STOP came on /estop: wait for it on this socket
                     wait = client.hold_until - time.monotonic()
