@@ -154,17 +154,13 @@ def test_first_pulses_after_enabling_are_the_pose_at_any_phase(bridge, board) ->
     for k in range(20):
         q = np.radians([20.0 + 7 * k, 90.0, 0.0, 0.0, 90.0])
         bridge.disable()
-        off = bridge.status().uptime  # the outputs go off at the end of the period: let them
-        while bridge.status().uptime < off + 3 * PERIOD:
-            time.sleep(0.01)
+        bridge.wait_board_time(3 * PERIOD)  # the outputs go off at the end of the period: let them
         bridge.estop()  # the outputs are off already; forgets the remembered pose: none to ramp from
         bridge.enable()
-        time.sleep(float(rng.uniform(0.0, 0.03)))
+        _wait_board(board, float(rng.uniform(0.0, 0.03)))  # a random phase of the board's period
         bridge.move_to(q, 0.0)
         wants.append(servo.pulse_us(q)[0])
-        t = bridge.status().uptime
-        while bridge.status().uptime < t + 3 * PERIOD:
-            time.sleep(0.01)
+        bridge.wait_board_time(3 * PERIOD)
     bridge.disable()
     tr = _wait_pulses(board, bridge.status().uptime - 2 * PERIOD, count=0)
     rise, width = tr.on(PINS[0])
@@ -236,22 +232,17 @@ def test_watchdog_holds_when_the_stream_stalls(bridge, board) -> None:
     bridge.enable()
     bridge.move_to(q[0], 0.0)
     before = bridge.status()
-    for k in range(20):  # a stream that stops without STOP
+    for k in range(20):  # a stream that stops without STOP, one setpoint per 20 ms of the board's clock
         bridge._stream_index += 1
-        from arm5_pin.hardware.protocol import stream_data
-
         bridge.request(
             Command.STREAM, stream_data(bridge._stream_index, 20, [int(x) for x in bridge.servo.ticks(q[k])])
         )
-        time.sleep(0.02)
+        _wait_board(board, PERIOD)
     st1 = bridge.status()
     assert st1.flags & Flag.STREAMING
-    end = time.monotonic() + 10
-    while time.monotonic() < end:
-        st2 = bridge.status()
-        if st2.watchdog_trips > before.watchdog_trips:
-            break
-        time.sleep(0.1)
+    st2 = bridge.status()
+    while st2.watchdog_trips == before.watchdog_trips and st2.uptime < st1.uptime + 1.0:  # 4 watchdog times
+        st2 = bridge.wait_board_time(0.01)
     assert st2.watchdog_trips == before.watchdog_trips + 1
     assert st2.flags & Flag.WATCHDOG and not st2.flags & Flag.STREAMING
     assert st2.outputs_on, "watchdog_action = hold keeps the pulses"
@@ -560,15 +551,12 @@ def test_watchdog_release_stops_the_pulses_on_a_board_built_for_it() -> None:
         q = np.radians([90, 90, 0, 0, 90])
         br.enable()
         br.move_to(q, 0.0)
-        for k in range(10):
+        for k in range(10):  # one setpoint per 20 ms of the board's clock, then none
             br.request(Command.STREAM, stream_data(k + 1, 20, [int(x) for x in br.servo.ticks(q)]))
-            time.sleep(0.02)
-        end = time.monotonic() + 10
-        while time.monotonic() < end:
-            st = br.status()
-            if st.watchdog_trips:
-                break
-            time.sleep(0.05)
+            _wait_board(br.board, PERIOD)
+        st = last = br.status()
+        while not st.watchdog_trips and st.uptime < last.uptime + 1.0:  # 8 watchdog times
+            st = br.wait_board_time(0.01)
         assert st.watchdog_trips == 1 and not st.outputs_on and st.state == State.ARMED
         _wait_board(br.board, 0.3)
         tr = br.board.pulses()

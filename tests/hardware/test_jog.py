@@ -151,16 +151,24 @@ def test_jog_session_against_the_emulated_board(bridge, arm):
         assert after.size >= 5 and np.abs(after - np.median(after)).max() < 0.4
 
 
-def _settled_trace(board, past=0.3, timeout=60.0):
+#: Safety net of every wait on the board (s of wall clock): only an emulator that stopped gets there.
+PATIENCE = 600.0
+
+
+def _board_wait(board, until):
+    """Wait until the emulated board's own clock reads ``until`` (s), however slowly it runs."""
     import time
 
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        trace = board.pulses()
-        if trace.t_rise.size and trace.t_rise.max() > trace.delimiters.max() + past:
-            return trace
-        time.sleep(0.05)
-    raise AssertionError("the emulated clock did not advance")
+    end = time.monotonic() + PATIENCE
+    while board.board_time() < until:
+        assert time.monotonic() < end, "the emulated board's clock stopped"
+        time.sleep(0.01)
+
+
+def _settled_trace(board, past=0.3):
+    """The pin trace once the board's clock is ``past`` s (of its own time) beyond the last frame."""
+    _board_wait(board, board.pulses().delimiters.max() + past)
+    return board.pulses()
 
 
 @pytest.mark.firmware
@@ -194,7 +202,6 @@ def test_cli_jog_with_keys_file_and_stdin(tmp_path, capsys, monkeypatch):
 def test_terminal_keys_on_a_pseudo_terminal():
     import os
     import pty
-    import time
 
     from arm5_pin.hardware.jog import TerminalKeys
 
@@ -203,10 +210,10 @@ def test_terminal_keys_on_a_pseudo_terminal():
         keys = TerminalKeys(hold=0.2, stream=tty)
         try:
             os.write(master, b"w")
-            time.sleep(0.05)
+            assert keys.wait(PATIENCE, 1.0)  # the key has arrived (the terminal passes it on in a while)
             assert keys.poll(1.0) == [KeyEvent(1.0, "w", True)]
             os.write(master, b"w")  # auto-repeat: still held, no new event
-            time.sleep(0.05)
+            assert keys.wait(PATIENCE, 1.1)
             assert keys.poll(1.1) == []
             assert keys.wait(0.01, 1.1) is False
             assert keys.poll(1.35) == [KeyEvent(1.35, "w", False)]  # released after `hold`
@@ -238,7 +245,7 @@ def test_board_watchdog_holds_when_the_host_dies_mid_motion(tmp_path):
         cmd = [sys.executable, "-m", "arm5_pin", "jog", "--port", board.port, "--keys", str(keys), "--yes", "--start"]
         proc = subprocess.Popen([*cmd, "90", "60", "-30", "45", "90"], env=env, stderr=subprocess.DEVNULL)
         try:
-            end = time.monotonic() + 60
+            end = time.monotonic() + PATIENCE  # (only a jog that never starts gets there)
             while time.monotonic() < end and len(board.pulses().delimiters) < 30:  # streaming
                 time.sleep(0.05)
             assert len(board.pulses().delimiters) >= 30
@@ -246,15 +253,13 @@ def test_board_watchdog_holds_when_the_host_dies_mid_motion(tmp_path):
             os.kill(proc.pid, signal.SIGKILL)  # the host crashes: no STOP is sent
             proc.wait()
         with ServoBridge(board.port, timeout=2.0) as br:
-            end = time.monotonic() + 30
-            st = br.status()
-            while time.monotonic() < end and not st.flags & Flag.WATCHDOG:
-                time.sleep(0.1)
-                st = br.status()
+            # the watchdog (250 ms) trips within a second of the board's clock after the last frame
+            st = killed = br.status()
+            while not st.flags & Flag.WATCHDOG and st.uptime < killed.uptime + 1.0:
+                st = br.wait_board_time(0.01)
             assert st.watchdog_trips == 1 and st.flags & Flag.WATCHDOG and st.outputs_on  # "hold"
             assert not st.flags & Flag.STREAMING and not st.flags & Flag.MOVING
-            time.sleep(0.3)
-            assert br.status().pulse_us == st.pulse_us  # holds the pose
+            assert br.wait_board_time(0.3).pulse_us == st.pulse_us  # holds the pose (15 periods later)
 
 
 def _turned(arm, q0, q1):

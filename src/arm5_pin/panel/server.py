@@ -47,7 +47,8 @@ ahead of it (the ESTOP frame is written by
 :meth:`~arm5_pin.panel.controller.PanelController.estop_now`, and every message that arrived
 before it and is not done yet is dropped, so that an ``enable`` queued before an E-STOP cannot
 undo it); a heartbeat is counted at once; everything else goes into the page's queue. A worker
-task takes the queue in order and runs each command in the panel's command thread, so that the
+task takes the queue in order and runs each command (its entry in the command table,
+:data:`COMMANDS`: message type -> handler) in the panel's command thread, so that the
 checks (servo ranges, collisions, IK, plans) never hold up the event loop; a slider message
 that a newer one of the same slider already replaces in the queue is skipped. The scene and the
 state are computed in a thread as well.
@@ -77,6 +78,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -430,6 +432,92 @@ def _field(msg: dict[str, Any], name: str) -> Any:
     return msg[name]
 
 
+Reply = dict[str, Any] | None
+
+
+@dataclass(frozen=True)
+class PageCommand:
+    """One message type of the page (:data:`COMMANDS`).
+
+    Attributes:
+        run: Runs it in the panel's command thread: ``run(server, page, message)`` (``page``: the
+            sending page's id) -> the reply to send that page, or None.
+        control: Only the controlling page may send it (a view-only page gets an error reply).
+    """
+
+    run: Callable[[PanelServer, int, dict[str, Any]], Reply]
+    control: bool = True
+
+
+def _take_control(server: PanelServer, page: int, msg: dict[str, Any]) -> Reply:
+    if server.controlling != page:
+        server.controller.halt("another page took control")
+        server.controlling = page
+        server.controller.heartbeat()
+    return None
+
+
+def _jog(server: PanelServer, page: int, msg: dict[str, Any]) -> Reply:
+    frame, mode, step = msg.get("frame", "base"), msg.get("mode", "hold"), msg.get("step", 0.005)
+    server.controller.jog(_field(msg, "direction"), frame=frame, mode=mode, step=step)
+    return None
+
+
+def _preview(server: PanelServer, page: int, msg: dict[str, Any]) -> Reply:
+    prev = server.controller.preview_target(_field(msg, "position"), msg.get("approach"))
+    return {"type": "preview", "duration": prev["duration"], "q": prev["q"]}
+
+
+def _teach(server: PanelServer, page: int, msg: dict[str, Any]) -> Reply:
+    n = server.controller.teach(_field(msg, "program"), msg.get("move", "joint"))
+    return {"type": "taught", "program": msg["program"], "steps": n}
+
+
+def _save_program(server: PanelServer, page: int, msg: dict[str, Any]) -> Reply:
+    if server.programs_dir is None:
+        raise PanelError("no program folder: start the panel with --programs DIR")
+    c = server.controller
+    name = c._program_name(_field(msg, "name"), "name")  # PROGRAM_NAME: also a file name
+    path = c.save_program(name, server.programs_dir / f"{name}.toml")
+    return {"type": "saved", "program": name, "file": path.name}
+
+
+def _do(action: Callable[[PanelController, dict[str, Any]], object], control: bool = True) -> PageCommand:
+    """A command that calls the controller and replies nothing."""
+
+    def run(server: PanelServer, page: int, msg: dict[str, Any]) -> Reply:
+        action(server.controller, msg)
+        return None
+
+    return PageCommand(run, control)
+
+
+#: The page's message types (``type``) and what each does, as the firmware's command table has
+#: them: a type not in it gets an error reply naming ``type``. ``estop`` and ``take_control``
+#: come from any page, the others from the controlling page only; a ``heartbeat`` that reaches
+#: the queue (the reader counts the plain ones) does nothing more.
+COMMANDS: dict[str, PageCommand] = {
+    "estop": _do(lambda c, m: c.estop(), control=False),
+    "take_control": PageCommand(_take_control, control=False),
+    "heartbeat": _do(lambda c, m: None),
+    "enable": _do(lambda c, m: c.enable()),
+    "disable": _do(lambda c, m: c.disable()),
+    "stop": _do(lambda c, m: c.halt("the Stop button")),
+    "speed": _do(lambda c, m: c.set_speed(_field(m, "value"))),
+    "joint": _do(lambda c, m: c.set_joint(_field(m, "index"), _field(m, "value"))),
+    "joints": _do(lambda c, m: c.move_joints(_field(m, "q"))),
+    "jog": PageCommand(_jog),
+    "jog_release": _do(lambda c, m: c.jog_release()),
+    "preview": PageCommand(_preview),
+    "run_preview": _do(lambda c, m: c.run_preview()),
+    "teach": PageCommand(_teach),
+    "save_program": PageCommand(_save_program),
+    "run_program": _do(lambda c, m: c.run_program(_field(m, "name"), m.get("loop", False))),
+    "pause": _do(lambda c, m: c.pause()),
+    "resume": _do(lambda c, m: c.resume()),
+}
+
+
 class PanelServer:
     """The panel on ``http://127.0.0.1:PORT/?token=...``.
 
@@ -751,73 +839,19 @@ class PanelServer:
         return same and (key is None or type(msg[key]) is int)
 
     def _execute(self, client_id: int, msg: dict[str, Any]) -> dict[str, Any] | None:
-        """Run one message of a page (command thread), after the last E-STOP's confirmation."""
+        """Run one message of a page (command thread), after the last E-STOP's confirmation: its
+        entry in :data:`COMMANDS`, if the page may send it."""
         confirming = self._confirming
         if confirming is not None:
             with contextlib.suppress(Exception):
                 confirming.result(timeout=30.0)
         kind = msg["type"]
-        if kind == "estop":
-            self.controller.estop()
-            return None
-        if kind == "take_control":
-            if self.controlling != client_id:
-                self.controller.halt("another page took control")
-                self.controlling = client_id
-                self.controller.heartbeat()
-            return None
-        if self.controlling != client_id:
+        command = COMMANDS.get(kind)
+        if (command is None or command.control) and self.controlling != client_id:
             raise PanelError("this page is view-only: take control first")
-        if kind == "heartbeat":
-            return None
-        return self._command(kind, msg)
-
-    def _command(self, kind: str, msg: dict[str, Any]) -> dict[str, Any] | None:
-        c = self.controller
-        if kind == "enable":
-            c.enable()
-        elif kind == "disable":
-            c.disable()
-        elif kind == "stop":
-            c.halt("the Stop button")
-        elif kind == "speed":
-            c.set_speed(_field(msg, "value"))
-        elif kind == "joint":
-            c.set_joint(_field(msg, "index"), _field(msg, "value"))
-        elif kind == "joints":
-            c.move_joints(_field(msg, "q"))
-        elif kind == "jog":
-            c.jog(
-                _field(msg, "direction"),
-                frame=msg.get("frame", "base"),
-                mode=msg.get("mode", "hold"),
-                step=msg.get("step", 0.005),
-            )
-        elif kind == "jog_release":
-            c.jog_release()
-        elif kind == "preview":
-            prev = c.preview_target(_field(msg, "position"), msg.get("approach"))
-            return {"type": "preview", "duration": prev["duration"], "q": prev["q"]}
-        elif kind == "run_preview":
-            c.run_preview()
-        elif kind == "teach":
-            n = c.teach(_field(msg, "program"), msg.get("move", "joint"))
-            return {"type": "taught", "program": msg["program"], "steps": n}
-        elif kind == "save_program":
-            if self.programs_dir is None:
-                raise PanelError("no program folder: start the panel with --programs DIR")
-            name = c._program_name(_field(msg, "name"), "name")  # PROGRAM_NAME: also a file name
-            path = c.save_program(name, self.programs_dir / f"{name}.toml")
-            return {"type": "saved", "program": name, "file": path.name}
-        elif kind == "run_program":
-            c.run_program(_field(msg, "name"), msg.get("loop", False))
-        elif kind == "pause":
-            c.pause()
-        elif kind == "resume":
-            c.resume()
-        else:
+        if command is None:
             raise PanelInputError("type", f"unknown message type {kind!r}")
-        return None
+        return command.run(self, client_id, msg)
 
     def _state_json(self, client: _Client, snap: dict[str, Any] | None = None) -> str:
         snap = dict(snap or self.controller.snapshot())
