@@ -154,17 +154,13 @@ def test_first_pulses_after_enabling_are_the_pose_at_any_phase(bridge, board) ->
     for k in range(20):
         q = np.radians([20.0 + 7 * k, 90.0, 0.0, 0.0, 90.0])
         bridge.disable()
-        off = bridge.status().uptime  # the outputs go off at the end of the period: let them
-        while bridge.status().uptime < off + 3 * PERIOD:
-            time.sleep(0.01)
+        bridge.wait_board_time(3 * PERIOD)  # the outputs go off at the end of the period: let them
         bridge.estop()  # the outputs are off already; forgets the remembered pose: none to ramp from
         bridge.enable()
-        time.sleep(float(rng.uniform(0.0, 0.03)))
+        _wait_board(board, float(rng.uniform(0.0, 0.03)))  # a random phase of the board's period
         bridge.move_to(q, 0.0)
         wants.append(servo.pulse_us(q)[0])
-        t = bridge.status().uptime
-        while bridge.status().uptime < t + 3 * PERIOD:
-            time.sleep(0.01)
+        bridge.wait_board_time(3 * PERIOD)
     bridge.disable()
     tr = _wait_pulses(board, bridge.status().uptime - 2 * PERIOD, count=0)
     rise, width = tr.on(PINS[0])
@@ -236,22 +232,17 @@ def test_watchdog_holds_when_the_stream_stalls(bridge, board) -> None:
     bridge.enable()
     bridge.move_to(q[0], 0.0)
     before = bridge.status()
-    for k in range(20):  # a stream that stops without STOP
+    for k in range(20):  # a stream that stops without STOP, one setpoint per 20 ms of the board's clock
         bridge._stream_index += 1
-        from arm5_pin.hardware.protocol import stream_data
-
         bridge.request(
             Command.STREAM, stream_data(bridge._stream_index, 20, [int(x) for x in bridge.servo.ticks(q[k])])
         )
-        time.sleep(0.02)
+        _wait_board(board, PERIOD)
     st1 = bridge.status()
     assert st1.flags & Flag.STREAMING
-    end = time.monotonic() + 10
-    while time.monotonic() < end:
-        st2 = bridge.status()
-        if st2.watchdog_trips > before.watchdog_trips:
-            break
-        time.sleep(0.1)
+    st2 = bridge.status()
+    while st2.watchdog_trips == before.watchdog_trips and st2.uptime < st1.uptime + 1.0:  # 4 watchdog times
+        st2 = bridge.wait_board_time(0.01)
     assert st2.watchdog_trips == before.watchdog_trips + 1
     assert st2.flags & Flag.WATCHDOG and not st2.flags & Flag.STREAMING
     assert st2.outputs_on, "watchdog_action = hold keeps the pulses"
@@ -560,15 +551,12 @@ def test_watchdog_release_stops_the_pulses_on_a_board_built_for_it() -> None:
         q = np.radians([90, 90, 0, 0, 90])
         br.enable()
         br.move_to(q, 0.0)
-        for k in range(10):
+        for k in range(10):  # one setpoint per 20 ms of the board's clock, then none
             br.request(Command.STREAM, stream_data(k + 1, 20, [int(x) for x in br.servo.ticks(q)]))
-            time.sleep(0.02)
-        end = time.monotonic() + 10
-        while time.monotonic() < end:
-            st = br.status()
-            if st.watchdog_trips:
-                break
-            time.sleep(0.05)
+            _wait_board(br.board, PERIOD)
+        st = last = br.status()
+        while not st.watchdog_trips and st.uptime < last.uptime + 1.0:  # 8 watchdog times
+            st = br.wait_board_time(0.01)
         assert st.watchdog_trips == 1 and not st.outputs_on and st.state == State.ARMED
         _wait_board(br.board, 0.3)
         tr = br.board.pulses()
@@ -621,3 +609,48 @@ def test_the_bridge_reports_frames_made_stale_by_another_host(bridge) -> None:
     assert st.state == before.state == State.DISABLED and st.stale_frames == before.stale_frames + 1
     bridge.enable()
     assert bridge.status().state == State.ARMED
+
+
+def test_an_estop_written_by_another_process_is_obeyed_and_moves_no_window(bridge, board) -> None:
+    """``ServoBridge.estop_line``: another process writes the ESTOP frame itself to a duplicate of
+    the port, with the shared seq (64 behind the bridge's). The board obeys it in every case (a
+    partial frame of the bridge's before it, the seq wrapping, a fresh sequence window), and its
+    seq never moves the board's window: the bridge's frames after it are taken, none is stale."""
+    import subprocess
+    import sys
+
+    from arm5_pin.hardware.bridge import ESTOP_LINE_BEHIND
+
+    line = bridge.estop_line()
+    writer = (  # another process: the frame with the seq in the shared byte, as the panel's does
+        "import mmap, os, sys\n"
+        "frames = [bytes.fromhex(h) for h in sys.stdin.read().split()]\n"
+        "os.write({0}, frames[mmap.mmap({1}, 1)[0]])\n"
+    )
+    frames = " ".join(f.hex() for f in line.frames)
+    pose = np.radians([90, 90, 0, 0, 90])
+    for case in ("plain", "after a partial frame", "seq wrapping", "fresh window"):
+        if case == "seq wrapping":  # the bridge's seq passes 255 -> 0 in between
+            while bridge._seq < 250:
+                bridge.status()
+        if case == "fresh window":  # a new handshake restarts the board's window at the bridge's seq
+            bridge.close()
+            bridge.connect()
+            line = bridge.estop_line()  # the line of the port as it is open now
+        bridge.enable()
+        bridge.move_to(pose, 0.0)
+        st0 = bridge.status()
+        assert st0.outputs_on
+        assert line.seq[0] == (bridge._seq - ESTOP_LINE_BEHIND) & 0xFF
+        if case == "after a partial frame":  # a MOVE of the bridge's cut short before the ESTOP
+            bridge.send_raw(encode_frame((bridge._seq + 1) & 0xFF, Command.MOVE, move_data([3000] * 5, 0))[:7])
+        fds = (line.fd, line.seq_fd)
+        subprocess.run([sys.executable, "-c", writer.format(*fds)], input=frames, text=True, pass_fds=fds, check=True)
+        st = bridge.status()  # its reply (another seq) is passed over as a stray one
+        assert st.state == State.ESTOP and not st.outputs_on, case
+        assert st.stale_frames == st0.stale_frames, case
+        bridge.enable()  # seq-checked: refused as STALE had the ESTOP moved the window
+        bridge.move_to(pose, 0.0)
+        st = bridge.status()
+        assert st.state == State.ACTIVE and st.stale_frames == st0.stale_frames, case
+    bridge.disable()
