@@ -40,6 +40,15 @@ class Wire:
         os.close(self.slave)
 
 
+@pytest.fixture(autouse=True)
+def patient_sdk(monkeypatch):
+    """The SDK waits 34 ms for an answer (its USB latency timer of 16 ms, twice, and 2 ms); the
+    loopback's thread may be late by more on a busy machine: give the SDK 0.5 s."""
+    import scservo_sdk.port_handler
+
+    monkeypatch.setattr(scservo_sdk.port_handler, "LATENCY_TIMER", 250)
+
+
 @pytest.fixture
 def wire():
     w = Wire()
