@@ -945,10 +945,10 @@ def _parse(data: dict[str, Any], source: str | None) -> ArmParams:
                 f"joints[{i}].servo.pin", f"pin {j.servo.pin} is also used by joints[{pins[j.servo.pin]}]", source
             )
         pins[j.servo.pin] = i
+    _check_bus_servos(joints, bool(pins), source)
     if pins and len(pins) != len(joints):
         first = next(j.name for j in joints if isinstance(j.servo, Missing))
         raise ParamsError(f"{first}.servo", "missing: give a servo calibration for every joint or for none", source)
-    _check_bus_servos(joints, bool(pins), source)
     return replace(params, controller=controller, bus=bus)
 
 
