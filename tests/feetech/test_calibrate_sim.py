@@ -83,6 +83,13 @@ def test_calibration_on_the_emulated_bus_maps_joint_angles_to_the_shafts(tmp_pat
         arm.bus.write(s.id, STS3215["goal_position"], 4095 if s.max_tick < 4095 else 0)
         bus.wait_for(1.0)
         assert calibrated.lower[1] - 0.05 <= bus.joint_positions()[1] <= calibrated.upper[1] + 0.05
+    # port "sim": an emulated bus as the calibration describes it (IDs, offsets, zeros)
+    with FeetechDriver("sim", calibrated) as arm:
+        assert [s.get("homing_offset") for s in arm.sim.servos] == [
+            j.bus_servo.homing_offset for j in calibrated.joints
+        ]
+        np.testing.assert_allclose(arm.last_pose(), arm.sim.joint_positions(), atol=1.5 / TPR)
+        np.testing.assert_allclose(arm.last_pose(), 0.0, atol=1.5 / TPR)
     # a servo recalibrated elsewhere (or swapped) is named
     bus.servo(3).set("homing_offset", 512, persist=True)
     with pytest.raises(D.CalibrationMismatchError, match=r"elbow_flex \(ID 3\): the servo's homing offset is 512"):

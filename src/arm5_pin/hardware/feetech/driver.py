@@ -254,6 +254,24 @@ def _decode_feedback(params: bytes) -> tuple[int, ...]:
     )
 
 
+def emulated_bus(params: ArmParams, **kwargs: object):
+    """An emulated STS3215 bus (:class:`~arm5_pin.hardware.feetech_sim.FeetechBus`, not started) of
+    a description's bus servos: their IDs, each servo's homing offset, and each shaft mounted where
+    the calibration puts the joint's zero and direction, so that the joint angles the driver reads
+    are the emulated shafts' (``kwargs`` go to the bus: ``initial``, ``voltage``, ``eeprom``, ...)."""
+    from ..feetech_sim import FeetechBus as EmulatedBus
+
+    servos = [j.bus_servo for j in params.joints]
+    if not all(servos):
+        raise ParamsError("servos", "the description has no bus servos ([servos.<joint>] with bus = ...)")
+    mounting = [(s.zero_tick + s.homing_offset, s.direction) for s in servos]  # type: ignore[union-attr]
+    bus = EmulatedBus(params, ids=[s.id for s in servos], mounting=mounting, **kwargs)  # type: ignore[union-attr]
+    for s in servos:
+        if s.homing_offset:  # type: ignore[union-attr]
+            bus.servo(s.id).set("homing_offset", s.homing_offset, persist=True)  # type: ignore[union-attr]
+    return bus
+
+
 def check_servo(bus: FeetechBus, joint: str, s: BusServo, *, tries: int = 3, check_offset: bool = True) -> ServoInfo:
     """Check that ``s`` answers its ID alone, reports its model's number and (``check_offset``)
     holds the homing offset its description's calibration left; what it reports.
@@ -480,14 +498,8 @@ class FeetechDriver:
         return self.info
 
     def _start_sim(self) -> str:
-        """Start an emulated bus of the description's servos (their IDs, zero ticks and directions)."""
-        from ..feetech_sim import FeetechBus as EmulatedBus
-
-        mounting = [(s.zero_tick + s.homing_offset, s.direction) for s in self.servos]
-        self.sim = EmulatedBus(self.params, ids=[s.id for s in self.servos], mounting=mounting)
-        for s in self.servos:
-            if s.homing_offset:
-                self.sim.servo(s.id).set("homing_offset", s.homing_offset, persist=True)
+        """Start an emulated bus of the description's servos (:func:`emulated_bus`)."""
+        self.sim = emulated_bus(self.params)
         return self.sim.start()
 
     def _stop_sim(self) -> None:
@@ -1119,5 +1131,6 @@ __all__ = [
     "SupplyVoltageError",
     "WrongModelError",
     "check_servo",
+    "emulated_bus",
     "line_rate_hz",
 ]
