@@ -15,6 +15,7 @@ from feetech_loopback import Presses, so101_toml
 from arm5_pin.cli import main
 from arm5_pin.description import ArmParams
 from arm5_pin.hardware.feetech import driver as D
+from arm5_pin.hardware.feetech.bus import NoAnswerError
 from arm5_pin.hardware.feetech.driver import FeetechDriver
 from arm5_pin.hardware.feetech.protocol import STS3215
 from arm5_pin.hardware.feetech_sim import FeetechBus as EmulatedBus
@@ -132,3 +133,28 @@ def test_a_silent_servo_and_a_wrong_model_on_the_emulated_bus(tmp_path) -> None:
             FeetechDriver(d.port, params)
     finally:
         d.close()
+
+
+def test_a_servo_that_goes_quiet_or_garbles_mid_motion_is_named() -> None:
+    params = ArmParams.from_toml(so101_toml())
+    b = EmulatedBus(params)
+    b.start()
+    try:
+        with FeetechDriver(b.port, params) as arm:
+            arm.enable()
+            arm.send_setpoint(np.zeros(6), 0.02)
+            b.fault(5).bad_checksum = True
+            with pytest.raises(D.ServoMissingError, match=r"wrist_roll \(ID 5\): damaged answers .*bad checksum") as e:
+                arm.send_setpoint(np.full(6, 0.01), 0.02)
+            assert e.value.field == "checksum"
+            with pytest.raises(
+                NoAnswerError, match=r"servo ID 5's answers to READ 56\+2 .* damaged on every try"
+            ) as e2:
+                arm.bus.read(5, STS3215["present_position"])
+            assert e2.value.damaged and e2.value.servo_id == 5
+            b.fault(5).bad_checksum = False
+            b.fault(2).silent = True
+            with pytest.raises(D.ServoMissingError, match=r"shoulder_lift \(ID 2\): no answer to the feedback read"):
+                arm.joint_state()
+    finally:
+        b.close()

@@ -35,6 +35,7 @@ from .protocol import (
     PacketReader,
     ProtocolError,
     Register,
+    RegisterValueError,
     check_id,
     decode_value,
     encode_value,
@@ -60,14 +61,16 @@ class BusPortError(BusError, OSError):
 
 
 class NoAnswerError(BusError, TimeoutError):
-    """A servo did not answer after every retry.
+    """A servo did not answer after every retry, or answered with damaged packets only.
 
     Attributes:
         servo_id: The servo's ID.
+        damaged: Damaged packets (bad checksum or length) came back instead of an answer.
     """
 
-    def __init__(self, servo_id: int, message: str) -> None:
+    def __init__(self, servo_id: int, message: str, damaged: bool = False) -> None:
         self.servo_id = servo_id
+        self.damaged = damaged
         super().__init__(message)
 
 
@@ -225,6 +228,7 @@ class FeetechBus:
             PacketIdError: An answer from another servo.
         """
         with self._lock:
+            damaged = 0
             for attempt in range(self.retries + 1):
                 if attempt:
                     self.counters.retries += 1
@@ -236,6 +240,7 @@ class FeetechBus:
                 got = [p for p in items if isinstance(p, Packet)]
                 if not got:
                     self.counters.timeouts += not items
+                    damaged += bool(items) or self._reader.pending() > 0
                     continue
                 answer = got[0]
                 if answer.id != servo_id:
@@ -243,10 +248,19 @@ class FeetechBus:
                         "id", f"asked servo ID {servo_id} ({what}), the answer came from ID {answer.id}"
                     )
                 return answer
+            tries = self.retries + 1
+            if damaged == tries:
+                raise NoAnswerError(
+                    servo_id,
+                    f"servo ID {servo_id}'s answers to {what} on {self.port_name} were damaged on every try "
+                    f"({tries} tries: bad checksum or length; a noisy line, a loose cable, or two servos with ID "
+                    f"{servo_id})",
+                    damaged=True,
+                )
             raise NoAnswerError(
                 servo_id,
                 f"servo ID {servo_id} did not answer {what} on {self.port_name} "
-                f"({self.retries + 1} tries of {self.timeout * 1e3:.0f} ms)",
+                f"({tries} tries of {self.timeout * 1e3:.0f} ms)",
             )
 
     def ping(self, servo_id: int) -> Packet:
@@ -315,8 +329,6 @@ class FeetechBus:
         """
         data = encode_value(reg, value)
         if reg.read_only:
-            from .protocol import RegisterValueError
-
             raise RegisterValueError(reg.name, "is read-only")
         return self.write_bytes(servo_id, reg.address, data, what=f"WRITE {reg.name} = {value}")
 
@@ -347,6 +359,7 @@ class FeetechBus:
         packet = sync_read(address, size, ids)
         with self._lock:
             missing = ids
+            damaged = False
             for attempt in range(self.retries + 1):
                 if attempt:
                     self.counters.retries += 1
@@ -359,10 +372,13 @@ class FeetechBus:
                 if not missing:
                     return got
                 self.counters.timeouts += not items
+                damaged = any(isinstance(p, ProtocolError) for p in items) or self._reader.pending() > 0
+            noise = "; damaged packets came instead (bad checksum or length)" if damaged else ""
             raise NoAnswerError(
                 missing[0],
                 f"servo ID {missing[0]} did not answer SYNC_READ {address}+{size} on {self.port_name} "
-                f"({self.retries + 1} tries; missing {missing})",
+                f"({self.retries + 1} tries; missing {missing}{noise})",
+                damaged=damaged,
             )
 
     # -- values -------------------------------------------------------------------------

@@ -594,11 +594,12 @@ class FeetechDriver:
             got = self.bus.sync_read(FEEDBACK_START, FEEDBACK_SIZE, ids)
         except NoAnswerError as exc:
             joint = next(n for n, s in zip(self.names, self.servos, strict=True) if s.id == exc.servo_id)
+            what = "damaged answers to the feedback read" if exc.damaged else "no answer to the feedback read"
             raise ServoMissingError(
-                f"{joint} (ID {exc.servo_id}): no answer to the feedback read: {exc}",
+                f"{joint} (ID {exc.servo_id}): {what}: {exc}",
                 joint=joint,
                 servo_id=exc.servo_id,
-                field="present_position",
+                field="checksum" if exc.damaged else "present_position",
             ) from exc
         rows = np.array([_decode_feedback(got[i].params) for i in ids], dtype=float)
         errors = np.array([got[i].error for i in ids], dtype=int)
