@@ -190,3 +190,26 @@ def test_calibrate_host_only_keeps_the_eeprom(tmp_path, capsys) -> None:
     doc = tomllib.loads(desc.read_text())
     assert doc["servos"]["elbow_flex"]["homing_offset"] == -300
     assert doc["servos"]["elbow_flex"]["zero_tick"] == pytest.approx(2348, abs=1)
+
+
+def test_the_bus_commands_on_port_sim(tmp_path, capsys) -> None:
+    desc = tmp_path / "so101.toml"
+    desc.write_text(so101_toml(calibrated=False))
+    assert main(["bus", "scan", "--arm", str(desc), "--port", "sim", "--ids", "0-8"]) == 0
+    assert "6 servo(s)" in capsys.readouterr().out
+    assert main(["bus", "set-id", "3", "--port", "sim", "--ids", "0-4"]) == 0
+    assert "ID 1 -> 3" in capsys.readouterr().out
+    assert main(["bus", "calibrate", "--arm", str(desc), "--port", "sim", "--zero-pose", *"0 0 0 0 0 10".split()]) == 2
+    assert "--zero-pose: the emulated arm (--port sim) starts in the URDF's zero pose" in capsys.readouterr().err
+    assert main(["bus", "calibrate", "--arm", str(desc), "--port", "sim"]) == 0
+    out = capsys.readouterr().out
+    assert "the emulated bus's hand moves every joint" in out and "wrote " in out
+    params = ArmParams.load(desc)
+    assert all(j.bus_servo.calibrated for j in params.joints)
+    urdf = ArmParams.from_toml(so101_toml(calibrated=False))
+    # the hand went to the URDF's limits: the calibrated limits are those less the 2 deg margin
+    np.testing.assert_allclose(params.lower, urdf.lower + math.radians(2), atol=math.radians(0.5))
+    np.testing.assert_allclose(params.upper, urdf.upper - math.radians(2), atol=math.radians(0.5))
+    assert main(["bus", "verify", "--arm", str(desc), "--port", "sim"]) == 0
+    assert main(["send", "--arm", str(desc), "--port", "sim", "--deg", "10", "0", "0", "0", "0", "0"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1].startswith("measured 10.0 0.0 0.0")

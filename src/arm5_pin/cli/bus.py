@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 import threading
@@ -88,7 +89,11 @@ def _bus_params(args: argparse.Namespace) -> ArmParams | None:
     return load_params(args) if getattr(args, "params", None) else None
 
 
-def _open_bus(args: argparse.Namespace, params: ArmParams | None) -> FeetechBus:
+@contextlib.contextmanager
+def _open_bus(args: argparse.Namespace, params: ArmParams | None) -> Iterator[tuple[FeetechBus, object]]:
+    """``(bus, emulated bus or None)``: ``--port sim`` starts an emulated bus of the description's
+    servos (:func:`~arm5_pin.hardware.feetech.driver.emulated_bus`; without a description, one
+    new servo with ID 1) for the command."""
     spec = params.bus if params is not None else None
     if params is not None:
         port = bus_port(params, args.port)
@@ -98,7 +103,20 @@ def _open_bus(args: argparse.Namespace, params: ArmParams | None) -> FeetechBus:
         raise InputError("--port", "give the bus's serial port (or --arm with a [bus] port)")
     baud = args.baud or (spec.baud if spec else 1_000_000)
     timeout = spec.timeout if spec else 0.05
-    return FeetechBus(port, baud, timeout=timeout)
+    sim = None
+    if port == "sim":
+        from ..hardware.feetech.driver import emulated_bus
+        from ..hardware.feetech_sim import FeetechBus as EmulatedBus
+
+        sim = emulated_bus(params) if params is not None and params.has_bus_servos else EmulatedBus(1)
+        port = sim.start()
+        baud = 1_000_000
+    try:
+        with FeetechBus(port, baud, timeout=timeout) as bus:
+            yield bus, sim
+    finally:
+        if sim is not None:
+            sim.close()
 
 
 def _ids(text: str) -> list[int]:
@@ -125,7 +143,7 @@ def cmd_scan(args: argparse.Namespace) -> int:
     params = _bus_params(args)
     ids = _ids(args.ids)
     rows = []
-    with _open_bus(args, params) as bus:
+    with _open_bus(args, params) as (bus, sim):
         found = bus.scan(ids)
         for sid, (answers, damaged) in found.items():
             row: dict[str, object] = {"id": sid, "duplicate": answers > 1 or damaged}
@@ -175,7 +193,7 @@ def cmd_set_id(args: argparse.Namespace) -> int:
     if not 0 <= new <= MAX_BUS_ID:
         raise InputError("NEW_ID", f"a servo ID is 0..{MAX_BUS_ID}, got {new}")
     params = _bus_params(args)
-    with _open_bus(args, params) as bus:
+    with _open_bus(args, params) as (bus, sim):
         found = bus.scan(_ids(args.ids))
         if not found:
             raise InputError("--port", f"no servo answers on {bus.port_name} at {bus.baud} baud")
@@ -223,12 +241,14 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     zero = np.zeros(len(names)) if args.zero_pose is None else np.radians(np.asarray(args.zero_pose, dtype=float))
     if zero.shape != (len(names),):
         raise InputError("--zero-pose", f"expected {len(names)} angles (deg), one per joint, got {len(zero)}")
+    if args.port == "sim" and args.zero_pose is not None:
+        raise InputError("--zero-pose", "the emulated arm (--port sim) starts in the URDF's zero pose")
     if args.seconds is not None and not (math.isfinite(args.seconds) and args.seconds > 0):
         raise InputError("--seconds", f"must be > 0, got {args.seconds}")
     if not 0 <= args.margin_deg < 45:
         raise InputError("--margin-deg", f"must be 0..45 deg, got {args.margin_deg}")
     calibrated = all(s.calibrated for s in joints.values())
-    with _open_bus(args, params) as bus:
+    with _open_bus(args, params) as (bus, sim):
         for name, s in joints.items():
             check_servo(bus, name, s, check_offset=False)
         if calibrated and not args.redo:
@@ -244,20 +264,25 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         offsets = read_offsets(bus, ids)
         lines = _lines(args)
         pose = " ".join(f"{v:g}" for v in np.degrees(zero))
-        print(f"torque is off: put the arm in the pose {pose} deg ({', '.join(names)}), then press Enter", flush=True)
-        next(lines, None)
+        if sim is None:
+            print(
+                f"torque is off: put the arm in the pose {pose} deg ({', '.join(names)}), then press Enter", flush=True
+            )
+            next(lines, None)
         rec = RangeRecorder(bus, ids, offsets)
         raw_zero = rec.start()
-        print(
-            "now move every joint by hand through its whole range, "
-            + (f"for {args.seconds:g} s" if args.seconds else "then press Enter"),
-            flush=True,
-        )
-        done = threading.Event()
-        if args.seconds:
+        if sim is not None:  # the emulated arm starts in its zero pose; its hand moves every joint
+            print("the emulated bus's hand moves every joint through its URDF range", flush=True)
+            for k, (lo, hi) in enumerate(urdf_limits(params)):
+                sim.move_joint_by_hand(k, [lo, hi, 0.0], speed=3.0, hold=0.1)  # type: ignore[attr-defined]
+            until = sim.hand.idle  # type: ignore[attr-defined]
+        elif args.seconds:
+            print(f"now move every joint by hand through its whole range, for {args.seconds:g} s", flush=True)
             end = time.monotonic() + args.seconds
             until = lambda: time.monotonic() >= end  # noqa: E731
         else:
+            print("now move every joint by hand through its whole range, then press Enter", flush=True)
+            done = threading.Event()
             threading.Thread(target=lambda: (next(lines, None), done.set()), daemon=True).start()
             until = done.is_set
         rec.record(until)
@@ -298,7 +323,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     params = load_params(args)
     joints = _bus_joints(params)
     rows = []
-    with _open_bus(args, params) as bus:
+    with _open_bus(args, params) as (bus, sim):
         for name, s in joints.items():
             check_servo(bus, name, s, check_offset=False)
             tick = bus.read(s.id, R["present_position"])
