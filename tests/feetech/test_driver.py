@@ -172,11 +172,27 @@ def test_the_host_watchdog_holds_or_releases(loop_bus, action: str) -> None:
             q[0] = 0.02 * k
             arm.send_setpoint(q, 0.02)
         wait_for(lambda: arm.watchdog_trips == 1)
-        st = arm.joint_state()
-        if action == "hold":
+        st = arm.wait_settled()
+        if action == "hold":  # the last setpoint held: the servos get there
             assert st.state == DriverState.HOLDING and all(s.get("torque_enable") for s in loop_bus.servos)
+            assert loop_bus.servos[0].get("goal_position") == round(2048 + 0.08 * 4096 / (2 * math.pi))
+            np.testing.assert_allclose(st.q_measured[0], 0.08, atol=1.5 * 2 * math.pi / 4096)
         else:
             assert st.state == DriverState.DISABLED and not any(s.get("torque_enable") for s in loop_bus.servos)
+
+
+def test_a_repeated_last_setpoint_is_reached(loop_bus, so101_params) -> None:
+    with D.FeetechDriver(loop_bus.port, so101_params) as arm:
+        arm.enable()
+        q = np.zeros(6)
+        for k in range(1, 11):  # faster than the loopback servo follows, then the last one again
+            q[0] = 0.05 * k
+            arm.send_setpoint(q, 0.01)
+        for _ in range(3):
+            arm.send_setpoint(q, 0.01)
+        assert min(s.get("goal_speed") for s in loop_bus.servos[:1]) > 1
+        arm.stop(halt=False)
+        np.testing.assert_allclose(arm.wait_settled(timeout=10).q_measured[0], 0.5, atol=1.5 * 2 * math.pi / 4096)
 
 
 def test_stream_reports_like_the_bridge(loop_bus, so101_params) -> None:

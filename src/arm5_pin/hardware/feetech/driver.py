@@ -24,9 +24,10 @@ the ID the description gives it (``[servos.<joint>]`` with ``bus = "feetech"``, 
   names the joint;
 * turns torque off on :meth:`~FeetechDriver.estop`; on a live stream
   (:meth:`~FeetechDriver.send_setpoint`) whose setpoints stop for longer than the description's
-  ``[controller] watchdog_ms``, the host's watchdog holds the pose where the arm is
-  (``watchdog_action = "hold"``) or turns torque off (``"release"``: the servos go limp). The
-  STS3215 has no watchdog of its own: when the host process ends, the servos keep their last goal.
+  ``[controller] watchdog_ms``, the host's watchdog ends the stream holding the last setpoint
+  (``watchdog_action = "hold"``: the servos keep their goal) or turns torque off (``"release"``:
+  the servos go limp). The STS3215 has no watchdog of its own: when the host process ends, the
+  servos keep their last goal.
 
 Example::
 
@@ -929,7 +930,7 @@ class FeetechDriver:
                 if k == 0:
                     first = last
                 step = dt[k - 1] if k else period
-                speed = np.minimum(np.maximum(np.abs(row - prev) / step * 1.25, 1.0), vmax)
+                speed = self._setpoint_speed(row, prev, step, vmax)
                 with self._lock:
                     row = self._merge(row, row)
                     self._write_goals(row, speed)
@@ -974,7 +975,8 @@ class FeetechDriver:
         """One live setpoint ``q`` (rad) to be reached in ``dt`` s (jog, panel): one SYNC_WRITE of
         the goals at the speed that gets there in ``dt``, then one SYNC_READ of the feedback.
         When setpoints stop for longer than ``[controller] watchdog_ms``, the host's watchdog
-        holds the arm where it is, or turns torque off (``watchdog_action = "release"``).
+        ends the stream holding the last setpoint, or turns torque off (``watchdog_action =
+        "release"``).
 
         Raises:
             ServoRangeError: ``q`` outside the limits (nothing sent).
@@ -989,7 +991,7 @@ class FeetechDriver:
             self._require_enabled("send_setpoint")
             prev = self._goal if self._goal is not None else goal
             goal = self._merge(goal, prev)
-            speed = np.minimum(np.maximum(np.abs(goal - prev) / dt * 1.25, 1.0), self._speed_limit_ticks())
+            speed = self._setpoint_speed(goal, prev, dt, self._speed_limit_ticks())
             self._write_goals(goal, speed)
             self._goal = goal
             self._state = DriverState.STREAMING
@@ -998,6 +1000,18 @@ class FeetechDriver:
             self._start_watchdog()
             fb = self.read_feedback()
             self._raise_on_faults(fb)
+
+    def _setpoint_speed(self, goal: np.ndarray, prev: np.ndarray, dt: float, vmax: np.ndarray) -> np.ndarray:
+        """Each joint's goal speed (tick/s) for a setpoint ``dt`` s after ``prev``: the setpoints'
+        own speed with a quarter to spare, and at least what takes a joint that lags behind
+        (the last measured position) to the goal in ``dt``; at most the joint's speed limit.
+        The servos then move from setpoint to setpoint as the setpoints do, and a joint that
+        lags catches up (a repeated last setpoint is reached, not crawled to)."""
+        need = np.abs(goal - prev) / dt * 1.25
+        fb = self._last_feedback
+        if fb is not None:
+            need = np.maximum(need, np.abs(goal - self._unwrap(fb.ticks)) / dt)
+        return np.minimum(np.maximum(need, 1.0), vmax)
 
     def _start_watchdog(self) -> None:
         if self._watchdog is not None and self._watchdog.is_alive():
@@ -1026,8 +1040,9 @@ class FeetechDriver:
                         self._state = DriverState.DISABLED
                         self._goal = None
                     else:
-                        log.warning("no setpoint for %.0f ms: holding where the arm is", limit * 1e3)
-                        self._halt()
+                        log.warning("no setpoint for %.0f ms: holding the last setpoint", limit * 1e3)
+                        self._state = DriverState.MOVING  # on the way to the last goal, then holding it
+                        self._move_end = time.monotonic()
                 except BusError as exc:
                     log.error("the watchdog could not stop the arm: %s", exc)
 
@@ -1044,8 +1059,10 @@ class FeetechDriver:
             if self._state in (DriverState.MOVING, DriverState.STREAMING, DriverState.HOLDING):
                 if halt:
                     self._halt()
-                else:
-                    self._state = DriverState.HOLDING
+                else:  # on the way to the last goal (wait_settled waits), then holding it
+                    self._state = DriverState.MOVING
+                    self._move_end = time.monotonic()
+                self._live = False
 
     # -- state ---------------------------------------------------------------------------
     def joint_state(self) -> JointState:
