@@ -15,6 +15,7 @@ from feetech_loopback import Presses, so101_toml
 from arm5_pin.cli import main
 from arm5_pin.description import ArmParams
 from arm5_pin.hardware.feetech import driver as D
+from arm5_pin.hardware.feetech.bus import NoAnswerError
 from arm5_pin.hardware.feetech.driver import FeetechDriver
 from arm5_pin.hardware.feetech.protocol import STS3215
 from arm5_pin.hardware.feetech_sim import FeetechBus as EmulatedBus
@@ -83,6 +84,13 @@ def test_calibration_on_the_emulated_bus_maps_joint_angles_to_the_shafts(tmp_pat
         arm.bus.write(s.id, STS3215["goal_position"], 4095 if s.max_tick < 4095 else 0)
         bus.wait_for(1.0)
         assert calibrated.lower[1] - 0.05 <= bus.joint_positions()[1] <= calibrated.upper[1] + 0.05
+    # port "sim": an emulated bus as the calibration describes it (IDs, offsets, zeros)
+    with FeetechDriver("sim", calibrated) as arm:
+        assert [s.get("homing_offset") for s in arm.sim.servos] == [
+            j.bus_servo.homing_offset for j in calibrated.joints
+        ]
+        np.testing.assert_allclose(arm.last_pose(), arm.sim.joint_positions(), atol=1.5 / TPR)
+        np.testing.assert_allclose(arm.last_pose(), 0.0, atol=1.5 / TPR)
     # a servo recalibrated elsewhere (or swapped) is named
     bus.servo(3).set("homing_offset", 512, persist=True)
     with pytest.raises(D.CalibrationMismatchError, match=r"elbow_flex \(ID 3\): the servo's homing offset is 512"):
@@ -125,3 +133,28 @@ def test_a_silent_servo_and_a_wrong_model_on_the_emulated_bus(tmp_path) -> None:
             FeetechDriver(d.port, params)
     finally:
         d.close()
+
+
+def test_a_servo_that_goes_quiet_or_garbles_mid_motion_is_named() -> None:
+    params = ArmParams.from_toml(so101_toml())
+    b = EmulatedBus(params)
+    b.start()
+    try:
+        with FeetechDriver(b.port, params) as arm:
+            arm.enable()
+            arm.send_setpoint(np.zeros(6), 0.02)
+            b.fault(5).bad_checksum = True
+            with pytest.raises(D.ServoMissingError, match=r"wrist_roll \(ID 5\): damaged answers .*bad checksum") as e:
+                arm.send_setpoint(np.full(6, 0.01), 0.02)
+            assert e.value.field == "checksum"
+            with pytest.raises(
+                NoAnswerError, match=r"servo ID 5's answers to READ 56\+2 .* damaged on every try"
+            ) as e2:
+                arm.bus.read(5, STS3215["present_position"])
+            assert e2.value.damaged and e2.value.servo_id == 5
+            b.fault(5).bad_checksum = False
+            b.fault(2).silent = True
+            with pytest.raises(D.ServoMissingError, match=r"shoulder_lift \(ID 2\): no answer to the feedback read"):
+                arm.joint_state()
+    finally:
+        b.close()
