@@ -314,7 +314,7 @@ def bench_planning(arm: Arm, count: int, seed: int, pybullet_ok: bool) -> str:
                 else:
                     path, dt, c = peer.plan(q0, q1, k)
                 st["times"].append(dt)
-                if path is not None and check_motion(path, checker).free:
+                if path is not None and check_motion(path, checker).success:
                     st["ok"] += 1
                     st["lengths"].append(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
                 if c == c:

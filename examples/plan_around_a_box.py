@@ -14,18 +14,18 @@ scene = Scene.paper()  # the paper's table, conveyor and discharge station
 scene.add_box("crate", (0.06, 0.06, 0.5), (0.0, 0.12, 0.25))  # sizes (m), centre (m): across the way
 checker = CollisionChecker(arm, scene)
 
-q_start, q_goal = np.radians([30, 90, 0, 0, 90]), np.radians([150, 90, 0, 0, 90])
-straight = checker.check_motion(np.stack([q_start, q_goal]))  # a straight joint-space line
+q0, qf = np.radians([30, 90, 0, 0, 90]), np.radians([150, 90, 0, 0, 90])
+straight = checker.check_motion(np.stack([q0, qf]))  # a straight joint-space line
 print("the straight move:", straight)
-assert not straight.free, "the crate stands across the straight move"
+assert not straight.success, "the crate stands across the straight move"
 
-result = plan_path(arm, q_start, q_goal, checker, seed=1)
+result = plan_path(arm, q0, qf, checker, seed=1)
 print(
     f"plan_path: {result.status.value} by {result.planner}, {len(result.path)} waypoints, "
     f"{result.trajectory.duration:.2f} s of motion, planned in {result.planning_time * 1e3:.1f} ms"
 )
 print("final check:", result.report)
-assert result.success and result.report.free
+assert result.success and result.report.success
 
 # sample the timed motion at 1 kHz and check every configuration once more
 t = np.arange(0.0, result.trajectory.duration, 1e-3)

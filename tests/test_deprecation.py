@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from arm5_pin._deprecation import UNSET, renamed, renamed_attribute, renamed_value
+from arm5_pin._deprecation import UNSET, renamed, renamed_attribute, renamed_function, renamed_value
 
 
 @renamed(tolerance="tol", fps="rate_hz")
@@ -79,3 +79,11 @@ def test_a_function_can_declare_the_old_name_itself() -> None:
     assert caught[0].filename == __file__
     with pytest.raises(TypeError, match="both q_ref="):
         _g(1.0, 2.0, q_ref=3.0)
+
+
+def test_an_old_function_name_calls_the_new_one_with_a_warning() -> None:
+    old = renamed_function(_f, "_old_f")
+    with pytest.warns(DeprecationWarning, match="_old_f is deprecated: use _f") as caught:
+        assert old(1.0, tol=3.0) == (1.0, 3.0, 2.0)
+    assert caught[0].filename == __file__
+    assert old.__name__ == "_old_f" and old.__deprecated__ is True

@@ -35,7 +35,7 @@ from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-__all__ = ["UNSET", "renamed", "renamed_attribute", "renamed_value", "warn"]
+__all__ = ["UNSET", "renamed", "renamed_attribute", "renamed_function", "renamed_value", "warn"]
 
 
 class _Unset:
@@ -90,6 +90,20 @@ def renamed(**old_to_new: str) -> Callable[[F], F]:
         return wrapper  # type: ignore[return-value]
 
     return decorate
+
+
+def renamed_function(new: F, old: str) -> F:
+    """The function ``new`` under its old name ``old``: the same call, with a :class:`DeprecationWarning`."""
+
+    @functools.wraps(new)
+    def old_function(*args: Any, **kwargs: Any) -> Any:
+        warn(f"{old} is deprecated: use {new.__name__}")
+        return new(*args, **kwargs)
+
+    old_function.__name__ = old_function.__qualname__ = old
+    old_function.__doc__ = f"Deprecated: the old name of :func:`{new.__name__}`."
+    old_function.__deprecated__ = True  # type: ignore[attr-defined]
+    return old_function  # type: ignore[return-value]
 
 
 class _RenamedAttribute(property):

@@ -57,7 +57,7 @@ def test_plan_with_a_scene_goes_around_the_crate(tmp_path, capsys) -> None:
     checker = CollisionChecker(arm, Scene.from_file(scene_file))
     assert np.allclose(Q[0], np.radians([30, 90, 0, 0, 90]), atol=1e-9)
     assert np.allclose(Q[-1], np.radians([150, 90, 0, 0, 90]), atol=1e-9)
-    assert check_motion(Q, checker).free  # the CSV's setpoints joined by straight lines
+    assert check_motion(Q, checker).success  # the CSV's setpoints joined by straight lines
 
 
 def test_plan_without_a_path_exits_1_with_the_reason(tmp_path, capsys) -> None:

@@ -51,7 +51,7 @@ def test_torque_along_a_csv(servo_toml: Path, tmp_path: Path, capsys) -> None:
     assert main(["torque", "--arm", str(servo_toml), "--csv", str(csv), "--json"]) == 1
     out = json.loads(capsys.readouterr().out)
     ref = check_torque(arm, traj)
-    assert not ref.ok and out["worst_joint"] == ref.worst_joint == "joint2"
+    assert not ref.success and out["worst_joint"] == ref.worst_joint == "joint2"
     assert out["margin"] == pytest.approx(ref.margin, abs=0.02)
     peaks = np.array([j["peak_torque_nm"] for j in out["joints"]])
     np.testing.assert_allclose(peaks, np.abs(ref.torque).max(axis=0), rtol=0.03, atol=5e-3)

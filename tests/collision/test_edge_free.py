@@ -36,7 +36,7 @@ def test_free_edges_are_free_exactly_and_agree_with_the_sampled_check(arm) -> No
         assert free == sp.motion_free(a, b)  # the same answer as the fixed-step check
         if free:
             free_count += 1
-            assert check_motion(np.stack([a, b]), checker).free
+            assert check_motion(np.stack([a, b]), checker).success
     assert free_count > 20
 
 

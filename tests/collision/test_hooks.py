@@ -77,10 +77,10 @@ def test_plan_move_and_plan_via_refuse_a_colliding_motion(arm, checker) -> None:
     with pytest.raises(CollisionError, match=r"plan_move collides: link5 / table at t = \d") as exc:
         plan_move(UP, DOWN, arm=arm, checker=checker)
     report = exc.value.report
-    assert not report.free and 0 < report.time < plan_move(UP, DOWN, arm=arm).duration
+    assert not report.success and 0 < report.time < plan_move(UP, DOWN, arm=arm).duration
     assert checker.in_collision(report.q) or report.min_clearance <= 1e-4
     ok = plan_move(UP, np.radians([60, 90, 0, 0, 90]), arm=arm, checker=checker)
-    assert check_motion(ok, checker).free
+    assert check_motion(ok, checker).success
     via = np.radians([[90, 90, 0, 0, 90], [90, 45, -20, 0, 90], [90, 0, -30, 0, 90]])
     with pytest.raises(CollisionError, match="plan_via collides: link5 / table"):
         plan_via(via, arm=arm, checker=checker)
@@ -92,13 +92,13 @@ def test_cartesian_motion_and_ik_paths_report_collisions(arm, checker) -> None:
     T1 = T0.copy()
     T1[2, 3] = -0.02  # the tool 2 cm into the table
     m = plan_cartesian(arm, T0, T1, mode="position", checker=checker)
-    assert m.collision is not None and not m.collision.free and not m.ok
+    assert m.collision is not None and not m.collision.success and not m.success
     assert "collision link" in m.summary() and "table" in m.summary()
     plain = plan_cartesian(arm, T0, T1, mode="position")
     assert plain.collision is None
     res = cartesian_path(arm, T0, T1, np.linspace(0, 1, 11), mode="position", checker=checker)
-    assert not res.collision.free and not res.ok and "table" in res.summary()
+    assert not res.collision.success and not res.success and "table" in res.summary()
     T2 = T0.copy()
     T2[2, 3] += 0.03  # up, away from everything
     good = solve_path(arm, np.stack([T0, T2]), "position", checker=checker)
-    assert good.collision.free and good.ok
+    assert good.collision.success and good.success

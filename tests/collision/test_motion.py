@@ -26,7 +26,7 @@ def test_thin_sheet_between_two_free_samples(thin: CollisionChecker) -> None:
     q_before, q_after = np.radians([70, 90, 0, 0, 90]), np.radians([110, 90, 0, 0, 90])
     assert not thin.in_collision(q_before) and not thin.in_collision(q_after)
     report = check_motion(np.stack([q_before, q_after]), thin)
-    assert not report.free and report.contact.b == "sheet"
+    assert not report.success and report.contact.b == "sheet"
     assert report.q[0] < np.radians(90)  # the first contact, before the sheet's plane
     assert 0 < report.time < 1
 
@@ -34,7 +34,7 @@ def test_thin_sheet_between_two_free_samples(thin: CollisionChecker) -> None:
 def test_path_reports_first_collision(thin: CollisionChecker) -> None:
     path = np.stack([A, np.radians([40, 90, 0, 0, 90]), B])
     report = check_motion(path, thin)
-    assert not report.free and 1.0 < report.time < 2.0  # on the second segment
+    assert not report.success and 1.0 < report.time < 2.0  # on the second segment
     assert report.contact.b == "sheet" and thin.in_collision(report.q) or thin.distance(report.q).distance <= 1e-4
     assert report.min_clearance <= 1e-4
 
@@ -42,7 +42,7 @@ def test_path_reports_first_collision(thin: CollisionChecker) -> None:
 def test_trajectory_reports_time_and_pair(arm, thin: CollisionChecker) -> None:
     traj = plan_move(A, B, arm=arm)
     report = check_motion(traj, thin)
-    assert not report.free and 0 < report.time < traj.duration
+    assert not report.success and 0 < report.time < traj.duration
     q = traj.sample(np.array([report.time])).q[0]
     np.testing.assert_allclose(report.q, q)
     assert thin.distance(q).distance <= 1e-4
@@ -54,7 +54,7 @@ def test_free_motion_and_its_clearance(arm) -> None:
     checker = CollisionChecker(arm, Scene.paper())
     traj = plan_move(np.radians([60, 100, -20, 10, 90]), np.radians([120, 100, -20, 10, 90]), arm=arm)
     report = check_motion(traj, checker)
-    assert report.free and report.time is None and report.min_clearance > 0
+    assert report.success and report.time is None and report.min_clearance > 0
     t, Q = traj.resample(1000.0)
     assert report.min_clearance <= checker.distance(Q)[0].min() + 1e-9
     assert "free" in str(report)
@@ -63,8 +63,8 @@ def test_free_motion_and_its_clearance(arm) -> None:
 def test_bad_motion(thin: CollisionChecker) -> None:
     with pytest.raises(CollisionInputError, match="motion"):
         check_motion(np.zeros((3, 4)), thin)
-    with pytest.raises(CollisionInputError, match="tolerance"):
-        check_motion(np.stack([A, B]), thin, tolerance=0)
+    with pytest.raises(CollisionInputError, match="^tol: "):
+        check_motion(np.stack([A, B]), thin, tol=0)
 
 
 def test_filter_ik_drops_colliding_branches(arm) -> None:
@@ -121,5 +121,5 @@ def test_sweep_free(thin: CollisionChecker) -> None:
     assert not free and n > 1
     away = np.stack([np.radians([20, 90, 0, 0, 90]), np.radians([50, 90, 0, 0, 90])])
     free, n = sweep_free(away, thin, 0.002)
-    assert free and n > 10 and check_motion(away, thin).free
+    assert free and n > 10 and check_motion(away, thin).success
     assert all(r.security_margin == 0 for r in thin.geometry_data.collisionRequests)  # restored

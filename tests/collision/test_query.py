@@ -31,7 +31,7 @@ from arm5_pin.collision import (
     is_free,
 )
 from arm5_pin.collision.motion import MotionReport
-from arm5_pin.collision.query import QUERY_METHODS, CollisionReport
+from arm5_pin.collision.query import QUERY_METHODS, CollisionReport, CollisionStatus
 from arm5_pin.exceptions import CollisionError, InputError
 from arm5_pin.hardware.jog import CheckerScene, JogController, JogError
 from arm5_pin.ik import IKInputError, IKStatus, closed_form_solver, solve_ik
@@ -66,7 +66,7 @@ class ToolAboveFloor:
         d = float(self._height(q))
         return DistanceReport(distance=d, closest=Contact("tool0", "floor", "tool0", "floor", d))
 
-    def check_motion(self, motion, tolerance=None) -> MotionReport:
+    def check_motion(self, motion, tol=None) -> MotionReport:
         if hasattr(motion, "sample"):
             t = np.linspace(0.0, motion.duration, 200)
             Q = motion.sample(t).q
@@ -76,13 +76,21 @@ class ToolAboveFloor:
         h = self._height(Q)
         bad = np.flatnonzero(h <= 0)
         if len(bad) == 0:
-            return MotionReport(True, None, None, None, float(h.min()), len(Q))
+            return MotionReport(status=CollisionStatus.FREE, min_clearance=float(h.min()), checks=len(Q))
         k = int(bad[0])
-        return MotionReport(False, float(t[k]), Q[k], self.check(Q[k]).contacts[0], float(h.min()), k + 1)
+        contact = self.check(Q[k]).contacts[0]
+        return MotionReport(
+            status=CollisionStatus.COLLISION,
+            time=float(t[k]),
+            q=Q[k],
+            contact=contact,
+            min_clearance=float(h.min()),
+            checks=k + 1,
+        )
 
     def require_free(self, motion, what="motion") -> MotionReport:
         report = self.check_motion(motion)
-        if not report.free:
+        if not report.success:
             raise CollisionError(f"{what} collides: {report.contact} at {report.time:.3f}", report)
         return report
 

@@ -15,7 +15,7 @@ def test_doc_examples_run() -> None:
     for code in blocks:
         exec(compile(code, str(DOC), "exec"), ns)  # noqa: S102 - the documentation's own examples
     # the values the text promises
-    assert ns["res"].ok and ns["T"].shape == (4, 4)
+    assert ns["res"].success and ns["T"].shape == (4, 4)
     assert ns["valid"].shape == (10_000, 4)
     assert ns["arm"].within_limits(ns["q_next"])
     # the closed form's starts: the answer's own branch first, within the limits

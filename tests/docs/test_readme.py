@@ -158,7 +158,7 @@ def test_make_demo_has_the_steps_it_lists() -> None:
 def test_the_cross_validation_numbers() -> None:
     said = re.search(r"\((\d+) comparisons, all within (1e-\d+)\)", README)
     report = cross_validate(Arm.default(), samples=1000)
-    assert said and len(report.comparisons) == int(said[1]) and report.ok
+    assert said and len(report.comparisons) == int(said[1]) and report.success
     assert max(c.tolerance for c in report.comparisons) == float(said[2])
     # "Every comparison agrees to about 1e-15 (finite differences: 2e-11)"
     assert "about 1e-15 (finite differences: 2e-11)" in README

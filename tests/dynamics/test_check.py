@@ -35,16 +35,16 @@ def servo_arm(model: str = "MG996R", voltage: float = 4.8, payload: float = 0.0,
 def test_holding_straight_out_with_and_without_payload() -> None:
     arm = servo_arm()
     r = check_pose(arm, OUT)
-    assert r.ok and r.worst_joint == "joint2"
+    assert r.success and r.worst_joint == "joint2"
     stall = arm.params.joints[1].servo_model.stall_torque
     assert r.margin == pytest.approx(1 - 0.83213 / stall, abs=1e-4)
     heavy = servo_arm(payload=0.1)
     r = check_pose(heavy, OUT)
-    assert not r.ok and r.stalls and r.worst_joint == "joint2" and r.margin < 0
+    assert not r.success and r.stalls and r.worst_joint == "joint2" and r.margin < 0
     assert "joint2" in r.summary() and "would stall" in r.summary()
-    assert check_pose(heavy, UP).ok  # straight up the shoulder carries nothing
+    assert check_pose(heavy, UP).success  # straight up the shoulder carries nothing
     # a third of stall, the continuous rating of a hobby servo: straight out fails then
-    assert not check_pose(arm, OUT, usable_fraction=1 / 3).ok
+    assert not check_pose(arm, OUT, usable_fraction=1 / 3).success
 
 
 def test_samples_match_an_independent_newton_euler_and_the_current_model() -> None:
@@ -72,7 +72,7 @@ def test_the_torque_speed_curve_and_the_supply_rating() -> None:
     arm = servo_arm()
     traj = plan_move(UP, np.radians([170.0, 90.0, 0.0, 90.0, 90.0]), arm=arm)  # fast base yaw, carried
     r = check_torque(arm, traj)
-    assert r.ok
+    assert r.success
     # a slow servo (no-load speed 5 rad/s) asked for the 6 rad/s velocity limit
     d = _c.paper_dict()
     slow_model = {"stall_torque_nm": 1.0, "no_load_speed_rad_s": 5.0, "voltage_v": 5.0}
@@ -87,14 +87,14 @@ def test_the_torque_speed_curve_and_the_supply_rating() -> None:
             torque_check=False,
         ),
     )
-    assert not r.ok and r.worst_joint == "joint1" and r.servo_names[1] is None
+    assert not r.success and r.worst_joint == "joint1" and r.servo_names[1] is None
     k = int(np.argmin(r.margins[:, 0]))
     assert r.margin < -0.1 and abs(r.torque[k, 0]) < 1e-3 and r.available[k, 0] == 0.0
     assert np.isnan(r.margins[:, 1]).all()
     # the supply: 5 idle servos draw 50 mA; holding straight out draws more than 0.5 A
     weak = servo_arm(current=0.5)
     r = check_pose(weak, OUT)
-    assert not r.supply_ok and not r.ok and r.margin > 0
+    assert not r.supply_ok and not r.success and r.margin > 0
     assert "over the 0.5 A rating" in r.summary()
     assert check_pose(weak, UP).supply_ok
 
@@ -121,12 +121,12 @@ def test_cartesian_motions_report_the_torque() -> None:
     T0 = light.fk(q)
     T1 = T0.copy()
     T1[2, 3] -= 0.05  # 5 cm down
-    m = plan_cartesian(light, T0, T1, q0=q, max_speed=0.05)
-    assert m.ok and m.torque is not None and m.torque.ok
+    m = plan_cartesian(light, T0, T1, q0=q, linear_speed_limit=0.05)
+    assert m.success and m.torque is not None and m.torque.success
     assert plan_cartesian(light, T0, T1, q0=q, torque_check=False).torque is None
     heavy = servo_arm(payload=0.6)
-    m2 = plan_cartesian(heavy, T0, T1, q0=q, max_speed=0.05)
-    assert m2.path.ok and not m2.ok and not m2.torque.ok
+    m2 = plan_cartesian(heavy, T0, T1, q0=q, linear_speed_limit=0.05)
+    assert m2.path.success and not m2.success and not m2.torque.success
     assert m2.torque.worst_joint == "joint4" and "joint4 (MG996R) would stall" in m2.summary()
 
 

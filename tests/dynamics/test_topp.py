@@ -82,14 +82,14 @@ def test_servo_models_bound_the_torque_along_their_speed_line() -> None:
     arm = Arm(ArmParams.from_dict(d))
     traj = time_optimal(arm, _waypoints(arm, 1))
     report = check_torque(arm, traj)
-    assert report.ok and report.margin >= 0.0
+    assert report.success and report.margin >= 0.0
     # stop at every corner of a polyline
     W = _waypoints(arm, 2)
     poly = time_optimal(arm, W, corners="stop")
     for w in W:
         k = int(np.argmin(np.linalg.norm(poly.sample(poly.times(1000.0)).q - w, axis=1)))
         assert np.abs(poly.sample(poly.times(1000.0)[k]).qd).max() < 0.05
-    assert check_torque(arm, poly).ok
+    assert check_torque(arm, poly).success
 
 
 def test_bad_input_and_impossible_paths() -> None:
@@ -117,13 +117,13 @@ def test_cartesian_motion_timed_within_every_limit() -> None:
     T0 = arm.fk(q)
     T1 = T0.copy()
     T1[2, 3] -= 0.05
-    fast = plan_cartesian(arm, T0, T1, max_speed=1.0, max_acceleration=10.0)
-    assert not fast.ok and fast.violations  # the quintic breaks the joint accelerations
-    m = plan_cartesian(arm, T0, T1, max_speed=1.0, max_acceleration=10.0, torque_limited=True)
-    assert m.ok and not m.violations and "time-optimal" in m.summary()
-    slow = plan_cartesian(arm, T0, T1, max_speed=0.05)
-    opt = plan_cartesian(arm, T0, T1, max_speed=0.05, torque_limited=True)
-    assert opt.ok and opt.trajectory.duration < slow.trajectory.duration
+    fast = plan_cartesian(arm, T0, T1, linear_speed_limit=1.0, linear_acceleration_limit=10.0)
+    assert not fast.success and fast.violations  # the quintic breaks the joint accelerations
+    m = plan_cartesian(arm, T0, T1, linear_speed_limit=1.0, linear_acceleration_limit=10.0, torque_limited=True)
+    assert m.success and not m.violations and "time-optimal" in m.summary()
+    slow = plan_cartesian(arm, T0, T1, linear_speed_limit=0.05)
+    opt = plan_cartesian(arm, T0, T1, linear_speed_limit=0.05, torque_limited=True)
+    assert opt.success and opt.trajectory.duration < slow.trajectory.duration
     t = np.linspace(0.0, opt.trajectory.duration, 1001)
     p = arm.fk(opt.trajectory.sample(t).q)[:, :3, 3]
     speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(t)

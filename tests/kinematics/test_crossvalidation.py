@@ -149,7 +149,7 @@ def test_angular_velocity_does_not_depend_on_link_lengths(arm: Arm, seed: int, l
 
 def test_cross_validate_report(arm: Arm) -> None:
     report = cross_validate(arm, samples=300, seed=7)
-    assert report.ok and not report.skipped
+    assert report.success and not report.skipped
     assert len(report.comparisons) == 17
     assert all(c.tolerance == TOLERANCE for c in report.comparisons)
     d = report.as_dict()
@@ -167,13 +167,13 @@ def test_cross_validate_detects_a_wrong_model(arm: Arm) -> None:
     assert by_name["tool0 pose: Pinocchio vs DH product (position)"].ok
     # ... but Pinocchio no longer matches the paper's closed form for Table 1's lengths?
     # No: PaperGeometry is read from the same description, so the check stays consistent.
-    assert report.ok
+    assert report.success
     # What the check must catch is a model that disagrees with its own description:
     broken = Arm(arm.params)
     broken.model.jointPlacements[3].translation[0] += 1e-3
     broken.data = broken.model.createData()
     report = cross_validate(broken, samples=50, seed=1)
-    assert not report.ok
+    assert not report.success
     failed = [c.name for c in report.comparisons if not c.ok]
     assert any("paper m11..m34 (position)" in n for n in failed)
     assert any("DH product" in n for n in failed)
@@ -184,7 +184,7 @@ def test_generic_arm_skips_the_paper_forms() -> None:
     joints = list(p.joints)
     joints[1] = dataclasses.replace(joints[1], dh=dataclasses.replace(joints[1].dh, alpha=0.2, d=0.01))
     report = cross_validate(Arm(dataclasses.replace(p, joints=tuple(joints))), samples=100)
-    assert report.ok
+    assert report.success
     assert report.skipped and "joints[1].alpha_deg" in report.skipped[0]
     assert len(report.comparisons) == 7
 

@@ -24,7 +24,9 @@ def test_position_mode_ok_means_within_limits(arm: Arm) -> None:
     for k in range(60):
         q0 = arm.random_configuration(1, rng=k)[0]
         q1 = np.clip(q0 + rng.normal(scale=0.3, size=5), arm.lower, arm.upper)
-        m = plan_cartesian(arm, arm.fk(q0), arm.fk(q1), mode="position", q0=q0, linear_speed_limit=0.2, linear_acceleration_limit=1.0)
+        m = plan_cartesian(
+            arm, arm.fk(q0), arm.fk(q1), mode="position", q0=q0, linear_speed_limit=0.2, linear_acceleration_limit=1.0
+        )
         if m.success:
             n_ok += 1
             _check_at_2khz(arm, m, q0)

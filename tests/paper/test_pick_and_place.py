@@ -16,7 +16,7 @@ def plan(arm: Arm):
 
 
 def test_plan_is_within_every_limit(plan, arm: Arm) -> None:
-    assert plan.ok and plan.within_limits and plan.within_speeds
+    assert plan.success and plan.within_limits and plan.within_speeds
     assert plan.cases == [1, 2, 3, 4]
     assert np.all(plan.metrics.peak_velocity <= arm.velocity_limit)
     assert np.all(plan.metrics.peak_acceleration <= arm.acceleration_limit)

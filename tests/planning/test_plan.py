@@ -36,13 +36,13 @@ def crate(arm) -> CollisionChecker:
 
 def test_box_across_the_straight_move_is_planned_around(arm, crate: CollisionChecker) -> None:
     straight = check_motion(np.stack([Q0, Q1]), crate)
-    assert not straight.free and straight.contact.b == "crate"
+    assert not straight.success and straight.contact.b == "crate"
     r = plan_path(arm, Q0, Q1, crate, seed=1)
     assert r.status == PlanStatus.SOLVED and r.success and r.planner == "rrtconnect"
     np.testing.assert_allclose(r.path[0], Q0)
     np.testing.assert_allclose(r.path[-1], Q1)
     assert len(r.path) >= 3 and r.length > np.linalg.norm(Q1 - Q0)
-    assert r.report.free and r.checks > 0 and r.exact_checks > 0 and 0 < r.planning_time <= r.total_time
+    assert r.report.success and r.checks > 0 and r.exact_checks > 0 and 0 < r.planning_time <= r.total_time
     assert _recheck_1khz(crate, r.trajectory) > 0
     np.testing.assert_allclose(r.trajectory.sample(np.array([r.trajectory.duration])).q[0], Q1, atol=1e-9)
     # within the arm's limits
@@ -177,7 +177,7 @@ def test_bad_input(arm, crate: CollisionChecker) -> None:
         plan_path(arm, Q0, Q1, crate, planner="astar")
     with pytest.raises(PlanningInputError, match="time_limit"):
         plan_path(arm, Q0, Q1, crate, time_limit=0)
-    with pytest.raises(PlanningInputError, match="q_start"):
+    with pytest.raises(PlanningInputError, match="^q0: "):
         plan_path(arm, np.radians([-30, 90, 0, 0, 90]), Q1, crate)
     with pytest.raises(PlanningInputError, match="clearance"):
         plan_path(arm, Q0, Q1, crate, clearance=0.0)
@@ -201,9 +201,9 @@ def test_a_bad_start_is_refused_by_name(arm, crate: CollisionChecker) -> None:
     from arm5_pin.exceptions import InputError
 
     for bad in ("home", [0.0] * 4, [np.inf, 0, 0, 0, 0]):
-        with pytest.raises(InputError, match="^q_start: ") as err:
+        with pytest.raises(InputError, match="^q0: ") as err:
             plan_path(arm, bad, Q1, crate)
-        assert err.value.field == "q_start"
+        assert err.value.field == "q0"
     with pytest.raises(PlanningInputError, match="^goal: outside the joint limits"):
         plan_path(arm, Q0, np.radians([-30, 90, 0, 0, 90]), crate)
 
@@ -255,7 +255,9 @@ def _plans_and_rechecks(arm, seed: int) -> int:
     ok = checker.distance(goals)[0] > 1e-3
     starts, goals = free[ok][:120], goals[ok][:120]
     # three whose straight move collides (OMPL must plan them) and three others
-    blocked = np.array([not check_motion(np.stack([a, b]), checker).free for a, b in zip(starts, goals, strict=True)])
+    blocked = np.array(
+        [not check_motion(np.stack([a, b]), checker).success for a, b in zip(starts, goals, strict=True)]
+    )
     pick = np.concatenate([np.flatnonzero(blocked)[:3], np.flatnonzero(~blocked)[:3]])
     assert len(pick) == 6
     starts, goals = starts[pick], goals[pick]
@@ -326,7 +328,7 @@ def _plans_on_meshes(name: str, count: int, blocked_wanted: int, seed: int) -> l
             assert meshes.first_hit(r.path) is None
             np.testing.assert_allclose(r.path[0], q0, atol=1e-12)
             np.testing.assert_allclose(r.path[-1], q1, atol=1e-12)
-            assert r.report.free and r.total_time >= r.planning_time > 0
+            assert r.report.success and r.total_time >= r.planning_time > 0
         results.append(r)
     return results
 

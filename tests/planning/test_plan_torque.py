@@ -35,7 +35,7 @@ def test_a_motion_the_shoulder_cannot_carry_is_refused_naming_it() -> None:
     r = _plan(heavy)
     assert r.status == PlanStatus.TORQUE_LIMIT and not r.success
     assert "joint2" in r.message and "would stall" in r.message
-    assert r.torque is not None and not r.torque.ok and r.torque.worst_joint == "joint2"
+    assert r.torque is not None and not r.torque.success and r.torque.worst_joint == "joint2"
     assert r.path is not None  # the path itself is free: only the servos fail
     # asked not to check, the same plan is solved
     assert _plan(heavy, torque_check=False).status == PlanStatus.SOLVED
@@ -47,10 +47,10 @@ def test_at_the_arms_speed_limits_the_servos_fall_short_slower_they_carry_it() -
     fast = _plan(arm)
     assert fast.status == PlanStatus.TORQUE_LIMIT and "joint2" in fast.message and "torque_limited=True" in fast.message
     slow = _plan(arm, velocity_limit=0.5, acceleration_limit=1.0)
-    assert slow.success and slow.torque is not None and slow.torque.ok and slow.torque.margin > 0
-    assert check_torque(arm, slow.trajectory).ok
+    assert slow.success and slow.torque is not None and slow.torque.success and slow.torque.margin > 0
+    assert check_torque(arm, slow.trajectory).success
     timed = _plan(arm, torque_limited=True)  # or timed within the torque by the planner itself
-    assert timed.success and timed.torque.ok
+    assert timed.success and timed.torque.success
 
 
 def test_without_servo_models_no_torque_is_checked(arm) -> None:
@@ -61,14 +61,14 @@ def test_without_servo_models_no_torque_is_checked(arm) -> None:
 def test_torque_limited_timing_stays_on_the_path_within_the_torque() -> None:
     arm = servo_arm(0.0)
     r = _plan(arm, torque_limited=True)
-    assert r.success and r.torque.ok
+    assert r.success and r.torque.success
     t = np.linspace(0.0, r.trajectory.duration, 400)
     Q = r.trajectory.sample(t).q
     a, b = r.path[0], r.path[-1]
     # every sample lies on the straight joint-space segment (one segment: the straight move)
     s = (Q - a) @ (b - a) / ((b - a) @ (b - a))
     np.testing.assert_allclose(Q, a + s[:, None] * (b - a), atol=1e-9)
-    assert check_torque(arm, r.trajectory).ok
+    assert check_torque(arm, r.trajectory).success
 
 
 def test_torque_limited_path_the_servos_cannot_hold_is_torque_limit() -> None:

@@ -51,7 +51,7 @@ def _stl_bytes(arm: Arm) -> int:
 
 def test_an_animation_page_holds_each_mesh_once_and_smaller_than_its_stl(so100: Arm) -> None:
     with ArmViewer(so100) as viewer:
-        viewer.animate(_motion(so100), fps=30)
+        viewer.animate(_motion(so100), rate_hz=30)
         html = viewer.static_html()
         assert b"/arm5/visuals/" in _payload(html)
         assert b"/arm5_planned/" not in _payload(html)  # the planned arm was never shown: not sent
@@ -80,7 +80,7 @@ def test_compact_meshes_are_the_files_triangles(so100: Arm) -> None:
 
 def test_decimate_makes_the_page_lighter_and_is_checked(so100: Arm) -> None:
     with ArmViewer(so100, decimate=0.25) as viewer:
-        viewer.animate(_motion(so100), fps=30)
+        viewer.animate(_motion(so100), rate_hz=30)
         light = _payload_bytes(viewer.static_html())
     assert light < 0.35 * 0.45 * _stl_bytes(so100)
     for bad in (0.0, 1.5, -1, "0.5", True, float("nan")):
@@ -91,7 +91,7 @@ def test_decimate_makes_the_page_lighter_and_is_checked(so100: Arm) -> None:
 @pytest.mark.browser
 def test_the_compact_page_loads_from_disk_with_every_visual(so100: Arm, tmp_path: Path, chromium) -> None:
     with ArmViewer(so100) as viewer:
-        viewer.animate(_motion(so100), fps=30)
+        viewer.animate(_motion(so100), rate_hz=30)
         n_visuals = len(viewer._arm_viz.visual_model.geometryObjects)
         page_file = viewer.save_html(tmp_path / "so100.html")
     page = chromium(640, 480).new_page()

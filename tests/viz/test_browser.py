@@ -159,7 +159,7 @@ def test_static_page_plays_the_animation_and_ends_at_the_final_pose(arm, page, t
     s = (t / t[-1])[:, None]
     Q = Q0 + s * (Q1 - Q0)
     with ArmViewer(arm, q=Q0) as viewer:
-        duration = viewer.animate((t, Q), fps=20)
+        duration = viewer.animate((t, Q), rate_hz=20)
         path = viewer.save_html(tmp_path / "motion.html")
         names = geometry_names(viewer)
     shutil.copyfile(path, ARTEFACTS / "motion.html")

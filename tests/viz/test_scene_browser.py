@@ -72,7 +72,7 @@ def test_scene_objects_red_links_and_the_plan_trace_in_the_page(page, tmp_path) 
             " if (o) o.traverse(m => { if (m.isLine) n++; }); return n === 1; }",
             timeout=30_000,
         )
-        viewer.animate((np.array([0.0, 1.0]), np.stack([UP, np.radians([30, 90, 0, 0, 90])])), fps=10)
+        viewer.animate((np.array([0.0, 1.0]), np.stack([UP, np.radians([30, 90, 0, 0, 90])])), rate_hz=10)
         html = viewer.save_html(tmp_path / "scene.html")
     page.goto(html.as_uri())  # the static page keeps the scene
     page.wait_for_function(f"() => ({SCENE_JS})({OBJECTS!r}).every(n => n === 1)", timeout=30_000)

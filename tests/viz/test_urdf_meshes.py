@@ -186,7 +186,7 @@ def test_dh_arms_of_3_4_6_7_joints_in_the_viewer() -> None:
             viewer.show_frames(True)
             t = np.linspace(0.0, 1.0, 5)
             Q = arm.neutral() + t[:, None] * (q - arm.neutral())
-            assert viewer.animate((t, Q), fps=10) == pytest.approx(1.0)
+            assert viewer.animate((t, Q), rate_hz=10) == pytest.approx(1.0)
             points = viewer.show_tool_path(Q)
             np.testing.assert_allclose(points[-1], arm.fk(q)[:3, 3])
             assert "<html" in viewer.static_html()[:200].lower()

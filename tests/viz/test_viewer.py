@@ -176,8 +176,8 @@ def test_bad_trajectory_is_refused_before_anything_is_sent(viewer, arm):
         viewer.animate((t, bad))
     with pytest.raises(ViewerInputError, match="strictly increasing"):
         viewer.animate((t[::-1], good))
-    with pytest.raises(ViewerInputError, match="fps"):
-        viewer.animate((t, good), fps=0)
+    with pytest.raises(ViewerInputError, match="^rate_hz: "):
+        viewer.animate((t, good), rate_hz=0)
     with pytest.raises(ViewerInputError, match="trajectory"):
         viewer.animate(np.zeros((5, 5)))
     with pytest.raises(ConfigurationError, match="planned.q"):
@@ -193,9 +193,9 @@ def test_bad_trajectory_is_refused_before_anything_is_sent(viewer, arm):
         viewer.animate((t, [[True, 0.0, 0.0, 0.0, 0.0]] * 5))
     with pytest.raises(ViewerInputError, match=r"trajectory.times: expected real numbers"):
         viewer.animate((["0", "0.25", "0.5", "0.75", "1"], good))
-    for fps in ("30", True):
-        with pytest.raises(ViewerInputError, match="fps: expected a number of frames per second"):
-            viewer.animate((t, good), fps=fps)
+    for rate in ("30", True):
+        with pytest.raises(ViewerInputError, match="rate_hz: expected a number of frames per second"):
+            viewer.animate((t, good), rate_hz=rate)
     with pytest.raises(ViewerInputError, match=r"position: entry 1 is True"):
         viewer.set_target([0.1, True, 0.1])
     with pytest.raises(ViewerInputError, match=r"length: must be finite and > 0 m, got '0.06'"):
@@ -232,13 +232,13 @@ def test_save_html_is_self_contained(viewer, tmp_path):
 
 def test_trajectory_samples_from_protocol_and_arrays(arm):
     q1 = np.radians([60.0, 30.0, -20.0, 10.0, 90.0])
-    t, Q_ = trajectory_samples(arm, Trajectory(np.zeros(5), q1, 1.25), fps=20.0)
+    t, Q_ = trajectory_samples(arm, Trajectory(np.zeros(5), q1, 1.25), rate_hz=20.0)
     assert t[0] == 0.0 and t[-1] == 1.25 and Q_.shape == (len(t), 5)
     np.testing.assert_allclose(Q_[-1], q1)
     # arrays are put on a uniform grid at fps, the last time kept exactly, starting at 0
     times = np.array([2.0, 2.5, 3.1])
     qs = np.array([np.zeros(5), np.full(5, 0.5), np.full(5, 1.1)]) * 0.5
-    t, Q_ = trajectory_samples(arm, (times, qs), fps=10.0)
+    t, Q_ = trajectory_samples(arm, (times, qs), rate_hz=10.0)
     assert t[0] == 0.0 and t[-1] == pytest.approx(1.1, abs=1e-12)
     np.testing.assert_allclose(np.diff(t)[:-1], 0.1)
     np.testing.assert_allclose(Q_[:, 0], 0.5 * t, atol=1e-12)  # linear input stays linear
@@ -246,11 +246,11 @@ def test_trajectory_samples_from_protocol_and_arrays(arm):
 
 def test_animate_returns_the_duration_and_ends_at_the_last_pose(viewer):
     q1 = np.radians([60.0, 30.0, -20.0, 10.0, 90.0])
-    duration = viewer.animate(Trajectory(Q, q1, 0.8), fps=25)
+    duration = viewer.animate(Trajectory(Q, q1, 0.8), rate_hz=25)
     assert duration == pytest.approx(0.8)
     np.testing.assert_allclose(viewer.q, q1)
     # the planned arm moves alongside; the longer of the two sets the duration
-    duration = viewer.animate(Trajectory(Q, q1, 0.8), fps=25, planned=Trajectory(Q, Q * 0.5, 1.2))
+    duration = viewer.animate(Trajectory(Q, q1, 0.8), rate_hz=25, planned=Trajectory(Q, Q * 0.5, 1.2))
     assert duration == pytest.approx(1.2)
     np.testing.assert_allclose(viewer.q_planned, Q * 0.5)
     viewer.show_planned(None)
@@ -406,14 +406,16 @@ def test_viewer_shows_inline_in_a_notebook(execute_cells):
 
 @settings(max_examples=40)
 @given(
-    steps=st.lists(st.floats(0.01, 0.7), min_size=1, max_size=8), fps=st.floats(5.0, 120.0), seed=st.integers(0, 2**16)
+    steps=st.lists(st.floats(0.01, 0.7), min_size=1, max_size=8),
+    rate_hz=st.floats(5.0, 120.0),
+    seed=st.integers(0, 2**16),
 )
-def test_trajectory_samples_grid_property(arm, steps, fps, seed):
+def test_trajectory_samples_grid_property(arm, steps, rate_hz, seed):
     times = np.concatenate([[0.3], 0.3 + np.cumsum(steps)])
     qs = np.random.default_rng(seed).uniform(arm.lower, arm.upper, (times.size, 5))
-    t, Q_ = trajectory_samples(arm, (times, qs), fps=fps)
+    t, Q_ = trajectory_samples(arm, (times, qs), rate_hz=rate_hz)
     assert t[0] == 0.0 and t[-1] == pytest.approx(times[-1] - times[0], abs=1e-12)
-    assert np.all(np.diff(t) > 0) and np.all(np.diff(t) <= 1.0 / fps + 1e-12)
+    assert np.all(np.diff(t) > 0) and np.all(np.diff(t) <= 1.0 / rate_hz + 1e-12)
     for j in range(5):
         np.testing.assert_allclose(Q_[:, j], np.interp(t, times - times[0], qs[:, j]), atol=1e-12)
     np.testing.assert_allclose(Q_[-1], qs[-1])

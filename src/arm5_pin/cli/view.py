@@ -66,7 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="time profile of the --from/--to motion (default quintic)",
     )
     p.add_argument(
-        "--rate", "--fps", dest="rate", type=float, default=30.0, metavar="HZ", help="animation frame rate (Hz, default 30)"
+        "--rate", "--fps", dest="rate", type=float, default=30.0, metavar="HZ", help="frame rate (Hz, default 30)"
     )
     p.add_argument("--out", metavar="FILE.html", help="write a self-contained HTML page (no server needed)")
     p.add_argument("--png", metavar="FILE", help="also write a screenshot of the final pose")

@@ -9,6 +9,7 @@
 """
 
 from ..description.servos import CatalogueEntry, PowerSpec, ServoModel, catalogue, servo_model
+from .check import TorqueLimitError, TorqueReport, TorqueStatus
 from .rigid_body import (
     ArmDynamics,
     dynamics_of,
@@ -22,6 +23,7 @@ from .rigid_body import (
     static_torque,
 )
 from .rigid_body import _install as _install_methods
+from .topp import TimingError
 
 _install_methods()
 
@@ -30,6 +32,10 @@ __all__ = [
     "CatalogueEntry",
     "PowerSpec",
     "ServoModel",
+    "TimingError",
+    "TorqueLimitError",
+    "TorqueReport",
+    "TorqueStatus",
     "catalogue",
     "dynamics_of",
     "forward_dynamics",

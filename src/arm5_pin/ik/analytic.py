@@ -71,7 +71,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import _validate
-from .._deprecation import UNSET, renamed_value
+from .._deprecation import UNSET, renamed, renamed_value
 from .._numba import jit
 from .._query import CollisionQuery, as_query, free_rows
 from ..exceptions import ParamsError
@@ -991,14 +991,15 @@ class AnalyticIK:
         return free_branches(self.solve_rotation_checked(p, R, ref, within), checker)
 
     # -- seeds: the canonical branches of any IK task (the seam of the DLS solver) ----------
-    def seeds(self, task: Task, q_ref: np.ndarray, sweep: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    @renamed(q_ref="q0")
+    def seeds(self, task: Task, q0: np.ndarray, sweep: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Starts for an IK task (an :class:`~arm5_pin.ik.targets.Task`): the canonical branches.
 
         Pose: the closed form's branches. Position and approach: the closed form with the roll of
-        ``q_ref`` where the tool's approach axis and point lie on the roll axis; otherwise (and
+        ``q0`` where the tool's approach axis and point lie on the roll axis; otherwise (and
         also on a CAD arm, whose roll turns the approach slightly) the roll angles about the
         approach at which the roll axis lies in the arm's plane are searched, and the pose closed
-        form is solved at each. Position: the approach elevation of ``q_ref`` (or the nearest one
+        form is solved at each. Position: the approach elevation of ``q0`` (or the nearest one
         with branches within the limits, see :meth:`elevation_seeds`). A wrist point just out of
         reach gives the stretched elbow (the nearest configuration), not nothing.
 
@@ -1010,11 +1011,12 @@ class AnalyticIK:
 
         Returns:
             ``(Q, inside)``: ``(k, 5)`` joint angles (rad), wrapped into the ranges where they
-            fit, those within the limits first (nearest ``q_ref`` first), then the others (least
-            excess first); ``inside`` ``(k,)`` says which rows are within the limits.
+            fit, those within the limits first (nearest ``q0`` first), then the others (least
+            excess first); ``inside`` ``(k,)`` says which rows are within the limits. ``q0`` is
+            the reference configuration (rad) as in :meth:`solve` (``q_ref`` its deprecated name).
         """
-        Q_in = self.inside_seeds(task, q_ref, sweep)
-        Q_out = self.outside_seeds(task, q_ref, sweep)
+        Q_in = self.inside_seeds(task, q0, sweep)
+        Q_out = self.outside_seeds(task, q0, sweep)
         inside = np.concatenate((np.ones(len(Q_in), dtype=bool), np.zeros(len(Q_out), dtype=bool)))
         return np.vstack((Q_in, Q_out)), inside
 

@@ -19,7 +19,8 @@ scene at once.
 ``target``                        the IK target position
 ``collision/visuals/...``         the links in collision of the last refused configuration,
                                   red, at that configuration; hidden without
-``scene/<name>``                  the scene's objects (:class:`arm5_pin.collision.Scene`)
+``scene/<name>``                  the scene's objects (:class:`arm5_pin.collision.Scene`), drawn
+                                  as the viewer draws them (:func:`arm5_pin.viz.scene.draw_scene`)
 ================================  ========================================================
 """
 
@@ -36,6 +37,8 @@ import pinocchio as pin
 import umsgpack
 
 from ..kinematics.model import Arm
+from ..viz.scene import SCENE_COLOUR as SCENE_COLOUR  # the viewer's and the panel's one drawing
+from ..viz.scene import draw_scene
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -47,7 +50,6 @@ BOARD, COMMAND, PREVIEW, COLLISION = "board", "command", "preview", "collision"
 GHOST_RGBA = (0.55, 0.75, 1.0, 0.35)
 PREVIEW_RGBA = (1.0, 0.6, 0.1, 0.35)
 COLLISION_RGBA = (0.9, 0.05, 0.05, 0.8)
-SCENE_COLOUR = 0x8A8A8A
 TRACE_COLOUR = 0x00A0C0
 PREVIEW_PATH_COLOUR = 0xFF8000
 TARGET_COLOUR = 0xE0109A
@@ -140,7 +142,7 @@ class PanelScene:
         p = CAMERA_OFFSET
         self.vis["/Cameras/default/rotated/<object>"].set_property("position", [p[0], p[2], -p[1]])
         if scene is not None:
-            draw_scene(self.vis["scene"], scene)
+            draw_scene(self.vis["scene"], scene, slab=2.4 * max(self.arm.reach, 0.1))
         self._last: dict[str, np.ndarray | None] = {BOARD: None, COMMAND: None}
         self._trace_len = 0
         self._trace_time = 0.0
@@ -216,43 +218,3 @@ class PanelScene:
                         self.vis[node].set_property("visible", link in hit)
                 self.vis[COLLISION].set_property("visible", True)
         return self.recorder.take()
-
-
-def draw_scene(vis: Any, scene: Any) -> None:
-    """Draw the objects of an :class:`arm5_pin.collision.Scene` below ``vis`` (m, ``base_link``).
-
-    Boxes, cylinders and spheres as they are; a plane as a 1 m square slab just under it (its
-    solid side is below); a mesh as the box around its hull (what the fast check uses).
-    """
-    material = mg.MeshPhongMaterial(color=SCENE_COLOUR, opacity=0.6, transparent=True)
-    for obj in scene:
-        pose = np.asarray(obj.pose, dtype=float)
-        if obj.kind == "box":
-            geom = mg.Box(list(obj.params))
-        elif obj.kind == "mesh":
-            geom = mg.Box(list(obj.params))
-            pose = obj.box_pose()
-        elif obj.kind == "sphere":
-            geom = mg.Sphere(float(obj.params[0]))
-        elif obj.kind == "cylinder":
-            geom = mg.Cylinder(float(obj.params[1]), float(obj.params[0]))
-            R = np.eye(4)  # meshcat's cylinder runs along y; the scene's along z
-            R[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
-            pose = pose @ R
-        elif obj.kind == "plane":
-            n, d = np.asarray(obj.params[:3], dtype=float), float(obj.params[3])
-            geom = mg.Box([1.0, 1.0, 0.002])
-            pose = np.eye(4)
-            axis = np.cross([0.0, 0.0, 1.0], n)
-            sin, cos = float(np.linalg.norm(axis)), float(n[2])
-            if sin > 1e-9:  # turn the slab's z onto the normal (Rodrigues)
-                k = axis / sin
-                K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-                pose[:3, :3] = np.eye(3) + sin * K + (1 - cos) * K @ K
-            elif cos < 0:
-                pose[:3, :3] = np.diag([1.0, -1.0, -1.0])
-            pose[:3, 3] = n * (d - 0.001)
-        else:
-            continue
-        vis[obj.name].set_object(geom, material)
-        vis[obj.name].set_transform(pose)

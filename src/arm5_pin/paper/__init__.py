@@ -24,6 +24,7 @@ from .data import (
     table1_params,
 )
 from .equations import EntryDifference, equations
+from .errors import PickAndPlaceError
 from .table2 import (
     INTERPRETATIONS,
     Branch,
@@ -53,6 +54,7 @@ __all__ = [
     "JOINT_RATE_DEG_S",
     "JOINT_RATE_RAD_S",
     "PRINT_PRECISION",
+    "PickAndPlaceError",
     "RECOVERED_CASES_DEG",
     "TABLE1_MM_DEG",
     "TABLE2_COLUMNS",

@@ -44,7 +44,6 @@ from enum import StrEnum
 import numpy as np
 
 from .._deprecation import renamed_attribute
-from ..exceptions import Arm5Error
 from ..ik.solve import solve_ik
 from ..kinematics.model import Arm
 from ..motion.cartesian import plan_cartesian
@@ -52,6 +51,7 @@ from ..trajectory import Metrics, compute_metrics, plan_move
 from ..trajectory.piecewise import hold
 from ..trajectory.sequence import concatenate
 from .data import recovered_cases
+from .errors import PickAndPlaceError
 
 log = logging.getLogger(__name__)
 
@@ -70,10 +70,6 @@ LINE_RATE_HZ = 100.0
 DWELL = 0.3
 #: Joint-space moves run at this fraction of the joint speed and acceleration limits.
 SPEED_FRACTION = 0.5
-
-
-class PickAndPlaceError(Arm5Error):
-    """A target of the pick and place cannot be reached (the message says which)."""
 
 
 @dataclass(frozen=True)

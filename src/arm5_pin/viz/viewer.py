@@ -29,7 +29,8 @@ triangles (quadric decimation, ``fast-simplification``) for lighter pages still.
 their own materials and are sent as they are.
 
 With ``scene=`` the viewer draws the scene's objects (planes as a thin slab of 2.4 reach, boxes,
-cylinders, spheres, meshes as their convex hulls) in :data:`SCENE_COLOUR`, and :meth:`show` colours
+cylinders, spheres, meshes as their convex hulls; :func:`arm5_pin.viz.scene.draw_scene`, the same
+drawing as the control panel's) in :data:`~arm5_pin.viz.scene.SCENE_COLOUR`, and :meth:`show` colours
 the links that collide at the shown pose in :data:`COLLISION_COLOUR` (exact check with coal;
 :attr:`contacts` holds the pairs). :meth:`show_plan` draws a planned motion's tool trace.
 
@@ -64,13 +65,16 @@ import numpy as np
 import pinocchio as pin
 import zmq
 
-from .. import _deprecation, _validate
-from .._deprecation import renamed
+from .. import _validate
+from .._deprecation import renamed, renamed_function
 from ..kinematics.model import Arm
 from ..trajectory import Resampleable
 from .browser import screenshot_html
 from .errors import ExportError, ServerError, ViewerInputError
 from .process import MeshcatServer, check_loopback_url
+from .scene import SCENE_COLOUR as SCENE_COLOUR  # where they were defined before
+from .scene import SCENE_OPACITY as SCENE_OPACITY
+from .scene import draw_scene
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -95,9 +99,6 @@ PLANNED_COLOUR = (0.55, 0.75, 1.0, 0.35)
 TOOL_COLOUR = 0x202020
 TARGET_COLOUR = 0xE0109A
 PATH_COLOUR = 0x00A0C0
-#: Colour of the scene's objects (0xRRGGBB) and their opacity.
-SCENE_COLOUR = 0x9A8B70
-SCENE_OPACITY = 0.85
 #: RGBA of a link in collision.
 COLLISION_COLOUR = (1.0, 0.0, 0.0, 1.0)
 #: meshcat's camera orbits about the page's origin: the arm and the floor grid are lowered by
@@ -129,10 +130,7 @@ def check_rate_hz(rate_hz: object, field: str = "rate_hz") -> float:
     return value
 
 
-def check_fps(fps: object, field: str = "fps") -> float:
-    """The old name of :func:`check_rate_hz` (deprecated)."""
-    _deprecation.warn("check_fps is deprecated: use check_rate_hz")
-    return check_rate_hz(fps, field)
+check_fps = renamed_function(check_rate_hz, "check_fps")
 
 
 @renamed(fps="rate_hz")
@@ -377,30 +375,8 @@ class ArmViewer:
         self.target: tuple[np.ndarray, np.ndarray | None] | None = None
 
     def _draw_scene(self, scene) -> None:
-        """Draw every object of ``scene`` under ``scene/<name>``."""
-        material = mg.MeshPhongMaterial(color=SCENE_COLOUR, opacity=SCENE_OPACITY, transparent=SCENE_OPACITY < 1)
-        size = 2.4 * max(self.arm.reach, 0.1)
-        for obj in scene:
-            node = self._vis[f"{SCENE_NODE}/{obj.name}"]
-            T = obj.pose.copy()
-            if obj.kind == "plane":  # the half space below: a slab under the plane
-                nrm, offset = np.asarray(obj.params[:3]), float(obj.params[3])
-                T = _frame_with_z_axis(nrm)
-                T[:3, 3] = nrm * (offset - 0.0025)
-                geometry = mg.Box((size, size, 0.005))
-            elif obj.kind == "box":
-                geometry = mg.Box(obj.params)
-            elif obj.kind == "cylinder":  # meshcat's cylinders run along y
-                geometry = mg.Cylinder(obj.params[1], obj.params[0])
-                T = T @ np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])
-            elif obj.kind == "sphere":
-                geometry = mg.Sphere(obj.params[0])
-            else:
-                geometry = _mesh_geometry(obj)
-                if geometry is None:  # a flat hull: its bounding box
-                    geometry, T = mg.Box(obj.params), obj.box_pose()
-            node.set_object(geometry, material)
-            node.set_transform(T)
+        """Draw every object of ``scene`` under ``scene/<name>`` (planes as a slab of 2.4 reach)."""
+        draw_scene(self._vis[SCENE_NODE], scene, slab=2.4 * max(self.arm.reach, 0.1))
 
     @property
     def _planned_viz(self) -> _CompactVisualizer:
@@ -748,29 +724,6 @@ def _finite_vector(v: Sequence[float] | np.ndarray, field: str, n: int) -> np.nd
 def _translation(p: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = p
-    return T
-
-
-def _mesh_geometry(obj) -> object | None:
-    """The convex hull of a scene mesh (what the collision checks use) as a triangle mesh; None if degenerate."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    pts = np.asarray(obj.geometry.points(), dtype=float).reshape(-1, 3)
-    try:
-        hull = ConvexHull(pts)
-    except (QhullError, ValueError):
-        return None
-    return mg.TriangularMeshGeometry(pts, hull.simplices)
-
-
-def _frame_with_z_axis(z: np.ndarray) -> np.ndarray:
-    """A pose whose z axis is the unit vector ``z`` (any x)."""
-    z = np.asarray(z, dtype=float) / float(np.linalg.norm(z))
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2] = x, np.cross(z, x), z
     return T
 
 
