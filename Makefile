@@ -41,10 +41,14 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
+# every benchmark prints its tables; docs/benchmarks.md gets them (benchmarks/splice_doc.py)
 bench: setup $(BENCH_STAMP)
+	@mkdir -p $(OUT)/bench
 	@for script in benchmarks/bench_*.py; do \
-		echo "== $$script"; $(BIN)/python $$script || exit 1; \
+		echo "== $$script"; name=$$(basename $$script); \
+		$(BIN)/python $$script > $(OUT)/bench/$$name.md || exit 1; cat $(OUT)/bench/$$name.md; \
 	done
+	$(BIN)/python benchmarks/splice_doc.py $(OUT)/bench docs/benchmarks.md
 
 firmware: system
 	$(MAKE) -C firmware
