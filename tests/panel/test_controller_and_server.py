@@ -496,8 +496,8 @@ def test_estop_process_writes_the_frame_while_the_panel_is_held(server) -> None:
     q = c.q_cmd.copy()
     q[4] += -0.1 if q[4] > 1.0 else 0.1
     c.move_joints(q)
-    wait_for(lambda: c._poll_status().state == State.ACTIVE, "ACTIVE", c)
-    stale0 = c._poll_status().stale_frames
+    wait_for(lambda: board(c).state == State.ACTIVE, "ACTIVE", c)
+    stale0 = board(c).stale_frames
     page = f"http://127.0.0.1:{server.port}"
     sender = (  # the page: another process, which sends its E-STOP when told
         "import sys\nfrom websockets.sync.client import connect\n"
@@ -523,11 +523,11 @@ def test_estop_process_writes_the_frame_while_the_panel_is_held(server) -> None:
     assert e["channel"] == "/estop" and e["writer"] == "estop process"
     assert t_go < e["received"] <= e["written"] < t_free, (t_go, e, t_free)
     wait_for(lambda: "answered" in c.last_estop, "the E-STOP's confirmation", c)
-    st = c._poll_status()
+    st = board(c)
     assert st.state == State.ESTOP and not st.outputs_on and c._motion is None
     c.enable()  # a seq-checked frame: refused had the E-STOP moved the sequence window
-    assert c._poll_status().state == State.ARMED
-    assert c._poll_status().stale_frames == stale0
+    assert board(c).state == State.ARMED
+    assert board(c).stale_frames == stale0
 
 
 def test_no_queued_command_runs_before_the_panel_acts_on_the_estop_process(server, monkeypatch) -> None:
@@ -553,7 +553,7 @@ def test_no_queued_command_runs_before_the_panel_acts_on_the_estop_process(serve
             stop.send(json.dumps({"type": "estop"}))
             wait_for(heard.is_set, "the E-STOP process to take the E-STOP", c)
             assert listener.pending()
-            wait_for(lambda: c._poll_status().state == State.ESTOP, "the board in ESTOP (the process's frame)", c)
+            wait_for(lambda: board(c).state == State.ESTOP, "the board in ESTOP (the process's frame)", c)
             ws.send(json.dumps({"type": "speed", "value": 0.42}))
             board_wait(c, 0.2)  # ten PWM periods of the board's clock: the worker had time to run it
             assert c.speed != 0.42 and listener.pending()
