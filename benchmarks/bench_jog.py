@@ -2,7 +2,7 @@
 
 Two numbers, measured in one run:
 
-- **key to pulse**: scripted key presses drive :class:`~arm5_pin.hardware.jog.JogSession`
+- **key to pulse**: scripted key presses drive :class:`~arm5_pin.hands_on.session.JogSession`
   against the firmware on the emulated board. Three parts: the host's (the key's time to the
   first STREAM frame being written: the IK step and the limit checks) by the host clock; the
   line's (the frame's bytes x 10 bits / baud); the board's (the frame's delimiter reaching
@@ -26,10 +26,11 @@ import time
 import numpy as np
 
 from arm5_pin import Arm
-from arm5_pin.hardware.jog import JogController, JogSession, KeyEvent, ScriptedKeys, start_pose
+from arm5_pin.hands_on import JogSession, ScriptedKeys, start_pose
 from arm5_pin.hardware.ports import open_bridge
 from arm5_pin.hardware.protocol import Command, encode_frame, stream_data
 from arm5_pin.ik import jog_step
+from arm5_pin.motion.jog import JogController, KeyEvent
 
 START = np.radians([90.0, 60.0, -30.0, 45.0, 90.0])
 

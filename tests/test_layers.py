@@ -22,6 +22,7 @@ RANK = {
     "planning": 4,
     "viz": 5,
     "hardware": 5,
+    "hands_on": 5.5,  # the loops a person drives: above the board's API, beside the panel
     "panel": 6,
     "paper": 6,
     "cli": 7,

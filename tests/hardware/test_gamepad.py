@@ -14,7 +14,8 @@ import pygame  # in the dev extra
 import pytest
 
 from arm5_pin.cli import main
-from arm5_pin.hardware.gamepad import (
+from arm5_pin.hands_on import JogSession, start_pose
+from arm5_pin.hands_on.gamepad import (
     DEFAULT_BUTTONS,
     GamepadError,
     GamepadInput,
@@ -22,9 +23,9 @@ from arm5_pin.hardware.gamepad import (
     init_pygame,
     load_gamepad_map,
 )
-from arm5_pin.hardware.jog import JogController, JogSession, start_pose
 from arm5_pin.hardware.ports import open_bridge
 from arm5_pin.hardware.servo import ServoMap
+from arm5_pin.motion.jog import JogController
 
 START = np.radians([90.0, 60.0, -30.0, 45.0, 90.0])
 

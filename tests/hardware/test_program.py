@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from arm5_pin.cli import main
-from arm5_pin.hardware.jog import Waypoint, start_pose
+from arm5_pin.hands_on import run_plan, start_pose
 from arm5_pin.hardware.ports import open_bridge
-from arm5_pin.hardware.program import Program, ProgramError, plan_program, run_plan
 from arm5_pin.hardware.servo import ServoMap
+from arm5_pin.planning.program import Program, ProgramError, Waypoint, plan_program
 
 A = np.radians([90.0, 60.0, -30.0, 45.0, 90.0])
 B = np.radians([60.0, 70.0, -20.0, 30.0, 90.0])

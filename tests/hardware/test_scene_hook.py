@@ -12,8 +12,8 @@ import pytest
 from arm5_pin.cli import main
 from arm5_pin.collision import CollisionChecker, Scene
 from arm5_pin.hardware.emulator import EmulatedBoard
-from arm5_pin.hardware.jog import CheckerScene, JogController, Waypoint
-from arm5_pin.hardware.program import Program
+from arm5_pin.motion.jog import CheckerScene, JogController
+from arm5_pin.planning.program import Program, Waypoint
 
 START_DEG = [90.0, 60.0, -30.0, 45.0, 90.0]
 A = np.radians(START_DEG)
@@ -96,7 +96,7 @@ def test_cli_run_through_a_box_is_refused_before_anything_is_sent(arm, tmp_path,
 
 
 def test_plan_program_with_a_checker_names_the_pair(arm, tmp_path):
-    from arm5_pin.hardware.program import ProgramError, plan_program
+    from arm5_pin.planning.program import ProgramError, plan_program
 
     mid = (arm.fk(A)[:3, 3] + arm.fk(B)[:3, 3]) / 2
     checker = CollisionChecker(arm, Scene.from_file(_box_file(tmp_path / "s.toml", 0.03, mid)))

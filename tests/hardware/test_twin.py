@@ -7,10 +7,11 @@ import time
 import numpy as np
 import pytest
 
-from arm5_pin.hardware.jog import JogController, JogSession, ScriptedKeys, parse_key_script, start_pose
+from arm5_pin.hands_on import JogSession, ScriptedKeys, parse_key_script, start_pose
 from arm5_pin.hardware.ports import open_bridge
 from arm5_pin.hardware.protocol import Command, move_data
 from arm5_pin.hardware.twin import LiveTwin, ServoModel, TwinError
+from arm5_pin.motion.jog import JogController
 
 START = np.radians([90.0, 60.0, -30.0, 45.0, 90.0])
 

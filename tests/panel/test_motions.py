@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from arm5_pin.hardware.jog import JogController
+from arm5_pin.motion.jog import JogController
 from arm5_pin.panel import PanelError
 from arm5_pin.panel.motions import JogMotion, Pace, TargetMotion, TrajectoryMotion
 

@@ -149,7 +149,7 @@ def cmd_ports(args: argparse.Namespace) -> int:
 
 
 def _key_source(args: argparse.Namespace):
-    from ..hardware.jog import ScriptedKeys, TerminalKeys, parse_key_script
+    from ..hands_on.keys import ScriptedKeys, TerminalKeys, parse_key_script
 
     if args.keys:
         return ScriptedKeys(parse_key_script(Path(args.keys).read_text(encoding="utf-8"), args.keys))
@@ -249,7 +249,8 @@ class JogDisplay:
 
 
 def _jog(args: argparse.Namespace, names: list[str] = ()):
-    from ..hardware.jog import CheckerScene, JogController, JogSession, load_keymap, start_pose
+    from ..hands_on.session import JogSession, start_pose
+    from ..motion.jog import CheckerScene, JogController, load_keymap
 
     params = load_params(args)
     arm = load_arm(args)
@@ -257,7 +258,7 @@ def _jog(args: argparse.Namespace, names: list[str] = ()):
     keymap = load_keymap(args.keymap)
     pad = None
     if getattr(args, "gamepad", None) is not None:  # find the gamepad before the port opens
-        from ..hardware.gamepad import load_gamepad_map, open_gamepad
+        from ..hands_on.gamepad import load_gamepad_map, open_gamepad
 
         pad = (load_gamepad_map(args.gamepad_map), open_gamepad(args.gamepad))
         keys = None
@@ -285,7 +286,7 @@ def _jog(args: argparse.Namespace, names: list[str] = ()):
             scene=CheckerScene(checker) if checker is not None else None,
         )
         if pad is not None:
-            from ..hardware.gamepad import GamepadInput
+            from ..hands_on.gamepad import GamepadInput
 
             keys = GamepadInput(c, pad[0], pad[1])
             how = "start quits, B = ESTOP (see docs/hardware.md for the mapping)"
@@ -339,7 +340,7 @@ def cmd_jog(args: argparse.Namespace) -> int:
 
 
 def cmd_teach(args: argparse.Namespace) -> int:
-    from ..hardware.program import Program
+    from ..planning.program import Program
 
     names = [n.strip() for n in args.names.split(",") if n.strip()]
     arm, rep, st = _jog(args, names)
@@ -354,14 +355,15 @@ def cmd_teach(args: argparse.Namespace) -> int:
 
 def _plan(arm, prog, q_start, speed, loops, checker):
     """Plan the program; with a scene, every move is checked against it (nothing sent yet)."""
-    from ..hardware.program import plan_program
+    from ..planning.program import plan_program
 
     return plan_program(arm, prog, q_start=q_start, speed=speed, loops=loops, checker=checker)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from ..hardware.jog import start_pose
-    from ..hardware.program import Program, run_plan
+    from ..hands_on.run import run_plan
+    from ..hands_on.session import start_pose
+    from ..planning.program import Program
 
     params = load_params(args)
     arm = load_arm(args)
@@ -405,7 +407,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from ..hardware.calibrate import run_calibration_cli
+    from ..hands_on.calibrate import run_calibration_cli
 
     return run_calibration_cli(args)
 

@@ -630,7 +630,9 @@ class ServoBridge:
         ticks = self.servo.ticks(q)
         if ticks.shape != (self.servo.n_joints,):
             raise BridgeInputError("q", f"expected {self.servo.n_joints} joint angles, got shape {ticks.shape}")
-        dt_ms = max(1, round(positive(dt, "dt", error=BridgeInputError, unit="s") * 1000))
+        if type(dt) is not float or not 0.0 < dt < math.inf:  # (a quick pass for a plain float)
+            dt = positive(dt, "dt", error=BridgeInputError, unit="s")
+        dt_ms = max(1, round(dt * 1000))
         watchdog_ms = round((self.info.watchdog if self.info else self.params.controller.watchdog) * 1000)
         if dt_ms > watchdog_ms:
             raise BridgeInputError("dt", f"{dt:g} s is longer than the board's watchdog ({watchdog_ms} ms)")

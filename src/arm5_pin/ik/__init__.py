@@ -11,11 +11,12 @@ iteration), :mod:`.analytic` (the closed form, its starts for the solver), :mod:
 from .analytic import AnalyticIK
 from .frames import roll_of, tool_x_from_roll
 from .path import Jump, PathResult, SpeedViolation, arc_poses, cartesian_path, line_poses, solve_path
-from .rate import RateResult, jog_step, resolved_rate
+from .rate import RateResult, damped_least_squares, jog_step, resolved_rate, turn_rates
 from .result import MODES, IKInputError, IKResult, IKStatus, Mode
 from .solve import closed_form_solver, default_seed, ik, solve_ik
 
 __all__ = [
+    "damped_least_squares",
     "MODES",
     "AnalyticIK",
     "IKInputError",
@@ -34,6 +35,7 @@ __all__ = [
     "jog_step",
     "line_poses",
     "resolved_rate",
+    "turn_rates",
     "roll_of",
     "solve_ik",
     "solve_path",

@@ -22,7 +22,9 @@ squares with the damping switched on near singularities only (Nakamura and Hanaf
 Joints at a limit that the motion would push further are frozen (column removed) when ``q`` is
 given with ``dt``; then the whole vector is scaled down uniformly (direction kept) so that no
 joint exceeds its speed limit. The result says how much was scaled and what was blocked; a
-jogging loop (gamepad, keyboard) calls :func:`jog_step` at its control rate.
+jogging loop (gamepad, keyboard) calls :func:`jog_step` at its control rate, and
+:func:`turn_rates` to turn the tool with its point held. Both solve with the one damped least
+squares of this module (:func:`damped_least_squares`).
 
 Example:
     >>> import numpy as np
@@ -164,13 +166,74 @@ def resolved_rate(
     return RateResult(qd, scale, twist, task_error, sigma_min, damped, tuple(sorted(blocked)))
 
 
+def damped_least_squares(A: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:
+    """The ``x`` that minimises ``|A x - b|^2 + damping^2 |x|^2``: ``A^T (A A^T + damping^2 I)^-1 b``
+    (through the SVD of ``A``; ``damping`` > 0 where ``A`` may be rank deficient)."""
+    U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    return _damped(U, s, Vt, b, damping**2)
+
+
+def _damped(U: np.ndarray, s: np.ndarray, Vt: np.ndarray, b: np.ndarray, lam2: float) -> np.ndarray:
+    return Vt.T @ ((s / (s * s + lam2)) * (U.T @ b))
+
+
 def _dls(A: np.ndarray, b: np.ndarray, eps: float, lam_max: float) -> tuple[np.ndarray, float, bool]:
     """Damped least-squares solution of A x = b with singular-value-dependent damping."""
     U, s, Vt = np.linalg.svd(A, full_matrices=False)
     sigma_min = float(s[-1]) if s.size else 0.0
     lam2 = (1.0 - (sigma_min / eps) ** 2) * lam_max**2 if sigma_min < eps else 0.0
-    x = Vt.T @ ((s / (s * s + lam2)) * (U.T @ b))
-    return x, sigma_min, lam2 > 0.0
+    return _damped(U, s, Vt, b, lam2), sigma_min, lam2 > 0.0
+
+
+def turn_rates(
+    arm: Arm,
+    q: Sequence[float] | np.ndarray,
+    omega: Sequence[float] | np.ndarray,
+    hold: Sequence[float] | np.ndarray | None = None,
+    *,
+    dt: float,
+    point_weight: float = 100.0,
+    damping: float = 0.05,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint rates (rad/s) that turn the tool as near to ``omega`` (rad/s, ``base_link`` axes)
+    as the arm can with the tool point held, and the angular velocity they give (rad/s).
+
+    :func:`damped_least_squares` on the angular rows and the linear rows, the linear rows
+    weighted by ``point_weight`` (1/m: 1 mm weighs as 0.1 rad at 100) so that the tool point
+    stays (``hold``: a linear velocity (m/s) the point should have instead, e.g. to undo
+    drift). The constant ``damping`` keeps the rates small near a singularity, where turning
+    with the point held would need fast joints. Joints that would be outside a limit after
+    ``dt`` (s) are frozen first. An arm with fewer than six joints cannot turn the tool about
+    every axis with the point held: the part it cannot make is left out.
+
+    Example:
+        >>> import numpy as np
+        >>> from arm5_pin import Arm
+        >>> arm = Arm.default()
+        >>> q = np.radians([90.0, 60.0, -30.0, 45.0, 90.0])
+        >>> qd, w = turn_rates(arm, q, [0.0, 0.0, 0.2], dt=0.02)  # about the base z axis
+        >>> bool(np.linalg.norm(arm.jacobian(q)[:3] @ qd) < 1e-3)  # the tool point stays
+        True
+    """
+    q = reference(arm, q, "q")
+    w = _vec(omega, 3, "omega")
+    v = np.zeros(3) if hold is None else _vec(hold, 3, "hold")
+    J = arm.jacobian(q)
+    A = np.vstack((point_weight * J[:3], J[3:]))
+    b = np.concatenate((point_weight * v, w))
+    free = np.ones(arm.nq, bool)
+    qd = np.zeros(arm.nq)
+    for _ in range(arm.nq):
+        qd = np.zeros(arm.nq)
+        if not free.any():
+            break
+        qd[free] = damped_least_squares(A[:, free], b, damping)
+        nxt = q + qd * dt
+        out = free & ((nxt < arm.lower) | (nxt > arm.upper))
+        if not out.any():
+            break
+        free &= ~out
+    return qd, J[3:] @ qd
 
 
 def jog_step(

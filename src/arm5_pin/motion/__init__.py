@@ -1,5 +1,7 @@
-"""Timed motions of the tool: Cartesian lines and arcs solved through the IK under a time profile."""
+"""Timed motions of the tool: Cartesian lines and arcs solved through the IK under a time
+profile; the jog logic (keys in, setpoints out)."""
 
 from .cartesian import CartesianMotion, plan_cartesian
+from .jog import JogController, JogError, JogStep, KeyEvent
 
-__all__ = ["CartesianMotion", "plan_cartesian"]
+__all__ = ["CartesianMotion", "JogController", "JogError", "JogStep", "KeyEvent", "plan_cartesian"]

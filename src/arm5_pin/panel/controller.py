@@ -9,14 +9,14 @@ the live twin. A motion (:mod:`arm5_pin.panel.motions`) is one of:
 * ``target``: the joints go to a target (the page's sliders) at ``speed`` times each joint's
   speed limit;
 * ``jog``: the tool moves along axes of the base or tool frame, one setpoint per period from
-  :class:`arm5_pin.hardware.jog.JogController` (the logic of ``arm5 jog``: the resolved-rate IK
+  :class:`arm5_pin.motion.jog.JogController` (the logic of ``arm5 jog``: the resolved-rate IK
   :func:`arm5_pin.ik.jog_step`, joints at a limit frozen, with a scene slowed near obstacles and
   stopped before contact), either while the page holds the button (it repeats the request;
   without a repeat within ``jog_hold`` s the jog ends: a deadman) or for one step of a given
   length;
 * ``trajectory``: a planned move (:func:`arm5_pin.trajectory.plan_move`) to an IK target, or a
-  program of :mod:`arm5_pin.hardware.program` (joint S-curves and straight tool lines, planned
-  as a whole by :func:`~arm5_pin.hardware.program.plan_program`: :mod:`arm5_pin.panel.programs`),
+  program of :mod:`arm5_pin.planning.program` (joint S-curves and straight tool lines, planned
+  as a whole by :func:`~arm5_pin.planning.program.plan_program`: :mod:`arm5_pin.panel.programs`),
   streamed sample by sample.
 
 Every value is checked as the library checks it before anything moves: joint angles by the
@@ -63,11 +63,11 @@ import numpy as np
 from .. import _query, _validate
 from .._query import CollisionQuery, as_query
 from ..hardware.driver import CommandRefusedError, DriverError, JointState, ServoDriver, ServoRangeError
-from ..hardware.jog import JogController
-from ..hardware.program import Program
 from ..hardware.twin import LiveTwin, TwinSample
 from ..ik import solve_ik
 from ..kinematics.model import Arm
+from ..motion.jog import JogController
+from ..planning.program import Program
 from ..trajectory import plan_move
 from . import programs, view
 from .errors import PanelError, PanelInputError
@@ -90,7 +90,7 @@ MAX_JOG_SPEED = 0.2
 
 @dataclass
 class _JogScene:
-    """The scene as :class:`~arm5_pin.hardware.jog.JogController` asks for it."""
+    """The scene as :class:`~arm5_pin.motion.jog.JogController` asks for it."""
 
     is_free: Callable[[np.ndarray], bool]
     distance: Callable[[np.ndarray], float]
@@ -172,7 +172,7 @@ class PanelController:
 
             self.is_free = checked
         #: What the jog asks of the scene: is_free, and with a checker the clearance (it slows
-        #: down an approach, hardware.jog.JogController).
+        #: down an approach, motion.jog.JogController).
         self._jog_scene: Any = self.is_free
         if checker is not None and self.is_free is not None:
             self._jog_scene = _JogScene(self.is_free, self._clearance)
@@ -205,7 +205,7 @@ class PanelController:
         self.errors = 0
         self.events: list[tuple[float, str]] = []
         self.preview: dict[str, Any] | None = None
-        #: Programs (:class:`arm5_pin.hardware.program.Program`) by name.
+        #: Programs (:class:`arm5_pin.planning.program.Program`) by name.
         self.programs: dict[str, Program] = {}
         self.trace: list[list[float]] = []
         #: perf_counter times of the last E-STOP: entered, frame written, answered.
@@ -686,7 +686,7 @@ class PanelController:
         return prog
 
     def load_program(self, path: str | Path) -> Program:
-        """Read a program file (:meth:`arm5_pin.hardware.program.Program.load`) and keep it by its name.
+        """Read a program file (:meth:`arm5_pin.planning.program.Program.load`) and keep it by its name.
 
         Raises:
             ProgramError: The file cannot be read (the field is named).
@@ -702,7 +702,7 @@ class PanelController:
         return prog
 
     def save_program(self, name: object, path: str | Path) -> Path:
-        """Write a program to ``path`` (TOML, :meth:`arm5_pin.hardware.program.Program.save`)."""
+        """Write a program to ``path`` (TOML, :meth:`arm5_pin.planning.program.Program.save`)."""
         n = self._program_name(name, "name")
         with self._lock:
             prog = self.programs.get(n)

@@ -8,7 +8,7 @@ placeholder step) goes to :attr:`Motion.events`.
 
 * :class:`TargetMotion`: the joints go to a target, each at ``speed`` times its speed limit;
 * :class:`JogMotion`: the tool moves along axes of the base or tool frame through the key-jog
-  logic (:class:`~arm5_pin.hardware.jog.JogController`), while held or for a step of a length;
+  logic (:class:`~arm5_pin.motion.jog.JogController`), while held or for a step of a length;
 * :class:`TrajectoryMotion`: planned samples (a move to an IK target, a program), one per period.
 
 Example:
@@ -30,8 +30,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..hardware.jog import JogController
 from ..kinematics.model import Arm
+from ..motion.jog import JogController
 from .errors import PanelError
 
 
@@ -139,7 +139,7 @@ class TargetMotion(Motion):
 @dataclass(eq=False, kw_only=True)
 class JogMotion(Motion):
     """The tool moves along ``direction`` of ``frame`` at ``jog_speed`` (m/s), one
-    :meth:`~arm5_pin.hardware.jog.JogController.step` per period: until ``deadline``
+    :meth:`~arm5_pin.motion.jog.JogController.step` per period: until ``deadline``
     (monotonic s; a held jog, extended by each repeat) or for ``remaining`` metres (a step jog).
 
     A period that cannot move the tool (a joint limit, a singularity, an obstacle) ends it with

@@ -1,7 +1,7 @@
 """The panel's programs: names, taught waypoints, and a program planned into the control
 rate's setpoints (every sample checked) before anything moves.
 
-Programs are :class:`~arm5_pin.hardware.program.Program` objects (the format ``arm5 teach``
+Programs are :class:`~arm5_pin.planning.program.Program` objects (the format ``arm5 teach``
 writes); the panel keeps them by name.
 
 Example:
@@ -20,15 +20,14 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..hardware.jog import Waypoint
-from ..hardware.program import Program, ProgramError, plan_program
 from ..kinematics.model import Arm
+from ..planning.program import Program, ProgramError, Waypoint, plan_program
 from .errors import PanelError, PanelInputError
 
 #: The one rule for program names (the page's Record waypoint, Save, Run and the program folder):
 #: 1..40 letters, digits, '-' and '_', so that a name is also the program's file name.
 PROGRAM_NAME = re.compile(r"[A-Za-z0-9_-]{1,40}")
-#: What a taught waypoint is reached by (the moves of :mod:`arm5_pin.hardware.program`).
+#: What a taught waypoint is reached by (the moves of :mod:`arm5_pin.planning.program`).
 TEACH_MOVES = ("joint", "line")
 
 
@@ -94,7 +93,7 @@ def plan_setpoints(
     (a command segment's with its placeholder command).
 
     Raises:
-        PanelError: The program cannot be planned (:class:`~arm5_pin.hardware.program.ProgramError`
+        PanelError: The program cannot be planned (:class:`~arm5_pin.planning.program.ProgramError`
             names the step).
     """
     try:
