@@ -187,7 +187,8 @@ class JointState:
         state: What the hardware is doing.
         time: When the state was read, by the hardware's clock when it has one (s).
         q_command: The joint angles commanded now (rad); ``None`` while the outputs are off
-            and no pose is commanded.
+            and no pose is commanded; NaN for a joint whose output is off while others run
+            (:meth:`ServoDriver.enable` with ``joints``).
         q_measured: The measured joint angles (rad).
         velocity: Measured joint speeds (rad/s).
         load: Load per servo as a signed fraction of its rated torque (-1..1).

@@ -33,6 +33,7 @@ from ..description.params import ArmParams
 from ..exceptions import Arm5Error
 
 if TYPE_CHECKING:
+    from ..kinematics.model import Arm
     from .bridge import ServoBridge
     from .twin import ServoModel
 
@@ -237,13 +238,15 @@ def resolve_port(port: str, ports: list[PortInfo] | None = None) -> str:
 
 def open_bridge(
     port: str,
-    params: ArmParams | None = None,
+    arm: Arm | ArmParams | None = None,
     servo_model: ServoModel | None = None,
     *,
     eeprom: str | Path | None = None,
     **kwargs: Any,
 ) -> ServoBridge:
-    """A connected :class:`~arm5_pin.hardware.bridge.ServoBridge` on ``port`` (``auto`` resolved).
+    """A connected :class:`~arm5_pin.hardware.bridge.ServoBridge` on ``port`` (``auto`` resolved)
+    for ``arm`` (an :class:`~arm5_pin.kinematics.model.Arm` or its description; default: the
+    paper's arm).
 
     For ``sim`` the emulated board starts with the servo model ``servo_model`` (a
     :class:`~arm5_pin.hardware.twin.ServoModel`; default: its defaults) and stops when the
@@ -254,15 +257,16 @@ def open_bridge(
     from .emulator import EmulatedBoard
     from .twin import ServoModel
 
-    params = params or ArmParams.default()
+    params = arm if isinstance(arm, ArmParams) else (arm.params if arm is not None else ArmParams.default())
+    arm = arm if arm is not None else params
     port = resolve_port(port)
     if port != SIM:
-        return ServoBridge(port, params, **kwargs)
+        return ServoBridge(port, arm, **kwargs)
     model = servo_model if servo_model is not None else ServoModel()
     board = EmulatedBoard(params, sim_args=model.sim_args(params), eeprom=eeprom)
     try:
         device = board.start()
-        bridge = ServoBridge(device, params, **kwargs)
+        bridge = ServoBridge(device, arm, **kwargs)
     except BaseException:
         board.close()
         raise
