@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 import threading
 
 import numpy as np
@@ -94,3 +96,29 @@ def test_a_servo_fault_stops_the_stream_and_names_the_joint(so101, sim, tmp_path
         timer.cancel()
     assert code == 2
     assert "elbow_flex (ID 3): overload" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_stream_with_the_live_twin_on_a_bus_arm(so101, tmp_path, capsys) -> None:
+    t = np.arange(0.0, 1.0, 0.02)
+    q = np.zeros((len(t), 6))
+    q[:, 0] = 0.6 * t
+    csv = tmp_path / "ramp.csv"
+    write_csv(csv, t, q, ArmParams.load(so101).joint_names)
+    # the bus in a process of its own, as a real one is: the viewer's threads do not hold it up
+    bus = subprocess.Popen(
+        [sys.executable, "-m", "arm5_pin", "sim", "--bus", "feetech", "--arm", str(so101), "--seconds", "120"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        port = bus.stdout.readline().strip()
+        assert main(["stream", str(csv), "--arm", str(so101), "--port", port, "--twin"]) == 0
+    finally:
+        bus.terminate()
+        bus.wait(timeout=30)
+    captured = capsys.readouterr()
+    assert "(solid: the servos' measured positions; ghost: commanded)" in captured.err
+    twin = captured.out.split("twin: ")[1]
+    assert "(measured)" in twin and float(twin.split("largest tracking error ")[1].split(" deg")[0]) > 0.1

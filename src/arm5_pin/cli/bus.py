@@ -448,8 +448,6 @@ def run_stream(args: argparse.Namespace, params: ArmParams) -> int:
     the tracking error is the measured one."""
     from ..trajectory import read_csv
 
-    if args.twin:
-        raise InputError("--twin", "the live twin runs on the Mega2560 board; a bus arm streams without it")
     t, q = read_csv(args.file, params.joint_names)
     if len(t) < 2:
         raise InputError("FILE.csv", f"{args.file}: needs at least two samples")
@@ -457,8 +455,11 @@ def run_stream(args: argparse.Namespace, params: ArmParams) -> int:
     arm.ticks(q)  # every sample checked before anything is sent
     rate = args.rate or 1.0 / float(np.median(np.diff(t)))
     errors: list[float] = []
+    twin = viewer = None
 
     def progress(k: int, total: int) -> None:
+        if twin is not None:  # the twin samples and draws in threads of its own
+            twin.command(q[k - 1])
         fb = arm.last_feedback
         if fb is not None:
             errors.append(float(np.max(np.abs(arm.angles(fb.ticks) - q[k - 1]))))
@@ -467,12 +468,31 @@ def run_stream(args: argparse.Namespace, params: ArmParams) -> int:
 
     with arm:
         arm.open()
-        arm.enable()
-        arm.move_to(q[0], 2.0)
-        arm.wait_settled()
-        report = arm.stream((t, q), rate, progress=progress, force=args.force)
-        print(file=sys.stderr)
-        st = arm.wait_settled()
+        try:
+            if args.twin:  # the measured positions, solid; the commanded ones, the ghost
+                from ..kinematics import Arm
+                from .hands_on import _twin
+
+                twin, viewer = _twin(args, arm, Arm(params))
+            arm.enable()
+            arm.move_to(q[0], 2.0)
+            arm.wait_settled()
+            if twin is not None:
+                twin.start()
+            report = arm.stream((t, q), rate, progress=progress, force=args.force)
+            print(file=sys.stderr)
+            st = arm.wait_settled()
+        finally:
+            if twin is not None:
+                twin.stop()
+            if viewer is not None:
+                viewer.close()
+    if twin is not None:
+        errs = [s.max_error_deg for s in twin.samples if s.error is not None]
+        print(
+            f"twin: {len(twin.samples)} samples at {twin.rate():.1f} Hz (the host's clock), {twin.drawn} drawn, "
+            f"largest tracking error {max(errs, default=float('nan')):.1f} deg (measured)"
+        )
     print(
         f"streamed {report.setpoints} of {len(t)} setpoints at {report.rate_hz:.1f} Hz by the host's clock "
         f"(requested {rate:.1f} Hz), {report.retries} retries, longest setpoint {report.max_rtt * 1e3:.1f} ms; "

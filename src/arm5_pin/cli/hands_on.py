@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..hardware.ports import list_ports, open_bridge, resolve_port
+from ..hardware.drivers import open_driver
+from ..hardware.ports import list_ports, resolve_port
 from ._common import add_params_argument, load_arm, load_params, print_json
 from .hardware import add_yes_argument, board_summary, confirm_first_move
 
@@ -265,7 +266,7 @@ def _jog(args: argparse.Namespace, names: list[str] = ()):
         keys = _key_source(args)  # read the script before the port opens
     q_start = _start(args, arm)
     port = resolve_port(args.port)
-    driver = open_bridge(port, params)
+    driver = open_driver(params, port)  # the bus driver for a bus arm, else the Mega2560 bridge
     twin = viewer = None
     try:
         confirm_first_move(args, port, driver)
@@ -382,7 +383,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.plan_only:
         return 0
     port = resolve_port(args.port)
-    driver = open_bridge(port, params)
+    driver = open_driver(params, port)  # the bus driver for a bus arm, else the Mega2560 bridge
     twin = viewer = None
     try:
         confirm_first_move(args, port, driver)

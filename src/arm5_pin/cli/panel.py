@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_panel(args: argparse.Namespace) -> int:
-    from ..hardware.bridge import ServoBridge
+    from ..hardware.drivers import open_driver
     from ..kinematics.model import Arm
     from ..panel import PanelController, PanelServer
 
@@ -42,7 +42,7 @@ def cmd_panel(args: argparse.Namespace) -> int:
         checker = CollisionChecker(arm, scene)
     if args.port == "sim":
         print("starting the emulated board ...", file=sys.stderr, flush=True)
-    bridge = ServoBridge(args.port, arm)
+    bridge = open_driver(params, args.port)  # the bus driver for a bus arm, else the Mega2560 bridge
     try:
         controller = PanelController(bridge, arm, checker=checker)
         server = PanelServer(controller, port=args.http_port, scene=scene, programs_dir=args.programs)
