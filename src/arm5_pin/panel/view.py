@@ -46,10 +46,17 @@ def joints_info(limits: DriverLimits) -> list[dict[str, Any]]:
 
 def board_view(st: JointState | None) -> dict[str, Any] | None:
     """The hardware's state for the page: its own name of the state, whether the outputs run,
-    its raw positions (``pulse_us`` on the Mega2560), counters, last error and clock."""
+    its raw positions (``pulse_us`` on the Mega2560), counters, last error and clock, and what
+    servos with feedback measure per joint (``feedback``: load as a fraction of the rated torque,
+    temperature in deg C, voltage in V, current in A, each ``None`` where not measured; the
+    faults by joint)."""
     if st is None:
         return None
     d = st.detail
+
+    def per_joint(values: Any) -> list[float] | None:
+        return None if values is None else [float(v) for v in values]
+
     return {
         "state": str(d.get("state", st.state.name)),
         "outputs_on": st.q_command is not None,
@@ -57,6 +64,13 @@ def board_view(st: JointState | None) -> dict[str, Any] | None:
         "counters": {k: d[k] for k in BOARD_COUNTERS if k in d},
         "last_error": str(d.get("last_error", "")),
         "uptime_s": float(d.get("uptime", st.time)),
+        "feedback": {
+            "load": per_joint(st.load),
+            "temperature": per_joint(st.temperature),
+            "voltage": per_joint(st.voltage),
+            "current": per_joint(st.current),
+            "faults": [{"joint": f.joint, "kind": f.kind} for f in st.faults],
+        },
     }
 
 

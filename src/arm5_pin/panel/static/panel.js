@@ -129,7 +129,8 @@
       row.innerHTML = `<span>${j.name}</span>
         <input type="range" id="joint${i}" min="${lo}" max="${hi}" step="0.5" value="${(lo + hi) / 2}"
                title="${lo.toFixed(1)}..${hi.toFixed(1)} deg">
-        <span><b id="joint${i}-cmd">-</b> / <span id="joint${i}-board">-</span></span>`;
+        <span><b id="joint${i}-cmd">-</b> / <span id="joint${i}-board">-</span>
+          <small id="joint${i}-feedback" class="feedback"></small></span>`;
       box.appendChild(row);
       const input = row.querySelector("input");
       // a drag sends at most one message per SLIDER_MS, and always its last value
@@ -229,6 +230,14 @@
       if (!input) return;
       $(`joint${i}-cmd`).textContent = deg(q).toFixed(1);
       $(`joint${i}-board`).textContent = s.q_board ? deg(s.q_board[i]).toFixed(1) : "off";
+      // servos with feedback (bus servos): load (% of the rated torque) and temperature per joint
+      const fb = board && board.feedback;
+      const parts = [];
+      if (fb && fb.load) parts.push(`load ${(fb.load[i] * 100).toFixed(0)} %`);
+      if (fb && fb.temperature) parts.push(`${fb.temperature[i].toFixed(0)} °C`);
+      const fault = fb ? fb.faults.filter((f) => f.joint === panel.joints[i].name).map((f) => f.kind) : [];
+      if (fault.length) parts.push(fault.join(", "));
+      $(`joint${i}-feedback`).textContent = parts.join(" | ");
       const touched = parseInt(input.dataset.touched || "0", 10);
       const moving = s.motion && s.motion.kind === "target";
       if (now - touched > 1500 && !moving) input.value = deg(q).toFixed(1);
