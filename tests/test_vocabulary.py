@@ -8,6 +8,7 @@ import dataclasses
 import importlib
 import inspect
 import pkgutil
+import re
 import warnings
 from dataclasses import replace
 from enum import StrEnum
@@ -257,3 +258,21 @@ def test_the_vocabulary_reaches_the_top_level_names() -> None:
     assert {"T0", "Tf", "linear_speed_limit"} <= set(inspect.signature(plan_cartesian).parameters)
     assert "sample_success" in dir(arm5_pin.ik.PathResult)
     assert solve_path is arm5_pin.ik.solve_path
+
+
+def test_the_readme_conventions_name_the_signatures_names() -> None:
+    from pathlib import Path
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    row = next(line for line in readme.splitlines() if line.startswith("| names |"))
+    named = set(re.findall(r"`(\w+)`", row)) - {"DeprecationWarning"}
+    params = {
+        p
+        for f in (plan_path, plan_move, plan_cartesian, solve_ik, check_motion, trajectory_samples, cartesian_path)
+        for p in inspect.signature(f).parameters
+    }
+    assert {"q0", "qf", "T0", "Tf", "target", "velocity_limit", "linear_speed_limit", "tol", "rate_hz"} <= named
+    assert named <= params, f"named in the README but no parameter: {named - params}"
+    assert not named & set(OLD_NAMES)
+    results = next(line for line in readme.splitlines() if line.startswith("| results |"))
+    assert "`status`" in results and "`success`" in results and "by keyword" in results
