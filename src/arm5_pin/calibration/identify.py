@@ -69,9 +69,10 @@ class CalibrationDataError(InputError):
     """Measurements that cannot be used (shape, too few, not finite; the field is named)."""
 
 
-@dataclass
+@dataclass(kw_only=True)
 class KinematicFit:
-    """The result of :func:`identify`.
+    """The result of :func:`identify` (built by keyword; a fit that cannot be made raises, so it
+    has no status: ``identified`` and ``not_identifiable`` say what the data determine).
 
     Attributes:
         params: The corrected description (identified parameters changed, the rest nominal).
