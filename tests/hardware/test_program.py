@@ -35,7 +35,7 @@ def test_program_round_trip_keeps_steps_and_poses(arm, tmp_path):
 
 def test_plan_joint_and_line_moves_within_limits(arm):
     q0 = np.radians([80.0, 70.0, -30.0, 40.0, 90.0])
-    plan = plan_program(arm, _prog(arm), q_start=q0)
+    plan = plan_program(arm, _prog(arm), q0=q0)
     assert [s.kind for s in plan.segments] == ["joint", "line", "command", "joint"]
     t, q, events = plan.samples(50.0)
     assert np.allclose(q[0], q0) and np.allclose(q[-1], A, atol=1e-9)
@@ -51,8 +51,15 @@ def test_plan_joint_and_line_moves_within_limits(arm):
     assert np.max(np.linalg.norm(off, axis=1)) < 1e-4
     assert events and events[0][1].command == "gripper toggle"
     # half the speed takes longer
-    assert plan_program(arm, _prog(arm), q_start=q0, speed=0.4).duration > plan.duration * 1.5
-    assert len(plan_program(arm, _prog(arm), q_start=q0, loops=2).segments) == 7  # loop 2 starts at a
+    assert plan_program(arm, _prog(arm), q0=q0, speed=0.4).duration > plan.duration * 1.5
+    assert len(plan_program(arm, _prog(arm), q0=q0, loops=2).segments) == 7  # loop 2 starts at a
+    assert np.array_equal(plan.q0, q0)
+    # the old names keep working for one release, with a warning at the caller's line
+    with pytest.warns(DeprecationWarning, match=r"plan_program\(q_start=\.\.\.\) is deprecated: use q0=") as w:
+        old = plan_program(arm, _prog(arm), q_start=q0)
+    assert w[0].filename == __file__ and old.duration == plan.duration
+    with pytest.warns(DeprecationWarning, match="q_start is deprecated"):
+        assert np.array_equal(old.q_start, old.q0)
 
 
 def test_refusals_name_the_step(arm, tmp_path):
@@ -62,22 +69,22 @@ def test_refusals_name_the_step(arm, tmp_path):
         '[[steps]]\nmove = "joint"\nto = "far"\n'
     )
     with pytest.raises(ProgramError, match="waypoint far.*unreachable"):
-        plan_program(arm, Program.load(f), q_start=A)
+        plan_program(arm, Program.load(f), q0=A)
     f.write_text('[[waypoints]]\nname = "x"\nq_deg = [90, 60, -30, 45, 270]\n[[steps]]\nmove = "joint"\nto = "x"\n')
     with pytest.raises(ProgramError, match="outside the joint limits"):
-        plan_program(arm, Program.load(f), q_start=A)
+        plan_program(arm, Program.load(f), q0=A)
     f.write_text(
         '[[waypoints]]\nname = "x"\nq_deg = [90, 60, -30, 45, 90]\ntool_xyz_m = [0.1, 0.1, 0.1]\n'
         '[[steps]]\nmove = "joint"\nto = "x"\n'
     )
     with pytest.raises(ProgramError, match="calibration changed"):
-        plan_program(arm, Program.load(f), q_start=B)
+        plan_program(arm, Program.load(f), q0=B)
     f.write_text('[[steps]]\nmove = "joint"\nto = "nowhere"\n')
     with pytest.raises(ProgramError, match="steps\\[0\\].to"):
         Program.load(f)
     # a scene that forbids joint1 below 70 deg: the move to b collides
     with pytest.raises(ProgramError, match="step 2.*collision"):
-        plan_program(arm, _prog(arm), q_start=A, is_free=lambda q: q[0] > np.radians(70))
+        plan_program(arm, _prog(arm), q0=A, is_free=lambda q: q[0] > np.radians(70))
 
 
 @pytest.mark.firmware
@@ -85,7 +92,7 @@ def test_run_plan_on_the_emulated_board(arm):
     br = open_bridge("sim")
     try:
         q0 = start_pose(br, A)
-        plan = plan_program(arm, _prog(arm), q_start=q0)
+        plan = plan_program(arm, _prog(arm), q0=q0)
         rep = run_plan(br, plan)
         st = br.status()
         assert rep.setpoints == st.stream_setpoints and st.stream_gaps == 0 and st.watchdog_trips == 0
@@ -127,7 +134,7 @@ ACROSS = np.radians([90.0, 90.41, -0.86, -2.07, 90.0])
 
 def test_a_line_across_the_stretched_elbow_ends_in_the_taught_angles(arm):
     prog = Program.from_waypoints(arm, [Waypoint("above", ABOVE), Waypoint("grasp", ACROSS, "line")], speed=0.5)
-    plan = plan_program(arm, prog, q_start=ABOVE, speed=0.3)
+    plan = plan_program(arm, prog, q0=ABOVE, speed=0.3)
     line = plan.segments[-1]
     assert line.kind == "line"
     t, q = line.trajectory.resample(50.0)
@@ -147,12 +154,12 @@ def test_a_line_that_cannot_be_made_says_why_and_what_to_do(arm):
     side = np.radians([87.06, 82.72, 0.31, 7.55, 90.0])
     prog = Program.from_waypoints(arm, [Waypoint("a", start), Waypoint("b", side, "line")], speed=0.5)
     with pytest.raises(ProgramError, match=r"step 2 \(line to b\)") as exc:
-        plan_program(arm, prog, q_start=start, speed=0.3)
+        plan_program(arm, prog, q0=start, speed=0.3)
     msg = str(exc.value)
     assert "singularity" in msg and "joint move (key p" in msg
     # as a joint move the same waypoints plan
     prog.steps[-1].move = "joint"
-    assert plan_program(arm, prog, q_start=start, speed=0.3).segments[-1].kind == "joint"
+    assert plan_program(arm, prog, q0=start, speed=0.3).segments[-1].kind == "joint"
 
 
 @pytest.mark.parametrize(

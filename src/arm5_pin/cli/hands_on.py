@@ -358,7 +358,7 @@ def _plan(arm, prog, q_start, speed, loops, checker):
     """Plan the program; with a scene, every move is checked against it (nothing sent yet)."""
     from ..planning.program import plan_program
 
-    return plan_program(arm, prog, q_start=q_start, speed=speed, loops=loops, checker=checker)
+    return plan_program(arm, prog, q0=q_start, speed=speed, loops=loops, checker=checker)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -390,8 +390,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         confirm_first_move(args, port, driver)
         twin, viewer = _twin(args, driver, arm)
-        q0 = start_pose(driver, plan.q_start)
-        if np.max(np.abs(q0 - plan.q_start)) > 1e-3:
+        q0 = start_pose(driver, plan.q0)
+        if np.max(np.abs(q0 - plan.q0)) > 1e-3:
             plan = _plan(arm, prog, q0, speed, args.loop, checker)
         if twin is not None:
             twin.start()

@@ -29,7 +29,7 @@ class RunReport:
 def run_plan(
     driver: ServoDriver, plan: Plan, rate_hz: float = 50.0, twin: object | None = None, settle_timeout: float = 10.0
 ) -> RunReport:
-    """Stream a plan to hardware that holds ``plan.q_start`` (see :func:`~arm5_pin.hands_on.session.start_pose`).
+    """Stream a plan to hardware that holds ``plan.q0`` (see :func:`~arm5_pin.hands_on.session.start_pose`).
 
     One live setpoint per period (:meth:`~arm5_pin.hardware.driver.ServoDriver.send_setpoint`),
     every one checked against the limits before the first is sent, paced by the driver's clock

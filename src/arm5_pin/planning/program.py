@@ -39,7 +39,7 @@ Example:
     >>> arm = Arm.default()
     >>> a, b = np.radians([90, 60, -30, 45, 90]), np.radians([60, 70, -20, 30, 90])
     >>> prog = Program.from_waypoints(arm, [Waypoint("a", a), Waypoint("b", b, "line")], speed=0.5)
-    >>> plan = plan_program(arm, prog, q_start=np.radians([80, 70, -30, 40, 90]))
+    >>> plan = plan_program(arm, prog, q0=np.radians([80, 70, -30, 40, 90]))
     >>> [s.kind for s in plan.segments], plan.duration > 0
     (['joint', 'line'], True)
 """
@@ -56,6 +56,7 @@ from pathlib import Path
 import numpy as np
 import tomlkit
 
+from .._deprecation import renamed, renamed_attribute
 from .._query import CollisionQuery, as_query
 from .._validate import array, nonnegative, real
 from ..exceptions import InputError
@@ -284,12 +285,14 @@ class Segment:
     command: str = ""
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Plan:
-    """A program planned from ``q_start``: segments in order."""
+    """A program planned from ``q0`` (rad): segments in order (``q_start`` is the old name of ``q0``)."""
 
-    q_start: np.ndarray
+    q0: np.ndarray
     segments: list[Segment] = field(default_factory=list)
+
+    q_start = renamed_attribute("q0")
 
     @property
     def duration(self) -> float:
@@ -347,10 +350,11 @@ def _waypoint_q(arm: Arm, name: str, w: dict[str, list[float]], q_prev: np.ndarr
     return r.q
 
 
+@renamed(q_start="q0")
 def plan_program(
     arm: Arm,
     program: Program,
-    q_start: np.ndarray | None = None,
+    q0: np.ndarray | None = None,
     *,
     speed: float | None = None,
     loops: int = 1,
@@ -358,10 +362,11 @@ def plan_program(
     check_rate_hz: float = 50.0,
     checker: CollisionQuery | None = None,
 ) -> Plan:
-    """Plan every step of ``program`` (``loops`` times) from ``q_start`` (default: the first
+    """Plan every step of ``program`` (``loops`` times) from ``q0`` (rad; default: the first
     waypoint), before anything moves.
 
     Args:
+        q0: The start pose (rad; ``q_start`` is its deprecated name).
         speed: Speed scaling in (0, 1] (default: the program's).
         is_free: Scene hook ``is_free(q) -> bool``; every sample is checked at ``check_rate_hz``.
         checker: A :class:`arm5_pin.collision.CollisionQuery` (arm and scene): every move is
@@ -377,7 +382,7 @@ def plan_program(
     if not isinstance(loops, int) or loops < 1:
         raise ProgramError("loop", f"must be a positive integer, got {loops!r}")
     targets: dict[str, np.ndarray] = {}
-    q = None if q_start is None else arm.check_q(q_start, field="q_start")
+    q = None if q0 is None else arm.check_q(q0, field="q0")
     for step in program.steps:  # resolve the waypoints in order (IK seeds from the previous)
         if step.move != "command" and step.to not in targets:
             seed = q if q is not None else arm.neutral()
@@ -386,10 +391,10 @@ def plan_program(
     first = next((targets[s.to] for s in program.steps if s.move != "command"), None)
     if first is None:
         raise ProgramError("steps", "the program has no move")
-    q = first.copy() if q_start is None else arm.check_q(q_start, field="q_start")
+    q = first.copy() if q0 is None else arm.check_q(q0, field="q0")
     if not arm.within_limits(q, tol=1e-9):
-        raise ProgramError("q_start", "the start pose is outside the joint limits")
-    plan = Plan(q_start=q.copy())
+        raise ProgramError("q0", "the start pose is outside the joint limits")
+    plan = Plan(q0=q.copy())
     for loop in range(loops):
         for i, step in enumerate(program.steps):
             label = f"{'' if loops == 1 else f'loop {loop + 1} '}step {i + 1} ({step.describe()})"
@@ -466,16 +471,16 @@ def _line(arm: Arm, q: np.ndarray, target: np.ndarray, s: float, label: str, rat
             orientation="arm",
             q0=q,
             profile="scurve",
-            max_speed=speed,
-            max_acceleration=accel,
+            linear_speed_limit=speed,
+            linear_acceleration_limit=accel,
         )
-        if m.ok or not m.path.ok or not m.violations:
+        if m.success or not m.path.success or not m.violations:
             break
         speed, accel = speed / 2, accel / 2  # too fast for a joint: slower along the same line
     hint = 'record this waypoint as a joint move (key p when teaching; move = "joint" in the file) or teach one between'
-    if not m.path.ok:
+    if not m.path.success:
         raise ProgramError(label, f"the tool cannot follow the straight line: {m.path.summary()}; {hint}")
-    if not m.ok:
+    if not m.success:
         near = [w for w, qq in (("starts", q), ("ends", target)) if _singular(arm, qq)]
         why = (
             f"the line {' and '.join(near)} next to a singularity (the arm's Jacobian nearly loses rank, e.g. "
@@ -525,7 +530,7 @@ def _singular(arm: Arm, q: np.ndarray) -> bool:
 
 def _check_segment(checker: CollisionQuery, label: str, traj: object) -> None:
     report = as_query(checker, "checker", ProgramError).check_motion(traj)
-    if not report.free:
+    if not report.success:
         c = report.contact
         what = f"{c.a} touches {c.b}" if c is not None else "a collision"
         raise ProgramError(label, f"the move collides: {what} at t = {report.time:.2f} s of the move")
