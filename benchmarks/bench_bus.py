@@ -39,7 +39,7 @@ from arm5_pin.description import ArmParams
 from arm5_pin.hardware.feetech.driver import FEEDBACK_SIZE, FEEDBACK_START, GOAL_SIZE, GOAL_START, FeetechDriver
 from arm5_pin.hardware.feetech.protocol import STS3215
 from arm5_pin.hardware.feetech_sim import FeetechBus as EmulatedBus
-from arm5_pin.hardware.jog import JogController, KeyEvent
+from arm5_pin.motion.jog import JogController, KeyEvent
 
 ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
 SO101 = ROBOTS / "so_arm_description/urdf/so101.urdf"

@@ -33,11 +33,11 @@ from arm5_pin.collision import (
 from arm5_pin.collision.motion import MotionReport
 from arm5_pin.collision.query import QUERY_METHODS, CollisionReport, CollisionStatus
 from arm5_pin.exceptions import CollisionError, InputError
-from arm5_pin.hardware.jog import CheckerScene, JogController, JogError
 from arm5_pin.ik import IKInputError, IKStatus, closed_form_solver, solve_ik
 from arm5_pin.ik.analytic import free_branches
 from arm5_pin.motion import plan_cartesian
 from arm5_pin.motion.cartesian import MotionInputError
+from arm5_pin.motion.jog import CheckerScene, JogController, JogError
 from arm5_pin.trajectory import TrajectoryError, plan_move
 
 UP = np.radians([90, 90, 0, 0, 90])

@@ -8,19 +8,11 @@ import numpy as np
 import pytest
 
 from arm5_pin.cli import main
-from arm5_pin.hardware.jog import (
-    DEFAULT_KEYS,
-    JogController,
-    JogError,
-    JogSession,
-    KeyEvent,
-    ScriptedKeys,
-    load_keymap,
-    parse_key_script,
-    start_pose,
-)
+from arm5_pin.hands_on.keys import ScriptedKeys, parse_key_script
+from arm5_pin.hands_on.session import JogSession, start_pose
 from arm5_pin.hardware.ports import open_bridge
 from arm5_pin.hardware.servo import ServoMap
+from arm5_pin.motion.jog import DEFAULT_KEYS, JogController, JogError, KeyEvent, load_keymap
 
 START = np.radians([90.0, 60.0, -30.0, 45.0, 90.0])
 PINS = [2, 3, 5, 6, 7]
@@ -203,7 +195,7 @@ def test_terminal_keys_on_a_pseudo_terminal():
     import os
     import pty
 
-    from arm5_pin.hardware.jog import TerminalKeys
+    from arm5_pin.hands_on.keys import TerminalKeys
 
     master, slave = pty.openpty()
     with os.fdopen(slave, "rb", buffering=0) as tty:

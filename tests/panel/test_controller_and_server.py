@@ -27,13 +27,12 @@ from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
 from arm5_pin.hardware.bridge import ServoBridge, board_status
-from arm5_pin.hardware.jog import Waypoint
-from arm5_pin.hardware.program import Program
 from arm5_pin.hardware.protocol import State
 from arm5_pin.hardware.servo import ServoRangeError
 from arm5_pin.kinematics.model import Arm
 from arm5_pin.panel import PanelController, PanelError, PanelInputError, PanelServer
 from arm5_pin.panel.server import EStopListener
+from arm5_pin.planning.program import Program, Waypoint
 
 pytestmark = [pytest.mark.firmware]
 
