@@ -21,15 +21,18 @@ Goals: E-STOP within one PWM period (20 ms) after the click reaches the server, 
 pulse within three periods (60 ms).
 
 A second table (``--part queue``) times the E-STOP behind the page's other messages on the
-same websocket: from the E-STOP's bytes reaching the server (the client's ``send`` returned on
-the loopback socket) to the ESTOP frame written to the serial port, wall clock, with the panel
-idle, during a slider drag of 60 messages per second, and right after 2,000 slider messages sent
-at once (two sliders in turn, so that none replaces the one before it). Goal: within 20 ms with
-2,000 messages queued. The page's way sends each E-STOP on the E-STOP socket first (a server
-of its own, ``PanelServer.estop_url``, where the panel has one; ``/estop`` on the page's server
-before that), then on the page's socket. With ``--before REF`` the same trials also run on the panel of a git
-revision (``git archive REF`` into a temporary folder, imported first by ``PYTHONPATH``): each
-side runs in its own process (its own emulated board), the sides alternate round by round.
+same websocket: from the page's call that sends the E-STOP (so the time is at most what it says)
+to the first ESTOP frame written to the serial port (the server's record of it: by the E-STOP
+socket's process where that writes it; ``perf_counter`` is one clock for every process), wall
+clock, with the panel idle, during a slider drag of 60 messages per second, and right after
+2,000 slider messages sent at once (two sliders in turn, so that none replaces the one before
+it). Goal: within 20 ms with 2,000 messages queued. The page is a process of its own, as a
+browser is (it never competes with the panel for the panel's interpreter). The page's way sends
+each E-STOP on the E-STOP socket first (a server of its own, ``PanelServer.estop_url``, where the
+panel has one; ``/estop`` on the page's server before that), then on the page's socket. With
+``--before REF`` the same trials also run on the panel of a git revision (``git archive REF``
+into a temporary folder, imported first by ``PYTHONPATH``): each side runs in its own process
+(its own emulated board), the sides alternate round by round.
 
     PYTHONPATH=src python benchmarks/bench_panel.py [--trials 20] [--scene paper|none|FILE]
         [--screenshot docs/images/panel.png] [--part all|board|queue] [--before REF]
@@ -269,9 +272,9 @@ def queue_part(args: argparse.Namespace) -> None:
         tmp.cleanup()
     n = sum(len(v) for v in results.values())
     print(f"## E-STOP behind the page's other messages ({n} trials, scene: {args.scene})\n")
-    print("From the client's call that sends the E-STOP (so the time is at most what it says) to the ESTOP")
-    print("frame written to the port (wall clock, ms); the server's part (the message taken off the socket")
-    print("-> the frame written) where the server records it.\n")
+    print("From the page's call that sends the E-STOP (the page: a process of its own; so the time is at most")
+    print("what it says) to the first ESTOP frame written to the port (wall clock, ms); the server's part (the")
+    print("message taken off the socket -> that frame written) where the server records it.\n")
     print("| panel | E-STOP sent on | case | trials | median | p95 | max | server part, max |")
     print("|---|---|---|---:|---:|---:|---:|---:|")
     for side, channel, name in [(sd, ch, nm) for sd in names for ch in ("/ws", "/estop") for nm in SCENARIOS]:

@@ -64,7 +64,8 @@ class EStopProcess:
         self.sock = socket.socket(fileno=int(config["listen_fd"]))
         self.port_fd: int | None = config.get("port_fd")
         self.frames = [bytes.fromhex(f) for f in config.get("frames", [])]
-        self.seq = None if config.get("seq_fd") is None else mmap.mmap(int(config["seq_fd"]), 1)
+        seq_fd = config.get("seq_fd")
+        self.seq = None if seq_fd is None else mmap.mmap(int(seq_fd), 1, access=mmap.ACCESS_READ)
         self.count = mmap.mmap(int(config["count_fd"]), 8)
         self.out = out
 
