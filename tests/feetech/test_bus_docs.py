@@ -9,7 +9,6 @@ for a few seconds.
 
 from __future__ import annotations
 
-import math
 import re
 import shlex
 import subprocess
@@ -21,6 +20,7 @@ import numpy as np
 import pytest
 from feetech_loopback import SO101_URDF, Presses
 
+from arm5_pin import Arm
 from arm5_pin.cli import main
 from arm5_pin.description import ArmParams
 from arm5_pin.hardware.feetech_sim import FeetechBus as EmulatedBus
@@ -39,7 +39,7 @@ def test_the_guide_names_the_commands() -> None:
     names = [" ".join(shlex.split(c)[1:3]) for c in COMMANDS]
     for want in ("bus set-id", "bus scan", "bus calibrate", "bus verify", "sim --bus"):
         assert want in names, want
-    for want in ("status", "send", "stream", "ports"):
+    for want in ("status", "send", "stream", "ports", "jog", "panel"):
         assert any(n.split()[0] == want for n in names), want
 
 
@@ -87,6 +87,11 @@ def test_every_command_of_the_guide_runs_on_the_emulated_bus(tmp_path, monkeypat
             else:
                 if key == "bus calibrate":
                     monkeypatch.setattr(sys, "stdin", Presses(bus, sweep))
+                if key == "jog":  # the keys a person presses: +y for 0.4 s, then quit
+                    (tmp_path / "jog.keys").write_text("0 a down\n0.4 a up\n0.5 q down\n")
+                    args += ["--keys", str(tmp_path / "jog.keys")]
+                if key == "panel":  # serves until Ctrl-C: here for a few seconds
+                    args += ["--timeout", "3"]
                 code = main(args)
             out = capsys.readouterr()
             assert code == 0, (line, out.out, out.err)
@@ -111,5 +116,9 @@ def test_every_command_of_the_guide_runs_on_the_emulated_bus(tmp_path, monkeypat
     assert "load %" in outs["status"] and "deg C" in outs["status"]
     assert outs["send"].startswith("measured 0.0 -30.0 30.0 20.0 0.0 10.0")
     assert "streamed" in outs["stream"] and "largest measured tracking error" in outs["stream"]
+    assert outs["panel"].startswith("http://127.0.0.1:")
+    # the stream ended at the plan's end; the jog then moved the tool +y for 0.4 s at 30 mm/s
+    arm = Arm(params)
     q_end = np.radians([40, -10, 10, 0, 30, 30])
-    np.testing.assert_allclose(bus.joint_positions(), q_end, atol=math.radians(0.5))
+    dy = arm.fk(bus.joint_positions())[1, 3] - arm.fk(q_end)[1, 3]
+    assert dy == pytest.approx(0.012, abs=0.003)
