@@ -218,6 +218,10 @@ def test_a_checksum_error_is_retried(loop_bus, so101_params) -> None:
         loop_bus.servos[4].corrupt = 1
         st = arm.joint_state()
         assert st.q_measured is not None and arm.bus.counters.retries >= 1 and arm.bus.counters.damaged >= 1
+        # the bus's own report, for displays
+        assert st.detail["retries"] >= 1 and st.detail["damaged_packets"] >= 1
+        assert st.detail["ids"] == [1, 2, 3, 4, 5, 6] and st.detail["ticks"] == [2048] * 6
+        assert st.detail["state"] == "DISABLED" and st.detail["torque_on"] == [False] * 6
 
 
 def test_an_uncalibrated_description_is_refused() -> None:

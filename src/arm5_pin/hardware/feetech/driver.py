@@ -1087,7 +1087,26 @@ class FeetechDriver:
             voltage=fb.voltage * VOLT_PER_COUNT,
             current=fb.current * CURRENT_A_PER_COUNT,
             faults=faults,
+            detail=self._detail(fb, state),
         )
+
+    def _detail(self, fb: Feedback, state: DriverState) -> dict[str, object]:
+        """The bus's own report: each servo's ID, reported tick, status bits and moving flag, the
+        watchdog's trips and the line's counters (for displays; control never reads it)."""
+        c = self.bus.counters
+        return {
+            "state": state.name,
+            "ids": [s.id for s in self.servos],
+            "ticks": [int(t) for t in fb.ticks],
+            "status_bits": [int(b) for b in fb.status],
+            "moving": [bool(m) for m in fb.moving],
+            "torque_on": [bool(t) for t in self._torque],
+            "watchdog_trips": self.watchdog_trips,
+            "retries": c.retries,
+            "timeouts": c.timeouts,
+            "damaged_packets": c.damaged,
+            "packets": c.packets,
+        }
 
     def _settled(self, fb: Feedback) -> bool:
         """The move's time is over, no servo moves, and each is within a tick of its goal (or the
