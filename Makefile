@@ -8,6 +8,9 @@ STAMP  := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.installed-bench
 PORT   ?= sim
 OUT    ?= out
+# pytest's arguments for `make test`: two worker processes; tests that share a folder of the
+# tree carry an xdist_group mark and run in one process (`make test PYTEST_ARGS=` runs serially)
+PYTEST_ARGS ?= -n 2 --dist loadgroup
 # numba's compiled kernels, kept between runs and shared by every clone of the same code
 # (src/arm5_pin/_numba.py): the first compile takes minutes, a warm start seconds
 export NUMBA_CACHE_DIR ?= $(or $(XDG_CACHE_HOME),$(HOME)/.cache)/arm5-pin/numba
@@ -35,7 +38,7 @@ demo: setup
 test: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 lint: setup
 	$(BIN)/ruff check .

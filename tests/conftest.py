@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import importlib.util
 import os
+import subprocess
+import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -77,6 +80,36 @@ def chromium(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callable[...,
             return context
 
         yield launch
+
+
+@pytest.fixture(scope="session")
+def built_wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """This tree's wheel, built once per test run by ``pip wheel --no-deps`` (without PYTHONPATH).
+
+    The build runs in the tree (setuptools' ``build/`` and ``*.egg-info``), so two builds at once
+    would trample each other: the processes of a parallel run (pytest-xdist) share one wheel,
+    built under a file lock in the run's temporary folder.
+    """
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent  # the run's folder, shared by its workers
+    wheels = base / "arm5-wheel"
+    with open(base / "arm5-wheel.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (wheels / ".complete").is_file():
+            env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+            root = Path(__file__).resolve().parents[1]
+            proc = subprocess.run(
+                [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(root)],
+                capture_output=True,
+                text=True,
+                env=env,
+                timeout=600,
+            )
+            assert proc.returncode == 0, proc.stdout + proc.stderr
+            (wheels / ".complete").touch()
+    (wheel,) = wheels.glob("arm5_pin-*.whl")
+    return wheel
 
 
 @pytest.fixture

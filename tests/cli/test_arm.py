@@ -56,18 +56,10 @@ def test_init_refuses_to_overwrite_without_force(capsys, tmp_path: Path) -> None
 
 
 @pytest.mark.slow
-def test_init_from_a_built_wheel_outside_the_repository(tmp_path: Path) -> None:
+def test_init_from_a_built_wheel_outside_the_repository(tmp_path: Path, built_wheel: Path) -> None:
     """The wheel carries the description: built, unpacked into a folder of its own, run from elsewhere."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
-    wheels = tmp_path / "wheels"
-    subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(ROOT)],
-        check=True,
-        capture_output=True,
-        env=env,
-        timeout=600,
-    )
-    (wheel,) = wheels.glob("arm5_pin-*.whl")
+    wheel = built_wheel
     target = tmp_path / "site"
     with zipfile.ZipFile(wheel) as zf:
         zf.extractall(target)

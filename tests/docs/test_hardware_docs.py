@@ -57,6 +57,7 @@ def _touch_csv(path: Path) -> None:
 
 @pytest.mark.slow
 @pytest.mark.firmware
+@pytest.mark.xdist_group("firmware-tree")  # `make -C firmware` builds the tree's build/core: one process at a time
 def test_every_command_of_the_guide_runs_on_the_emulated_board(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     _touch_csv(tmp_path / "touch.csv")

@@ -5,7 +5,11 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
+# builds in the tree's firmware/build (and its core in build/core): one process at a time
+pytestmark = pytest.mark.xdist_group("firmware-tree")
 
 
 def test_host_compiled_firmware_tests() -> None:

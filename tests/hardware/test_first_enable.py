@@ -252,7 +252,7 @@ def test_ports_lists_a_running_sim_and_auto_finds_it(tmp_path, monkeypatch, caps
 def test_the_host_refuses_an_older_firmware_and_says_what_to_do(tmp_path):
     """The firmware of the commit before protocol 3, built from git and run on the emulated board."""
     from arm5_pin.hardware.bridge import VersionMismatchError
-    from arm5_pin.hardware.emulator import core_dir
+    from arm5_pin.hardware.emulator import _build_lock, cache_root, core_dir
 
     root = Path(__file__).resolve().parents[2]
     old = "e5c8b08"  # protocol 2
@@ -266,9 +266,10 @@ def test_the_host_refuses_an_older_firmware_and_says_what_to_do(tmp_path):
         text = subprocess.run(["git", "-C", str(root), "show", f"{old}:{name}"], capture_output=True, check=True).stdout
         (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / name).write_bytes(text)
-    proc = subprocess.run(
-        ["make", "-C", str(src), "-s", "firmware", f"CORE_BUILD={core_dir()}"], capture_output=True, text=True
-    )
+    with _build_lock(cache_root()):  # the cache's core is shared with every other build
+        proc = subprocess.run(
+            ["make", "-C", str(src), "-s", "firmware", f"CORE_BUILD={core_dir()}"], capture_output=True, text=True
+        )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     with EmulatedBoard(max_seconds=300, firmware=src / "build/arm5_servo.elf") as board:
         with pytest.raises(VersionMismatchError) as exc:

@@ -70,15 +70,13 @@ def _run(cmd: list[str], cwd: Path, env: dict[str, str], timeout: float = 600) -
 
 @pytest.mark.slow
 @pytest.mark.firmware
-def test_the_wheel_in_a_fresh_venv_builds_and_runs_the_emulated_board(tmp_path) -> None:
+def test_the_wheel_in_a_fresh_venv_builds_and_runs_the_emulated_board(tmp_path, built_wheel) -> None:
     """pip wheel, a fresh venv outside the repository (dependencies from PyPI or pip's cache),
     then `arm5 fk`, `arm5 sim` + `arm5 status --port PTY` from a folder outside the repository."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
     env["PIP_CACHE_DIR"] = os.environ.get("PIP_CACHE_DIR", str(Path.home() / ".cache/pip"))
-    wheels = tmp_path / "wheels"
-    _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(ROOT)], tmp_path, env)
-    (wheel,) = wheels.glob("arm5_pin-*.whl")
+    wheel = built_wheel
     venv = tmp_path / "venv"
     _run([sys.executable, "-m", "venv", str(venv)], tmp_path, env)
     _run([str(venv / "bin/python"), "-m", "pip", "install", "-q", str(wheel)], tmp_path, env, timeout=1200)

@@ -148,6 +148,7 @@ def test_header_of_a_piecewise_calibration() -> None:
 
 
 @pytest.mark.firmware
+@pytest.mark.xdist_group("firmware-tree")  # the tree's firmware/build/core: one process at a time
 def test_firmware_builds_with_a_piecewise_calibration_header(tmp_path) -> None:
     import subprocess
 
