@@ -10,24 +10,27 @@ import pytest
 
 import arm5_pin
 
+#: Every package of the library but the command line, nested ones included (``arm5_pin.hardware.feetech``).
 SUBPACKAGES = sorted(
-    m.name for m in pkgutil.iter_modules(arm5_pin.__path__, prefix="arm5_pin.") if m.ispkg and m.name != "arm5_pin.cli"
+    m.name
+    for m in pkgutil.walk_packages(arm5_pin.__path__, prefix="arm5_pin.")
+    if m.ispkg and not m.name.startswith("arm5_pin.cli") and "._" not in m.name
 )
-#: The board's API is being rebuilt behind the driver interface; its errors are exported there.
-PENDING = {"arm5_pin.hardware"}
 
 
 def _public_errors(package: str) -> dict[str, type]:
     """The public exception classes defined in the package's public modules, by name."""
     pkg = importlib.import_module(package)
     found: dict[str, type] = {}
-    for info in pkgutil.walk_packages(pkg.__path__, prefix=f"{package}."):
-        if any(part.startswith("_") for part in info.name.split(".")[2:]) or info.name.endswith("__main__"):
+    for info in pkgutil.iter_modules(pkg.__path__, prefix=f"{package}."):  # its own modules; a nested
+        # package exports its own errors (it is one of SUBPACKAGES)
+        if info.ispkg or info.name.rsplit(".", 1)[1].startswith("_") or info.name.endswith("__main__"):
             continue
         module = importlib.import_module(info.name)
         for name, obj in vars(module).items():
             is_error = inspect.isclass(obj) and issubclass(obj, BaseException)
             if is_error and not name.startswith("_") and obj.__module__ == info.name:
+                assert name not in found, f"{package}: two errors named {name} ({found[name].__module__}, {info.name})"
                 found[name] = obj
     return found
 
@@ -36,16 +39,14 @@ def test_the_walk_finds_the_subpackages_and_their_errors() -> None:
     assert {"arm5_pin.ik", "arm5_pin.collision", "arm5_pin.panel", "arm5_pin.description"} <= set(SUBPACKAGES)
     assert {"IKInputError"} <= set(_public_errors("arm5_pin.ik"))
     assert {"PanelError", "PanelInputError"} <= set(_public_errors("arm5_pin.panel"))
+    assert {"arm5_pin.hardware.feetech", "arm5_pin.hardware.feetech_sim"} <= set(SUBPACKAGES)
+    assert {"NoAnswerError", "ServoFaultError"} <= set(_public_errors("arm5_pin.hardware.feetech"))
+    assert {"NakError", "DriverError"} <= set(_public_errors("arm5_pin.hardware"))
 
 
 @pytest.mark.parametrize(
     "package",
-    [
-        pytest.param(p, marks=pytest.mark.xfail(strict=True, reason="exported by the driver interface's rework"))
-        if p in PENDING
-        else p
-        for p in SUBPACKAGES
-    ],
+    [p for p in SUBPACKAGES],
 )
 def test_every_public_error_is_exported_by_its_subpackage(package: str) -> None:
     pkg = importlib.import_module(package)

@@ -7,11 +7,13 @@ the jog loop (:mod:`~arm5_pin.hands_on.session`), the replay of a planned progra
 :mod:`arm5_pin.motion.jog`, programs in :mod:`arm5_pin.planning.program`.
 """
 
+from .gamepad import GamepadError
 from .keys import ScriptedKeys, TerminalKeys, parse_key_script
 from .run import RunReport, run_plan
 from .session import JogReport, JogSession, start_pose
 
 __all__ = [
+    "GamepadError",
     "JogReport",
     "JogSession",
     "RunReport",
