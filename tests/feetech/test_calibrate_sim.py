@@ -15,7 +15,7 @@ from feetech_loopback import Presses, so101_toml
 from arm5_pin.cli import main
 from arm5_pin.description import ArmParams
 from arm5_pin.hardware.feetech import driver as D
-from arm5_pin.hardware.feetech.bus import BusNoAnswerError
+from arm5_pin.hardware.feetech.bus import NoAnswerError
 from arm5_pin.hardware.feetech.driver import FeetechDriver
 from arm5_pin.hardware.feetech.protocol import STS3215
 from arm5_pin.hardware.feetech_sim import FeetechBus as EmulatedBus
@@ -148,7 +148,7 @@ def test_a_servo_that_goes_quiet_or_garbles_mid_motion_is_named() -> None:
                 arm.send_setpoint(np.full(6, 0.01), 0.02)
             assert e.value.field == "checksum"
             with pytest.raises(
-                BusNoAnswerError, match=r"servo ID 5's answers to READ 56\+2 .* damaged on every try"
+                NoAnswerError, match=r"servo ID 5's answers to READ 56\+2 .* damaged on every try"
             ) as e2:
                 arm.bus.read(5, STS3215["present_position"])
             assert e2.value.damaged and e2.value.servo_id == 5

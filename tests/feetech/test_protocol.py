@@ -169,7 +169,7 @@ def test_decode_names_what_is_wrong() -> None:
         P.decode_packet(good[:-1] + bytes([good[-1] ^ 1]))
     with pytest.raises(P.PacketLengthError, match="LENGTH 4 does not match the packet's 9 bytes"):
         P.decode_packet(good + b"\x00")
-    with pytest.raises(P.FeetechProtocolError, match="header"):
+    with pytest.raises(P.ProtocolError, match="header"):
         P.decode_packet(b"\xfe" + good[1:])
     with pytest.raises(P.PacketIdError, match="ID 255"):
         P.decode_packet(b"\xff\xff\xff" + good[3:])
@@ -201,4 +201,4 @@ def test_a_damaged_byte_is_never_read_as_a_packet(p: P.Packet, data: st.DataObje
     with pytest.raises(P.ChecksumError):
         P.decode_packet(bytes(wire))
     got = list(P.PacketReader().feed(bytes(wire)))
-    assert p not in got and any(isinstance(x, P.FeetechProtocolError) for x in got)
+    assert p not in got and any(isinstance(x, P.ProtocolError) for x in got)

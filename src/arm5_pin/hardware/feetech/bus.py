@@ -4,7 +4,7 @@
 :mod:`.protocol`: it writes one instruction, reads the status packet the addressed servo
 sends back (every servo of a SYNC_READ in turn), and sends it again after no answer or a
 damaged one (reads and writes of absolute values are safe to repeat). A servo that stays quiet
-is a :class:`BusNoAnswerError` naming its ID; a status packet from another ID than the one asked is
+is a :class:`NoAnswerError` naming its ID; a status packet from another ID than the one asked is
 a :class:`~.protocol.PacketIdError`. One exchange runs at a time, from any thread.
 
 Example::
@@ -30,10 +30,10 @@ from ..driver import DriverError
 from .protocol import (
     MAX_ID,
     STS3215,
-    FeetechProtocolError,
     Packet,
     PacketIdError,
     PacketReader,
+    ProtocolError,
     Register,
     RegisterValueError,
     check_id,
@@ -52,15 +52,15 @@ log = logging.getLogger(__name__)
 SETTLE = 0.01
 
 
-class FeetechBusError(DriverError):
+class BusError(DriverError):
     """Base class of the errors of a Feetech bus (driver errors: the link and the servos)."""
 
 
-class BusPortError(FeetechBusError, OSError):
+class BusPortError(BusError, OSError):
     """The port does not exist, cannot be opened, or went away."""
 
 
-class BusNoAnswerError(FeetechBusError, TimeoutError):
+class NoAnswerError(BusError, TimeoutError):
     """A servo did not answer after every retry, or answered with damaged packets only.
 
     Attributes:
@@ -74,7 +74,7 @@ class BusNoAnswerError(FeetechBusError, TimeoutError):
         super().__init__(message)
 
 
-class BusInputError(FeetechBusError, InputError):
+class BusInputError(BusError, InputError):
     """A bad argument to the bus (a timeout, a baud rate); nothing was sent."""
 
 
@@ -180,13 +180,11 @@ class FeetechBus:
             raise BusPortError(f"port {self.port_name!r} failed: {exc}") from exc
         self.counters.bytes_out += len(packet)
 
-    def _read_packets(
-        self, count: int, timeout: float, then: float | None = None
-    ) -> list[Packet | FeetechProtocolError]:
+    def _read_packets(self, count: int, timeout: float, then: float | None = None) -> list[Packet | ProtocolError]:
         """Up to ``count`` packets (or damaged ones) that arrive before ``timeout`` s have passed
         without a complete packet (``then`` s after the first one, when given)."""
         s = self._port()
-        out: list[Packet | FeetechProtocolError] = []
+        out: list[Packet | ProtocolError] = []
         end = time.monotonic() + timeout
         while len(out) < count:
             left = end - time.monotonic()
@@ -210,7 +208,7 @@ class FeetechBus:
                     self.counters.damaged += 1
         return out
 
-    def drain(self, wait: float = 0.0) -> list[Packet | FeetechProtocolError]:
+    def drain(self, wait: float = 0.0) -> list[Packet | ProtocolError]:
         """Read and return whatever arrives within ``wait`` s (late answers, noise)."""
         with self._lock:
             items = self._read_packets(1 << 30, wait) if wait > 0 else []
@@ -226,7 +224,7 @@ class FeetechBus:
         damaged answer).
 
         Raises:
-            BusNoAnswerError: No valid answer after every retry (names the ID).
+            NoAnswerError: No valid answer after every retry (names the ID).
             PacketIdError: An answer from another servo.
         """
         with self._lock:
@@ -252,14 +250,14 @@ class FeetechBus:
                 return answer
             tries = self.retries + 1
             if damaged == tries:
-                raise BusNoAnswerError(
+                raise NoAnswerError(
                     servo_id,
                     f"servo ID {servo_id}'s answers to {what} on {self.port_name} were damaged on every try "
                     f"({tries} tries: bad checksum or length; a noisy line, a loose cable, or two servos with ID "
                     f"{servo_id})",
                     damaged=True,
                 )
-            raise BusNoAnswerError(
+            raise NoAnswerError(
                 servo_id,
                 f"servo ID {servo_id} did not answer {what} on {self.port_name} "
                 f"({tries} tries of {self.timeout * 1e3:.0f} ms)",
@@ -269,7 +267,7 @@ class FeetechBus:
         """PING one servo; its (empty) status packet, whose error byte tells its state.
 
         Raises:
-            BusNoAnswerError: Nothing answered.
+            NoAnswerError: Nothing answered.
         """
         check_id(servo_id)
         return self.exchange(ping(servo_id), servo_id, "PING")
@@ -292,14 +290,14 @@ class FeetechBus:
             stray = self._reader.pending() > 0
             self._reader.clear()
         answers = sum(1 for p in items if isinstance(p, Packet) and p.id == servo_id)
-        damaged = stray or any(isinstance(p, FeetechProtocolError) for p in items)
+        damaged = stray or any(isinstance(p, ProtocolError) for p in items)
         return answers, damaged
 
     def read_bytes(self, servo_id: int, address: int, size: int) -> Packet:
         """READ ``size`` bytes from ``address`` of one servo; the status packet (params: the bytes).
 
         Raises:
-            BusNoAnswerError: Nothing answered; FeetechProtocolError: an answer of the wrong size.
+            NoAnswerError: Nothing answered; ProtocolError: an answer of the wrong size.
         """
         check_id(servo_id)
         for attempt in range(self.retries + 1):
@@ -308,7 +306,7 @@ class FeetechBus:
                 return answer
             self.counters.damaged += 1
             if attempt == self.retries:
-                raise FeetechProtocolError(
+                raise ProtocolError(
                     "params", f"servo ID {servo_id} answered READ {address}+{size} with {len(answer.params)} bytes"
                 )
         raise AssertionError("unreachable")  # pragma: no cover
@@ -327,7 +325,7 @@ class FeetechBus:
 
         Raises:
             RegisterValueError: ``value`` does not fit the register (nothing sent).
-            BusNoAnswerError: Nothing answered.
+            NoAnswerError: Nothing answered.
         """
         data = encode_value(reg, value)
         if reg.read_only:
@@ -355,7 +353,7 @@ class FeetechBus:
         packets by ID (the whole read sent again when one is missing or damaged).
 
         Raises:
-            BusNoAnswerError: A servo did not answer after every retry (names the first missing ID).
+            NoAnswerError: A servo did not answer after every retry (names the first missing ID).
         """
         ids = list(ids)
         packet = sync_read(address, size, ids)
@@ -374,9 +372,9 @@ class FeetechBus:
                 if not missing:
                     return got
                 self.counters.timeouts += not items
-                damaged = any(isinstance(p, FeetechProtocolError) for p in items) or self._reader.pending() > 0
+                damaged = any(isinstance(p, ProtocolError) for p in items) or self._reader.pending() > 0
             noise = "; damaged packets came instead (bad checksum or length)" if damaged else ""
-            raise BusNoAnswerError(
+            raise NoAnswerError(
                 missing[0],
                 f"servo ID {missing[0]} did not answer SYNC_READ {address}+{size} on {self.port_name} "
                 f"({self.retries + 1} tries; missing {missing}{noise})",
@@ -405,9 +403,9 @@ class FeetechBus:
 
 __all__ = [
     "BusCounters",
-    "FeetechBusError",
+    "BusError",
     "BusInputError",
     "BusPortError",
     "FeetechBus",
-    "BusNoAnswerError",
+    "NoAnswerError",
 ]

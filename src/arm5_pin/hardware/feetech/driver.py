@@ -66,7 +66,7 @@ from ..driver import (
     ServoRangeError,
     StreamReport,
 )
-from .bus import BusNoAnswerError, FeetechBus, FeetechBusError
+from .bus import BusError, FeetechBus, NoAnswerError
 from .protocol import (
     CURRENT_A_PER_COUNT,
     ERROR_KINDS,
@@ -99,7 +99,7 @@ MAX_SPEED_TICKS = 3400
 SETTLE_TICKS = 3
 
 
-class FeetechDriverError(FeetechBusError):
+class FeetechDriverError(BusError):
     """Base class of the errors of the Feetech driver that name a joint.
 
     Attributes:
@@ -522,7 +522,7 @@ class FeetechDriver:
             try:
                 if self.params.controller.watchdog_action == "release" and self._torque.any():
                     self._torque_off()
-            except FeetechBusError as exc:
+            except BusError as exc:
                 log.warning("could not turn torque off on close: %s", exc)
             finally:
                 if self._own_bus:
@@ -593,7 +593,7 @@ class FeetechDriver:
         ids = [s.id for s in self.servos]
         try:
             got = self.bus.sync_read(FEEDBACK_START, FEEDBACK_SIZE, ids)
-        except BusNoAnswerError as exc:
+        except NoAnswerError as exc:
             joint = next(n for n, s in zip(self.names, self.servos, strict=True) if s.id == exc.servo_id)
             what = "damaged answers to the feedback read" if exc.damaged else "no answer to the feedback read"
             raise ServoMissingError(
@@ -1043,7 +1043,7 @@ class FeetechDriver:
                         log.warning("no setpoint for %.0f ms: holding the last setpoint", limit * 1e3)
                         self._state = DriverState.MOVING  # on the way to the last goal, then holding it
                         self._move_end = time.monotonic()
-                except FeetechBusError as exc:
+                except BusError as exc:
                     log.error("the watchdog could not stop the arm: %s", exc)
 
     def _halt(self) -> None:

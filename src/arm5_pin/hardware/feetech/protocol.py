@@ -84,7 +84,7 @@ ERROR_KINDS: dict[ErrorBit, str] = {
 }
 
 
-class FeetechProtocolError(InputError):
+class ProtocolError(InputError):
     """Bytes that are not a valid packet, or a packet that is not the answer expected.
 
     Attributes:
@@ -92,15 +92,15 @@ class FeetechProtocolError(InputError):
     """
 
 
-class ChecksumError(FeetechProtocolError):
+class ChecksumError(ProtocolError):
     """A packet whose checksum does not match its bytes (damaged on the line)."""
 
 
-class PacketLengthError(FeetechProtocolError):
+class PacketLengthError(ProtocolError):
     """A LENGTH byte that is too small, too large, or does not match the bytes."""
 
 
-class PacketIdError(FeetechProtocolError):
+class PacketIdError(ProtocolError):
     """An ID outside 0..253 (254 is the broadcast ID), or an answer from another servo."""
 
 
@@ -245,10 +245,10 @@ def decode_value(reg: Register, data: bytes) -> int:
     """The register's value from its bytes (little-endian; sign-magnitude where the register is).
 
     Raises:
-        FeetechProtocolError: Not :attr:`Register.size` bytes.
+        ProtocolError: Not :attr:`Register.size` bytes.
     """
     if len(data) != reg.size:
-        raise FeetechProtocolError("params", f"{reg.name}: expected {reg.size} bytes, got {len(data)}")
+        raise ProtocolError("params", f"{reg.name}: expected {reg.size} bytes, got {len(data)}")
     raw = int.from_bytes(data, "little")
     if reg.sign_bit is None:
         return raw
@@ -327,14 +327,14 @@ def decode_packet(data: bytes) -> Packet:
     """Decode one whole packet.
 
     Raises:
-        FeetechProtocolError: No header (``header``), a LENGTH that does not match the bytes
+        ProtocolError: No header (``header``), a LENGTH that does not match the bytes
             (:class:`PacketLengthError`), a bad checksum (:class:`ChecksumError`), an ID of 255
             (:class:`PacketIdError`).
     """
     if len(data) < OVERHEAD:
         raise PacketLengthError("length", f"a packet has at least {OVERHEAD} bytes, got {len(data)}")
     if data[:2] != HEADER:
-        raise FeetechProtocolError("header", f"a packet starts with ff ff, got {data[:2].hex(' ')}")
+        raise ProtocolError("header", f"a packet starts with ff ff, got {data[:2].hex(' ')}")
     if data[2] > BROADCAST_ID:
         raise PacketIdError("id", f"ID {data[2]} is outside 0..{BROADCAST_ID}")
     length = data[3]
@@ -350,7 +350,7 @@ class PacketReader:
     """Splits a byte stream into packets: feed it what the port delivers.
 
     Bytes before a header are skipped; a packet with a bad LENGTH or checksum comes out as a
-    :class:`FeetechProtocolError` (and the reader looks for the next header after its first byte).
+    :class:`ProtocolError` (and the reader looks for the next header after its first byte).
     """
 
     def __init__(self) -> None:
@@ -358,7 +358,7 @@ class PacketReader:
         #: Bytes skipped while looking for a header.
         self.skipped = 0
 
-    def feed(self, data: bytes) -> Iterator[Packet | FeetechProtocolError]:
+    def feed(self, data: bytes) -> Iterator[Packet | ProtocolError]:
         """Add bytes; yield every packet (or damaged one) they complete."""
         self._buf += data
         buf = self._buf
@@ -390,7 +390,7 @@ class PacketReader:
             raw = bytes(buf[:end])
             try:
                 packet = decode_packet(raw)
-            except FeetechProtocolError as exc:
+            except ProtocolError as exc:
                 del buf[0]
                 self.skipped += 1
                 yield exc
@@ -417,7 +417,7 @@ def _span(reg: Register | tuple[int, int]) -> tuple[int, int]:
         return reg.address, reg.size
     address, size = reg
     if not (0 <= address <= 0xFF and 1 <= size <= 0xFF):
-        raise FeetechProtocolError("address", f"address {address} and size {size} must be bytes (size >= 1)")
+        raise ProtocolError("address", f"address {address} and size {size} must be bytes (size >= 1)")
     return address, size
 
 
@@ -463,7 +463,7 @@ def sync_write(address: int, size: int, data: Mapping[int, bytes]) -> bytes:
     """
     _span((address, size))
     if not data:
-        raise FeetechProtocolError("params", "a SYNC_WRITE needs at least one servo")
+        raise ProtocolError("params", "a SYNC_WRITE needs at least one servo")
     params = bytearray((address, size))
     for servo_id, chunk in data.items():
         check_id(servo_id)
@@ -479,7 +479,7 @@ def sync_read(address: int, size: int, ids: Iterable[int]) -> bytes:
     _span((address, size))
     ids = [check_id(i) for i in ids]
     if not ids:
-        raise FeetechProtocolError("params", "a SYNC_READ needs at least one servo")
+        raise ProtocolError("params", "a SYNC_READ needs at least one servo")
     if len(set(ids)) != len(ids):
         raise PacketIdError("ids", f"an ID is listed twice: {ids}")
     return encode_packet(BROADCAST_ID, Instruction.SYNC_READ, bytes((address, size, *ids)))
@@ -526,7 +526,7 @@ __all__ = [
     "PacketIdError",
     "PacketLengthError",
     "PacketReader",
-    "FeetechProtocolError",
+    "ProtocolError",
     "Register",
     "RegisterValueError",
     "action",
