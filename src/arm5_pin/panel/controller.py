@@ -30,9 +30,18 @@ armed, so a host that dies mid-motion leaves the arm holding (or releasing, as t
 description says) within the watchdog time. What the page shows is built in
 :mod:`arm5_pin.panel.view`.
 
-The live twin (:class:`~arm5_pin.hardware.twin.LiveTwin`, fed with every setpoint) gives the
-tracking error: commanded minus actual, where actual is the emulated servo model when the
-board has one, else the pose the board reports.
+The live twin (:class:`~arm5_pin.hardware.twin.LiveTwin`, fed with every setpoint and every
+state the control thread reads) gives the tracking error: commanded minus actual, where actual
+is the measured pose when the servos measure it (bus servos), else the emulated servo model
+when the board has one, else the pose the board reports.
+
+What the hardware reports per joint (measured angle, load, temperature, voltage, current) is
+shown where :attr:`~arm5_pin.hardware.driver.ServoDriver.capabilities` says it exists; with
+servo models in the description, the torque margin of every servo holding the commanded pose
+(with the arm's payload) is computed outside the control thread, when the page's state is built
+(:class:`~arm5_pin.hardware.twin.MarginMonitor`, at most every ``margin_interval`` s). A fault
+a servo reports (:attr:`~arm5_pin.hardware.driver.JointState.faults`: overload, overheat,
+voltage, ...) stops the motion, and the stop's reason names the joint and the fault.
 
 E-STOP (:meth:`PanelController.estop`) runs in the caller's thread: it writes the ESTOP frame
 first (:meth:`PanelController.estop_now`: no lock of the controller is taken before the frame is
@@ -63,7 +72,7 @@ import numpy as np
 from .. import _query, _validate
 from .._query import CollisionQuery, as_query
 from ..hardware.driver import CommandRefusedError, DriverError, JointState, ServoDriver, ServoRangeError
-from ..hardware.twin import LiveTwin, TwinSample
+from ..hardware.twin import LiveTwin, MarginMonitor, TwinSample
 from ..ik import solve_ik
 from ..kinematics.model import Arm
 from ..motion.jog import JogController
@@ -109,8 +118,10 @@ class PanelController:
 
     Args:
         driver: An opened :class:`~arm5_pin.hardware.driver.ServoDriver`.
-        arm: The arm model, whose joints the driver drives (default for a
-            :class:`~arm5_pin.hardware.bridge.ServoBridge`: built from its description).
+        arm: The arm model, whose joints the driver drives (default for a driver that knows its
+            description, the Mega2560's :class:`~arm5_pin.hardware.bridge.ServoBridge` and the
+            Feetech bus driver: built from it). Its servo models and payload give the torque
+            margins.
         is_free: Optional collision callable ``is_free(q) -> bool`` (rad); every target, every
             setpoint and every sample of a planned move is checked with it.
         checker: Optional :class:`~arm5_pin.collision.CollisionQuery` (the arm in its scene):
@@ -128,6 +139,7 @@ class PanelController:
             for this long (s): a page that hangs stops the motion after ``page_timeout +
             heartbeat_timeout`` at most, a page that draws slowly does not.
         status_every: Poll the hardware's state every this many control periods.
+        margin_interval: Shortest time between two computations of the torque margins (s).
 
     Raises:
         PanelInputError: No ``arm`` for a driver that does not know its arm, or an arm whose
@@ -148,6 +160,7 @@ class PanelController:
         heartbeat_timeout: float = 2.0,
         page_timeout: float = 4.0,
         status_every: int = 2,
+        margin_interval: float = 0.2,
     ) -> None:
         self.driver = driver
         self.limits = driver.limits
@@ -228,8 +241,16 @@ class PanelController:
         #: count periods instead of wall-clock seconds, which a busy machine stretches).
         self.ticks = 0
         #: The live twin: told every setpoint; its samples pair it with the board's pose.
-        self.twin = LiveTwin(driver, use_status=False)
+        self.twin = LiveTwin(driver, use_status=False, max_samples=1)
         self.twin_sample: TwinSample | None = None
+        #: The servos' torque margins holding the commanded pose (None: no servo models).
+        self.margins: MarginMonitor | None = None
+        if self._loop_arm.params.has_servo_models:
+            self.margins = MarginMonitor(
+                self._loop_arm,
+                _validate.nonnegative(margin_interval, "margin_interval", error=PanelInputError, unit="s"),
+            )
+        self._fault_key: tuple[tuple[str, str], ...] = ()  # the faults reported last
         self.error_history: list[float] = []  # largest joint tracking error of recent samples (rad)
         self._poll_status()
         q0 = self.board_q()
@@ -823,17 +844,31 @@ class PanelController:
                         p = self.arm.fk(q)[:3, 3]
                     self.trace.append(p.tolist())
                     del self.trace[:-300]
-                # the twin: the servo model of an emulated board (no serial traffic), the
-                # board's reported pose from this STATUS, the commanded pose
-                s = self.twin.sample()
-                actual = s.servo if s.servo is not None else q
-                cmd = s.commanded
-                error = cmd - actual if cmd is not None and actual is not None else None
-                self.twin_sample = TwinSample(s.t, cmd, q, s.servo, error)
-                if error is not None:
-                    self.error_history.append(float(np.max(np.abs(error))))
+                # the twin: this state (measured positions where the servos measure them),
+                # the servo model of an emulated board (no serial traffic), the commanded pose
+                s = self.twin.sample(st)
+                self.twin_sample = s
+                if s.error is not None:
+                    self.error_history.append(float(np.max(np.abs(s.error))))
                     del self.error_history[:-100]
+                self._check_faults(st)
         return st
+
+    def _check_faults(self, st: JointState) -> bool:
+        """A new fault reported by the servos stops the motion, its reason naming the joint and the
+        fault (state lock held). Whether the servos report a fault now."""
+        key = tuple((f.joint, f.kind) for f in st.faults)
+        new = bool(key) and key != self._fault_key
+        self._fault_key = key
+        if new:
+            if self._motion is not None:
+                self._motion = None
+                if self._streaming:
+                    self._stop_pending = True
+            why = view.fault_reason(st.faults)
+            self._stopped(why, "fault")
+            self._event(f"motion stopped: {why}")
+        return bool(key)
 
     def board_q(self) -> np.ndarray | None:
         """The pose the hardware reports (rad), or None while it reports none on every joint."""
@@ -887,6 +922,7 @@ class PanelController:
                 self.driver.send_setpoint(q, self.dt)
                 return True
 
+            refused = False
             with self._bridge_lock:
                 with self._lock:
                     # not cancelled (E-STOP, halt) since it was computed
@@ -903,8 +939,12 @@ class PanelController:
                             self.twin.command(q_next)
                         elif self._motion is m:
                             self._motion = None
-                            if not self._estopped.is_set():
-                                self._stopped("the board did not take the setpoint (see the events)", "fault")
+                            refused = not self._estopped.is_set()
+            if refused:  # a servo's fault names itself (its reason); anything else: see the events
+                st = self._poll_status()
+                with self._lock:
+                    if st is None or not st.faults:
+                        self._stopped("the board did not take the setpoint (see the events)", "fault")
         elif stop is not None:
             with self._bridge_lock:
                 if self._streaming:
@@ -935,18 +975,24 @@ class PanelController:
     # -- the page's view -----------------------------------------------------------------
     def snapshot(self) -> dict[str, Any]:
         """Everything the page shows, as plain data (angles in rad, lengths in m, times in s)."""
+        q_cmd = self.q_cmd  # replaced, never changed in place
+        margin = None if self.margins is None else self.margins.update(q_cmd)  # outside the lock
+        caps = self.driver.capabilities
         with self._lock:
             st = self.status
             q_board = self.board_q()
             return {
                 "stop": None if self.stop is None else dict(self.stop),
+                "margin": margin,
+                "feedback": view.feedback_view(st, caps),
+                "faults": view.faults_view(st),
                 "q_cmd": self.q_cmd.tolist(),
                 "q_board": None if q_board is None else q_board.tolist(),
                 "motion": None if self._motion is None else self._motion.view(),
                 "speed": self.speed,
                 "programs": {k: len(p.steps) for k, p in self.programs.items()},
                 "collision": None if self.collision is None else dict(self.collision),
-                "twin": view.twin_view(self.twin_sample, self.error_history),
+                "twin": view.twin_view(self.twin_sample, self.error_history, self.twin.source),
                 "preview": view.preview_view(self.preview),
                 "events": [e[1] for e in self.events[-8:]],
                 "link": {
@@ -978,9 +1024,11 @@ class PanelController:
 
 
 def _arm_of(driver: ServoDriver) -> Arm:
-    """The arm model of a driver that knows its description (the Mega2560's bridge)."""
-    from ..hardware.bridge import ServoBridge
+    """The arm model of a driver that knows its description (the Mega2560's bridge, the Feetech
+    bus driver: their ``params``)."""
+    from ..description.params import ArmParams
 
-    if isinstance(driver, ServoBridge):
-        return Arm(driver.params)
+    params = getattr(driver, "params", None)
+    if isinstance(params, ArmParams):
+        return Arm(params)
     raise PanelInputError("arm", f"give the arm model the {type(driver).__name__} drives")

@@ -1,6 +1,20 @@
 """The page's view model: what the panel's page shows, as plain data (angles in rad, lengths in
 m, times in s), built from the controller's state.
 
+Per joint, where the hardware and the description allow it:
+
+* the torque margin of the servo holding the commanded pose against gravity with the arm's
+  payload (:func:`~arm5_pin.dynamics.check.check_pose`), when the description gives the joint
+  a servo model (``[servos.<joint>] model = ...``):
+  :class:`~arm5_pin.hardware.twin.MarginMonitor`, recomputed at most every ``interval`` s and
+  only when the pose changed, flagged ``low`` under 20 % and ``stall`` under 0
+  (:func:`~arm5_pin.hardware.twin.margin_flag`);
+* the servo's feedback (:func:`feedback_view`): measured angle, load, temperature, voltage and
+  current, each only when :class:`~arm5_pin.hardware.driver.DriverCapabilities` says the
+  hardware reports it (bus servos do, hobby servos on the Mega2560 report none of them);
+* the faults the servos report (:func:`faults_view`, :func:`fault_reason`): a fault stops the
+  motion and its reason names the joint and the fault.
+
 Example:
     >>> import numpy as np
     >>> from arm5_pin.hardware.driver import DriverLimits
@@ -16,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ..hardware.driver import DriverLimits, JointState
+from ..hardware.driver import DriverCapabilities, DriverLimits, JointFault, JointState
 from ..hardware.twin import TwinSample
 
 #: The hardware's counters the page lists, where the hardware reports them
@@ -60,15 +74,56 @@ def board_view(st: JointState | None) -> dict[str, Any] | None:
     }
 
 
-def twin_view(sample: TwinSample | None, error_history: Sequence[float]) -> dict[str, Any] | None:
-    """The live twin's tracking error: now, and the largest of the recent samples (rad)."""
+def feedback_view(st: JointState | None, caps: DriverCapabilities) -> dict[str, Any] | None:
+    """The servos' feedback for the page, per joint in SI units: ``measured`` (rad), ``load``
+    (signed fraction of the rated torque), ``temperature`` (deg C), ``voltage`` (V) and
+    ``current`` (A), each present only when ``caps`` says the hardware reports it (its value
+    ``None`` while the state lacks it); ``None`` when the hardware reports none of them."""
+    shown = {
+        "measured": (caps.position_feedback, None if st is None else st.q_measured),
+        "load": (caps.load_feedback, None if st is None else st.load),
+        "temperature": (caps.temperature_feedback, None if st is None else st.temperature),
+        "voltage": (caps.voltage_feedback, None if st is None else st.voltage),
+        "current": (caps.current_feedback, None if st is None else st.current),
+    }
+    out = {k: (None if v is None else np.asarray(v, dtype=float).tolist()) for k, (has, v) in shown.items() if has}
+    return out or None
+
+
+def faults_view(st: JointState | None) -> list[dict[str, str]]:
+    """The faults the servos report now: ``joint``, ``kind``, ``detail`` each."""
+    if st is None:
+        return []
+    return [{"joint": f.joint, "kind": f.kind, "detail": f.detail} for f in st.faults]
+
+
+def fault_reason(faults: Sequence[JointFault]) -> str:
+    """One sentence naming each faulty joint and its fault, for a stop's reason.
+
+    Example:
+        >>> fault_reason([JointFault(joint="elbow", kind="overload", detail="servo ID 3 reports overload")])
+        'servo fault: elbow: overload (servo ID 3 reports overload)'
+    """
+    parts = [f"{f.joint}: {f.kind}" + (f" ({f.detail})" if f.detail else "") for f in faults]
+    return "servo fault: " + "; ".join(parts)
+
+
+def twin_view(
+    sample: TwinSample | None, error_history: Sequence[float], source: str | None = None
+) -> dict[str, Any] | None:
+    """The live twin's tracking error: now, and the largest of the recent samples (rad);
+    ``source`` names what the actual arm is (:attr:`~arm5_pin.hardware.twin.LiveTwin.source`)."""
     if sample is None:
         return None
+    if source is None:
+        source = "servo model" if sample.servo is not None else "reported"
     return {
-        "source": "servo model" if sample.servo is not None else "reported",
+        "source": source,
         "error": None if sample.error is None else sample.error.tolist(),
         "max_error": None if sample.error is None else float(np.max(np.abs(sample.error))),
         "recent_max_error": max(error_history) if error_history else None,
+        "worst_margin": sample.worst_margin,
+        "worst_joint": sample.worst_joint,
     }
 
 
