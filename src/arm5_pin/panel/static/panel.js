@@ -273,5 +273,60 @@
     }
     $("events").innerHTML = s.events.map((e) => `<li>${e.replace(/</g, "&lt;")}</li>`).join("");
     showStop(s.stop);
+    showServos(s);
+  }
+
+  // -- the servos: torque margin holding the commanded pose (servo models in the description),
+  // what the hardware reports (only what its capabilities say it has), faults ------------------
+  const FEEDBACK = {
+    measured: ["measured (deg)", (v) => deg(v).toFixed(1)],
+    load: ["load (%)", (v) => (100 * v).toFixed(0)],
+    temperature: ["temp. (C)", (v) => v.toFixed(0)],
+    voltage: ["supply (V)", (v) => v.toFixed(1)],
+    current: ["current (A)", (v) => v.toFixed(2)],
+  };
+  function showServos(s) {
+    const m = s.margin, fb = s.feedback || {}, faults = s.faults || [];
+    const cols = Object.keys(FEEDBACK).filter((k) => k in fb);
+    $("servo-section").hidden = !m && cols.length === 0 && faults.length === 0;
+    $("servo-note").textContent = m
+      ? `(torque margin holding the commanded pose${m.payload_kg ? `, ${m.payload_kg} kg payload` : ""})`
+      : "";
+    const table = $("servos");
+    const layout = JSON.stringify([!!m, cols, panel.joints.length]);
+    if (table.dataset.layout !== layout) {
+      table.dataset.layout = layout;
+      const head = ["joint"].concat(m ? ["margin"] : [], cols.map((k) => FEEDBACK[k][0]));
+      table.innerHTML =
+        `<tr>${head.map((h) => `<th>${h}</th>`).join("")}</tr>` +
+        panel.joints
+          .map(
+            (j, i) =>
+              `<tr id="servo${i}"><td>${j.name}</td>${m ? `<td id="margin${i}" class="margin"></td>` : ""}` +
+              cols.map((k) => `<td id="${k}${i}"></td>`).join("") +
+              "</tr>"
+          )
+          .join("");
+    }
+    panel.joints.forEach((j, i) => {
+      if (m) {
+        const cell = $(`margin${i}`);
+        const v = m.margins[i];
+        cell.textContent = v === null ? "-" : `${(100 * v).toFixed(0)} %`;
+        cell.className = `margin ${m.flags[i] || ""}`;
+        cell.dataset.flag = m.flags[i] || "";
+        cell.title = m.servos[i] ? `${m.servos[i]}` : "no servo model";
+      }
+      cols.forEach((k) => {
+        const v = fb[k] ? fb[k][i] : null;
+        $(`${k}${i}`).textContent = v === null || v === undefined ? "-" : FEEDBACK[k][1](v);
+      });
+      $(`servo${i}`).className = faults.some((f) => f.joint === j.name) ? "fault" : "";
+    });
+    const box = $("faults");
+    box.hidden = faults.length === 0;
+    box.textContent = faults.length
+      ? `Servo fault: ${faults.map((f) => `${f.joint}: ${f.kind}${f.detail ? ` (${f.detail})` : ""}`).join("; ")}`
+      : "";
   }
 })();
