@@ -360,6 +360,10 @@ class LiveTwin:
         self.clock = self.driver.clock
         self._t0 = self.clock()
         self.margins: MarginMonitor | None = None
+        if self.arm is not None and tuple(self.arm.joint_names) != tuple(self.limits.names):
+            raise TwinError(
+                "arm", f"the arm's joints {list(self.arm.joint_names)} are not the driver's {list(self.limits.names)}"
+            )
         if self.arm is not None and has_servo_models(self.arm):
             self.margins = MarginMonitor(self.arm, self.margin_every, clock=self.clock)
 

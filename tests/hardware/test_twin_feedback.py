@@ -1,0 +1,104 @@
+"""The live twin on servos with position feedback (the emulated Feetech bus, an SO-101): the actual
+arm is the measured one, so the tracking error is the real lag of the servo behind a fast setpoint;
+with servo models, the twin's status line names the worst joint's torque margin.
+
+The bus runs on a manual clock: the servos move only when the test advances it, so the lag is
+exact and nothing depends on the wall clock.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from arm5_pin import Arm, ArmParams
+from arm5_pin.dynamics.check import check_pose
+from arm5_pin.hardware.feetech.driver import FeetechDriver
+from arm5_pin.hardware.feetech_sim import FeetechBus as EmulatedBus
+from arm5_pin.hardware.twin import LiveTwin, TwinError
+
+TICK = 2 * math.pi / 4096  # rad
+
+
+def _so101_toml(extra: str = "") -> str:
+    mod = sys.modules.get("feetech_loopback")
+    if mod is None:
+        path = Path(__file__).resolve().parents[1] / "feetech" / "loopback.py"
+        spec = importlib.util.spec_from_file_location("feetech_loopback", path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules["feetech_loopback"] = mod
+        spec.loader.exec_module(mod)
+    return mod.so101_toml(extra=extra)
+
+
+@pytest.fixture
+def rig():
+    params = ArmParams.from_toml(_so101_toml("\n[tool]\npayload_kg = 0.2\n"))
+    bus = EmulatedBus(params, rate=None)  # a manual clock: the servos move when the test says
+    bus.start()
+    driver = FeetechDriver(bus.port, params)
+    driver.open()
+    try:
+        driver.enable()
+        yield bus, driver, Arm(params)
+    finally:
+        driver.close()
+        bus.close()
+
+
+def test_the_tracking_error_is_the_servo_lagging_a_fast_setpoint(rig) -> None:
+    bus, driver, arm = rig
+    twin = LiveTwin(driver, arm=arm, margin_every=0.0)
+    assert twin.source == "measured" and twin.trace is None
+    target = driver.joint_state().q_measured.copy()
+    target[0] += 1.0  # one radian of the pan joint in one 20 ms setpoint: far beyond the servo's speed
+    driver.send_setpoint(target, 0.02)
+    twin.command(target)
+    bus.advance(0.05)  # 50 ms of the bus's clock
+    s = twin.sample()
+    measured = bus.joint_positions()
+    np.testing.assert_allclose(s.servo, measured, atol=TICK)
+    np.testing.assert_allclose(s.error, target - s.servo, atol=1e-12)  # commanded - measured
+    assert 0.6 < s.error[0] < 1.0 - 1e-3  # the servo has covered a little of it: the real lag
+    np.testing.assert_allclose(s.reported, target, atol=TICK)  # what was commanded, not where it is
+    assert bus.wait_until(lambda: abs(bus.joint_positions()[0] - target[0]) < TICK, timeout=30.0)
+    s2 = twin.sample()
+    assert abs(s2.error[0]) <= 2 * TICK
+    # the torque margin of the held (measured) pose, its worst joint on the status line
+    expect = check_pose(arm, np.clip(s2.servo, arm.lower, arm.upper))
+    assert s2.worst_joint == expect.worst_joint == "shoulder_lift"
+    assert s2.worst_margin == pytest.approx(expect.margin)
+    line = twin.status_line()
+    assert line.startswith("tracking error ") and "(measured)" in line
+    assert line.endswith(f"torque margin {100 * expect.margin:.0f} % ({expect.worst_joint})")
+    assert "smallest torque margin" in twin.summary() and "(measured)" in twin.summary()
+
+
+def test_a_stalling_pose_is_flagged_on_the_status_line(rig) -> None:
+    bus, driver, arm = rig
+    arm.set_payload(0.5)  # the twin's own copy follows the arm given to it
+    twin = LiveTwin(driver, arm=arm, margin_every=0.0, max_samples=3)
+    for _ in range(5):
+        twin.sample()
+    assert len(twin.samples) == 3
+    s = twin.samples[-1]
+    assert s.worst_margin == pytest.approx(check_pose(arm, np.clip(s.servo, arm.lower, arm.upper)).margin)
+    assert s.worst_margin < 0.2 and " LOW (" in twin.status_line()
+
+
+def test_without_an_arm_no_margin_and_bad_settings_are_named(rig) -> None:
+    bus, driver, arm = rig
+    twin = LiveTwin(driver)  # no arm: no margins
+    s = twin.sample()
+    assert twin.margins is None and s.worst_margin is None and "torque margin" not in twin.status_line()
+    with pytest.raises(TwinError, match="arm"):
+        LiveTwin(driver, arm=Arm(ArmParams.default()))  # another arm's joints
+    with pytest.raises(TwinError, match="max_samples"):
+        LiveTwin(driver, max_samples=0)
+    with pytest.raises(TwinError, match="margin_every"):
+        LiveTwin(driver, margin_every=-1.0)
