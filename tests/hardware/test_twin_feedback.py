@@ -102,3 +102,34 @@ def test_without_an_arm_no_margin_and_bad_settings_are_named(rig) -> None:
         LiveTwin(driver, max_samples=0)
     with pytest.raises(TwinError, match="margin_every"):
         LiveTwin(driver, margin_every=-1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.firmware
+def test_cli_stream_with_the_twin_reports_the_smallest_torque_margin(tmp_path, capsys) -> None:
+    import re
+    import tomllib
+    from importlib import resources
+
+    import tomlkit
+
+    from arm5_pin.cli import main
+
+    d = tomllib.loads(resources.files("arm5_pin").joinpath("data/arm5.toml").read_text("utf-8"))
+    d["servos"] = {f"joint{i}": {"model": "MG996R", "voltage_v": 4.8} for i in range(1, 6)}
+    arm_file = tmp_path / "arm.toml"
+    arm_file.write_text(tomlkit.dumps(d))
+    t = np.arange(24) / 24.0
+    q = np.radians([90.0, 60.0, -30.0, 45.0, 90.0]) + np.outer(0.2 * np.sin(np.pi * t), [0, 1, 0, 0, 0])
+    csv = tmp_path / "wave.csv"
+    csv.write_text(
+        "t,joint1,joint2,joint3,joint4,joint5\n"
+        + "".join(",".join(f"{v:.6f}" for v in (a, *b)) + "\n" for a, b in zip(t, q, strict=True))
+    )
+    assert main(["stream", "--arm", str(arm_file), "--port", "sim", str(csv), "--twin"]) == 0
+    out = capsys.readouterr().out
+    m = re.search(r"largest tracking error [\d.]+ deg, smallest torque margin (-?\d+) % \((joint\d)\)", out)
+    assert m, out
+    arm = Arm(ArmParams.from_dict(d))
+    lowest = min(check_pose(arm, qk).margin for qk in q)  # the shaft follows the commanded wave
+    assert m.group(2) == "joint2" and abs(int(m.group(1)) - 100 * lowest) <= 5

@@ -173,7 +173,7 @@ def _twin(args: argparse.Namespace, driver, arm):
     from ..viz import ArmViewer
 
     viewer = ArmViewer(arm)
-    twin = LiveTwin(driver, viewer)
+    twin = LiveTwin(driver, viewer, arm=arm)  # with servo models: the torque margins too
     # real hardware: its state (what it outputs, or measures); the emulated board: its servo
     # model, read from its log without serial traffic
     emulated = twin.trace is not None

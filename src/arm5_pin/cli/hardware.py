@@ -280,6 +280,7 @@ def cmd_stream(args: argparse.Namespace) -> int:
         print(
             f"twin: {len(twin.samples)} samples at {twin.rate():.1f} Hz ({clock}), {twin.drawn} drawn, "
             f"largest tracking error {max(errs, default=float('nan')):.1f} deg"
+            + ("" if (w := twin.smallest_margin()) is None else f", smallest torque margin {100 * w[1]:.0f} % ({w[0]})")
         )
     print(
         f"streamed {report.setpoints} of {n} setpoints at {report.rate_hz:.1f} Hz by {clock} "

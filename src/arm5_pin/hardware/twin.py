@@ -508,11 +508,19 @@ class LiveTwin:
             f"{len(self.samples)} samples at {self.rate():.1f} Hz, {self.drawn} drawn, "
             f"largest tracking error {max(errs, default=math.nan):.1f} deg ({self.source})"
         )
-        worst = [s for s in self.samples if s.worst_margin is not None]
-        if worst:
-            w = min(worst, key=lambda s: s.worst_margin)  # type: ignore[arg-type,return-value]
-            text += f", smallest torque margin {100 * w.worst_margin:.0f} % ({w.worst_joint})"  # type: ignore[operator]
+        worst = self.smallest_margin()
+        if worst is not None:
+            text += f", smallest torque margin {100 * worst[1]:.0f} % ({worst[0]})"
         return text
+
+    def smallest_margin(self) -> tuple[str, float] | None:
+        """The smallest torque margin of the samples so far and its joint, ``(joint, margin)``;
+        ``None`` without margins (no arm with servo models)."""
+        got = [(s.worst_joint, s.worst_margin) for s in self.samples if s.worst_margin is not None]
+        if not got:
+            return None
+        joint, margin = min(got, key=lambda p: p[1])  # type: ignore[arg-type,return-value]
+        return str(joint), float(margin)  # type: ignore[arg-type]
 
     def rate(self) -> float:
         """Achieved sampling rate so far (Hz)."""
