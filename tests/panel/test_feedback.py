@@ -200,3 +200,40 @@ def test_view_of_a_driver_without_feedback() -> None:
     assert view.feedback_view(st, caps) == {"measured": None, "temperature": None}
     f = JointFault(joint="j2", kind="voltage", detail="servo ID 2 reports voltage")
     assert view.fault_reason([f]) == "servo fault: j2: voltage (servo ID 2 reports voltage)"
+
+
+@pytest.mark.slow
+def test_arm5_panel_drives_a_bus_arm_and_sends_its_feedback(tmp_path) -> None:
+    import json
+    import os
+    import subprocess
+    import urllib.request
+
+    from websockets.sync.client import connect
+
+    arm_file = tmp_path / "so101.toml"
+    arm_file.write_text(_loopback().so101_toml(extra="\n[tool]\npayload_kg = 0.5\n"))
+    bus = EmulatedBus(ArmParams.load(arm_file))
+    bus.start()
+    cmd = [sys.executable, "-m", "arm5_pin", "panel", "--arm", str(arm_file), "--port", bus.port, "--timeout", "20"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    try:
+        url = proc.stdout.readline().strip()
+        assert url.startswith("http://127.0.0.1:"), proc.stderr.read()
+        with urllib.request.urlopen(url, timeout=PATIENCE) as r:
+            assert r.status == 200
+        ws_url = url.replace("http://", "ws://").replace("/?", "/ws?")
+        with connect(ws_url, origin=url.split("/?")[0], max_size=None) as ws:  # the meshes: large frames
+            msg = json.loads(ws.recv(timeout=PATIENCE))
+            assert msg["type"] == "hello" and [j["name"] for j in msg["joints"]][0] == "shoulder_pan"
+            while msg.get("type") != "state":
+                m = ws.recv(timeout=PATIENCE)
+                msg = json.loads(m) if isinstance(m, str) else {}  # bytes: the 3-D scene
+        assert set(msg["feedback"]) == {"measured", "load", "temperature", "voltage", "current"}
+        assert msg["margin"]["worst_joint"] == "shoulder_lift" and msg["margin"]["flags"][1] == "low"
+        assert msg["twin"] is None or msg["twin"]["source"] == "measured"
+        assert bus.stats["SYNC_READ"] > 0  # the panel read the bus's servos
+    finally:
+        proc.kill()
+        proc.wait()
+        bus.close()

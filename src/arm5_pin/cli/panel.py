@@ -10,7 +10,9 @@ from ._common import load_params
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("panel", help="serve the control panel (3-D view, sliders, jog, E-STOP) on 127.0.0.1")
-    p.add_argument("--port", required=True, help="serial port (e.g. /dev/ttyACM0), or 'sim' for the emulated board")
+    p.add_argument(
+        "--port", required=True, help="serial port (e.g. /dev/ttyACM0), or 'sim' for the emulated board (or bus)"
+    )
     p.add_argument(
         "--arm", "--params", dest="params", metavar="FILE", help="arm description (TOML); default: the paper's arm"
     )
@@ -26,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_panel(args: argparse.Namespace) -> int:
-    from ..hardware.bridge import ServoBridge
+    from ..hardware.drivers import open_driver
     from ..kinematics.model import Arm
     from ..panel import PanelController, PanelServer
 
@@ -42,8 +44,9 @@ def cmd_panel(args: argparse.Namespace) -> int:
         checker = CollisionChecker(arm, scene)
     if args.port == "sim":
         print("starting the emulated board ...", file=sys.stderr, flush=True)
-    bridge = ServoBridge(args.port, arm)
+    bridge = open_driver(params, args.port)  # the Mega2560's bridge, or the bus servos' driver
     try:
+        bridge.open()
         controller = PanelController(bridge, arm, checker=checker)
         server = PanelServer(controller, port=args.http_port, scene=scene, programs_dir=args.programs)
         url = server.start()
