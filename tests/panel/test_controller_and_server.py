@@ -485,10 +485,10 @@ BUSY = 3 ** (2 * 10**6)  # squaring it holds this process's interpreter for abou
 
 
 def test_estop_process_writes_the_frame_while_the_panel_is_held(server) -> None:
-    """The E-STOP process writes the frame by itself: with the panel's interpreter held (one long
-    big-integer product, which no other thread of the panel interrupts), an E-STOP sent by another
-    process is on the port, and the board in ESTOP, before the product ends. Its seq moves nothing
-    of the board's sequence window: no frame of the bridge is refused as stale afterwards."""
+    """The E-STOP process writes the frame by itself: with the panel's interpreter held (long
+    big-integer products, which no other thread of the panel interrupts), an E-STOP sent by another
+    process is on the port, and the board in ESTOP, while one of the products runs. Its seq moves
+    nothing of the board's sequence window: no frame of the bridge is refused as stale afterwards."""
     c = server.controller
     c.estop()
     c.enable()
@@ -511,8 +511,13 @@ def test_estop_process_writes_the_frame_while_the_panel_is_held(server) -> None:
         proc.stdin.write("go\n")
         proc.stdin.flush()
         t_go = time.perf_counter()
-        _ = BUSY * BUSY  # nothing else of this process runs meanwhile
-        t_free = time.perf_counter()
+        held = []  # the spans in which this process's interpreter is held (nothing else of it runs)
+        for _ in range(30):  # on a busy machine the two other processes may need several spans
+            t0 = time.perf_counter()
+            _ = BUSY * BUSY
+            held.append((t0, time.perf_counter()))
+            if len(server.estops) > n:  # the panel's threads ran between two spans and heard of it
+                break
         assert proc.stdout.readline().strip() == "sent"
         wait_for(lambda: len(server.estops) > n, "the panel to hear of the E-STOP", c)
     finally:
@@ -520,7 +525,9 @@ def test_estop_process_writes_the_frame_while_the_panel_is_held(server) -> None:
         proc.wait(timeout=PATIENCE)
     e = server.estops[-1]
     assert e["channel"] == "/estop" and e["writer"] == "estop process"
-    assert t_go < e["received"] <= e["written"] < t_free, (t_go, e, t_free)
+    assert t_go < e["received"] <= e["written"], (t_go, e)
+    # the frame went out while the panel's interpreter was held: the process wrote it by itself
+    assert any(a < e["written"] < b for a, b in held), (e, held)
     wait_for(lambda: "answered" in c.last_estop, "the E-STOP's confirmation", c)
     st = board(c)
     assert st.state == State.ESTOP and not st.outputs_on and c._motion is None
