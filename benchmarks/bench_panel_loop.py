@@ -108,13 +108,17 @@ def main() -> None:
         order = sides if r % 2 == 0 else sides[::-1]
         for side in order:
             got[side].append(trial(params, side, args.seconds, args.state_hz))
-    print(f"panel control loop (50 Hz asked), SO-101 on the emulated bus, page states at {args.state_hz:g} Hz")
-    print(f"{'margins':<13} {'loop Hz (min/median)':>22} {'snapshot ms':>12} {'margin computations/s':>22}")
+    print(
+        f"*Panel control loop (50 Hz asked), SO-101 on the emulated bus, page states at {args.state_hz:g} Hz, "
+        f"{args.rounds} rounds of {args.seconds:g} s*\n"
+    )
+    print("| margins | loop Hz (min) | loop Hz (median) | one page state (ms) | margin computations/s |")
+    print("|---|---:|---:|---:|---:|")
     for side in sides:
         rates = [g[0] for g in got[side]]
         snap = float(np.median([g[1] for g in got[side]]))
         comps = float(np.median([g[2] for g in got[side]])) / args.seconds
-        print(f"{side:<13} {min(rates):>10.1f} / {np.median(rates):<9.1f} {snap:>12.2f} {comps:>22.1f}")
+        print(f"| {side} | {min(rates):.1f} | {np.median(rates):.1f} | {snap:.2f} | {comps:.1f} |")
 
 
 if __name__ == "__main__":

@@ -186,6 +186,9 @@ def test_an_injected_overheat_stops_a_running_motion_and_names_the_joint(bus_rig
     t0 = bus.board_time()
     assert bus.wait_until(lambda: bus.board_time() > t0 + 0.3, timeout=PATIENCE)
     assert abs(bus.joint_positions()[0] - pan) < 0.02 and pan < 1.4  # stopped, far from its target
+    with pytest.raises(Exception, match="wrist_roll"):
+        c.enable()  # refused while the servo reports the fault
+    assert c.snapshot()["faults"][0]["joint"] == "wrist_roll"
     bus.clear_errors()
     c.enable()  # the fault has gone: enabled again, no fault shown
     wait_for(lambda: c.snapshot()["faults"] == [], "the fault to clear", c)
