@@ -39,10 +39,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import tomlkit
 
 from ...description.bus import HOMING_OFFSET_RANGE, TICKS_PER_TURN, BusServo
 from ...description.params import ArmParams
+from ...description.toml_edit import TomlDocument
 from ...exceptions import InputError
 from .bus import FeetechBus
 from .protocol import STS3215, decode_value
@@ -285,35 +285,25 @@ def store_on_servo(bus: FeetechBus, servo_id: int, cal: JointCalibration) -> Non
             )
 
 
-def _set(table, key: str, value) -> None:
-    """``table[key] = value``, keeping the comment after the old value."""
-    old = table.get(key)
-    comment = old.trivia.comment if old is not None and hasattr(old, "trivia") else ""
-    item = tomlkit.item(value)
-    if comment:
-        item.comment(comment.lstrip("#").strip())
-    table[key] = item
-
-
 def write_calibration(path: str | Path, cals: Iterable[JointCalibration], *, dry_run: bool = False) -> ArmParams:
     """Write calibrations into the description file: ``zero_tick``, ``min_tick``, ``max_tick``,
     ``homing_offset`` and ``direction`` in ``[servos.<joint>]``, ``lower_deg``/``upper_deg`` in
-    ``[limits.<joint>]`` (comments and layout kept). The new text is checked as a description
-    before anything is written (``dry_run``: only checked); returns it.
+    ``[limits.<joint>]`` (comments and layout kept, through
+    :class:`~arm5_pin.description.toml_edit.TomlDocument`). The new text is checked as a
+    description before anything is written, and written atomically (``dry_run``: only
+    checked); returns it.
 
     Raises:
         BusCalibrationError: A joint without a ``[servos.<joint>]`` table, or an invalid result.
     """
     path = Path(path)
-    doc = tomlkit.parse(path.read_text(encoding="utf-8"))
-    servos = doc.get("servos")
-    if servos is None:
+    doc = TomlDocument.read(path)
+    servos = doc.get("servos", None)
+    if not isinstance(servos, dict):
         raise BusCalibrationError("servos", f"{path} has no [servos.<joint>] tables")
-    limits = doc.get("limits")
     for c in cals:
         if c.joint not in servos:
             raise BusCalibrationError(c.joint, f"no [servos.{c.joint}] in {path}")
-        s = servos[c.joint]
         for key, value in (
             ("direction", c.direction),
             ("zero_tick", float(c.zero_tick)),
@@ -321,22 +311,22 @@ def write_calibration(path: str | Path, cals: Iterable[JointCalibration], *, dry
             ("max_tick", c.max_tick),
             ("homing_offset", c.homing_offset),
         ):
-            _set(s, key, value)
-        if limits is None:
-            limits = tomlkit.table(is_super_table=True)
-            doc["limits"] = limits
-        if c.joint not in limits:
-            limits[c.joint] = tomlkit.table()
-        _set(limits[c.joint], "lower_deg", round(math.degrees(c.lower), 4))
-        _set(limits[c.joint], "upper_deg", round(math.degrees(c.upper), 4))
-    text = tomlkit.dumps(doc)
-    try:
-        params = ArmParams.from_toml(text, source=str(path))
-    except ValueError as exc:
-        raise BusCalibrationError("calibration", f"the calibrated description would be invalid: {exc}") from exc
-    if not dry_run:
-        path.write_text(text, encoding="utf-8")
-    return params
+            doc.set(("servos", c.joint, key), value)
+        doc.set(("limits", c.joint, "lower_deg"), round(math.degrees(c.lower), 4))
+        doc.set(("limits", c.joint, "upper_deg"), round(math.degrees(c.upper), 4))
+    checked: list[ArmParams] = []
+
+    def check(text: str) -> None:
+        try:
+            checked.append(ArmParams.from_toml(text, source=str(path)))
+        except ValueError as exc:
+            raise BusCalibrationError("calibration", f"the calibrated description would be invalid: {exc}") from exc
+
+    if dry_run:
+        check(doc.text())
+    else:
+        doc.write(check=check)
+    return checked[0]
 
 
 def urdf_limits(params: ArmParams) -> list[tuple[float, float]]:
