@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 import sysconfig
 from pathlib import Path
 
+import numpy as np
 import pytest
 import scservo_sdk as scs
 
@@ -68,3 +70,58 @@ def test_sim_keeps_the_servos_eeprom_between_runs(tmp_path) -> None:
         sdk.close()
         proc.terminate()
         proc.wait(timeout=30)
+
+
+SO101 = SO100.with_name("so101.urdf")
+
+
+def _so101_toml(ids: tuple[int, ...], zeros: tuple[int, ...], offsets: tuple[int, ...]) -> str:
+    """An SO-101 on the Feetech bus with the given IDs, zero ticks and homing offsets (calibrated)."""
+    from arm5_pin.description import ArmParams
+
+    chain = ArmParams.from_urdf(SO101, tip="moving_jaw_so101_v1_link")
+    out = [
+        '[arm]\nname = "so101"\n',
+        f'[urdf]\nfile = "{SO101}"\ntip = "moving_jaw_so101_v1_link"\n',
+        "[bus]\nbaud = 1000000\ntimeout_ms = 300\n",
+    ]
+    for j, sid, z, off in zip(chain.joints, ids, zeros, offsets, strict=True):
+        lo = math.floor(z + j.limits.lower * 4096 / (2 * math.pi)) - 4
+        hi = math.ceil(z + j.limits.upper * 4096 / (2 * math.pi)) + 4
+        out.append(
+            f'[servos.{j.name}]\nbus = "feetech"\nid = {sid}\nmodel = "STS3215"\nzero_tick = {z}\n'
+            f"homing_offset = {off}\nmin_tick = {lo}\nmax_tick = {hi}\n"
+        )
+    return "\n".join(out)
+
+
+@pytest.mark.slow
+def test_sim_answers_as_the_servos_of_a_bus_arm_description(tmp_path) -> None:
+    from arm5_pin.description import ArmParams
+    from arm5_pin.hardware.feetech.driver import FeetechDriver
+
+    ids, zeros, offsets = (11, 12, 13, 14, 15, 16), (2048, 1900, 2200, 2000, 2100, 1800), (0, 120, -300, 0, 45, 0)
+    desc = tmp_path / "so101.toml"
+    desc.write_text(_so101_toml(ids, zeros, offsets))
+    params = ArmParams.load(desc)
+    proc, port = _start("--arm", str(desc), "--seconds", "60")
+    try:
+        sdk = Sdk(port)
+        try:
+            found = [i for i in range(1, 20) if sdk.packet.ping(sdk.port, i)[1] == scs.COMM_SUCCESS]
+            assert found == list(ids)
+            got = [sdk.packet.read2ByteTxRx(sdk.port, i, 31)[0] for i in ids]  # homing offset (sign-magnitude)
+            assert got == [abs(o) | (0x800 if o < 0 else 0) for o in offsets]
+        finally:
+            sdk.close()
+        # the project's driver checks each servo's ID, model and homing offset, and reads the joints
+        with FeetechDriver(port, params) as drv:
+            q = drv.joint_state().q
+        lower = np.array([j.limits.lower for j in params.joints])
+        upper = np.array([j.limits.upper for j in params.joints])
+        np.testing.assert_allclose(q, np.clip(0.0, lower, upper), atol=2 * 2 * math.pi / 4096)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+    err = proc.stderr.read() if proc.stderr else ""
+    assert "shoulder_pan=11" in err and "gripper=16" in err

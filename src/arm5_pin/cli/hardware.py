@@ -6,6 +6,7 @@ import argparse
 import math
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -124,6 +125,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 def _sim_feetech(args: argparse.Namespace) -> int:
     """``arm5 sim --bus feetech``: serve an emulated STS3215 bus until Ctrl-C or ``--seconds``."""
+    from ..hardware.feetech.driver import emulated_bus
     from ..hardware.feetech_sim import FeetechBus
 
     if args.vcd:
@@ -131,8 +133,17 @@ def _sim_feetech(args: argparse.Namespace) -> int:
     if args.eeprom:
         ensure_writable_file(args.eeprom, "--eeprom")
     params = load_params(args)
-    bus = FeetechBus(params, eeprom=args.eeprom, max_seconds=args.seconds or 3600.0)
+    kw = {"eeprom": args.eeprom, "max_seconds": args.seconds or 3600.0}
+    if not params.has_bus_servos:  # one new servo per joint, IDs 1..n
+        bus = FeetechBus(params, **kw)
+    elif args.eeprom and Path(args.eeprom).exists():  # the stored EEPROM holds the IDs and offsets now
+        servos = [j.bus_servo for j in params.joints]
+        mounting = [(s.zero_tick + s.homing_offset, s.direction) for s in servos]
+        bus = FeetechBus(params, ids=[s.id for s in servos], mounting=mounting, **kw)
+    else:  # the description's servos: their IDs, homing offsets, zero ticks and directions
+        bus = emulated_bus(params, **kw)
     port = bus.start()
+    entry = register_sim(port, eeprom=args.eeprom, kind="feetech")
     try:
         print(port, flush=True)
         ids = ", ".join(f"{name}={s.id}" for name, s in zip(params.joint_names, bus.servos, strict=True))
@@ -147,6 +158,7 @@ def _sim_feetech(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        unregister_sim(entry)
         bus.close()
     return 0
 

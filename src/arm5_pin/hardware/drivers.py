@@ -18,11 +18,17 @@ from .driver import ServoDriver
 
 
 def bus_port(params: ArmParams, port: str | None) -> str:
-    """The bus's port: ``port``, else ``[bus] port`` of the description.
+    """The bus's port: ``port`` (``auto``: the one bus-servo adapter or running emulated bus,
+    :func:`~arm5_pin.hardware.ports.resolve_port`), else ``[bus] port`` of the description.
 
     Raises:
         InputError: Neither is given (field ``--port``).
+        PortError: ``auto`` finds no bus, or several.
     """
+    if port == "auto":
+        from .ports import resolve_port
+
+        return resolve_port(port, kind="feetech")
     if port:
         return port
     if params.bus is not None and params.bus.port:

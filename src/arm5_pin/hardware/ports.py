@@ -4,7 +4,9 @@
 the emulated boards that ``arm5 sim`` runs (each registers its port while it runs:
 :func:`register_sim`) and ``sim``, which starts a new one; :func:`classify` turns a USB vendor/product id into a
 guess (an Arduino Mega 2560, or one of its clones with a CH340 or another USB-serial chip);
-:func:`resolve_port` turns ``--port auto`` into the one arm board or says why it cannot;
+:func:`resolve_port` turns ``--port auto`` into the one arm board or says why it cannot (for a
+bus arm, ``kind="feetech"``: the one bus-servo adapter, a CH340/CH343-style USB-serial chip of
+vendor 0x1A86, or a running ``arm5 sim --bus feetech``; a Mega arm never picks a Feetech bus);
 :func:`open_bridge` opens a :class:`~arm5_pin.hardware.bridge.ServoBridge` on a port, the
 emulated board (with its servo model) included.
 
@@ -59,6 +61,12 @@ CLONE_IDS: dict[tuple[int, int], str] = {
     (0x10C4, 0xEA60): "CP210x",
 }
 
+#: The USB vendor of the USB-serial chips (CH340, CH343, CH9102, ...) of bus-servo adapters.
+BUS_ADAPTER_VID = 0x1A86
+
+#: What a port drives: an Arduino Mega 2560 running the firmware, or a Feetech servo bus.
+PORT_KINDS = ("mega", "feetech")
+
 #: The port name of the emulated board.
 SIM = "sim"
 
@@ -79,6 +87,9 @@ class PortInfo:
         guess: What is probably behind the port (``None``: nothing known).
         arm_board: Whether it is probably a board that runs the firmware.
         emulated: Whether it is an emulated board (a running ``arm5 sim``, or ``sim``).
+        bus_adapter: Whether it is probably a bus-servo adapter (a USB-serial chip of vendor
+            :data:`BUS_ADAPTER_VID`, or a running ``arm5 sim --bus feetech``).
+        kind: What an emulated port is (``"mega"`` or ``"feetech"``); ``None`` for a real port.
     """
 
     device: str
@@ -90,6 +101,8 @@ class PortInfo:
     guess: str | None
     arm_board: bool
     emulated: bool = False
+    bus_adapter: bool = False
+    kind: str | None = None
 
     def usb_id(self) -> str:
         """``VID:PID`` in hex, or ``-``."""
@@ -137,16 +150,28 @@ def sims_dir() -> Path:
     return Path(tempfile.gettempdir()) / f"arm5-pin-sims-{os.getuid()}"
 
 
-def register_sim(port: str, pid: int | None = None, eeprom: str | Path | None = None) -> Path:
+def register_sim(port: str, pid: int | None = None, eeprom: str | Path | None = None, kind: str = "mega") -> Path:
     """Register a running emulated board's port (``arm5 sim`` does) so that :func:`list_ports`
     lists it and ``--port auto`` finds it; returns the entry's file (remove it with
-    :func:`unregister_sim`). An entry whose process has ended is dropped when read."""
+    :func:`unregister_sim`). An entry whose process has ended is dropped when read.
+
+    Args:
+        port: The emulated port (a pseudo-terminal).
+        pid: The process serving it (default: this one).
+        eeprom: The file that keeps its EEPROM, if any (shown in the listing).
+        kind: ``"mega"`` (an emulated Mega 2560) or ``"feetech"`` (an emulated servo bus).
+
+    Raises:
+        ValueError: ``kind`` is neither.
+    """
+    if kind not in PORT_KINDS:
+        raise ValueError(f"kind: expected one of {PORT_KINDS}, got {kind!r}")
     pid = os.getpid() if pid is None else int(pid)
     d = sims_dir()
     d.mkdir(mode=0o700, parents=True, exist_ok=True)
     path = d / f"sim-{pid}.json"
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"port": str(port), "pid": pid, "eeprom": str(eeprom) if eeprom else None}))
+    tmp.write_text(json.dumps({"port": str(port), "pid": pid, "eeprom": str(eeprom) if eeprom else None, "kind": kind}))
     tmp.replace(path)
     return path
 
@@ -174,15 +199,23 @@ def running_sims() -> list[PortInfo]:
         try:
             entry = json.loads(path.read_text())
             port, pid = str(entry["port"]), int(entry["pid"])
+            kind = str(entry.get("kind", "mega"))
         except (OSError, ValueError, KeyError, TypeError):
             continue
         if not _alive(pid) or not Path(port).exists():
             path.unlink(missing_ok=True)  # the process has gone
             continue
-        desc = f"emulated ATmega2560 (simavr), arm5 sim pid {pid}"
+        feetech = kind == "feetech"
+        if feetech:
+            desc = f"emulated Feetech STS3215 bus, arm5 sim --bus feetech pid {pid}"
+            guess = "emulated Feetech bus (arm5 sim --bus feetech)"
+        else:
+            desc = f"emulated ATmega2560 (simavr), arm5 sim pid {pid}"
+            guess = "emulated Mega 2560 (arm5 sim)"
         if entry.get("eeprom"):
             desc += f", EEPROM {entry['eeprom']}"
-        out.append(PortInfo(port, desc, None, None, None, None, "emulated Mega 2560 (arm5 sim)", True, True))
+        kind = "feetech" if feetech else "mega"
+        out.append(PortInfo(port, desc, None, None, None, None, guess, not feetech, True, feetech, kind))
     return sorted(out, key=lambda p: p.device)
 
 
@@ -198,7 +231,10 @@ def list_ports(include_sim: bool = True) -> list[PortInfo]:
     for p in sorted(_list_ports.comports(), key=lambda p: p.device):
         guess, arm = classify(p.vid, p.pid)
         desc = p.description if p.description and p.description != "n/a" else ""
-        out.append(PortInfo(p.device, desc, p.vid, p.pid, p.serial_number, p.manufacturer, guess, arm))
+        adapter = p.vid is not None and int(p.vid) == BUS_ADAPTER_VID
+        out.append(
+            PortInfo(p.device, desc, p.vid, p.pid, p.serial_number, p.manufacturer, guess, arm, bus_adapter=adapter)
+        )
     seen = {p.device for p in out}
     out += [p for p in running_sims() if p.device not in seen]
     if include_sim:
@@ -206,23 +242,31 @@ def list_ports(include_sim: bool = True) -> list[PortInfo]:
     return out
 
 
-def resolve_port(port: str, ports: list[PortInfo] | None = None) -> str:
+def resolve_port(port: str, ports: list[PortInfo] | None = None, kind: str = "mega") -> str:
     """``port`` itself, or for ``"auto"`` the one arm board among the ports: the real ones and
     the running emulated boards (``arm5 sim``).
 
     Args:
         port: A device, ``sim`` or ``auto``.
         ports: The ports to choose from (default: :func:`list_ports` without ``sim``).
+        kind: What the arm is driven by: ``"mega"`` (a board running the firmware; an emulated
+            Feetech bus is never picked) or ``"feetech"`` (a bus-servo adapter or an emulated
+            Feetech bus; an emulated Mega is never picked).
 
     Raises:
         PortError: ``auto`` with no arm board (the message lists what is there and suggests
             ``--port sim``) or with several (it names them).
+        ValueError: ``kind`` is neither.
     """
+    if kind not in PORT_KINDS:
+        raise ValueError(f"kind: expected one of {PORT_KINDS}, got {kind!r}")
     if port != "auto":
         return port
     if ports is None:
         ports = list_ports(include_sim=False)
-    boards = [p for p in ports if p.arm_board and p.device != SIM]
+    if kind == "feetech":
+        return _resolve_bus(ports)
+    boards = [p for p in ports if p.arm_board and p.kind != "feetech" and p.device != SIM]
     if len(boards) == 1:
         log.info("--port auto: %s (%s)", boards[0].device, boards[0].guess)
         return boards[0].device
@@ -234,6 +278,23 @@ def resolve_port(port: str, ports: list[PortInfo] | None = None) -> str:
         )
     names = ", ".join(f"{p.device} ({p.guess})" for p in boards)
     raise PortError(f"--port auto: {len(boards)} possible arm boards ({names}); name one with --port")
+
+
+def _resolve_bus(ports: list[PortInfo]) -> str:
+    """The one bus-servo adapter (or running emulated Feetech bus) among ``ports``."""
+    buses = [p for p in ports if p.bus_adapter and p.kind != "mega" and p.device != SIM]
+    if len(buses) == 1:
+        log.info("--port auto: %s (%s)", buses[0].device, buses[0].guess or buses[0].description)
+        return buses[0].device
+    if not buses:
+        seen = ", ".join(f"{p.device} ({p.usb_id()})" for p in ports if p.device != SIM) or "no serial ports at all"
+        raise PortError(
+            f"--port auto: no bus-servo adapter (a USB-serial chip of vendor {BUS_ADAPTER_VID:04X}, CH340/CH343) is "
+            f"plugged in and no `arm5 sim --bus feetech` runs; found {seen}. Plug the adapter in, name the port, "
+            "or use --port sim for an emulated bus"
+        )
+    names = ", ".join(f"{p.device} ({p.guess or p.description})" for p in buses)
+    raise PortError(f"--port auto: {len(buses)} possible servo buses ({names}); name one with --port")
 
 
 def open_bridge(
