@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 import sysconfig
@@ -20,12 +21,13 @@ SO100 = (
 )
 
 
-def _start(*args: str) -> tuple[subprocess.Popen[str], str]:
+def _start(*args: str, env: dict[str, str] | None = None) -> tuple[subprocess.Popen[str], str]:
     proc = subprocess.Popen(
         [sys.executable, "-m", "arm5_pin.cli", "sim", "--bus", "feetech", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        env=env,
     )
     assert proc.stdout is not None
     port = proc.stdout.readline().strip()
@@ -96,16 +98,23 @@ def _so101_toml(ids: tuple[int, ...], zeros: tuple[int, ...], offsets: tuple[int
 
 
 @pytest.mark.slow
-def test_sim_answers_as_the_servos_of_a_bus_arm_description(tmp_path) -> None:
+def test_sim_answers_as_the_servos_of_a_bus_arm_description(tmp_path, monkeypatch) -> None:
     from arm5_pin.description import ArmParams
+    from arm5_pin.hardware.drivers import bus_port
     from arm5_pin.hardware.feetech.driver import FeetechDriver
+    from arm5_pin.hardware.ports import PortError, resolve_port
+
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))  # only this test's emulated ports are registered
 
     ids, zeros, offsets = (11, 12, 13, 14, 15, 16), (2048, 1900, 2200, 2000, 2100, 1800), (0, 120, -300, 0, 45, 0)
     desc = tmp_path / "so101.toml"
     desc.write_text(_so101_toml(ids, zeros, offsets))
     params = ArmParams.load(desc)
-    proc, port = _start("--arm", str(desc), "--seconds", "60")
+    proc, port = _start("--arm", str(desc), "--seconds", "60", env=dict(os.environ))
     try:
+        assert bus_port(params, "auto") == port  # the running emulated bus registered itself as one
+        with pytest.raises(PortError, match="no Arduino Mega"):
+            resolve_port("auto")  # a Mega arm never picks it
         sdk = Sdk(port)
         try:
             found = [i for i in range(1, 20) if sdk.packet.ping(sdk.port, i)[1] == scs.COMM_SUCCESS]
