@@ -113,12 +113,17 @@ def test_urdf_and_dynamics_ratios() -> None:
 
 
 def test_ik_medians_against_roboticstoolbox() -> None:
-    rows = _rows(BLOCKS["bench_ik.py"], "solver")
+    block = BLOCKS["bench_ik.py"]
+    rows = _rows(block, "solver")
+    header = next(line for line in block.splitlines() if line.startswith("| solver"))
+    columns = [c.strip() for c in header.strip().strip("|").split("|")]
+    median = next(k for k, c in enumerate(columns) if c.startswith("median per solve"))
+    versus = columns.index("median vs rtb ik_LM")
     rtb = next(r for r in rows if r[0] == "roboticstoolbox ETS.ik_LM (C++)")
     for r in rows:
-        ratio, word = r[7].split(" ")
-        slower = _ratio_agrees(ratio, r[4], rtb[4]) and word == "slower"
-        faster = _ratio_agrees(ratio, rtb[4], r[4]) and word == "faster"
+        ratio, word = r[versus].split(" ")
+        slower = _ratio_agrees(ratio, r[median], rtb[median]) and word == "slower"
+        faster = _ratio_agrees(ratio, rtb[median], r[median]) and word == "faster"
         assert slower or faster, r
         success, within, reached = (float(c.rstrip("%")) for c in r[1:4])
         assert success <= min(within, reached), r  # a success is within the limits and reaches
