@@ -310,11 +310,16 @@ def _plans_on_meshes(name: str, count: int, blocked_wanted: int, seed: int) -> l
     # goals up to 1.5 rad (or m) per joint from their starts: far random pairs of a long-range arm
     # next to a table are often in parts of the free space that no motion joins
     goals = np.clip(Q + rng.uniform(-1.5, 1.5, Q.shape), arm.lower, arm.upper)
-    ok = [meshes.clear(a, 1e-3) and meshes.clear(b, 1e-3) for a, b in zip(Q, goals, strict=True)]
-    pairs = list(zip(Q[ok], goals[ok], strict=True))
-    blocked = [not checker.spheres.edge_free(a, b, 0.002)[0] for a, b in pairs]
-    pick = [p for p, b in zip(pairs, blocked, strict=True) if b][:blocked_wanted]
-    pick += [p for p, b in zip(pairs, blocked, strict=True) if not b][: count - len(pick)]
+    # the first `blocked_wanted` clear pairs whose straight move the cover blocks, then the first others
+    # (pairs are checked in order until both are found: the same picks as checking all of them)
+    blocked_pairs, free_pairs = [], []
+    for a, b in zip(Q, goals, strict=True):
+        if len(blocked_pairs) >= blocked_wanted and len(free_pairs) >= count - blocked_wanted:
+            break
+        if meshes.clear(a, 1e-3) and meshes.clear(b, 1e-3):
+            (free_pairs if checker.spheres.edge_free(a, b, 0.002)[0] else blocked_pairs).append((a, b))
+    pick = blocked_pairs[:blocked_wanted]
+    pick += free_pairs[: count - len(pick)]
     assert len(pick) == count
     results = []
     for k, (q0, q1) in enumerate(pick):

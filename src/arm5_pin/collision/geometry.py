@@ -43,10 +43,12 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
 import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -54,6 +56,11 @@ from pathlib import Path
 import coal
 import numpy as np
 import pinocchio as pin
+
+try:
+    import fcntl
+except ImportError:  # no advisory file locks (Windows): processes may compute the same data at once
+    fcntl = None
 
 from .._deprecation import renamed
 from .cover import BOX_CELL, COVER_METHOD, MESH_TOLERANCE, SPACING_FRACTION, SPHERE_PAD, make_spheres, shape_spheres
@@ -382,6 +389,25 @@ def _write_cache(path: Path, data: CollisionData) -> None:
         log.warning("cannot cache the collision data in %s (%s): it will be computed again", path, exc)
 
 
+@contextlib.contextmanager
+def _cache_lock(path: Path) -> Iterator[None]:
+    """One process at a time computes the data cached in ``path``: the others wait for it, then
+    read its file (a lock file beside it; no lock where the cache folder cannot be written)."""
+    lock = None
+    if fcntl is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            lock = open(path.with_suffix(".lock"), "a")  # noqa: SIM115 (closed below)
+        except OSError:
+            lock = None
+    if lock is None:
+        yield
+        return
+    with lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
 _CACHE: dict[str, CollisionData] = {}
 
 
@@ -408,16 +434,19 @@ def collision_data(arm) -> CollisionData:
             )
     if data is None:
         cached = _cache_file(fp)
-        data = _read_cache(cached, fp, has_meshes) if cached.is_file() else None
-        if data is not None:  # the same pairs (the SRDF's are in the fingerprint), named from this arm's files
-            srdf = getattr(arm.params, "srdf", None)
-            data.srdf = None if srdf is None else srdf.path
-        if data is not None and keep is not None:  # the description's hand overrides still count
+        with _cache_lock(cached):  # a process computing the same data: wait for it, then read its file
+            data = _read_cache(cached, fp, has_meshes) if cached.is_file() else None
+            if data is None:
+                log.info("no stored collision data for %r: computing spheres and pairs", arm)
+                data = generate(arm, keep=keep)
+                _write_cache(cached, data)
+                _CACHE[fp] = data
+                return data
+        # read from the cache: the same pairs (the SRDF's are in the fingerprint), named from this arm's files
+        srdf = getattr(arm.params, "srdf", None)
+        data.srdf = None if srdf is None else srdf.path
+        if keep is not None:  # the description's hand overrides still count
             data.overrides_enable, data.overrides_disable = list(keep.overrides_enable), list(keep.overrides_disable)
-        if data is None:
-            log.info("no stored collision data for %r: computing spheres and pairs", arm)
-            data = generate(arm, keep=keep)
-            _write_cache(cached, data)
     _CACHE[fp] = data
     return data
 
