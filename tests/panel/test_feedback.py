@@ -218,7 +218,8 @@ def test_arm5_panel_drives_a_bus_arm_and_sends_its_feedback(tmp_path) -> None:
     arm_file.write_text(_loopback().so101_toml(extra="\n[tool]\npayload_kg = 0.5\n"))
     bus = EmulatedBus(ArmParams.load(arm_file))
     bus.start()
-    cmd = [sys.executable, "-m", "arm5_pin", "panel", "--arm", str(arm_file), "--port", bus.port, "--timeout", str(PATIENCE)]  # it stops by itself
+    cmd = [sys.executable, "-m", "arm5_pin", "panel", "--arm", str(arm_file), "--port", bus.port]
+    cmd += ["--timeout", str(PATIENCE)]  # it stops by itself; its start-up can take 20 s on a busy machine
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
     try:
         url = proc.stdout.readline().strip()
