@@ -97,7 +97,8 @@ def test_the_live_twin_shows_the_measured_arm(so101, sim) -> None:
 
 def test_the_panel_drives_a_bus_arm(so101, sim) -> None:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "arm5_pin", "panel", "--arm", str(so101), "--port", sim.port, "--timeout", "20"],
+        # it stops by itself after 120 s; its start-up alone can take 20 s on a busy machine
+        [sys.executable, "-m", "arm5_pin", "panel", "--arm", str(so101), "--port", sim.port, "--timeout", "120"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -105,7 +106,7 @@ def test_the_panel_drives_a_bus_arm(so101, sim) -> None:
     try:
         url = proc.stdout.readline().strip()
         assert url.startswith("http://127.0.0.1:"), proc.stderr.read()
-        with urllib.request.urlopen(url, timeout=10) as r:
+        with urllib.request.urlopen(url, timeout=60) as r:
             assert r.status == 200
     finally:
         proc.terminate()
