@@ -167,7 +167,9 @@ def page_main(url: str, estop_url: str, origin: str) -> None:
                 answer["t_sent"] = time.perf_counter()  # before the send: the latency is at most what it says
                 if order["channel"] == "/estop":
                     stop_ws.send(json.dumps({"type": "estop", "client": hello["client"]}))
+                    answer["t_arrived"] = time.perf_counter()  # the first E-STOP's bytes are at the server
                 ws.send(json.dumps({"type": "estop"}))
+                answer.setdefault("t_arrived", time.perf_counter())
             print(json.dumps(answer), flush=True)
         stop_ws.close()
 
@@ -220,7 +222,8 @@ def queue_trials(per_round: int, scene_arg: str) -> list[dict]:
                     page.ask({"op": "queue", "n": 2000})
                 else:
                     time.sleep(0.3)
-                t_sent = page.ask({"op": "estop", "channel": channel})["t_sent"]
+                times = page.ask({"op": "estop", "channel": channel})
+                t_sent = times["t_sent"]
                 if hasattr(server, "estops"):  # the server's own record of each E-STOP
                     while not (seen := [e for e in list(server.estops) if e["received"] >= t_sent]):
                         time.sleep(0.0005)
@@ -230,6 +233,7 @@ def queue_trials(per_round: int, scene_arg: str) -> list[dict]:
                         time.sleep(0.0005)
                     seen, written = [], controller.last_estop["written"]
                 row = {"scenario": name, "channel": channel, "latency_s": written - t_sent}
+                row["arrived_s"] = written - times["t_arrived"]
                 drained(k + 1000)
                 first = [e for e in seen if e["written"] == written]
                 if first:  # the server's own record of that E-STOP, where it keeps one
@@ -272,26 +276,32 @@ def queue_part(args: argparse.Namespace) -> None:
         tmp.cleanup()
     n = sum(len(v) for v in results.values())
     print(f"## E-STOP behind the page's other messages ({n} trials, scene: {args.scene})\n")
-    print("From the page's call that sends the E-STOP (the page: a process of its own; so the time is at most")
-    print("what it says) to the first ESTOP frame written to the port (wall clock, ms); the server's part (the")
-    print("message taken off the socket -> that frame written) where the server records it.\n")
-    print("| panel | E-STOP sent on | case | trials | median | p95 | max | server part, max |")
-    print("|---|---|---|---:|---:|---:|---:|---:|")
+    print("To the first ESTOP frame written to the port (wall clock, ms), from the page's call that sends the")
+    print("E-STOP (the page: a process of its own; at most what it takes) and from that call's return (the bytes")
+    print("are in the server's socket on the loopback; at least what it takes, as the page may wait for a core")
+    print("before it reads the clock); the server's part: the message taken off the socket -> that frame.\n")
+    print(
+        "| panel | E-STOP sent on | case | trials | from the call: median | p95 | max | from its return: max "
+        "| server part, max |"
+    )
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|")
     for side, channel, name in [(sd, ch, nm) for sd in names for ch in ("/ws", "/estop") for nm in SCENARIOS]:
         rows = [r for r in results[side] if r["scenario"] == name and r.get("channel", "/ws") == channel]
         if rows:
             lat = np.array([r["latency_s"] for r in rows]) * 1e3
+            arrived = max(r["arrived_s"] for r in rows) * 1e3
             srv = [r["server_s"] * 1e3 for r in rows if "server_s" in r]
             part = f"{max(srv):.2f}" if srv else "-"
             where = "the page's socket" if channel == "/ws" else "E-STOP socket, then the page's socket"
             print(
                 f"| {side} | {where} | {name} | {len(rows)} | {np.median(lat):.2f} | {np.percentile(lat, 95):.2f} "
-                f"| {lat.max():.2f} | {part} |"
+                f"| {lat.max():.2f} | {arrived:.2f} | {part} |"
             )
     mine = [r for r in results["this tree"] if r["scenario"] == "2,000 queued" and r.get("channel") == "/estop"]
-    lat = np.array([r["latency_s"] for r in mine]) * 1e3
-    met = "met" if lat.max() <= 20 else "NOT met"
-    print(f"\nGoal: within 20 ms with 2,000 queued, the page's way (max): {met} ({lat.max():.2f} ms).\n")
+    hi = max(r["latency_s"] for r in mine) * 1e3
+    lo = max(r["arrived_s"] for r in mine) * 1e3
+    met = "met" if hi <= 20 else "NOT met" if lo > 20 else "met from the bytes at the server, not from the call"
+    print(f"\nGoal: within 20 ms with 2,000 queued, the page's way (max): {met} ({lo:.2f} .. {hi:.2f} ms).\n")
 
 
 def main() -> None:
