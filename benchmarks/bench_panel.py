@@ -26,10 +26,13 @@ to the first ESTOP frame written to the serial port (the server's record of it: 
 socket's process where that writes it; ``perf_counter`` is one clock for every process), wall
 clock, with the panel idle, during a slider drag of 60 messages per second, and right after
 2,000 slider messages sent at once (two sliders in turn, so that none replaces the one before
-it). Goal: within 20 ms with 2,000 messages queued. The page is a process of its own, as a
-browser is (it never competes with the panel for the panel's interpreter). The page's way sends
-each E-STOP on the E-STOP socket first (a server of its own, ``PanelServer.estop_url``, where the
-panel has one; ``/estop`` on the page's server before that), then on the page's socket. With
+it), and while the panel plans a preview the page asked for just before (an IK target: its IK,
+plan and collision checks take about half a second, with single calls into compiled code that
+hold the Python interpreter for tens of ms). Goal: within 20 ms with 2,000 messages queued. The
+page is a process of its own, as a browser is (it never competes with the panel for the panel's
+interpreter). The page's way sends each E-STOP on the E-STOP socket first (a server of its own,
+``PanelServer.estop_url``, where the panel has one; ``/estop`` on the page's server before
+that), then on the page's socket. With
 ``--before REF`` the same trials also run on the panel of a git revision (``git archive REF``
 into a temporary folder, imported first by ``PYTHONPATH``): each side runs in its own process
 (its own emulated board), the sides alternate round by round.
@@ -106,7 +109,10 @@ def screenshot(server: PanelServer, path: str) -> None:
 
 
 # -- E-STOP behind other messages ---------------------------------------------------------------
-SCENARIOS = ("idle", "drag 60/s", "2,000 queued")
+SCENARIOS = ("idle", "drag 60/s", "2,000 queued", "planning a preview")
+#: The preview's target (m, base frame): its IK, plan and collision checks take about 0.5 s here,
+#: with single calls that hold the interpreter for tens of ms.
+PREVIEW_TARGET = [0.06, 0.16, 0.06]
 
 
 class Page:
@@ -164,6 +170,9 @@ def page_main(url: str, estop_url: str, origin: str) -> None:
                     value = float(np.radians(90 + 10 * ((i // 2) % 2)))
                     ws.send(json.dumps({"type": "joint", "index": i % 2, "value": value}))
             elif op == "estop":
+                if "preview" in order:  # the E-STOP while the panel plans a preview
+                    ws.send(json.dumps({"type": "preview", "position": order["preview"]}))
+                    time.sleep(order["delay"])
                 answer["t_sent"] = time.perf_counter()  # before the send: the latency is at most what it says
                 if order["channel"] == "/estop":
                     stop_ws.send(json.dumps({"type": "estop", "client": hello["client"]}))
@@ -220,9 +229,12 @@ def queue_trials(per_round: int, scene_arg: str) -> list[dict]:
                     page.ask({"op": "drag", "n": 30 + 7 * (trial % 5)})
                 elif name == "2,000 queued":
                     page.ask({"op": "queue", "n": 2000})
-                else:
+                elif name == "idle":
                     time.sleep(0.3)
-                times = page.ask({"op": "estop", "channel": channel})
+                order = {"op": "estop", "channel": channel}
+                if name == "planning a preview":  # the E-STOP at another moment of the planning each trial
+                    order.update(preview=PREVIEW_TARGET, delay=0.05 + 0.035 * ((3 * trial + k) % 10))
+                times = page.ask(order)
                 t_sent = times["t_sent"]
                 if hasattr(server, "estops"):  # the server's own record of each E-STOP
                     while not (seen := [e for e in list(server.estops) if e["received"] >= t_sent]):
@@ -236,6 +248,10 @@ def queue_trials(per_round: int, scene_arg: str) -> list[dict]:
                 row["arrived_s"] = written - times["t_arrived"]
                 drained(k + 1000)
                 first = [e for e in seen if e["written"] == written]
+                reports = [r for r in getattr(server.estop_socket, "reports", []) if r.get("written") == written]
+                if reports:  # the E-STOP process's own times: taken off the socket, write begun, written
+                    row["write_s"] = reports[0]["written"] - reports[0]["write"]
+                    row["tries"] = reports[0]["tries"]
                 if first:  # the server's own record of that E-STOP, where it keeps one
                     row["server_s"] = first[0]["written"] - first[0]["received"]
                 rows.append(row)
@@ -279,12 +295,13 @@ def queue_part(args: argparse.Namespace) -> None:
     print("To the first ESTOP frame written to the port (wall clock, ms), from the page's call that sends the")
     print("E-STOP (the page: a process of its own; at most what it takes) and from that call's return (the bytes")
     print("are in the server's socket on the loopback; at least what it takes, as the page may wait for a core")
-    print("before it reads the clock); the server's part: the message taken off the socket -> that frame.\n")
+    print("before it reads the clock); the server's part: the message taken off the socket -> that frame; of")
+    print("it, the write itself (where the E-STOP process writes the frame; writes: how many it took).\n")
     print(
         "| panel | E-STOP sent on | case | trials | from the call: median | p95 | max | from its return: max "
-        "| server part, max |"
+        "| server part, max | the write, max | writes, max |"
     )
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for side, channel, name in [(sd, ch, nm) for sd in names for ch in ("/ws", "/estop") for nm in SCENARIOS]:
         rows = [r for r in results[side] if r["scenario"] == name and r.get("channel", "/ws") == channel]
         if rows:
@@ -292,10 +309,12 @@ def queue_part(args: argparse.Namespace) -> None:
             arrived = max(r["arrived_s"] for r in rows) * 1e3
             srv = [r["server_s"] * 1e3 for r in rows if "server_s" in r]
             part = f"{max(srv):.2f}" if srv else "-"
+            wr = [r["write_s"] * 1e3 for r in rows if "write_s" in r]
+            write = f"{max(wr):.2f} | {max(r['tries'] for r in rows if 'tries' in r)}" if wr else "- | -"
             where = "the page's socket" if channel == "/ws" else "E-STOP socket, then the page's socket"
             print(
                 f"| {side} | {where} | {name} | {len(rows)} | {np.median(lat):.2f} | {np.percentile(lat, 95):.2f} "
-                f"| {lat.max():.2f} | {arrived:.2f} | {part} |"
+                f"| {lat.max():.2f} | {arrived:.2f} | {part} | {write} |"
             )
     mine = [r for r in results["this tree"] if r["scenario"] == "2,000 queued" and r.get("channel") == "/estop"]
     hi = max(r["latency_s"] for r in mine) * 1e3

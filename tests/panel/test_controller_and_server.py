@@ -458,6 +458,7 @@ def test_stopping_the_panel_leaves_no_thread(bridge) -> None:
     assert {"arm5-panel-server", "arm5-panel-estop-socket"} <= names
     pid = s.estop_socket.pid
     assert pid is not None and pid != os.getpid() and s.estop_socket.writes_frame
+    assert os.getsid(pid) == pid != os.getsid(0)  # a session of its own (the scheduler's autogroup)
     s.stop()
     with pytest.raises(ChildProcessError):  # the E-STOP process has ended and was reaped
         os.waitpid(pid, os.WNOHANG)
@@ -517,6 +518,9 @@ def test_estop_process_writes_the_frame_while_the_panel_is_held(server) -> None:
     e = server.estops[-1]
     assert e["channel"] == "/estop" and e["writer"] == "estop process"
     assert t_go < e["received"] <= e["written"] < t_free, (t_go, e, t_free)
+    report = server.estop_socket.reports[-1]  # the process's own account of it
+    assert report["received"] == e["received"] <= report["write"] <= report["written"] == e["written"]
+    assert report["tries"] >= 1 and report["error"] is None
     wait_for(lambda: "answered" in c.last_estop, "the E-STOP's confirmation", c)
     st = c._poll_status()
     assert st.state == State.ESTOP and not st.outputs_on and c._motion is None

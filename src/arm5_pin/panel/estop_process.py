@@ -15,9 +15,10 @@ process but the file descriptors it inherits:
 Its first line on stdin is its configuration (JSON: the token, the Host and Origin values
 allowed, the descriptors, the 256 ESTOP frames as hex); stdin then stays open, and the process
 ends when it closes (the panel stopped, or died). It answers on stdout, one JSON object a line:
-``{"ready": true}`` once it serves, ``{"estop": MSG, "received": T, "written": T}`` for every
-E-STOP (``perf_counter`` times, s: the message taken off the socket, the frame written, or
-``written: null`` and ``error`` when it could not be written), ``{"refused": WHY}`` for every
+``{"ready": true}`` once it serves, ``{"estop": MSG, "received": T, "write": T, "written": T,
+"tries": N}`` for every E-STOP (``perf_counter`` times, s: the message taken off the socket, the
+write begun, the frame written, or ``written: null`` and ``error`` when it could not be written;
+the writes it took), ``{"refused": WHY}`` for every
 refused handshake, and ``{"failed": WHY}`` when it cannot serve. The token never appears in
 its arguments (they show in the process list) nor in what it writes.
 
@@ -96,13 +97,15 @@ class EStopProcess:
         self.tell({"refused": why})
         return connection.respond(HTTPStatus.FORBIDDEN, f"403 Forbidden: {why}\n")
 
-    def write_frame(self) -> None:
+    def write_frame(self) -> int:
         """The ESTOP frame with the bridge's shared seq, in one write (the port is non-blocking:
-        wait for room, at most :data:`WRITE_WAIT_S`)."""
+        wait for room, at most :data:`WRITE_WAIT_S`); the number of writes it took."""
         assert self.port_fd is not None and self.seq is not None
         data = self.frames[self.seq[0]]
         end = time.monotonic() + WRITE_WAIT_S
+        tries = 0
         while data:
+            tries += 1
             try:
                 data = data[os.write(self.port_fd, data) :]
             except BlockingIOError:
@@ -110,6 +113,7 @@ class EStopProcess:
                 if left <= 0:
                     raise OSError(errno.EAGAIN, "the port's output buffer stayed full") from None
                 select.select([], [self.port_fd], [], left)
+        return tries
 
     async def handle(self, connection: Any) -> None:
         with contextlib.suppress(ConnectionClosed):
@@ -123,10 +127,11 @@ class EStopProcess:
                     continue
                 if not isinstance(msg, dict) or msg.get("type") != "estop":
                     continue
-                written, error = None, None
+                written, error, tries = None, None, 0
+                t_write = time.perf_counter()
                 if self.port_fd is not None:
                     try:
-                        self.write_frame()
+                        tries = self.write_frame()
                         written = time.perf_counter()
                     except OSError as exc:
                         error = f"{type(exc).__name__}: {exc}"
@@ -134,7 +139,8 @@ class EStopProcess:
                 struct.pack_into("<Q", self.count, 0, n + 1)
                 client = msg.get("client")
                 tell = {"estop": {"type": "estop", "client": client if type(client) is int else None}}
-                self.tell({**tell, "received": t, "written": written, "error": error})
+                times = {"received": t, "write": t_write, "written": written, "tries": tries}
+                self.tell({**tell, **times, "error": error})
 
     async def run(self) -> None:
         loop = asyncio.get_running_loop()

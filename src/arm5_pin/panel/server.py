@@ -183,7 +183,8 @@ class EStopListener:
     inherits the listening socket (bound here, to 127.0.0.1), a duplicate of the port's
     descriptor and the bridge's shared seq (``estop_line``: :meth:`ServoBridge.estop_line
     <arm5_pin.hardware.bridge.ServoBridge.estop_line>`; without one, ``on_estop`` writes the
-    frame), and a shared counter of the E-STOPs it took. Then it tells this process, whose
+    frame), and a shared counter of the E-STOPs it took; it runs in a session of its own (the
+    scheduler's autogroups then give it a share of its own). Then it tells this process, whose
     thread (``arm5-panel-estop-socket``) calls ``on_estop``; :meth:`pending` says whether an
     E-STOP was taken that ``on_estop`` has not been called for yet.
 
@@ -227,6 +228,9 @@ class EStopListener:
         self.refused = 0
         #: E-STOPs heard of (``on_estop`` called).
         self.heard = 0
+        #: The E-STOP process's reports of the last E-STOPs (see :mod:`~arm5_pin.panel.estop_process`):
+        #: ``received``, ``write``, ``written`` (perf_counter s), ``tries`` (writes it took).
+        self.reports: list[dict[str, Any]] = []
         #: The E-STOP process's id (None before :meth:`start` and after :meth:`stop`).
         self.pid: int | None = None
         #: Whether that process writes the ESTOP frame itself (it has the port's line).
@@ -277,6 +281,7 @@ class EStopListener:
             stderr=subprocess.STDOUT,
             pass_fds=fds,
             close_fds=True,
+            start_new_session=True,  # its own session: a group of its own for the scheduler (autogroup)
         )
         self.pid = self._proc.pid
         assert self._proc.stdin is not None and self._proc.stdout is not None
@@ -304,6 +309,8 @@ class EStopListener:
                 log.warning("E-STOP process: %s", raw.decode(errors="replace").rstrip())
                 continue
             if "estop" in said:
+                self.reports.append(said)
+                del self.reports[:-20]
                 if said.get("error"):
                     log.error("E-STOP process: the frame was not written: %s", said["error"])
                 try:
