@@ -384,6 +384,9 @@ def test_estop_socket_overtakes_the_page_socket(server) -> None:
         first = server.estops[-1]
         assert first["writer"] == "estop process"  # the frame written by the E-STOP process itself
         assert first["thread"] == "arm5-panel-estop-socket"  # and acted on by the thread that hears it
+        report = server.estop_socket.reports[-1]  # the process's own account of it
+        assert report["received"] == first["received"] <= report["write"] <= report["written"] == first["written"]
+        assert report["tries"] >= 1 and report["error"] is None
         ran = sum(first["counts"][k] - base[k] for k in ("run", "skipped", "refused"))
         assert ran < n and first["counts"]["received"] - base["received"] < n + 1, "not ahead of the queue"
         assert c._poll_status().state == State.ESTOP
@@ -518,9 +521,6 @@ def test_estop_process_writes_the_frame_while_the_panel_is_held(server) -> None:
     e = server.estops[-1]
     assert e["channel"] == "/estop" and e["writer"] == "estop process"
     assert t_go < e["received"] <= e["written"] < t_free, (t_go, e, t_free)
-    report = server.estop_socket.reports[-1]  # the process's own account of it
-    assert report["received"] == e["received"] <= report["write"] <= report["written"] == e["written"]
-    assert report["tries"] >= 1 and report["error"] is None
     wait_for(lambda: "answered" in c.last_estop, "the E-STOP's confirmation", c)
     st = c._poll_status()
     assert st.state == State.ESTOP and not st.outputs_on and c._motion is None
