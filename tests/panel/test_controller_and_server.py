@@ -388,6 +388,9 @@ def test_estop_socket_overtakes_the_page_socket(server) -> None:
         first = server.estops[-1]
         assert first["writer"] == "estop process"  # the frame written by the E-STOP process itself
         assert first["thread"] == "arm5-panel-estop-socket"  # and acted on by the thread that hears it
+        report = server.estop_socket.reports[-1]  # the process's own account of it
+        assert report["received"] == first["received"] <= report["write"] <= report["written"] == first["written"]
+        assert report["tries"] >= 1 and report["error"] is None
         ran = sum(first["counts"][k] - base[k] for k in ("run", "skipped", "refused"))
         assert ran < n and first["counts"]["received"] - base["received"] < n + 1, "not ahead of the queue"
         assert board(c).state == State.ESTOP
@@ -462,6 +465,7 @@ def test_stopping_the_panel_leaves_no_thread(bridge) -> None:
     assert {"arm5-panel-server", "arm5-panel-estop-socket"} <= names
     pid = s.estop_socket.pid
     assert pid is not None and pid != os.getpid() and s.estop_socket.writes_frame
+    assert os.getsid(pid) == pid != os.getsid(0)  # a session of its own (the scheduler's autogroup)
     s.stop()
     with pytest.raises(ChildProcessError):  # the E-STOP process has ended and was reaped
         os.waitpid(pid, os.WNOHANG)
