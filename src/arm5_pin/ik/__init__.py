@@ -3,9 +3,12 @@ form (:class:`AnalyticIK`), IK along tool paths and resolved-rate control.
 
 Modules: :mod:`.result` (modes, statuses, results), :mod:`.targets` (parsing and checks of
 targets), :mod:`.frames` (approach frames, the roll about an approach), :mod:`.solve`
-(:func:`solve_ik`: seeds, restarts, diagnosis), :mod:`._kernel` (the Levenberg-Marquardt
-iteration), :mod:`.analytic` (the closed form, its starts for the solver), :mod:`.path`,
-:mod:`.rate`.
+(:func:`solve_ik`: the search over seeds and restarts), :mod:`.context` (what the solver keeps
+per arm), :mod:`._kernel` (the Levenberg-Marquardt iteration), :mod:`.diagnosis` (the status of a
+failed search), :mod:`.candidates` (collision-free and holdable answers), :mod:`.analytic` (the
+closed form: :class:`AnalyticIK`), :mod:`.closed_form` (its compiled kernels), :mod:`.plane`
+(the arm's plane, the roll search), :mod:`.refine` (refinement on the real chain), :mod:`.seeds`
+(the closed form's starts for the solver), :mod:`.path`, :mod:`.rate`.
 """
 
 from .analytic import AnalyticIK

@@ -54,6 +54,10 @@ collides, every closed-form branch and DLS runs from further seeds are tried
 (:func:`ik_candidates`) and the free one nearest ``q0`` is returned; a target reachable only in
 collision gets status ``collision`` with ``contact`` naming the pair.
 
+The parts: :mod:`.context` (what the solver keeps per arm), :mod:`._kernel` (one run),
+:mod:`.seeds` (the closed form's starts), :mod:`.diagnosis` (the status of a failure),
+:mod:`.candidates` (collision-free and holdable answers); this module is the search itself.
+
 Example:
     >>> import numpy as np
     >>> from arm5_pin import Arm
@@ -68,228 +72,29 @@ Example:
 
 from __future__ import annotations
 
-import logging
 import math
-import weakref
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
-from .._deprecation import renamed
-from .._query import CollisionQuery, as_query, free_rows
+from .._query import CollisionQuery
 from .._validate import integer
-from ..exceptions import ParamsError
 from ..kinematics.model import Arm
-from ._kernel import RunResult, errors, run, run_state, spec_template, task_spec
-from .analytic import AnalyticIK, shift_into
-from .frames import approach_frame
+from ._kernel import RunResult, run, task_spec
+from .candidates import _solve_free, _solve_holdable, ik_candidates
+from .context import _CONTEXTS, _Context, _context, _Free, closed_form_solver, default_seed, seed_fractions
+from .context import SEED_FRACTIONS as SEED_FRACTIONS
+from .diagnosis import failure
 from .result import IKInputError, IKResult, IKStatus, Mode
 from .targets import MAX_WEIGHT, Task, parse_task, reference
 
-log = logging.getLogger(__name__)
-
-#: Fractions of a joint's range that make the default seed, by position in the chain: the first
-#: joint (a yaw) at mid-range, the others cycling through these (generic angles, far from the
-#: stretched q = 0, which is singular); a last joint that cannot move the tool's position (a roll)
-#: at mid-range again.
-SEED_FRACTIONS = (0.6, 0.7, 0.35)
 #: Largest budgets accepted (a run state and the random restarts are allocated up front).
 MAX_ITERATIONS = 100_000
 MAX_RESTARTS = 10_000
-_TWO_PI = 2.0 * math.pi
-#: A joint this close (rad) to a limit counts as stopped there.
-_AT_LIMIT = 1e-9
 #: Bisection steps of the weight search that polishes a near miss (see _Search._polish).
 _POLISH_STEPS = 8
-#: Smallest share of the turn the joint ranges cover (their product) for free retries (_Context).
-_FREE_RETRY = 0.25
-
-
-def seed_fractions(n: int, roll_last: bool = False) -> np.ndarray:
-    """The fractions of each joint range that make the default seed of an ``n``-joint arm.
-
-    Example:
-        >>> seed_fractions(5, roll_last=True).tolist(), seed_fractions(3).tolist()
-        ([0.5, 0.6, 0.7, 0.35, 0.5], [0.5, 0.6, 0.7])
-    """
-    out = np.array([0.5] + [SEED_FRACTIONS[k % len(SEED_FRACTIONS)] for k in range(n - 1)])[:n]
-    if roll_last and n > 1:
-        out[-1] = 0.5
-    return out
-
-
-def default_seed(arm: Arm) -> np.ndarray:
-    """The default start of :func:`solve_ik` (rad): ``lower + fractions * (upper - lower)``."""
-    return _context(arm).default_seed.copy()
-
-
-# ------------------------------------------------------------------------------------------
-# Per-arm context (cached)
-# ------------------------------------------------------------------------------------------
-
-
-class _Context:
-    """What the solver needs of an arm, computed once per :class:`Arm` (also the kernel's ``chain``)."""
-
-    def __init__(self, arm: Arm, approach: _Context | None = None) -> None:
-        self.arm = arm
-        #: The context whose frame is the approach frame (z = the tool's approach axis), for
-        #: ``position+axis`` tasks; ``self`` when that axis is the tool's z.
-        self.axis_context: _Context = self
-        self.approach_rotation = approach_frame(arm.approach_axis)
-        if approach is None:
-            self.model = arm.model
-            self.fid = arm.frame_id(arm.tool_frame)
-        else:  # a copy of the model with the approach frame added at the tool frame
-            self.model = pin.Model(arm.model)
-            tool = self.model.frames[arm.frame_id(arm.tool_frame)]
-            placement = tool.placement * pin.SE3(self.approach_rotation, np.zeros(3))
-            tool_id = arm.frame_id(arm.tool_frame)
-            name = f"{arm.tool_frame}_approach"
-            frame = pin.Frame(name, tool.parentJoint, tool_id, placement, pin.FrameType.OP_FRAME)
-            self.fid = self.model.addFrame(frame)
-        self.data = self.model.createData()  # the solver's own Data: arm.data stays untouched
-        self.n = arm.nq
-        self.names: list[str] = list(arm.joint_names)
-        self.lower = np.asarray(arm.lower, dtype=float).copy()
-        self.upper = np.asarray(arm.upper, dtype=float).copy()
-        revolute = np.array([t == "revolute" for t in arm.joint_types])
-        #: Revolute joints whose range spans a full turn: every angle has a representative within
-        #: it, so runs leave them unbounded and wrap them back (see :meth:`wrap`).
-        self.wide = revolute & (self.upper - self.lower >= _TWO_PI - 1e-12)
-        self.wide_joints = [(int(j), float(self.lower[j]), float(self.upper[j])) for j in np.flatnonzero(self.wide)]
-        self.revolute = revolute
-        #: Whether a run that stops at a limit is worth repeating without limits: an answer found
-        #: without them, wrapped by whole turns, lands within the limits about as often as the
-        #: ranges cover the turn (the product over the joints, a prismatic joint counting 1/2):
-        #: worth it where that is at least _FREE_RETRY (+-160 deg joints), not on a Panda (0.12).
-        cover = np.where(revolute, np.minimum((self.upper - self.lower) / _TWO_PI, 1.0), 0.5)
-        self.free_retry = bool(np.prod(cover) >= _FREE_RETRY)
-        self.default_seed = self._seed(seed_fractions(self.n))
-        lo_run = np.where(self.wide, -1e9, self.lower)
-        hi_run = np.where(self.wide, 1e9, self.upper)
-        self.spec_template = spec_template(lo_run, hi_run)
-        # without limits: to tell "out of reach" from "reachable only outside the limits"
-        self.free_template = spec_template(np.full(self.n, -1e9), np.full(self.n, 1e9))
-        self.error_buffers = (np.zeros((6, self.n)), run_state(self.n))  # see _kernel.errors
-        self.empty = np.empty((0, self.n))  # no configuration (never written into)
-        self.restart_units: dict[int, np.ndarray] = {}  # seed -> draws, see _restart_units
-        self.start_key = b""  # q.tobytes() of the last run's start, see _kernel.start_kinematics
-        self.start_kinematics: tuple[np.ndarray, np.ndarray] = (np.empty((6, 0)), np.empty((4, 4)))
-        if approach is not None:
-            self.analytic, self.why_no_closed_form = approach.analytic, approach.why_no_closed_form
-        else:
-            try:
-                self.analytic: AnalyticIK | None = AnalyticIK(arm)
-                self.why_no_closed_form = ""
-            except ParamsError as exc:
-                self.analytic = None
-                self.why_no_closed_form = str(exc)
-        #: The closed form solves positions and approach axes too (not only poses).
-        self.axis_closed_form = self.analytic is not None and self.analytic.axis_closed_form
-        #: The arm is the paper's own form: a target beyond reach is answered by the stretched arm.
-        self.stretch = self.analytic is not None and self.analytic.identity
-        if self.stretch:
-            g = self.analytic.geometry  # type: ignore[union-attr]
-            self.centre = np.array([0.0, 0.0, g.d1])
-            self.reach = g.a2 + g.a3 + g.d5
-        elif self.analytic is not None:
-            self.centre = self.analytic.centre.copy()
-            self.reach = min(self.analytic.max_reach_bound, arm.reach + float(np.linalg.norm(self.centre)))
-        else:
-            self.centre = np.zeros(3)
-            self.reach = arm.reach
-        self.centre_xyz = tuple(self.centre.tolist())  # the same, as floats for math.dist
-        if approach is None and not np.allclose(self.approach_rotation, np.eye(3), atol=1e-15):
-            self.axis_context = _Context(arm, approach=self)
-
-    def _seed(self, fractions: np.ndarray) -> np.ndarray:
-        """The default seed: ``fractions`` of the ranges, the last joint mid-range if it is a roll."""
-        q = self.lower + (self.upper - self.lower) * fractions
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        Jv = (J if J.ndim == 2 else J[:, None])[:3]
-        if float(np.linalg.norm(Jv[:, -1])) < 1e-9:  # the last joint turns the tool about itself
-            q = self.lower + (self.upper - self.lower) * seed_fractions(self.n, roll_last=True)
-        return q
-
-    def none(self) -> np.ndarray:
-        """No configuration: ``(0, n)``."""
-        return np.empty((0, self.n))
-
-    def clip(self, q: np.ndarray) -> np.ndarray:
-        """A copy of ``q`` (rad) clipped into the joint limits."""
-        return np.minimum(np.maximum(q, self.lower), self.upper)
-
-    def wrap(self, q: np.ndarray) -> np.ndarray:
-        """``q`` with its wide joints (a full turn of range) moved into their ranges by multiples
-        of 2 pi (in place; the kernel's hook, see :func:`~arm5_pin.ik._kernel.run`)."""
-        for j, lo, hi in self.wide_joints:  # (a loop over a few floats: cheaper than numpy here)
-            v = q[j]
-            if v < lo:
-                q[j] = min(v + _TWO_PI * math.ceil((lo - v) / _TWO_PI), hi)
-            elif v > hi:
-                q[j] = max(v - _TWO_PI * math.ceil((v - hi) / _TWO_PI), lo)
-        return q
-
-    def wrap_all(self, q: np.ndarray) -> tuple[np.ndarray, bool]:
-        """A copy of ``q`` with every revolute joint outside its range turned into it by the fewest
-        multiples of 2 pi where it fits (:func:`~arm5_pin.ik.analytic.shift_into`), and whether all
-        of ``q`` then lies within the limits."""
-        w, inside = shift_into(q, self.lower, self.upper, 1e-12, self.revolute)
-        return w, bool(inside)
-
-    def at_limit(self, q: np.ndarray) -> bool:
-        """Whether a joint that has limits in a run sits at one of them."""
-        bounded = ~self.wide
-        return bool(np.any(bounded & ((q <= self.lower + _AT_LIMIT) | (q >= self.upper - _AT_LIMIT))))
-
-    def excess(self, q: np.ndarray) -> np.ndarray:
-        """How far (rad or m) each joint of ``q`` lies outside its limits (0 within)."""
-        return np.maximum(self.lower - q, 0.0) + np.maximum(q - self.upper, 0.0)
-
-    def run(self, q: np.ndarray, task: Task, max_iterations: int, free: bool = False) -> RunResult:
-        """One DLS run from a copy of ``q`` (within the limits, or without any with ``free``)."""
-        template = self.free_template if free else self.spec_template
-        return run(self, q.copy(), task_spec(template, task, max_iterations))
-
-    def errors(self, q: np.ndarray, task: Task) -> tuple[float, float, float]:
-        """(position error m, orientation error rad, cost) of ``q``."""
-        return errors(self, q, task, self.error_buffers)
-
-    def meets(self, q: np.ndarray, task: Task) -> tuple[bool, float, float]:
-        """(whether ``q`` meets the task within its tolerances, position error m, orientation error rad)."""
-        pe, oe, _ = self.errors(q, task)
-        return pe <= task.tol_p and oe <= task.tol_o, pe, oe
-
-
-class _Free:
-    """The kernel's ``chain`` for runs without limits: the context's model, no wrapping in the run."""
-
-    def __init__(self, ctx: _Context) -> None:
-        self.model, self.data, self.fid = ctx.model, ctx.data, ctx.fid
-        self.start_key = b""
-        self.start_kinematics = ctx.start_kinematics
-
-    @staticmethod
-    def wrap(q: np.ndarray) -> np.ndarray:
-        return q
-
-
-_CONTEXTS: weakref.WeakKeyDictionary[Arm, _Context] = weakref.WeakKeyDictionary()
-
-
-def _context(arm: Arm) -> _Context:
-    ctx = _CONTEXTS.get(arm)
-    if ctx is None:
-        ctx = _CONTEXTS[arm] = _Context(arm)
-    return ctx
-
-
-def closed_form_solver(arm: Arm) -> AnalyticIK | None:
-    """The (cached) :class:`AnalyticIK` of ``arm``, or None if its chain lacks the paper's structure."""
-    return _context(arm).analytic
 
 
 # ------------------------------------------------------------------------------------------
@@ -498,8 +303,8 @@ class _Search:
         ctx, task = self.ctx, self.task
         if self.use_cf:
             an = ctx.analytic
-            self.axis_err = an.task_axis_error(task)
-            self.cf_in = an.inside_seeds(task, self.ref)
+            self.axis_err = an._task_axis_error(task)
+            self.cf_in = an._inside_seeds(task, self.ref)
             for q in self.cf_in:
                 ok, pe, oe = ctx.meets(q, task)
                 if ok:
@@ -515,7 +320,7 @@ class _Search:
                         mode=self.mode,
                         axis_error=self.axis_err,
                     )
-            self.cf_out = an.outside_seeds(task, self.ref)
+            self.cf_out = an._outside_seeds(task, self.ref)
         spec = task_spec(ctx.spec_template, task, self.max_iterations)
         free_spec = None
         for qs in self._seeds():
@@ -532,7 +337,7 @@ class _Search:
         done = self._polish()
         if done is not None:
             return done
-        return self._failure()
+        return failure(self)
 
     def _seeds(self) -> Iterator[np.ndarray]:
         """Seeds in order: the closed form's branches (within the limits, then clipped), ``ref``,
@@ -549,8 +354,8 @@ class _Search:
         yield start
         n += 1
         an = ctx.analytic
-        if self.use_cf and an.needs_sweep(self.task):  # the roll searched: pose branches as starts
-            Q, inside = an.sweep(self.task, self.ref)
+        if self.use_cf and an._needs_sweep(self.task):  # the roll searched: pose branches as starts
+            Q, inside = an._sweep(self.task, self.ref)
             self.cf_in, self.cf_out = np.vstack((self.cf_in, Q[inside])), np.vstack((self.cf_out, Q[~inside]))
             for q in Q[inside]:
                 n += 1
@@ -660,128 +465,6 @@ class _Search:
             q = r.q
         return None
 
-    # -- the diagnosis ---------------------------------------------------------------------
-    def _failure(self) -> IKResult:
-        best = self.ev.best
-        assert best is not None
-        status, why = self._diagnose()
-        if status is IKStatus.CONVERGED:  # the diagnosis found an answer after all (a wrapped one)
-            return self._converged(*why)  # type: ignore[misc]
-        q, pe, oe = best.q, best.position_error, best.orientation_error
-        msg = (
-            f"{why}; best answer: position error {pe:.3g} m, orientation error {oe:.3g} rad "
-            f"({math.degrees(oe):.3g} deg) after {self.runs} runs, {self.iterations} iterations"
-        )
-        log.debug("solve_ik: %s", msg)
-        return IKResult(
-            q=q,
-            status=status,
-            iterations=self.iterations,
-            restarts=max(self.runs - 1, 0),
-            position_error=pe,
-            orientation_error=oe,
-            message=msg,
-            mode=self.mode,
-            axis_error=self.axis_err,
-        )
-
-    def _diagnose(self) -> tuple[IKStatus, object]:
-        """Say why no run converged, from what was measured (never a cause the errors contradict)."""
-        ctx, task, ev = self.ctx, self.task, self.ev
-        budget = max(self.max_iterations, 100)
-        found = self._outside(task, budget)
-        if isinstance(found, tuple):
-            return IKStatus.CONVERGED, found
-        # the budget ended the run that came nearest while it was still improving
-        cut = ev.best is not None and ev.best.exhausted and not self._settled()
-        if found is not None:
-            if cut:
-                return IKStatus.MAX_ITERATIONS, (
-                    "no run converged within the iteration budget (an answer outside the limits meets the "
-                    f"target: {self._excess_text(found)})"
-                )
-            return IKStatus.JOINT_LIMITS, self._limits_message(found, "the target")
-        if task.mode is not Mode.POSITION:
-            pos_task = task.position_only()
-            reach = ev.position_q is not None or ctx.run(ev.best.q, pos_task, budget).converged
-            if reach:
-                if cut:
-                    return IKStatus.MAX_ITERATIONS, "no run converged within the iteration budget"
-                if self.use_cf and self.axis_err > task.tol_o:
-                    return (
-                        IKStatus.ORIENTATION_UNREACHABLE,
-                        f"orientation out of reach: the approach axis is {self.axis_err:.6g} rad "
-                        f"({math.degrees(self.axis_err):.4g} deg) out of the vertical plane through the base "
-                        "axis and the tool position, the only approaches this arm can have there",
-                    )
-                return (
-                    IKStatus.ORIENTATION_UNREACHABLE,
-                    "the position is reachable but not with this orientation (weighted least-squares answer)",
-                )
-            found = self._outside(pos_task, budget)
-            if isinstance(found, tuple):  # the position within the limits after all: not the task
-                return IKStatus.ORIENTATION_UNREACHABLE, "the position is reachable but not with this orientation"
-            if found is not None and not cut:
-                return IKStatus.JOINT_LIMITS, self._limits_message(found, "the position")
-        if cut:
-            return IKStatus.MAX_ITERATIONS, "no run converged within the iteration budget"
-        if task.mode is Mode.POSITION:
-            return IKStatus.UNREACHABLE, "the tool position is out of reach"
-        return IKStatus.UNREACHABLE, "the tool position is out of reach (with or without the orientation)"
-
-    def _outside(self, task: Task, budget: int) -> np.ndarray | tuple | None:
-        """A configuration outside the limits that meets ``task`` (free runs from the best answer,
-        the closed form's branches and two fixed seeds, unless the search already found one); a
-        tuple (q, pe, oe) if one wraps into the limits after all; None if none is found."""
-        ctx, ev = self.ctx, self.ev
-        full = task is self.task
-        if full and ev.outside:
-            return min(ev.outside, key=lambda q: float(ctx.excess(q).sum()))
-        starts = [ev.best.q, *self.cf_out]
-        if task.mode is Mode.POSITION or not full:
-            starts += [ctx.default_seed, ctx.lower + 0.25 * (ctx.upper - ctx.lower)]
-        chain = _Free(ctx)
-        spec = task_spec(ctx.free_template, task, budget)
-        found = []
-        for qs in starts:
-            r = run(chain, qs.copy(), spec)
-            if not r.converged:
-                continue
-            q, inside = ctx.wrap_all(r.q)
-            if inside:
-                ok, pe, oe = ctx.meets(q, self.task)
-                if ok:
-                    return (q, pe, oe)
-                if not full:
-                    return (q, pe, oe)
-                continue
-            found.append(q)
-            if full:
-                break
-        if not found:
-            return None
-        return min(found, key=lambda q: float(ctx.excess(q).sum()))
-
-    def _excess_text(self, q: np.ndarray) -> str:
-        """The joints of ``q`` outside their limits, by the arm's names: "wrist_roll by 23 deg (above
-        its upper limit), ..."."""
-        ctx = self.ctx
-        over = ctx.excess(q)
-        parts = []
-        for j in np.flatnonzero(over > 1e-9):
-            side = "below its lower" if q[j] < ctx.lower[j] else "above its upper"
-            size = f"{math.degrees(over[j]):.3g} deg" if ctx.revolute[j] else f"{over[j]:.3g} m"
-            parts.append(f"{ctx.names[j]} by {size} ({side} limit)")
-        return ", ".join(parts)
-
-    def _limits_message(self, q: np.ndarray, what: str) -> str:
-        """``joint_limits``: proven where the closed form has every answer, else what was found."""
-        if self._settled():
-            lead = f"{what} is reachable only outside the joint limits"
-        else:
-            lead = f"{what} is reachable outside the joint limits, no answer within them was found"
-        return f"{lead}: the nearest such answer exceeds {self._excess_text(q)}"
-
 
 def _restart_units(ctx: _Context, seed: int, count: int) -> np.ndarray:
     """The first ``count`` draws (count, n) in [0, 1) of ``np.random.default_rng(seed)``, cached per arm."""
@@ -792,152 +475,6 @@ def _restart_units(ctx: _Context, seed: int, count: int) -> np.ndarray:
             ctx.restart_units.clear()
         ctx.restart_units[seed] = units
     return units
-
-
-# ------------------------------------------------------------------------------------------
-# collision-free answers (the checker is a CollisionQuery: ik does not import collision)
-# ------------------------------------------------------------------------------------------
-
-
-def _check_checker(arm: Arm, checker: object) -> None:
-    as_query(checker, "checker", IKInputError)
-    if getattr(checker, "arm", arm) is not arm:
-        raise IKInputError("checker", "was built for another arm")
-
-
-@renamed(q_ref="q0")
-def ik_candidates(
-    arm: Arm, target: object, mode: Mode | str = "pose", q0: object = None, seeds: int = 4, **kwargs: object
-) -> np.ndarray:
-    """Every IK answer for ``target`` found by the closed form's branches and DLS runs from several seeds.
-
-    The closed-form branches (when the arm has the paper's structure, in ``pose`` and
-    ``position+axis`` modes) are each refined by DLS; then DLS runs start from ``q0`` (rad) and
-    from ``seeds`` further configurations drawn deterministically within the limits. Answers are
-    within the joint limits, deduplicated (1e-6 rad) and sorted by distance to ``q0`` (``q_ref``
-    is its deprecated name).
-
-    Returns:
-        ``(k, n)`` joint angles (rad), k >= 0.
-    """
-    mode = Mode.parse(mode)
-    ref = arm.neutral() if q0 is None else arm.check_q(q0, field="q0")
-    kwargs = {k: v for k, v in kwargs.items() if k not in ("closed_form", "seed")}
-    found: list[np.ndarray] = []
-    solver = closed_form_solver(arm)
-    T = None if isinstance(target, pin.SE3) else np.asarray(target, dtype=float)
-    if isinstance(target, pin.SE3):
-        T = target.homogeneous
-    closed = solver is not None and (mode is Mode.POSE or (mode is Mode.AXIS and solver.axis_closed_form))
-    if closed and T.shape == (4, 4) and kwargs.get("roll") is None:
-        if mode is Mode.POSE:
-            sols = solver.solve_pose(T, q0=ref)
-        else:
-            a = T[:3, :3] @ arm.approach_axis if kwargs.get("approach") is None else kwargs["approach"]
-            sols = solver.solve(T[:3, 3], np.asarray(a, dtype=float), q0=ref)
-        for q in sols:
-            r = solve_ik(arm, target, mode, q, **{**kwargs, "max_restarts": 0})
-            if r.success and np.allclose(r.q, q, atol=1e-6):
-                found.append(r.q)
-    starts = [ref, *(arm.lower + (arm.upper - arm.lower) * np.random.default_rng(0).random((int(seeds), arm.nq)))]
-    for k, start in enumerate(starts):
-        r = solve_ik(arm, target, mode, start, seed=k, **kwargs)
-        if r.success:
-            found.append(r.q)
-    out: list[np.ndarray] = []
-    for q in found:
-        if not any(np.allclose(q, p, atol=1e-6) for p in out):
-            out.append(q)
-    out.sort(key=lambda q: float(np.linalg.norm(q - ref)))
-    return np.array(out).reshape(-1, arm.nq)
-
-
-def _solve_free(
-    arm: Arm, target: object, mode: Mode | str, q0: object, checker: CollisionQuery, kwargs: dict
-) -> IKResult:
-    """:func:`solve_ik` whose answer must also be collision-free in ``checker``."""
-    _check_checker(arm, checker)
-    r = solve_ik(arm, target, mode, q0, **kwargs)
-    if not r.success:
-        return r
-    if not checker.in_collision(r.q):
-        return r
-    ref = r.q if q0 is None else arm.check_q(q0, field="q0")
-    cands = ik_candidates(arm, target, mode, ref, **kwargs)
-    if len(cands) == 0:
-        cands = r.q[None]
-    free, hit = free_rows(checker, cands)
-    if len(free):
-        msg = f"{r.message}; collision-free answer ({int(hit.sum())} of {len(cands)} answers collide)"
-        pe, oe = r.position_error, r.orientation_error
-        return IKResult(
-            q=free[0],
-            status=IKStatus.CONVERGED,
-            iterations=r.iterations,
-            restarts=r.restarts,
-            position_error=pe,
-            orientation_error=oe,
-            message=msg,
-            mode=r.mode,
-            axis_error=r.axis_error,
-        )
-    report = checker.check(cands[0])
-    contact = report.contacts[0] if report.contacts else None
-    msg = f"the target is reachable only in collision ({len(cands)} answers tried): {contact}"
-    return IKResult(
-        q=cands[0],
-        status=IKStatus.COLLISION,
-        iterations=r.iterations,
-        restarts=r.restarts,
-        position_error=r.position_error,
-        orientation_error=r.orientation_error,
-        message=msg,
-        mode=r.mode,
-        axis_error=r.axis_error,
-        contact=contact,
-    )
-
-
-def _solve_holdable(arm: Arm, target: object, mode: Mode | str, q0: object, checker: object, kwargs: dict) -> IKResult:
-    """:func:`solve_ik` whose answer the servos must also hold (status ``torque_limit`` otherwise)."""
-    from ..dynamics.check import check_pose
-
-    kwargs = {**kwargs, "ignore_torque": True}
-    r = solve_ik(arm, target, mode, q0, checker=checker, **kwargs)
-    if not r.success:
-        return r
-    report = check_pose(arm, r.q)
-    if report.success:
-        return r
-    ref = r.q if q0 is None else arm.check_q(q0, field="q0")
-    cands = ik_candidates(arm, target, mode, ref, **kwargs)
-    for q in cands:
-        if check_pose(arm, q).success and (checker is None or not checker.in_collision(q)):
-            msg = f"{r.message}; an answer the servos can hold ({report.worst_joint} cannot hold the nearest)"
-            pe, oe = r.position_error, r.orientation_error
-            return IKResult(
-                q=q,
-                status=IKStatus.CONVERGED,
-                iterations=r.iterations,
-                restarts=r.restarts,
-                position_error=pe,
-                orientation_error=oe,
-                message=msg,
-                mode=r.mode,
-                axis_error=r.axis_error,
-            )
-    msg = f"the target is reachable, not holdable ({len(cands)} answers tried): {report.summary()}"
-    return IKResult(
-        q=r.q,
-        status=IKStatus.TORQUE_LIMIT,
-        iterations=r.iterations,
-        restarts=r.restarts,
-        position_error=r.position_error,
-        orientation_error=r.orientation_error,
-        message=msg,
-        mode=r.mode,
-        axis_error=r.axis_error,
-    )
 
 
 def ik(

@@ -1,0 +1,229 @@
+"""The closed form's starts for the damped-least-squares solver: the canonical branches of any IK task.
+
+:meth:`AnalyticIK.seeds <arm5_pin.ik.analytic.AnalyticIK.seeds>` is the seam between the closed
+form and :func:`~arm5_pin.ik.solve_ik`; the functions here are its policy, each taking the
+:class:`~arm5_pin.ik.analytic.AnalyticIK` of the arm. Pose: the closed form's branches. Position
+and approach: the closed form with the roll of ``q0`` where the tool's approach axis and point lie
+on the roll axis; otherwise (and on a CAD arm, whose roll turns the approach slightly) the roll
+angles about the approach at which the roll axis lies in the arm's plane (:mod:`.plane`), with the
+pose closed form solved at each. Position: the approach elevation of ``q0``, or the nearest one
+with branches within the limits (:func:`elevation_seeds`). Starts, not answers: unrefined on a CAD
+arm, and regardless of the limits (those within them first).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .closed_form import LATERAL_EPS, _scan_elevations
+from .frames import frames_about
+from .plane import roll_angles, sweep_basis
+from .result import Mode
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .analytic import AnalyticIK
+    from .targets import Task
+
+#: Approach elevations tried (rad, relative to the reference's theta_234) in position mode.
+ELEVATION_STEPS = (0.0,) + tuple(s * 0.15 * k for k in range(1, 22) for s in (1.0, -1.0))
+_STEPS = np.array(ELEVATION_STEPS)
+
+
+def seeds(ik: AnalyticIK, task: Task, q0: np.ndarray, sweep: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`AnalyticIK.seeds <arm5_pin.ik.analytic.AnalyticIK.seeds>`: ``(Q, inside)``, the rows
+    within the limits first (nearest ``q0`` first), then the others (least excess first)."""
+    Q_in = inside_seeds(ik, task, q0, sweep)
+    Q_out = outside_seeds(ik, task, q0, sweep)
+    inside = np.concatenate((np.ones(len(Q_in), dtype=bool), np.zeros(len(Q_out), dtype=bool)))
+    return np.vstack((Q_in, Q_out)), inside
+
+
+def inside_seeds(ik: AnalyticIK, task: Task, q0: np.ndarray, sweep: bool = False) -> np.ndarray:
+    """The rows of :func:`seeds` within the limits, nearest ``q0`` first (the kernel's own
+    order: no roll search unless ``sweep``)."""
+    if task.mode is Mode.POSE:
+        return ik._raw_pose(task.p, task.R, q0, True, True)
+    if task.mode is Mode.AXIS:
+        Q, inside = order(ik, axis_rows(ik, task, q0, sweep), q0)
+        return Q[inside]
+    if not ik.axis_closed_form:
+        return np.empty((0, 5))
+    Q, inside = elevation_seeds(ik, task.p, q0, flagged=True)
+    if inside:  # the kernel's in-limit rows come sorted by distance already
+        return Q
+    Q, inside = order(ik, Q, q0)
+    return Q[inside]
+
+
+def outside_seeds(ik: AnalyticIK, task: Task, q0: np.ndarray, sweep: bool = False) -> np.ndarray:
+    """The rows of :func:`seeds` outside the limits, least excess first."""
+    if task.mode is Mode.POSE:
+        Q = ik._raw_pose(task.p, task.R, q0, False, True)
+    elif task.mode is Mode.AXIS:
+        Q = axis_rows(ik, task, q0, sweep)
+    else:
+        if not ik.axis_closed_form:
+            return np.empty((0, 5))
+        Q, inside = elevation_seeds(ik, task.p, q0, flagged=True)
+        if inside:
+            return np.empty((0, 5))
+    Q, inside = order(ik, Q, q0)
+    return Q[~inside]
+
+
+def axis_rows(ik: AnalyticIK, task: Task, q0: np.ndarray, sweep: bool) -> np.ndarray:
+    """The canonical branches of a position and approach (the roll searched with ``sweep``), unsorted."""
+    parts = []
+    if ik.axis_closed_form:
+        parts.append(ik._raw_axis(task.p, task.z, q0, False, True))
+    if sweep and needs_sweep(ik, task):
+        parts.append(sweep_seeds(ik, task.p, task.z, q0))
+    return np.vstack(parts) if parts else np.empty((0, 5))
+
+
+def needs_sweep(ik: AnalyticIK, task: Task) -> bool:
+    """Whether :func:`seeds` searches the roll for ``task``: a position and approach where the
+    roll moves the tool or turns its approach (no axis closed form, or a CAD arm's rounding)."""
+    return task.mode is Mode.AXIS and not (ik.axis_closed_form and ik.exact)
+
+
+def sweep(ik: AnalyticIK, task: Task, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`sweep_seeds` of a position-and-approach task, ordered as :func:`seeds` orders."""
+    return order(ik, sweep_seeds(ik, task.p, task.z, q0), q0)
+
+
+def order(ik: AnalyticIK, Q: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Kernel rows (already wrapped into the ranges where they fit) ordered as :func:`seeds` says."""
+    if len(Q) <= 1:
+        inside = ((Q >= ik.lower) & (Q <= ik.upper)).all(axis=1)
+        return Q, inside
+    over = (np.maximum(ik.lower - Q, 0.0) + np.maximum(Q - ik.upper, 0.0)).sum(axis=1)
+    inside = over == 0.0
+    D = Q - q0
+    d = (D * D).sum(axis=1)
+    idx = np.lexsort((np.where(inside, d, over), ~inside))
+    return Q[idx], inside[idx]
+
+
+def sweep_seeds(ik: AnalyticIK, position: np.ndarray, approach: np.ndarray, q0: np.ndarray) -> np.ndarray:
+    """Pose branches for a position and approach on any tool: at the roll angles about the approach
+    at which the chain's roll axis lies in the arm's plane through the wrist (:func:`~.plane.roll_angles`),
+    the pose closed form is solved (clamped, regardless of the limits). Returns ``(k, 5)`` joint
+    angles (rad), unsorted."""
+    p = np.asarray(position, dtype=float)
+    a = np.asarray(approach, dtype=float)
+    starts = roll_angles(sweep_basis(p, a, ik._base_inv, ik._tool_inv, ik._Ra), ik._lat)
+    if not starts:
+        return np.empty((0, 5))
+    rows = [ik._raw_pose(p, F @ ik._Ra.T, q0, False, True) for F in frames_about(a, np.array(starts))]
+    return np.vstack(rows)
+
+
+def elevation_plane(ik: AnalyticIK, position: np.ndarray, q0: np.ndarray) -> tuple[float, float, float]:
+    """(cos yaw, sin yaw, elevation theta_234) of the arm's plane through ``position`` on ``q0``'s side.
+
+    The yaw's plane is in front of the base axis or behind it, whichever ``q0`` faces, so
+    that ``q0``'s own elevation reproduces its approach
+    (:meth:`AnalyticIK.approach_at <arm5_pin.ik.analytic.AnalyticIK.approach_at>`).
+    """
+    th = q0 if ik.identity else ik._to_theta(q0)
+    p = position if ik.identity else ik._base_inv[:3, :3] @ position + ik._base_inv[:3, 3]
+    px, py = float(p[0]), float(p[1])
+    rh = math.hypot(px, py)
+    lat = float(ik.structure.d4) if not ik.identity else 0.0
+    if abs(lat) > LATERAL_EPS and rh >= abs(lat):
+        rho = math.sqrt(rh * rh - lat * lat)
+        phi = math.atan2(py, px)
+        cands = [phi + math.atan2(lat, rho), phi + math.atan2(lat, -rho)]
+        yaw = min(cands, key=lambda t: -math.cos(th[0] - t))
+    elif rh > 1e-12:
+        yaw = math.atan2(py, px)
+        if math.cos(th[0] - yaw) < 0.0:
+            yaw += math.pi
+    else:
+        yaw = float(th[0])
+    return math.cos(yaw), math.sin(yaw), float(th[1] + th[2] + th[3])
+
+
+def elevation_seeds(ik: AnalyticIK, position: np.ndarray, q0: np.ndarray, flagged: bool = False) -> np.ndarray:
+    """Branches for a position alone (axis closed form): at the approach elevation of ``q0``
+    in the arm's plane on ``q0``'s side, else at the nearest of :data:`ELEVATION_STEPS` with
+    branches within the limits (tried in order in one compiled call), else at the elevation that
+    exceeds the limits least (a grid over the turn, then finer grids). ``(k, 5)``; with
+    ``flagged``, ``(rows, whether they are the in-limit rows sorted by distance to q0)``."""
+    p = np.asarray(position, dtype=float)
+    c1, s1, t0 = elevation_plane(ik, p, q0)
+    out, counts, hit = elevations(ik, p, c1, s1, t0 + _STEPS, q0, True, first=True)  # in order
+    if hit >= 0:
+        sols = out[hit, : counts[hit]]
+        return (sols, True) if flagged else sols
+    t = least_excess_elevation(ik, p, c1, s1, t0, q0)
+    ts = np.array([t0 if t is None else t])
+    out, counts, _ = elevations(ik, p, c1, s1, ts, q0, False, clamp=t is None)
+    sols = out[0, : counts[0]]
+    return (sols, False) if flagged else sols
+
+
+def elevations(
+    ik: AnalyticIK,
+    p: np.ndarray,
+    c1: float,
+    s1: float,
+    ts: np.ndarray,
+    q0: np.ndarray,
+    within: bool,
+    clamp: bool = False,
+    first: bool = False,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """The axis closed form at the elevations ``ts`` of the plane (c1, s1), in one compiled call:
+    ``(len(ts), 4, 5)`` joint angles, the number of branches at each, and with ``first`` the
+    index of the first elevation that has branches (the scan stops there; -1: none)."""
+    n = len(ts)
+    out = np.zeros((n, 4, 5))  # (rows past a count stay 0, never garbage)
+    counts = np.zeros(n, dtype=np.int64)
+    if ik.identity:
+        P, R, tz = p, q0, 0.0
+    else:
+        Bi = ik._base_inv
+        P, R, tz = Bi[:3, :3] @ p + Bi[:3, 3], ik._to_theta(q0), ik._tz
+    hit = _scan_elevations(ik._garr, ik._tlo, ik._thi, P, c1, s1, tz, ts, R, within, clamp, first, out, counts)
+    if not ik.identity:
+        out = ik._signs * (out - ik._off)
+    return out, counts, hit
+
+
+def least_excess_elevation(
+    ik: AnalyticIK, p: np.ndarray, c1: float, s1: float, t0: float, q0: np.ndarray
+) -> float | None:
+    """The approach elevation (rad) whose branches exceed the joint limits least: a grid over the
+    whole turn, then finer grids around the best point (each one batched call; 4e-9 rad in the
+    end, enough to land in a band of in-limit elevations a micro-radian wide). None if no
+    elevation reaches."""
+
+    def excess(ts: np.ndarray) -> np.ndarray:
+        out, counts, _ = elevations(ik, p, c1, s1, ts, q0, False)
+        over = np.maximum(ik.lower - out, 0.0) + np.maximum(out - ik.upper, 0.0)
+        tot = over.sum(axis=2)
+        tot[np.arange(4)[None, :] >= counts[:, None]] = np.inf
+        return tot.min(axis=1)
+
+    grid = t0 + np.linspace(-math.pi, math.pi, 721)
+    values = excess(grid)
+    k = int(np.argmin(values))
+    if not math.isfinite(values[k]):
+        return None
+    best_t, best_v = float(grid[k]), float(values[k])
+    step = float(grid[1] - grid[0])
+    for _ in range(4):  # zoom: 201 points over the two cells around the best
+        if best_v == 0.0:
+            break
+        grid = best_t + np.linspace(-step, step, 201)
+        values = excess(grid)
+        k = int(np.argmin(values))
+        if values[k] < best_v:
+            best_t, best_v = float(grid[k]), float(values[k])
+        step = float(grid[1] - grid[0])
+    return best_t
