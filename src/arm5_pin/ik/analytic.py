@@ -487,19 +487,12 @@ class AnalyticIK:
         """
         return _seeds.seeds(self, task, q0, sweep)
 
-    # the solver's steps (see :mod:`.seeds`): the rows within the limits first, the others and the
-    # roll search only when those fail
-    def _inside_seeds(self, task: Task, q0: np.ndarray, sweep: bool = False) -> np.ndarray:
-        return _seeds.inside_seeds(self, task, q0, sweep)
-
-    def _outside_seeds(self, task: Task, q0: np.ndarray, sweep: bool = False) -> np.ndarray:
-        return _seeds.outside_seeds(self, task, q0, sweep)
-
-    def _needs_sweep(self, task: Task) -> bool:
-        return _seeds.needs_sweep(self, task)
-
-    def _sweep(self, task: Task, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return _seeds.sweep(self, task, q0)
+    # the solver's steps (:mod:`.seeds`, each taking this instance first): the rows within the
+    # limits first, the others and the roll search only when those fail
+    _inside_seeds = _seeds.inside_seeds
+    _outside_seeds = _seeds.outside_seeds
+    _needs_sweep = _seeds.needs_sweep
+    _sweep = _seeds.sweep
 
     # -- batched -------------------------------------------------------------------------
     def solve_batch(
