@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from arm5_pin import Arm
-from arm5_pin.ik import analytic, seeds, solve_ik
+from arm5_pin.ik import batch, seeds, solve_ik
 from arm5_pin.ik.analytic import AnalyticIK
 
 _spec = importlib.util.spec_from_file_location("cad_arms", Path(__file__).with_name("cad_arms.py"))
@@ -37,7 +37,7 @@ def test_position_mode_calls_the_closed_form_a_few_times(arm: Arm, monkeypatch: 
         return call
 
     monkeypatch.setattr(AnalyticIK, "_kernel", counted_kernel)
-    for module, name in ((analytic, "_batch"), (seeds, "_scan_elevations")):  # the batched kernels, where called
+    for module, name in ((batch, "_batch"), (seeds, "_scan_elevations")):  # the batched kernels, where called
         monkeypatch.setattr(module, name, counted(getattr(module, name)))
     sliver = np.array([0.10180567732618266, 3.324293914690569e-07, -1.5707957569069977, -0.24855057715397422, 0.6])
     Q = np.vstack((sliver, arm.random_configuration(1500, rng=11)))

@@ -6,9 +6,10 @@ targets), :mod:`.frames` (approach frames, the roll about an approach), :mod:`.s
 (:func:`solve_ik`: the search over seeds and restarts), :mod:`.context` (what the solver keeps
 per arm), :mod:`._kernel` (the Levenberg-Marquardt iteration), :mod:`.diagnosis` (the status of a
 failed search), :mod:`.candidates` (collision-free and holdable answers), :mod:`.analytic` (the
-closed form: :class:`AnalyticIK`), :mod:`.closed_form` (its compiled kernels), :mod:`.plane`
-(the arm's plane, the roll search), :mod:`.refine` (refinement on the real chain), :mod:`.seeds`
-(the closed form's starts for the solver), :mod:`.path`, :mod:`.rate`.
+closed form: :class:`AnalyticIK`), :mod:`.closed_form` (its compiled kernels), :mod:`.batch`
+(many targets at once), :mod:`.plane` (the arm's plane, the roll search), :mod:`.refine`
+(refinement on the real chain), :mod:`.seeds` (the closed form's starts for the solver),
+:mod:`.path`, :mod:`.rate`.
 """
 
 from .analytic import AnalyticIK

@@ -27,9 +27,10 @@ branches of any task (pose, position + approach, position), unrefined and regard
 limits, also for a position and approach on a tool that sits off the roll axis (the roll is
 then searched so that the roll axis lies in the arm's plane).
 
-The parts: :mod:`.closed_form` (the kernels), :mod:`.plane` (the arm's plane: the axis error, the
-roll search), :mod:`.refine` (the refinement on the real chain), :mod:`.seeds` (the starts of the
-solver); :class:`AnalyticIK` finds the structure and answers the calls.
+The parts: :mod:`.closed_form` (the kernels), :mod:`.batch` (many targets at once),
+:mod:`.plane` (the arm's plane: the axis error, the roll search), :mod:`.refine` (the refinement
+on the real chain), :mod:`.seeds` (the starts of the solver); :class:`AnalyticIK` finds the
+structure and answers the calls.
 
 Example:
     >>> import numpy as np
@@ -55,10 +56,11 @@ from .._deprecation import UNSET, renamed, renamed_value
 from .._query import CollisionQuery, as_query, free_rows
 from ..exceptions import ParamsError
 from ..kinematics.dh import PaperGeometry
+from . import batch as _batched
 from . import seeds as _seeds
 from .closed_form import AXIS_EPS as AXIS_EPS
 from .closed_form import LATERAL_EPS as LATERAL_EPS
-from .closed_form import LIMIT_TOL, _batch, _single
+from .closed_form import LIMIT_TOL, _single
 from .closed_form import NEAR_AXIS as NEAR_AXIS
 from .frames import approach_frame, roll_of, roll_reference, tool_x_from_roll
 from .plane import plane_error
@@ -531,67 +533,7 @@ class AnalyticIK:
         X = None if x_axes is None else _validate.batch(x_axes, "x_axes", 3, error=IKInputError)
         return self._solve_batch(P, A, X, q0)
 
-    def _solve_batch(
-        self, P: np.ndarray, A: np.ndarray, x_axes: np.ndarray | None, q0: object, Rs: np.ndarray | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`solve_batch` of checked (finite, real) ``(..., 3)`` arrays (``Rs``: tool rotations)."""
-        try:
-            shape = np.broadcast_shapes(P.shape[:-1], A.shape[:-1])
-        except ValueError:
-            raise IKInputError("approaches", f"shape {A.shape} does not match positions {P.shape}") from None
-        N = int(np.prod(shape))
-        P = np.ascontiguousarray(np.broadcast_to(P, shape + (3,)).reshape(N, 3))
-        A = np.ascontiguousarray(np.broadcast_to(A, shape + (3,)).reshape(N, 3))
-        X = A if x_axes is None else np.ascontiguousarray(np.broadcast_to(x_axes, shape + (3,)).reshape(N, 3))
-        ref = self._mid_arr if q0 is None else _validate.batch(q0, "q0", 5, error=IKInputError)
-        R = np.ascontiguousarray(np.broadcast_to(ref, shape + (5,)).reshape(N, 5))
-        if not self.identity:
-            if x_axes is not None:
-                if Rs is None:
-                    xp = X - np.einsum("ni,ni->n", X, A)[:, None] * A
-                    xp /= np.maximum(np.linalg.norm(xp, axis=1), 1e-300)[:, None]
-                    Rs = np.stack((xp, np.cross(A, xp), A), axis=-1) @ self._Ra.T
-                else:
-                    Rs = np.asarray(Rs).reshape(-1, 3, 3)
-                    Rs = np.broadcast_to(Rs, (N, 3, 3)) if len(Rs) == 1 else Rs.reshape(N, 3, 3)
-            else:
-                self._need_axis()
-            if not self.exact:
-                return self._refined_batch(P, A, Rs, R, shape)
-            Bi = self._base_inv
-            if x_axes is not None:
-                T = np.broadcast_to(np.eye(4), (N, 4, 4)).copy()
-                T[:, :3, :3], T[:, :3, 3] = Rs, P
-                C = Bi @ T @ self._tool_inv
-                P, A, X = (np.ascontiguousarray(C[:, :3, k]) for k in (3, 2, 0))
-            else:
-                A = np.ascontiguousarray(self._sigma * (A @ Bi[:3, :3].T))
-                P = np.ascontiguousarray(P @ Bi[:3, :3].T + Bi[:3, 3] - self._tz * A)
-                X = A
-            R = np.ascontiguousarray(self._to_theta(R))
-        out = np.empty((N, 4, 5))
-        valid = np.empty((N, 4), dtype=np.bool_)
-        _batch(self._garr, self._tlo, self._thi, P, A, X, x_axes is not None, R, True, False, out, valid)
-        if not self.identity:
-            out = self._signs * (out - self._off)
-        return out.reshape(shape + (4, 5)), valid.reshape(shape + (4,))
-
-    def _refined_batch(
-        self, P: np.ndarray, A: np.ndarray, Rs: np.ndarray | None, R: np.ndarray, shape: tuple[int, ...]
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The batch of a CAD arm: each target's refined branches (:meth:`_solve_checked`)."""
-        N = len(P)
-        out = np.full((N, 4, 5), np.nan)
-        valid = np.zeros((N, 4), dtype=np.bool_)
-        for i in range(N):
-            if Rs is not None:
-                sols = self._solve_rotation_checked(P[i], np.ascontiguousarray(Rs[i]), R[i], True)
-            else:
-                sols = self._solve_checked(P[i], A[i], None, R[i], True)
-            k = min(len(sols), 4)
-            out[i, :k] = sols[:k]
-            valid[i, :k] = True
-        return out.reshape(shape + (4, 5)), valid.reshape(shape + (4,))
+    _solve_batch = _batched.solve_batch  # (the batch module's function, this instance first)
 
     def solve_pose_batch(
         self, T: np.ndarray, q0: np.ndarray | None = None, *, q_ref: object = UNSET
