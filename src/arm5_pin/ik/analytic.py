@@ -495,6 +495,7 @@ class AnalyticIK:
     _outside_seeds = _seeds.outside_seeds
     _needs_sweep = _seeds.needs_sweep
     _sweep = _seeds.sweep
+    _settles = _seeds.settles
 
     # -- batched -------------------------------------------------------------------------
     def solve_batch(

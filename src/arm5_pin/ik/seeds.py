@@ -122,6 +122,26 @@ def sweep_seeds(ik: AnalyticIK, position: np.ndarray, approach: np.ndarray, q0: 
     return np.vstack(rows)
 
 
+def settles(ik: AnalyticIK, task: Task, axis_error: float, centre: np.ndarray) -> bool:
+    """Whether the closed form settles ``task``, so that no start elsewhere can find another answer:
+    its branches are all the answers there are (the chain is its canonical form; a pose, or a
+    position and approach on a tool on the roll axis), or the approach is so far out of the arm's
+    plane (``axis_error``, rad) that no answer within the tolerances exists (beyond what the
+    position tolerance can turn the plane by at the distance of the position from the vertical
+    through ``centre``, m, and beyond a CAD export's rounding). Never in position mode."""
+    if task.mode is Mode.POSITION:
+        return False
+    complete = task.mode is Mode.POSE or ik.axis_closed_form
+    if ik.exact and complete:
+        return True
+    if math.isnan(axis_error):
+        return False
+    s = ik.structure
+    rho = max(math.hypot(task.p[0] - centre[0], task.p[1] - centre[1]), 1e-3)
+    margin = task.tol_o + task.tol_p / rho + 100.0 * (s.deviation + s.residual_rotation)
+    return axis_error > margin
+
+
 def elevation_plane(ik: AnalyticIK, position: np.ndarray, q0: np.ndarray) -> tuple[float, float, float]:
     """(cos yaw, sin yaw, elevation theta_234) of the arm's plane through ``position`` on ``q0``'s side.
 

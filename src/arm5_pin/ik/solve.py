@@ -381,22 +381,11 @@ class _Search:
 
     def _settled(self) -> bool:
         """Whether the closed form has settled the question, so that random seeds cannot find
-        another answer: its branches are all the answers there are (the chain is its canonical
-        form; a pose, or a position and approach on a tool on the roll axis), or the approach is
-        so far out of the arm's plane that no answer within the tolerances exists (beyond what
-        the position tolerance can turn the plane by, and beyond a CAD export's rounding)."""
+        another answer (:func:`~arm5_pin.ik.seeds.settles`)."""
         an = self.ctx.analytic
-        if not self.use_cf or an is None or self.task.mode is Mode.POSITION:
+        if not self.use_cf or an is None:
             return False
-        complete = self.task.mode is Mode.POSE or an.axis_closed_form
-        if an.exact and complete:
-            return True
-        if math.isnan(self.axis_err):
-            return False
-        s = an.structure
-        rho = max(math.hypot(self.task.p[0] - self.ctx.centre[0], self.task.p[1] - self.ctx.centre[1]), 1e-3)
-        margin = self.task.tol_o + self.task.tol_p / rho + 100.0 * (s.deviation + s.residual_rotation)
-        return self.axis_err > margin
+        return an._settles(self.task, self.axis_err, self.ctx.centre)
 
     def _note(self, r: RunResult) -> None:
         self.iterations += r.iterations
