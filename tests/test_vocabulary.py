@@ -50,17 +50,6 @@ OLD_NAMES = {
 }
 #: The packages whose public API this vocabulary covers.
 PACKAGES = ("ik", "trajectory", "motion", "planning", "collision", "viz", "calibration", "dynamics", "kinematics")
-#: Methods that are the IK solver's own steps (called positionally by it, to become private).
-SOLVER_STEPS = {
-    "AnalyticIK.inside_seeds",
-    "AnalyticIK.outside_seeds",
-    "AnalyticIK.sweep",
-    "AnalyticIK.sweep_seeds",
-    "AnalyticIK.elevation_seeds",
-    "AnalyticIK.elevation_plane",
-    "AnalyticIK.solve_checked",
-    "AnalyticIK.solve_rotation_checked",
-}
 
 
 @pytest.fixture(scope="module")
@@ -160,10 +149,8 @@ def _public_callables():
 
 def test_public_signatures_use_one_name_per_quantity() -> None:
     seen, bad = 0, []
-    for where, short, func in _public_callables():
+    for where, _short, func in _public_callables():
         seen += 1
-        if short in SOLVER_STEPS:
-            continue
         for p in inspect.signature(func).parameters.values():
             deprecated = p.kind is p.KEYWORD_ONLY and p.default is UNSET
             if p.name in OLD_NAMES and not deprecated:
