@@ -113,6 +113,72 @@ def test_batched_shapes_and_broadcasting(dh_arms) -> None:
     np.testing.assert_allclose(arm.gravity_torque([0.0] * arm.nq), arm.gravity_torque(np.zeros(arm.nq)))
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_one_non_finite_entry_anywhere_is_refused_by_every_quantity(bad: float) -> None:
+    """One vector of floats takes the short way to Pinocchio; a NaN or infinity in any entry of any
+    input still ends in the typed error naming the input (M does not depend on the first joint's
+    value, so only a check of the input catches it there)."""
+    arm = Arm.default()
+    zero = np.zeros(arm.nq)
+    arm.gravity_torque(zero)  # the short way is set up
+    cases = [  # (quantity, number of inputs, the bad one's place, its name)
+        (arm.gravity_torque, 1, 0, "q"),
+        (arm.mass_matrix, 1, 0, "q"),
+        (arm.inverse_dynamics, 3, 0, "q"),
+        (arm.inverse_dynamics, 3, 1, "qd"),
+        (arm.inverse_dynamics, 3, 2, "qdd"),
+        (arm.forward_dynamics, 3, 0, "q"),
+        (arm.forward_dynamics, 3, 1, "qd"),
+        (arm.forward_dynamics, 3, 2, "tau"),
+    ]
+    for i in range(arm.nq):
+        x = zero.copy()
+        x[i] = bad
+        for f, k, place, field in cases:
+            args = [zero] * k
+            args[place] = x
+            with pytest.raises(ConfigurationError) as e:
+                f(*args)
+            assert e.value.field == field, (f.__name__, i, field)
+
+
+def test_one_configuration_results_are_new_arrays_and_follow_the_payload() -> None:
+    arm = Arm.default()
+    rng = np.random.default_rng(5)
+    q, v, a = arm.random_configuration(rng=rng), rng.normal(size=arm.nq), rng.normal(size=arm.nq)
+    outs = [arm.gravity_torque(q), arm.inverse_dynamics(q, v, a), arm.mass_matrix(q), arm.forward_dynamics(q, v, a)]
+    kept = [o.copy() for o in outs]
+    arm.gravity_torque(q + 1.0), arm.inverse_dynamics(q + 1.0, a, v), arm.mass_matrix(q + 1.0)
+    arm.forward_dynamics(q + 1.0, a, v)
+    for o, k in zip(outs, kept, strict=True):
+        np.testing.assert_array_equal(o, k)  # not overwritten by the next call
+    # the same numbers as one row of a batch (the batched way)
+    np.testing.assert_allclose(outs[0], arm.gravity_torque(q[None])[0], atol=1e-12)
+    np.testing.assert_allclose(outs[1], arm.inverse_dynamics(q[None], v, a)[0], atol=1e-12)
+    np.testing.assert_allclose(outs[2], arm.mass_matrix(q[None])[0], atol=1e-12)
+    np.testing.assert_allclose(outs[3], arm.forward_dynamics(q[None], v, a)[0], atol=1e-9)
+    # float32, integers, a list and a strided view give the float64 answer
+    np.testing.assert_allclose(
+        arm.gravity_torque(q.astype(np.float32)), arm.gravity_torque(q.astype(np.float32).astype(float)), atol=1e-12
+    )
+    np.testing.assert_allclose(arm.mass_matrix(np.zeros(arm.nq, dtype=int)), arm.mass_matrix(np.zeros(arm.nq)))
+    np.testing.assert_allclose(arm.inverse_dynamics(list(q), v, a), outs[1], atol=1e-12)
+    wide = np.repeat(q, 2)[::2]
+    np.testing.assert_allclose(arm.forward_dynamics(wide, v, a), outs[3], atol=1e-12)
+    # finite entries whose sum overflows are still computed (the full check decides)
+    huge = np.array([1e308, 1e308] + [0.0] * (arm.nq - 2))
+    np.testing.assert_allclose(
+        arm.gravity_torque(huge), pin.computeGeneralizedGravity(arm.model, arm.data, huge), atol=1e-9
+    )
+    # the payload changes what the short way computes
+    arm.set_payload(0.3)
+    g3 = arm.gravity_torque(q)
+    np.testing.assert_allclose(g3, arm.gravity_torque(q[None])[0], atol=1e-12)
+    assert np.abs(g3 - outs[0]).max() > 1e-3
+    arm.set_payload(0.0)
+    np.testing.assert_allclose(arm.gravity_torque(q), outs[0], atol=1e-15)
+
+
 def test_payload_is_the_static_torque_of_its_weight(dh_arms) -> None:
     arm = Arm.default()
     Q = arm.random_configuration(8, 4)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._numba import jit
+from .._numba import ENABLED, jit
 
 
 @jit(fastmath=False, error_model="numpy")
@@ -124,3 +124,37 @@ def gravity_batch(
                 cz = zx * dy - zy * dx
                 out[k, j] = -(cx * g[0] + cy * g[1] + cz * g[2])
     return None
+
+
+def _finite_vectors_py(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
+    """Whether ``a``, ``b``, ``c`` are 1-D float64 arrays of finite numbers (plain Python)."""
+    F = _F64
+    if a.dtype is not F or b.dtype is not F or c.dtype is not F or a.ndim != 1 or b.ndim != 1 or c.ndim != 1:
+        return False
+    s = sum(a.tolist()) + sum(b.tolist()) + sum(c.tolist())
+    return s - s == 0.0  # NaN for a NaN or an infinity (or a sum that overflows: then not taken as finite)
+
+
+_F64 = np.dtype(np.float64)
+
+if ENABLED:
+    import numba
+
+    @numba.njit("b1(f8[::1], f8[::1], f8[::1])", cache=True, nogil=True)
+    def finite_vectors(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:  # pragma: no cover - compiled
+        """Whether three contiguous float64 vectors hold only finite numbers (other types: ``TypeError``).
+
+        x * 0 is 0 for every finite x and NaN for NaN and the infinities, so the sum cannot
+        overflow: one pass, no false alarm.
+        """
+        s = 0.0
+        for i in range(a.shape[0]):
+            s += a[i] * 0.0
+        for i in range(b.shape[0]):
+            s += b[i] * 0.0
+        for i in range(c.shape[0]):
+            s += c[i] * 0.0
+        return s == 0.0
+
+else:  # pragma: no cover - exercised without numba
+    finite_vectors = _finite_vectors_py

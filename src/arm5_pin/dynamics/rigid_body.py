@@ -44,12 +44,13 @@ import pinocchio as pin
 
 from ..description.inertial import check_inertia
 from ..exceptions import ConfigurationError, ParamsError
-from ._kernels import gravity_batch
+from ._kernels import finite_vectors, gravity_batch
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import Arm
 
 _ATTR = "_arm5_dynamics"
+_BOUND = "_arm5_model_data"  # (model, data) of the arm's dynamics, for the one-configuration calls
 _rnea = pin.rnea
 _gravity = pin.computeGeneralizedGravity
 _crba = pin.crba
@@ -147,8 +148,13 @@ def dynamics_of(arm: Arm) -> ArmDynamics:
     if dyn is None:
         tool = arm.params.tool
         dyn = ArmDynamics(arm, tool.payload_mass, tool.payload_com)
-        arm.__dict__[_ATTR] = dyn
+        _attach(arm, dyn)
     return dyn
+
+
+def _attach(arm: Arm, dyn: ArmDynamics) -> None:
+    arm.__dict__[_ATTR] = dyn
+    arm.__dict__[_BOUND] = (dyn.model, dyn.data)
 
 
 def set_payload(arm: Arm, mass_kg: float, com_m: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
@@ -170,16 +176,13 @@ def set_payload(arm: Arm, mass_kg: float, com_m: Sequence[float] = (0.0, 0.0, 0.
         com = np.array([np.nan])
     if com.shape != (3,) or not np.isfinite(com).all():
         raise ParamsError("payload_com_m", f"expected three finite numbers (m), got {com_m!r}")
-    arm.__dict__[_ATTR] = ArmDynamics(arm, mass, com)
+    _attach(arm, ArmDynamics(arm, mass, com))
 
 
 def payload(arm: Arm) -> tuple[float, np.ndarray]:
     """The arm's payload: mass (kg) and centre of mass in the tool frame (m)."""
     dyn = dynamics_of(arm)
     return dyn.payload_mass, dyn.payload_com.copy()
-
-
-_F64 = np.dtype(np.float64)
 
 
 def _dyn(arm: Arm) -> ArmDynamics:
@@ -207,12 +210,11 @@ def gravity_torque(arm: Arm, q: np.ndarray) -> np.ndarray:
     Raises:
         ConfigurationError: ``q`` is not finite numbers with last axis n.
     """
-    try:  # fast path: one float64 vector (Pinocchio checks the length; a NaN or inf shows in the result)
-        if q.dtype is _F64 and q.ndim == 1:
-            dyn = arm._arm5_dynamics  # type: ignore[attr-defined]
-            out = _gravity(dyn.model, dyn.data, q)
-            if sum(out.tolist()) * 0.0 == 0.0:
-                return out
+    try:  # one vector of finite floats: straight to Pinocchio (anything else, or a first call: below)
+        s = sum(q.tolist())  # a list of lists for (k, n): TypeError; an int for integers and booleans
+        if s.__class__ is float and s - s == 0.0:  # NaN or inf (or a sum that overflows): the full check
+            m, d = arm._arm5_model_data  # type: ignore[attr-defined]
+            return _gravity(m, d, q)  # Pinocchio checks the length; it returns a new array
     except (AttributeError, ValueError, TypeError, RuntimeError):
         pass
     dyn = _dyn(arm)
@@ -226,12 +228,10 @@ def inverse_dynamics(arm: Arm, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -
     Raises:
         ConfigurationError: An input is not finite numbers with last axis n, or the shapes do not broadcast.
     """
-    try:  # fast path, as in gravity_torque
-        if q.dtype is _F64 and qd.dtype is _F64 and qdd.dtype is _F64 and q.ndim == qd.ndim == qdd.ndim == 1:
-            dyn = arm._arm5_dynamics  # type: ignore[attr-defined]
-            out = _rnea(dyn.model, dyn.data, q, qd, qdd)
-            if sum(out.tolist()) * 0.0 == 0.0:
-                return out
+    try:  # three contiguous vectors of finite float64 (else TypeError or False): straight to Pinocchio
+        if finite_vectors(q, qd, qdd):
+            m, d = arm._arm5_model_data  # type: ignore[attr-defined]
+            return _rnea(m, d, q, qd, qdd)
     except (AttributeError, ValueError, TypeError, RuntimeError):
         pass
     dyn = _dyn(arm)
@@ -255,12 +255,11 @@ def nonlinear_effects(arm: Arm, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
 
 def mass_matrix(arm: Arm, q: np.ndarray) -> np.ndarray:
     """M(q) (kg m^2), symmetric positive definite: ``(..., n)`` -> ``(..., n, n)``."""
-    try:  # fast path, as in gravity_torque
-        if q.dtype is _F64 and q.ndim == 1:
-            dyn = arm._arm5_dynamics  # type: ignore[attr-defined]
-            out = _crba(dyn.model, dyn.data, q)
-            if out[0, 0] * 0.0 == 0.0:  # NaN or inf in q shows everywhere in M
-                return out
+    try:  # as in gravity_torque (the check is on q: M does not depend on the first joint's value)
+        s = sum(q.tolist())
+        if s.__class__ is float and s - s == 0.0:
+            m, d = arm._arm5_model_data  # type: ignore[attr-defined]
+            return _crba(m, d, q)
     except (AttributeError, ValueError, TypeError, RuntimeError):
         pass
     dyn = _dyn(arm)
@@ -274,12 +273,10 @@ def mass_matrix(arm: Arm, q: np.ndarray) -> np.ndarray:
 
 def forward_dynamics(arm: Arm, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """qdd = M(q)^-1 (tau - C(q, qd) qd - g(q)) (rad/s^2) under joint torques ``tau`` (N m), batched."""
-    try:  # fast path, as in gravity_torque
-        if q.dtype is _F64 and qd.dtype is _F64 and tau.dtype is _F64 and q.ndim == qd.ndim == tau.ndim == 1:
-            dyn = arm._arm5_dynamics  # type: ignore[attr-defined]
-            out = _aba(dyn.model, dyn.data, q, qd, tau)
-            if sum(out.tolist()) * 0.0 == 0.0:
-                return out
+    try:  # as in inverse_dynamics
+        if finite_vectors(q, qd, tau):
+            m, d = arm._arm5_model_data  # type: ignore[attr-defined]
+            return _aba(m, d, q, qd, tau)
     except (AttributeError, ValueError, TypeError, RuntimeError):
         pass
     dyn = _dyn(arm)
