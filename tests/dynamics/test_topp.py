@@ -92,6 +92,47 @@ def test_servo_models_bound_the_torque_along_their_speed_line() -> None:
     assert check_torque(arm, poly).success
 
 
+def _servo_arm(payload_kg: float = 0.05) -> Arm:
+    d = _c.paper_dict()
+    d["servos"] = {f"joint{i}": {"model": "MG996R", "voltage_v": 6.0} for i in range(1, 6)}
+    d["tool"] = {"payload_kg": payload_kg}
+    return Arm(ArmParams.from_dict(d))
+
+
+@pytest.mark.parametrize("seed", [100, 103])
+def test_servo_timing_follows_the_torque_speed_line_and_never_crosses_it(seed: int) -> None:
+    arm = _servo_arm()
+    path = JointPath.spline(_waypoints(arm, seed))
+    constant = time_path(arm, path, line_passes=0)  # constant torque at a speed cap
+    line = time_path(arm, path)
+    assert line.torque_speed_slope is not None and constant.torque_speed_slope is None
+    assert line.duration < 0.9 * constant.duration  # the speed cap is gone: much faster
+    assert time_path(arm, path, line_passes=1).duration >= line.duration * (1 - 1e-9)  # a further pass no slower
+    # the line at 1 kHz, torques from the test's own Newton-Euler
+    models = arm.params.servo_models
+    stall = np.array([m.stall_torque for m in models])
+    w0 = np.array([m.no_load_speed for m in models])
+    t = np.linspace(0.0, line.duration, int(line.duration * 1000) + 1)
+    S = line.sample(t)
+    dh, inert = arm.params.dh_table, _c.inertials_of(arm.params)
+    payload = _c.dh_with_offset_payload(arm)
+    tau = np.array(
+        [
+            _c.reference.newton_euler(dh, inert, q, v, a, payload=payload)
+            for q, v, a in zip(S.q, S.qd, S.qdd, strict=True)
+        ]
+    )
+    used = (np.abs(tau) + stall / w0 * np.abs(S.qd)) / stall  # 1: on the line
+    assert used.max() <= 1.0 + 1e-9
+    assert used.max() > 0.97  # the line is what limits it
+    assert (np.abs(S.qd) <= arm.velocity_limit * (1 + 1e-9)).all()
+    assert (np.abs(S.qdd) <= arm.acceleration_limit * (1 + 1e-9)).all()
+    report = check_torque(arm, line)  # the package's own check: same line, 0 breaks
+    assert report.success and report.margin >= 0.0
+    # faster than the constant bound allows anywhere: some joint turns beyond that timing's cap
+    assert (np.abs(S.qd) > constant.velocity_limit * 1.05).any()
+
+
 def test_bad_input_and_impossible_paths() -> None:
     arm = Arm.default()
     path = JointPath.spline(_waypoints(arm, 0))
@@ -99,6 +140,8 @@ def test_bad_input_and_impossible_paths() -> None:
         time_path(arm, path, torque_limit=0.01)  # below gravity
     with pytest.raises(TimingError, match="grid_points"):
         time_path(arm, path, grid_points=1)
+    with pytest.raises(TimingError, match="line_passes"):
+        time_path(arm, path, line_passes=-1)
     with pytest.raises(TimingError, match="velocity_limit"):
         time_path(arm, path, velocity_limit=[1.0, 2.0])
     with pytest.raises(TimingError, match="acceleration_limit"):

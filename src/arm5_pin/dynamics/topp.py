@@ -18,10 +18,14 @@ shrinks that limit by the excess and times again.
 The two-variable programs are solved exactly by eliminating u (Fourier-Motzkin): every pair of a
 lower and an upper bound on u gives a linear bound on x.
 
-Torque limits of a servo model: its torque-speed line |tau| <= T (1 - |qd| / w0) is not linear in
-(u, x); :func:`servo_torque_limits` replaces it by a constant T (1 - v / w0) at a joint speed cap
-v (by default half of what the holding torque leaves, as a fraction of w0), which the timing also
-enforces, so that the line holds everywhere.
+Torque limits of a servo model: its torque-speed line |tau| + k |qd| <= T (k = T / w0, w0 the
+no-load speed) is not linear in (u, x), since |qd| = |q'| sqrt(x). The first timing replaces it by
+a constant T (1 - v / w0) at a joint speed cap v (:func:`servo_torque_limits`). Each further one
+(``line_passes``, 2 by default) replaces sqrt(x) by its tangent at the previous timing's x0,
+sqrt(x0) / 2 + x / (2 sqrt(x0)), which is never below sqrt(x) (a concave function lies under its
+tangents): the rows stay linear, a profile within them is within the line everywhere, and the
+previous profile is within them (the tangent touches at x0), so each timing is at least as fast as
+the one before. The 1 kHz check then measures (|tau| + k |qd|) / T, the line itself.
 
 Example:
     >>> import numpy as np
@@ -128,6 +132,8 @@ class TimedPath:
         velocity_limit, acceleration_limit, torque_limit: The limits it was timed for ((n,) each;
             torque ``None`` without), after any tightening by the check.
         iterations: Timing passes (1 when the first one passed the 1 kHz check).
+        torque_speed_slope: ``None``: ``torque_limit`` is a constant bound on |tau|. Else k (N m per
+            rad/s, (n,)): the servos' torque-speed lines, |tau| + k |qd| <= ``torque_limit``.
     """
 
     path: JointPath
@@ -139,6 +145,7 @@ class TimedPath:
     acceleration_limit: np.ndarray
     torque_limit: np.ndarray | None
     iterations: int = 1
+    torque_speed_slope: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -320,25 +327,48 @@ def _coefficients(arm: Arm | None, path: JointPath, grid: np.ndarray, torque: bo
     return _Coefficients(p1, p2, a, b, c)
 
 
-def _rows(co: _Coefficients, vel: np.ndarray, acc: np.ndarray, trq: np.ndarray | None):
-    """Per grid point: x upper bounds, and rows (alpha u + beta x <= gamma) of the acceleration and torque limits."""
+def _rows(
+    co: _Coefficients,
+    vel: np.ndarray,
+    acc: np.ndarray,
+    trq: np.ndarray | None,
+    slope: np.ndarray | None = None,
+    r0: np.ndarray | None = None,
+):
+    """Per grid point: x upper bounds, and rows (alpha u + beta x <= gamma) of the acceleration and torque limits.
+
+    With ``slope`` k (N m per rad/s, (n,)) and ``r0`` (1/s, (N+1,), > 0) the torque rows are the
+    servo line |tau| + k |qd| <= trq with |qd| = |q'| sqrt(x) replaced by its tangent at x = r0^2,
+    |q'| (r0 / 2 + x / (2 r0)), which is never below it (sqrt is concave): linear in (u, x), and
+    a speed profile within these rows is within the line everywhere.
+    """
     p1, p2 = co.p1, co.p2
     with np.errstate(divide="ignore"):
         xmax = np.min(np.where(np.abs(p1) > 1e-12, (vel / np.abs(p1)) ** 2, np.inf), axis=1)
     A, B, L, C = [p1], [p2], [np.broadcast_to(acc, p1.shape)], [np.zeros_like(p1)]
+    D, E = [np.zeros_like(p1)], [np.zeros_like(p1)]  # the line's tangent: + D x on both rows, E off both limits
     if trq is not None and co.a is not None:
         A.append(co.a)
         B.append(co.b)
         L.append(np.broadcast_to(trq, p1.shape))
         C.append(co.c)
-    a_all = np.concatenate(A, axis=1)  # (N+1, m): |a u + b x + c| <= lim
+        if slope is not None and r0 is not None:
+            kp = np.abs(p1) * slope
+            D.append(kp / (2.0 * r0[:, None]))
+            E.append(kp * (0.5 * r0[:, None]))
+        else:
+            D.append(np.zeros_like(p1))
+            E.append(np.zeros_like(p1))
+    a_all = np.concatenate(A, axis=1)  # (N+1, m): |a u + b x + c| + d x + e <= lim
     b_all = np.concatenate(B, axis=1)
     lim = np.concatenate(L, axis=1)
     c_all = np.concatenate(C, axis=1)
-    # two rows each: a u + b x <= lim - c and -a u - b x <= lim + c
+    d_all = np.concatenate(D, axis=1)
+    e_all = np.concatenate(E, axis=1)
+    # two rows each: a u + (b + d) x <= lim - e - c and -a u + (d - b) x <= lim - e + c
     alpha = np.concatenate([a_all, -a_all], axis=1)
-    beta = np.concatenate([b_all, -b_all], axis=1)
-    gamma = np.concatenate([lim - c_all, lim + c_all], axis=1)
+    beta = np.concatenate([b_all + d_all, d_all - b_all], axis=1)
+    gamma = np.concatenate([lim - e_all - c_all, lim - e_all + c_all], axis=1)
     return xmax, alpha, beta, gamma
 
 
@@ -351,10 +381,12 @@ def _parametrize(
     extra_xmax: float,
     extra_u: float,
     scheme: str = "interpolation",
+    slope: np.ndarray | None = None,
+    r0: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """TOPP-RA's backward and forward passes: (x at the grid points, u per segment)."""
     N = len(grid) - 1
-    xmax, alpha, beta, gamma = _rows(co, vel, acc, trq)
+    xmax, alpha, beta, gamma = _rows(co, vel, acc, trq, slope, r0)
     xmax = np.minimum(xmax, extra_xmax)
     if math.isfinite(extra_u):  # |u| <= extra_u
         ones = np.ones((N + 1, 1))
@@ -428,6 +460,21 @@ def servo_torque_limits(
     return trq, vel
 
 
+def servo_torque_lines(arm: Arm, usable_fraction: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """The servos' torque-speed lines |tau| <= T' - k |qd|: ``(T' (n,) N m, k (n,) N m per rad/s)``.
+
+    T' = ``usable_fraction`` times the stall torque, k = T' / w0 (w0: the no-load speed); a joint
+    without a servo model gets T' = inf and k = 0 (no torque limit).
+    """
+    cap = np.full(arm.nq, np.inf)
+    slope = np.zeros(arm.nq)
+    for j, m in enumerate(arm.params.servo_models):
+        if m is not None:
+            cap[j] = usable_fraction * m.stall_torque
+            slope[j] = cap[j] / m.no_load_speed
+    return cap, slope
+
+
 def _limit(value: object, n: int, name: str, default: np.ndarray) -> np.ndarray:
     if value is None:
         return np.array(default, dtype=float)
@@ -442,8 +489,18 @@ def _limit(value: object, n: int, name: str, default: np.ndarray) -> np.ndarray:
     return v
 
 
-def _breaks(arm: Arm | None, timed: TimedPath, vel: np.ndarray, acc: np.ndarray, trq: np.ndarray | None):
-    """Worst ratio of value to limit per joint at ``CHECK_HZ``: velocity, acceleration, torque (or None)."""
+def _breaks(
+    arm: Arm | None,
+    timed: TimedPath,
+    vel: np.ndarray,
+    acc: np.ndarray,
+    trq: np.ndarray | None,
+    slope: np.ndarray | None = None,
+):
+    """Worst ratio of value to limit per joint at ``CHECK_HZ``: velocity, acceleration, torque (or None).
+
+    With ``slope`` k the torque's is (|tau| + k |qd|) / trq: the servo's torque-speed line.
+    """
     S = timed.sample(timed.times(CHECK_HZ))
     rv = np.max(np.abs(S.qd), axis=0) / vel
     ra = np.max(np.abs(S.qdd), axis=0) / acc
@@ -451,8 +508,10 @@ def _breaks(arm: Arm | None, timed: TimedPath, vel: np.ndarray, acc: np.ndarray,
     if trq is not None and arm is not None:
         from .rigid_body import inverse_dynamics
 
-        tau = inverse_dynamics(arm, S.q, S.qd, S.qdd)
-        rt = np.max(np.abs(tau), axis=0) / trq
+        tau = np.abs(inverse_dynamics(arm, S.q, S.qd, S.qdd))
+        if slope is not None:
+            tau += slope * np.abs(S.qd)
+        rt = np.max(tau, axis=0) / trq
     return rv, ra, rt
 
 
@@ -466,6 +525,7 @@ def time_path(
     grid_points: int = 1000,
     usable_fraction: float = 1.0,
     speed_fraction: float | None = None,
+    line_passes: int = 2,
     path_speed_limit: float = math.inf,
     path_acceleration_limit: float = math.inf,
     max_iterations: int = 5,
@@ -477,15 +537,20 @@ def time_path(
             velocity and acceleration limits only).
         path: The geometric path (:class:`JointPath`).
         velocity_limit, acceleration_limit: rad/s, rad/s^2 (scalar or ``(n,)``; default: the arm's).
-        torque_limit: N m per joint (``(n,)`` or scalar); ``None`` (default): from the arm's servo
-            models (:func:`servo_torque_limits`), none without models; ``False``: no torque limit.
+        torque_limit: N m per joint (``(n,)`` or scalar): a constant bound on |tau|; ``None``
+            (default): the arm's servo models' torque-speed lines (see ``line_passes``), none
+            without models; ``False``: no torque limit.
         grid_points: Segments of the grid (uniform in s).
         usable_fraction, speed_fraction: See :func:`servo_torque_limits` (the holding torque is
-            the largest gravity torque at the grid points).
+            the largest gravity torque at the grid points): the first timing of servo limits.
+        line_passes: With servo models, timings on their torque-speed lines after the first
+            (constant torque at a speed cap): each one replaces |qd| in |tau| <= T' (1 - |qd| / w0)
+            by its tangent in x = sd^2 at the previous timing's speed, an upper bound, so that each
+            is within the line and at least as fast as the one before. 0: the constant bound only.
         path_speed_limit, path_acceleration_limit: Bounds on sd (1/s) and |sdd| (1/s^2), e.g. a tool
             speed over the path length.
-        max_iterations: Timing passes at most; after each one the motion is sampled at 1 kHz and
-            every broken limit shrunk by its excess.
+        max_iterations: Timing passes at most (per line pass); after each one the motion is
+            sampled at 1 kHz and every broken limit shrunk by its excess.
 
     Raises:
         TimingError: Bad limits, or a path the limits cannot follow (a torque limit below gravity).
@@ -499,14 +564,17 @@ def time_path(
     acc = _limit(acceleration_limit, n, "acceleration_limit", arm.acceleration_limit if arm is not None else None)
     if isinstance(grid_points, bool) or not isinstance(grid_points, int) or grid_points < 2:
         raise TimingError("grid_points", f"expected an integer >= 2, got {grid_points!r}")
+    if isinstance(line_passes, bool) or not isinstance(line_passes, int) or line_passes < 0:
+        raise TimingError("line_passes", f"expected an integer >= 0, got {line_passes!r}")
     grid = np.linspace(0.0, 1.0, grid_points + 1)
     trq: np.ndarray | None
     servos = torque_limit is None and arm is not None and arm.params.has_servo_models
+    vel_first = vel
     if torque_limit is False or (torque_limit is None and not servos):
         trq = None
     elif servos:
         co = _coefficients(arm, path, grid, True)
-        trq, vel = servo_torque_limits(arm, vel, usable_fraction, speed_fraction, np.abs(co.c).max(axis=0))
+        trq, vel_first = servo_torque_limits(arm, vel, usable_fraction, speed_fraction, np.abs(co.c).max(axis=0))
     else:
         if arm is None:
             raise TimingError("torque_limit", "needs an arm (its dynamics)")
@@ -514,11 +582,47 @@ def time_path(
     if not servos:
         co = _coefficients(arm, path, grid, trq is not None)
     xcap = path_speed_limit**2
+    args = (arm, co, path, grid, acc, xcap, path_acceleration_limit, max_iterations)
+    timed = _time_checked(*args, vel_first, trq, None, None)
+    if not servos or line_passes == 0:
+        return timed
+    cap, slope = servo_torque_lines(arm, usable_fraction)
+    iterations = timed.iterations
+    for _ in range(line_passes):
+        r = np.sqrt(np.maximum(timed.x, 0.0))
+        r0 = np.maximum(r, max(1e-6 * float(r.max()), 1e-12))  # the tangent at any r0 > 0 is an upper bound
+        try:
+            nxt = _time_checked(*args, vel, cap, slope, r0)
+        except TimingError:  # pragma: no cover - the previous timing is within these rows; kept as it is
+            break
+        iterations += nxt.iterations
+        if nxt.duration > timed.duration:  # pragma: no cover - not slower in exact arithmetic
+            break
+        timed = nxt
+    timed.iterations = iterations
+    return timed
+
+
+def _time_checked(
+    arm: Arm | None,
+    co: _Coefficients,
+    path: JointPath,
+    grid: np.ndarray,
+    acc: np.ndarray,
+    xcap: float,
+    ucap: float,
+    max_iterations: int,
+    vel: np.ndarray,
+    trq: np.ndarray | None,
+    slope: np.ndarray | None,
+    r0: np.ndarray | None,
+) -> TimedPath:
+    """One timing, checked at ``CHECK_HZ`` and timed again with every broken limit shrunk by its excess."""
     v_t, a_t, t_t = vel.copy(), acc.copy(), None if trq is None else trq.copy()
     for it in range(1, max_iterations + 1):
-        x, u = _parametrize(co, grid, v_t, a_t, t_t, xcap, path_acceleration_limit)
-        timed = TimedPath(path, grid, x, u, _times(grid, x), v_t, a_t, t_t, it)
-        rv, ra, rt = _breaks(arm, timed, vel, acc, trq)
+        x, u = _parametrize(co, grid, v_t, a_t, t_t, xcap, ucap, "interpolation", slope, r0)
+        timed = TimedPath(path, grid, x, u, _times(grid, x), v_t, a_t, t_t, it, slope)
+        rv, ra, rt = _breaks(arm, timed, vel, acc, trq, slope)
         worst = max(float(rv.max()), float(ra.max()), float(rt.max()) if rt is not None else 0.0)
         if worst <= 1.0:
             return timed
@@ -533,4 +637,13 @@ def time_path(
     )
 
 
-__all__ = ["CHECK_HZ", "JointPath", "TimedPath", "TimedSamples", "TimingError", "servo_torque_limits", "time_path"]
+__all__ = [
+    "CHECK_HZ",
+    "JointPath",
+    "TimedPath",
+    "TimedSamples",
+    "TimingError",
+    "servo_torque_limits",
+    "servo_torque_lines",
+    "time_path",
+]
