@@ -10,8 +10,15 @@ compiled gravity kernel, Pinocchio in a Python loop). Timing: K random spline pa
 waypoints with torque limits of 1.15 x the largest gravity torque along the path + 0.02 N m, the
 same grid for both, timed by ``arm5_pin.dynamics.topp.time_path`` and by ``toppra`` (bench extra);
 each answer checked at 1 kHz by inverse dynamics (the worst ratio of |value| to its limit over
-velocity, acceleration and torque: <= 1 means no limit broken). Everything in the same run:
-ratios are meaningful on a noisy machine, absolute numbers are not.
+velocity, acceleration and torque: <= 1 means no limit broken). Servo lines: the same K paths on
+the arm with MG996R servos at 6 V and a 50 g payload, timed within the servos' torque-speed lines
+by the constant bound at a speed cap (``line_passes=0``) and by the tangent passes on the line
+(``line_passes=1, 2``), each answer checked at 1 kHz by ``check_torque`` (the line itself).
+
+The raw Pinocchio side of the per-call table is the bare call: pin's bindings return a new array
+(checked at the start of the run; were it a view into ``data``, the raw side would copy it out, as
+a caller who keeps the result must). Everything in the same run: ratios are meaningful on a noisy
+machine, absolute numbers are not.
 """
 
 from __future__ import annotations
@@ -24,8 +31,10 @@ import statistics
 import sys
 import time
 import timeit
+import tomllib
 import warnings
 from collections.abc import Callable
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -34,8 +43,9 @@ import pinocchio as pin
 sys.path.insert(0, str(Path(__file__).parent))
 from _common import emit  # noqa: E402
 
-from arm5_pin import Arm, _numba  # noqa: E402
+from arm5_pin import Arm, ArmParams, _numba  # noqa: E402
 from arm5_pin.description.urdf import link_inertial  # noqa: E402
+from arm5_pin.dynamics.check import check_torque  # noqa: E402
 from arm5_pin.dynamics.topp import JointPath, time_path  # noqa: E402
 
 warnings.filterwarnings("ignore")
@@ -142,6 +152,20 @@ def main() -> int:
         "| per call | arm5_pin (us) | raw Pinocchio (us) | ratio | roboticstoolbox (us) |",
         "|---|---|---|---|---|",
     ]
+    g1 = pin.computeGeneralizedGravity(model, data, q)
+    kept = g1.copy()
+    pin.computeGeneralizedGravity(model, data, q + 1.0)
+    fresh = bool(g1.flags.owndata and np.array_equal(g1, kept))
+    header = lines[-2:]
+    lines[-2:] = [
+        "raw Pinocchio returns a new array (the bare call is timed)"
+        if fresh
+        else "raw Pinocchio returns a view into data (timed with a copy out)",
+        f"load average at the start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores",
+        "",
+        *header,
+    ]
+    out = (lambda f: f) if fresh else (lambda f: lambda: f().copy())
     cases = {
         "gravity torque": (
             lambda: arm.gravity_torque(q),
@@ -165,7 +189,7 @@ def main() -> int:
         ),
     }
     for name, (ours, raw, peer) in cases.items():
-        t = paired_per_call_us({"ours": ours, "raw": raw}, number=20000)
+        t = paired_per_call_us({"ours": ours, "raw": out(raw)}, number=20000)
         p = f"{paired_per_call_us({'p': peer}, number=200, repeat=5)['p']:.1f}" if peer is not None else "not installed"
         lines.append(f"| {name} | {t['ours']:.2f} | {t['raw']:.2f} | {t['ours'] / t['raw']:.2f}x | {p} |")
 
@@ -239,8 +263,69 @@ def main() -> int:
             f"range {min(ratios):.4f} .. {max(ratios):.4f}; compute time median "
             f"{1e3 * statistics.median(t_mine):.1f} ms vs {1e3 * statistics.median(t_peer):.1f} ms",
         ]
+    lines += servo_line_table(args.paths, args.grid)
     emit("\n".join(lines), args.out)
     return 0
+
+
+def servo_arm() -> Arm:
+    """The paper's arm with MG996R servos at 6 V on every joint and 50 g at the tool."""
+    d = tomllib.loads(resources.files("arm5_pin").joinpath("data/arm5.toml").read_text("utf-8"))
+    d["servos"] = {name: {"model": "MG996R", "voltage_v": 6.0} for name in Arm.default().joint_names}
+    d["tool"] = {**d.get("tool", {}), "payload_kg": 0.05}
+    return Arm(ArmParams.from_dict(d))
+
+
+def servo_line_table(paths: int, grid: int) -> list[str]:
+    """Timing within the servos' torque-speed lines: the constant bound against the tangent passes."""
+    arm = servo_arm()
+    passes = (0, 1, 2)
+    lines = [
+        "",
+        f"## Timing within the servos' torque-speed lines: MG996R at 6 V, 50 g payload, {paths} paths, {grid} segments",
+        "",
+        "line_passes 0: constant torque at a speed cap (the first timing); 1, 2: tangent passes on the line. "
+        "margin: the smallest torque left at 1 kHz by check_torque, as a share of stall (< 0: a break).",
+        "",
+        "| path | "
+        + " | ".join(f"{p} passes (s)" for p in passes)
+        + " | 2 / 0 | "
+        + " | ".join(f"{p} ms" for p in passes)
+        + " | margin 0 | margin 2 | breaks (2) |",
+        "|---" * (2 * len(passes) + 5) + "|",
+    ]
+    gains, ms0, ms2, margins = [], [], [], []
+    for k in range(paths):
+        W = arm.random_configuration(5, 100 + k) * 0.5 + arm.neutral() * 0.5
+        P = JointPath.spline(W)
+        time_path(arm, P, grid_points=grid, line_passes=0)  # warm
+        res, ms = {}, {}
+        for p in passes:
+            t0 = time.perf_counter()
+            res[p] = time_path(arm, P, grid_points=grid, line_passes=p)
+            ms[p] = 1e3 * (time.perf_counter() - t0)
+        r0, r2 = check_torque(arm, res[0]), check_torque(arm, res[passes[-1]])
+        breaks = int((r2.margins < 0).sum())
+        d0, d2 = res[0].duration, res[passes[-1]].duration
+        gains.append(d2 / d0)
+        ms0.append(ms[0])
+        ms2.append(ms[passes[-1]])
+        margins.append(r2.margin)
+        lines.append(
+            f"| {k} | "
+            + " | ".join(f"{res[p].duration:.4f}" for p in passes)
+            + f" | {d2 / d0:.3f} | "
+            + " | ".join(f"{ms[p]:.0f}" for p in passes)
+            + f" | {r0.margin:.4f} | {r2.margin:.4f} | {breaks} |"
+        )
+    if gains:
+        lines += [
+            "",
+            f"duration on the line / constant bound: median {statistics.median(gains):.3f}, range "
+            f"{min(gains):.3f} .. {max(gains):.3f}; compute time median {statistics.median(ms2):.0f} ms vs "
+            f"{statistics.median(ms0):.0f} ms; smallest margin at 1 kHz {min(margins):.4f} (>= 0: no break)",
+        ]
+    return lines
 
 
 if __name__ == "__main__":
