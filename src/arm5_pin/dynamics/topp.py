@@ -131,7 +131,8 @@ class TimedPath:
         t: Time at each grid point (s), ``(N + 1,)``.
         velocity_limit, acceleration_limit, torque_limit: The limits it was timed for ((n,) each;
             torque ``None`` without), after any tightening by the check.
-        iterations: Timing passes (1 when the first one passed the 1 kHz check).
+        iterations: Timing passes (1 when the first one passed the 1 kHz check; the unchecked
+            passes before the last one on the servos' lines included).
         torque_speed_slope: ``None``: ``torque_limit`` is a constant bound on |tau|. Else k (N m per
             rad/s, (n,)): the servos' torque-speed lines, |tau| + k |qd| <= ``torque_limit``.
     """
@@ -546,7 +547,8 @@ def time_path(
         line_passes: With servo models, timings on their torque-speed lines after the first
             (constant torque at a speed cap): each one replaces |qd| in |tau| <= T' (1 - |qd| / w0)
             by its tangent in x = sd^2 at the previous timing's speed, an upper bound, so that each
-            is within the line and at least as fast as the one before. 0: the constant bound only.
+            is within the line and at least as fast as the one before; the last one is checked
+            at 1 kHz against the line. 0: the constant bound only.
         path_speed_limit, path_acceleration_limit: Bounds on sd (1/s) and |sdd| (1/s^2), e.g. a tool
             speed over the path length.
         max_iterations: Timing passes at most (per line pass); after each one the motion is
@@ -583,23 +585,22 @@ def time_path(
         co = _coefficients(arm, path, grid, trq is not None)
     xcap = path_speed_limit**2
     args = (arm, co, path, grid, acc, xcap, path_acceleration_limit, max_iterations)
-    timed = _time_checked(*args, vel_first, trq, None, None)
     if not servos or line_passes == 0:
-        return timed
+        return _time_checked(*args, vel_first, trq, None, None)  # vel_first: vel, or the servos' speed caps
+    # the servo lines: the constant bound, then tangent passes; only the last one is checked at 1 kHz
+    # (a reference profile needs no check: the tangent at any speed is an upper bound of the line)
     cap, slope = servo_torque_lines(arm, usable_fraction)
-    iterations = timed.iterations
-    for _ in range(line_passes):
-        r = np.sqrt(np.maximum(timed.x, 0.0))
-        r0 = np.maximum(r, max(1e-6 * float(r.max()), 1e-12))  # the tangent at any r0 > 0 is an upper bound
-        try:
-            nxt = _time_checked(*args, vel, cap, slope, r0)
-        except TimingError:  # pragma: no cover - the previous timing is within these rows; kept as it is
-            break
-        iterations += nxt.iterations
-        if nxt.duration > timed.duration:  # pragma: no cover - not slower in exact arithmetic
-            break
-        timed = nxt
-    timed.iterations = iterations
+    x, _ = _parametrize(co, grid, vel_first, acc, trq, xcap, path_acceleration_limit)
+    for p in range(line_passes):
+        r = np.sqrt(np.maximum(x, 0.0))
+        r0 = np.maximum(r, max(1e-6 * float(r.max()), 1e-12))
+        if p < line_passes - 1:
+            x, _ = _parametrize(co, grid, vel, acc, cap, xcap, path_acceleration_limit, "interpolation", slope, r0)
+    try:
+        timed = _time_checked(*args, vel, cap, slope, r0)
+    except TimingError:  # pragma: no cover - the line passes start from a profile within their rows
+        return _time_checked(*args, vel_first, trq, None, None)
+    timed.iterations += line_passes
     return timed
 
 
