@@ -211,7 +211,7 @@ def gravity_torque(arm: Arm, q: np.ndarray) -> np.ndarray:
         ConfigurationError: ``q`` is not finite numbers with last axis n.
     """
     try:  # one vector of finite floats: straight to Pinocchio (anything else, or a first call: below)
-        s = sum(q.tolist())  # a list of lists for (k, n): TypeError; an int for integers and booleans
+        s = sum(q.tolist()) if q.ndim == 1 else None  # an int for integers and booleans
         if s.__class__ is float and s - s == 0.0:  # NaN or inf (or a sum that overflows): the full check
             m, d = arm._arm5_model_data  # type: ignore[attr-defined]
             return _gravity(m, d, q)  # Pinocchio checks the length; it returns a new array
@@ -256,7 +256,7 @@ def nonlinear_effects(arm: Arm, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
 def mass_matrix(arm: Arm, q: np.ndarray) -> np.ndarray:
     """M(q) (kg m^2), symmetric positive definite: ``(..., n)`` -> ``(..., n, n)``."""
     try:  # as in gravity_torque (the check is on q: M does not depend on the first joint's value)
-        s = sum(q.tolist())
+        s = sum(q.tolist()) if q.ndim == 1 else None
         if s.__class__ is float and s - s == 0.0:
             m, d = arm._arm5_model_data  # type: ignore[attr-defined]
             return _crba(m, d, q)
