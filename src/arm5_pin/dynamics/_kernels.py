@@ -126,27 +126,41 @@ def gravity_batch(
     return None
 
 
-def _finite_vectors_py(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
-    """Whether ``a``, ``b``, ``c`` are 1-D float64 arrays of finite numbers (plain Python)."""
-    F = _F64
-    if a.dtype is not F or b.dtype is not F or c.dtype is not F or a.ndim != 1 or b.ndim != 1 or c.ndim != 1:
+_F64 = np.dtype(np.float64)
+
+
+def _finite_vector_py(a: np.ndarray) -> bool:
+    """Whether ``a`` is a 1-D float64 array of finite numbers (plain Python)."""
+    if a.dtype is not _F64 or a.ndim != 1:
         return False
-    s = sum(a.tolist()) + sum(b.tolist()) + sum(c.tolist())
+    s = sum(a.tolist())
     return s - s == 0.0  # NaN for a NaN or an infinity (or a sum that overflows: then not taken as finite)
 
 
-_F64 = np.dtype(np.float64)
+def _finite_vectors_py(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
+    """Whether ``a``, ``b``, ``c`` are 1-D float64 arrays of finite numbers (plain Python)."""
+    return _finite_vector_py(a) and _finite_vector_py(b) and _finite_vector_py(c)
+
 
 if ENABLED:
     import numba
 
-    @numba.njit("b1(f8[::1], f8[::1], f8[::1])", cache=True, nogil=True)
-    def finite_vectors(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:  # pragma: no cover - compiled
-        """Whether three contiguous float64 vectors hold only finite numbers (other types: ``TypeError``).
+    # explicit signatures: compiled when imported (cached), and any other argument type is a TypeError
+    @numba.njit("b1(f8[::1])", cache=True)  # keeps the GIL: releasing it costs more than the check
+    def finite_vector(a: np.ndarray) -> bool:  # pragma: no cover - compiled
+        """Whether a contiguous float64 vector holds only finite numbers (other types: ``TypeError``).
 
         x * 0 is 0 for every finite x and NaN for NaN and the infinities, so the sum cannot
         overflow: one pass, no false alarm.
         """
+        s = 0.0
+        for i in range(a.shape[0]):
+            s += a[i] * 0.0
+        return s == 0.0
+
+    @numba.njit("b1(f8[::1], f8[::1], f8[::1])", cache=True)  # keeps the GIL: releasing it costs more than the check
+    def finite_vectors(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:  # pragma: no cover - compiled
+        """:func:`finite_vector` of three vectors at once."""
         s = 0.0
         for i in range(a.shape[0]):
             s += a[i] * 0.0
@@ -157,4 +171,5 @@ if ENABLED:
         return s == 0.0
 
 else:  # pragma: no cover - exercised without numba
+    finite_vector = _finite_vector_py
     finite_vectors = _finite_vectors_py

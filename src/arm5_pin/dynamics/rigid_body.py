@@ -44,7 +44,7 @@ import pinocchio as pin
 
 from ..description.inertial import check_inertia
 from ..exceptions import ConfigurationError, ParamsError
-from ._kernels import finite_vectors, gravity_batch
+from ._kernels import finite_vector, finite_vectors, gravity_batch
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import Arm
@@ -210,9 +210,8 @@ def gravity_torque(arm: Arm, q: np.ndarray) -> np.ndarray:
     Raises:
         ConfigurationError: ``q`` is not finite numbers with last axis n.
     """
-    try:  # one vector of finite floats: straight to Pinocchio (anything else, or a first call: below)
-        s = sum(q.tolist()) if q.ndim == 1 else None  # an int for integers and booleans
-        if s.__class__ is float and s - s == 0.0:  # NaN or inf (or a sum that overflows): the full check
+    try:  # one contiguous vector of finite float64: straight to Pinocchio (else, or a first call: below)
+        if finite_vector(q):  # another type, shape or layout: TypeError
             m, d = arm._arm5_model_data  # type: ignore[attr-defined]
             return _gravity(m, d, q)  # Pinocchio checks the length; it returns a new array
     except (AttributeError, ValueError, TypeError, RuntimeError):
@@ -256,8 +255,7 @@ def nonlinear_effects(arm: Arm, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
 def mass_matrix(arm: Arm, q: np.ndarray) -> np.ndarray:
     """M(q) (kg m^2), symmetric positive definite: ``(..., n)`` -> ``(..., n, n)``."""
     try:  # as in gravity_torque (the check is on q: M does not depend on the first joint's value)
-        s = sum(q.tolist()) if q.ndim == 1 else None
-        if s.__class__ is float and s - s == 0.0:
+        if finite_vector(q):
             m, d = arm._arm5_model_data  # type: ignore[attr-defined]
             return _crba(m, d, q)
     except (AttributeError, ValueError, TypeError, RuntimeError):
