@@ -142,25 +142,30 @@ def _finite_vectors_py(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
     return _finite_vector_py(a) and _finite_vector_py(b) and _finite_vector_py(c)
 
 
-if ENABLED:
+def compiled_checks() -> tuple[object, object]:
+    """``(finite_vector, finite_vectors)``: compiled with numba (explicit signatures, so any other
+    argument type is a ``TypeError``; loaded from the cache, or compiled, on the first call), or the
+    plain-Python checks without numba."""
+    global _COMPILED
+    if _COMPILED is None:
+        _COMPILED = _compile() if ENABLED else (_finite_vector_py, _finite_vectors_py)
+    return _COMPILED
+
+
+_COMPILED: tuple[object, object] | None = None
+
+
+def _compile() -> tuple[object, object]:  # pragma: no cover - compiled
     import numba
 
-    # explicit signatures: compiled when imported (cached), and any other argument type is a TypeError
-    @numba.njit("b1(f8[::1])", cache=True)  # keeps the GIL: releasing it costs more than the check
-    def finite_vector(a: np.ndarray) -> bool:  # pragma: no cover - compiled
-        """Whether a contiguous float64 vector holds only finite numbers (other types: ``TypeError``).
-
-        x * 0 is 0 for every finite x and NaN for NaN and the infinities, so the sum cannot
-        overflow: one pass, no false alarm.
-        """
+    def finite_vector(a: np.ndarray) -> bool:
+        # x * 0 is 0 for every finite x and NaN for NaN and the infinities: no overflow, no false alarm
         s = 0.0
         for i in range(a.shape[0]):
             s += a[i] * 0.0
         return s == 0.0
 
-    @numba.njit("b1(f8[::1], f8[::1], f8[::1])", cache=True)  # keeps the GIL: releasing it costs more than the check
-    def finite_vectors(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:  # pragma: no cover - compiled
-        """:func:`finite_vector` of three vectors at once."""
+    def finite_vectors(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
         s = 0.0
         for i in range(a.shape[0]):
             s += a[i] * 0.0
@@ -170,6 +175,7 @@ if ENABLED:
             s += c[i] * 0.0
         return s == 0.0
 
-else:  # pragma: no cover - exercised without numba
-    finite_vector = _finite_vector_py
-    finite_vectors = _finite_vectors_py
+    # keeps the GIL: releasing it costs more than the check
+    one = numba.njit("b1(f8[::1])", cache=True)(finite_vector)
+    three = numba.njit("b1(f8[::1], f8[::1], f8[::1])", cache=True)(finite_vectors)
+    return one, three

@@ -44,12 +44,15 @@ import pinocchio as pin
 
 from ..description.inertial import check_inertia
 from ..exceptions import ConfigurationError, ParamsError
-from ._kernels import finite_vector, finite_vectors, gravity_batch
+from ._kernels import _finite_vector_py, _finite_vectors_py, compiled_checks, gravity_batch
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import Arm
 
 _ATTR = "_arm5_dynamics"
+# the input checks of the one-configuration calls: plain Python until the first arm's dynamics are
+# built, then compiled (numba loads them from its cache then, not when the package is imported)
+finite_vector, finite_vectors = _finite_vector_py, _finite_vectors_py
 _BOUND = "_arm5_model_data"  # (model, data) of the arm's dynamics, for the one-configuration calls
 _rnea = pin.rnea
 _gravity = pin.computeGeneralizedGravity
@@ -153,6 +156,8 @@ def dynamics_of(arm: Arm) -> ArmDynamics:
 
 
 def _attach(arm: Arm, dyn: ArmDynamics) -> None:
+    global finite_vector, finite_vectors
+    finite_vector, finite_vectors = compiled_checks()
     arm.__dict__[_ATTR] = dyn
     arm.__dict__[_BOUND] = (dyn.model, dyn.data)
 
