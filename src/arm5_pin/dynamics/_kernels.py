@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._numba import jit
+from .._numba import ENABLED, jit
 
 
 @jit(fastmath=False, error_model="numpy")
@@ -124,3 +124,58 @@ def gravity_batch(
                 cz = zx * dy - zy * dx
                 out[k, j] = -(cx * g[0] + cy * g[1] + cz * g[2])
     return None
+
+
+_F64 = np.dtype(np.float64)
+
+
+def _finite_vector_py(a: np.ndarray) -> bool:
+    """Whether ``a`` is a 1-D float64 array of finite numbers (plain Python)."""
+    if a.dtype is not _F64 or a.ndim != 1:
+        return False
+    s = sum(a.tolist())
+    return s - s == 0.0  # NaN for a NaN or an infinity (or a sum that overflows: then not taken as finite)
+
+
+def _finite_vectors_py(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
+    """Whether ``a``, ``b``, ``c`` are 1-D float64 arrays of finite numbers (plain Python)."""
+    return _finite_vector_py(a) and _finite_vector_py(b) and _finite_vector_py(c)
+
+
+def compiled_checks() -> tuple[object, object]:
+    """``(finite_vector, finite_vectors)``: compiled with numba (explicit signatures, so any other
+    argument type is a ``TypeError``; loaded from the cache, or compiled, on the first call), or the
+    plain-Python checks without numba."""
+    global _COMPILED
+    if _COMPILED is None:
+        _COMPILED = _compile() if ENABLED else (_finite_vector_py, _finite_vectors_py)
+    return _COMPILED
+
+
+_COMPILED: tuple[object, object] | None = None
+
+
+def _compile() -> tuple[object, object]:  # pragma: no cover - compiled
+    import numba
+
+    def finite_vector(a: np.ndarray) -> bool:
+        # x * 0 is 0 for every finite x and NaN for NaN and the infinities: no overflow, no false alarm
+        s = 0.0
+        for i in range(a.shape[0]):
+            s += a[i] * 0.0
+        return s == 0.0
+
+    def finite_vectors(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
+        s = 0.0
+        for i in range(a.shape[0]):
+            s += a[i] * 0.0
+        for i in range(b.shape[0]):
+            s += b[i] * 0.0
+        for i in range(c.shape[0]):
+            s += c[i] * 0.0
+        return s == 0.0
+
+    # keeps the GIL: releasing it costs more than the check
+    one = numba.njit("b1(f8[::1])", cache=True)(finite_vector)
+    three = numba.njit("b1(f8[::1], f8[::1], f8[::1])", cache=True)(finite_vectors)
+    return one, three
