@@ -15,6 +15,10 @@ Per joint, where the hardware and the description allow it:
 * the faults the servos report (:func:`faults_view`, :func:`fault_reason`): a fault stops the
   motion and its reason names the joint and the fault.
 
+:class:`PageView` is the part of :class:`~arm5_pin.panel.controller.PanelController` that
+builds the page's state (:meth:`PageView.snapshot`) and the 3-D scene's
+(:meth:`PageView.scene_view`) from these.
+
 Example:
     >>> import numpy as np
     >>> from arm5_pin.hardware.driver import DriverLimits
@@ -25,6 +29,7 @@ Example:
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -153,3 +158,56 @@ def scene_preview(preview: dict[str, Any] | None) -> dict[str, Any] | None:
     if preview is None:
         return None
     return {k: preview[k] for k in ("q", "position", "path")}
+
+
+class PageView:
+    """What the page of :class:`~arm5_pin.panel.controller.PanelController` shows."""
+
+    def snapshot(self) -> dict[str, Any]:
+        """Everything the page shows, as plain data (angles in rad, lengths in m, times in s)."""
+        q_cmd = self.q_cmd  # replaced, never changed in place
+        margin = None if self.margins is None else self.margins.update(q_cmd)  # outside the lock
+        caps = self.driver.capabilities
+        with self._lock:
+            st = self.status
+            q_board = self.board_q()
+            return {
+                "stop": None if self.stop is None else dict(self.stop),
+                "margin": margin,
+                "feedback": feedback_view(st, caps),
+                "faults": faults_view(st),
+                "q_cmd": self.q_cmd.tolist(),
+                "q_board": None if q_board is None else q_board.tolist(),
+                "motion": None if self._motion is None else self._motion.view(),
+                "speed": self.speed,
+                "programs": {k: len(p.steps) for k, p in self.programs.items()},
+                "collision": None if self.collision is None else dict(self.collision),
+                "twin": twin_view(self.twin_sample, self.error_history, self.twin.source),
+                "preview": preview_view(self.preview),
+                "events": [e[1] for e in self.events[-8:]],
+                "link": {
+                    "rtt_ms": self.rtt * 1e3,
+                    "retries": int(st.detail.get("retries", 0)) if st is not None else 0,
+                    "naks": self.naks,
+                    "errors": self.errors,
+                    "status_age_s": time.monotonic() - self.status_time if st is not None else None,
+                },
+                "board": board_view(st),
+            }
+
+    def joints_info(self) -> list[dict[str, Any]]:
+        """Name and limits (rad) of each joint."""
+        return joints_info(self.limits)
+
+    def scene_view(self) -> dict[str, Any]:
+        """What the 3-D scene shows: the commanded and reported poses, the tool trace, the preview."""
+        with self._lock:
+            q_board = self.board_q()
+            prev = self.preview
+            return {
+                "q_cmd": self.q_cmd.tolist(),
+                "q_board": None if q_board is None else q_board.tolist(),
+                "trace": list(self.trace),
+                "preview_full": scene_preview(prev),
+                "collision": None if self.collision is None else dict(self.collision),
+            }
