@@ -4,7 +4,7 @@ The panel's controller (:class:`arm5_pin.panel.PanelController`, 50 Hz) drives a
 emulated Feetech bus (six STS3215s, feedback read by every setpoint and every state poll) through
 a slow back-and-forth joint move, while a second thread builds the page's state
 (:meth:`PanelController.snapshot`) at the panel's broadcast rate, as the server does. The margins
-(:class:`arm5_pin.hardware.twin.MarginMonitor`: ``check_pose`` holding the commanded pose) are
+(:class:`arm5_pin.hands_on.twin.MarginMonitor`: ``check_pose`` holding the commanded pose) are
 computed in that thread, not in the control thread; the table shows what they cost the loop:
 
 * ``off``: no servo models (the margins are not computed);

@@ -16,10 +16,10 @@ from feetech_loopback import so101_toml
 from arm5_pin import Arm
 from arm5_pin.cli import main
 from arm5_pin.description import ArmParams
+from arm5_pin.hands_on.twin import LiveTwin
 from arm5_pin.hardware.drivers import open_driver
 from arm5_pin.hardware.feetech.driver import FeetechDriver
 from arm5_pin.hardware.feetech_sim import FeetechBus as EmulatedBus
-from arm5_pin.hardware.twin import LiveTwin
 
 START = ["0", "20", "-20", "20", "0", "10"]
 

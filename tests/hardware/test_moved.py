@@ -8,7 +8,7 @@ import importlib
 
 import pytest
 
-OLD = ["arm5_pin.hardware.jog", "arm5_pin.hardware.program", "arm5_pin.hardware.gamepad"]
+OLD = ["arm5_pin.hardware.jog", "arm5_pin.hardware.program", "arm5_pin.hardware.gamepad", "arm5_pin.hardware.twin"]
 
 
 @pytest.mark.parametrize("old", OLD)

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from arm5_pin.hands_on import JogSession, ScriptedKeys, parse_key_script, start_pose
+from arm5_pin.hands_on.twin import LiveTwin, TwinError
 from arm5_pin.hardware.ports import open_bridge
 from arm5_pin.hardware.protocol import Command, move_data
-from arm5_pin.hardware.twin import LiveTwin, ServoModel, TwinError
+from arm5_pin.hardware.servo_model import ServoModel
 from arm5_pin.motion.jog import JogController
 
 START = np.radians([90.0, 60.0, -30.0, 45.0, 90.0])

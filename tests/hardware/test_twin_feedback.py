@@ -18,9 +18,9 @@ import pytest
 
 from arm5_pin import Arm, ArmParams
 from arm5_pin.dynamics.check import check_pose
+from arm5_pin.hands_on.twin import LiveTwin, TwinError
 from arm5_pin.hardware.feetech.driver import FeetechDriver
 from arm5_pin.hardware.feetech_sim import FeetechBus as EmulatedBus
-from arm5_pin.hardware.twin import LiveTwin, TwinError
 
 TICK = 2 * math.pi / 4096  # rad
 

@@ -21,10 +21,10 @@ import pytest
 
 from arm5_pin import Arm, ArmParams
 from arm5_pin.dynamics.check import check_pose
+from arm5_pin.hands_on.twin import LOW_MARGIN, MarginMonitor, margin_flag
 from arm5_pin.hardware.feetech.driver import FeetechDriver
 from arm5_pin.hardware.feetech_sim import ErrorBit
 from arm5_pin.hardware.feetech_sim import FeetechBus as EmulatedBus
-from arm5_pin.hardware.twin import LOW_MARGIN, MarginMonitor, margin_flag
 from arm5_pin.panel import PanelController, view
 
 

@@ -170,7 +170,7 @@ def _start(args: argparse.Namespace, arm) -> np.ndarray:
 def _twin(args: argparse.Namespace, driver, arm):
     if not getattr(args, "twin", False):
         return None, None
-    from ..hardware.twin import LiveTwin
+    from ..hands_on.twin import LiveTwin
     from ..viz import ArmViewer
 
     viewer = ArmViewer(arm)

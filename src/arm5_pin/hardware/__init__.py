@@ -33,7 +33,7 @@ from .first_move import FirstMoveRefused
 from .ports import PortError
 from .protocol import ProtocolError
 from .servo import ServoMap
-from .twin import TwinError
+from .servo_model import TwinError
 
 __all__ = [
     "BridgeError",

@@ -37,7 +37,7 @@ from ..exceptions import Arm5Error
 if TYPE_CHECKING:
     from ..kinematics.model import Arm
     from .bridge import ServoBridge
-    from .twin import ServoModel
+    from .servo_model import ServoModel
 
 log = logging.getLogger(__name__)
 
@@ -310,13 +310,13 @@ def open_bridge(
     paper's arm).
 
     For ``sim`` the emulated board starts with the servo model ``servo_model`` (a
-    :class:`~arm5_pin.hardware.twin.ServoModel`; default: its defaults) and stops when the
+    :class:`~arm5_pin.hardware.servo_model.ServoModel`; default: its defaults) and stops when the
     bridge closes (``bridge.board`` is the :class:`~arm5_pin.hardware.emulator.EmulatedBoard`);
     ``eeprom`` keeps its EEPROM in a file between runs.
     """
     from .bridge import ServoBridge
     from .emulator import EmulatedBoard
-    from .twin import ServoModel
+    from .servo_model import ServoModel
 
     params = arm if isinstance(arm, ArmParams) else (arm.params if arm is not None else ArmParams.default())
     arm = arm if arm is not None else params

@@ -30,7 +30,7 @@ armed, so a host that dies mid-motion leaves the arm holding (or releasing, as t
 description says) within the watchdog time. What the page shows is built in
 :mod:`arm5_pin.panel.view`.
 
-The live twin (:class:`~arm5_pin.hardware.twin.LiveTwin`, fed with every setpoint and every
+The live twin (:class:`~arm5_pin.hands_on.twin.LiveTwin`, fed with every setpoint and every
 state the control thread reads) gives the tracking error: commanded minus actual, where actual
 is the measured pose when the servos measure it (bus servos), else the emulated servo model
 when the board has one, else the pose the board reports.
@@ -39,7 +39,7 @@ What the hardware reports per joint (measured angle, load, temperature, voltage,
 shown where :attr:`~arm5_pin.hardware.driver.ServoDriver.capabilities` says it exists; with
 servo models in the description, the torque margin of every servo holding the commanded pose
 (with the arm's payload) is computed outside the control thread, when the page's state is built
-(:class:`~arm5_pin.hardware.twin.MarginMonitor`, at most every ``margin_interval`` s). A fault
+(:class:`~arm5_pin.hands_on.twin.MarginMonitor`, at most every ``margin_interval`` s). A fault
 a servo reports (:attr:`~arm5_pin.hardware.driver.JointState.faults`: overload, overheat,
 voltage, ...) stops the motion, and the stop's reason names the joint and the fault.
 
@@ -74,8 +74,8 @@ import numpy as np
 
 from .. import _validate
 from .._query import CollisionQuery
+from ..hands_on.twin import LiveTwin, MarginMonitor, TwinSample
 from ..hardware.driver import JointState, ServoDriver
-from ..hardware.twin import LiveTwin, MarginMonitor, TwinSample
 from ..kinematics.model import Arm
 from ..planning.program import Program
 from .clearance import Clearance

@@ -6,9 +6,9 @@ Per joint, where the hardware and the description allow it:
 * the torque margin of the servo holding the commanded pose against gravity with the arm's
   payload (:func:`~arm5_pin.dynamics.check.check_pose`), when the description gives the joint
   a servo model (``[servos.<joint>] model = ...``):
-  :class:`~arm5_pin.hardware.twin.MarginMonitor`, recomputed at most every ``interval`` s and
+  :class:`~arm5_pin.hands_on.twin.MarginMonitor`, recomputed at most every ``interval`` s and
   only when the pose changed, flagged ``low`` under 20 % and ``stall`` under 0
-  (:func:`~arm5_pin.hardware.twin.margin_flag`);
+  (:func:`~arm5_pin.hands_on.twin.margin_flag`);
 * the servo's feedback (:func:`feedback_view`): measured angle, load, temperature, voltage and
   current, each only when :class:`~arm5_pin.hardware.driver.DriverCapabilities` says the
   hardware reports it (bus servos do, hobby servos on the Mega2560 report none of them);
@@ -35,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from ..hands_on.twin import TwinSample
 from ..hardware.driver import DriverCapabilities, DriverLimits, JointFault, JointState
-from ..hardware.twin import TwinSample
 
 #: The hardware's counters the page lists, where the hardware reports them
 #: (:attr:`~arm5_pin.hardware.driver.JointState.detail`: the Mega2560's STATUS).
@@ -131,7 +131,7 @@ def twin_view(
     sample: TwinSample | None, error_history: Sequence[float], source: str | None = None
 ) -> dict[str, Any] | None:
     """The live twin's tracking error: now, and the largest of the recent samples (rad);
-    ``source`` names what the actual arm is (:attr:`~arm5_pin.hardware.twin.LiveTwin.source`)."""
+    ``source`` names what the actual arm is (:attr:`~arm5_pin.hands_on.twin.LiveTwin.source`)."""
     if sample is None:
         return None
     if source is None:
