@@ -10,7 +10,10 @@ own, in this process:
   faults checked), as every second period does by default;
 * ``page state``: :meth:`PanelController.snapshot` (the torque margins at most every 0.2 s);
 * ``checked target``: :meth:`PanelController.check_q` (the driver's limits and the collision
-  callable).
+  callable);
+* ``page message off the socket``: what the server's reader does with a slider message of the
+  controlling page (the heartbeat, the look for an E-STOP, the queue), as for each of 2,000
+  queued ones (:class:`arm5_pin.panel.PanelServer`, not started).
 
 The collision callable is a plain function (the cost of the panel's own code, not of a scene).
 With ``--before REF`` the same calls are timed on the panel of a git revision too (``git archive
@@ -35,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-CASES = ("control period", "control period + poll", "page state", "checked target")
+CASES = ("control period", "control period + poll", "page state", "checked target", "page message off the socket")
 
 
 def so101_params():  # noqa: ANN201 - ArmParams of whichever tree is imported
@@ -55,7 +58,7 @@ def child(calls: int) -> dict[str, float]:
     from arm5_pin.hardware.feetech.driver import FeetechDriver
     from arm5_pin.hardware.feetech_sim import FeetechBus
     from arm5_pin.kinematics.model import Arm
-    from arm5_pin.panel import PanelController
+    from arm5_pin.panel import PanelController, PanelServer
 
     params = so101_params()
     bus = FeetechBus(params)
@@ -95,11 +98,34 @@ def child(calls: int) -> dict[str, float]:
         out["page state"] = timed(lambda k: c.snapshot(), calls)
         q = c.q_cmd.copy()
         out["checked target"] = timed(lambda k: c.check_q(q), calls)
+        server = PanelServer(c)
+        try:
+            page = _page(server)
+            text = json.dumps({"type": "joint", "index": 1, "value": 0.1})
+
+            def receive(k: int) -> None:
+                server._receive(page, text)
+                page.queue.clear()
+
+            out["page message off the socket"] = timed(receive, 20 * calls)
+        finally:
+            server.estop_socket.stop()
+            server._sock.close()
     finally:
         c.close()
         driver.close()
         bus.close()
     return out
+
+
+def _page(server):  # noqa: ANN001, ANN202 - a page of whichever tree is imported
+    """A controlling page of ``server`` without a socket (the reader never touches it)."""
+    import arm5_pin.panel.server as srv
+
+    page = srv._Client(None)
+    server.clients[page.id] = page
+    server.controlling = page.id
+    return page
 
 
 def main() -> None:
