@@ -34,7 +34,7 @@ def run_plan(
     One live setpoint per period (:meth:`~arm5_pin.hardware.driver.ServoDriver.send_setpoint`),
     every one checked against the limits before the first is sent, paced by the driver's clock
     (an emulated board's own, which may run slower than real time); the twin (optional) is told
-    each setpoint and, unless its threads run (:meth:`~arm5_pin.hardware.twin.LiveTwin.start`),
+    each setpoint and, unless its threads run (:meth:`~arm5_pin.hands_on.twin.LiveTwin.start`),
     sampled at its rate; command segments are logged as placeholders. Ends with a stop that
     lets the last setpoint finish, and returns when the hardware reports that it no longer moves
     (or after ``settle_timeout`` s); then the arm holds.

@@ -101,7 +101,7 @@ class JogSession:
         controller: The jog logic.
         keys: A key source (:class:`ScriptedKeys`, :class:`TerminalKeys` or anything with
             ``poll(now) -> [KeyEvent]``, ``done`` and ``end``).
-        twin: A :class:`~arm5_pin.hardware.twin.LiveTwin` sampled at its rate (optional).
+        twin: A :class:`~arm5_pin.hands_on.twin.LiveTwin` sampled at its rate (optional).
         tail: With scripted keys, seconds to keep running after the last event.
         names: Names for recorded waypoints, in order (then ``wp<k>``).
         on_step: Called with ``(t, JogStep)`` after each period (for a display).
@@ -114,7 +114,7 @@ class JogSession:
             script's key events fall on the grid of periods (a key held 0.3 s is held for 15
             periods of 20 ms), also when the host runs late and catches up.
 
-    The twin, when it has a sampling thread (:meth:`~arm5_pin.hardware.twin.LiveTwin.start`),
+    The twin, when it has a sampling thread (:meth:`~arm5_pin.hands_on.twin.LiveTwin.start`),
     samples and draws on its own; the loop only hands it each setpoint.
     """
 
