@@ -45,14 +45,23 @@ from numpy.typing import ArrayLike
 from .._query import CollisionQuery, as_query
 from .._validate import integer, nonnegative, positive
 from ..description.params import ArmParams
-from ..exceptions import InputError
 from ..trajectory import Resampleable
+from .board_status import board_seconds, board_status, driver_state, status_detail
+from .bridge_errors import (
+    BridgeError,
+    BridgeInputError,
+    NakError,
+    NoAnswerError,
+    PortClosedError,
+    PortNotFoundError,
+    StreamError,
+    SupplyLimitError,
+    VersionMismatchError,
+    command_name,
+)
 from .driver import (
-    CommandRefusedError,
     DriverCapabilities,
-    DriverError,
     DriverLimits,
-    DriverState,
     JointState,
     StreamReport,
 )
@@ -82,11 +91,14 @@ from .protocol import (
     stream_data,
 )
 from .servo import ServoMap
+from .setpoints import RATE_RANGE_HZ, SPEED_MARGIN, check_motion, check_rate, check_supply_current, samples
 
 if TYPE_CHECKING:
     from ..kinematics.model import Arm
 
 __all__ = [
+    "RATE_RANGE_HZ",
+    "SPEED_MARGIN",
     "BridgeError",
     "BridgeInputError",
     "NakError",
@@ -106,92 +118,6 @@ log = logging.getLogger(__name__)
 
 #: Longest MOVE the protocol can express (s).
 MAX_DURATION = 65.535
-
-
-def _name(cmd: int) -> str:
-    try:
-        return Command(cmd).name
-    except ValueError:
-        return f"command 0x{cmd:02X}"
-
-
-class BridgeError(DriverError):
-    """Base class of the serial bridge's errors."""
-
-
-class PortNotFoundError(BridgeError, OSError):
-    """The serial port does not exist or cannot be opened."""
-
-
-class PortClosedError(BridgeError):
-    """The bridge was used after :meth:`ServoBridge.close`, or the port went away."""
-
-
-class NoAnswerError(BridgeError, TimeoutError):
-    """The board did not answer a frame after every retry."""
-
-
-class VersionMismatchError(BridgeError):
-    """The board speaks another protocol version, or its configuration differs from the
-    arm description (joint count, pulse limits): regenerate and upload the firmware."""
-
-
-class NakError(BridgeError, CommandRefusedError):
-    """The board refused a command.
-
-    Attributes:
-        command: The refused command.
-        code: Why (:class:`~arm5_pin.hardware.protocol.ErrorCode`).
-        detail: More detail: the joint index for ``OUT_OF_RANGE``.
-    """
-
-    def __init__(self, command: int, code: ErrorCode, detail: int) -> None:
-        self.command = command
-        self.code = code
-        self.detail = detail
-        name = _name(command)
-        extra = {
-            ErrorCode.OUT_OF_RANGE: f" (joint {detail + 1})",
-            ErrorCode.BAD_ARGUMENT: f" (the field at data offset {detail})",
-            ErrorCode.STALE: " (the board has read newer frames: is another host talking to it?)",
-            ErrorCode.STALE_INDEX: " (a stream index that does not grow: is another stream running?)",
-        }.get(code, "")
-        super().__init__(f"the board refused {name}: {code.name}{extra}")
-
-
-class BridgeInputError(BridgeError, InputError):
-    """A bad argument to the bridge (a duration, a rate, a timeout); nothing was sent.
-
-    Attributes:
-        field: The argument, e.g. ``duration`` or ``rate_hz``.
-    """
-
-
-class SupplyLimitError(BridgeInputError):
-    """A stream whose predicted peak supply current exceeds the description's ``[power] current_a``
-    (from the servo models and the arm's dynamics); nothing was sent.
-
-    Attributes:
-        report: The :class:`~arm5_pin.dynamics.check.TorqueReport` of the setpoints.
-    """
-
-    def __init__(self, message: str, report: object) -> None:
-        self.report = report
-        super().__init__("trajectory", message)
-
-
-class StreamError(BridgeInputError):
-    """A trajectory to stream is malformed or faster than a joint's speed limit.
-
-    Attributes:
-        field: What is wrong (``trajectory``, ``times``, ``rate_hz``, or a joint name).
-    """
-
-
-#: Relative margin on the joint speed limit when checking a streamed trajectory.
-SPEED_MARGIN = 0.02
-#: Setpoint rates the bridge streams at (Hz); the board also needs 1/rate <= its watchdog.
-RATE_RANGE_HZ = (1.0, 1000.0)
 
 
 #: How far behind the bridge's newest ``seq`` (mod 256) an ESTOP frame written by another process
@@ -542,16 +468,7 @@ class ServoBridge:
     def state_of(self, st: Status) -> JointState:
         """A board's STATUS as a :class:`~arm5_pin.hardware.driver.JointState` (see
         :meth:`joint_state`)."""
-        if st.state == State.ESTOP:
-            state = DriverState.ESTOP
-        elif st.state == State.DISABLED:
-            state = DriverState.DISABLED
-        elif st.flags & Flag.STREAMING:
-            state = DriverState.STREAMING
-        elif st.flags & Flag.MOVING:
-            state = DriverState.MOVING
-        else:
-            state = DriverState.HOLDING
+        state = driver_state(st)
         q = None
         if st.flags & Flag.OUTPUTS_ON:
             pulses = np.array(st.pulse_us, dtype=float)
@@ -561,7 +478,7 @@ class ServoBridge:
                 q[~on] = np.nan
         detail = status_detail(st)
         detail["retries"] = self.retry_count  # the host's: frames sent again so far
-        return JointState(state=state, time=_board_seconds(st), q_command=q, detail=detail)
+        return JointState(state=state, time=board_seconds(st), q_command=q, detail=detail)
 
     def clock(self) -> float:
         """The board's clock (s since its reset): an emulated board's own (without serial
@@ -679,7 +596,7 @@ class ServoBridge:
     def status(self) -> Status:
         """The board's raw STATUS: its state, flags, pulse widths, error counters and uptime."""
         st = parse_status(self._transact(Command.STATUS).data)
-        self._clock_anchor = (_board_seconds(st), time.monotonic())
+        self._clock_anchor = (board_seconds(st), time.monotonic())
         return st
 
     def send_setpoint(self, q: ArrayLike, dt: float) -> None:
@@ -708,20 +625,7 @@ class ServoBridge:
 
     def _check_supply(self, times: np.ndarray, q: np.ndarray) -> None:
         """Refuse setpoints whose predicted peak supply current exceeds ``[power] current_a``."""
-        from ..dynamics.check import check_samples
-        from ..kinematics.model import Arm
-
-        if self._dynamics_arm is None:
-            self._dynamics_arm = Arm(self.params)
-        report = check_samples(self._dynamics_arm, times, q)
-        if not report.supply_ok:
-            k = int(np.argmax(report.supply_current))
-            raise SupplyLimitError(
-                f"the servos would draw {report.peak_supply_current:.3g} A at t = {times[k]:.3f} s, over the "
-                f"supply's {report.supply_limit:g} A ([power] current_a): slow the motion down, or force it "
-                "(force=True, arm5 stream --force)",
-                report,
-            )
+        check_supply_current(self.arm, times, q)
 
     def stream(
         self,
@@ -765,9 +669,7 @@ class ServoBridge:
                 1..1000 Hz or slower than the board's watchdog allows (nothing sent).
             NakError: The board refused a setpoint.
         """
-        rate_hz = positive(rate_hz, "rate_hz", error=StreamError, unit="Hz", maximum=RATE_RANGE_HZ[1])
-        if rate_hz < RATE_RANGE_HZ[0]:
-            raise StreamError("rate_hz", f"must be >= {RATE_RANGE_HZ[0]:g} Hz, got {rate_hz:g}")
+        rate_hz = check_rate(rate_hz, StreamError)
         dt_ms = max(1, round(1000.0 / rate_hz))
         watchdog_ms = round((self.info.watchdog if self.info else self.params.controller.watchdog) * 1000)
         if dt_ms > watchdog_ms:
@@ -776,42 +678,22 @@ class ServoBridge:
                 f"{rate_hz:g} Hz sends a setpoint every {dt_ms} ms, longer than the board's watchdog "
                 f"({watchdog_ms} ms): stream at >= {1000 / watchdog_ms:g} Hz",
             )
-        if isinstance(trajectory, Resampleable):
-            times, q = trajectory.resample(rate_hz)
-        elif isinstance(trajectory, tuple | list) and len(trajectory) == 2:
-            times, q = trajectory
-        else:
-            what = type(trajectory).__name__
-            raise StreamError("trajectory", f"expected a Trajectory or a (times, q) pair, got {what}")
-        try:
-            times = np.asarray(times, dtype=float)
-            q = np.asarray(q, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise StreamError("trajectory", f"times and q must be arrays of numbers: {exc}") from exc
-        if q.ndim != 2 or times.shape != (q.shape[0],) or q.shape[0] == 0:
-            raise StreamError(
-                "trajectory", f"expected times (N,) and q (N, {self.servo.n_joints}), got {times.shape} and {q.shape}"
-            )
-        if not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
-            raise StreamError("times", "must be finite and increasing")
+        times, q = samples(trajectory, rate_hz, self.servo.n_joints, StreamError)
         ticks = self.servo.ticks(q)
-        if check_speed and len(times) > 1:
-            speed = np.abs(np.diff(q, axis=0)) / np.diff(times)[:, None]
-            over = speed > self.params.velocity_limit * (1 + SPEED_MARGIN)
-            if over.any():
-                k, j = map(int, np.argwhere(over)[0])
-                raise StreamError(
-                    self.servo.names[j],
-                    f"needs {speed[k, j]:.3g} rad/s at t = {times[k]:.3f} s, the "
-                    f"limit is {self.params.velocity_limit[j]:.3g} rad/s",
-                )
-        if not isinstance(force, bool):
-            raise BridgeInputError("force", f"expected True or False, got {force!r}")
-        if checker is not None:
-            motion = trajectory if hasattr(trajectory, "sample") and hasattr(trajectory, "duration") else q
-            as_query(checker, "checker", BridgeInputError).require_free(motion, "stream")
-        if not force and self.params.power.current is not None and self.params.has_servo_models and len(times) > 1:
-            self._check_supply(times, q)
+        check_motion(
+            trajectory,
+            times,
+            q,
+            params=self.params,
+            names=self.servo.names,
+            velocity=self.params.velocity_limit,
+            check_speed=check_speed,
+            checker=checker,
+            force=force,
+            arm=lambda: self.arm,
+            speed_error=StreamError,
+            input_error=BridgeInputError,
+        )
         period = 1.0 / rate_hz
         retries0 = self.retry_count
         max_rtt = 0.0
@@ -888,7 +770,7 @@ class ServoBridge:
             if attempt:
                 self.retry_count += 1
                 level = logging.INFO if cmd == Command.HELLO else logging.WARNING
-                log.log(level, "no valid answer to %s (seq %d), retry %d", _name(cmd), seq, attempt)
+                log.log(level, "no valid answer to %s (seq %d), retry %d", command_name(cmd), seq, attempt)
             try:
                 with self._write_lock:
                     s.write(wire)
@@ -911,7 +793,8 @@ class ServoBridge:
                 raise ProtocolError("cmd", f"reply 0x{reply.cmd:02X} to command 0x{int(cmd):02X}")
             return reply
         raise NoAnswerError(
-            f"no answer from {self.port_name!r} to {_name(cmd)} after {self.retries + 1} attempts of {self.timeout:g} s"
+            f"no answer from {self.port_name!r} to {command_name(cmd)} after {self.retries + 1} attempts of "
+            f"{self.timeout:g} s"
         )
 
     def _wait_reply(self, s: serial.Serial, seq: int) -> Frame | None:
@@ -934,40 +817,3 @@ class ServoBridge:
                     # a frame-level NAK: the board could not read our frame (seq unknown)
                     return item
                 log.debug("ignoring a stale reply (seq %d, waiting for %d)", item.seq, seq)
-
-
-def status_detail(st: Status) -> dict[str, object]:
-    """A STATUS as plain data: every field by its name (``state`` and ``last_error`` by their
-    names, ``flags`` as the integer, ``pulse_us`` as a list), and ``flag_names`` (``"A|B"`` or
-    ``"-"``)."""
-    d: dict[str, object] = {k: getattr(st, k) for k in st.__dataclass_fields__}
-    d["state"], d["flags"], d["last_error"] = st.state.name, int(st.flags), st.last_error.name
-    d["pulse_us"] = list(st.pulse_us)
-    d["flag_names"] = "|".join(f.name for f in Flag if f in st.flags) or "-"
-    return d
-
-
-def board_status(state: JointState) -> Status:
-    """The raw STATUS a :class:`~arm5_pin.hardware.driver.JointState` of a bridge carries (the
-    inverse of :func:`status_detail`).
-
-    Raises:
-        BridgeInputError: ``state`` did not come from a bridge (no STATUS in its detail).
-    """
-    d = state.detail
-    try:
-        values = {k: d[k] for k in Status.__dataclass_fields__}
-        values["state"] = State[d["state"]]
-        values["flags"] = Flag(d["flags"])
-        values["last_error"] = ErrorCode[d["last_error"]]
-        values["pulse_us"] = tuple(d["pulse_us"])
-    except (KeyError, TypeError) as exc:
-        raise BridgeInputError("state", f"carries no board STATUS (missing {exc})") from exc
-    return Status(**values)
-
-
-def _board_seconds(st: Status) -> float:
-    """The board's uptime (s) at microsecond resolution: the microsecond clock (which wraps
-    after 71.6 minutes) unwrapped by the millisecond one."""
-    wraps = round((st.uptime * 1e6 - st.uptime_us) / 2**32)
-    return (st.uptime_us + wraps * 2**32) / 1e6

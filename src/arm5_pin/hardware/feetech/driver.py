@@ -45,7 +45,6 @@ import math
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -54,9 +53,8 @@ from ..._validate import integer, nonnegative, positive
 from ...description.bus import BusServo
 from ...description.params import ArmParams
 from ...description.servos import catalogue
-from ...exceptions import InputError, ParamsError
+from ...exceptions import ParamsError
 from ...trajectory import Resampleable
-from ..bridge import RATE_RANGE_HZ, SPEED_MARGIN, SupplyLimitError
 from ..driver import (
     DriverCapabilities,
     DriverLimits,
@@ -66,271 +64,31 @@ from ..driver import (
     ServoRangeError,
     StreamReport,
 )
-from .bus import BusError, FeetechBus, NoAnswerError
-from .protocol import (
-    CURRENT_A_PER_COUNT,
-    ERROR_KINDS,
-    FEEDBACK_SIZE,
-    FEEDBACK_START,
-    LOAD_PER_COUNT,
-    STS3215,
-    STS3215_MODEL_NUMBER,
-    TICKS_PER_TURN,
-    VOLT_PER_COUNT,
-    decode_value,
-    describe_error,
-    encode_value,
-    errors_of,
-    read,
-    sync_write,
+from ..setpoints import RATE_RANGE_HZ, check_motion, check_rate, check_supply_current, samples
+from .bus import BusError, FeetechBus
+from .checks import MODEL_NUMBERS, ServoInfo, check_servo, check_supply
+from .emulated import emulated_bus
+from .errors import (
+    CalibrationMismatchError,
+    DriverStateError,
+    DuplicateIdError,
+    FeetechDriverError,
+    FeetechInputError,
+    ServoFaultError,
+    ServoMissingError,
+    SupplyVoltageError,
+    WrongModelError,
 )
+from .feedback import Feedback, faults_of, in_si, read_feedback
+from .goals import GOAL_SIZE, GOAL_START, MAX_SPEED_TICKS, goal_block, line_rate_hz
+from .protocol import STS3215, VOLT_PER_COUNT, encode_value, sync_write
+from .ticks import RAD_PER_TICK, TickMap
 
 log = logging.getLogger(__name__)
 
 R = STS3215
-RAD_PER_TICK = 2.0 * math.pi / TICKS_PER_TURN
-#: The model number each catalogue bus servo reports.
-MODEL_NUMBERS: dict[str, int] = {"STS3215": STS3215_MODEL_NUMBER, "STS3215-12V": STS3215_MODEL_NUMBER}
-#: The goal block of one SYNC_WRITE: goal position, goal time, goal speed (42..47).
-GOAL_START, GOAL_SIZE = R["goal_position"].address, 6
-#: Largest goal speed the STS3215 takes (tick/s).
-MAX_SPEED_TICKS = 3400
 #: A joint counts as at its goal within this many ticks.
 SETTLE_TICKS = 3
-
-
-class FeetechDriverError(BusError):
-    """Base class of the errors of the Feetech driver that name a joint.
-
-    Attributes:
-        joint: The joint's name (``None`` where no single joint is to blame).
-        servo_id: Its servo's ID.
-        field: The register or setting at fault (``model_number``, ``present_voltage``, ...).
-    """
-
-    def __init__(self, message: str, *, joint: str | None = None, servo_id: int | None = None, field: str = "") -> None:
-        self.joint = joint
-        self.servo_id = servo_id
-        self.field = field
-        super().__init__(message)
-
-
-class ServoMissingError(FeetechDriverError):
-    """A configured servo does not answer its ID."""
-
-
-class DuplicateIdError(FeetechDriverError):
-    """More than one servo answers one ID (their answers collide on the line)."""
-
-
-class WrongModelError(FeetechDriverError):
-    """A servo reports another model number than its description's model."""
-
-
-class CalibrationMismatchError(FeetechDriverError):
-    """A servo's homing-offset register is not what calibration left: it was recalibrated
-    elsewhere or replaced."""
-
-
-class SupplyVoltageError(FeetechDriverError):
-    """The supply voltage a servo measures is outside its model's range (torque stays off)."""
-
-
-class DriverStateError(FeetechDriverError):
-    """A command the driver's state does not allow (a move with torque off, after an E-STOP)."""
-
-
-class ServoFaultError(FeetechDriverError):
-    """A servo reported an error (overload, overheat, voltage, ...): the motion stopped.
-
-    Attributes:
-        faults: Every fault reported.
-    """
-
-    def __init__(self, faults: Sequence[JointFault], ids: dict[str, int]) -> None:
-        self.faults = tuple(faults)
-        first = self.faults[0]
-        what = "; ".join(f"{f.joint} (ID {ids.get(f.joint)}): {f.kind}" for f in self.faults)
-        super().__init__(
-            f"the motion stopped: {what}. The other servos hold where they are; enable() re-arms once the "
-            "fault has cleared",
-            joint=first.joint,
-            servo_id=ids.get(first.joint),
-            field="status",
-        )
-
-
-class FeetechInputError(FeetechDriverError, InputError):
-    """A bad argument (a duration, a rate, a trajectory); nothing was sent.
-
-    Attributes:
-        field: The argument.
-    """
-
-    def __init__(self, field: str, message: str) -> None:
-        InputError.__init__(self, field, message)
-        self.joint = None
-        self.servo_id = None
-
-
-@dataclass(frozen=True)
-class ServoInfo:
-    """What :meth:`FeetechDriver.open` found of one servo.
-
-    Attributes:
-        joint: The joint's name.
-        id: The servo's ID.
-        model_number: The model number it reports.
-        firmware: Its firmware version (major, minor).
-        homing_offset: Its homing-offset register (ticks).
-        voltage: The supply voltage it measures (V).
-    """
-
-    joint: str
-    id: int
-    model_number: int
-    firmware: tuple[int, int]
-    homing_offset: int
-    voltage: float
-
-
-@dataclass(frozen=True)
-class Feedback:
-    """One SYNC_READ of every servo, in the arm's joint order (raw register values).
-
-    Attributes:
-        time: When it was read (s, host monotonic clock).
-        ticks: Present positions as reported (0..4095).
-        speed: Present speeds (tick/s, signed).
-        load: Present loads (0.1 % of the rated torque, signed).
-        voltage: Supply voltages (0.1 V).
-        temperature: Temperatures (deg C).
-        status: Error bits (status packet's error byte | status register).
-        moving: The moving flags.
-        current: Currents (6.5 mA).
-    """
-
-    time: float
-    ticks: np.ndarray
-    speed: np.ndarray
-    load: np.ndarray
-    voltage: np.ndarray
-    temperature: np.ndarray
-    status: np.ndarray
-    moving: np.ndarray
-    current: np.ndarray
-
-
-def line_rate_hz(n_servos: int, baud: int, feedback: bool = True) -> float:
-    """The highest setpoint rate (Hz) the line carries: one SYNC_WRITE of goals (and one SYNC_READ
-    of the feedback block with its answers) per setpoint, 10 bits per byte, no gaps.
-
-    Example:
-        >>> round(line_rate_hz(6, 1_000_000))
-        526
-    """
-    write = 8 + n_servos * (1 + GOAL_SIZE)
-    read = (8 + n_servos) + n_servos * (6 + FEEDBACK_SIZE) if feedback else 0
-    return baud / 10.0 / (write + read)
-
-
-def _decode_feedback(params: bytes) -> tuple[int, ...]:
-    def reg(name: str) -> int:
-        r = R[name]
-        off = r.address - FEEDBACK_START
-        return decode_value(r, params[off : off + r.size])
-
-    return tuple(
-        reg(n)
-        for n in (
-            "present_position",
-            "present_speed",
-            "present_load",
-            "present_voltage",
-            "present_temperature",
-            "status",
-            "moving",
-            "present_current",
-        )
-    )
-
-
-def emulated_bus(params: ArmParams, **kwargs: object):
-    """An emulated STS3215 bus (:class:`~arm5_pin.hardware.feetech_sim.FeetechBus`, not started) of
-    a description's bus servos: their IDs, each servo's homing offset, and each shaft mounted where
-    the calibration puts the joint's zero and direction, so that the joint angles the driver reads
-    are the emulated shafts' (``kwargs`` go to the bus: ``initial``, ``voltage``, ``eeprom``, ...)."""
-    from ..feetech_sim import FeetechBus as EmulatedBus
-
-    servos = [j.bus_servo for j in params.joints]
-    if not all(servos):
-        raise ParamsError("servos", "the description has no bus servos ([servos.<joint>] with bus = ...)")
-    mounting = [(s.zero_tick + s.homing_offset, s.direction) for s in servos]  # type: ignore[union-attr]
-    bus = EmulatedBus(params, ids=[s.id for s in servos], mounting=mounting, **kwargs)  # type: ignore[union-attr]
-    for s in servos:
-        if s.homing_offset:  # type: ignore[union-attr]
-            bus.servo(s.id).set("homing_offset", s.homing_offset, persist=True)  # type: ignore[union-attr]
-    return bus
-
-
-def check_servo(bus: FeetechBus, joint: str, s: BusServo, *, tries: int = 3, check_offset: bool = True) -> ServoInfo:
-    """Check that ``s`` answers its ID alone, reports its model's number and (``check_offset``)
-    holds the homing offset its description's calibration left; what it reports.
-
-    Raises:
-        ServoMissingError, DuplicateIdError, WrongModelError, CalibrationMismatchError: Name the
-            joint, the ID and the field.
-    """
-    answers, damaged = 0, False
-    for _ in range(tries):
-        answers, damaged = bus.probe(s.id)
-        if answers or damaged:
-            break
-    if answers == 1 and not damaged:  # two servos' answers to a PING may be the same bytes: read a position
-        position = read(s.id, R["present_position"])
-        for _ in range(2):  # damaged twice: not noise
-            answers, damaged = bus.probe(s.id, packet=position)
-            if answers == 1 and not damaged:
-                break
-    where = f"{joint} (ID {s.id})"
-    if answers == 0 and not damaged:
-        raise ServoMissingError(
-            f"{where}: no servo answers ID {s.id} on {bus.port_name}: check its cable and power, and its ID "
-            "(`arm5 bus scan`)",
-            joint=joint,
-            servo_id=s.id,
-            field="id",
-        )
-    if answers > 1 or damaged:
-        raise DuplicateIdError(
-            f"{where}: more than one servo answers ID {s.id} (their answers collide); give each servo its "
-            "own ID, one at a time on the bus (`arm5 bus set-id`)",
-            joint=joint,
-            servo_id=s.id,
-            field="id",
-        )
-    model = bus.read(s.id, R["model_number"])
-    want = MODEL_NUMBERS[s.model]
-    if model != want:
-        raise WrongModelError(
-            f"{where}: the servo reports model number {model}, the description's {s.model} is {want}",
-            joint=joint,
-            servo_id=s.id,
-            field="model_number",
-        )
-    offset = bus.read(s.id, R["homing_offset"])
-    if check_offset and offset != s.homing_offset:
-        raise CalibrationMismatchError(
-            f"{where}: the servo's homing offset is {offset} ticks, the description's calibration left "
-            f"{s.homing_offset}: the servo was recalibrated elsewhere or replaced; calibrate again "
-            "(`arm5 bus calibrate --redo`)",
-            joint=joint,
-            servo_id=s.id,
-            field="homing_offset",
-        )
-    fw = (bus.read(s.id, R["firmware_major"]), bus.read(s.id, R["firmware_minor"]))
-    volts = bus.read(s.id, R["present_voltage"]) * VOLT_PER_COUNT
-    return ServoInfo(joint, s.id, model, fw, offset, volts)
 
 
 class FeetechDriver:
@@ -387,11 +145,6 @@ class FeetechDriver:
         self._own_bus = bus is None
         self.info: tuple[ServoInfo, ...] = ()
         n = len(self.servos)
-        self._zero = np.array([s.zero_tick for s in self.servos])
-        self._dir = np.array([s.direction for s in self.servos], dtype=float)
-        lo = np.array([s.min_tick for s in self.servos], dtype=float)
-        hi = np.array([s.max_tick for s in self.servos], dtype=float)
-        self._band_lo = lo - 0.5 * (TICKS_PER_TURN - (hi - lo))  # unwrapped ticks fall in [band_lo, band_lo + 4096)
         models = [catalogue()[s.model] for s in self.servos]
         self._vrange = [m.voltage_range for m in models]
         speed_cap = np.array(
@@ -407,6 +160,7 @@ class FeetechDriver:
             velocity=np.minimum(params.velocity_limit, speed_cap),
             resolution=np.full(n, RAD_PER_TICK),
         )
+        self._map = TickMap(self.names, self.servos, self._limits.lower, self._limits.upper)
         self._capabilities = DriverCapabilities(
             position_feedback=True,
             load_feedback=True,
@@ -540,12 +294,11 @@ class FeetechDriver:
     # -- ticks and angles ----------------------------------------------------------------
     def _unwrap(self, ticks: np.ndarray) -> np.ndarray:
         """Reported ticks (0..4095) as unwrapped ticks in each servo's band around its calibrated range."""
-        t = np.asarray(ticks, dtype=float)
-        return self._band_lo + np.mod(t - self._band_lo, TICKS_PER_TURN)
+        return self._map.unwrap(ticks)
 
     def angles(self, ticks: np.ndarray) -> np.ndarray:
         """Joint angles (rad) of reported ticks ``(..., n)``."""
-        return self._dir * (self._unwrap(ticks) - self._zero) * RAD_PER_TICK
+        return self._map.angles(ticks)
 
     def ticks(self, q: object, field: str = "q") -> np.ndarray:
         """Unwrapped goal ticks (rounded) of joint angles ``q`` (rad, ``(..., n)``), checked against
@@ -554,34 +307,7 @@ class FeetechDriver:
         Raises:
             ServoRangeError: Outside a joint's limits, not finite, or the wrong shape (names the joint).
         """
-        qq = self._check(q, field)
-        return np.round(self._zero + self._dir * qq / RAD_PER_TICK)
-
-    def _check(self, q: object, field: str) -> np.ndarray:
-        try:
-            a = np.asarray(q, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ServoRangeError(field, "all", math.nan, f"expected joint angles (rad), got {q!r}") from exc
-        n = self.n_joints
-        if a.ndim == 0 or a.shape[-1] != n:
-            raise ServoRangeError(field, "all", math.nan, f"expected shape (..., {n}), got {a.shape}")
-        bad = ~np.isfinite(a)
-        if bad.any():
-            idx = tuple(np.argwhere(bad)[0])
-            raise ServoRangeError(field, self.names[idx[-1]], float(a[idx]), f"{a[idx]} is not a finite number")
-        lo, hi = self._limits.lower, self._limits.upper
-        out = (a < lo - 1e-9) | (a > hi + 1e-9)
-        if out.any():
-            idx = tuple(np.argwhere(out)[0])
-            j, v = idx[-1], float(a[idx])
-            raise ServoRangeError(
-                field,
-                self.names[j],
-                v,
-                f"{v:.6g} rad ({math.degrees(v):.4g} deg) is outside the calibrated range "
-                f"{math.degrees(lo[j]):.4g}..{math.degrees(hi[j]):.4g} deg (servo ID {self.servos[j].id})",
-            )
-        return np.clip(a, lo, hi)
+        return self._map.ticks(q, field)
 
     # -- the bus -------------------------------------------------------------------------
     def read_feedback(self) -> Feedback:
@@ -590,61 +316,18 @@ class FeetechDriver:
         Raises:
             ServoMissingError: A servo did not answer (names the joint).
         """
-        ids = [s.id for s in self.servos]
-        try:
-            got = self.bus.sync_read(FEEDBACK_START, FEEDBACK_SIZE, ids)
-        except NoAnswerError as exc:
-            joint = next(n for n, s in zip(self.names, self.servos, strict=True) if s.id == exc.servo_id)
-            what = "damaged answers to the feedback read" if exc.damaged else "no answer to the feedback read"
-            raise ServoMissingError(
-                f"{joint} (ID {exc.servo_id}): {what}: {exc}",
-                joint=joint,
-                servo_id=exc.servo_id,
-                field="checksum" if exc.damaged else "present_position",
-            ) from exc
-        rows = np.array([_decode_feedback(got[i].params) for i in ids], dtype=float)
-        errors = np.array([got[i].error for i in ids], dtype=int)
-        fb = Feedback(
-            time=time.monotonic(),
-            ticks=rows[:, 0],
-            speed=rows[:, 1],
-            load=rows[:, 2],
-            voltage=rows[:, 3],
-            temperature=rows[:, 4],
-            status=errors | rows[:, 5].astype(int),
-            moving=rows[:, 6].astype(bool),
-            current=rows[:, 7],
-        )
+        fb = read_feedback(self.bus, self.names, self.servos)
         self._last_feedback = fb
         return fb
 
     def _faults_of(self, fb: Feedback) -> tuple[JointFault, ...]:
-        out = []
-        for j, bits in enumerate(fb.status):
-            for b in errors_of(int(bits)):
-                detail = f"servo ID {self.servos[j].id} reports {describe_error(int(b))}"
-                if b & 0x01:
-                    detail += f" (supply {fb.voltage[j] * VOLT_PER_COUNT:.1f} V)"
-                if b & 0x04:
-                    detail += f" ({fb.temperature[j]:.0f} deg C)"
-                out.append(JointFault(joint=self.names[j], kind=ERROR_KINDS[b], detail=detail))
-        return tuple(out)
+        return faults_of(fb, self.names, self.servos)
 
     def _write_goals(self, goal: np.ndarray, speed: np.ndarray, joints: Sequence[int] | None = None) -> None:
         """SYNC_WRITE goal position, goal time 0 and goal speed (tick/s, >= 1) to the joints (default:
         the joints that follow commands)."""
         idx = np.flatnonzero(self._active) if joints is None else joints
-        data = {}
-        for j in idx:
-            tick = int(np.mod(goal[j], TICKS_PER_TURN))
-            spd = int(min(MAX_SPEED_TICKS, max(1, math.ceil(speed[j]))))
-            data[self.servos[j].id] = b"".join(
-                (
-                    encode_value(R["goal_position"], tick),
-                    encode_value(R["goal_time"], 0),
-                    encode_value(R["goal_speed"], spd),
-                )
-            )
+        data = {self.servos[j].id: goal_block(goal[j], speed[j]) for j in idx}
         self.bus.sync_write(GOAL_START, GOAL_SIZE, data)
 
     def _speed_limit_ticks(self) -> np.ndarray:
@@ -677,21 +360,7 @@ class FeetechDriver:
             SupplyVoltageError: A servo's supply is outside its model's range (names the joint).
         """
         fb = fb or self.read_feedback()
-        volts = fb.voltage * VOLT_PER_COUNT
-        for j in range(self.n_joints) if joints is None else joints:
-            lo, hi = self._vrange[j]
-            if not lo - 1e-9 <= volts[j] <= hi + 1e-9:
-                s = self.servos[j]
-                other = "STS3215-12V" if volts[j] > hi else "STS3215"
-                hint = f' (a {other} servo is model = "{other}")' if s.model.startswith("STS3215") else ""
-                raise SupplyVoltageError(
-                    f"{self.names[j]} (ID {s.id}): the supply measures {volts[j]:.1f} V, outside the {s.model}'s "
-                    f"{lo:g}..{hi:g} V{hint}: torque stays off",
-                    joint=self.names[j],
-                    servo_id=s.id,
-                    field="present_voltage",
-                )
-        return volts
+        return check_supply(fb.voltage * VOLT_PER_COUNT, self.names, self.servos, self._vrange, joints)
 
     def enable(self, joints: object = None) -> None:
         """Torque on for every joint (or only ``joints``, indices): the supply voltage is checked
@@ -833,9 +502,7 @@ class FeetechDriver:
         return np.where(self._active, goal, held)
 
     def _check_rate(self, rate_hz: float) -> float:
-        rate_hz = positive(rate_hz, "rate_hz", error=FeetechInputError, unit="Hz", maximum=RATE_RANGE_HZ[1])
-        if rate_hz < RATE_RANGE_HZ[0]:
-            raise FeetechInputError("rate_hz", f"must be >= {RATE_RANGE_HZ[0]:g} Hz, got {rate_hz:g}")
+        rate_hz = check_rate(rate_hz, FeetechInputError)
         top = self._capabilities.max_rate_hz
         if rate_hz > top:
             raise FeetechInputError(
@@ -869,44 +536,23 @@ class FeetechDriver:
             ServoFaultError: A servo reported an error: the others hold where they are.
         """
         rate_hz = self._check_rate(rate_hz)
-        if isinstance(trajectory, Resampleable):
-            times, q = trajectory.resample(rate_hz)
-        elif isinstance(trajectory, tuple | list) and len(trajectory) == 2:
-            times, q = trajectory
-        else:
-            raise FeetechInputError(
-                "trajectory", f"expected a Trajectory or a (times, q) pair, got {type(trajectory).__name__}"
-            )
-        try:
-            times = np.asarray(times, dtype=float)
-            q = np.asarray(q, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise FeetechInputError("trajectory", f"times and q must be arrays of numbers: {exc}") from exc
-        if q.ndim != 2 or times.shape != (q.shape[0],) or q.shape[0] == 0:
-            raise FeetechInputError(
-                "trajectory", f"expected times (N,) and q (N, {self.n_joints}), got {times.shape} and {q.shape}"
-            )
-        if not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
-            raise FeetechInputError("times", "must be finite and increasing")
+        times, q = samples(trajectory, rate_hz, self.n_joints, FeetechInputError)
         goals = self.ticks(q)
         dt = np.diff(times)
-        if check_speed and len(times) > 1:
-            speed = np.abs(np.diff(q, axis=0)) / dt[:, None]
-            over = speed > self._limits.velocity * (1 + SPEED_MARGIN)
-            if over.any():
-                k, j = map(int, np.argwhere(over)[0])
-                raise FeetechInputError(
-                    self.names[j],
-                    f"needs {speed[k, j]:.3g} rad/s at t = {times[k]:.3f} s, the limit is "
-                    f"{self._limits.velocity[j]:.3g} rad/s",
-                )
-        if not isinstance(force, bool):
-            raise FeetechInputError("force", f"expected True or False, got {force!r}")
-        if checker is not None:
-            motion = trajectory if hasattr(trajectory, "sample") and hasattr(trajectory, "duration") else q
-            as_query(checker, "checker", FeetechInputError).require_free(motion, "stream")
-        if not force and self.params.power.current is not None and self.params.has_servo_models and len(times) > 1:
-            self._check_supply_current(times, q)
+        check_motion(
+            trajectory,
+            times,
+            q,
+            params=self.params,
+            names=self.names,
+            velocity=self._limits.velocity,
+            check_speed=check_speed,
+            checker=checker,
+            force=force,
+            arm=self._dynamics_arm,
+            speed_error=FeetechInputError,
+            input_error=FeetechInputError,
+        )
         self._require_enabled("stream")
         period = 1.0 / rate_hz
         vmax = self._speed_limit_ticks()
@@ -957,19 +603,14 @@ class FeetechDriver:
             clock="host",
         )
 
-    def _check_supply_current(self, times: np.ndarray, q: np.ndarray) -> None:
-        from ...dynamics.check import check_samples
+    def _dynamics_arm(self):
+        """The arm's model, for the supply check."""
         from ...kinematics.model import Arm
 
-        report = check_samples(Arm(self.params), times, q)
-        if not report.supply_ok:
-            k = int(np.argmax(report.supply_current))
-            raise SupplyLimitError(
-                f"the servos would draw {report.peak_supply_current:.3g} A at t = {times[k]:.3f} s, over the "
-                f"supply's {report.supply_limit:g} A ([power] current_a): slow the motion down, or force it "
-                "(force=True, arm5 stream --force)",
-                report,
-            )
+        return Arm(self.params)
+
+    def _check_supply_current(self, times: np.ndarray, q: np.ndarray) -> None:
+        check_supply_current(self._dynamics_arm(), times, q)
 
     def send_setpoint(self, q: object, dt: float) -> None:
         """One live setpoint ``q`` (rad) to be reached in ``dt`` s (jog, panel): one SYNC_WRITE of
@@ -1079,13 +720,9 @@ class FeetechDriver:
         return JointState(
             state=state,
             time=fb.time,
-            q_command=None if goal is None else self._dir * (goal - self._zero) * RAD_PER_TICK,
+            q_command=None if goal is None else self._map.goal_angles(goal),
             q_measured=self.angles(fb.ticks),
-            velocity=self._dir * fb.speed * RAD_PER_TICK,
-            load=self._dir * fb.load * LOAD_PER_COUNT,
-            temperature=fb.temperature.copy(),
-            voltage=fb.voltage * VOLT_PER_COUNT,
-            current=fb.current * CURRENT_A_PER_COUNT,
+            **in_si(fb, self._map.direction),
             faults=faults,
             detail=self._detail(fb, state),
         )
