@@ -12,6 +12,7 @@ import numpy as np
 
 from ..exceptions import InputError
 from ..hardware.driver import JointState, ServoDriver
+from ..hardware.drivers import check_angles, driver_port, open_driver
 from ..hardware.emulator import EmulatedBoard
 from ..hardware.firmware_config import firmware_config_header
 from ..hardware.ports import SIM, is_emulated, open_bridge, register_sim, resolve_port, unregister_sim
@@ -59,7 +60,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_params_argument(p)
     p.set_defaults(func=cmd_send)
 
-    p = sub.add_parser("stream", help="stream a joint trajectory from a CSV file (t,joint1..joint5)")
+    p = sub.add_parser(
+        "stream",
+        help="stream a joint trajectory from a CSV file (t,joint1..joint5) to the Mega2560 board or the servo bus",
+    )
     _port(p)
     p.add_argument("file", metavar="FILE.csv", help="CSV with header t,joint1,...; s and rad")
     p.add_argument(
@@ -243,19 +247,16 @@ def cmd_send(args: argparse.Namespace) -> int:
 
 
 def cmd_stream(args: argparse.Namespace) -> int:
+    """``arm5 stream``: the CSV's setpoints through the arm's driver (the Mega2560 bridge, or the
+    Feetech bus for a bus arm: :func:`~arm5_pin.hardware.drivers.open_driver`), with the same
+    options and the same report on both; the measured tracking error where the servos measure."""
     params = load_params(args)
-    if params.has_bus_servos:  # the servos are on a serial bus: arm5 bus
-        from .bus import run_stream
-
-        return run_stream(args, params)
-    servo = ServoMap(params)
     t, q = read_csv(args.file, params.joint_names)
     if len(t) < 2:
-        raise ValueError(f"{args.file}: needs at least two samples")
-    servo.check_angles(q)  # every sample checked before anything is sent
+        raise InputError("FILE.csv", f"{args.file}: needs at least two samples")
+    check_angles(params, q)  # every sample checked before a port is opened
     rate = args.rate or 1.0 / float(np.median(np.diff(t)))
     n = len(t)
-
     twin = viewer = None
 
     def progress(k: int, total: int) -> None:
@@ -264,11 +265,11 @@ def cmd_stream(args: argparse.Namespace) -> int:
         if k == total or k % max(1, int(rate)) == 0:
             print(f"\r  {k}/{total} setpoints", end="", file=sys.stderr, flush=True)
 
-    port = resolve_port(args.port)
-    with open_bridge(port, params) as driver:
+    port = driver_port(params, args.port)
+    with open_driver(params, port) as driver:
         try:
             confirm_first_move(args, port, driver)
-            if args.twin:
+            if args.twin:  # measured positions where the servos measure them, solid; commanded, the ghost
                 from ..kinematics import Arm
                 from .hands_on import _twin
 
@@ -280,7 +281,7 @@ def cmd_stream(args: argparse.Namespace) -> int:
                 twin.start()
             report = driver.stream((t, q), rate, progress=progress, force=args.force)
             print(file=sys.stderr)
-            st = driver.joint_state()
+            st = driver.wait_settled()
         finally:
             if twin is not None:
                 twin.stop()
@@ -293,11 +294,15 @@ def cmd_stream(args: argparse.Namespace) -> int:
             f"twin: {len(twin.samples)} samples at {twin.rate():.1f} Hz ({clock}), {twin.drawn} drawn, "
             f"largest tracking error {max(errs, default=float('nan')):.1f} deg"
             + ("" if (w := twin.smallest_margin()) is None else f", smallest torque margin {100 * w[1]:.0f} % ({w[0]})")
+            + f" ({twin.source})"
         )
+    measured = ""
+    if report.max_tracking_error is not None:
+        measured = f"; largest measured tracking error {math.degrees(report.max_tracking_error):.1f} deg"
     print(
         f"streamed {report.setpoints} of {n} setpoints at {report.rate_hz:.1f} Hz by {clock} "
         f"(requested {rate:.1f} Hz), {report.retries} retries, longest round trip "
-        f"{report.max_rtt * 1e3:.1f} ms; board: {board_summary(st)}"
+        f"{report.max_rtt * 1e3:.1f} ms{measured}; board: {board_summary(st)}, {len(st.faults)} faults"
     )
     return 0
 

@@ -241,6 +241,10 @@ class StreamReport:
         rate_hz: Achieved setpoint rate by that clock (Hz): ``(setpoints - 1) / duration``.
         max_rtt: Longest round trip of one setpoint (s, host clock).
         clock: ``"board"`` (the hardware's own clock) or ``"host"`` (the wall clock).
+        max_tracking_error: Where the servos measure their position
+            (:attr:`DriverCapabilities.position_feedback`), the largest difference between a
+            setpoint and the position measured right after it was sent, over the joints and the
+            setpoints (rad); ``None`` where they measure nothing.
     """
 
     setpoints: int
@@ -249,6 +253,7 @@ class StreamReport:
     rate_hz: float
     max_rtt: float
     clock: str = "host"
+    max_tracking_error: float | None = None
 
 
 @runtime_checkable

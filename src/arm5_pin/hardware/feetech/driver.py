@@ -118,16 +118,12 @@ class FeetechDriver:
         bus: FeetechBus | None = None,
         open: bool = True,
     ) -> None:
-        if params is None or not params.has_bus_servos:
+        if params is None:
             raise ParamsError("servos", "the description has no bus servos ([servos.<joint>] with bus = ...)")
+        self._map = TickMap.of(params)  # every joint's servo calibrated
         self.params = params
         self.servos: tuple[BusServo, ...] = tuple(j.bus_servo for j in params.joints)  # type: ignore[misc]
         self.names = tuple(params.joint_names)
-        for name, s in zip(self.names, self.servos, strict=True):
-            if not s.calibrated:
-                raise ParamsError(
-                    f"servos.{name}", "not calibrated (no min_tick/max_tick): run `arm5 bus calibrate`", params.source
-                )
         self.ids = {n: s.id for n, s in zip(self.names, self.servos, strict=True)}
         spec = params.bus
         self.port_name = port or (spec.port if spec else None) or (bus.port_name if bus else None)
@@ -155,12 +151,11 @@ class FeetechDriver:
         )
         self._limits = DriverLimits(
             names=self.names,
-            lower=params.lower.copy(),
-            upper=params.upper.copy(),
+            lower=self._map.lower,
+            upper=self._map.upper,
             velocity=np.minimum(params.velocity_limit, speed_cap),
             resolution=np.full(n, RAD_PER_TICK),
         )
-        self._map = TickMap(self.names, self.servos, self._limits.lower, self._limits.upper)
         self._capabilities = DriverCapabilities(
             position_feedback=True,
             load_feedback=True,
@@ -528,7 +523,8 @@ class FeetechDriver:
         speeds with a 2 % margin, collisions with ``checker``, the supply current with
         ``[power] current_a`` unless ``force``). A servo that reports an error stops the stream.
         Ends with the servos on their way to the last setpoint (``MOVING``; :meth:`wait_settled`
-        waits until they hold it).
+        waits until they hold it). The report's ``max_tracking_error`` is the largest difference
+        between a setpoint and the position the servos measured right after it (rad).
 
         Raises:
             ServoRangeError, FeetechInputError, CollisionError, SupplyLimitError: Nothing sent.
@@ -557,7 +553,7 @@ class FeetechDriver:
         period = 1.0 / rate_hz
         vmax = self._speed_limit_ticks()
         retries0 = self.bus.counters.retries
-        max_rtt = 0.0
+        max_rtt = max_error = 0.0
         t0 = time.monotonic()
         first = last = t0
         prev = self._goal if self._goal is not None else goals[0]
@@ -584,6 +580,7 @@ class FeetechDriver:
                     fb = self.read_feedback()
                     self._raise_on_faults(fb)
                 max_rtt = max(max_rtt, time.monotonic() - last)
+                max_error = max(max_error, float(np.max(np.abs(self.angles(fb.ticks) - q[k]))))
                 prev = row
                 if progress is not None:
                     progress(k + 1, len(goals))
@@ -601,6 +598,7 @@ class FeetechDriver:
             rate_hz=(n - 1) / duration if n > 1 and duration > 0 else 0.0,
             max_rtt=max_rtt,
             clock="host",
+            max_tracking_error=max_error,
         )
 
     def _dynamics_arm(self):

@@ -11,6 +11,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ...description.bus import BusServo
+from ...description.params import ArmParams
+from ...exceptions import ParamsError
 from ..driver import ServoRangeError
 from .protocol import TICKS_PER_TURN
 
@@ -36,6 +38,23 @@ class TickMap:
         lo = np.array([s.min_tick for s in servos], dtype=float)
         hi = np.array([s.max_tick for s in servos], dtype=float)
         self.band_lo = lo - 0.5 * (TICKS_PER_TURN - (hi - lo))  # unwrapped ticks fall in [band_lo, band_lo + 4096)
+
+    @classmethod
+    def of(cls, params: ArmParams) -> TickMap:
+        """The tick map of a description's bus servos and joint limits.
+
+        Raises:
+            ParamsError: The description has no bus servos, or a joint is not calibrated.
+        """
+        if not params.has_bus_servos:
+            raise ParamsError("servos", "the description has no bus servos ([servos.<joint>] with bus = ...)")
+        servos = tuple(j.bus_servo for j in params.joints)
+        for name, s in zip(params.joint_names, servos, strict=True):
+            if not s.calibrated:  # type: ignore[union-attr]
+                raise ParamsError(
+                    f"servos.{name}", "not calibrated (no min_tick/max_tick): run `arm5 bus calibrate`", params.source
+                )
+        return cls(params.joint_names, servos, params.lower.copy(), params.upper.copy())  # type: ignore[arg-type]
 
     def unwrap(self, ticks: np.ndarray) -> np.ndarray:
         """Reported ticks (0..4095) as unwrapped ticks in each servo's band around its calibrated range."""
