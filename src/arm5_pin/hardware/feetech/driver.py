@@ -64,7 +64,7 @@ from ..driver import (
     ServoRangeError,
     StreamReport,
 )
-from ..setpoints import RATE_RANGE_HZ, check_motion, check_rate, check_supply_current, samples
+from ..setpoints import RATE_RANGE_HZ, check_motion, check_rate, samples
 from .bus import BusError, FeetechBus
 from .checks import MODEL_NUMBERS, ServoInfo, check_servo, check_supply
 from .emulated import emulated_bus
@@ -79,10 +79,11 @@ from .errors import (
     SupplyVoltageError,
     WrongModelError,
 )
-from .feedback import Feedback, faults_of, in_si, read_feedback
-from .goals import GOAL_SIZE, GOAL_START, MAX_SPEED_TICKS, goal_block, line_rate_hz
+from .feedback import Feedback, bus_report, faults_of, in_si, read_feedback
+from .goals import GOAL_SIZE, GOAL_START, MAX_SPEED_TICKS, goal_block, line_rate_hz, move_speed, setpoint_speed
 from .protocol import STS3215, VOLT_PER_COUNT, encode_value, sync_write
 from .ticks import RAD_PER_TICK, TickMap
+from .watchdog import HostWatchdog
 
 log = logging.getLogger(__name__)
 
@@ -179,10 +180,13 @@ class FeetechDriver:
         self._last_feedback: Feedback | None = None
         self._last_setpoint = 0.0
         self._live = False  # a live stream of send_setpoint (watched by the host's watchdog)
-        self._watchdog: threading.Thread | None = None
-        self._closing = threading.Event()
-        #: How often the host's watchdog stopped a live stream.
-        self.watchdog_trips = 0
+        self._watchdog = HostWatchdog(
+            params.controller.watchdog,
+            self._lock,
+            live=lambda: self._live and self._state == DriverState.STREAMING,
+            last=lambda: self._last_setpoint,
+            trip=self._watchdog_stop,
+        )
         if open:
             self.open()
 
@@ -208,6 +212,11 @@ class FeetechDriver:
     def last_feedback(self) -> Feedback | None:
         """The feedback read last (by any command), or ``None``."""
         return self._last_feedback
+
+    @property
+    def watchdog_trips(self) -> int:
+        """How often the host's watchdog stopped a live stream."""
+        return self._watchdog.trips
 
     @property
     def n_joints(self) -> int:
@@ -263,10 +272,7 @@ class FeetechDriver:
     def close(self) -> None:
         """Stop the watchdog and close the bus. The servos keep what they were told last (holding,
         or limp where torque is off); with ``watchdog_action = "release"`` torque goes off first."""
-        self._closing.set()
-        if self._watchdog is not None and self._watchdog is not threading.current_thread():
-            self._watchdog.join(2.0)
-        self._watchdog = None
+        self._watchdog.stop()
         if self._bus is not None:
             try:
                 if self.params.controller.watchdog_action == "release" and self._torque.any():
@@ -482,8 +488,7 @@ class FeetechDriver:
                 as_query(checker, "checker", FeetechInputError).require_free(path, "move_to")
             goal = self._merge(goal, here)
             vmax = self._speed_limit_ticks()
-            need = np.abs(goal - here) / duration if duration > 0 else vmax
-            speed = np.minimum(np.maximum(need, 1.0), vmax)
+            speed = move_speed(goal, here, duration, vmax)
             self._write_goals(goal, speed)
             self._goal = goal
             self._move_end = time.monotonic() + float(np.max(np.abs(goal - here) / speed))
@@ -607,9 +612,6 @@ class FeetechDriver:
 
         return Arm(self.params)
 
-    def _check_supply_current(self, times: np.ndarray, q: np.ndarray) -> None:
-        check_supply_current(self._dynamics_arm(), times, q)
-
     def send_setpoint(self, q: object, dt: float) -> None:
         """One live setpoint ``q`` (rad) to be reached in ``dt`` s (jog, panel): one SYNC_WRITE of
         the goals at the speed that gets there in ``dt``, then one SYNC_READ of the feedback.
@@ -636,54 +638,31 @@ class FeetechDriver:
             self._state = DriverState.STREAMING
             self._live = True
             self._last_setpoint = time.monotonic()
-            self._start_watchdog()
+            self._watchdog.start()
             fb = self.read_feedback()
             self._raise_on_faults(fb)
 
     def _setpoint_speed(self, goal: np.ndarray, prev: np.ndarray, dt: float, vmax: np.ndarray) -> np.ndarray:
-        """Each joint's goal speed (tick/s) for a setpoint ``dt`` s after ``prev``: the setpoints'
-        own speed with a quarter to spare, and at least what takes a joint that lags behind
-        (the last measured position) to the goal in ``dt``; at most the joint's speed limit.
-        The servos then move from setpoint to setpoint as the setpoints do, and a joint that
-        lags catches up (a repeated last setpoint is reached, not crawled to)."""
-        need = np.abs(goal - prev) / dt * 1.25
         fb = self._last_feedback
-        if fb is not None:
-            need = np.maximum(need, np.abs(goal - self._unwrap(fb.ticks)) / dt)
-        return np.minimum(np.maximum(need, 1.0), vmax)
+        return setpoint_speed(goal, prev, dt, vmax, None if fb is None else self._unwrap(fb.ticks))
 
-    def _start_watchdog(self) -> None:
-        if self._watchdog is not None and self._watchdog.is_alive():
-            return
-        self._closing.clear()
-        self._watchdog = threading.Thread(target=self._watch, name="feetech-watchdog", daemon=True)
-        self._watchdog.start()
-
-    def _watch(self) -> None:
+    def _watchdog_stop(self) -> None:
+        """No setpoint for longer than ``[controller] watchdog_ms``: hold the last setpoint, or
+        torque off (``watchdog_action = "release"``); the lock is held."""
+        self._live = False
         limit = self.params.controller.watchdog
-        while not self._closing.wait(min(0.02, limit / 4)):
-            if not self._live or self._state != DriverState.STREAMING:
-                continue
-            if time.monotonic() - self._last_setpoint <= limit:
-                continue
-            with self._lock:
-                live = self._live and self._state == DriverState.STREAMING
-                if not live or time.monotonic() - self._last_setpoint <= limit:
-                    continue
-                self._live = False
-                self.watchdog_trips += 1
-                try:
-                    if self.params.controller.watchdog_action == "release":
-                        log.warning("no setpoint for %.0f ms: torque off (watchdog_action = release)", limit * 1e3)
-                        self._torque_off()
-                        self._state = DriverState.DISABLED
-                        self._goal = None
-                    else:
-                        log.warning("no setpoint for %.0f ms: holding the last setpoint", limit * 1e3)
-                        self._state = DriverState.MOVING  # on the way to the last goal, then holding it
-                        self._move_end = time.monotonic()
-                except BusError as exc:
-                    log.error("the watchdog could not stop the arm: %s", exc)
+        try:
+            if self.params.controller.watchdog_action == "release":
+                log.warning("no setpoint for %.0f ms: torque off (watchdog_action = release)", limit * 1e3)
+                self._torque_off()
+                self._state = DriverState.DISABLED
+                self._goal = None
+            else:
+                log.warning("no setpoint for %.0f ms: holding the last setpoint", limit * 1e3)
+                self._state = DriverState.MOVING  # on the way to the last goal, then holding it
+                self._move_end = time.monotonic()
+        except BusError as exc:
+            log.error("the watchdog could not stop the arm: %s", exc)
 
     def _halt(self) -> None:
         fb = self.read_feedback()
@@ -728,20 +707,7 @@ class FeetechDriver:
     def _detail(self, fb: Feedback, state: DriverState) -> dict[str, object]:
         """The bus's own report: each servo's ID, reported tick, status bits and moving flag, the
         watchdog's trips and the line's counters (for displays; control never reads it)."""
-        c = self.bus.counters
-        return {
-            "state": state.name,
-            "ids": [s.id for s in self.servos],
-            "ticks": [int(t) for t in fb.ticks],
-            "status_bits": [int(b) for b in fb.status],
-            "moving": [bool(m) for m in fb.moving],
-            "torque_on": [bool(t) for t in self._torque],
-            "watchdog_trips": self.watchdog_trips,
-            "retries": c.retries,
-            "timeouts": c.timeouts,
-            "damaged_packets": c.damaged,
-            "packets": c.packets,
-        }
+        return bus_report(fb, state, self.servos, self._torque, self.watchdog_trips, self.bus.counters)
 
     def _settled(self, fb: Feedback) -> bool:
         """The move's time is over, no servo moves, and each is within a tick of its goal (or the

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...description.bus import BusServo
-from ..driver import JointFault
-from .bus import FeetechBus, NoAnswerError
+from ..driver import DriverState, JointFault
+from .bus import BusCounters, FeetechBus, NoAnswerError
 from .errors import ServoMissingError
 from .protocol import (
     CURRENT_A_PER_COUNT,
@@ -141,4 +141,30 @@ def in_si(fb: Feedback, direction: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-__all__ = ["FEEDBACK_REGISTERS", "Feedback", "decode_feedback", "faults_of", "in_si", "read_feedback"]
+def bus_report(
+    fb: Feedback,
+    state: DriverState,
+    servos: Sequence[BusServo],
+    torque: np.ndarray,
+    watchdog_trips: int,
+    counters: BusCounters,
+) -> dict[str, object]:
+    """The bus's own report (:attr:`~arm5_pin.hardware.driver.JointState.detail`): the state,
+    each servo's ID, reported tick, status bits, moving flag and torque, the watchdog's trips
+    and the line's counters (for displays; control never reads it)."""
+    return {
+        "state": state.name,
+        "ids": [s.id for s in servos],
+        "ticks": [int(t) for t in fb.ticks],
+        "status_bits": [int(b) for b in fb.status],
+        "moving": [bool(m) for m in fb.moving],
+        "torque_on": [bool(t) for t in torque],
+        "watchdog_trips": watchdog_trips,
+        "retries": counters.retries,
+        "timeouts": counters.timeouts,
+        "damaged_packets": counters.damaged,
+        "packets": counters.packets,
+    }
+
+
+__all__ = ["FEEDBACK_REGISTERS", "Feedback", "bus_report", "decode_feedback", "faults_of", "in_si", "read_feedback"]

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .protocol import FEEDBACK_SIZE, STS3215, TICKS_PER_TURN, encode_value
 
 R = STS3215
@@ -41,4 +43,26 @@ def line_rate_hz(n_servos: int, baud: int, feedback: bool = True) -> float:
     return baud / 10.0 / (write + read)
 
 
-__all__ = ["GOAL_SIZE", "GOAL_START", "MAX_SPEED_TICKS", "goal_block", "line_rate_hz"]
+def setpoint_speed(
+    goal: np.ndarray, prev: np.ndarray, dt: float, vmax: np.ndarray, here: np.ndarray | None = None
+) -> np.ndarray:
+    """Each joint's goal speed (tick/s) for a setpoint ``goal`` ``dt`` s after ``prev``
+    (unwrapped ticks): the setpoints' own speed with a quarter to spare, and at least what takes
+    a joint that lags behind (``here``, the last measured position) to the goal in ``dt``; at
+    most the joint's speed limit ``vmax`` (tick/s). The servos then move from setpoint to
+    setpoint as the setpoints do, and a joint that lags catches up (a repeated last setpoint is
+    reached, not crawled to)."""
+    need = np.abs(goal - prev) / dt * 1.25
+    if here is not None:
+        need = np.maximum(need, np.abs(goal - here) / dt)
+    return np.minimum(np.maximum(need, 1.0), vmax)
+
+
+def move_speed(goal: np.ndarray, here: np.ndarray, duration: float, vmax: np.ndarray) -> np.ndarray:
+    """Each joint's goal speed (tick/s) that takes it from ``here`` to ``goal`` (ticks) in
+    ``duration`` s (0: at once), at least 1, at most ``vmax`` (tick/s)."""
+    need = np.abs(goal - here) / duration if duration > 0 else vmax
+    return np.minimum(np.maximum(need, 1.0), vmax)
+
+
+__all__ = ["GOAL_SIZE", "GOAL_START", "MAX_SPEED_TICKS", "goal_block", "line_rate_hz", "move_speed", "setpoint_speed"]
