@@ -27,15 +27,10 @@ Example::
 
 from __future__ import annotations
 
-import errno
 import logging
 import math
-import mmap
-import tempfile
-import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -57,7 +52,6 @@ from .bridge_errors import (
     StreamError,
     SupplyLimitError,
     VersionMismatchError,
-    command_name,
 )
 from .driver import (
     DriverCapabilities,
@@ -67,15 +61,13 @@ from .driver import (
 )
 from .emulator import EmulatedBoard
 from .firmware_config import check_joint_count
+from .link import ESTOP_LINE_BEHIND, EStopLine, FrameLink
 from .protocol import (
-    NAK,
     PROTOCOL_VERSION,
     REPLY,
     Command,
-    ErrorCode,
     Flag,
     Frame,
-    FrameReader,
     HelloInfo,
     PoseInfo,
     ProtocolError,
@@ -85,7 +77,6 @@ from .protocol import (
     hello_data,
     move_data,
     parse_hello,
-    parse_nak,
     parse_pose,
     parse_status,
     stream_data,
@@ -97,7 +88,9 @@ if TYPE_CHECKING:
     from ..kinematics.model import Arm
 
 __all__ = [
+    "ESTOP_LINE_BEHIND",
     "RATE_RANGE_HZ",
+    "EStopLine",
     "SPEED_MARGIN",
     "BridgeError",
     "BridgeInputError",
@@ -118,35 +111,6 @@ log = logging.getLogger(__name__)
 
 #: Longest MOVE the protocol can express (s).
 MAX_DURATION = 65.535
-
-
-#: How far behind the bridge's newest ``seq`` (mod 256) an ESTOP frame written by another process
-#: goes (:meth:`ServoBridge.estop_line`): the board obeys an ESTOP whatever its seq, and a seq this
-#: far behind is stale, so it never moves the board's sequence window, whichever frames of the
-#: bridge are in flight (up to 63 either way).
-ESTOP_LINE_BEHIND = 64
-
-
-@dataclass(frozen=True)
-class EStopLine:
-    """What a process of its own needs to write an emergency stop on the bridge's port, without
-    this process (its threads, its interpreter lock) taking any part.
-
-    The process writes ``frames[seq[0]]`` to (a duplicate of) ``fd`` in one ``write``: the
-    ESTOP frame with the seq the bridge keeps in the shared byte ``seq`` (:data:`ESTOP_LINE_BEHIND`
-    behind its newest frame's), led by a 0x00 that ends whatever partial frame the board holds.
-
-    Attributes:
-        fd: The serial port's file descriptor (the bridge's own: pass a duplicate on).
-        frames: The wire bytes of the ESTOP frame for every seq 0..255.
-        seq_fd: A file descriptor of the shared byte (map it with ``mmap``, one byte).
-        seq: The shared byte itself, mapped in this process.
-    """
-
-    fd: int
-    frames: tuple[bytes, ...]
-    seq_fd: int
-    seq: mmap.mmap
 
 
 class ServoBridge:
@@ -199,26 +163,53 @@ class ServoBridge:
         self.servo = ServoMap(self.params)
         self._limits = self.servo.limits()
         self.port_name = port
-        self.timeout = positive(timeout, "timeout", error=BridgeInputError, unit="s")
-        self.retries = integer(retries, "retries", error=BridgeInputError, minimum=0, maximum=100)
+        self._link = FrameLink(
+            port,
+            positive(timeout, "timeout", error=BridgeInputError, unit="s"),
+            integer(retries, "retries", error=BridgeInputError, minimum=0, maximum=100),
+        )
         baud = self.params.controller.baud if baud is None else baud
         self.baud = integer(baud, "baud", error=BridgeInputError, minimum=1)
         self.board: EmulatedBoard | None = None
         self.info: HelloInfo | None = None
-        self.retry_count = 0
         self.connect_timeout = positive(connect_timeout, "connect_timeout", error=BridgeInputError, unit="s")
-        self._serial: serial.Serial | None = None
-        self._reader = FrameReader()
-        self._seq = 0
-        self._seq_file = None  # the shared byte of estop_line(), made when first asked for
-        self._seq_shared: mmap.mmap | None = None
-        self._write_lock = threading.Lock()  # a seq and its frame's bytes, one writer at a time
-        self._io_lock = threading.RLock()  # one exchange (frame and reply) at a time, for any thread
         self._stream_index = 0
         self._partial_mask = False  # ENABLE_JOINTS left some joints' outputs off
         self._clock_anchor: tuple[float, float] | None = None  # (board s, host monotonic s) at the last STATUS
         if connect:
             self.connect()
+
+    # -- the link ------------------------------------------------------------------------
+    @property
+    def timeout(self) -> float:
+        """How long to wait for each answer (s)."""
+        return self._link.timeout
+
+    @timeout.setter
+    def timeout(self, value: float) -> None:
+        self._link.timeout = value
+
+    @property
+    def retries(self) -> int:
+        """How often a frame is sent again after no (or a damaged) answer."""
+        return self._link.retries
+
+    @retries.setter
+    def retries(self, value: int) -> None:
+        self._link.retries = value
+
+    @property
+    def retry_count(self) -> int:
+        """Frames sent again so far."""
+        return self._link.retry_count
+
+    @property
+    def _seq(self) -> int:
+        return self._link.seq
+
+    @property
+    def _serial(self) -> serial.Serial | None:
+        return self._link.serial
 
     # -- the driver's description --------------------------------------------------------
     @property
@@ -272,14 +263,10 @@ class ServoBridge:
             self.board = EmulatedBoard(self.params)
             port = self.board.start()
         try:
-            self._serial = serial.Serial(port, self.baud, timeout=self.timeout, write_timeout=2.0)
-        except serial.SerialException as exc:
+            self._link.open(port, self.baud)  # and ends whatever partial frame the board holds
+        except PortNotFoundError:
             self._stop_board()
-            missing = isinstance(exc.errno, int) and exc.errno in (errno.ENOENT, errno.ENODEV, errno.ENXIO)
-            what = "does not exist" if missing else "cannot be opened"
-            raise PortNotFoundError(f"port {port!r} {what}: {exc}") from exc
-        self._serial.reset_input_buffer()
-        self._serial.write(b"\x00")  # end whatever partial frame the board holds
+            raise
         retries = self.retries
         self.retries = max(retries, math.ceil(self.connect_timeout / self.timeout) - 1)
         try:
@@ -329,16 +316,10 @@ class ServoBridge:
 
     def close(self) -> None:
         """Close the port (the board keeps holding its pose) and stop an emulated board."""
-        if self._serial is not None:
-            try:
-                self._serial.close()
-            finally:
-                self._serial = None
-        if self._seq_file is not None:
-            self._seq_shared.close()
-            self._seq_file.close()
-            self._seq_file = self._seq_shared = None
-        self._stop_board()
+        try:
+            self._link.close()
+        finally:
+            self._stop_board()
 
     def __enter__(self) -> ServoBridge:
         return self
@@ -385,12 +366,7 @@ class ServoBridge:
         the board after it (written late, or retried) is refused as STALE, as it should be after
         an emergency stop. Follow it with :meth:`estop` to confirm the state.
         """
-        s = self._port()
-        with self._write_lock:
-            try:
-                s.write(encode_frame(self._next_seq(), Command.ESTOP))
-            except (serial.SerialException, OSError) as exc:
-                raise PortClosedError(f"port {self.port_name!r} failed: {exc}") from exc
+        self._link.send_now(Command.ESTOP)
 
     def estop_line(self) -> EStopLine:
         """The port and the ESTOP frames for a process of its own that writes an emergency stop
@@ -405,22 +381,7 @@ class ServoBridge:
         Raises:
             PortClosedError: The bridge is closed.
         """
-        fd = self._port().fileno()
-        if self._seq_shared is None:
-            self._seq_file = tempfile.TemporaryFile(prefix="arm5-seq-")
-            self._seq_file.write(b"\x00")
-            self._seq_file.flush()
-            self._seq_shared = mmap.mmap(self._seq_file.fileno(), 1)
-            self._seq_shared[0] = (self._seq - ESTOP_LINE_BEHIND) & 0xFF
-        frames = tuple(b"\x00" + encode_frame(seq, Command.ESTOP) for seq in range(256))
-        return EStopLine(fd=fd, frames=frames, seq_fd=self._seq_file.fileno(), seq=self._seq_shared)
-
-    def _next_seq(self) -> int:
-        """The seq of a new frame (the write lock held); also kept for :meth:`estop_line`."""
-        self._seq = (self._seq + 1) & 0xFF
-        if self._seq_shared is not None:
-            self._seq_shared[0] = (self._seq - ESTOP_LINE_BEHIND) & 0xFF
-        return self._seq
+        return self._link.estop_line()
 
     def enable_joints(self, joints: int | list[int] | tuple[int, ...]) -> None:
         """Run the outputs of these joints only (0-based indices); the others stop between two
@@ -734,86 +695,18 @@ class ServoBridge:
     # -- frames -------------------------------------------------------------------------
     def send_raw(self, data: bytes) -> None:
         """Write raw bytes to the port (for tests of the firmware's error handling)."""
-        self._port().write(data)
+        self._link.send_raw(data)
 
     def read_frames(self, wait: float) -> list[Frame | ProtocolError]:
         """Every frame (or undecodable block) that arrives within ``wait`` seconds."""
-        s = self._port()
-        out: list[Frame | ProtocolError] = []
-        end = time.monotonic() + wait
-        while time.monotonic() < end:
-            s.timeout = max(0.0, min(0.05, end - time.monotonic()))
-            chunk = s.read(max(1, s.in_waiting))
-            out += list(self._reader.feed(chunk))
-        s.timeout = self.timeout
-        return out
+        return self._link.read_frames(wait)
 
     def request(self, cmd: int, data: bytes = b"") -> Frame:
         """Send one command and return the board's reply frame (NAKs raise :class:`NakError`)."""
-        return self._transact(cmd, data)
+        return self._link.transact(cmd, data)
 
     def _port(self) -> serial.Serial:
-        if self._serial is None:
-            raise PortClosedError(f"the bridge to {self.port_name!r} is closed")
-        return self._serial
+        return self._link.port()
 
     def _transact(self, cmd: int, data: bytes = b"") -> Frame:
-        with self._io_lock:
-            return self._exchange(cmd, data)
-
-    def _exchange(self, cmd: int, data: bytes) -> Frame:
-        s = self._port()
-        with self._write_lock:
-            seq = self._next_seq()
-        wire = encode_frame(seq, int(cmd), data)
-        for attempt in range(self.retries + 1):
-            if attempt:
-                self.retry_count += 1
-                level = logging.INFO if cmd == Command.HELLO else logging.WARNING
-                log.log(level, "no valid answer to %s (seq %d), retry %d", command_name(cmd), seq, attempt)
-            try:
-                with self._write_lock:
-                    s.write(wire)
-                reply = self._wait_reply(s, seq)
-            except (serial.SerialException, OSError) as exc:
-                raise PortClosedError(f"port {self.port_name!r} failed: {exc}") from exc
-            if reply is None:
-                continue
-            if reply.cmd == NAK:
-                nak = parse_nak(reply.data)
-                if nak.cmd == 0 and nak.code in (
-                    ErrorCode.BAD_CRC,
-                    ErrorCode.BAD_FRAME,
-                    ErrorCode.BAD_LENGTH,
-                    ErrorCode.OVERSIZE,
-                ):
-                    continue  # the frame was damaged on the way: send it again
-                raise NakError(nak.cmd, nak.code, nak.detail)
-            if reply.cmd != (int(cmd) | REPLY):
-                raise ProtocolError("cmd", f"reply 0x{reply.cmd:02X} to command 0x{int(cmd):02X}")
-            return reply
-        raise NoAnswerError(
-            f"no answer from {self.port_name!r} to {command_name(cmd)} after {self.retries + 1} attempts of "
-            f"{self.timeout:g} s"
-        )
-
-    def _wait_reply(self, s: serial.Serial, seq: int) -> Frame | None:
-        end = time.monotonic() + self.timeout
-        while True:
-            left = end - time.monotonic()
-            if left <= 0:
-                return None
-            s.timeout = left
-            chunk = s.read(max(1, s.in_waiting))
-            if not chunk:
-                return None
-            for item in self._reader.feed(chunk):
-                if isinstance(item, ProtocolError):
-                    log.debug("damaged reply: %s", item)
-                    continue
-                if item.seq == seq:
-                    return item
-                if item.cmd == NAK and item.data[:1] == b"\x00":
-                    # a frame-level NAK: the board could not read our frame (seq unknown)
-                    return item
-                log.debug("ignoring a stale reply (seq %d, waiting for %d)", item.seq, seq)
+        return self._link.transact(cmd, data)
