@@ -81,7 +81,7 @@ from .errors import (
 )
 from .feedback import Feedback, bus_report, faults_of, in_si, read_feedback
 from .goals import GOAL_SIZE, GOAL_START, MAX_SPEED_TICKS, goal_block, line_rate_hz, move_speed, setpoint_speed
-from .protocol import STS3215, VOLT_PER_COUNT, encode_value, sync_write
+from .protocol import FEEDBACK_SIZE, FEEDBACK_START, STS3215, TICKS_PER_TURN, VOLT_PER_COUNT, encode_value, sync_write
 from .ticks import RAD_PER_TICK, TickMap
 from .watchdog import HostWatchdog
 
@@ -755,7 +755,15 @@ class FeetechDriver:
 
 
 __all__ = [
+    "FEEDBACK_SIZE",
+    "FEEDBACK_START",
+    "GOAL_SIZE",
+    "GOAL_START",
+    "MAX_SPEED_TICKS",
     "MODEL_NUMBERS",
+    "RAD_PER_TICK",
+    "SETTLE_TICKS",
+    "TICKS_PER_TURN",
     "CalibrationMismatchError",
     "DriverStateError",
     "DuplicateIdError",
