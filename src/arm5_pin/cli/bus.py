@@ -16,7 +16,7 @@ import numpy as np
 from ..description.bus import MAX_BUS_ID, TICKS_PER_TURN, BusServo
 from ..description.params import ArmParams
 from ..exceptions import InputError
-from ..hardware.drivers import bus_port
+from ..hardware.drivers import bus_port, driver_port, open_driver
 from ..hardware.feetech.bus import FeetechBus
 from ..hardware.feetech.calibrate import (
     BusCalibrationError,
@@ -369,13 +369,12 @@ def cmd_verify(args: argparse.Namespace) -> int:
     return 1 if any(r["problems"] for r in rows) else 0
 
 
-# -- status, send, stream on a bus arm (arm5 status / send / stream hand a bus arm over here) ----
+# -- status and send on a bus arm (arm5 status / send hand a bus arm over here; arm5 stream is one command) --
 
 
 def _driver(args: argparse.Namespace, params: ArmParams, *, open: bool = True):
-    from ..hardware.feetech.driver import FeetechDriver
-
-    return FeetechDriver(bus_port(params, args.port), params, open=open)
+    """The bus arm's driver, chosen and opened as every command does (:func:`open_driver`)."""
+    return open_driver(params, driver_port(params, args.port), open=open)
 
 
 def run_status(args: argparse.Namespace, params: ArmParams) -> int:
