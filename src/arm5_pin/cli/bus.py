@@ -16,7 +16,7 @@ import numpy as np
 from ..description.bus import MAX_BUS_ID, TICKS_PER_TURN, BusServo
 from ..description.params import ArmParams
 from ..exceptions import InputError
-from ..hardware.drivers import bus_port
+from ..hardware.drivers import bus_port, driver_port, open_driver
 from ..hardware.feetech.bus import FeetechBus
 from ..hardware.feetech.calibrate import (
     BusCalibrationError,
@@ -369,13 +369,12 @@ def cmd_verify(args: argparse.Namespace) -> int:
     return 1 if any(r["problems"] for r in rows) else 0
 
 
-# -- status, send, stream on a bus arm (arm5 status / send / stream hand a bus arm over here) ----
+# -- status and send on a bus arm (arm5 status / send hand a bus arm over here; arm5 stream is one command) --
 
 
 def _driver(args: argparse.Namespace, params: ArmParams, *, open: bool = True):
-    from ..hardware.feetech.driver import FeetechDriver
-
-    return FeetechDriver(bus_port(params, args.port), params, open=open)
+    """The bus arm's driver, chosen and opened as every command does (:func:`open_driver`)."""
+    return open_driver(params, driver_port(params, args.port), open=open)
 
 
 def run_status(args: argparse.Namespace, params: ArmParams) -> int:
@@ -440,63 +439,4 @@ def run_send(args: argparse.Namespace, params: ArmParams) -> int:
             arm.move_to(q, args.duration)
         st = arm.wait_settled()
     print("measured " + " ".join(f"{v:.1f}" for v in np.degrees(st.q_measured)) + " deg")
-    return 0
-
-
-def run_stream(args: argparse.Namespace, params: ArmParams) -> int:
-    """``arm5 stream`` on a bus arm: the CSV's setpoints, each one SYNC_WRITE and one SYNC_READ;
-    the tracking error is the measured one."""
-    from ..trajectory import read_csv
-
-    t, q = read_csv(args.file, params.joint_names)
-    if len(t) < 2:
-        raise InputError("FILE.csv", f"{args.file}: needs at least two samples")
-    arm = _driver(args, params, open=False)
-    arm.ticks(q)  # every sample checked before anything is sent
-    rate = args.rate or 1.0 / float(np.median(np.diff(t)))
-    errors: list[float] = []
-    twin = viewer = None
-
-    def progress(k: int, total: int) -> None:
-        if twin is not None:  # the twin samples and draws in threads of its own
-            twin.command(q[k - 1])
-        fb = arm.last_feedback
-        if fb is not None:
-            errors.append(float(np.max(np.abs(arm.angles(fb.ticks) - q[k - 1]))))
-        if k == total or k % max(1, int(rate)) == 0:
-            print(f"\r  {k}/{total} setpoints", end="", file=sys.stderr, flush=True)
-
-    with arm:
-        arm.open()
-        try:
-            if args.twin:  # the measured positions, solid; the commanded ones, the ghost
-                from ..kinematics import Arm
-                from .hands_on import _twin
-
-                twin, viewer = _twin(args, arm, Arm(params))
-            arm.enable()
-            arm.move_to(q[0], 2.0)
-            arm.wait_settled()
-            if twin is not None:
-                twin.start()
-            report = arm.stream((t, q), rate, progress=progress, force=args.force)
-            print(file=sys.stderr)
-            st = arm.wait_settled()
-        finally:
-            if twin is not None:
-                twin.stop()
-            if viewer is not None:
-                viewer.close()
-    if twin is not None:
-        errs = [s.max_error_deg for s in twin.samples if s.error is not None]
-        print(
-            f"twin: {len(twin.samples)} samples at {twin.rate():.1f} Hz (the host's clock), {twin.drawn} drawn, "
-            f"largest tracking error {max(errs, default=float('nan')):.1f} deg (measured)"
-        )
-    print(
-        f"streamed {report.setpoints} of {len(t)} setpoints at {report.rate_hz:.1f} Hz by the host's clock "
-        f"(requested {rate:.1f} Hz), {report.retries} retries, longest setpoint {report.max_rtt * 1e3:.1f} ms; "
-        f"largest measured tracking error {math.degrees(max(errors, default=math.nan)):.1f} deg, "
-        f"{len(st.faults)} faults"
-    )
     return 0

@@ -27,15 +27,10 @@ Example::
 
 from __future__ import annotations
 
-import errno
 import logging
 import math
-import mmap
-import tempfile
-import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -45,28 +40,34 @@ from numpy.typing import ArrayLike
 from .._query import CollisionQuery, as_query
 from .._validate import integer, nonnegative, positive
 from ..description.params import ArmParams
-from ..exceptions import InputError
 from ..trajectory import Resampleable
+from .board_status import board_seconds, board_status, driver_state, status_detail
+from .bridge_errors import (
+    BridgeError,
+    BridgeInputError,
+    NakError,
+    NoAnswerError,
+    PortClosedError,
+    PortNotFoundError,
+    StreamError,
+    SupplyLimitError,
+    VersionMismatchError,
+)
 from .driver import (
-    CommandRefusedError,
     DriverCapabilities,
-    DriverError,
     DriverLimits,
-    DriverState,
     JointState,
     StreamReport,
 )
 from .emulator import EmulatedBoard
 from .firmware_config import check_joint_count
+from .link import ESTOP_LINE_BEHIND, EStopLine, FrameLink
 from .protocol import (
-    NAK,
     PROTOCOL_VERSION,
     REPLY,
     Command,
-    ErrorCode,
     Flag,
     Frame,
-    FrameReader,
     HelloInfo,
     PoseInfo,
     ProtocolError,
@@ -76,17 +77,21 @@ from .protocol import (
     hello_data,
     move_data,
     parse_hello,
-    parse_nak,
     parse_pose,
     parse_status,
     stream_data,
 )
 from .servo import ServoMap
+from .setpoints import RATE_RANGE_HZ, SPEED_MARGIN, check_motion, check_rate, check_supply_current, samples
 
 if TYPE_CHECKING:
     from ..kinematics.model import Arm
 
 __all__ = [
+    "ESTOP_LINE_BEHIND",
+    "RATE_RANGE_HZ",
+    "EStopLine",
+    "SPEED_MARGIN",
     "BridgeError",
     "BridgeInputError",
     "NakError",
@@ -106,121 +111,6 @@ log = logging.getLogger(__name__)
 
 #: Longest MOVE the protocol can express (s).
 MAX_DURATION = 65.535
-
-
-def _name(cmd: int) -> str:
-    try:
-        return Command(cmd).name
-    except ValueError:
-        return f"command 0x{cmd:02X}"
-
-
-class BridgeError(DriverError):
-    """Base class of the serial bridge's errors."""
-
-
-class PortNotFoundError(BridgeError, OSError):
-    """The serial port does not exist or cannot be opened."""
-
-
-class PortClosedError(BridgeError):
-    """The bridge was used after :meth:`ServoBridge.close`, or the port went away."""
-
-
-class NoAnswerError(BridgeError, TimeoutError):
-    """The board did not answer a frame after every retry."""
-
-
-class VersionMismatchError(BridgeError):
-    """The board speaks another protocol version, or its configuration differs from the
-    arm description (joint count, pulse limits): regenerate and upload the firmware."""
-
-
-class NakError(BridgeError, CommandRefusedError):
-    """The board refused a command.
-
-    Attributes:
-        command: The refused command.
-        code: Why (:class:`~arm5_pin.hardware.protocol.ErrorCode`).
-        detail: More detail: the joint index for ``OUT_OF_RANGE``.
-    """
-
-    def __init__(self, command: int, code: ErrorCode, detail: int) -> None:
-        self.command = command
-        self.code = code
-        self.detail = detail
-        name = _name(command)
-        extra = {
-            ErrorCode.OUT_OF_RANGE: f" (joint {detail + 1})",
-            ErrorCode.BAD_ARGUMENT: f" (the field at data offset {detail})",
-            ErrorCode.STALE: " (the board has read newer frames: is another host talking to it?)",
-            ErrorCode.STALE_INDEX: " (a stream index that does not grow: is another stream running?)",
-        }.get(code, "")
-        super().__init__(f"the board refused {name}: {code.name}{extra}")
-
-
-class BridgeInputError(BridgeError, InputError):
-    """A bad argument to the bridge (a duration, a rate, a timeout); nothing was sent.
-
-    Attributes:
-        field: The argument, e.g. ``duration`` or ``rate_hz``.
-    """
-
-
-class SupplyLimitError(BridgeInputError):
-    """A stream whose predicted peak supply current exceeds the description's ``[power] current_a``
-    (from the servo models and the arm's dynamics); nothing was sent.
-
-    Attributes:
-        report: The :class:`~arm5_pin.dynamics.check.TorqueReport` of the setpoints.
-    """
-
-    def __init__(self, message: str, report: object) -> None:
-        self.report = report
-        super().__init__("trajectory", message)
-
-
-class StreamError(BridgeInputError):
-    """A trajectory to stream is malformed or faster than a joint's speed limit.
-
-    Attributes:
-        field: What is wrong (``trajectory``, ``times``, ``rate_hz``, or a joint name).
-    """
-
-
-#: Relative margin on the joint speed limit when checking a streamed trajectory.
-SPEED_MARGIN = 0.02
-#: Setpoint rates the bridge streams at (Hz); the board also needs 1/rate <= its watchdog.
-RATE_RANGE_HZ = (1.0, 1000.0)
-
-
-#: How far behind the bridge's newest ``seq`` (mod 256) an ESTOP frame written by another process
-#: goes (:meth:`ServoBridge.estop_line`): the board obeys an ESTOP whatever its seq, and a seq this
-#: far behind is stale, so it never moves the board's sequence window, whichever frames of the
-#: bridge are in flight (up to 63 either way).
-ESTOP_LINE_BEHIND = 64
-
-
-@dataclass(frozen=True)
-class EStopLine:
-    """What a process of its own needs to write an emergency stop on the bridge's port, without
-    this process (its threads, its interpreter lock) taking any part.
-
-    The process writes ``frames[seq[0]]`` to (a duplicate of) ``fd`` in one ``write``: the
-    ESTOP frame with the seq the bridge keeps in the shared byte ``seq`` (:data:`ESTOP_LINE_BEHIND`
-    behind its newest frame's), led by a 0x00 that ends whatever partial frame the board holds.
-
-    Attributes:
-        fd: The serial port's file descriptor (the bridge's own: pass a duplicate on).
-        frames: The wire bytes of the ESTOP frame for every seq 0..255.
-        seq_fd: A file descriptor of the shared byte (map it with ``mmap``, one byte).
-        seq: The shared byte itself, mapped in this process.
-    """
-
-    fd: int
-    frames: tuple[bytes, ...]
-    seq_fd: int
-    seq: mmap.mmap
 
 
 class ServoBridge:
@@ -273,26 +163,53 @@ class ServoBridge:
         self.servo = ServoMap(self.params)
         self._limits = self.servo.limits()
         self.port_name = port
-        self.timeout = positive(timeout, "timeout", error=BridgeInputError, unit="s")
-        self.retries = integer(retries, "retries", error=BridgeInputError, minimum=0, maximum=100)
+        self._link = FrameLink(
+            port,
+            positive(timeout, "timeout", error=BridgeInputError, unit="s"),
+            integer(retries, "retries", error=BridgeInputError, minimum=0, maximum=100),
+        )
         baud = self.params.controller.baud if baud is None else baud
         self.baud = integer(baud, "baud", error=BridgeInputError, minimum=1)
         self.board: EmulatedBoard | None = None
         self.info: HelloInfo | None = None
-        self.retry_count = 0
         self.connect_timeout = positive(connect_timeout, "connect_timeout", error=BridgeInputError, unit="s")
-        self._serial: serial.Serial | None = None
-        self._reader = FrameReader()
-        self._seq = 0
-        self._seq_file = None  # the shared byte of estop_line(), made when first asked for
-        self._seq_shared: mmap.mmap | None = None
-        self._write_lock = threading.Lock()  # a seq and its frame's bytes, one writer at a time
-        self._io_lock = threading.RLock()  # one exchange (frame and reply) at a time, for any thread
         self._stream_index = 0
         self._partial_mask = False  # ENABLE_JOINTS left some joints' outputs off
         self._clock_anchor: tuple[float, float] | None = None  # (board s, host monotonic s) at the last STATUS
         if connect:
             self.connect()
+
+    # -- the link ------------------------------------------------------------------------
+    @property
+    def timeout(self) -> float:
+        """How long to wait for each answer (s)."""
+        return self._link.timeout
+
+    @timeout.setter
+    def timeout(self, value: float) -> None:
+        self._link.timeout = value
+
+    @property
+    def retries(self) -> int:
+        """How often a frame is sent again after no (or a damaged) answer."""
+        return self._link.retries
+
+    @retries.setter
+    def retries(self, value: int) -> None:
+        self._link.retries = value
+
+    @property
+    def retry_count(self) -> int:
+        """Frames sent again so far."""
+        return self._link.retry_count
+
+    @property
+    def _seq(self) -> int:
+        return self._link.seq
+
+    @property
+    def _serial(self) -> serial.Serial | None:
+        return self._link.serial
 
     # -- the driver's description --------------------------------------------------------
     @property
@@ -346,14 +263,10 @@ class ServoBridge:
             self.board = EmulatedBoard(self.params)
             port = self.board.start()
         try:
-            self._serial = serial.Serial(port, self.baud, timeout=self.timeout, write_timeout=2.0)
-        except serial.SerialException as exc:
+            self._link.open(port, self.baud)  # and ends whatever partial frame the board holds
+        except PortNotFoundError:
             self._stop_board()
-            missing = isinstance(exc.errno, int) and exc.errno in (errno.ENOENT, errno.ENODEV, errno.ENXIO)
-            what = "does not exist" if missing else "cannot be opened"
-            raise PortNotFoundError(f"port {port!r} {what}: {exc}") from exc
-        self._serial.reset_input_buffer()
-        self._serial.write(b"\x00")  # end whatever partial frame the board holds
+            raise
         retries = self.retries
         self.retries = max(retries, math.ceil(self.connect_timeout / self.timeout) - 1)
         try:
@@ -403,16 +316,10 @@ class ServoBridge:
 
     def close(self) -> None:
         """Close the port (the board keeps holding its pose) and stop an emulated board."""
-        if self._serial is not None:
-            try:
-                self._serial.close()
-            finally:
-                self._serial = None
-        if self._seq_file is not None:
-            self._seq_shared.close()
-            self._seq_file.close()
-            self._seq_file = self._seq_shared = None
-        self._stop_board()
+        try:
+            self._link.close()
+        finally:
+            self._stop_board()
 
     def __enter__(self) -> ServoBridge:
         return self
@@ -459,12 +366,7 @@ class ServoBridge:
         the board after it (written late, or retried) is refused as STALE, as it should be after
         an emergency stop. Follow it with :meth:`estop` to confirm the state.
         """
-        s = self._port()
-        with self._write_lock:
-            try:
-                s.write(encode_frame(self._next_seq(), Command.ESTOP))
-            except (serial.SerialException, OSError) as exc:
-                raise PortClosedError(f"port {self.port_name!r} failed: {exc}") from exc
+        self._link.send_now(Command.ESTOP)
 
     def estop_line(self) -> EStopLine:
         """The port and the ESTOP frames for a process of its own that writes an emergency stop
@@ -479,22 +381,7 @@ class ServoBridge:
         Raises:
             PortClosedError: The bridge is closed.
         """
-        fd = self._port().fileno()
-        if self._seq_shared is None:
-            self._seq_file = tempfile.TemporaryFile(prefix="arm5-seq-")
-            self._seq_file.write(b"\x00")
-            self._seq_file.flush()
-            self._seq_shared = mmap.mmap(self._seq_file.fileno(), 1)
-            self._seq_shared[0] = (self._seq - ESTOP_LINE_BEHIND) & 0xFF
-        frames = tuple(b"\x00" + encode_frame(seq, Command.ESTOP) for seq in range(256))
-        return EStopLine(fd=fd, frames=frames, seq_fd=self._seq_file.fileno(), seq=self._seq_shared)
-
-    def _next_seq(self) -> int:
-        """The seq of a new frame (the write lock held); also kept for :meth:`estop_line`."""
-        self._seq = (self._seq + 1) & 0xFF
-        if self._seq_shared is not None:
-            self._seq_shared[0] = (self._seq - ESTOP_LINE_BEHIND) & 0xFF
-        return self._seq
+        return self._link.estop_line()
 
     def enable_joints(self, joints: int | list[int] | tuple[int, ...]) -> None:
         """Run the outputs of these joints only (0-based indices); the others stop between two
@@ -542,16 +429,7 @@ class ServoBridge:
     def state_of(self, st: Status) -> JointState:
         """A board's STATUS as a :class:`~arm5_pin.hardware.driver.JointState` (see
         :meth:`joint_state`)."""
-        if st.state == State.ESTOP:
-            state = DriverState.ESTOP
-        elif st.state == State.DISABLED:
-            state = DriverState.DISABLED
-        elif st.flags & Flag.STREAMING:
-            state = DriverState.STREAMING
-        elif st.flags & Flag.MOVING:
-            state = DriverState.MOVING
-        else:
-            state = DriverState.HOLDING
+        state = driver_state(st)
         q = None
         if st.flags & Flag.OUTPUTS_ON:
             pulses = np.array(st.pulse_us, dtype=float)
@@ -561,7 +439,7 @@ class ServoBridge:
                 q[~on] = np.nan
         detail = status_detail(st)
         detail["retries"] = self.retry_count  # the host's: frames sent again so far
-        return JointState(state=state, time=_board_seconds(st), q_command=q, detail=detail)
+        return JointState(state=state, time=board_seconds(st), q_command=q, detail=detail)
 
     def clock(self) -> float:
         """The board's clock (s since its reset): an emulated board's own (without serial
@@ -679,7 +557,7 @@ class ServoBridge:
     def status(self) -> Status:
         """The board's raw STATUS: its state, flags, pulse widths, error counters and uptime."""
         st = parse_status(self._transact(Command.STATUS).data)
-        self._clock_anchor = (_board_seconds(st), time.monotonic())
+        self._clock_anchor = (board_seconds(st), time.monotonic())
         return st
 
     def send_setpoint(self, q: ArrayLike, dt: float) -> None:
@@ -708,20 +586,7 @@ class ServoBridge:
 
     def _check_supply(self, times: np.ndarray, q: np.ndarray) -> None:
         """Refuse setpoints whose predicted peak supply current exceeds ``[power] current_a``."""
-        from ..dynamics.check import check_samples
-        from ..kinematics.model import Arm
-
-        if self._dynamics_arm is None:
-            self._dynamics_arm = Arm(self.params)
-        report = check_samples(self._dynamics_arm, times, q)
-        if not report.supply_ok:
-            k = int(np.argmax(report.supply_current))
-            raise SupplyLimitError(
-                f"the servos would draw {report.peak_supply_current:.3g} A at t = {times[k]:.3f} s, over the "
-                f"supply's {report.supply_limit:g} A ([power] current_a): slow the motion down, or force it "
-                "(force=True, arm5 stream --force)",
-                report,
-            )
+        check_supply_current(self.arm, times, q)
 
     def stream(
         self,
@@ -765,9 +630,7 @@ class ServoBridge:
                 1..1000 Hz or slower than the board's watchdog allows (nothing sent).
             NakError: The board refused a setpoint.
         """
-        rate_hz = positive(rate_hz, "rate_hz", error=StreamError, unit="Hz", maximum=RATE_RANGE_HZ[1])
-        if rate_hz < RATE_RANGE_HZ[0]:
-            raise StreamError("rate_hz", f"must be >= {RATE_RANGE_HZ[0]:g} Hz, got {rate_hz:g}")
+        rate_hz = check_rate(rate_hz, StreamError)
         dt_ms = max(1, round(1000.0 / rate_hz))
         watchdog_ms = round((self.info.watchdog if self.info else self.params.controller.watchdog) * 1000)
         if dt_ms > watchdog_ms:
@@ -776,42 +639,22 @@ class ServoBridge:
                 f"{rate_hz:g} Hz sends a setpoint every {dt_ms} ms, longer than the board's watchdog "
                 f"({watchdog_ms} ms): stream at >= {1000 / watchdog_ms:g} Hz",
             )
-        if isinstance(trajectory, Resampleable):
-            times, q = trajectory.resample(rate_hz)
-        elif isinstance(trajectory, tuple | list) and len(trajectory) == 2:
-            times, q = trajectory
-        else:
-            what = type(trajectory).__name__
-            raise StreamError("trajectory", f"expected a Trajectory or a (times, q) pair, got {what}")
-        try:
-            times = np.asarray(times, dtype=float)
-            q = np.asarray(q, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise StreamError("trajectory", f"times and q must be arrays of numbers: {exc}") from exc
-        if q.ndim != 2 or times.shape != (q.shape[0],) or q.shape[0] == 0:
-            raise StreamError(
-                "trajectory", f"expected times (N,) and q (N, {self.servo.n_joints}), got {times.shape} and {q.shape}"
-            )
-        if not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
-            raise StreamError("times", "must be finite and increasing")
+        times, q = samples(trajectory, rate_hz, self.servo.n_joints, StreamError)
         ticks = self.servo.ticks(q)
-        if check_speed and len(times) > 1:
-            speed = np.abs(np.diff(q, axis=0)) / np.diff(times)[:, None]
-            over = speed > self.params.velocity_limit * (1 + SPEED_MARGIN)
-            if over.any():
-                k, j = map(int, np.argwhere(over)[0])
-                raise StreamError(
-                    self.servo.names[j],
-                    f"needs {speed[k, j]:.3g} rad/s at t = {times[k]:.3f} s, the "
-                    f"limit is {self.params.velocity_limit[j]:.3g} rad/s",
-                )
-        if not isinstance(force, bool):
-            raise BridgeInputError("force", f"expected True or False, got {force!r}")
-        if checker is not None:
-            motion = trajectory if hasattr(trajectory, "sample") and hasattr(trajectory, "duration") else q
-            as_query(checker, "checker", BridgeInputError).require_free(motion, "stream")
-        if not force and self.params.power.current is not None and self.params.has_servo_models and len(times) > 1:
-            self._check_supply(times, q)
+        check_motion(
+            trajectory,
+            times,
+            q,
+            params=self.params,
+            names=self.servo.names,
+            velocity=self.params.velocity_limit,
+            check_speed=check_speed,
+            checker=checker,
+            force=force,
+            arm=lambda: self.arm,
+            speed_error=StreamError,
+            input_error=BridgeInputError,
+        )
         period = 1.0 / rate_hz
         retries0 = self.retry_count
         max_rtt = 0.0
@@ -852,122 +695,18 @@ class ServoBridge:
     # -- frames -------------------------------------------------------------------------
     def send_raw(self, data: bytes) -> None:
         """Write raw bytes to the port (for tests of the firmware's error handling)."""
-        self._port().write(data)
+        self._link.send_raw(data)
 
     def read_frames(self, wait: float) -> list[Frame | ProtocolError]:
         """Every frame (or undecodable block) that arrives within ``wait`` seconds."""
-        s = self._port()
-        out: list[Frame | ProtocolError] = []
-        end = time.monotonic() + wait
-        while time.monotonic() < end:
-            s.timeout = max(0.0, min(0.05, end - time.monotonic()))
-            chunk = s.read(max(1, s.in_waiting))
-            out += list(self._reader.feed(chunk))
-        s.timeout = self.timeout
-        return out
+        return self._link.read_frames(wait)
 
     def request(self, cmd: int, data: bytes = b"") -> Frame:
         """Send one command and return the board's reply frame (NAKs raise :class:`NakError`)."""
-        return self._transact(cmd, data)
+        return self._link.transact(cmd, data)
 
     def _port(self) -> serial.Serial:
-        if self._serial is None:
-            raise PortClosedError(f"the bridge to {self.port_name!r} is closed")
-        return self._serial
+        return self._link.port()
 
     def _transact(self, cmd: int, data: bytes = b"") -> Frame:
-        with self._io_lock:
-            return self._exchange(cmd, data)
-
-    def _exchange(self, cmd: int, data: bytes) -> Frame:
-        s = self._port()
-        with self._write_lock:
-            seq = self._next_seq()
-        wire = encode_frame(seq, int(cmd), data)
-        for attempt in range(self.retries + 1):
-            if attempt:
-                self.retry_count += 1
-                level = logging.INFO if cmd == Command.HELLO else logging.WARNING
-                log.log(level, "no valid answer to %s (seq %d), retry %d", _name(cmd), seq, attempt)
-            try:
-                with self._write_lock:
-                    s.write(wire)
-                reply = self._wait_reply(s, seq)
-            except (serial.SerialException, OSError) as exc:
-                raise PortClosedError(f"port {self.port_name!r} failed: {exc}") from exc
-            if reply is None:
-                continue
-            if reply.cmd == NAK:
-                nak = parse_nak(reply.data)
-                if nak.cmd == 0 and nak.code in (
-                    ErrorCode.BAD_CRC,
-                    ErrorCode.BAD_FRAME,
-                    ErrorCode.BAD_LENGTH,
-                    ErrorCode.OVERSIZE,
-                ):
-                    continue  # the frame was damaged on the way: send it again
-                raise NakError(nak.cmd, nak.code, nak.detail)
-            if reply.cmd != (int(cmd) | REPLY):
-                raise ProtocolError("cmd", f"reply 0x{reply.cmd:02X} to command 0x{int(cmd):02X}")
-            return reply
-        raise NoAnswerError(
-            f"no answer from {self.port_name!r} to {_name(cmd)} after {self.retries + 1} attempts of {self.timeout:g} s"
-        )
-
-    def _wait_reply(self, s: serial.Serial, seq: int) -> Frame | None:
-        end = time.monotonic() + self.timeout
-        while True:
-            left = end - time.monotonic()
-            if left <= 0:
-                return None
-            s.timeout = left
-            chunk = s.read(max(1, s.in_waiting))
-            if not chunk:
-                return None
-            for item in self._reader.feed(chunk):
-                if isinstance(item, ProtocolError):
-                    log.debug("damaged reply: %s", item)
-                    continue
-                if item.seq == seq:
-                    return item
-                if item.cmd == NAK and item.data[:1] == b"\x00":
-                    # a frame-level NAK: the board could not read our frame (seq unknown)
-                    return item
-                log.debug("ignoring a stale reply (seq %d, waiting for %d)", item.seq, seq)
-
-
-def status_detail(st: Status) -> dict[str, object]:
-    """A STATUS as plain data: every field by its name (``state`` and ``last_error`` by their
-    names, ``flags`` as the integer, ``pulse_us`` as a list), and ``flag_names`` (``"A|B"`` or
-    ``"-"``)."""
-    d: dict[str, object] = {k: getattr(st, k) for k in st.__dataclass_fields__}
-    d["state"], d["flags"], d["last_error"] = st.state.name, int(st.flags), st.last_error.name
-    d["pulse_us"] = list(st.pulse_us)
-    d["flag_names"] = "|".join(f.name for f in Flag if f in st.flags) or "-"
-    return d
-
-
-def board_status(state: JointState) -> Status:
-    """The raw STATUS a :class:`~arm5_pin.hardware.driver.JointState` of a bridge carries (the
-    inverse of :func:`status_detail`).
-
-    Raises:
-        BridgeInputError: ``state`` did not come from a bridge (no STATUS in its detail).
-    """
-    d = state.detail
-    try:
-        values = {k: d[k] for k in Status.__dataclass_fields__}
-        values["state"] = State[d["state"]]
-        values["flags"] = Flag(d["flags"])
-        values["last_error"] = ErrorCode[d["last_error"]]
-        values["pulse_us"] = tuple(d["pulse_us"])
-    except (KeyError, TypeError) as exc:
-        raise BridgeInputError("state", f"carries no board STATUS (missing {exc})") from exc
-    return Status(**values)
-
-
-def _board_seconds(st: Status) -> float:
-    """The board's uptime (s) at microsecond resolution: the microsecond clock (which wraps
-    after 71.6 minutes) unwrapped by the millisecond one."""
-    wraps = round((st.uptime * 1e6 - st.uptime_us) / 2**32)
-    return (st.uptime_us + wraps * 2**32) / 1e6
+        return self._link.transact(cmd, data)
