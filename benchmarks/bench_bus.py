@@ -119,10 +119,20 @@ def main() -> None:
                 gw.addParam(sid, [t & 0xFF, t >> 8, 0, 0, 0xE8, 0x03])
                 gr.addParam(sid)
 
+            sdk_reads = {"cycles": 0, "failed": 0}
+
             def sdk_sync() -> None:
-                gw.txPacket()
-                if gr.txRxPacket() != scs.COMM_SUCCESS:
-                    raise RuntimeError("the vendor SDK's sync read failed")
+                # the SDK does not retry: a read that times out (its timeout is a few tens of ms,
+                # which a loaded machine can exceed) is counted and the cycle repeated, as the
+                # driver's own bus retries an exchange
+                for _ in range(5):
+                    sdk_reads["cycles"] += 1
+                    gw.txPacket()
+                    if gr.txRxPacket() == scs.COMM_SUCCESS:
+                        return
+                    sdk_reads["failed"] += 1
+                    sdk_port.clearPort()
+                raise RuntimeError("the vendor SDK's sync read failed five times in a row")
 
             ways = {
                 "driver: SYNC_WRITE + SYNC_READ": ours_sync,
@@ -191,6 +201,11 @@ def main() -> None:
     for name in names:
         med = statistics.median(times[name])
         print(f"| {name} | {sizes[name]} | {line_limit_hz(sizes[name]):.0f} | {med * 1e3:.2f} | {1 / med:.0f} |")
+    if sdk_reads["failed"]:
+        print(
+            f"\nThe vendor SDK's sync read timed out in {sdk_reads['failed']} of {sdk_reads['cycles']} cycles;"
+            " each was repeated, and its time is in the SDK's row."
+        )
     print()
     print("| paced stream (SYNC_WRITE + SYNC_READ each) | setpoints | achieved rate (Hz) | longest setpoint (ms) |")
     print("|---|---:|---:|---:|")
