@@ -3,8 +3,9 @@
 Key sources (:mod:`~arm5_pin.hands_on.keys`: scripts, the terminal; :mod:`~arm5_pin.hands_on.gamepad`),
 the jog loop (:mod:`~arm5_pin.hands_on.session`), the replay of a planned program
 (:mod:`~arm5_pin.hands_on.run`), the servo calibration session
-(:mod:`~arm5_pin.hands_on.calibrate`) and the live twin (:mod:`~arm5_pin.hands_on.twin`). The logic they run lives below: the jog logic in
-:mod:`arm5_pin.motion.jog`, programs in :mod:`arm5_pin.planning.program`.
+(:mod:`~arm5_pin.hands_on.calibrate`) and the live twin (:mod:`~arm5_pin.hands_on.twin`). The
+logic they run lives below: the jog logic in :mod:`arm5_pin.motion.jog`, programs in
+:mod:`arm5_pin.planning.program`.
 """
 
 from .gamepad import GamepadError
