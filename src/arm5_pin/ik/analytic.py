@@ -22,7 +22,8 @@ each reaches a reachable target to 1e-9 m and 1e-9 rad (:data:`EXACT`); for an a
 arm's plane, the position is met to 1e-9 m and the approach is the nearest the chain has there.
 Near a stretched or folded elbow both elbow branches are started, so none is missed.
 
-:meth:`AnalyticIK.seeds` is the seam the damped-least-squares solver uses: the canonical
+:meth:`AnalyticIK.starts` is the seam the damped-least-squares solver uses (a
+:class:`~arm5_pin.ik.seeds.SeedStarts`, staged; :meth:`AnalyticIK.seeds` gives them at once): the canonical
 branches of any task (pose, position + approach, position), unrefined and regardless of the
 limits, also for a position and approach on a tool that sits off the roll axis (the roll is
 then searched so that the roll axis lies in the arm's plane).
@@ -132,7 +133,7 @@ def free_branches(solutions: np.ndarray, checker: CollisionQuery | None) -> np.n
     return free_rows(as_query(checker, "checker", IKInputError), solutions)[0]
 
 
-class AnalyticIK:
+class AnalyticIK(_seeds.ClosedFormStarts):
     """Closed-form IK of an arm with the paper's structure, from a DH table or a URDF.
 
     The structure (a base yaw, three parallel pitch axes, a roll; any lengths, a shoulder offset
@@ -293,9 +294,10 @@ class AnalyticIK:
         p, z, _ = self._canonical_pose(np.asarray(position, dtype=float), np.asarray(R, dtype=float))
         return plane_error(p, z, self.structure.d4)
 
-    def _task_axis_error(self, task: Task) -> float:
-        """:meth:`axis_error` of an IK task (rad): 0 in position mode, NaN where it is unknown (a
-        position and approach on a tool off the roll axis)."""
+    def task_axis_error(self, task: Task) -> float:
+        """:meth:`axis_error` of an IK task (an :class:`~arm5_pin.ik.targets.Task`; rad): the
+        roll axis's for a pose, 0 in position mode, NaN where it is unknown (a position and
+        approach on a tool off the roll axis)."""
         if task.mode is Mode.POSE:
             return self.axis_error_pose(task.p, task.R)
         if task.mode is Mode.AXIS:
@@ -462,6 +464,13 @@ class AnalyticIK:
         return free_branches(self._solve_rotation_checked(p, R, ref, within), checker)
 
     # -- seeds: the canonical branches of any IK task (the seam of the DLS solver) ----------
+    def starts(self, task: Task, q0: np.ndarray) -> _seeds.AnalyticStarts:
+        """The solver's starts for an IK task (an :class:`~arm5_pin.ik.targets.Task`), staged:
+        a :class:`~arm5_pin.ik.seeds.SeedStarts` whose rows within the limits are computed at
+        once, those outside them and the roll search on first use (see :meth:`seeds` for what
+        the branches are). ``q0`` ``(5,)`` rad is the reference configuration (not copied)."""
+        return _seeds.AnalyticStarts(self, task, q0)
+
     @renamed(q_ref="q0")
     def seeds(self, task: Task, q0: np.ndarray, sweep: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Starts for an IK task (an :class:`~arm5_pin.ik.targets.Task`): the canonical branches.
@@ -476,10 +485,9 @@ class AnalyticIK:
 
         These are starts, not answers: unrefined on a CAD arm, and regardless of the limits.
         ``sweep=False`` leaves the roll search out (:func:`~arm5_pin.ik.seeds.needs_sweep` says when
-        it would run; the solver asks for it only when the first starts fail). The in-limit rows
-        alone are :func:`~arm5_pin.ik.seeds.inside_seeds`, the others
-        :func:`~arm5_pin.ik.seeds.outside_seeds` (the solver asks for those only when the first
-        ones fail).
+        it would run). All of :meth:`starts` at once (:meth:`~arm5_pin.ik.seeds.SeedStarts.rows`):
+        the solver asks for the stages one by one, the rows outside the limits and the roll
+        search only when the first ones fail.
 
         Returns:
             ``(Q, inside)``: ``(k, 5)`` joint angles (rad), wrapped into the ranges where they
@@ -487,15 +495,7 @@ class AnalyticIK:
             excess first); ``inside`` ``(k,)`` says which rows are within the limits. ``q0`` is
             the reference configuration (rad) as in :meth:`solve` (``q_ref`` its deprecated name).
         """
-        return _seeds.seeds(self, task, q0, sweep)
-
-    # the solver's steps (:mod:`.seeds`, each taking this instance first): the rows within the
-    # limits first, the others and the roll search only when those fail
-    _inside_seeds = _seeds.inside_seeds
-    _outside_seeds = _seeds.outside_seeds
-    _needs_sweep = _seeds.needs_sweep
-    _sweep = _seeds.sweep
-    _settles = _seeds.settles
+        return _seeds.AnalyticStarts(self, task, q0).rows(sweep)
 
     # -- batched -------------------------------------------------------------------------
     def solve_batch(

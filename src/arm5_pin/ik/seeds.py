@@ -1,8 +1,22 @@
 """The closed form's starts for the damped-least-squares solver: the canonical branches of any IK task.
 
-:meth:`AnalyticIK.seeds <arm5_pin.ik.analytic.AnalyticIK.seeds>` is the seam between the closed
-form and :func:`~arm5_pin.ik.solve_ik`; the functions here are its policy, each taking the
-:class:`~arm5_pin.ik.analytic.AnalyticIK` of the arm. Pose: the closed form's branches. Position
+**The seam.** :func:`~arm5_pin.ik.solve_ik` asks a closed form one thing:
+``starts(task, q0)``, a :class:`SeedStarts` of that task (its axis error, the starts within the
+limits, then on demand the starts outside them, the roll-searched branches, and whether the
+closed form has settled the task). It touches nothing else of the closed form while searching.
+The stages are lazy because most tasks converge from the first: the starts within the limits
+are computed at once, the others only when those fail.
+
+**Another arm family.** A closed form of another arm family subclasses :class:`ClosedFormStarts`
+and implements two methods: ``seeds(task, q0) -> (Q, inside)`` (every start, eagerly) and
+``task_axis_error(task) -> float``; the default :meth:`ClosedFormStarts.starts` wraps them with
+:meth:`SeedStarts.from_seeds` (no roll search, never settled: the random restarts always run when
+the starts fail). A family that can stage its work, or prove that its branches are every
+answer, overrides ``starts()`` and returns its own :class:`SeedStarts` subclass, as
+:class:`~arm5_pin.ik.analytic.AnalyticIK` does (:class:`AnalyticStarts`).
+
+**The paper's family** (the functions below, each taking the
+:class:`~arm5_pin.ik.analytic.AnalyticIK` of the arm). Pose: the closed form's branches. Position
 and approach: the closed form with the roll of ``q0`` where the tool's approach axis and point lie
 on the roll axis; otherwise (and on a CAD arm, whose roll turns the approach slightly) the roll
 angles about the approach at which the roll axis lies in the arm's plane (:mod:`.plane`), with the
@@ -30,6 +44,144 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Approach elevations tried (rad, relative to the reference's theta_234) in position mode.
 ELEVATION_STEPS = (0.0,) + tuple(s * 0.15 * k for k in range(1, 22) for s in (1.0, -1.0))
 _STEPS = np.array(ELEVATION_STEPS)
+
+
+class SeedStarts:
+    """The closed form's starts for one IK task, in the order the solver tries them.
+
+    Joint angles are rad (m for a prismatic joint), one row per start, ``n`` columns (the arm's
+    joints). The base class holds its stages as given (:meth:`from_seeds`); a subclass may
+    compute :meth:`outside` and :meth:`sweep` on first use (:class:`AnalyticStarts`).
+
+    Attributes:
+        axis_error: Angle (rad) between the task's approach and the nearest approach the arm can
+            have at the task's position (0 in position mode; NaN where the closed form cannot
+            tell). The solver reports it, and names it when the orientation is out of reach.
+        inside: ``(k, n)`` starts within the joint limits, nearest ``q0`` first, computed at
+            once (the solver tries these first: most tasks converge from one of them).
+    """
+
+    __slots__ = ("_outside", "_settled", "_sweep", "axis_error", "inside")
+
+    def __init__(
+        self,
+        axis_error: float,
+        inside: np.ndarray,
+        outside: np.ndarray | None = None,
+        sweep: tuple[np.ndarray, np.ndarray] | None = None,
+        settled: bool = False,
+    ) -> None:
+        self.axis_error = float(axis_error)
+        self.inside = inside
+        n = inside.shape[1]
+        self._outside = np.empty((0, n)) if outside is None else outside
+        self._sweep = (np.empty((0, n)), np.empty(0, dtype=bool)) if sweep is None else sweep
+        self._settled = bool(settled)
+
+    @classmethod
+    def from_seeds(cls, Q: object, inside: object, axis_error: float, settled: bool = False) -> SeedStarts:
+        """The starts of an eager closed form: ``Q`` ``(k, n)`` joint angles (rad) ordered as the
+        solver should try them, ``inside`` ``(k,)`` which of them are within the limits (those
+        are tried first), ``axis_error`` (rad, see the class). No roll search; ``settled``: the
+        rows are every answer there is (or the task is out of reach), so that the solver tries
+        no random start after them (False: it does, the safe answer)."""
+        Q = np.asarray(Q, dtype=float)
+        mask = np.asarray(inside, dtype=bool)
+        if Q.ndim != 2 or mask.shape != (len(Q),):
+            raise ValueError(f"expected (k, n) starts and (k,) flags, got {Q.shape} and {mask.shape}")
+        return cls(axis_error, Q[mask], Q[~mask], settled=settled)
+
+    def outside(self) -> np.ndarray:
+        """``(k, n)`` starts outside the joint limits (rad), least excess first; the solver clips
+        them into the limits and asks for them only when none of :attr:`inside` converged."""
+        return self._outside
+
+    def sweep(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(Q, inside)``: the roll-searched branches (``(k, n)`` rad, those within the limits
+        first) and which of them are within the limits; empty where the task needs no roll
+        search. Asked for after :meth:`outside` and the caller's ``q0`` failed."""
+        return self._sweep
+
+    def settles(self, centre: np.ndarray) -> bool:
+        """Whether the closed form has settled the task, so that no random start can find another
+        answer: its starts are every answer there is, or the task is out of reach. ``centre``
+        (3,) m is the solver's centre of reach (the shoulder), through whose vertical the
+        arm's plane turns."""
+        return self._settled
+
+    def rows(self, sweep: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Every start at once as ``(Q, inside)``: :attr:`inside`, then :meth:`outside`, then
+        (with ``sweep``) the roll-searched rows; ``inside`` ``(k,)`` flags the rows within the limits."""
+        Q = np.vstack((self.inside, self.outside()))
+        mask = np.arange(len(Q)) < len(self.inside)
+        if sweep:
+            S, s_in = self.sweep()
+            if len(S):
+                Q, mask = np.vstack((Q, S)), np.concatenate((mask, s_in))
+        return Q, mask
+
+
+class AnalyticStarts(SeedStarts):
+    """:class:`SeedStarts` of the paper's family (:class:`~arm5_pin.ik.analytic.AnalyticIK`):
+    :attr:`inside` at once (:func:`inside_seeds`), :meth:`outside` (:func:`outside_seeds`) and
+    :meth:`sweep` (:func:`sweep`, where :func:`needs_sweep`) on first use, :meth:`settles` by
+    :func:`settles`. ``q0`` ``(5,)`` rad is the reference configuration (not copied: not to be
+    changed while the starts are in use)."""
+
+    __slots__ = ("_ik", "_q0", "_task")
+
+    def __init__(self, ik: AnalyticIK, task: Task, q0: np.ndarray) -> None:
+        self._ik, self._task, self._q0 = ik, task, q0
+        self.axis_error = ik.task_axis_error(task)
+        self.inside = inside_seeds(ik, task, q0)
+        self._outside = self._sweep = None
+
+    def outside(self) -> np.ndarray:
+        if self._outside is None:
+            self._outside = outside_seeds(self._ik, self._task, self._q0)
+        return self._outside
+
+    def sweep(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._sweep is None:
+            if needs_sweep(self._ik, self._task):
+                self._sweep = sweep(self._ik, self._task, self._q0)
+            else:
+                self._sweep = (np.empty((0, 5)), np.empty(0, dtype=bool))
+        return self._sweep
+
+    def settles(self, centre: np.ndarray) -> bool:
+        return settles(self._ik, self._task, self.axis_error, centre)
+
+    def rows(self, sweep: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        if sweep and needs_sweep(self._ik, self._task):  # ordered as a whole, as :func:`seeds` orders
+            return seeds(self._ik, self._task, self._q0, sweep=True)
+        return super().rows(sweep=False)
+
+
+class ClosedFormStarts:
+    """What :func:`~arm5_pin.ik.solve_ik` needs of a closed form: :meth:`starts`.
+
+    A closed form of another arm family subclasses this and implements :meth:`seeds` and
+    :meth:`task_axis_error`; the default :meth:`starts` builds on them. One that stages its work
+    overrides :meth:`starts` (and :meth:`seeds` then follows from it: :meth:`SeedStarts.rows`).
+    """
+
+    def seeds(self, task: Task, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(Q, inside)``: every start for ``task`` (an :class:`~arm5_pin.ik.targets.Task`), ``(k, n)``
+        joint angles (rad) in the order to try them, and ``(k,)`` which are within the limits;
+        ``q0`` ``(n,)`` rad is the reference configuration (starts nearest it first)."""
+        raise NotImplementedError
+
+    def task_axis_error(self, task: Task) -> float:
+        """The angle (rad) between the task's approach and the nearest one the arm has at its
+        position (0 in position mode, NaN where unknown); see :attr:`SeedStarts.axis_error`."""
+        raise NotImplementedError
+
+    def starts(self, task: Task, q0: np.ndarray) -> SeedStarts:
+        """The :class:`SeedStarts` of ``task`` from ``q0`` (rad): by default :meth:`seeds` and
+        :meth:`task_axis_error` wrapped by :meth:`SeedStarts.from_seeds`."""
+        Q, inside = self.seeds(task, q0)
+        return SeedStarts.from_seeds(Q, inside, self.task_axis_error(task))
 
 
 def seeds(ik: AnalyticIK, task: Task, q0: np.ndarray, sweep: bool = True) -> tuple[np.ndarray, np.ndarray]:

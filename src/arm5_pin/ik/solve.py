@@ -55,7 +55,7 @@ collides, every closed-form branch and DLS runs from further seeds are tried
 collision gets status ``collision`` with ``contact`` naming the pair.
 
 The parts: :mod:`.context` (what the solver keeps per arm), :mod:`._kernel` (one run),
-:mod:`.seeds` (the closed form's starts), :mod:`.diagnosis` (the status of a failure),
+:mod:`.seeds` (the closed form's starts, :class:`~.seeds.SeedStarts`), :mod:`.diagnosis` (the status of a failure),
 :mod:`.candidates` (collision-free and holdable answers); this module is the search itself.
 
 Example:
@@ -88,6 +88,7 @@ from .context import _CONTEXTS, _Context, _context, _Free, closed_form_solver, d
 from .context import SEED_FRACTIONS as SEED_FRACTIONS
 from .diagnosis import failure
 from .result import IKInputError, IKResult, IKStatus, Mode
+from .seeds import SeedStarts
 from .targets import MAX_WEIGHT, Task, parse_task, reference
 
 #: Largest budgets accepted (a run state and the random restarts are allocated up front).
@@ -296,15 +297,16 @@ class _Search:
         self.iterations = 0
         self.runs = 0
         self.axis_err = math.nan
-        self.cf_in = self.cf_out = ctx.empty  # the closed form's starts, within and outside the limits
+        self.starts: SeedStarts | None = None  # the closed form's starts (AnalyticIK.starts)
+        self.cf_in = self.cf_out = ctx.empty  # the closed form's starts tried, within and outside the limits
 
     # -- the search ----------------------------------------------------------------------
     def solve(self) -> IKResult:
         ctx, task = self.ctx, self.task
         if self.use_cf:
-            an = ctx.analytic
-            self.axis_err = an._task_axis_error(task)
-            self.cf_in = an._inside_seeds(task, self.ref)
+            starts = self.starts = ctx.analytic.starts(task, self.ref)
+            self.axis_err = starts.axis_error
+            self.cf_in = starts.inside
             for q in self.cf_in:
                 ok, pe, oe = ctx.meets(q, task)
                 if ok:
@@ -320,7 +322,7 @@ class _Search:
                         mode=self.mode,
                         axis_error=self.axis_err,
                     )
-            self.cf_out = an._outside_seeds(task, self.ref)
+            self.cf_out = starts.outside()
         spec = task_spec(ctx.spec_template, task, self.max_iterations)
         free_spec = None
         for qs in self._seeds():
@@ -353,9 +355,8 @@ class _Search:
         start = ctx.clip(self.ref)
         yield start
         n += 1
-        an = ctx.analytic
-        if self.use_cf and an._needs_sweep(self.task):  # the roll searched: pose branches as starts
-            Q, inside = an._sweep(self.task, self.ref)
+        Q, inside = self.starts.sweep() if self.starts is not None else (ctx.empty, None)
+        if len(Q):  # the roll searched: pose branches as starts
             self.cf_in, self.cf_out = np.vstack((self.cf_in, Q[inside])), np.vstack((self.cf_out, Q[~inside]))
             for q in Q[inside]:
                 n += 1
@@ -381,11 +382,8 @@ class _Search:
 
     def _settled(self) -> bool:
         """Whether the closed form has settled the question, so that random seeds cannot find
-        another answer (:func:`~arm5_pin.ik.seeds.settles`)."""
-        an = self.ctx.analytic
-        if not self.use_cf or an is None:
-            return False
-        return an._settles(self.task, self.axis_err, self.ctx.centre)
+        another answer (:meth:`~arm5_pin.ik.seeds.SeedStarts.settles`)."""
+        return self.starts is not None and self.starts.settles(self.ctx.centre)
 
     def _note(self, r: RunResult) -> None:
         self.iterations += r.iterations
