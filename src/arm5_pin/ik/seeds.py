@@ -131,23 +131,27 @@ class AnalyticStarts(SeedStarts):
     __slots__ = ("_ik", "_q0", "_task")
 
     def __init__(self, ik: AnalyticIK, task: Task, q0: np.ndarray) -> None:
+        # (the lazy stages' slots stay unset until first use: the common path only builds this)
         self._ik, self._task, self._q0 = ik, task, q0
         self.axis_error = ik.task_axis_error(task)
         self.inside = inside_seeds(ik, task, q0)
-        self._outside = self._sweep = None
 
     def outside(self) -> np.ndarray:
-        if self._outside is None:
+        try:
+            return self._outside
+        except AttributeError:
             self._outside = outside_seeds(self._ik, self._task, self._q0)
-        return self._outside
+            return self._outside
 
     def sweep(self) -> tuple[np.ndarray, np.ndarray]:
-        if self._sweep is None:
+        try:
+            return self._sweep
+        except AttributeError:
             if needs_sweep(self._ik, self._task):
                 self._sweep = sweep(self._ik, self._task, self._q0)
             else:
                 self._sweep = (np.empty((0, 5)), np.empty(0, dtype=bool))
-        return self._sweep
+            return self._sweep
 
     def settles(self, centre: np.ndarray) -> bool:
         return settles(self._ik, self._task, self.axis_error, centre)
