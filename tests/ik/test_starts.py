@@ -23,7 +23,7 @@ from arm5_pin.ik.seeds import (
     settles,
     sweep,
 )
-from arm5_pin.ik.targets import parse_task
+from arm5_pin.ik.targets import Task, parse_task
 
 _spec = importlib.util.spec_from_file_location("cad_arms", Path(__file__).with_name("cad_arms.py"))
 cad_arms = importlib.util.module_from_spec(_spec)
@@ -39,11 +39,11 @@ class EagerPaperForm(ClosedFormStarts):
         self.real = real
         self.calls = 0
 
-    def seeds(self, task, q0):  # noqa: ANN001, ANN201 - the protocol's signature
+    def seeds(self, task: Task, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self.calls += 1
         return self.real.seeds(task, q0)
 
-    def task_axis_error(self, task):  # noqa: ANN001, ANN201
+    def task_axis_error(self, task: Task) -> float:
         return self.real.task_axis_error(task)
 
     def __getattr__(self, name: str) -> object:
@@ -115,25 +115,37 @@ def test_the_base_class_asks_a_family_for_its_two_methods() -> None:
         ClosedFormStarts().starts(task, np.zeros(5))
 
 
+@pytest.mark.parametrize("key", ["paper", "so100", "so101"])
 @pytest.mark.parametrize("mode", ["pose", "position", "position+axis"])
-def test_the_paper_forms_stages_are_its_seeds(mode: str) -> None:
-    arm = Arm.default()
-    cf = AnalyticIK(arm)
-    centre = _context(arm).centre
-    for T in _targets(arm, 10):
-        q0 = np.radians([10.0, 50.0, 30.0, -10.0, 20.0])
-        task = parse_task(mode, T[:3, 3] if mode == "position" else T)
+def test_the_paper_forms_stages_are_its_seeds(key: str, mode: str) -> None:
+    arm = cad_arms.make(key)
+    ctx = _context(arm)
+    cf, centre = ctx.analytic, ctx.centre
+    frame = None if ctx.axis_context is ctx else ctx.approach_rotation
+    rng = np.random.default_rng(11)
+    outside = 0
+    for T in _targets(arm, 12):
+        q0 = arm.lower + (arm.upper - arm.lower) * rng.random(5)
+        task = parse_task(mode, T[:3, 3] if mode == "position" else T, approach_frame=frame)
         st = cf.starts(task, q0)
         assert np.array_equal(st.inside, inside_seeds(cf, task, q0))
         out = st.outside()
         assert out is st.outside()  # computed once
         assert np.array_equal(out, outside_seeds(cf, task, q0))
-        assert len(st.sweep()[0]) == 0 and not needs_sweep(cf, task)
+        outside += len(out) > 0
+        S, s_in = st.sweep()
+        if needs_sweep(cf, task):
+            S_ref, in_ref = sweep(cf, task, q0)
+            assert np.array_equal(S, S_ref) and np.array_equal(s_in, in_ref)
+        else:
+            assert S.shape == (0, 5) and s_in.shape == (0,)
         assert st.settles(centre) == settles(cf, task, st.axis_error, centre)
         Q, inside = cf.seeds(task, q0)
         Q_ref, inside_ref = seeds(cf, task, q0)
         assert np.array_equal(Q, Q_ref) and np.array_equal(inside, inside_ref)
-        assert st.axis_error == cf.task_axis_error(task)
+        assert st.axis_error == cf.task_axis_error(task) or math.isnan(st.axis_error)
+    if key == "paper" and mode != "position":
+        assert outside > 0  # the stage is exercised, not only its empty case
 
 
 def test_the_roll_search_is_a_stage_of_its_own_on_a_tool_off_the_roll_axis() -> None:

@@ -44,6 +44,11 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Approach elevations tried (rad, relative to the reference's theta_234) in position mode.
 ELEVATION_STEPS = (0.0,) + tuple(s * 0.15 * k for k in range(1, 22) for s in (1.0, -1.0))
 _STEPS = np.array(ELEVATION_STEPS)
+#: No start (read-only: shared by every task that has none), and no roll search.
+_NONE = np.empty((0, 5))
+_NONE.flags.writeable = False
+_NO_SWEEP = (_NONE, np.empty(0, dtype=bool))
+_NO_SWEEP[1].flags.writeable = False
 
 
 class SeedStarts:
@@ -125,33 +130,46 @@ class AnalyticStarts(SeedStarts):
     """:class:`SeedStarts` of the paper's family (:class:`~arm5_pin.ik.analytic.AnalyticIK`):
     :attr:`inside` at once (:func:`inside_seeds`), :meth:`outside` (:func:`outside_seeds`) and
     :meth:`sweep` (:func:`sweep`, where :func:`needs_sweep`) on first use, :meth:`settles` by
-    :func:`settles`. ``q0`` ``(5,)`` rad is the reference configuration (not copied: not to be
-    changed while the starts are in use)."""
+    :func:`settles`. Where the rows within the limits and those outside them come from one
+    kernel call (a position and approach, a position), that call is made once. ``q0`` ``(5,)``
+    rad is the reference configuration (not copied: not to be changed while the starts are in use)."""
 
-    __slots__ = ("_ik", "_q0", "_task")
+    __slots__ = ("_ik", "_q0", "_rows", "_task")
 
     def __init__(self, ik: AnalyticIK, task: Task, q0: np.ndarray) -> None:
-        # (the lazy stages' slots stay unset until first use: the common path only builds this)
         self._ik, self._task, self._q0 = ik, task, q0
         self.axis_error = ik.task_axis_error(task)
-        self.inside = inside_seeds(ik, task, q0)
+        self._outside = self._sweep = self._rows = None  # (computed on first use)
+        mode = task.mode
+        if mode is Mode.POSE:  # the kernel's in-limit rows, sorted by distance (as inside_seeds)
+            self.inside = ik._raw_pose(task.p, task.R, q0, True, True)
+        elif mode is Mode.AXIS:
+            Q, inside = self._rows = order(ik, axis_rows(ik, task, q0, False), q0)
+            self.inside = Q[inside]
+        elif not ik.axis_closed_form:
+            self.inside = self._outside = _NONE
+        else:
+            Q, inside = elevation_seeds(ik, task.p, q0, flagged=True)
+            if inside:  # the in-limit rows, sorted by distance already: nothing outside
+                self.inside, self._outside = Q, _NONE
+            else:
+                Q, inside = self._rows = order(ik, Q, q0)
+                self.inside = Q[inside]
 
     def outside(self) -> np.ndarray:
-        try:
-            return self._outside
-        except AttributeError:
-            self._outside = outside_seeds(self._ik, self._task, self._q0)
-            return self._outside
+        if self._outside is None:
+            if self._rows is None:
+                self._outside = outside_seeds(self._ik, self._task, self._q0)
+            else:
+                Q, inside = self._rows
+                self._outside = Q[~inside]
+        return self._outside
 
     def sweep(self) -> tuple[np.ndarray, np.ndarray]:
-        try:
-            return self._sweep
-        except AttributeError:
-            if needs_sweep(self._ik, self._task):
-                self._sweep = sweep(self._ik, self._task, self._q0)
-            else:
-                self._sweep = (np.empty((0, 5)), np.empty(0, dtype=bool))
-            return self._sweep
+        if self._sweep is None:
+            needed = needs_sweep(self._ik, self._task)
+            self._sweep = sweep(self._ik, self._task, self._q0) if needed else _NO_SWEEP
+        return self._sweep
 
     def settles(self, centre: np.ndarray) -> bool:
         return settles(self._ik, self._task, self.axis_error, centre)
