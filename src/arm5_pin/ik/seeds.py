@@ -64,6 +64,11 @@ class SeedStarts:
             tell). The solver reports it, and names it when the orientation is out of reach.
         inside: ``(k, n)`` starts within the joint limits, nearest ``q0`` first, computed at
             once (the solver tries these first: most tasks converge from one of them).
+
+    Args:
+        axis_error, inside: As the attributes. outside: ``(k, n)`` rad, the rows of
+            :meth:`outside` (default none). sweep: ``(Q, inside)``, the answer of :meth:`sweep`
+            (default none). settled: the answer of :meth:`settles`.
     """
 
     __slots__ = ("_outside", "_settled", "_sweep", "axis_error", "inside")
