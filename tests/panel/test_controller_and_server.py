@@ -492,49 +492,60 @@ def test_estop_process_writes_the_frame_while_the_panel_is_held(server) -> None:
     """The E-STOP process writes the frame by itself: with the panel's interpreter held (long
     big-integer products, which no other thread of the panel interrupts), an E-STOP sent by another
     process is on the port, and the board in ESTOP, while one of the products runs. Its seq moves
-    nothing of the board's sequence window: no frame of the bridge is refused as stale afterwards."""
+    nothing of the board's sequence window: no frame of the bridge is refused as stale afterwards.
+
+    The page's process may send, and the E-STOP process write, before this process has begun its
+    first product (both run on the other core): such a trial shows nothing and is repeated, up to
+    five times; one trial must see the frame written inside a held span."""
     c = server.controller
-    c.estop()
-    c.enable()
-    q = c.q_cmd.copy()
-    q[4] += -0.1 if q[4] > 1.0 else 0.1
-    c.move_joints(q)
-    wait_for(lambda: board(c).state == State.ACTIVE, "ACTIVE", c)
-    stale0 = board(c).stale_frames
     page = f"http://127.0.0.1:{server.port}"
-    sender = (  # the page: another process, which sends its E-STOP when told
+    sender = (  # the page: another process, which sends an E-STOP each time it is told
         "import sys\nfrom websockets.sync.client import connect\n"
         f"ws = connect({server.estop_url!r}, origin={page!r}, open_timeout={PATIENCE})\n"
-        "print('ready', flush=True)\nsys.stdin.readline()\n"
-        "ws.send('{\"type\": \"estop\"}')\nprint('sent', flush=True)\nsys.stdin.readline()\nws.close()\n"
+        "print('ready', flush=True)\n"
+        "while sys.stdin.readline().strip() == 'go':\n"
+        "    ws.send('{\"type\": \"estop\"}')\n    print('sent', flush=True)\n"
+        "ws.close()\n"
     )
     proc = subprocess.Popen([sys.executable, "-c", sender], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    trials = []
     try:
         assert proc.stdout.readline().strip() == "ready"
-        n = len(server.estops)
-        proc.stdin.write("go\n")
-        proc.stdin.flush()
-        t_go = time.perf_counter()
-        held = []  # the spans in which this process's interpreter is held (nothing else of it runs)
-        for _ in range(30):  # on a busy machine the two other processes may need several spans
-            t0 = time.perf_counter()
-            _ = BUSY * BUSY
-            held.append((t0, time.perf_counter()))
-            if len(server.estops) > n:  # the panel's threads ran between two spans and heard of it
+        for _ in range(5):
+            c.estop()
+            c.enable()
+            q = c.q_cmd.copy()
+            q[4] += -0.1 if q[4] > 1.0 else 0.1
+            c.move_joints(q)
+            wait_for(lambda: board(c).state == State.ACTIVE, "ACTIVE", c)
+            stale0 = board(c).stale_frames
+            n = len(server.estops)
+            t_go = time.perf_counter()
+            proc.stdin.write("go\n")
+            proc.stdin.flush()
+            held = []  # the spans in which this process's interpreter is held (nothing else of it runs)
+            for _ in range(30):  # on a busy machine the two other processes may need several spans
+                t0 = time.perf_counter()
+                _ = BUSY * BUSY
+                held.append((t0, time.perf_counter()))
+                if len(server.estops) > n:  # the panel's threads ran between two spans and heard of it
+                    break
+            assert proc.stdout.readline().strip() == "sent"
+            wait_for(lambda n=n: len(server.estops) > n, "the panel to hear of the E-STOP", c)
+            e = server.estops[-1]
+            assert e["channel"] == "/estop" and e["writer"] == "estop process"
+            assert t_go < e["received"] <= e["written"], (t_go, e)
+            wait_for(lambda: "answered" in c.last_estop, "the E-STOP's confirmation", c)
+            st = board(c)
+            assert st.state == State.ESTOP and not st.outputs_on and c._motion is None
+            inside = any(a < e["written"] < b for a, b in held)
+            trials.append((e["written"], held[0][0], inside))
+            if inside:  # the frame went out while the panel's interpreter was held
                 break
-        assert proc.stdout.readline().strip() == "sent"
-        wait_for(lambda: len(server.estops) > n, "the panel to hear of the E-STOP", c)
     finally:
         proc.stdin.close()
         proc.wait(timeout=PATIENCE)
-    e = server.estops[-1]
-    assert e["channel"] == "/estop" and e["writer"] == "estop process"
-    assert t_go < e["received"] <= e["written"], (t_go, e)
-    # the frame went out while the panel's interpreter was held: the process wrote it by itself
-    assert any(a < e["written"] < b for a, b in held), (e, held)
-    wait_for(lambda: "answered" in c.last_estop, "the E-STOP's confirmation", c)
-    st = board(c)
-    assert st.state == State.ESTOP and not st.outputs_on and c._motion is None
+    assert trials[-1][2], f"no trial saw the frame written inside a held span: {trials}"
     c.enable()  # a seq-checked frame: refused had the E-STOP moved the sequence window
     assert board(c).state == State.ARMED
     assert board(c).stale_frames == stale0
