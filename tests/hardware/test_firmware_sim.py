@@ -193,8 +193,8 @@ def test_stream_5s_at_50hz_arrives_complete_and_is_followed(bridge, board) -> No
     q0, q1 = np.radians([60, 60, -30, -30, 60]), np.radians([120, 130, 30, 40, 150])
     q = q0 + s[:, None] * (q1 - q0)
     bridge.enable()
-    bridge.move_to(q[0], 0.0)
-    before = bridge.status()
+    bridge.move_to(q[0], 0.0)  # at the board's speed limit: a ramp, from wherever the last test left it
+    before = bridge.wait_settled_status()  # the ramp has ended: from here joint1's pulses only rise
     report = bridge.stream((t, q), 50.0)
     _wait_board(board, 0.3)
     after = bridge.status()
