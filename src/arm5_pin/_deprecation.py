@@ -29,13 +29,14 @@ Example:
 from __future__ import annotations
 
 import functools
+import importlib
 import warnings
 from collections.abc import Callable
 from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-__all__ = ["UNSET", "renamed", "renamed_attribute", "renamed_function", "renamed_value", "warn"]
+__all__ = ["UNSET", "moved_names", "renamed", "renamed_attribute", "renamed_function", "renamed_value", "warn"]
 
 
 class _Unset:
@@ -129,3 +130,26 @@ def renamed_attribute(new: str, old: str | None = None) -> property:
         old: The old name, for the message (default: the name it is assigned to in the class).
     """
     return _RenamedAttribute(new, old)
+
+
+def moved_names(module: str, moved: dict[str, str]) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
+    """A module's ``__getattr__`` and ``__dir__`` for names that moved to other modules.
+
+    ``moved`` maps each name to the module it lives in now. Reading a moved name from ``module``
+    imports it from there and issues a :class:`DeprecationWarning` naming both places, pointing at
+    the reader's line; any other name is an :class:`AttributeError`. Use::
+
+        __getattr__, __dir__ = moved_names(__name__, MOVED)
+    """
+
+    def __getattr__(name: str) -> Any:
+        where = moved.get(name)
+        if where is None:
+            raise AttributeError(f"module {module!r} has no attribute {name!r}")
+        warnings.warn(f"{module}.{name} moved to {where}.{name}", DeprecationWarning, stacklevel=2)
+        return getattr(importlib.import_module(where), name)
+
+    def __dir__() -> list[str]:
+        return sorted(moved)
+
+    return __getattr__, __dir__

@@ -53,6 +53,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._deprecation import moved_names
 from .._validate import array
 from ..description.params import PULSE_RANGE_US, ArmParams
 from ..description.toml_edit import TomlDocument
@@ -239,12 +240,4 @@ def write_servo_calibration(
 MOVED = {"CalibrationSession": "arm5_pin.hands_on.calibrate", "run_calibration_cli": "arm5_pin.hands_on.calibrate"}
 
 
-def __getattr__(name: str) -> object:
-    where = MOVED.get(name)
-    if where is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import importlib
-    import warnings
-
-    warnings.warn(f"{__name__}.{name} moved to {where}.{name}", DeprecationWarning, stacklevel=2)
-    return getattr(importlib.import_module(where), name)
+__getattr__, _ = moved_names(__name__, MOVED)  # the module's own names stay in dir()

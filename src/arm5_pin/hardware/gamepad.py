@@ -3,8 +3,7 @@ one release, with a ``DeprecationWarning``."""
 
 from __future__ import annotations
 
-import importlib
-import warnings
+from .._deprecation import moved_names
 
 #: Name -> the module it lives in now.
 MOVED = {
@@ -22,13 +21,4 @@ MOVED = {
 }
 
 
-def __getattr__(name: str) -> object:
-    where = MOVED.get(name)
-    if where is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    warnings.warn(f"{__name__}.{name} moved to {where}.{name}", DeprecationWarning, stacklevel=2)
-    return getattr(importlib.import_module(where), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(MOVED)
+__getattr__, __dir__ = moved_names(__name__, MOVED)
