@@ -9,6 +9,8 @@ that passes is returned; otherwise the status says why (``collision``, ``torque_
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 
@@ -93,33 +95,11 @@ def _solve_free(
     free, hit = free_rows(checker, cands)
     if len(free):
         msg = f"{r.message}; collision-free answer ({int(hit.sum())} of {len(cands)} answers collide)"
-        pe, oe = r.position_error, r.orientation_error
-        return IKResult(
-            q=free[0],
-            status=IKStatus.CONVERGED,
-            iterations=r.iterations,
-            restarts=r.restarts,
-            position_error=pe,
-            orientation_error=oe,
-            message=msg,
-            mode=r.mode,
-            axis_error=r.axis_error,
-        )
+        return replace(r, q=free[0], message=msg)
     report = checker.check(cands[0])
     contact = report.contacts[0] if report.contacts else None
     msg = f"the target is reachable only in collision ({len(cands)} answers tried): {contact}"
-    return IKResult(
-        q=cands[0],
-        status=IKStatus.COLLISION,
-        iterations=r.iterations,
-        restarts=r.restarts,
-        position_error=r.position_error,
-        orientation_error=r.orientation_error,
-        message=msg,
-        mode=r.mode,
-        axis_error=r.axis_error,
-        contact=contact,
-    )
+    return replace(r, q=cands[0], status=IKStatus.COLLISION, message=msg, contact=contact)
 
 
 def _solve_holdable(arm: Arm, target: object, mode: Mode | str, q0: object, checker: object, kwargs: dict) -> IKResult:
@@ -139,30 +119,9 @@ def _solve_holdable(arm: Arm, target: object, mode: Mode | str, q0: object, chec
     for q in cands:
         if check_pose(arm, q).success and (checker is None or not checker.in_collision(q)):
             msg = f"{r.message}; an answer the servos can hold ({report.worst_joint} cannot hold the nearest)"
-            pe, oe = r.position_error, r.orientation_error
-            return IKResult(
-                q=q,
-                status=IKStatus.CONVERGED,
-                iterations=r.iterations,
-                restarts=r.restarts,
-                position_error=pe,
-                orientation_error=oe,
-                message=msg,
-                mode=r.mode,
-                axis_error=r.axis_error,
-            )
+            return replace(r, q=q, message=msg)
     msg = f"the target is reachable, not holdable ({len(cands)} answers tried): {report.summary()}"
-    return IKResult(
-        q=r.q,
-        status=IKStatus.TORQUE_LIMIT,
-        iterations=r.iterations,
-        restarts=r.restarts,
-        position_error=r.position_error,
-        orientation_error=r.orientation_error,
-        message=msg,
-        mode=r.mode,
-        axis_error=r.axis_error,
-    )
+    return replace(r, status=IKStatus.TORQUE_LIMIT, message=msg)
 
 
 __all__ = ["ik_candidates"]
