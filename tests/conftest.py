@@ -22,6 +22,13 @@ _spec = importlib.util.spec_from_file_location("dh_arms", Path(__file__).with_na
 dh_arms = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(dh_arms)
 
+# The Feetech tests' loopback bus and SO-101 description (tests/feetech/loopback.py), by path:
+# any folder's tests take them with `from feetech_loopback import ...`.
+_spec = importlib.util.spec_from_file_location("feetech_loopback", Path(__file__).with_name("feetech") / "loopback.py")
+feetech_loopback = importlib.util.module_from_spec(_spec)
+sys.modules["feetech_loopback"] = feetech_loopback
+_spec.loader.exec_module(feetech_loopback)
+
 # Deterministic runs: the same examples on every machine and every run.
 settings.register_profile(
     "arm5", derandomize=True, deadline=None, print_blob=True, suppress_health_check=[HealthCheck.too_slow]

@@ -3,14 +3,13 @@ against the emulated Mega2560 board and the emulated Feetech STS3215 bus."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from feetech_loopback import so101_toml
 
 from arm5_pin.cli import main
 from arm5_pin.description import ArmParams
@@ -22,17 +21,6 @@ STREAMED = re.compile(
     r"board: .*(\d+) faults$",
     re.M,
 )
-
-
-def _so101_toml() -> str:
-    mod = sys.modules.get("feetech_loopback")
-    if mod is None:
-        path = Path(__file__).resolve().parents[1] / "feetech" / "loopback.py"
-        spec = importlib.util.spec_from_file_location("feetech_loopback", path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["feetech_loopback"] = mod
-        spec.loader.exec_module(mod)
-    return mod.so101_toml()
 
 
 def _csv(path: Path, params: ArmParams) -> tuple[np.ndarray, np.ndarray]:
@@ -69,7 +57,7 @@ def hardware(request, tmp_path):
         from arm5_pin.hardware.feetech.driver import emulated_bus
 
         arm = tmp_path / "so101.toml"
-        arm.write_text(_so101_toml())
+        arm.write_text(so101_toml())
         bus = emulated_bus(ArmParams.load(arm))
         port = bus.start()
         yield "feetech", arm, port, bus.joint_positions
@@ -99,7 +87,7 @@ def test_one_stream_command_drives_the_board_and_the_bus(hardware, tmp_path, cap
 
 def test_a_sample_outside_the_limits_is_refused_before_a_port_opens(tmp_path, capsys) -> None:
     arm = tmp_path / "so101.toml"
-    arm.write_text(_so101_toml())
+    arm.write_text(so101_toml())
     params = ArmParams.load(arm)
     csv = tmp_path / "far.csv"
     t, q = _csv(csv, params)

@@ -1,18 +1,12 @@
-"""Fixtures of the Feetech bus tests: the loopback bus of ``loopback.py`` (loaded by path)."""
+"""Fixtures of the Feetech bus tests: the loopback bus of ``loopback.py`` (registered as
+``feetech_loopback`` by the suite's conftest)."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from collections.abc import Iterator
-from pathlib import Path
 
+import feetech_loopback as loopback
 import pytest
-
-_spec = importlib.util.spec_from_file_location("feetech_loopback", Path(__file__).with_name("loopback.py"))
-loopback = importlib.util.module_from_spec(_spec)
-sys.modules["feetech_loopback"] = loopback
-_spec.loader.exec_module(loopback)
 
 
 @pytest.fixture

@@ -8,13 +8,11 @@ exact and nothing depends on the wall clock.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from feetech_loopback import so101_toml
 
 from arm5_pin import Arm, ArmParams
 from arm5_pin.dynamics.check import check_pose
@@ -25,20 +23,9 @@ from arm5_pin.hardware.feetech_sim import FeetechBus as EmulatedBus
 TICK = 2 * math.pi / 4096  # rad
 
 
-def _so101_toml(extra: str = "") -> str:
-    mod = sys.modules.get("feetech_loopback")
-    if mod is None:
-        path = Path(__file__).resolve().parents[1] / "feetech" / "loopback.py"
-        spec = importlib.util.spec_from_file_location("feetech_loopback", path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["feetech_loopback"] = mod
-        spec.loader.exec_module(mod)
-    return mod.so101_toml(extra=extra)
-
-
 @pytest.fixture
 def rig():
-    params = ArmParams.from_toml(_so101_toml("\n[tool]\npayload_kg = 0.2\n"))
+    params = ArmParams.from_toml(so101_toml(extra="\n[tool]\npayload_kg = 0.2\n"))
     bus = EmulatedBus(params, rate=None)  # a manual clock: the servos move when the test says
     bus.start()
     driver = FeetechDriver(bus.port, params)

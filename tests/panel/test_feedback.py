@@ -10,14 +10,13 @@ a hang.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from feetech_loopback import so101_toml
 
 from arm5_pin import Arm, ArmParams
 from arm5_pin.dynamics.check import check_pose
@@ -26,19 +25,6 @@ from arm5_pin.hardware.feetech.driver import FeetechDriver
 from arm5_pin.hardware.feetech_sim import ErrorBit
 from arm5_pin.hardware.feetech_sim import FeetechBus as EmulatedBus
 from arm5_pin.panel import PanelController, view
-
-
-def _loopback():
-    """The Feetech tests' description builder (``tests/feetech/loopback.py``)."""
-    mod = sys.modules.get("feetech_loopback")
-    if mod is None:
-        path = Path(__file__).resolve().parents[1] / "feetech" / "loopback.py"
-        spec = importlib.util.spec_from_file_location("feetech_loopback", path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["feetech_loopback"] = mod
-        spec.loader.exec_module(mod)
-    return mod
-
 
 #: The SO-101 with half a kilogram at the tool: its shoulder holds the neutral pose with little
 #: to spare (margin 8 %) and stalls with the upper arm forward (SO101_OUT, margin -31 %).
@@ -49,7 +35,7 @@ PATIENCE = 120.0  # s of wall clock: the safety net of every wait
 
 
 def so101_params(payload_kg: float = PAYLOAD_KG) -> ArmParams:
-    return ArmParams.from_toml(_loopback().so101_toml(extra=f"\n[tool]\npayload_kg = {payload_kg}\n"))
+    return ArmParams.from_toml(so101_toml(extra=f"\n[tool]\npayload_kg = {payload_kg}\n"))
 
 
 def wait_for(cond, what: str, c: PanelController | None = None):
@@ -215,7 +201,7 @@ def test_arm5_panel_drives_a_bus_arm_and_sends_its_feedback(tmp_path) -> None:
     from websockets.sync.client import connect
 
     arm_file = tmp_path / "so101.toml"
-    arm_file.write_text(_loopback().so101_toml(extra="\n[tool]\npayload_kg = 0.5\n"))
+    arm_file.write_text(so101_toml(extra="\n[tool]\npayload_kg = 0.5\n"))
     bus = EmulatedBus(ArmParams.load(arm_file))
     bus.start()
     cmd = [sys.executable, "-m", "arm5_pin", "panel", "--arm", str(arm_file), "--port", bus.port]

@@ -8,15 +8,13 @@ wait is on a state (the page's, the controller's, the bus's), never a wall-clock
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import time
 import tomllib
 from importlib import resources
-from pathlib import Path
 
 import numpy as np
 import pytest
+from feetech_loopback import so101_toml
 
 from arm5_pin import Arm, ArmParams
 from arm5_pin.dynamics.check import check_pose
@@ -30,17 +28,6 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 PATIENCE = 180.0  # s of wall clock: the safety net of every wait
 OUT = np.radians([90.0, 0.0, 0.0, 0.0, 90.0])  # straight out: the shoulder's MG996R stalls with 50 g
 HALF = np.radians([90.0, 45.0, 0.0, 0.0, 90.0])  # the shoulder holds it with 12 % to spare
-
-
-def _loopback():
-    mod = sys.modules.get("feetech_loopback")
-    if mod is None:
-        path = Path(__file__).resolve().parents[1] / "feetech" / "loopback.py"
-        spec = importlib.util.spec_from_file_location("feetech_loopback", path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["feetech_loopback"] = mod
-        spec.loader.exec_module(mod)
-    return mod
 
 
 def mega_params() -> ArmParams:
@@ -119,7 +106,7 @@ def test_mega_board_shows_margins_and_no_feedback(browser) -> None:
 
 @pytest.fixture
 def bus_server():
-    params = ArmParams.from_toml(_loopback().so101_toml(extra="\n[tool]\npayload_kg = 0.5\n"))
+    params = ArmParams.from_toml(so101_toml(extra="\n[tool]\npayload_kg = 0.5\n"))
     bus = EmulatedBus(params)
     bus.start()
     driver = FeetechDriver(bus.port, params)
