@@ -9,7 +9,9 @@
 
 from __future__ import annotations
 
+import importlib.util
 import statistics
+import subprocess
 import sys
 import sysconfig
 import time
@@ -131,3 +133,28 @@ def emit(text: str, out: Path | None) -> None:
     if out:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(text + "\n", encoding="utf-8")
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def export_revision(rev: str, into: Path) -> Path:
+    """``git archive`` of the project at revision ``rev``, unpacked into the folder ``into``; its
+    ``src/``, to put first on ``PYTHONPATH`` so that a child process imports that revision."""
+    into.mkdir(parents=True, exist_ok=True)
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev], check=True, capture_output=True)
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
+    return into / "src"
+
+
+def so101_params(payload_kg: float = 0.2):  # noqa: ANN201 - ArmParams of whichever tree is imported
+    """The SO-101 description of the Feetech tests (``tests/feetech/loopback.py``) with a payload (kg)."""
+    from arm5_pin import ArmParams
+
+    mod = sys.modules.get("feetech_loopback")
+    if mod is None:
+        spec = importlib.util.spec_from_file_location("feetech_loopback", ROOT / "tests" / "feetech" / "loopback.py")
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules["feetech_loopback"] = mod
+        spec.loader.exec_module(mod)
+    return ArmParams.from_toml(mod.so101_toml(extra=f"\n[tool]\npayload_kg = {payload_kg}\n"))

@@ -58,6 +58,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _common import export_revision
 from websockets.sync.client import connect
 
 from arm5_pin.collision import CollisionChecker, Scene
@@ -270,10 +271,7 @@ def queue_part(args: argparse.Namespace) -> None:
     tmp = None
     if args.before:
         tmp = tempfile.TemporaryDirectory(prefix="arm5-before-")
-        root = Path(__file__).resolve().parents[1]
-        archive = subprocess.run(["git", "-C", str(root), "archive", args.before], check=True, capture_output=True)
-        subprocess.run(["tar", "-x", "-C", tmp.name], input=archive.stdout, check=True)
-        sides = {f"before ({args.before})": str(Path(tmp.name) / "src"), "this tree": None}
+        sides = {f"before ({args.before})": str(export_revision(args.before, Path(tmp.name))), "this tree": None}
     results: dict[str, list[dict]] = {side: [] for side in sides}
     names = list(sides)
     for r in range(args.rounds):

@@ -20,29 +20,18 @@ state. The three sides alternate round by round in the same process, after one w
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import sys
 import threading
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
+from _common import so101_params
 
 from arm5_pin import ArmParams
 from arm5_pin.hardware.feetech.driver import FeetechDriver
 from arm5_pin.hardware.feetech_sim import FeetechBus
 from arm5_pin.kinematics.model import Arm
 from arm5_pin.panel import PanelController
-
-
-def so101_params() -> ArmParams:
-    path = Path(__file__).resolve().parents[1] / "tests" / "feetech" / "loopback.py"
-    spec = importlib.util.spec_from_file_location("feetech_loopback", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["feetech_loopback"] = mod
-    spec.loader.exec_module(mod)
-    return ArmParams.from_toml(mod.so101_toml(extra="\n[tool]\npayload_kg = 0.2\n"))
 
 
 def trial(params: ArmParams, side: str, seconds: float, state_hz: float) -> tuple[float, float, int]:

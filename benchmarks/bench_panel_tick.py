@@ -27,7 +27,6 @@ of the per-round medians.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import subprocess
@@ -37,19 +36,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _common import export_revision, so101_params
 
 CASES = ("control period", "control period + poll", "page state", "checked target", "page message off the socket")
-
-
-def so101_params():  # noqa: ANN201 - ArmParams of whichever tree is imported
-    from arm5_pin import ArmParams
-
-    path = Path(__file__).resolve().parents[1] / "tests" / "feetech" / "loopback.py"
-    spec = importlib.util.spec_from_file_location("feetech_loopback", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["feetech_loopback"] = mod
-    spec.loader.exec_module(mod)
-    return ArmParams.from_toml(mod.so101_toml(extra="\n[tool]\npayload_kg = 0.2\n"))
 
 
 def child(calls: int) -> dict[str, float]:
@@ -142,10 +131,7 @@ def main() -> None:
     tmp = None
     if args.before:
         tmp = tempfile.TemporaryDirectory(prefix="arm5-before-")
-        root = Path(__file__).resolve().parents[1]
-        archive = subprocess.run(["git", "-C", str(root), "archive", args.before], check=True, capture_output=True)
-        subprocess.run(["tar", "-x", "-C", tmp.name], input=archive.stdout, check=True)
-        sides = {f"before ({args.before})": str(Path(tmp.name) / "src"), "this tree": None}
+        sides = {f"before ({args.before})": str(export_revision(args.before, Path(tmp.name))), "this tree": None}
     got: dict[str, list[dict[str, float]]] = {s: [] for s in sides}
     names = list(sides)
     for r in range(args.rounds):

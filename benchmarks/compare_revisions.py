@@ -21,12 +21,9 @@ import os
 import statistics
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def child(calls: int) -> dict[str, float]:
@@ -82,16 +79,6 @@ def child(calls: int) -> dict[str, float]:
     return out
 
 
-def export(rev: str, into: Path) -> Path:
-    """``git archive`` of ``rev``'s ``src/`` into ``into``; the folder to put on ``PYTHONPATH``."""
-    into.mkdir(parents=True, exist_ok=True)
-    archive = into / "src.tar"
-    subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(archive), rev, "src"], check=True)
-    with tarfile.open(archive) as tar:
-        tar.extractall(into, filter="data")
-    return into / "src"
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("old", nargs="?", help="the revision before the change (a commit, branch or tag)")
@@ -103,13 +90,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.child:
         print(json.dumps(child(args.calls)))
         return 0
+    # here, not at the top: a child process times the package's import itself
+    from _common import ROOT, export_revision
+
     if args.old is None:
         ap.error("the revision before the change is required")
     if args.rounds < 1 or args.calls < 10:
         ap.error("--rounds must be >= 1 and --calls >= 10")
     with tempfile.TemporaryDirectory() as tmp:
-        old_src = export(args.old, Path(tmp) / "old")
-        new_src = export(args.new, Path(tmp) / "new") if args.new else ROOT / "src"
+        old_src = export_revision(args.old, Path(tmp) / "old")
+        new_src = export_revision(args.new, Path(tmp) / "new") if args.new else ROOT / "src"
         sides = {"old": old_src, "new": new_src}
         results: dict[str, list[dict[str, float]]] = {"old": [], "new": []}
         for r in range(args.rounds):
